@@ -1,0 +1,1 @@
+"""Ray-bundle geometry: projection frames and bundle direction sets (pure numpy)."""

@@ -1,0 +1,101 @@
+"""Scene geometry for ray-bundles: triangles uploaded once, relative to the scene centre.
+
+Positions are made relative to the bounding-sphere centre in float64 before the cast to
+float32, so a scene 10 km from the origin keeps sub-millimetre precision (a float32 at
+1e4 m resolves only about 1 mm). Normals, UVs and a height map are uploaded only when
+the scene has displacement (the tessellation stages need them; nothing else does).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..vk import buffer
+from ..vk.buffer import Buffer
+from ..vk.image import SAMPLED, TRANSFER_DST, Image, Sampler
+from .frame import bounding_sphere
+
+
+@dataclass
+class Displacement:
+    """Per-corner normals (T,3,3), UVs (T,3,2), a height map (H,W) in [0,1] and its
+    scale in world units; `phong_alpha` > 0 also curves the triangles."""
+
+    normals: np.ndarray
+    uvs: np.ndarray
+    height_map: np.ndarray
+    scale: float = 0.0
+    tess_level: float = 8.0
+    phong_alpha: float = 0.0
+
+
+class BundleGeometry:
+    """Triangles (T,3,3) in world space, float64; triangle i gets id i."""
+
+    def __init__(self, device, commands, triangles: np.ndarray, displacement: Displacement | None = None,
+                 name: str = "scene"):
+        tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+        if not np.all(np.isfinite(tris)):
+            raise ValueError("triangle positions must be finite")
+        self.triangle_count = len(tris)
+        self.displacement = displacement
+        if len(tris):
+            center, radius = bounding_sphere(tris.reshape(-1, 3))
+        else:
+            center, radius = np.zeros(3), 1.0
+        if displacement is not None:
+            radius += self._displacement_margin(tris, displacement)
+        self.center, self.radius = center, float(radius)
+        self.buffers: list[Buffer] = []
+        self.height_image = self.sampler = None
+        if not len(tris):
+            return
+        usage = buffer.VERTEX | buffer.TRANSFER_DST
+        local = (tris - center).astype(np.float32)
+        self.buffers.append(self._upload(device, commands, local, usage, name + "/positions"))
+        if displacement is not None:
+            self.buffers.append(self._upload(device, commands, displacement.normals.astype(np.float32), usage,
+                                             name + "/normals"))
+            self.buffers.append(self._upload(device, commands, displacement.uvs.astype(np.float32), usage,
+                                             name + "/uvs"))
+            hmap = np.asarray(displacement.height_map, dtype=np.float32)
+            import vulkan as vk
+
+            self.height_image = Image(device, hmap.shape[1], hmap.shape[0], vk.VK_FORMAT_R32_SFLOAT,
+                                      SAMPLED | TRANSFER_DST, name + "/height_map")
+            self.height_image.upload(commands, hmap)
+            self.sampler = Sampler(device, name + "/height_sampler")
+
+    @staticmethod
+    def _displacement_margin(tris: np.ndarray, disp: Displacement) -> float:
+        """How far tessellated, displaced surface can leave the flat triangles' sphere:
+        the largest height offset plus the Phong bulge (at most alpha * longest edge / 2)."""
+        heights = np.abs(np.asarray(disp.height_map, dtype=np.float64))
+        edges = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2)
+        return abs(disp.scale) * float(heights.max(initial=0.0)) + disp.phong_alpha * 0.5 * float(edges.max(initial=0.0))
+
+    @staticmethod
+    def _upload(device, commands, data, usage, name) -> Buffer:
+        buf = Buffer(device, data.nbytes, usage, name)
+        buf.upload(commands, data)
+        return buf
+
+    @property
+    def vertex_streams(self) -> list[int]:
+        return [3, 3, 2] if self.displacement is not None else [3]
+
+    def destroy(self) -> None:
+        for b in self.buffers:
+            b.destroy()
+        self.buffers = []
+        for r in (self.sampler, self.height_image):
+            if r is not None:
+                r.destroy()
+        self.sampler = self.height_image = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.destroy()

@@ -1,0 +1,356 @@
+"""The ray-bundle primitive: per-pixel linked lists of every fragment along a direction.
+
+For each direction the tracer runs, in order:
+
+1. **count** (when the node buffer's size is not known to suffice): rasterize with a
+   fragment stage that only counts fragments per 64x64 block; plan tiles so the
+   fullest tile fits one storage-buffer binding, and size the node buffer exactly;
+2. per tile, **build**: clear the head image, rasterize every triangle appending
+   fragments to per-pixel lists, then **walk** the lists (sort, relink front to back,
+   find each node's neighbours along the ray).
+
+Command buffers are recorded once per tile plan and reused across directions: the
+direction reaches the shaders through a host-mapped uniform buffer.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import vulkan as vk
+
+from ..layouts import (BUNDLE_BINDINGS, BUNDLE_COUNTERS, BUNDLE_NODE, BUNDLE_PARAMS, CONSTANTS, NODE_NEIGHBOURS,
+                       TILE_PUSH)
+from ..passes.bundle_raster import BundleRasterPass
+from ..passes.list_walk import ListWalkPass
+from ..vk import buffer as buf
+from ..vk import sync
+from ..vk.buffer import Buffer
+from ..vk.commands import CommandPool
+from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
+from ..vk.image import STORAGE, TRANSFER_DST, TRANSFER_SRC, Image
+from ..vk.pipeline import Framebuffer, PipelineLayout, RenderPass
+from ..vk.query import TimestampPool
+from .frame import BundleFrame, make_frame
+from .geometry import BundleGeometry
+from .tiling import Tile, TilePlan, grid_tiles, plan_tiles
+
+NODE_NONE = CONSTANTS["NODE_NONE"]
+BLOCK = 64
+ALL_SHADERS = sync.FRAGMENT | sync.COMPUTE | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
+
+
+@dataclass
+class DirectionStats:
+    direction: np.ndarray
+    fragments: int
+    tiles: int
+    counted: bool
+    gpu_ms: dict[str, float]
+    wall_ms: float
+
+    @property
+    def host_ms(self) -> float:
+        """Wall time not covered by GPU work: Python, submission and waiting overhead."""
+        return max(self.wall_ms - sum(self.gpu_ms.values()), 0.0)
+
+
+@dataclass
+class BundleTile:
+    """One finished tile; its lists live in the tracer's buffers until the next tile."""
+
+    tracer: "RayBundleTracer"
+    frame: BundleFrame
+    tile: Tile
+    fragments: int
+    max_list: int
+    gpu_ms: dict[str, float] = field(default_factory=dict)
+
+    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(heads (h, w) uint32, nodes, neighbours) copied to the host."""
+        t = self.tracer
+        heads = t.heads.read(t.commands)[: self.tile.height, : self.tile.width]
+        nodes = t.nodes.read(t.commands, BUNDLE_NODE.dtype, self.fragments)
+        neighbours = t.neighbours.read(t.commands, NODE_NEIGHBOURS.dtype, self.fragments)
+        return heads, nodes, neighbours
+
+
+class RayBundleTracer:
+    """Traces ray-bundles of `geometry` at R x R.
+
+    max_nodes caps the nodes of one tile (default: what one storage-buffer binding and
+    one allocation can hold); lowering it forces tiling. recount="always" runs the
+    counting pass for every direction; the default reuses the last plan while it fits
+    (overflow is detected and repaired by counting then).
+    """
+
+    def __init__(self, device, geometry: BundleGeometry, resolution: int, max_nodes: int | None = None,
+                 recount: str = "on_overflow", benchmark_variants: bool = False):
+        self.device, self.geometry, self.resolution = device, geometry, int(resolution)
+        limits = device.limits
+        binding_bytes = min(limits["maxStorageBufferRange"], limits["maxMemoryAllocationSize"])
+        self.max_nodes = min(max_nodes or binding_bytes // BUNDLE_NODE.size, binding_bytes // BUNDLE_NODE.size)
+        self.max_edge = min(limits["maxFramebufferWidth"], limits["maxFramebufferHeight"], limits["maxImageDimension2D"])
+        self.recount = recount
+        self.block_shift = BLOCK.bit_length() - 1
+        self.blocks_per_row = -(-self.resolution // BLOCK)
+        tessellated = geometry.displacement is not None
+        if tessellated and not device.has_tessellation:
+            from ..vk.errors import RbvkError
+
+            raise RbvkError(f"{device.record.name}: the scene has displacement but the device lacks tessellationShader")
+
+        self.commands = CommandPool(device, "bundle/commands")
+        self.set_layout = DescriptorSetLayout(device, BUNDLE_BINDINGS)
+        self.layout = PipelineLayout(device, [self.set_layout], TILE_PUSH.size, "bundle/layout")
+        self.render_pass = RenderPass(device, "bundle/render_pass")
+        variants = ("append", "count") + (("counter_only", "empty") if benchmark_variants else ())
+        self.raster = BundleRasterPass(device, self.layout, self.render_pass, tessellated, variants)
+        self.walk = ListWalkPass(device, self.layout)
+        self.descriptors = DescriptorSet(self.set_layout, "bundle/descriptors")
+
+        self.params = Buffer(device, BUNDLE_PARAMS.size, buf.UNIFORM, "bundle/params", host=True)
+        self.counters = Buffer(device, BUNDLE_COUNTERS.size, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+                               "bundle/counters")
+        self.counters_host = Buffer(device, BUNDLE_COUNTERS.size, buf.TRANSFER_DST, "bundle/counters_host",
+                                    host=True, readback=True)
+        n_blocks = self.blocks_per_row ** 2
+        self.block_counts = Buffer(device, 4 * n_blocks, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+                                   "bundle/block_counts")
+        self.block_counts_host = Buffer(device, 4 * n_blocks, buf.TRANSFER_DST, "bundle/block_counts_host",
+                                        host=True, readback=True)
+        self.descriptors.write("u_params", self.params)
+        self.descriptors.write("s_counters", self.counters)
+        self.descriptors.write("s_block_counts", self.block_counts)
+        # Every binding must point at a live resource before any pass runs (lavapipe reads
+        # the whole set at bind time): the scene's height map, or a 1x1 stand-in.
+        self._stand_ins = []
+        if tessellated:
+            self.descriptors.write("u_height_map", geometry.height_image, geometry.sampler)
+        else:
+            from ..vk.image import SAMPLED, Sampler
+
+            flat = Image(device, 1, 1, vk.VK_FORMAT_R32_SFLOAT, SAMPLED | TRANSFER_DST, "bundle/no_height_map")
+            flat.upload(self.commands, np.zeros((1, 1), np.float32))
+            sampler = Sampler(device, "bundle/no_height_sampler")
+            self._stand_ins = [sampler, flat]
+            self.descriptors.write("u_height_map", flat, sampler)
+
+        self.count_edge = min(self.resolution, self.max_edge)
+        self.count_framebuffer = Framebuffer(self.render_pass, self.count_edge, self.count_edge, "bundle/count_fb")
+        self.count_cmd = self.commands.allocate("bundle/count")
+        self.count_timer = TimestampPool(device, 2, "bundle/count_timer")
+
+        self.plan: TilePlan | None = None
+        self.heads: Image | None = None
+        self.nodes: Buffer | None = None
+        self.neighbours: Buffer | None = None
+        self.build_framebuffer: Framebuffer | None = None
+        self.capacity = 0
+        self._tile_cmds: list = []
+        self._tile_timers: list[TimestampPool] = []
+        self._variant_cmds: dict[str, tuple] = {}
+        self.stats: list[DirectionStats] = []
+        self.frame: BundleFrame | None = None
+        # Minimal lists until the first count sizes them.
+        self._apply_plan(TilePlan(self.resolution, 1, (Tile(0, 0, 1, 1),), 1, 0))
+        self.plan = None
+
+    # ------------------------------------------------------------------ per direction
+    def set_direction(self, direction) -> BundleFrame:
+        frame = make_frame(direction, self.geometry.center, self.geometry.radius, self.resolution)
+        p = BUNDLE_PARAMS.zeros()
+        p["axis_u"][:3], p["axis_v"][:3], p["axis_d"][:3] = frame.u, frame.v, frame.direction
+        p["radius"], p["resolution"] = frame.radius, self.resolution
+        p["node_capacity"] = self.capacity
+        p["block_shift"], p["blocks_per_row"] = self.block_shift, self.blocks_per_row
+        disp = self.geometry.displacement
+        if disp is not None:
+            p["tess_level"], p["phong_alpha"], p["displacement_scale"] = disp.tess_level, disp.phong_alpha, disp.scale
+        self.params.write(p)
+        self.frame = frame
+        return frame
+
+    def trace(self, direction):
+        """Yield a BundleTile per tile of the bundle along `direction` (unit 3-vector)."""
+        start = time.perf_counter()
+        frame = self.set_direction(direction)
+        gpu: dict[str, float] = {}
+        counted = False
+        if self.plan is None or self.plan.count > 1 or self.recount == "always":
+            self._count_and_plan(gpu)
+            counted = True
+        fragments = 0
+        i = 0
+        while i < len(self.plan.tiles):
+            tile = self.plan.tiles[i]
+            self._tile_cmds[i].submit()
+            counters = self.counters_host.view(BUNDLE_COUNTERS.dtype, 1)[0]
+            appended, max_list = int(counters["appended"]), int(counters["max_list"])
+            timing = self._tile_timers[i].intervals()
+            if appended > self.capacity:
+                # Only a reused plan can overflow (a fresh count is exact): count now and
+                # start this direction again; nothing has been handed out yet.
+                assert not counted and i == 0, "overflow after an exact count"
+                self._count_and_plan(gpu)
+                counted = True
+                continue
+            for k, v in timing.items():
+                gpu[k] = gpu.get(k, 0.0) + v
+            fragments += appended
+            yield BundleTile(self, frame, tile, appended, max_list, timing)
+            i += 1
+        self.stats.append(DirectionStats(np.asarray(frame.direction), fragments, self.plan.count, counted, gpu,
+                                         (time.perf_counter() - start) * 1e3))
+
+    def trace_all(self, direction) -> list[BundleTile]:
+        """Trace and return the tiles (only the last one's buffers stay readable)."""
+        return list(self.trace(direction))
+
+    # ------------------------------------------------------------------ counting & planning
+    def count_blocks(self) -> np.ndarray:
+        """Run the counting pass for the current direction: (by, bx) fragments per block."""
+        self.count_cmd.submit()
+        n = self.blocks_per_row
+        return self.block_counts_host.view(np.uint32, n * n).reshape(n, n).copy()
+
+    def _count_and_plan(self, gpu: dict[str, float]) -> None:
+        counts = self.count_blocks()
+        for k, v in self.count_timer.intervals().items():
+            gpu[k] = gpu.get(k, 0.0) + v
+        plan = plan_tiles(counts, self.resolution, BLOCK, self.max_nodes, self.max_edge)
+        self._apply_plan(plan)
+
+    def _apply_plan(self, plan: TilePlan) -> None:
+        same_grid = self.plan is not None and self.plan.tile_edge == plan.tile_edge and self.plan.tiles == plan.tiles
+        grow = plan.node_capacity > self.capacity
+        self.plan = plan
+        if same_grid and not grow:
+            return
+        self.device.wait_idle()
+        if self.heads is None or self.heads.width != plan.tile_edge:
+            for r in (self.heads, self.build_framebuffer):
+                if r is not None:
+                    r.destroy()
+            self.heads = Image(self.device, plan.tile_edge, plan.tile_edge, vk.VK_FORMAT_R32_UINT,
+                               STORAGE | TRANSFER_DST | TRANSFER_SRC, "bundle/heads")
+            with self.commands.one_shot("bundle/heads_layout") as cmd:
+                self.heads.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
+            self.build_framebuffer = Framebuffer(self.render_pass, plan.tile_edge, plan.tile_edge, "bundle/build_fb")
+            self.descriptors.write("s_heads", self.heads)
+        if grow:
+            # Sized from the count, never guessed: exactly the fullest tile's fragments.
+            for r in (self.nodes, self.neighbours):
+                if r is not None:
+                    r.destroy()
+            self.capacity = plan.node_capacity
+            usage = buf.STORAGE | buf.TRANSFER_SRC
+            self.nodes = Buffer(self.device, self.capacity * BUNDLE_NODE.size, usage, "bundle/nodes")
+            self.neighbours = Buffer(self.device, self.capacity * NODE_NEIGHBOURS.size, usage, "bundle/neighbours")
+            self.descriptors.write("s_nodes", self.nodes)
+            self.descriptors.write("s_neighbours", self.neighbours)
+            self.params.view(BUNDLE_PARAMS.dtype, 1)[0]["node_capacity"] = self.capacity
+        # Re-pointed descriptors invalidate every command buffer that bound the set.
+        self._record_count()
+        self._record_tiles()
+        for cmd, timer in self._variant_cmds.values():
+            cmd.free()
+            timer.destroy()
+        self._variant_cmds = {}
+
+    # ------------------------------------------------------------------ recording
+    def _begin(self, cmd, timer: TimestampPool) -> None:
+        # Orders this submission after the previous one's shader and copy work.
+        sync.memory_barrier(cmd, vk.VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, sync.TRANSFER,
+                            vk.VK_ACCESS_MEMORY_WRITE_BIT | vk.VK_ACCESS_MEMORY_READ_BIT, sync.TRANSFER_RW)
+        timer.reset(cmd)
+
+    def _to_host(self, cmd, src: Buffer, dst: Buffer, after_stage: int) -> None:
+        sync.memory_barrier(cmd, after_stage, sync.TRANSFER | ALL_SHADERS, sync.SHADER_RW,
+                            sync.TRANSFER_RW | sync.SHADER_RW)
+        vk.vkCmdCopyBuffer(cmd, src.handle, dst.handle, 1, [vk.VkBufferCopy(srcOffset=0, dstOffset=0, size=src.size)])
+        sync.memory_barrier(cmd, sync.TRANSFER, sync.HOST, sync.TRANSFER_W, sync.HOST_R)
+
+    def _record_count(self) -> None:
+        vk.vkResetCommandBuffer(self.count_cmd.handle, 0)
+        with self.count_cmd.record() as cmd:
+            self._begin(cmd, self.count_timer)
+            self.count_timer.mark(cmd, "count")
+            vk.vkCmdFillBuffer(cmd, self.block_counts.handle, 0, self.block_counts.size, 0)
+            sync.memory_barrier(cmd, sync.TRANSFER, sync.FRAGMENT, sync.TRANSFER_W, sync.SHADER_RW)
+            for tile in grid_tiles(self.resolution, self.count_edge):
+                self.raster.record(cmd, "count", self.count_framebuffer, tile, self.descriptors, self.geometry)
+            self._to_host(cmd, self.block_counts, self.block_counts_host, sync.FRAGMENT)
+            self.count_timer.mark(cmd, "end")
+
+    def _record_tiles(self) -> None:
+        for cmd in self._tile_cmds:
+            cmd.free()
+        for t in self._tile_timers:
+            t.destroy()
+        self._tile_cmds, self._tile_timers = [], []
+        for i, tile in enumerate(self.plan.tiles):
+            cmd = self.commands.allocate(f"bundle/tile{i}")
+            timer = TimestampPool(self.device, 4, f"bundle/tile{i}_timer")
+            with cmd.record() as c:
+                self._record_build(c, tile, timer, "append")
+            self._tile_cmds.append(cmd)
+            self._tile_timers.append(timer)
+
+    def _record_build(self, cmd, tile: Tile, timer: TimestampPool, variant: str) -> None:
+        self._begin(cmd, timer)
+        timer.mark(cmd, "clear")
+        vk.vkCmdFillBuffer(cmd, self.counters.handle, 0, self.counters.size, 0)
+        self.heads.clear_uint(cmd, NODE_NONE)
+        sync.memory_barrier(cmd, sync.TRANSFER, sync.FRAGMENT | sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+        timer.mark(cmd, "raster_" + variant)
+        self.raster.record(cmd, variant, self.build_framebuffer, tile, self.descriptors, self.geometry)
+        if variant == "append":
+            sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+            timer.mark(cmd, "walk")
+            self.walk.record(cmd, tile, self.descriptors)
+            self._to_host(cmd, self.counters, self.counters_host, sync.COMPUTE)
+        else:
+            self._to_host(cmd, self.counters, self.counters_host, sync.FRAGMENT)
+        timer.mark(cmd, "end")
+
+    # ------------------------------------------------------------------ benchmarks
+    def variant_command(self, variant: str):
+        """A command buffer that runs only the raster of `variant` ("append", "empty",
+        "counter_only") over the first tile of the current plan, for benchmarks."""
+        if variant not in self._variant_cmds:
+            cmd = self.commands.allocate(f"bundle/bench_{variant}")
+            timer = TimestampPool(self.device, 4, f"bundle/bench_{variant}_timer")
+            with cmd.record() as c:
+                self._record_build(c, self.plan.tiles[0], timer, variant)
+            self._variant_cmds[variant] = (cmd, timer)
+        return self._variant_cmds[variant]
+
+    # ------------------------------------------------------------------ teardown
+    def destroy(self) -> None:
+        """Release everything in reverse order of creation."""
+        if self.commands is None:
+            return
+        self.device.wait_idle()
+        for _, timer in self._variant_cmds.values():
+            timer.destroy()
+        for t in self._tile_timers:
+            t.destroy()
+        owned = [self.build_framebuffer, self.neighbours, self.nodes, self.heads, self.count_timer,
+                 self.count_framebuffer, self.block_counts_host, self.block_counts, self.counters_host,
+                 self.counters, self.params, self.descriptors]
+        for r in owned:
+            if r is not None:
+                r.destroy()
+        self.walk.destroy()
+        self.raster.destroy()
+        for r in self._stand_ins + [self.render_pass, self.layout, self.set_layout, self.commands]:
+            r.destroy()
+        self.commands = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.destroy()

@@ -1,0 +1,260 @@
+"""Struct layouts and binding numbers shared by Python and GLSL, written once.
+
+Everything a shader and the host must agree on lives here: the numpy dtype of each
+struct is derived from the same field list as the GLSL declaration, and
+`build_shaders.py` writes `glsl/include/generated/layouts.glsl` from `glsl_header()`.
+`tests/unit/test_layouts.py` checks the std140/std430 rules on the CPU and
+`tests/gpu/test_layouts_spirv.py` checks the compiled SPIR-V against these tables.
+
+This module imports nothing but numpy, so the shader build can load it without Vulkan.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# GLSL type -> (numpy scalar, component count, std430 base alignment in bytes).
+# vec3 is deliberately absent: its 16-byte alignment with 12-byte size is the classic
+# host/GLSL mismatch, so shared structs use vec4 and say what .w holds.
+_GLSL_TYPES: dict[str, tuple[str, int, int]] = {
+    "float": ("<f4", 1, 4),
+    "uint": ("<u4", 1, 4),
+    "int": ("<i4", 1, 4),
+    "vec2": ("<f4", 2, 8),
+    "uvec2": ("<u4", 2, 8),
+    "vec4": ("<f4", 4, 16),
+    "uvec4": ("<u4", 4, 16),
+    "ivec4": ("<i4", 4, 16),
+}
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    glsl_type: str
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Struct:
+    """A struct shared by host and shader, laid out by `rule` ("std430" or "std140")."""
+
+    name: str
+    fields: tuple[Field, ...]
+    rule: str = "std430"
+    doc: str = ""
+
+    def offsets(self) -> list[int]:
+        offsets, offset = [], 0
+        for f in self.fields:
+            align = _GLSL_TYPES[f.glsl_type][2]
+            offset = (offset + align - 1) // align * align
+            offsets.append(offset)
+            offset += _size_of(f.glsl_type)
+        return offsets
+
+    @property
+    def alignment(self) -> int:
+        align = max(_GLSL_TYPES[f.glsl_type][2] for f in self.fields)
+        # std140 rounds struct alignment up to a vec4; std430 does not.
+        return max(align, 16) if self.rule == "std140" else align
+
+    @property
+    def size(self) -> int:
+        end = self.offsets()[-1] + _size_of(self.fields[-1].glsl_type)
+        return (end + self.alignment - 1) // self.alignment * self.alignment
+
+    @property
+    def dtype(self) -> np.dtype:
+        formats = []
+        for f in self.fields:
+            scalar, count, _ = _GLSL_TYPES[f.glsl_type]
+            formats.append(scalar if count == 1 else (scalar, (count,)))
+        return np.dtype(
+            {
+                "names": [f.name for f in self.fields],
+                "formats": formats,
+                "offsets": self.offsets(),
+                "itemsize": self.size,
+            }
+        )
+
+    def zeros(self, n: int | None = None) -> np.ndarray:
+        return np.zeros(() if n is None else n, dtype=self.dtype)
+
+    def glsl(self) -> str:
+        lines = [f"// {self.doc}" if self.doc else "", f"struct {self.name} {{"]
+        for f, off in zip(self.fields, self.offsets()):
+            comment = f"  // offset {off}" + (f": {f.doc}" if f.doc else "")
+            lines.append(f"    {f.glsl_type} {f.name};{comment}")
+        lines.append("};")
+        return "\n".join(line for line in lines if line)
+
+
+def _size_of(glsl_type: str) -> int:
+    scalar, count, _ = _GLSL_TYPES[glsl_type]
+    return np.dtype(scalar).itemsize * count
+
+
+# --------------------------------------------------------------------------- structs
+
+BUNDLE_NODE = Struct(
+    "BundleNode",
+    (
+        Field("depth", "float", "dot(p - centre, d): distance along the bundle direction"),
+        Field("prim_facing", "uint", "triangle id in bits 0..30, bit 31 set when the ray hits the front side"),
+        Field("next", "uint", "index of the next node of this pixel, NODE_NONE ends the list"),
+    ),
+    doc="One fragment of a per-pixel linked list (12 bytes, as in the measured probe).",
+)
+
+NODE_NEIGHBOURS = Struct(
+    "NodeNeighbours",
+    (
+        Field("front", "uint", "nearest node towards the ray origin (smaller depth), or NODE_NONE"),
+        Field("behind", "uint", "nearest node further along d, or NODE_NONE"),
+    ),
+    doc="The two neighbours of a node along its ray, found by the list walk.",
+)
+
+BUNDLE_PARAMS = Struct(
+    "BundleParams",
+    (
+        Field("axis_u", "vec4", "image-plane x axis (xyz); w unused"),
+        Field("axis_v", "vec4", "image-plane y axis (xyz); w unused"),
+        Field("axis_d", "vec4", "bundle direction (xyz); w unused"),
+        Field("radius", "float", "bounding-sphere radius: the plane spans [-radius, radius]"),
+        Field("resolution", "uint", "R: the full image plane is R x R pixels"),
+        Field("node_capacity", "uint", "nodes the node buffer holds; appends beyond are counted, not written"),
+        Field("block_shift", "uint", "log2 of the counting block edge in pixels"),
+        Field("blocks_per_row", "uint", "ceil(R / block edge)"),
+        Field("tess_level", "float", "tessellation level when the tessellation stages run"),
+        Field("phong_alpha", "float", "Phong tessellation shape factor (0 = flat, 0.75 usual)"),
+        Field("displacement_scale", "float", "world units per unit of height map"),
+    ),
+    rule="std140",
+    doc="Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.",
+)
+
+TILE_PUSH = Struct(
+    "TilePush",
+    (
+        Field("x0", "uint", "first pixel column of the tile"),
+        Field("y0", "uint", "first pixel row of the tile"),
+        Field("width", "uint", "tile width in pixels"),
+        Field("height", "uint", "tile height in pixels"),
+    ),
+    doc="Push constants: which sub-rectangle of the image plane a pass covers.",
+)
+
+BUNDLE_COUNTERS = Struct(
+    "BundleCounters",
+    (
+        Field("appended", "uint", "nodes appended this tile (may exceed node_capacity: overflow)"),
+        Field("max_list", "uint", "longest list seen by the walk"),
+    ),
+    doc="Atomic counters of one bundle tile.",
+)
+
+LAYOUT_PROBE = Struct(
+    "LayoutProbe",
+    (
+        Field("f", "float"),
+        Field("u2", "uvec2"),
+        Field("v4", "vec4"),
+        Field("i", "int"),
+        Field("u", "uint"),
+    ),
+    doc="Awkwardly aligned probe struct for the std430 round-trip test.",
+)
+
+STRUCTS: tuple[Struct, ...] = (
+    BUNDLE_NODE,
+    NODE_NEIGHBOURS,
+    BUNDLE_PARAMS,
+    TILE_PUSH,
+    BUNDLE_COUNTERS,
+    LAYOUT_PROBE,
+)
+
+# --------------------------------------------------------------------------- constants
+
+CONSTANTS: dict[str, int] = {
+    "NODE_NONE": 0xFFFFFFFF,
+    "FACING_BIT": 0x80000000,
+    "PRIM_MASK": 0x7FFFFFFF,
+    "WALK_GROUP_SIZE": 8,
+}
+
+# --------------------------------------------------------------------------- bindings
+
+
+@dataclass(frozen=True)
+class Binding:
+    """One descriptor: the GLSL variable `name` sits at (set, binding) with this kind."""
+
+    name: str
+    binding: int
+    kind: str  # uniform_buffer | storage_buffer | storage_image | combined_image_sampler
+    block: str = ""  # GLSL block type name, for buffers
+    element: Struct | None = None  # struct of the block's trailing array (or the block itself)
+
+
+@dataclass(frozen=True)
+class BindingTable:
+    """Descriptor set layout of one family of passes (set 0)."""
+
+    name: str
+    bindings: tuple[Binding, ...] = field(default_factory=tuple)
+
+    def __getitem__(self, name: str) -> Binding:
+        for b in self.bindings:
+            if b.name == name:
+                return b
+        raise KeyError(name)
+
+
+BUNDLE_BINDINGS = BindingTable(
+    "BUNDLE",
+    (
+        Binding("u_params", 0, "uniform_buffer", "BundleParamsBlock", BUNDLE_PARAMS),
+        Binding("s_heads", 1, "storage_image"),
+        Binding("s_nodes", 2, "storage_buffer", "BundleNodeBuffer", BUNDLE_NODE),
+        Binding("s_counters", 3, "storage_buffer", "BundleCounterBuffer", BUNDLE_COUNTERS),
+        Binding("s_block_counts", 4, "storage_buffer", "BlockCountBuffer"),
+        Binding("s_neighbours", 5, "storage_buffer", "NeighbourBuffer", NODE_NEIGHBOURS),
+        Binding("u_height_map", 6, "combined_image_sampler"),
+    ),
+)
+
+PROBE_BINDINGS = BindingTable(
+    "PROBE",
+    (Binding("s_probe", 0, "storage_buffer", "LayoutProbeBuffer", LAYOUT_PROBE),),
+)
+
+BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, PROBE_BINDINGS)
+
+
+def glsl_header() -> str:
+    """The generated GLSL include: structs, constants and binding numbers."""
+    out = [
+        "// Generated by build_shaders.py from rbvk/layouts.py. Do not edit.",
+        "#ifndef RBVK_GENERATED_LAYOUTS_GLSL",
+        "#define RBVK_GENERATED_LAYOUTS_GLSL",
+        "",
+    ]
+    for name, value in CONSTANTS.items():
+        # Large values need the u suffix to stay unsigned; small ones stay plain ints so
+        # they also serve as layout qualifiers and array sizes.
+        out.append(f"#define {name} {value}{'u' if value > 0xFFFF else ''}")
+    out.append("")
+    for table in BINDING_TABLES:
+        for b in table.bindings:
+            out.append(f"#define {table.name}_BINDING_{b.name.split('_', 1)[1].upper()} {b.binding}")
+    out.append("")
+    for s in STRUCTS:
+        out.append(s.glsl())
+        out.append("")
+    out.append("#endif")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,94 @@
+"""The logical device: one graphics+compute queue, and the registry of its children."""
+from __future__ import annotations
+
+import logging
+import os
+
+import vulkan as vk
+
+from .errors import call
+from .instance import Instance
+from .selection import DeviceRecord, Requirements, Selection, select_device
+
+log = logging.getLogger("rbvk.vk")
+
+
+class Device:
+    """A VkDevice on the selected physical device.
+
+    Children (buffers, pipelines, ...) register on creation; `destroy()` waits for the
+    GPU, then destroys the ones still alive in reverse creation order (a pipeline before
+    its layout, a view before its image) and finally the device and instance.
+    """
+
+    def __init__(self, wanted: str | None = None, requirements: Requirements | None = None,
+                 validation: bool | None = None, features: tuple[str, ...] = ()):
+        self.instance = Instance(validation=validation)
+        self._children: dict[int, object] = {}  # insertion-ordered: creation order
+        try:
+            wanted = wanted if wanted is not None else (os.environ.get("RBVK_DEVICE") or None)
+            req = requirements or Requirements()
+            self.records = self.instance.device_records()
+            self.selection: Selection = select_device(self.records, req, wanted)
+            self.record: DeviceRecord = self.selection.chosen
+            self.physical = self.instance.physical_devices()[self.record.index]
+            self.queue_family = self.record.queue_family
+            # Enable the required features plus optional ones the device has and the
+            # caller may use (tessellation only matters for displaced scenes).
+            enabled = set(req.features) | {f for f in features if f in self.record.features}
+            self.enabled_features = frozenset(enabled)
+            feats = vk.VkPhysicalDeviceFeatures(**{f: vk.VK_TRUE for f in enabled})
+            queue = vk.VkDeviceQueueCreateInfo(
+                queueFamilyIndex=self.queue_family, queueCount=1, pQueuePriorities=[1.0]
+            )
+            info = vk.VkDeviceCreateInfo(
+                queueCreateInfoCount=1, pQueueCreateInfos=[queue], pEnabledFeatures=feats
+            )
+            self.handle = call("vkCreateDevice", vk.vkCreateDevice, self.physical, info, None)
+        except BaseException:
+            self.instance.destroy()
+            raise
+        self.queue = vk.vkGetDeviceQueue(self.handle, self.queue_family, 0)
+        self.memory_properties = vk.vkGetPhysicalDeviceMemoryProperties(self.physical)
+        self.limits = self.record.limits
+        log.info("device: %s (%s)", self.record.name, self.selection.why)
+
+    # -- child registry ---------------------------------------------------------------
+    def _register(self, child) -> None:
+        self._children[id(child)] = child
+
+    def _unregister(self, child) -> None:
+        self._children.pop(id(child), None)
+
+    def live_children(self) -> list:
+        return list(self._children.values())
+
+    def set_name(self, object_type: int, handle, name: str) -> None:
+        self.instance.namer(self.handle, object_type, handle, name)
+
+    @property
+    def has_tessellation(self) -> bool:
+        return "tessellationShader" in self.enabled_features
+
+    def wait_idle(self) -> None:
+        if self.handle is not None:
+            vk.vkDeviceWaitIdle(self.handle)
+
+    def destroy(self) -> None:
+        if self.handle is None:
+            return
+        self.wait_idle()
+        leftovers = list(self._children.values())
+        if leftovers:
+            log.debug("device teardown destroys %d leftover objects", len(leftovers))
+        for child in reversed(leftovers):
+            child.destroy()
+        handle, self.handle = self.handle, None
+        vk.vkDestroyDevice(handle, None)
+        self.instance.destroy()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.destroy()

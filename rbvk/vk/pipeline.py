@@ -1,0 +1,171 @@
+"""Shader modules, pipeline layouts, compute and graphics pipelines, render passes."""
+from __future__ import annotations
+
+import numpy as np
+import vulkan as vk
+
+from ..shaders import load_spv
+from .errors import call
+from .resource import Resource
+
+STAGE_BITS = {
+    "vert": vk.VK_SHADER_STAGE_VERTEX_BIT,
+    "tesc": vk.VK_SHADER_STAGE_TESSELLATION_CONTROL_BIT,
+    "tese": vk.VK_SHADER_STAGE_TESSELLATION_EVALUATION_BIT,
+    "geom": vk.VK_SHADER_STAGE_GEOMETRY_BIT,
+    "frag": vk.VK_SHADER_STAGE_FRAGMENT_BIT,
+    "comp": vk.VK_SHADER_STAGE_COMPUTE_BIT,
+}
+
+
+class ShaderModule(Resource):
+    def __init__(self, device, source: str):
+        super().__init__(device, source)
+        code = load_spv(source)
+        info = vk.VkShaderModuleCreateInfo(codeSize=len(code), pCode=code)
+        self.handle = call(f"vkCreateShaderModule({source})", vk.vkCreateShaderModule, device.handle, info, None)
+        self.stage = STAGE_BITS[source.rsplit(".", 1)[1]]
+
+    def stage_info(self):
+        return vk.VkPipelineShaderStageCreateInfo(stage=self.stage, module=self.handle, pName="main")
+
+    def _release(self, handle) -> None:
+        vk.vkDestroyShaderModule(self.device.handle, handle, None)
+
+
+class PipelineLayout(Resource):
+    def __init__(self, device, set_layouts: list, push_bytes: int, name: str):
+        super().__init__(device, name)
+        ranges = [vk.VkPushConstantRange(stageFlags=vk.VK_SHADER_STAGE_ALL, offset=0, size=push_bytes)] if push_bytes else []
+        info = vk.VkPipelineLayoutCreateInfo(
+            setLayoutCount=len(set_layouts), pSetLayouts=[s.handle for s in set_layouts],
+            pushConstantRangeCount=len(ranges), pPushConstantRanges=ranges or None,
+        )
+        self.handle = call(f"vkCreatePipelineLayout({name})", vk.vkCreatePipelineLayout, device.handle, info, None)
+        self.push_bytes = push_bytes
+
+    def push(self, cmd, values: np.ndarray) -> None:
+        data = np.ascontiguousarray(values)
+        vk.vkCmdPushConstants(cmd, self.handle, vk.VK_SHADER_STAGE_ALL, 0, data.nbytes, vk.ffi.from_buffer(data))
+
+    def bind(self, cmd, bind_point: int, descriptor_set) -> None:
+        vk.vkCmdBindDescriptorSets(cmd, bind_point, self.handle, 0, 1, [descriptor_set.set], 0, None)
+
+    def _release(self, handle) -> None:
+        vk.vkDestroyPipelineLayout(self.device.handle, handle, None)
+
+
+class _Pipeline(Resource):
+    bind_point = 0
+
+    def bind(self, cmd) -> None:
+        vk.vkCmdBindPipeline(cmd, self.bind_point, self.handle)
+
+    def _release(self, handle) -> None:
+        vk.vkDestroyPipeline(self.device.handle, handle, None)
+
+
+class ComputePipeline(_Pipeline):
+    bind_point = vk.VK_PIPELINE_BIND_POINT_COMPUTE
+
+    def __init__(self, device, layout: PipelineLayout, source: str):
+        super().__init__(device, source)
+        with ShaderModule(device, source) as module:
+            # Keep the stage struct alive: the binding frees its "main" string with it.
+            stage = module.stage_info()
+            info = vk.VkComputePipelineCreateInfo(stage=stage, layout=layout.handle)
+            self.handle = call(f"vkCreateComputePipelines({source})", vk.vkCreateComputePipelines,
+                               device.handle, None, 1, [info], None)[0]
+        device.set_name(vk.VK_OBJECT_TYPE_PIPELINE, self.handle, source)
+
+
+class RenderPass(Resource):
+    """A render pass with no attachments: the bundle passes write only storage resources,
+    so the framebuffer is just a size (no colour or depth memory is paid for)."""
+
+    def __init__(self, device, name: str):
+        super().__init__(device, name)
+        subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS)
+        info = vk.VkRenderPassCreateInfo(subpassCount=1, pSubpasses=[subpass])
+        self.handle = call(f"vkCreateRenderPass({name})", vk.vkCreateRenderPass, device.handle, info, None)
+
+    def _release(self, handle) -> None:
+        vk.vkDestroyRenderPass(self.device.handle, handle, None)
+
+
+class Framebuffer(Resource):
+    def __init__(self, render_pass: RenderPass, width: int, height: int, name: str):
+        super().__init__(render_pass.device, name)
+        self.width, self.height = int(width), int(height)
+        info = vk.VkFramebufferCreateInfo(renderPass=render_pass.handle, attachmentCount=0,
+                                          width=self.width, height=self.height, layers=1)
+        self.handle = call(f"vkCreateFramebuffer({name})", vk.vkCreateFramebuffer, render_pass.device.handle, info, None)
+        self.render_pass = render_pass
+
+    def begin(self, cmd, width: int | None = None, height: int | None = None) -> None:
+        """Begin the render pass over the top-left width x height (default: all of it);
+        viewport and scissor cover exactly that area."""
+        width = self.width if width is None else width
+        height = self.height if height is None else height
+        area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=width, height=height))
+        info = vk.VkRenderPassBeginInfo(renderPass=self.render_pass.handle, framebuffer=self.handle, renderArea=area)
+        vk.vkCmdBeginRenderPass(cmd, info, vk.VK_SUBPASS_CONTENTS_INLINE)
+        viewport = vk.VkViewport(x=0.0, y=0.0, width=float(width), height=float(height), minDepth=0.0, maxDepth=1.0)
+        vk.vkCmdSetViewport(cmd, 0, 1, [viewport])
+        vk.vkCmdSetScissor(cmd, 0, 1, [area])
+
+    @staticmethod
+    def end(cmd) -> None:
+        vk.vkCmdEndRenderPass(cmd)
+
+    def _release(self, handle) -> None:
+        vk.vkDestroyFramebuffer(self.device.handle, handle, None)
+
+
+class GraphicsPipeline(_Pipeline):
+    """A triangle-list (or patch-list, with tessellation) pipeline for attachment-less
+    passes: no depth test, no culling, vertex input = one vec3 position stream plus
+    optional extra streams. Viewport and scissor are dynamic so one pipeline serves
+    every tile size."""
+
+    bind_point = vk.VK_PIPELINE_BIND_POINT_GRAPHICS
+
+    def __init__(self, device, layout: PipelineLayout, render_pass: RenderPass, sources: list[str],
+                 vertex_streams: list[int], name: str, patch_vertices: int = 0):
+        super().__init__(device, name)
+        modules = [ShaderModule(device, s) for s in sources]
+        try:
+            bindings = [vk.VkVertexInputBindingDescription(binding=i, stride=4 * n, inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)
+                        for i, n in enumerate(vertex_streams)]
+            formats = {2: vk.VK_FORMAT_R32G32_SFLOAT, 3: vk.VK_FORMAT_R32G32B32_SFLOAT}
+            attributes = [vk.VkVertexInputAttributeDescription(location=i, binding=i, format=formats[n], offset=0)
+                          for i, n in enumerate(vertex_streams)]
+            vertex_input = vk.VkPipelineVertexInputStateCreateInfo(
+                vertexBindingDescriptionCount=len(bindings), pVertexBindingDescriptions=bindings,
+                vertexAttributeDescriptionCount=len(attributes), pVertexAttributeDescriptions=attributes)
+            topology = vk.VK_PRIMITIVE_TOPOLOGY_PATCH_LIST if patch_vertices else vk.VK_PRIMITIVE_TOPOLOGY_TRIANGLE_LIST
+            assembly = vk.VkPipelineInputAssemblyStateCreateInfo(topology=topology)
+            tess = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=patch_vertices) if patch_vertices else None
+            viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
+            raster = vk.VkPipelineRasterizationStateCreateInfo(
+                polygonMode=vk.VK_POLYGON_MODE_FILL, cullMode=vk.VK_CULL_MODE_NONE,
+                # With (u, v, d) right-handed and Vulkan's y-down framebuffer, counter-clockwise
+                # in the framebuffer means dot(n, d) < 0: the ray meets the front side.
+                frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0)
+            multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=vk.VK_SAMPLE_COUNT_1_BIT)
+            blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=0)
+            dynamic = vk.VkPipelineDynamicStateCreateInfo(
+                dynamicStateCount=2, pDynamicStates=[vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR])
+            stages = [m.stage_info() for m in modules]  # alive until the pipeline exists
+            info = vk.VkGraphicsPipelineCreateInfo(
+                stageCount=len(stages), pStages=stages,
+                pVertexInputState=vertex_input, pInputAssemblyState=assembly, pTessellationState=tess,
+                pViewportState=viewport, pRasterizationState=raster, pMultisampleState=multisample,
+                pColorBlendState=blend, pDynamicState=dynamic, layout=layout.handle,
+                renderPass=render_pass.handle, subpass=0)
+            self.handle = call(f"vkCreateGraphicsPipelines({name})", vk.vkCreateGraphicsPipelines,
+                               device.handle, None, 1, [info], None)[0]
+        finally:
+            for m in modules:
+                m.destroy()
+        device.set_name(vk.VK_OBJECT_TYPE_PIPELINE, self.handle, name)

@@ -15,17 +15,16 @@ layout(push_constant) uniform TilePushBlock {
     TilePush tile;
 } u_push;
 
-// Clip-space position of a centre-relative point for the current tile, and its depth.
+// Clip-space position of a centre-relative point on the whole image plane, and its depth.
+// Tiles differ only in the viewport (the plane shifted by the tile origin), so the same
+// vertex lands on the same sub-pixel position in every tile.
 // z is a constant: the passes use no depth test and no depth attachment, so a fixed z
 // inside [0, 1] means no fragment is ever clipped by depth (displaced geometry included).
 vec4 bundle_clip_position(vec3 p, out float depth) {
     float s = dot(p, u_params.p.axis_u.xyz);
     float t = dot(p, u_params.p.axis_v.xyz);
     depth = dot(p, u_params.p.axis_d.xyz);
-    float to_pixels = 0.5 * float(u_params.p.resolution) / u_params.p.radius;
-    vec2 pixel = (vec2(s, t) + u_params.p.radius) * to_pixels - vec2(u_push.tile.x0, u_push.tile.y0);
-    vec2 ndc = pixel / vec2(u_push.tile.width, u_push.tile.height) * 2.0 - 1.0;
-    return vec4(ndc, 0.5, 1.0);
+    return vec4(vec2(s, t) / u_params.p.radius, 0.5, 1.0);
 }
 
 #endif

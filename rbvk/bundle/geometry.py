@@ -34,13 +34,17 @@ class BundleGeometry:
     """Triangles (T,3,3) in world space, float64; triangle i gets id i."""
 
     def __init__(self, device, commands, triangles: np.ndarray, displacement: Displacement | None = None,
-                 name: str = "scene"):
+                 name: str = "scene", bounds: tuple[np.ndarray, float] | None = None):
+        """`bounds` = (centre, radius) overrides the triangles' own bounding sphere (a
+        bake shares one sphere across scene parts; tests align pixels to geometry)."""
         tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
         if not np.all(np.isfinite(tris)):
             raise ValueError("triangle positions must be finite")
         self.triangle_count = len(tris)
         self.displacement = displacement
-        if len(tris):
+        if bounds is not None:
+            center, radius = np.asarray(bounds[0], dtype=np.float64), float(bounds[1])
+        elif len(tris):
             center, radius = bounding_sphere(tris.reshape(-1, 3))
         else:
             center, radius = np.zeros(3), 1.0

@@ -3,7 +3,7 @@
 For each direction the tracer runs, in order:
 
 1. **count** (when the node buffer's size is not known to suffice): rasterize with a
-   fragment stage that only counts fragments per 64x64 block; plan tiles so the
+   fragment stage that only counts fragments per 16x16 block; plan tiles so the
    fullest tile fits one storage-buffer binding, and size the node buffer exactly;
 2. per tile, **build**: clear the head image, rasterize every triangle appending
    fragments to per-pixel lists, then **walk** the lists (sort, relink front to back,
@@ -37,7 +37,7 @@ from .geometry import BundleGeometry
 from .tiling import Tile, TilePlan, grid_tiles, plan_tiles
 
 NODE_NONE = CONSTANTS["NODE_NONE"]
-BLOCK = 64
+BLOCK = 16  # counting-block edge: tiles are whole blocks, so small blocks plan tight tiles
 ALL_SHADERS = sync.FRAGMENT | sync.COMPUTE | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
 
 
@@ -92,6 +92,11 @@ class RayBundleTracer:
         binding_bytes = min(limits["maxStorageBufferRange"], limits["maxMemoryAllocationSize"])
         self.max_nodes = min(max_nodes or binding_bytes // BUNDLE_NODE.size, binding_bytes // BUNDLE_NODE.size)
         self.max_edge = min(limits["maxFramebufferWidth"], limits["maxFramebufferHeight"], limits["maxImageDimension2D"])
+        if self.resolution > limits["maxViewportDimension"] or self.resolution < 1:
+            from ..vk.errors import RbvkError
+
+            raise RbvkError(f"bundle resolution {self.resolution} outside 1..{limits['maxViewportDimension']} "
+                            f"(the viewport limit of {device.record.name})")
         self.recount = recount
         self.block_shift = BLOCK.bit_length() - 1
         self.blocks_per_row = -(-self.resolution // BLOCK)
@@ -280,7 +285,8 @@ class RayBundleTracer:
             vk.vkCmdFillBuffer(cmd, self.block_counts.handle, 0, self.block_counts.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.FRAGMENT, sync.TRANSFER_W, sync.SHADER_RW)
             for tile in grid_tiles(self.resolution, self.count_edge):
-                self.raster.record(cmd, "count", self.count_framebuffer, tile, self.descriptors, self.geometry)
+                self.raster.record(cmd, "count", self.count_framebuffer, tile, self.resolution, self.descriptors,
+                                   self.geometry)
             self._to_host(cmd, self.block_counts, self.block_counts_host, sync.FRAGMENT)
             self.count_timer.mark(cmd, "end")
 
@@ -305,7 +311,8 @@ class RayBundleTracer:
         self.heads.clear_uint(cmd, NODE_NONE)
         sync.memory_barrier(cmd, sync.TRANSFER, sync.FRAGMENT | sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
         timer.mark(cmd, "raster_" + variant)
-        self.raster.record(cmd, variant, self.build_framebuffer, tile, self.descriptors, self.geometry)
+        self.raster.record(cmd, variant, self.build_framebuffer, tile, self.resolution, self.descriptors,
+                           self.geometry)
         if variant == "append":
             sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
             timer.mark(cmd, "walk")

@@ -46,9 +46,15 @@ class BundleRasterPass:
             for v in variants
         }
 
-    def record(self, cmd, variant: str, framebuffer, tile, descriptor_set, geometry) -> None:
-        """Draw every triangle into `tile` (viewport and scissor = the tile's size)."""
-        framebuffer.begin(cmd, tile.width, tile.height)
+    def record(self, cmd, variant: str, framebuffer, tile, resolution: int, descriptor_set, geometry) -> None:
+        """Draw every triangle into `tile`.
+
+        The viewport is the whole R x R image plane shifted by the tile's origin, so every
+        tile sees bit-identical vertex positions and the fill rule decides edge pixels
+        exactly as one untiled pass would; the scissor keeps the tile's pixels.
+        """
+        r = resolution
+        framebuffer.begin(cmd, tile.width, tile.height, viewport=(-tile.x0, -tile.y0, r, r))
         self.pipelines[variant].bind(cmd)
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, descriptor_set)
         self.layout.push(cmd, tile_push_values(tile))

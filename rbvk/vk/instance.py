@@ -34,6 +34,7 @@ LIMITS = (
     "maxFramebufferWidth",
     "maxFramebufferHeight",
     "maxImageDimension2D",
+    "maxViewportDimensions",
     "maxComputeWorkGroupInvocations",
     "maxPushConstantsSize",
     "maxTessellationGenerationLevel",
@@ -109,6 +110,8 @@ class Instance:
         props = vk.vkGetPhysicalDeviceProperties(pd)
         feats = vk.vkGetPhysicalDeviceFeatures(pd)
         limits = {name: getattr(props.limits, name) for name in LIMITS}
+        dims = limits.pop("maxViewportDimensions")
+        limits["maxViewportDimension"] = int(min(dims[0], dims[1]))
         maint3 = vk.VkPhysicalDeviceMaintenance3Properties()
         props2 = vk.VkPhysicalDeviceProperties2(pNext=maint3)
         vk.vkGetPhysicalDeviceProperties2(pd, props2)

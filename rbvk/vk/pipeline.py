@@ -102,16 +102,19 @@ class Framebuffer(Resource):
         self.handle = call(f"vkCreateFramebuffer({name})", vk.vkCreateFramebuffer, render_pass.device.handle, info, None)
         self.render_pass = render_pass
 
-    def begin(self, cmd, width: int | None = None, height: int | None = None) -> None:
-        """Begin the render pass over the top-left width x height (default: all of it);
-        viewport and scissor cover exactly that area."""
+    def begin(self, cmd, width: int | None = None, height: int | None = None,
+              viewport: tuple[float, float, float, float] | None = None) -> None:
+        """Begin the render pass over the top-left width x height (default: all of it),
+        scissored to that area. `viewport` (x, y, w, h) defaults to the same area; a
+        bundle tile passes the whole image plane shifted by the tile's origin instead."""
         width = self.width if width is None else width
         height = self.height if height is None else height
         area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=width, height=height))
         info = vk.VkRenderPassBeginInfo(renderPass=self.render_pass.handle, framebuffer=self.handle, renderArea=area)
         vk.vkCmdBeginRenderPass(cmd, info, vk.VK_SUBPASS_CONTENTS_INLINE)
-        viewport = vk.VkViewport(x=0.0, y=0.0, width=float(width), height=float(height), minDepth=0.0, maxDepth=1.0)
-        vk.vkCmdSetViewport(cmd, 0, 1, [viewport])
+        vx, vy, vw, vh = viewport if viewport is not None else (0.0, 0.0, float(width), float(height))
+        vp = vk.VkViewport(x=float(vx), y=float(vy), width=float(vw), height=float(vh), minDepth=0.0, maxDepth=1.0)
+        vk.vkCmdSetViewport(cmd, 0, 1, [vp])
         vk.vkCmdSetScissor(cmd, 0, 1, [area])
 
     @staticmethod

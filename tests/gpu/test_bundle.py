@@ -1,0 +1,213 @@
+"""The ray-bundle primitive against the independent numpy ray caster, and hard cases."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rbvk.bundle.directions import bundle_directions
+from rbvk.bundle.frame import make_frame
+from tests.gpu.bundle_lists import compare, depth_tolerance, trace_gpu
+from tests.reference.raycast import closed_mesh_icosphere, random_scene, reference_bundle
+
+pytestmark = pytest.mark.gpu
+
+
+def unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def check_against_reference(device, commands, tris, direction, resolution, **kw):
+    gpu = trace_gpu(device, commands, tris, direction, resolution, **kw)
+    ref = reference_bundle(gpu.frame, tris)
+    compared, problems = compare(gpu, ref, tris)
+    assert not problems, problems
+    assert gpu.neighbours_consistent, "neighbour buffer disagrees with the relinked list order"
+    return gpu, ref, compared
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_scenes_match_numpy_ray_casting(device, commands, seed):
+    rng = np.random.default_rng(seed)
+    tris = random_scene(rng, 400, size=0.4)
+    for direction in bundle_directions(3, seed):
+        gpu, ref, compared = check_against_reference(device, commands, tris, direction, 96)
+        assert compared > 0.9 * 96 * 96
+        assert len(ref.depth) > 2000, "scene too sparse to be a test"
+        assert gpu.max_list >= 4
+
+
+def test_neighbours_are_front_and_behind_along_each_ray(device, commands):
+    """Stacked parallel triangles: lists of 40 nodes, neighbours in depth order."""
+    layers = 40
+    base = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], float)
+    rng = np.random.default_rng(3)
+    z = rng.permutation(layers) * 0.01  # triangle id order unrelated to depth order
+    tris = np.stack([base + [0, 0, zi] for zi in z])
+    gpu, ref, _ = check_against_reference(device, commands, tris, unit([0.05, 0.02, 1.0]), 32)
+    assert gpu.max_list == layers
+    centre = (gpu.x == 16) & (gpu.y == 16)
+    assert np.array_equal(gpu.tri_id[centre], np.argsort(z))  # front to back
+
+
+def test_front_facing_means_ray_meets_the_front_side(device, commands):
+    ccw = np.array([[[-1, -1, 0], [1, -1, 0], [0, 1, 0]]], float)  # normal +z
+    toward = trace_gpu(device, commands, ccw, unit([0, 0, -1]), 16)  # ray travels -z: meets front
+    away = trace_gpu(device, commands, ccw, unit([0, 0, 1]), 16)
+    assert toward.front_facing.size > 0 and toward.front_facing.all()
+    assert away.front_facing.size > 0 and not away.front_facing.any()
+
+
+def test_edge_on_triangle_gives_no_fragments(device, commands):
+    # d = +z; a triangle in the plane y = 0.3 contains d: zero projected area.
+    edge_on = np.array([[[-1, 0.3, -1], [1, 0.3, -1], [0, 0.3, 1]]], float)
+    other = np.array([[[-1, -1, 0.5], [1, -1, 0.5], [0, 1, 0.5]]], float)
+    gpu = trace_gpu(device, commands, np.concatenate([edge_on, other]), unit([0, 0, 1]), 64)
+    assert gpu.tri_id.size > 0
+    assert not np.any(gpu.tri_id == 0)
+
+
+def test_grazing_directions_match_reference(device, commands):
+    """Bundles nearly parallel to large faces (1e-3 rad): thin slivers, long edges."""
+    tris = closed_mesh_icosphere(2)
+    flat = np.array([[[-1, -1, 0], [1, -1, 0], [1, 1, 0]], [[-1, -1, 0], [1, 1, 0], [-1, 1, 0]]], float)
+    scene = np.concatenate([tris, flat * 1.5])
+    check_against_reference(device, commands, scene, unit([1.0, 0.3, 1e-3]), 128)
+
+
+def test_closed_mesh_counts_each_ray_twice(device, commands):
+    """A watertight sphere: every ray inside the silhouette meets it exactly twice,
+    front face first; no fragment doubled or lost along shared edges and vertices."""
+    sphere = closed_mesh_icosphere(3)
+    for direction in bundle_directions(4, 7):
+        gpu = trace_gpu(device, commands, sphere, direction, 128)
+        ref = reference_bundle(gpu.frame, sphere)
+        counts = gpu.counts
+        assert np.all(counts % 2 == 0), "odd count: a shared edge was counted twice or missed"
+        inside = (ref.counts == 2) & ~ref.ambiguous
+        assert np.all(counts[inside] == 2)
+        first = np.ones(gpu.x.size, bool)
+        first[1:] = (gpu.x[1:] != gpu.x[:-1]) | (gpu.y[1:] != gpu.y[:-1])
+        clear = inside[gpu.y, gpu.x]  # away from edges, where the order is unambiguous
+        assert gpu.front_facing[first & clear].all() and not gpu.front_facing[~first & clear].any()
+
+
+def test_shared_edges_through_pixel_centres(device, commands):
+    """A grid of quads whose edges, diagonals and vertices all lie exactly on pixel
+    centres: the fill rule must give every covered pixel exactly one fragment."""
+    R, radius = 64, 4.0
+    step = 2 * radius / R  # 0.125: pixel centres at -4 + (k + 0.5) * 0.125, exact in float32
+    # d = +z gives u = (0,-1,0), v = (1,0,0); a plane z = 0 spanning pixel centres 8..56.
+    coords = -radius + (np.arange(8, 57, 4) + 0.5) * step
+    tris = []
+    for i in range(len(coords) - 1):
+        for j in range(len(coords) - 1):
+            a = [coords[i], coords[j], 0.0]
+            b = [coords[i + 1], coords[j], 0.0]
+            c = [coords[i + 1], coords[j + 1], 0.0]
+            d = [coords[i], coords[j + 1], 0.0]
+            tris += [[a, b, c], [a, c, d]]
+    tris = np.array(tris)
+    gpu = trace_gpu(device, commands, tris, unit([0, 0, 1]), R, bounds=(np.zeros(3), radius))
+    counts = gpu.counts
+    assert counts.max() == 1, "a pixel on a shared edge got two fragments"
+    # Every pixel centre strictly inside the grid's outline is covered exactly once,
+    # although it lies on an edge, a diagonal or a vertex of the mesh.
+    outline = np.zeros_like(counts, bool)
+    outline[8:57, 7:56] = True  # pixel centres covered by the grid, its border included
+    interior = np.zeros_like(counts, bool)
+    interior[9:56, 8:55] = True
+    assert np.all(counts[interior] == 1)
+    assert not counts[~outline].any()
+
+
+def test_sub_pixel_triangles(device, commands):
+    """Triangles a tenth of a pixel across: only those covering a pixel centre count."""
+    rng = np.random.default_rng(5)
+    gpu_probe = make_frame([0, 0, 1], np.zeros(3), 1.0, 128)
+    tris = random_scene(rng, 20000, size=0.1 * gpu_probe.pixel_size, extent=0.6)
+    gpu, ref, compared = check_against_reference(device, commands, tris, unit([0.2, 0.1, 1.0]), 128)
+    assert 0 < len(ref.depth) < len(tris)
+
+
+def test_coplanar_faces_are_both_kept_in_id_order(device, commands):
+    tri = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], float)
+    tris = np.stack([tri, tri, tri[::-1]])  # two identical faces and a flipped twin
+    gpu = trace_gpu(device, commands, tris, unit([0.1, 0.2, 1.0]), 32)
+    counts = gpu.counts
+    assert set(np.unique(counts)) <= {0, 3}
+    centre = (gpu.x == 16) & (gpu.y == 16)
+    ids = list(gpu.tri_id[centre])
+    assert sorted(ids) == [0, 1, 2]
+    assert ids.index(0) < ids.index(1), "exact depth ties are ordered by triangle id"
+    assert np.ptp(gpu.depth[centre]) <= depth_tolerance(gpu.frame, tris, np.array([2]))[0]
+
+
+@pytest.mark.parametrize("offset", [1e4, -1e4])
+def test_scene_far_from_origin_keeps_depth_precision(device, commands, offset):
+    """10 km from the origin, a float32 world position resolves ~1 mm; positions are
+    centre-relative on the GPU, so depth stays at ~1e-6 m."""
+    rng = np.random.default_rng(9)
+    tris = random_scene(rng, 300, size=0.4) + np.array([offset, -offset, offset])
+    gpu, ref, _ = check_against_reference(device, commands, tris, unit([0.3, -0.4, 0.8]), 96)
+    assert np.abs(gpu.depth).max() < gpu.frame.radius  # depths are centre-relative
+
+
+@pytest.mark.parametrize("resolution", [1, 2, 3, 7])
+def test_tiny_bundle_resolutions(device, commands, resolution):
+    rng = np.random.default_rng(resolution)
+    tris = random_scene(rng, 200, size=0.8)
+    check_against_reference(device, commands, tris, unit([0.3, 0.5, -0.8]), resolution)
+
+
+def test_huge_bundle_resolution(device, commands):
+    """R = 4096: one large triangle, 8 M fragments; counts agree with the reference."""
+    tri = np.array([[[-1, -1, 0.1], [1, -1, -0.1], [0, 1, 0.0]]])
+    gpu = trace_gpu(device, commands, tri, unit([0.0, 0.0, 1.0]), 4096)
+    ref = reference_bundle(gpu.frame, tri)
+    good = ~ref.ambiguous
+    assert np.array_equal(gpu.counts[good], ref.counts[good])
+    assert gpu.counts.sum() > 4_000_000
+
+
+def test_tiling_gives_the_same_lists_as_one_pass(device, commands):
+    rng = np.random.default_rng(11)
+    tris = random_scene(rng, 600, size=0.5)
+    d = unit([0.4, 0.1, 0.9])
+    one = trace_gpu(device, commands, tris, d, 256)
+    tiled = trace_gpu(device, commands, tris, d, 256, max_nodes=one.depth.size // 5)
+    assert one.tiles == 1 and tiled.tiles >= 4
+    # Same viewport transform in every tile: identical lists, fill-rule decisions included.
+    for field in ("x", "y", "tri_id", "front_facing"):
+        assert np.array_equal(getattr(one, field), getattr(tiled, field)), field
+    # Depth is interpolated from the framebuffer origin, which a tile moves: equal within
+    # the rasterizer's interpolation error bound.
+    tol = depth_tolerance(one.frame, tris, one.tri_id)
+    assert np.all(np.abs(one.depth - tiled.depth) <= 2 * tol)
+
+
+def test_node_buffer_is_sized_from_the_count(device, commands):
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+    from tests.gpu.bundle_lists import collect
+
+    rng = np.random.default_rng(13)
+    tris = random_scene(rng, 300, size=0.4)
+    with BundleGeometry(device, commands, tris) as geometry, RayBundleTracer(device, geometry, 64) as tracer:
+        dirs = bundle_directions(12, 1)
+        first = collect(tracer, dirs[0])
+        assert tracer.capacity == first.depth.size, "node buffer must be exactly the counted fragments"
+        for d in dirs[1:]:
+            got = collect(tracer, d)
+            ref = reference_bundle(got.frame, tris)
+            _, problems = compare(got, ref, tris)
+            assert not problems
+            assert tracer.capacity >= got.depth.size
+        overflowed = [s for s in tracer.stats[1:] if s.counted]
+        assert overflowed, "some direction must have outgrown the first count (overflow path)"
+        assert tracer.capacity == max(s.fragments for s in tracer.stats)
+
+
+def test_empty_scene(device, commands):
+    gpu = trace_gpu(device, commands, np.zeros((0, 3, 3)), unit([0, 0, 1]), 16)
+    assert gpu.depth.size == 0

@@ -233,7 +233,16 @@ PROBE_BINDINGS = BindingTable(
     (Binding("s_probe", 0, "storage_buffer", "LayoutProbeBuffer", LAYOUT_PROBE),),
 )
 
-BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, PROBE_BINDINGS)
+#: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
+KERNEL_TEST_BINDINGS = BindingTable(
+    "KERNEL_TEST",
+    (
+        Binding("s_input", 0, "storage_buffer", "KernelInput"),
+        Binding("s_output", 1, "storage_buffer", "KernelOutput"),
+    ),
+)
+
+BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -15,6 +15,8 @@
 #define BUNDLE_BINDING_NEIGHBOURS 5
 #define BUNDLE_BINDING_HEIGHT_MAP 6
 #define PROBE_BINDING_PROBE 0
+#define KERNEL_TEST_BINDING_INPUT 0
+#define KERNEL_TEST_BINDING_OUTPUT 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {

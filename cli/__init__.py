@@ -1,0 +1,1 @@
+"""The rbvk command line (installed as ``rbvk.cli``; entry point ``rbvk.cli.main:main``)."""

@@ -11,15 +11,19 @@
 
 layout(local_size_x = WALK_GROUP_SIZE, local_size_y = WALK_GROUP_SIZE) in;
 
+// Longest list in this workgroup: one global atomic per group instead of per pixel
+// (a per-pixel atomicMax on one address serialises the whole pass on lavapipe).
+shared uint g_group_max;
+
 bool before(float da, uint pa, float db, uint pb) {
     return da < db || (da == db && pa < pb);
 }
 
-void main() {
-    ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
-    if (pixel.x >= int(u_push.tile.width) || pixel.y >= int(u_push.tile.height)) return;
+// Walks one pixel's list; returns its length.
+uint walk_pixel(ivec2 pixel) {
+    if (pixel.x >= int(u_push.tile.width) || pixel.y >= int(u_push.tile.height)) return 0u;
     uint head = imageLoad(s_heads, pixel).x;
-    if (head == NODE_NONE) return;
+    if (head == NODE_NONE) return 0u;
 
     uint count = 0u;
     uint first = NODE_NONE;
@@ -48,5 +52,16 @@ void main() {
         s_nodes.nodes[a].next = s_neighbours.n[a].behind;
     }
     imageStore(s_heads, pixel, uvec4(first));
-    atomicMax(s_counters.c.max_list, count);
+    return count;
 }
+
+void main() {
+    if (gl_LocalInvocationIndex == 0u) g_group_max = 0u;
+    barrier();
+    uint count = walk_pixel(ivec2(gl_GlobalInvocationID.xy));
+    atomicMax(g_group_max, count);
+    barrier();
+    if (gl_LocalInvocationIndex == 0u && g_group_max > 0u) atomicMax(s_counters.c.max_list, g_group_max);
+}
+
+

@@ -324,13 +324,21 @@ class RayBundleTracer:
 
     # ------------------------------------------------------------------ benchmarks
     def variant_command(self, variant: str):
-        """A command buffer that runs only the raster of `variant` ("append", "empty",
-        "counter_only") over the first tile of the current plan, for benchmarks."""
+        """A command buffer for benchmarks over the first tile of the current plan:
+        "append", "empty" or "counter_only" run only that raster (after clearing the
+        lists); "walk" runs only the list walk over the lists already built."""
         if variant not in self._variant_cmds:
             cmd = self.commands.allocate(f"bundle/bench_{variant}")
             timer = TimestampPool(self.device, 4, f"bundle/bench_{variant}_timer")
             with cmd.record() as c:
-                self._record_build(c, self.plan.tiles[0], timer, variant)
+                if variant == "walk":
+                    self._begin(c, timer)
+                    timer.mark(c, "walk")
+                    self.walk.record(c, self.plan.tiles[0], self.descriptors)
+                    self._to_host(c, self.counters, self.counters_host, sync.COMPUTE)
+                    timer.mark(c, "end")
+                else:
+                    self._record_build(c, self.plan.tiles[0], timer, variant)
             self._variant_cmds[variant] = (cmd, timer)
         return self._variant_cmds[variant]
 

@@ -1,0 +1,158 @@
+"""Ray-bundle throughput: fragments appended per second against triangles and R.
+
+For each (triangles, R) it measures, on the selected device, back-to-back batches of
+about `--batch-ms` of GPU work (never single short passes: idle clocks lie):
+
+* `append`:       the real bundle raster (linked-list append), fragments/s;
+* `empty`:        the same raster with an empty fragment stage (the raster's own cost);
+* `counter_only`: one global atomic per fragment (the counter's cost);
+* `walk`:         the list walk (sort, relink, neighbours), nodes/s;
+* `direction`:    a whole direction through `RayBundleTracer.trace()` (count pass when
+  needed, every tile, walk), with the host time per direction beside the GPU time.
+
+The scene follows shared/docs/measured-limits.md: N random triangles in a cube sized so
+that a pass makes about 2 R^2 fragments (about 5 per covered pixel). Each result is
+checked (fragment counts equal between variants, lists non-empty) before it is reported.
+
+    python benchmarks/bench_bundle.py --triangles 10000 100000 --resolutions 512 1024 -o out.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from rbvk.bundle.directions import bundle_directions  # noqa: E402
+from rbvk.bundle.geometry import BundleGeometry  # noqa: E402
+from rbvk.bundle.tracer import RayBundleTracer  # noqa: E402
+from rbvk.vk.commands import CommandPool  # noqa: E402
+from rbvk.vk.device import Device  # noqa: E402
+from rbvk.vk.memory import Allocation  # noqa: E402
+
+
+def random_triangles(n: int, resolution: int, rng) -> np.ndarray:
+    """n triangles in [-1, 1]^3 whose projections cover about twice the image plane."""
+    centres = rng.uniform(-1, 1, (n, 1, 3))
+    offsets = rng.uniform(-0.5, 0.5, (n, 3, 3))
+    # mean projected area of a unit-size triangle along a random direction ~ E|cross|/2 * 1/2
+    mean_area = np.linalg.norm(np.cross(offsets[:, 1] - offsets[:, 0], offsets[:, 2] - offsets[:, 0]), axis=1).mean() / 4
+    plane = (2 * np.sqrt(3)) ** 2  # image plane of the bounding sphere of the cube
+    size = np.sqrt(2 * plane / (n * mean_area))
+    return centres + offsets * size
+
+
+def batch_seconds(cmd, target_ms: float) -> tuple[float, int]:
+    """Seconds per submission of `cmd`, from back-to-back batches lasting ~target_ms."""
+    t0 = time.perf_counter()
+    cmd.submit()
+    single = max(time.perf_counter() - t0, 1e-5)
+    reps = int(np.clip(target_ms / 1e3 / single, 1, 2000))
+    samples = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        cmd.submit(repeat=reps)
+        samples.append((time.perf_counter() - t0) / reps)
+    return float(np.median(samples)), reps
+
+
+def measure(device, commands, n_tris: int, resolution: int, directions: int, batch_ms: float, rng) -> dict:
+    tris = random_triangles(n_tris, resolution, rng)
+    row: dict = {"triangles": n_tris, "resolution": resolution}
+    Allocation.reset_peak()
+    with BundleGeometry(device, commands, tris) as geometry, \
+            RayBundleTracer(device, geometry, resolution, benchmark_variants=True) as tracer:
+        dirs = bundle_directions(directions + 1, seed=1)
+        tracer.trace_all(dirs[0])  # plan and size the lists once
+        per_dir = []
+        for d in dirs[1:]:
+            tracer.trace_all(d)
+            per_dir.append(tracer.stats[-1])
+        frags = np.mean([s.fragments for s in per_dir])
+        row["fragments_per_pass"] = float(frags)
+        row["tiles"] = tracer.plan.count
+        row["direction_wall_ms"] = float(np.median([s.wall_ms for s in per_dir]))
+        row["direction_host_ms"] = float(np.median([s.host_ms for s in per_dir]))
+        passes = {}
+        for s in per_dir:
+            for k, v in s.gpu_ms.items():
+                passes.setdefault(k, []).append(v)
+        row["direction_gpu_ms"] = {k: float(np.median(v)) for k, v in passes.items()}
+        row["count_pass_share"] = float(np.mean([s.counted for s in per_dir]))
+        if tracer.plan.count == 1:
+            # variant rates over the (single) tile of the last direction
+            seconds = {}
+            for variant in ("append", "empty", "counter_only"):
+                cmd, _ = tracer.variant_command(variant)
+                seconds[variant], reps = batch_seconds(cmd, batch_ms)
+                appended = int(tracer.counters_host.view(np.uint32, 1)[0])
+                if variant in ("append", "counter_only"):
+                    assert appended == tracer.stats[-1].fragments, (variant, appended)
+            tracer.trace_all(dirs[-1])  # rebuild the lists the walk needs
+            cmd, _ = tracer.variant_command("walk")
+            seconds["walk"], _ = batch_seconds(cmd, batch_ms)
+            last = tracer.stats[-1].fragments
+            row["ms"] = {k: v * 1e3 for k, v in seconds.items()}
+            row["append_frag_per_s"] = last / seconds["append"]
+            row["empty_frag_per_s"] = last / seconds["empty"]
+            row["counter_only_frag_per_s"] = last / seconds["counter_only"]
+            row["walk_nodes_per_s"] = last / seconds["walk"]
+        row["peak_gpu_bytes"] = int(Allocation.peak_bytes)
+        row["node_capacity"] = int(tracer.capacity)
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--triangles", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    ap.add_argument("--resolutions", type=int, nargs="+", default=[512, 1024, 2048])
+    ap.add_argument("--directions", type=int, default=5)
+    ap.add_argument("--batch-ms", type=float, default=200.0)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("-o", "--output", default=None)
+    args = ap.parse_args(argv)
+    os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
+    rng = np.random.default_rng(0)
+    rows = []
+    with Device(args.device, validation=False) as device:
+        commands = CommandPool(device, "bench/commands")
+        info = {"device": device.record.name, "driver": device.record.driver,
+                "api": ".".join(map(str, device.record.api_version)), "date": time.strftime("%Y-%m-%d"),
+                "host": platform.node(), "python": platform.python_version(), "command": " ".join(sys.argv)}
+        print(json.dumps(info), file=sys.stderr)
+        for n in args.triangles:
+            for r in args.resolutions:
+                row = measure(device, commands, n, r, args.directions, args.batch_ms, rng)
+                rows.append(row)
+                print(json.dumps(row), file=sys.stderr, flush=True)
+        commands.destroy()
+    if args.output:
+        tmp = Path(args.output).with_suffix(".tmp")
+        tmp.write_text(json.dumps({"info": info, "rows": rows}, indent=1))
+        os.replace(tmp, args.output)
+    print_table(info, rows)
+    return 0
+
+
+def print_table(info, rows) -> None:
+    print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}")
+    print("| triangles | R | frags/pass | tiles | append frag/s | empty frag/s | counter-only frag/s | walk nodes/s "
+          "| GPU ms/dir (count+clear+raster+walk) | host ms/dir |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        g = lambda k: f"{r[k] / 1e6:.1f}M" if k in r else "-"  # noqa: E731
+        gpu = sum(r["direction_gpu_ms"].values())
+        print(f"| {r['triangles']:,} | {r['resolution']} | {r['fragments_per_pass'] / 1e6:.2f}M | {r['tiles']} | "
+              f"{g('append_frag_per_s')} | {g('empty_frag_per_s')} | {g('counter_only_frag_per_s')} | "
+              f"{g('walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} |")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,435 @@
+"""The ``rbvk`` command: ``rbvk info`` and ``rbvk bundle`` (the ray-bundle demo).
+
+Installed as ``rbvk.cli.main`` (setuptools maps the top-level ``cli/`` folder there);
+it imports ``rbvk`` and ``rbvk.usd_io``, never the other way round. Vulkan is imported
+lazily so that ``--help`` and the version lines of ``info`` work without a loader.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import importlib.util
+import json
+import logging
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from contextlib import ExitStack
+from pathlib import Path
+
+import click
+
+import rbvk
+from rbvk.vk.errors import RbvkError, VulkanUnavailable
+
+log = logging.getLogger("rbvk")
+
+#: Limits printed per device by `rbvk info` (a subset of rbvk.vk.instance.LIMITS + maint3).
+INFO_LIMITS = ("maxStorageBufferRange", "maxFramebufferWidth", "maxMemoryAllocationSize", "timestampPeriod")
+#: At most this many scene warnings are logged one by one.
+MAX_WARNINGS = 20
+
+
+class RbvkGroup(click.Group):
+    """Turns every RbvkError into `error: ...` on stderr and exit status 1, no traceback."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except RbvkError as exc:
+            click.echo(f"error: {exc}", err=True)
+            ctx.exit(1)
+
+
+def _vk_modules():
+    """Import the Vulkan-dependent parts; a missing loader becomes VulkanUnavailable."""
+    try:
+        from rbvk.vk import instance as vk_instance
+        from rbvk.vk import selection
+    except OSError as exc:  # cffi could not dlopen libvulkan.so.1
+        raise VulkanUnavailable(f"cannot load the Vulkan loader (install libvulkan1): {exc}") from None
+    return vk_instance, selection
+
+
+@click.group(cls=RbvkGroup, context_settings={"help_option_names": ["-h", "--help"]},
+             epilog="Environment: RBVK_DEVICE picks the device (like --device); RBVK_VALIDATION=1 turns on "
+                    "the Khronos validation layer.")
+@click.version_option(rbvk.__version__, prog_name="rbvk")
+@click.option("-v", "--verbose", is_flag=True, help="Debug logging on stderr.")
+@click.pass_context
+def main(ctx: click.Context, verbose: bool) -> None:
+    """Ray-bundle global illumination for USD scenes, on Vulkan.
+
+    \b
+    Examples:
+      rbvk info                       # versions, shaders, devices and the choice
+      rbvk info --device 1            # why device 1 would (not) be used
+      rbvk bundle examples/cornell_box.usda --directions 16
+      rbvk -v bundle scene.usd -n 64 -r 512 -o stats.json
+    """
+    logger = logging.getLogger("rbvk")
+    handler = logging.StreamHandler(sys.stderr)  # the stream of this invocation
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    old_level, old_propagate = logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.DEBUG if verbose else logging.INFO)
+    logger.propagate = False
+
+    def restore() -> None:
+        logger.removeHandler(handler)
+        logger.setLevel(old_level)
+        logger.propagate = old_propagate
+
+    ctx.call_on_close(restore)
+
+
+# ----------------------------------------------------------------------------- info
+def _dist_version(name: str) -> str:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def _glslang_line() -> str:
+    exe = shutil.which("glslangValidator")
+    if exe is None:
+        return "not on PATH (only needed to build shaders: Debian package glslang-tools)"
+    try:
+        out = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=20).stdout
+        first = out.strip().splitlines()[0].strip() if out.strip() else "unknown version"
+    except (OSError, subprocess.SubprocessError) as exc:
+        first = f"cannot run: {exc}"
+    return f"{first} ({exe})"
+
+
+def _shader_lines() -> list[str]:
+    """Whether the SPIR-V is there, and whether it matches the manifest (and the sources)."""
+    from rbvk import shaders
+
+    spv_dir = Path(shaders.SPV_DIR)
+    manifest_path = spv_dir / "manifest.json"
+    files = sorted(spv_dir.rglob("*.spv")) if spv_dir.is_dir() else []
+    lines = [f"{spv_dir}"]
+    if not manifest_path.is_file():
+        lines.append(f"missing: no manifest.json, {len(files)} .spv files (run `python build_shaders.py`, "
+                     "then reinstall)")
+        return lines
+    try:
+        entries = json.loads(manifest_path.read_text()).get("shaders", {})
+    except (OSError, ValueError, AttributeError) as exc:
+        return lines + [f"manifest.json unreadable: {exc}"]
+    bad = []
+    for key, entry in sorted(entries.items()):
+        path = spv_dir / key
+        if not path.is_file():
+            bad.append(f"{key}: missing")
+        elif hashlib.sha256(path.read_bytes()).hexdigest() != entry.get("spv_sha256"):
+            bad.append(f"{key}: differs from the manifest")
+    status = "present" if not bad else "INCOMPLETE"
+    lines.append(f"{status}: {len(files)} .spv files, manifest lists {len(entries)}"
+                 + ("" if bad else ", all match it"))
+    lines += [f"  {b}" for b in bad]
+    # In a source checkout, build_shaders.check also compares against glsl/ sources.
+    root = spv_dir.parent.parent
+    script = root / "build_shaders.py"
+    if script.is_file() and (root / "glsl").is_dir():
+        spec = importlib.util.spec_from_file_location("_rbvk_build_shaders", script)
+        module = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(module)
+            reasons = module.check(root)
+        except Exception as exc:  # a broken checkout must not break `info`
+            lines.append(f"source checkout: cannot run build_shaders.check: {exc}")
+        else:
+            lines.append("source checkout: up to date with glsl/" if not reasons
+                         else "source checkout: STALE (run `python build_shaders.py`)")
+            lines += [f"  {r}" for r in reasons]
+    return lines
+
+
+def _fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return str(n)
+
+
+def _device_lines(rec, features) -> list[str]:
+    api = ".".join(map(str, rec.api_version))
+    lines = [f"[{rec.index}] {rec.name}", f"    type {rec.device_type}, Vulkan {api}, driver {rec.driver or 'unknown'}, "
+             f"vendor {rec.vendor_id:#06x}, queue family {rec.queue_family}"]
+    lines.append("    features: " + ", ".join(f"{f} {'yes' if f in rec.features else 'no'}" for f in features))
+    lim = []
+    for name in INFO_LIMITS:
+        value = rec.limits.get(name)
+        if isinstance(value, int) and name.endswith(("Range", "Size")):
+            lim.append(f"{name} {value} ({_fmt_bytes(value)})")
+        else:
+            lim.append(f"{name} {value}")
+    lines.append("    limits: " + ", ".join(lim))
+    heap = rec.limits.get("deviceLocalHeapBytes")
+    if heap:
+        lines.append(f"    device-local heap {_fmt_bytes(heap)}")
+    return lines
+
+
+@main.command()
+@click.option("--device", "wanted", metavar="D", default=None,
+              help="Device index or part of its name/driver (default: $RBVK_DEVICE, else lavapipe).")
+def info(wanted: str | None) -> None:
+    """Versions, shader status, every Vulkan device and which one rbvk picks.
+
+    \b
+    Examples:
+      rbvk info
+      rbvk info --device llvmpipe
+      RBVK_DEVICE=0 rbvk info
+    """
+    echo = click.echo
+    echo(f"rbvk {rbvk.__version__}")
+    echo(f"python {platform.python_version()} ({sys.executable})")
+    echo(f"numpy {_dist_version('numpy')}")
+    echo(f"vulkan (python package) {_dist_version('vulkan')}")
+    echo(f"usd-core {_dist_version('usd-core')}")
+    echo(f"glslang: {_glslang_line()}")
+    shader_lines = _shader_lines()
+    echo(f"shaders: {shader_lines[0]}")
+    for line in shader_lines[1:]:
+        echo(f"  {line}")
+
+    vk_instance, selection = _vk_modules()
+    from rbvk.vk import debug
+
+    wanted = wanted if wanted is not None else (os.environ.get("RBVK_DEVICE") or None)
+    instance = vk_instance.Instance(validation=False)
+    try:
+        echo("vulkan loader {}.{}.{}".format(*instance.loader_version))
+        layer = instance.available_layers.get(debug.VALIDATION_LAYER)
+        requested = "requested" if vk_instance.validation_requested() else "not requested"
+        if layer is None:
+            echo(f"validation layer {debug.VALIDATION_LAYER}: missing (Debian package vulkan-validationlayers; "
+                 f"RBVK_VALIDATION {requested})")
+        else:
+            echo("validation layer {}: present ({}.{}.{}; RBVK_VALIDATION {})".format(
+                debug.VALIDATION_LAYER, *layer, requested))
+        records = instance.device_records()
+    finally:
+        instance.destroy()
+
+    req = selection.Requirements()
+    echo(f"devices ({len(records)}):")
+    for rec in records:
+        for line in _device_lines(rec, vk_instance.FEATURES):
+            echo(f"  {line}")
+    need = ", ".join(sorted(req.features)) + ", " + ", ".join(f"{k} >= {v}" for k, v in req.min_limits.items())
+    echo(f"requirements: Vulkan {req.api_version[0]}.{req.api_version[1]}, graphics+compute queue, {need}")
+    if wanted is not None:
+        echo(f"requested: {wanted!r}")
+    chosen = selection.select_device(records, req, wanted)  # raises, listing every rejection
+    echo(f"chosen: [{chosen.chosen.index}] {chosen.chosen.name}: {chosen.why}")
+    if chosen.rejections:
+        echo("not chosen:")
+        for label, reasons in chosen.rejections.items():
+            echo(f"  {label}: {'; '.join(reasons)}")
+
+
+# ----------------------------------------------------------------------------- bundle
+def _write_json_atomic(path: Path, data: dict) -> None:
+    path = Path(path)
+    directory = path.parent if str(path.parent) else Path(".")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise RbvkError(f"cannot write {path}: {exc}") from None
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2)
+            f.write("\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise RbvkError(f"cannot write {path}: {exc}") from None
+        raise
+
+
+def _summary_lines(s: dict) -> list[str]:
+    gpu_total = sum(s["gpu_ms"].values())
+    lines = [
+        f"stage: {s['stage']} ({s['triangles']} triangles, {s['meshes']} meshes)",
+        f"device: {s['device']}",
+        f"directions: {s['directions']} (seed {s['seed']}), resolution {s['resolution']}x{s['resolution']}",
+        f"total fragments: {s['total_fragments']}",
+        f"covered pixels: {s['covered_pixels']} "
+        f"({s['covered_pixels'] / max(s['directions'] * s['resolution'] ** 2, 1):.1%} of all pixels)",
+        f"mean fragments per covered pixel: {s['mean_fragments_per_covered_pixel']:.3f}",
+        f"max list length: {s['max_list_length']}",
+        "GPU ms per pass (sum over directions): "
+        + ", ".join(f"{k} {v:.3f}" for k, v in s["gpu_ms"].items()) + f"; total {gpu_total:.3f}",
+        f"GPU ms per direction: {gpu_total / max(s['directions'], 1):.3f}",
+        f"host ms per direction: {s['host_ms_per_direction']:.3f} "
+        f"(wall {s['wall_ms_per_direction']:.3f}; coverage read-back {s['readback_ms_per_direction']:.3f} excluded)",
+        f"tiles: {s['tiles_per_direction_max']} per direction at most, {s['tiles_total']} in all, "
+        f"{s['count_passes']} counting passes",
+        f"node buffer: {s['node_capacity']} nodes, {s['node_buffer_bytes']} bytes "
+        f"({_fmt_bytes(s['node_buffer_bytes'])}); neighbours {s['neighbour_buffer_bytes']} bytes",
+        f"peak GPU memory: {s['peak_gpu_memory_bytes']} bytes ({_fmt_bytes(s['peak_gpu_memory_bytes'])})",
+    ]
+    return lines
+
+
+@main.command()
+@click.argument("stage", type=click.Path(dir_okay=True, path_type=Path))
+@click.option("-n", "--directions", default=64, show_default=True, type=click.IntRange(min=1),
+              help="Number of bundle directions.")
+@click.option("-r", "--resolution", default=256, show_default=True, type=click.IntRange(min=1),
+              help="Bundle image edge in pixels (R x R rays per direction).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the direction set's random rotation.")
+@click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
+@click.option("--device", "wanted", metavar="D", default=None,
+              help="Device index or part of its name/driver (default: $RBVK_DEVICE, else lavapipe).")
+@click.option("--max-nodes", default=None, type=click.IntRange(min=1),
+              help="Cap on the nodes of one tile (forces tiling when lower than a direction needs).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the summary (and per-direction numbers) as JSON, atomically.")
+def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: float | None, wanted: str | None,
+           max_nodes: int | None, output: Path | None) -> None:
+    """Trace ray-bundles through STAGE and report fragment and timing statistics.
+
+    Builds per-pixel fragment lists of the whole scene along each of N stratified
+    directions; the summary goes to stdout, progress (on a terminal) and logs to stderr.
+
+    \b
+    Examples:
+      rbvk bundle examples/cornell_box.usda --directions 16
+      rbvk bundle scene.usd -n 256 -r 1024 --device 1 -o bundle.json
+      rbvk bundle scene.usd --max-nodes 100000     # force tiling
+    """
+    from rbvk.bundle.directions import bundle_directions
+    from rbvk.usd_io import load_triangles
+
+    start = time.perf_counter()
+    scene = load_triangles(stage, frame)
+    for w in scene.warnings[:MAX_WARNINGS]:
+        log.warning("%s", w)
+    if len(scene.warnings) > MAX_WARNINGS:
+        log.warning("... and %d more scene warnings", len(scene.warnings) - MAX_WARNINGS)
+    if not len(scene):
+        raise RbvkError(f"{stage}: no visible mesh triangles to trace")
+    log.info("loaded %d triangles from %d meshes in %.0f ms", len(scene), len(scene.prim_paths),
+             (time.perf_counter() - start) * 1e3)
+    dirs = bundle_directions(directions, seed)
+
+    _vk_modules()
+    import numpy as np
+
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import NODE_NONE, RayBundleTracer
+    from rbvk.layouts import BUNDLE_NODE, NODE_NEIGHBOURS
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+    from rbvk.vk.memory import Allocation
+
+    stderr = click.get_text_stream("stderr")
+    progress = stderr.isatty()
+    per_direction = []
+    with ExitStack() as stack:
+        device = Device(wanted, features=("tessellationShader",))
+        stack.callback(device.destroy)
+        Allocation.reset_peak()
+        pool = CommandPool(device, "cli/commands")
+        stack.callback(pool.destroy)
+        geometry = BundleGeometry(device, pool, scene.triangles)
+        stack.callback(geometry.destroy)
+        tracer = RayBundleTracer(device, geometry, resolution, max_nodes=max_nodes)
+        stack.callback(tracer.destroy)
+
+        t0 = time.perf_counter()
+        fragments_so_far = 0
+        for k, direction in enumerate(dirs, 1):
+            covered = max_list = 0
+            readback_ms = 0.0
+            for tile in tracer.trace(direction):
+                r0 = time.perf_counter()
+                heads = tracer.heads.read(tracer.commands)[: tile.tile.height, : tile.tile.width]
+                covered += int(np.count_nonzero(heads != NODE_NONE))
+                readback_ms += (time.perf_counter() - r0) * 1e3
+                max_list = max(max_list, tile.max_list)
+            st = tracer.stats[-1]
+            fragments_so_far += st.fragments
+            per_direction.append({
+                "direction": [float(x) for x in direction],
+                "fragments": int(st.fragments),
+                "covered_pixels": covered,
+                "max_list_length": int(max_list),
+                "tiles": int(st.tiles),
+                "counted": bool(st.counted),
+                "gpu_ms": {key: float(v) for key, v in st.gpu_ms.items()},
+                "wall_ms": float(st.wall_ms),
+                "readback_ms": readback_ms,
+                "host_ms": max(float(st.host_ms) - readback_ms, 0.0),
+            })
+            elapsed = time.perf_counter() - t0
+            if progress:
+                stderr.write(f"\rdirections {k}/{len(dirs)}, elapsed {elapsed:.1f} s, {fragments_so_far} fragments, "
+                             f"{elapsed * 1e3 / k:.2f} ms/dir")
+                stderr.flush()
+            log.debug("direction %d/%d: %d fragments, %d covered pixels, max list %d, %d tiles, gpu %s",
+                      k, len(dirs), st.fragments, covered, max_list, st.tiles,
+                      {key: round(float(v), 3) for key, v in st.gpu_ms.items()})
+        if progress:
+            stderr.write("\n")
+        capacity = int(tracer.capacity)
+        device_name = device.record.name
+        peak = int(Allocation.peak_bytes)
+
+    n = len(per_direction)
+    gpu_ms: dict[str, float] = {}
+    for d in per_direction:
+        for key, v in d["gpu_ms"].items():
+            gpu_ms[key] = gpu_ms.get(key, 0.0) + v
+    total_fragments = sum(d["fragments"] for d in per_direction)
+    covered_pixels = sum(d["covered_pixels"] for d in per_direction)
+    summary = {
+        "rbvk_version": rbvk.__version__,
+        "stage": str(stage),
+        "triangles": int(len(scene)),
+        "meshes": len(scene.prim_paths),
+        "device": device_name,
+        "directions": n,
+        "resolution": resolution,
+        "seed": seed,
+        "total_fragments": total_fragments,
+        "covered_pixels": covered_pixels,
+        "mean_fragments_per_covered_pixel": total_fragments / covered_pixels if covered_pixels else 0.0,
+        "max_list_length": max(d["max_list_length"] for d in per_direction),
+        "gpu_ms": gpu_ms,
+        "host_ms_per_direction": sum(d["host_ms"] for d in per_direction) / n,
+        "wall_ms_per_direction": sum(d["wall_ms"] for d in per_direction) / n,
+        "readback_ms_per_direction": sum(d["readback_ms"] for d in per_direction) / n,
+        "tiles_per_direction_max": max(d["tiles"] for d in per_direction),
+        "tiles_total": sum(d["tiles"] for d in per_direction),
+        "count_passes": sum(d["counted"] for d in per_direction),
+        "node_capacity": capacity,
+        "node_buffer_bytes": capacity * BUNDLE_NODE.size,
+        "neighbour_buffer_bytes": capacity * NODE_NEIGHBOURS.size,
+        "peak_gpu_memory_bytes": peak,
+        "scene_warnings": scene.warnings,
+        "per_direction": per_direction,
+    }
+    for line in _summary_lines(summary):
+        click.echo(line)
+    if output is not None:
+        _write_json_atomic(output, summary)
+        log.info("wrote %s", output)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -118,6 +118,12 @@ NODE_NEIGHBOURS = Struct(
     doc="The two neighbours of a node along its ray, found by the list walk.",
 )
 
+TRIANGLE_PLANE = Struct(
+    "TrianglePlane",
+    (Field("plane", "vec4", "unit normal (xyz) and offset w = dot(n, p) of the centre-relative triangle"),),
+    doc="Plane of one input triangle: the append pass intersects its pixel's ray with it exactly.",
+)
+
 BUNDLE_PARAMS = Struct(
     "BundleParams",
     (
@@ -172,6 +178,7 @@ LAYOUT_PROBE = Struct(
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
+    TRIANGLE_PLANE,
     BUNDLE_PARAMS,
     TILE_PUSH,
     BUNDLE_COUNTERS,
@@ -225,6 +232,7 @@ BUNDLE_BINDINGS = BindingTable(
         Binding("s_block_counts", 4, "storage_buffer", "BlockCountBuffer"),
         Binding("s_neighbours", 5, "storage_buffer", "NeighbourBuffer", NODE_NEIGHBOURS),
         Binding("u_height_map", 6, "combined_image_sampler"),
+        Binding("s_planes", 7, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
     ),
 )
 

@@ -30,6 +30,16 @@ class Displacement:
     phong_alpha: float = 0.0
 
 
+def triangle_planes(local: np.ndarray) -> np.ndarray:
+    """(T, 4) float32 unit normal and offset of each centre-relative triangle, computed
+    in float64 (a zero-area triangle gets a zero plane; it is never rasterized)."""
+    n = np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    w = np.einsum("ij,ij->i", n, local[:, 0])
+    return np.concatenate([n, w[:, None]], axis=1).astype(np.float32)
+
+
 class BundleGeometry:
     """Triangles (T,3,3) in world space, float64; triangle i gets id i."""
 
@@ -52,12 +62,15 @@ class BundleGeometry:
             radius += self._displacement_margin(tris, displacement)
         self.center, self.radius = center, float(radius)
         self.buffers: list[Buffer] = []
+        self.planes: Buffer | None = None
         self.height_image = self.sampler = None
         if not len(tris):
             return
         usage = buffer.VERTEX | buffer.TRANSFER_DST
-        local = (tris - center).astype(np.float32)
-        self.buffers.append(self._upload(device, commands, local, usage, name + "/positions"))
+        local64 = tris - center
+        self.buffers.append(self._upload(device, commands, local64.astype(np.float32), usage, name + "/positions"))
+        self.planes = self._upload(device, commands, triangle_planes(local64), buffer.STORAGE | buffer.TRANSFER_DST,
+                                   name + "/planes")
         if displacement is not None:
             self.buffers.append(self._upload(device, commands, displacement.normals.astype(np.float32), usage,
                                              name + "/normals"))
@@ -90,9 +103,9 @@ class BundleGeometry:
         return [3, 3, 2] if self.displacement is not None else [3]
 
     def destroy(self) -> None:
-        for b in self.buffers:
+        for b in self.buffers + ([self.planes] if self.planes is not None else []):
             b.destroy()
-        self.buffers = []
+        self.buffers, self.planes = [], None
         for r in (self.sampler, self.height_image):
             if r is not None:
                 r.destroy()

@@ -129,8 +129,13 @@ class RayBundleTracer:
         self.descriptors.write("s_counters", self.counters)
         self.descriptors.write("s_block_counts", self.block_counts)
         # Every binding must point at a live resource before any pass runs (lavapipe reads
-        # the whole set at bind time): the scene's height map, or a 1x1 stand-in.
+        # the whole set at bind time): the scene's height map and planes, or stand-ins.
         self._stand_ins = []
+        planes = geometry.planes
+        if planes is None:  # empty scene
+            planes = Buffer(device, 16, buf.STORAGE, "bundle/no_planes")
+            self._stand_ins.append(planes)
+        self.descriptors.write("s_planes", planes)
         if tessellated:
             self.descriptors.write("u_height_map", geometry.height_image, geometry.sampler)
         else:
@@ -139,7 +144,7 @@ class RayBundleTracer:
             flat = Image(device, 1, 1, vk.VK_FORMAT_R32_SFLOAT, SAMPLED | TRANSFER_DST, "bundle/no_height_map")
             flat.upload(self.commands, np.zeros((1, 1), np.float32))
             sampler = Sampler(device, "bundle/no_height_sampler")
-            self._stand_ins = [sampler, flat]
+            self._stand_ins += [sampler, flat]
             self.descriptors.write("u_height_map", flat, sampler)
 
         self.count_edge = min(self.resolution, self.max_edge)

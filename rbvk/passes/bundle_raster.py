@@ -5,7 +5,7 @@ fragment stage:
 
 | variant        | fragment stage               | used for                               |
 |----------------|------------------------------|----------------------------------------|
-| `append`       | linked-list append           | building the bundle                     |
+| `append`       | linked-list append           | building the bundle (exact ray-plane depth; interpolated when tessellated) |
 | `count`        | per-block atomic counters    | sizing the node buffer, planning tiles |
 | `counter_only` | one global atomic            | benchmark: the counter's cost           |
 | `empty`        | nothing                      | benchmark: the raster's cost            |
@@ -40,8 +40,11 @@ class BundleRasterPass:
         front = (["passes/bundle_tess.vert", "passes/bundle.tesc", "passes/bundle.tese"]
                  if tessellated else ["passes/bundle.vert"])
         streams = [3, 3, 2] if tessellated else [3]
+        sources = dict(FRAGMENT_SOURCES)
+        if tessellated:  # generated triangles have no stored plane: interpolated depth
+            sources["append"] = "passes/bundle_append_tess.frag"
         self.pipelines = {
-            v: GraphicsPipeline(device, layout, render_pass, front + [FRAGMENT_SOURCES[v]], streams,
+            v: GraphicsPipeline(device, layout, render_pass, front + [sources[v]], streams,
                                 name=f"bundle/raster_{v}", patch_vertices=3 if tessellated else 0)
             for v in variants
         }

@@ -14,6 +14,7 @@
 #define BUNDLE_BINDING_BLOCK_COUNTS 4
 #define BUNDLE_BINDING_NEIGHBOURS 5
 #define BUNDLE_BINDING_HEIGHT_MAP 6
+#define BUNDLE_BINDING_PLANES 7
 #define PROBE_BINDING_PROBE 0
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
@@ -29,6 +30,11 @@ struct BundleNode {
 struct NodeNeighbours {
     uint front;  // offset 0: nearest node towards the ray origin (smaller depth), or NODE_NONE
     uint behind;  // offset 4: nearest node further along d, or NODE_NONE
+};
+
+// Plane of one input triangle: the append pass intersects its pixel's ray with it exactly.
+struct TrianglePlane {
+    vec4 plane;  // offset 0: unit normal (xyz) and offset w = dot(n, p) of the centre-relative triangle
 };
 
 // Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.

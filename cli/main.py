@@ -140,12 +140,16 @@ def _shader_lines() -> list[str]:
     if script.is_file() and (root / "glsl").is_dir():
         spec = importlib.util.spec_from_file_location("_rbvk_build_shaders", script)
         module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # its dataclasses look the module up
         try:
             spec.loader.exec_module(module)
             reasons = module.check(root)
         except Exception as exc:  # a broken checkout must not break `info`
             lines.append(f"source checkout: cannot run build_shaders.check: {exc}")
-        else:
+            reasons = None
+        finally:
+            sys.modules.pop(spec.name, None)
+        if reasons is not None:
             lines.append("source checkout: up to date with glsl/" if not reasons
                          else "source checkout: STALE (run `python build_shaders.py`)")
             lines += [f"  {r}" for r in reasons]
@@ -337,7 +341,7 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
     from rbvk.vk.device import Device
     from rbvk.vk.memory import Allocation
 
-    stderr = click.get_text_stream("stderr")
+    stderr = sys.stderr
     progress = stderr.isatty()
     per_direction = []
     with ExitStack() as stack:
@@ -379,7 +383,7 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
             elapsed = time.perf_counter() - t0
             if progress:
                 stderr.write(f"\rdirections {k}/{len(dirs)}, elapsed {elapsed:.1f} s, {fragments_so_far} fragments, "
-                             f"{elapsed * 1e3 / k:.2f} ms/dir")
+                             f"{elapsed * 1e3 / k:.2f} ms/dir\x1b[K")
                 stderr.flush()
             log.debug("direction %d/%d: %d fragments, %d covered pixels, max list %d, %d tiles, gpu %s",
                       k, len(dirs), st.fragments, covered, max_list, st.tiles,

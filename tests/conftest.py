@@ -14,6 +14,28 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # tests.reference.* and the rbvk sources in a plain checkout
+
+
+def _map_source_packages() -> None:
+    """Mirror pyproject.toml's package-dir in a checkout: cli/ is rbvk.cli, usd_io/ is
+    rbvk.usd_io (the installed package has them in place; the checkout's rbvk/ does not)."""
+    import importlib.util
+
+    import rbvk
+
+    for sub in ("usd_io", "cli"):
+        name = f"rbvk.{sub}"
+        if name in sys.modules or importlib.util.find_spec(name) is not None:
+            continue
+        spec = importlib.util.spec_from_file_location(
+            name, ROOT / sub / "__init__.py", submodule_search_locations=[str(ROOT / sub)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        setattr(rbvk, sub, module)
+        spec.loader.exec_module(module)
+
+
+_map_source_packages()
 os.environ.setdefault("RBVK_VALIDATION", "1")
 
 

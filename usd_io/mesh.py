@@ -119,8 +119,9 @@ def _open(path):
 def _tf_message(exc: Exception) -> str:
     """The quoted messages of a Tf.ErrorException, without C++ file and line noise."""
     text = str(exc)
-    found = re.findall(r"'((?:[^']|'(?!\s*$))*)'\s*$", text, flags=re.M)
-    return "; ".join(m.strip() for m in found) if found else " ".join(text.split())
+    # Each error reads: Error in 'function' at line N in file F : 'message'
+    found = re.findall(r" in file .*? : '(.*?)'\s*(?=Error in '|\Z)", text, flags=re.S)
+    return "; ".join(" ".join(m.split()) for m in found) if found else " ".join(text.split())
 
 
 # --------------------------------------------------------------------------- loading
@@ -151,7 +152,10 @@ class _Loader:
         self.warnings.append(f"{self.file}: {prim.GetPath()}: {what}")
 
     def run(self) -> SceneTriangles:
-        self._walk(self.stage.GetPseudoRoot(), np.eye(4), [(np.eye(4), -1)])
+        self._walk(self.stage.GetPseudoRoot(), np.eye(4), (np.eye(4)[None], np.full(1, -1, np.int64)))
+        # A prototype shared by several instancers is visited once per instancer.
+        self.errors = list(dict.fromkeys(self.errors))
+        self.warnings = list(dict.fromkeys(self.warnings))
         if self.errors:
             n = len(self.errors)
             raise SceneError(f"{self.file}: {n} problem{'s' if n != 1 else ''} in the scene:", self.errors)
@@ -167,9 +171,9 @@ class _Loader:
                               self.warnings, tri_inst, self.file)
 
     # ------------------------------------------------------------------ traversal
-    def _walk(self, root, base_inv: np.ndarray, placements: list[tuple[np.ndarray, int]]) -> None:
-        """Collect meshes at and under ``root``. A prim X is placed at
-        ``l2w(X) @ base_inv @ S`` for every ``(S, instance)`` in ``placements``."""
+    def _walk(self, root, base_inv: np.ndarray, placements: tuple[np.ndarray, np.ndarray]) -> None:
+        """Collect meshes at and under ``root``. ``placements`` = (S (P,4,4), instance ids
+        (P,)): a prim X is placed at ``l2w(X) @ base_inv @ S[k]`` for every k."""
         from pxr import Usd, UsdGeom
 
         it = iter(Usd.PrimRange(root, Usd.TraverseInstanceProxies()))
@@ -193,11 +197,11 @@ class _Loader:
             rel = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(self.time)) @ base_inv
             if is_instancer:
                 it.PruneChildren()  # its subtree is drawn only through the instances
-                self._instancer(prim, [(rel @ s, inst) for s, inst in placements])
+                self._instancer(prim, (rel @ placements[0], placements[1]))
             else:
-                self._mesh(prim, [(rel @ s, inst) for s, inst in placements])
+                self._mesh(prim, (rel @ placements[0], placements[1]))
 
-    def _instancer(self, prim, placements: list[tuple[np.ndarray, int]]) -> None:
+    def _instancer(self, prim, placements: tuple[np.ndarray, np.ndarray]) -> None:
         from pxr import UsdGeom
 
         pi = UsdGeom.PointInstancer(prim)
@@ -221,7 +225,7 @@ class _Loader:
             self.error(prim, "positions", "instance transforms cannot be computed (positions, orientations or "
                        f"scales do not match the {len(proto_indices)} protoIndices)")
             return
-        inst = np.array([_mat(m) for m in xforms]).reshape(-1, 4, 4)
+        inst = np.asarray(xforms, dtype=np.float64).reshape(-1, 4, 4)  # Vt.Matrix4dArray: a buffer
         if not np.all(np.isfinite(inst)):
             bad_inst = np.flatnonzero(~np.isfinite(inst).all(axis=(1, 2)))
             self.error(prim, "positions", f"{len(bad_inst)} instances have non-finite transforms "
@@ -244,11 +248,12 @@ class _Loader:
             proto_inv = np.linalg.inv(_mat(UsdGeom.Imageable(proto).ComputeLocalToWorldTransform(t)))
             # Instance i maps the prototype root's space (its xform included) into the
             # instancer's space; the instancer's placements take it on to world.
-            sub = [(inst[i] @ s, int(i)) for s, _ in placements for i in chosen]
-            self._walk(proto, proto_inv, sub)
+            mats = (inst[chosen][None, :] @ placements[0][:, None]).reshape(-1, 4, 4)
+            ids = np.tile(chosen.astype(np.int64), len(placements[0]))
+            self._walk(proto, proto_inv, (mats, ids))
 
     # ------------------------------------------------------------------ meshes
-    def _mesh(self, prim, placements: list[tuple[np.ndarray, int]]) -> None:
+    def _mesh(self, prim, placements: tuple[np.ndarray, np.ndarray]) -> None:
         local = self._mesh_local(prim)
         if local is None:
             return
@@ -260,15 +265,19 @@ class _Loader:
         if index is None:
             index = self._path_index[path] = len(self.paths)
             self.paths.append(path)
-        for m, inst in placements:
-            if not np.all(np.isfinite(m)):
-                self.error(prim, "xformOp", "the local-to-world transform is not finite")
-                return
-            world = tris @ m[:3, :3] + m[3, :3]
-            # Mirroring placements reverse the winding just like leftHanded does.
-            if left_handed != (np.linalg.det(m[:3, :3]) < 0):
-                world = world[:, [0, 2, 1]]
-            self.chunks.append((world, index, faces, np.full(len(world), inst, np.int64)))
+        mats, ids = placements
+        finite = np.isfinite(mats).all(axis=(1, 2))
+        if not finite.all():
+            self.error(prim, "xformOp", f"the local-to-world transform is not finite ({int((~finite).sum())} of "
+                       f"{len(mats)} placements)")
+            return
+        # (P, n, 3, 3): every placement of every triangle, in one product.
+        world = np.matmul(tris[None], mats[:, None, :3, :3]) + mats[:, None, None, 3, :3]
+        # Mirroring placements reverse the winding just like leftHanded does.
+        flip = (np.linalg.det(mats[:, :3, :3]) < 0) != left_handed
+        world[flip] = world[flip][:, :, [0, 2, 1]]
+        n = len(tris)
+        self.chunks.append((world.reshape(-1, 3, 3), index, np.tile(faces, len(mats)), np.repeat(ids, n)))
 
     def _mesh_local(self, prim):
         """(triangles (n,3,3) in the mesh's own space, face of each, leftHanded) or None."""

@@ -1,7 +1,6 @@
 """usd_io.load_triangles: triangulation, winding, placement, units, filtering, validation."""
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -11,29 +10,9 @@ import pytest
 pytest.importorskip("pxr")
 
 
-def _checkout_alias(*subpackages: str) -> None:
-    """In a source checkout `rbvk` is ./rbvk while rbvk.cli / rbvk.usd_io live in ./cli and
-    ./usd_io (setuptools package-dir maps them on install). Map them the same way here
-    unless they are already importable (installed package, or tests/conftest.py did it)."""
-    import rbvk
 
-    root = Path(__file__).resolve().parents[2]
-    for sub in subpackages:
-        name = f"rbvk.{sub}"
-        if name in sys.modules or importlib.util.find_spec(name) is not None:
-            continue
-        spec = importlib.util.spec_from_file_location(name, root / sub / "__init__.py",
-                                                      submodule_search_locations=[str(root / sub)])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        setattr(rbvk, sub, module)
-        spec.loader.exec_module(module)
-
-
-_checkout_alias("usd_io")
-
-from rbvk.usd_io import SceneError, load_triangles  # noqa: E402
-from rbvk.vk.errors import RbvkError  # noqa: E402
+from rbvk.usd_io import SceneError, load_triangles
+from rbvk.vk.errors import RbvkError
 
 HEADER = '#usda 1.0\n(\n    metersPerUnit = {mpu}\n    upAxis = "Y"\n)\n'
 
@@ -307,3 +286,34 @@ def test_loader_never_modifies_the_stage(tmp_path):
     assert stage.GetRootLayer().ExportToString() == text_before
     load_triangles(path)
     assert path.read_bytes() == before
+
+
+def test_nested_point_instancers_and_mirrored_instances(tmp_path):
+    tri = mesh("Tri", [(0, 0, 0), (1, 0, 0), (0, 1, 0)], [3], [0, 1, 2], indent="                ")
+    body = f'''def PointInstancer "Outer"
+{{
+    point3f[] positions = [(0, 0, 0), (100, 0, 0)]
+    int[] protoIndices = [0, 0]
+    rel prototypes = [</Outer/Protos/Inner>]
+    def Scope "Protos"
+    {{
+        def PointInstancer "Inner"
+        {{
+            point3f[] positions = [(0, 0, 0), (0, 10, 0)]
+            float3[] scales = [(1, 1, 1), (-1, 1, 1)]
+            int[] protoIndices = [0, 0]
+            rel prototypes = [</Outer/Protos/Inner/Protos/Tri>]
+            def Scope "Protos"
+            {{
+{tri}            }}
+        }}
+    }}
+}}
+'''
+    scene = load_triangles(write(tmp_path, body))
+    assert len(scene) == 4 and scene.prim_paths == ["/Outer/Protos/Inner/Protos/Tri"]
+    origins = sorted(tuple(t[0]) for t in scene.triangles)
+    assert origins == [(0, 0, 0), (0, 10, 0), (100, 0, 0), (100, 10, 0)]
+    np.testing.assert_allclose(normals(scene.triangles), [[0, 0, 1]] * 4, atol=1e-12)  # mirrored ones too
+    mirrored = scene.triangles[scene.triangles[:, :, 0].min(axis=1) < scene.triangles[:, 0, 0] - 0.5]
+    assert len(mirrored) == 2

@@ -8,7 +8,9 @@ about `--batch-ms` of GPU work (never single short passes: idle clocks lie):
 * `counter_only`: one global atomic per fragment (the counter's cost);
 * `walk`:         the list walk (sort, relink, neighbours), nodes/s;
 * `direction`:    a whole direction through `RayBundleTracer.trace()` (count pass when
-  needed, every tile, walk), with the host time per direction beside the GPU time.
+  needed, every tile, walk), with the host time per direction beside the GPU time;
+* `batch`:        `trace_batch()` of `--batch` directions (exact count of each, then every
+  build and walk in one reused command buffer): wall and GPU time per direction.
 
 The scene follows shared/docs/measured-limits.md: N random triangles in a cube sized so
 that a pass makes about 2 R^2 fragments (about 5 per covered pixel). Each result is
@@ -63,7 +65,8 @@ def batch_seconds(cmd, target_ms: float) -> tuple[float, int]:
     return float(np.median(samples)), reps
 
 
-def measure(device, commands, n_tris: int, resolution: int, directions: int, batch_ms: float, rng) -> dict:
+def measure(device, commands, n_tris: int, resolution: int, directions: int, batch_ms: float, batch: int,
+            rng) -> dict:
     tris = random_triangles(n_tris, resolution, rng)
     row: dict = {"triangles": n_tris, "resolution": resolution}
     Allocation.reset_peak()
@@ -104,6 +107,12 @@ def measure(device, commands, n_tris: int, resolution: int, directions: int, bat
             row["empty_frag_per_s"] = last / seconds["empty"]
             row["counter_only_frag_per_s"] = last / seconds["counter_only"]
             row["walk_nodes_per_s"] = last / seconds["walk"]
+        if tracer.plan.count == 1 and batch:
+            tracer.trace_batch(bundle_directions(batch, seed=2))  # record once
+            stats = tracer.trace_batch(bundle_directions(batch, seed=3))
+            row["batch_directions"] = batch
+            row["batch_wall_ms_per_dir"] = float(np.mean([s.wall_ms for s in stats]))
+            row["batch_gpu_ms_per_dir"] = float(np.mean([sum(s.gpu_ms.values()) for s in stats]))
         row["peak_gpu_bytes"] = int(Allocation.peak_bytes)
         row["node_capacity"] = int(tracer.capacity)
     return row
@@ -115,6 +124,7 @@ def main(argv=None) -> int:
     ap.add_argument("--resolutions", type=int, nargs="+", default=[512, 1024, 2048])
     ap.add_argument("--directions", type=int, default=5)
     ap.add_argument("--batch-ms", type=float, default=200.0)
+    ap.add_argument("--batch", type=int, default=64, help="directions per trace_batch (0: skip)")
     ap.add_argument("--device", default=None)
     ap.add_argument("-o", "--output", default=None)
     args = ap.parse_args(argv)
@@ -129,7 +139,7 @@ def main(argv=None) -> int:
         print(json.dumps(info), file=sys.stderr)
         for n in args.triangles:
             for r in args.resolutions:
-                row = measure(device, commands, n, r, args.directions, args.batch_ms, rng)
+                row = measure(device, commands, n, r, args.directions, args.batch_ms, args.batch, rng)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
         commands.destroy()
@@ -144,14 +154,15 @@ def main(argv=None) -> int:
 def print_table(info, rows) -> None:
     print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}")
     print("| triangles | R | frags/pass | tiles | append frag/s | empty frag/s | counter-only frag/s | walk nodes/s "
-          "| GPU ms/dir (count+clear+raster+walk) | host ms/dir |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| trace(): GPU ms/dir | trace(): host ms/dir | trace_batch(): wall ms/dir | trace_batch(): GPU ms/dir |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         g = lambda k: f"{r[k] / 1e6:.1f}M" if k in r else "-"  # noqa: E731
         gpu = sum(r["direction_gpu_ms"].values())
         print(f"| {r['triangles']:,} | {r['resolution']} | {r['fragments_per_pass'] / 1e6:.2f}M | {r['tiles']} | "
               f"{g('append_frag_per_s')} | {g('empty_frag_per_s')} | {g('counter_only_frag_per_s')} | "
-              f"{g('walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} |")
+              f"{g('walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} | "
+              f"{r.get('batch_wall_ms_per_dir', float('nan')):.2f} | {r.get('batch_gpu_ms_per_dir', float('nan')):.2f} |")
 
 
 if __name__ == "__main__":

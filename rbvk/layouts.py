@@ -150,8 +150,9 @@ TILE_PUSH = Struct(
         Field("y0", "uint", "first pixel row of the tile"),
         Field("width", "uint", "tile width in pixels"),
         Field("height", "uint", "tile height in pixels"),
+        Field("slot", "uint", "direction slot: index into the parameter and counter arrays"),
     ),
-    doc="Push constants: which sub-rectangle of the image plane a pass covers.",
+    doc="Push constants: which sub-rectangle of the image plane, for which direction slot.",
 )
 
 BUNDLE_COUNTERS = Struct(
@@ -192,6 +193,8 @@ CONSTANTS: dict[str, int] = {
     "FACING_BIT": 0x80000000,
     "PRIM_MASK": 0x7FFFFFFF,
     "WALK_GROUP_SIZE": 8,
+    # Directions one batch submission traces (parameter and counter slots).
+    "BATCH_SLOTS": 64,
 }
 
 # --------------------------------------------------------------------------- bindings

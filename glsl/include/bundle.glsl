@@ -7,13 +7,17 @@
 
 #include "generated/layouts.glsl"
 
+// One parameter slot per direction of a batch; the push constants say which slot (and
+// which tile) a pass works on, so one recorded command buffer serves many directions.
 layout(std140, set = 0, binding = BUNDLE_BINDING_PARAMS) uniform BundleParamsBlock {
-    BundleParams p;
+    BundleParams p[BATCH_SLOTS];
 } u_params;
 
 layout(push_constant) uniform TilePushBlock {
     TilePush tile;
 } u_push;
+
+#define BUNDLE u_params.p[u_push.tile.slot]
 
 // Clip-space position of a centre-relative point on the whole image plane, and its depth.
 // Tiles differ only in the viewport (the plane shifted by the tile origin), so the same
@@ -21,10 +25,10 @@ layout(push_constant) uniform TilePushBlock {
 // z is a constant: the passes use no depth test and no depth attachment, so a fixed z
 // inside [0, 1] means no fragment is ever clipped by depth (displaced geometry included).
 vec4 bundle_clip_position(vec3 p, out float depth) {
-    float s = dot(p, u_params.p.axis_u.xyz);
-    float t = dot(p, u_params.p.axis_v.xyz);
-    depth = dot(p, u_params.p.axis_d.xyz);
-    return vec4(vec2(s, t) / u_params.p.radius, 0.5, 1.0);
+    float s = dot(p, BUNDLE.axis_u.xyz);
+    float t = dot(p, BUNDLE.axis_v.xyz);
+    depth = dot(p, BUNDLE.axis_d.xyz);
+    return vec4(vec2(s, t) / BUNDLE.radius, 0.5, 1.0);
 }
 
 #endif

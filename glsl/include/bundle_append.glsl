@@ -21,14 +21,14 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_PLANES) readonly buffer Triangl
 
 float fragment_depth() {
     vec4 plane = s_planes.planes[v_prim].plane;
-    float pixel_size = 2.0 * u_params.p.radius / float(u_params.p.resolution);
+    float pixel_size = 2.0 * BUNDLE.radius / float(BUNDLE.resolution);
     // gl_FragCoord.xy is the pixel centre (x + 0.5, y + 0.5) within the tile.
-    vec2 st = (gl_FragCoord.xy + vec2(u_push.tile.x0, u_push.tile.y0)) * pixel_size - u_params.p.radius;
-    float nd = dot(plane.xyz, u_params.p.axis_d.xyz);
-    float along = plane.w - st.x * dot(plane.xyz, u_params.p.axis_u.xyz) - st.y * dot(plane.xyz, u_params.p.axis_v.xyz);
+    vec2 st = (gl_FragCoord.xy + vec2(u_push.tile.x0, u_push.tile.y0)) * pixel_size - BUNDLE.radius;
+    float nd = dot(plane.xyz, BUNDLE.axis_d.xyz);
+    float along = plane.w - st.x * dot(plane.xyz, BUNDLE.axis_u.xyz) - st.y * dot(plane.xyz, BUNDLE.axis_v.xyz);
     // A rasterized triangle has a nonzero projection, so nd != 0; the clamp only guards
     // the bounding sphere against round-off on nearly edge-on triangles.
-    return clamp(along / nd, -u_params.p.radius, u_params.p.radius);
+    return clamp(along / nd, -BUNDLE.radius, BUNDLE.radius);
 }
 #else
 float fragment_depth() {
@@ -37,8 +37,8 @@ float fragment_depth() {
 #endif
 
 void append_fragment() {
-    uint index = atomicAdd(s_counters.c.appended, 1u);
-    if (index >= u_params.p.node_capacity) {
+    uint index = atomicAdd(s_counters.c[u_push.tile.slot].appended, 1u);
+    if (index >= BUNDLE.node_capacity) {
         return;
     }
     uint previous = imageAtomicExchange(s_heads, ivec2(gl_FragCoord.xy), index);

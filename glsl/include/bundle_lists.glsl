@@ -11,7 +11,7 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_NODES) buffer BundleNodeBuffer 
 } s_nodes;
 
 layout(std430, set = 0, binding = BUNDLE_BINDING_COUNTERS) buffer BundleCounterBuffer {
-    BundleCounters c;
+    BundleCounters c[BATCH_SLOTS];  // one per direction slot of a batch
 } s_counters;
 
 layout(std430, set = 0, binding = BUNDLE_BINDING_NEIGHBOURS) buffer NeighbourBuffer {

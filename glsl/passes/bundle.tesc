@@ -16,7 +16,7 @@ void main() {
     c_normal[gl_InvocationID] = v_normal[gl_InvocationID];
     c_uv[gl_InvocationID] = v_uv[gl_InvocationID];
     if (gl_InvocationID == 0) {
-        float level = u_params.p.tess_level;
+        float level = BUNDLE.tess_level;
         gl_TessLevelOuter[0] = level;
         gl_TessLevelOuter[1] = level;
         gl_TessLevelOuter[2] = level;

@@ -17,11 +17,11 @@ layout(set = 0, binding = BUNDLE_BINDING_HEIGHT_MAP) uniform sampler2D u_height_
 void main() {
     vec3 b = gl_TessCoord;
     vec3 p = phong_tessellate(c_position[0], c_position[1], c_position[2],
-                              c_normal[0], c_normal[1], c_normal[2], b, u_params.p.phong_alpha);
+                              c_normal[0], c_normal[1], c_normal[2], b, BUNDLE.phong_alpha);
     vec3 n = normalize(b.x * c_normal[0] + b.y * c_normal[1] + b.z * c_normal[2]);
     vec2 uv = b.x * c_uv[0] + b.y * c_uv[1] + b.z * c_uv[2];
-    if (u_params.p.displacement_scale != 0.0) {
-        p = displace(p, n, textureLod(u_height_map, uv, 0.0).r, u_params.p.displacement_scale);
+    if (BUNDLE.displacement_scale != 0.0) {
+        p = displace(p, n, textureLod(u_height_map, uv, 0.0).r, BUNDLE.displacement_scale);
     }
     gl_Position = bundle_clip_position(p, v_depth);
     v_prim = uint(gl_PrimitiveID);  // the patch: the input triangle's index

@@ -11,6 +11,6 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_BLOCK_COUNTS) buffer BlockCount
 
 void main() {
     uvec2 pixel = uvec2(gl_FragCoord.xy) + uvec2(u_push.tile.x0, u_push.tile.y0);
-    uvec2 block = pixel >> u_params.p.block_shift;
-    atomicAdd(s_block_counts.counts[block.y * u_params.p.blocks_per_row + block.x], 1u);
+    uvec2 block = pixel >> BUNDLE.block_shift;
+    atomicAdd(s_block_counts.counts[block.y * BUNDLE.blocks_per_row + block.x], 1u);
 }

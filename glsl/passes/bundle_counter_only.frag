@@ -6,5 +6,5 @@
 #include "bundle_lists.glsl"
 
 void main() {
-    atomicAdd(s_counters.c.appended, 1u);
+    atomicAdd(s_counters.c[u_push.tile.slot].appended, 1u);
 }

@@ -61,7 +61,7 @@ void main() {
     uint count = walk_pixel(ivec2(gl_GlobalInvocationID.xy));
     atomicMax(g_group_max, count);
     barrier();
-    if (gl_LocalInvocationIndex == 0u && g_group_max > 0u) atomicMax(s_counters.c.max_list, g_group_max);
+    if (gl_LocalInvocationIndex == 0u && g_group_max > 0u) atomicMax(s_counters.c[u_push.tile.slot].max_list, g_group_max);
 }
 
 

@@ -37,6 +37,7 @@ from .geometry import BundleGeometry
 from .tiling import Tile, TilePlan, grid_tiles, plan_tiles
 
 NODE_NONE = CONSTANTS["NODE_NONE"]
+SLOTS = CONSTANTS["BATCH_SLOTS"]
 BLOCK = 16  # counting-block edge: tiles are whole blocks, so small blocks plan tight tiles
 ALL_SHADERS = sync.FRAGMENT | sync.COMPUTE | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
 
@@ -110,15 +111,15 @@ class RayBundleTracer:
         self.set_layout = DescriptorSetLayout(device, BUNDLE_BINDINGS)
         self.layout = PipelineLayout(device, [self.set_layout], TILE_PUSH.size, "bundle/layout")
         self.render_pass = RenderPass(device, "bundle/render_pass")
-        variants = ("append", "count") + (("counter_only", "empty") if benchmark_variants else ())
+        variants = ("append", "count", "counter_only") + (("empty",) if benchmark_variants else ())
         self.raster = BundleRasterPass(device, self.layout, self.render_pass, tessellated, variants)
         self.walk = ListWalkPass(device, self.layout)
         self.descriptors = DescriptorSet(self.set_layout, "bundle/descriptors")
 
-        self.params = Buffer(device, BUNDLE_PARAMS.size, buf.UNIFORM, "bundle/params", host=True)
-        self.counters = Buffer(device, BUNDLE_COUNTERS.size, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
-                               "bundle/counters")
-        self.counters_host = Buffer(device, BUNDLE_COUNTERS.size, buf.TRANSFER_DST, "bundle/counters_host",
+        self.params = Buffer(device, SLOTS * BUNDLE_PARAMS.size, buf.UNIFORM, "bundle/params", host=True)
+        self.counters = Buffer(device, SLOTS * BUNDLE_COUNTERS.size,
+                               buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC, "bundle/counters")
+        self.counters_host = Buffer(device, SLOTS * BUNDLE_COUNTERS.size, buf.TRANSFER_DST, "bundle/counters_host",
                                     host=True, readback=True)
         n_blocks = self.blocks_per_row ** 2
         self.block_counts = Buffer(device, 4 * n_blocks, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
@@ -161,6 +162,7 @@ class RayBundleTracer:
         self._tile_cmds: list = []
         self._tile_timers: list[TimestampPool] = []
         self._variant_cmds: dict[str, tuple] = {}
+        self._batch_cmds: dict[tuple[str, int], tuple] = {}
         self.stats: list[DirectionStats] = []
         self.frame: BundleFrame | None = None
         # Minimal lists until the first count sizes them.
@@ -168,7 +170,8 @@ class RayBundleTracer:
         self.plan = None
 
     # ------------------------------------------------------------------ per direction
-    def set_direction(self, direction) -> BundleFrame:
+    def set_direction(self, direction, slot: int = 0) -> BundleFrame:
+        """Write `direction`'s parameters into parameter slot `slot`."""
         frame = make_frame(direction, self.geometry.center, self.geometry.radius, self.resolution)
         p = BUNDLE_PARAMS.zeros()
         p["axis_u"][:3], p["axis_v"][:3], p["axis_d"][:3] = frame.u, frame.v, frame.direction
@@ -178,9 +181,13 @@ class RayBundleTracer:
         disp = self.geometry.displacement
         if disp is not None:
             p["tess_level"], p["phong_alpha"], p["displacement_scale"] = disp.tess_level, disp.phong_alpha, disp.scale
-        self.params.write(p)
+        self.params.write(p, offset=slot * BUNDLE_PARAMS.size)
         self.frame = frame
         return frame
+
+    def slot_counters(self, count: int = 1) -> np.ndarray:
+        """The counters of the first `count` slots, as last copied back to the host."""
+        return self.counters_host.view(BUNDLE_COUNTERS.dtype, count).copy()
 
     def trace(self, direction):
         """Yield a BundleTile per tile of the bundle along `direction` (unit 3-vector)."""
@@ -196,7 +203,7 @@ class RayBundleTracer:
         while i < len(self.plan.tiles):
             tile = self.plan.tiles[i]
             self._tile_cmds[i].submit()
-            counters = self.counters_host.view(BUNDLE_COUNTERS.dtype, 1)[0]
+            counters = self.slot_counters(1)[0]
             appended, max_list = int(counters["appended"]), int(counters["max_list"])
             timing = self._tile_timers[i].intervals()
             if appended > self.capacity:
@@ -217,6 +224,103 @@ class RayBundleTracer:
     def trace_all(self, direction) -> list[BundleTile]:
         """Trace and return the tiles (only the last one's buffers stay readable)."""
         return list(self.trace(direction))
+
+    def trace_batch(self, directions) -> list[DirectionStats]:
+        """Trace up to BATCH_SLOTS directions in two submissions: first every direction's
+        exact fragment count (so the node buffer is sized from a count before anything is
+        built), then every direction's build and walk back to back in one command buffer,
+        recorded once per batch size and reused. Host work per direction is writing its
+        parameter slot. Afterwards the lists of the last direction remain readable.
+
+        Scenes whose lists need tiling fall back to `trace()` per direction.
+        """
+        dirs = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        k = len(dirs)
+        if not 1 <= k <= SLOTS:
+            raise ValueError(f"a batch holds 1..{SLOTS} directions, got {k}")
+        start = time.perf_counter()
+        frames = [self.set_direction(d, slot) for slot, d in enumerate(dirs)]
+        single_tile = self.resolution <= self.max_edge and (self.plan is None or self.plan.count == 1)
+        totals = np.zeros(k, np.int64)
+        count_ms = 0.0
+        if single_tile:
+            cmd, timer = self._batch_command("count", k)
+            cmd.submit()
+            totals = self.slot_counters(k)["appended"].astype(np.int64)
+            count_ms = sum(timer.intervals().values())
+        need = int(totals.max())
+        if not single_tile or need > self.max_nodes:
+            return self._trace_each(dirs)
+        if self.plan is None or need > self.capacity:
+            self._apply_plan(TilePlan(self.resolution, self.resolution, grid_tiles(self.resolution, self.resolution),
+                                      max(need, 1), need))
+        cmd, timer = self._batch_command("build", k)
+        cmd.submit()
+        counters = self.slot_counters(k)
+        if not np.array_equal(counters["appended"], totals):
+            raise RuntimeError(f"rasterization is not deterministic: counted {totals}, built {counters['appended']}")
+        per_slot = self._slot_intervals(timer)
+        wall = (time.perf_counter() - start) * 1e3
+        stats = []
+        for slot, frame in enumerate(frames):
+            gpu = dict(per_slot.get(slot, {}))
+            gpu["count"] = count_ms / k
+            stats.append(DirectionStats(np.asarray(frame.direction), int(totals[slot]), 1, True, gpu, wall / k))
+        self.frame = frames[-1]
+        self.stats += stats
+        return stats
+
+    def _trace_each(self, dirs) -> list[DirectionStats]:
+        for d in dirs:
+            for _ in self.trace(d):
+                pass
+        return self.stats[-len(dirs):]
+
+    @staticmethod
+    def _slot_intervals(timer: TimestampPool) -> dict[int, dict[str, float]]:
+        out: dict[int, dict[str, float]] = {}
+        for label, ms in timer.intervals().items():
+            slot, name = label.split(":", 1)
+            out.setdefault(int(slot), {})[name] = ms
+        return out
+
+    def _batch_command(self, kind: str, k: int):
+        """The recorded command buffer counting ("count") or building ("build") k slots."""
+        key = (kind, k)
+        if key not in self._batch_cmds:
+            cmd = self.commands.allocate(f"bundle/batch_{kind}{k}")
+            timer = TimestampPool(self.device, 3 * k + 2, f"bundle/batch_{kind}{k}_timer")
+            with cmd.record() as c:
+                self._begin(c, timer)
+                vk.vkCmdFillBuffer(c, self.counters.handle, 0, k * BUNDLE_COUNTERS.size, 0)
+                sync.memory_barrier(c, sync.TRANSFER, sync.FRAGMENT | sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+                for slot in range(k):
+                    if kind == "count":
+                        timer.mark(c, f"{slot}:count")
+                        for tile in grid_tiles(self.resolution, self.count_edge):
+                            self.raster.record(c, "counter_only", self.count_framebuffer, tile, self.resolution,
+                                               self.descriptors, self.geometry, slot)
+                    else:
+                        self._record_slot_build(c, timer, slot)
+                timer.mark(c, f"{k - 1}:end")
+                self._to_host(c, self.counters, self.counters_host, sync.FRAGMENT | sync.COMPUTE)
+            self._batch_cmds[key] = (cmd, timer)
+        return self._batch_cmds[key]
+
+    def _record_slot_build(self, cmd, timer: TimestampPool, slot: int) -> None:
+        tile = self.plan.tiles[0]
+        timer.mark(cmd, f"{slot}:clear")
+        self.heads.clear_uint(cmd, NODE_NONE)
+        sync.memory_barrier(cmd, sync.TRANSFER, sync.FRAGMENT | sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+        timer.mark(cmd, f"{slot}:raster_append")
+        self.raster.record(cmd, "append", self.build_framebuffer, tile, self.resolution, self.descriptors,
+                           self.geometry, slot)
+        sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        timer.mark(cmd, f"{slot}:walk")
+        self.walk.record(cmd, tile, self.descriptors, slot)
+        # The next slot clears the heads and rewrites the nodes this walk touched.
+        sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER | sync.FRAGMENT | sync.COMPUTE, sync.SHADER_RW,
+                            sync.TRANSFER_RW | sync.SHADER_RW)
 
     # ------------------------------------------------------------------ counting & planning
     def count_blocks(self) -> np.ndarray:
@@ -260,14 +364,14 @@ class RayBundleTracer:
             self.neighbours = Buffer(self.device, self.capacity * NODE_NEIGHBOURS.size, usage, "bundle/neighbours")
             self.descriptors.write("s_nodes", self.nodes)
             self.descriptors.write("s_neighbours", self.neighbours)
-            self.params.view(BUNDLE_PARAMS.dtype, 1)[0]["node_capacity"] = self.capacity
+            self.params.view(BUNDLE_PARAMS.dtype, SLOTS)["node_capacity"] = self.capacity
         # Re-pointed descriptors invalidate every command buffer that bound the set.
         self._record_count()
         self._record_tiles()
-        for cmd, timer in self._variant_cmds.values():
+        for cmd, timer in list(self._variant_cmds.values()) + list(self._batch_cmds.values()):
             cmd.free()
             timer.destroy()
-        self._variant_cmds = {}
+        self._variant_cmds, self._batch_cmds = {}, {}
 
     # ------------------------------------------------------------------ recording
     def _begin(self, cmd, timer: TimestampPool) -> None:
@@ -309,16 +413,16 @@ class RayBundleTracer:
             self._tile_cmds.append(cmd)
             self._tile_timers.append(timer)
 
-    def _record_build(self, cmd, tile: Tile, timer: TimestampPool, variant: str) -> None:
+    def _record_build(self, cmd, tile: Tile, timer: TimestampPool, variant: str, walk: bool = True) -> None:
         self._begin(cmd, timer)
         timer.mark(cmd, "clear")
-        vk.vkCmdFillBuffer(cmd, self.counters.handle, 0, self.counters.size, 0)
+        vk.vkCmdFillBuffer(cmd, self.counters.handle, 0, BUNDLE_COUNTERS.size, 0)
         self.heads.clear_uint(cmd, NODE_NONE)
         sync.memory_barrier(cmd, sync.TRANSFER, sync.FRAGMENT | sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
         timer.mark(cmd, "raster_" + variant)
         self.raster.record(cmd, variant, self.build_framebuffer, tile, self.resolution, self.descriptors,
                            self.geometry)
-        if variant == "append":
+        if walk:
             sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
             timer.mark(cmd, "walk")
             self.walk.record(cmd, tile, self.descriptors)
@@ -343,7 +447,7 @@ class RayBundleTracer:
                     self._to_host(c, self.counters, self.counters_host, sync.COMPUTE)
                     timer.mark(c, "end")
                 else:
-                    self._record_build(c, self.plan.tiles[0], timer, variant)
+                    self._record_build(c, self.plan.tiles[0], timer, variant, walk=False)
             self._variant_cmds[variant] = (cmd, timer)
         return self._variant_cmds[variant]
 
@@ -353,7 +457,7 @@ class RayBundleTracer:
         if self.commands is None:
             return
         self.device.wait_idle()
-        for _, timer in self._variant_cmds.values():
+        for _, timer in list(self._variant_cmds.values()) + list(self._batch_cmds.values()):
             timer.destroy()
         for t in self._tile_timers:
             t.destroy()

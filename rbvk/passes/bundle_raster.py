@@ -25,9 +25,10 @@ FRAGMENT_SOURCES = {
 }
 
 
-def tile_push_values(tile):
+def tile_push_values(tile, slot: int = 0):
     push = TILE_PUSH.zeros()
     push["x0"], push["y0"], push["width"], push["height"] = tile.x0, tile.y0, tile.width, tile.height
+    push["slot"] = slot
     return push
 
 
@@ -49,7 +50,8 @@ class BundleRasterPass:
             for v in variants
         }
 
-    def record(self, cmd, variant: str, framebuffer, tile, resolution: int, descriptor_set, geometry) -> None:
+    def record(self, cmd, variant: str, framebuffer, tile, resolution: int, descriptor_set, geometry,
+               slot: int = 0) -> None:
         """Draw every triangle into `tile`.
 
         The viewport is the whole R x R image plane shifted by the tile's origin, so every
@@ -60,7 +62,7 @@ class BundleRasterPass:
         framebuffer.begin(cmd, tile.width, tile.height, viewport=(-tile.x0, -tile.y0, r, r))
         self.pipelines[variant].bind(cmd)
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, descriptor_set)
-        self.layout.push(cmd, tile_push_values(tile))
+        self.layout.push(cmd, tile_push_values(tile, slot))
         if geometry.triangle_count:
             handles = [b.handle for b in geometry.buffers]
             vk.vkCmdBindVertexBuffers(cmd, 0, len(handles), handles, [0] * len(handles))

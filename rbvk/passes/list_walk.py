@@ -21,10 +21,10 @@ class ListWalkPass:
         self.layout = layout
         self.pipeline = ComputePipeline(device, layout, "passes/list_walk.comp")
 
-    def record(self, cmd, tile, descriptor_set) -> None:
+    def record(self, cmd, tile, descriptor_set, slot: int = 0) -> None:
         self.pipeline.bind(cmd)
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, descriptor_set)
-        self.layout.push(cmd, tile_push_values(tile))
+        self.layout.push(cmd, tile_push_values(tile, slot))
         vk.vkCmdDispatch(cmd, -(-tile.width // GROUP), -(-tile.height // GROUP), 1)
 
     def destroy(self) -> None:

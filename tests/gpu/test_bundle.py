@@ -211,3 +211,46 @@ def test_node_buffer_is_sized_from_the_count(device, commands):
 def test_empty_scene(device, commands):
     gpu = trace_gpu(device, commands, np.zeros((0, 3, 3)), unit([0, 0, 1]), 16)
     assert gpu.depth.size == 0
+
+
+def test_batched_directions_match_one_at_a_time(device, commands):
+    """trace_batch: one count and one build submission for many directions; each
+    direction's fragment count equals tracing it alone, and the last one's lists match."""
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+    from tests.gpu.bundle_lists import read_tile
+
+    rng = np.random.default_rng(21)
+    tris = random_scene(rng, 300, size=0.4)
+    dirs = bundle_directions(9, 4)
+    with BundleGeometry(device, commands, tris) as geometry, RayBundleTracer(device, geometry, 64) as tracer:
+        stats = tracer.trace_batch(dirs)
+        assert [s.fragments for s in stats] == [
+            trace_gpu(device, commands, tris, d, 64).depth.size for d in dirs]
+        assert tracer.capacity == max(s.fragments for s in stats)
+        assert all({"clear", "raster_append", "walk", "count"} <= set(s.gpu_ms) for s in stats)
+        from rbvk.bundle.tiling import Tile
+        from rbvk.bundle.tracer import BundleTile
+
+        last = BundleTile(tracer, tracer.frame, Tile(0, 0, 64, 64), stats[-1].fragments, 0)
+        chunks, consistent = read_tile(last)
+        assert consistent
+        alone = trace_gpu(device, commands, tris, dirs[-1], 64)
+        x, y, depth, tri, face = (np.concatenate(a) for a in zip(*chunks))
+        order = np.lexsort((tri, depth, x, y))
+        assert np.array_equal(tri[order], alone.tri_id) and np.array_equal(face[order], alone.front_facing)
+
+
+def test_batch_falls_back_to_tiles_when_lists_do_not_fit(device, commands):
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+
+    rng = np.random.default_rng(22)
+    tris = random_scene(rng, 300, size=0.4)
+    dirs = bundle_directions(3, 5)
+    expected = [trace_gpu(device, commands, tris, d, 128).depth.size for d in dirs]
+    with BundleGeometry(device, commands, tris) as geometry, \
+            RayBundleTracer(device, geometry, 128, max_nodes=min(expected) // 4) as tracer:
+        stats = tracer.trace_batch(dirs)
+        assert [s.fragments for s in stats] == expected
+        assert all(s.tiles > 1 for s in stats)

@@ -6,6 +6,7 @@
 #define FACING_BIT 2147483648u
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
+#define BATCH_SLOTS 64
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -52,12 +53,13 @@ struct BundleParams {
     float displacement_scale;  // offset 76: world units per unit of height map
 };
 
-// Push constants: which sub-rectangle of the image plane a pass covers.
+// Push constants: which sub-rectangle of the image plane, for which direction slot.
 struct TilePush {
     uint x0;  // offset 0: first pixel column of the tile
     uint y0;  // offset 4: first pixel row of the tile
     uint width;  // offset 8: tile width in pixels
     uint height;  // offset 12: tile height in pixels
+    uint slot;  // offset 16: direction slot: index into the parameter and counter arrays
 };
 
 // Atomic counters of one bundle tile.

@@ -11,6 +11,7 @@ This module imports nothing but numpy, so the shader build can load it without V
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -65,7 +66,7 @@ class Struct:
         end = self.offsets()[-1] + _size_of(self.fields[-1].glsl_type)
         return (end + self.alignment - 1) // self.alignment * self.alignment
 
-    @property
+    @cached_property  # built once: per-direction parameter writes use it on a hot path
     def dtype(self) -> np.dtype:
         formats = []
         for f in self.fields:

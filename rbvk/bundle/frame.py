@@ -57,12 +57,15 @@ def basis_for_direction(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(u, v)`` completing the unit vector ``direction`` to a right-handed basis.
 
     Crossing with the axis of smallest ``|d_i|`` keeps ``|cross(a, d)|`` at least
-    ``sqrt(2/3)``, so ``u`` is always well conditioned.
+    ``sqrt(2/3)``, so ``u`` is always well conditioned. Also takes ``(N, 3)`` directions
+    (a batch's parameter slots are filled in one call).
     """
-    axis = np.zeros(3)
-    axis[int(np.argmin(np.abs(direction)))] = 1.0  # argmin picks the lowest index on ties
+    direction = np.asarray(direction, dtype=np.float64)
+    axis = np.zeros_like(direction)
+    # argmin picks the lowest index on ties
+    np.put_along_axis(axis, np.argmin(np.abs(direction), axis=-1)[..., None], 1.0, axis=-1)
     u = np.cross(axis, direction)
-    u /= np.linalg.norm(u)
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
     v = np.cross(direction, u)
     return u, v
 

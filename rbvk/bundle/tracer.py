@@ -32,7 +32,7 @@ from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import STORAGE, TRANSFER_DST, TRANSFER_SRC, Image
 from ..vk.pipeline import Framebuffer, PipelineLayout, RenderPass
 from ..vk.query import TimestampPool
-from .frame import BundleFrame, make_frame
+from .frame import BundleFrame, basis_for_direction, make_frame
 from .geometry import BundleGeometry
 from .tiling import Tile, TilePlan, grid_tiles, plan_tiles
 
@@ -170,20 +170,24 @@ class RayBundleTracer:
         self.plan = None
 
     # ------------------------------------------------------------------ per direction
-    def set_direction(self, direction, slot: int = 0) -> BundleFrame:
-        """Write `direction`'s parameters into parameter slot `slot`."""
-        frame = make_frame(direction, self.geometry.center, self.geometry.radius, self.resolution)
-        p = BUNDLE_PARAMS.zeros()
-        p["axis_u"][:3], p["axis_v"][:3], p["axis_d"][:3] = frame.u, frame.v, frame.direction
-        p["radius"], p["resolution"] = frame.radius, self.resolution
+    def set_direction(self, direction) -> BundleFrame:
+        """Write `direction`'s parameters into slot 0 (the per-direction path)."""
+        self.frame = make_frame(direction, self.geometry.center, self.geometry.radius, self.resolution)
+        self.set_directions(self.frame.direction[None])
+        return self.frame
+
+    def set_directions(self, directions: np.ndarray) -> None:
+        """Write the parameters of unit `directions` (K, 3) into slots 0..K-1 at once."""
+        u, v = basis_for_direction(directions)
+        p = BUNDLE_PARAMS.zeros(len(directions))
+        p["axis_u"][:, :3], p["axis_v"][:, :3], p["axis_d"][:, :3] = u, v, directions
+        p["radius"], p["resolution"] = self.geometry.radius, self.resolution
         p["node_capacity"] = self.capacity
         p["block_shift"], p["blocks_per_row"] = self.block_shift, self.blocks_per_row
         disp = self.geometry.displacement
         if disp is not None:
             p["tess_level"], p["phong_alpha"], p["displacement_scale"] = disp.tess_level, disp.phong_alpha, disp.scale
-        self.params.write(p, offset=slot * BUNDLE_PARAMS.size)
-        self.frame = frame
-        return frame
+        self.params.write(p)
 
     def slot_counters(self, count: int = 1) -> np.ndarray:
         """The counters of the first `count` slots, as last copied back to the host."""
@@ -239,7 +243,8 @@ class RayBundleTracer:
         if not 1 <= k <= SLOTS:
             raise ValueError(f"a batch holds 1..{SLOTS} directions, got {k}")
         start = time.perf_counter()
-        frames = [self.set_direction(d, slot) for slot, d in enumerate(dirs)]
+        dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+        self.set_directions(dirs)
         single_tile = self.resolution <= self.max_edge and (self.plan is None or self.plan.count == 1)
         totals = np.zeros(k, np.int64)
         count_ms = 0.0
@@ -262,11 +267,11 @@ class RayBundleTracer:
         per_slot = self._slot_intervals(timer)
         wall = (time.perf_counter() - start) * 1e3
         stats = []
-        for slot, frame in enumerate(frames):
+        for slot in range(k):
             gpu = dict(per_slot.get(slot, {}))
             gpu["count"] = count_ms / k
-            stats.append(DirectionStats(np.asarray(frame.direction), int(totals[slot]), 1, True, gpu, wall / k))
-        self.frame = frames[-1]
+            stats.append(DirectionStats(dirs[slot], int(totals[slot]), 1, True, gpu, wall / k))
+        self.frame = make_frame(dirs[-1], self.geometry.center, self.geometry.radius, self.resolution)
         self.stats += stats
         return stats
 

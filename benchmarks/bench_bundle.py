@@ -12,6 +12,10 @@ about `--batch-ms` of GPU work (never single short passes: idle clocks lie):
 * `batch`:        `trace_batch()` of `--batch` directions (exact count of each, then every
   build and walk in one reused command buffer): wall and GPU time per direction.
 
+Beside the speed, each row carries the measured error of the lists of one direction
+against the independent numpy ray caster (tests/reference/raycast.py) on a random sample
+of pixels: fragment-count mismatches on unambiguous pixels and the largest depth error.
+
 The scene follows shared/docs/measured-limits.md: N random triangles in a cube sized so
 that a pass makes about 2 R^2 fragments (about 5 per covered pixel). Each result is
 checked (fragment counts equal between variants, lists non-empty) before it is reported.
@@ -65,8 +69,28 @@ def batch_seconds(cmd, target_ms: float) -> tuple[float, int]:
     return float(np.median(samples)), reps
 
 
+def measured_error(tracer, triangles, direction, samples: int, rng) -> dict:
+    """Lists of `direction` against numpy ray casting through `samples` random pixels."""
+    from tests.gpu.bundle_lists import collect, depth_tolerance
+    from tests.reference.raycast import reference_bundle
+
+    gpu = collect(tracer, direction)
+    r = tracer.resolution
+    flat = rng.choice(r * r, size=min(samples, r * r), replace=False)
+    pixels = [(int(i % r), int(i // r)) for i in flat]
+    ref = reference_bundle(gpu.frame, triangles, pixels=pixels)
+    good = ref.evaluated & ~ref.ambiguous
+    same = good & (gpu.counts == ref.counts)
+    keep_g, keep_r = same[gpu.y, gpu.x], same[ref.y, ref.x]
+    err = np.abs(gpu.depth[keep_g] - ref.depth[keep_r])
+    tol = depth_tolerance(gpu.frame, triangles, ref.tri_id[keep_r])
+    return {"error_pixels": int(good.sum()), "count_mismatches": int((good & ~same).sum()),
+            "max_depth_error": float(err.max(initial=0.0)), "max_error_over_tolerance": float((err / tol).max(initial=0.0)),
+            "scene_radius": float(gpu.frame.radius)}
+
+
 def measure(device, commands, n_tris: int, resolution: int, directions: int, batch_ms: float, batch: int,
-            rng) -> dict:
+            rng, error_samples: int) -> dict:
     tris = random_triangles(n_tris, resolution, rng)
     row: dict = {"triangles": n_tris, "resolution": resolution}
     Allocation.reset_peak()
@@ -114,6 +138,8 @@ def measure(device, commands, n_tris: int, resolution: int, directions: int, bat
             row["batch_wall_ms_per_dir"] = float(np.mean([s.wall_ms for s in stats]))
             row["batch_gpu_ms_per_dir"] = float(np.mean([sum(s.gpu_ms.values()) for s in stats]))
         row["peak_gpu_bytes"] = int(Allocation.peak_bytes)
+        if error_samples and n_tris <= 100_000:  # the numpy reference loops over triangles
+            row.update(measured_error(tracer, tris, dirs[-1], error_samples, rng))
         row["node_capacity"] = int(tracer.capacity)
     return row
 
@@ -125,6 +151,7 @@ def main(argv=None) -> int:
     ap.add_argument("--directions", type=int, default=5)
     ap.add_argument("--batch-ms", type=float, default=200.0)
     ap.add_argument("--batch", type=int, default=64, help="directions per trace_batch (0: skip)")
+    ap.add_argument("--error-samples", type=int, default=4096, help="pixels checked against numpy (0: skip)")
     ap.add_argument("--device", default=None)
     ap.add_argument("-o", "--output", default=None)
     args = ap.parse_args(argv)
@@ -139,7 +166,8 @@ def main(argv=None) -> int:
         print(json.dumps(info), file=sys.stderr)
         for n in args.triangles:
             for r in args.resolutions:
-                row = measure(device, commands, n, r, args.directions, args.batch_ms, args.batch, rng)
+                row = measure(device, commands, n, r, args.directions, args.batch_ms, args.batch, rng,
+                              args.error_samples)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
         commands.destroy()
@@ -154,15 +182,18 @@ def main(argv=None) -> int:
 def print_table(info, rows) -> None:
     print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}")
     print("| triangles | R | frags/pass | tiles | append frag/s | empty frag/s | counter-only frag/s | walk nodes/s "
-          "| trace(): GPU ms/dir | trace(): host ms/dir | trace_batch(): wall ms/dir | trace_batch(): GPU ms/dir |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| trace(): GPU ms/dir | trace(): host ms/dir | trace_batch(): wall ms/dir | trace_batch(): GPU ms/dir "
+          "| error: pixels checked, count mismatches, max depth error (m) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         g = lambda k: f"{r[k] / 1e6:.1f}M" if k in r else "-"  # noqa: E731
         gpu = sum(r["direction_gpu_ms"].values())
         print(f"| {r['triangles']:,} | {r['resolution']} | {r['fragments_per_pass'] / 1e6:.2f}M | {r['tiles']} | "
               f"{g('append_frag_per_s')} | {g('empty_frag_per_s')} | {g('counter_only_frag_per_s')} | "
               f"{g('walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} | "
-              f"{r.get('batch_wall_ms_per_dir', float('nan')):.2f} | {r.get('batch_gpu_ms_per_dir', float('nan')):.2f} |")
+              f"{r.get('batch_wall_ms_per_dir', float('nan')):.2f} | {r.get('batch_gpu_ms_per_dir', float('nan')):.2f} | "
+              + (f"{r['error_pixels']}, {r['count_mismatches']}, {r['max_depth_error']:.1e} |" if "error_pixels" in r
+                 else "not checked (numpy reference too slow) |"))
 
 
 if __name__ == "__main__":

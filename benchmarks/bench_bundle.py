@@ -25,6 +25,8 @@ checked (fragment counts equal between variants, lists non-empty) before it is r
 from __future__ import annotations
 
 import argparse
+import builtins
+import functools
 import json
 import os
 import platform
@@ -154,7 +156,12 @@ def main(argv=None) -> int:
     ap.add_argument("--error-samples", type=int, default=4096, help="pixels checked against numpy (0: skip)")
     ap.add_argument("--device", default=None)
     ap.add_argument("-o", "--output", default=None)
+    ap.add_argument("--report", default=None, help="print the table of a saved JSON run and exit")
     args = ap.parse_args(argv)
+    if args.report:
+        saved = json.loads(Path(args.report).read_text())
+        print_table(saved["info"], saved["rows"])
+        return 0
     os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
     rng = np.random.default_rng(0)
     rows = []
@@ -179,8 +186,10 @@ def main(argv=None) -> int:
     return 0
 
 
-def print_table(info, rows) -> None:
-    print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}")
+def print_table(info, rows, file=None) -> None:
+    """The markdown table of BENCHMARKS.md (also: `--report out.json` reprints a saved run)."""
+    print = functools.partial(builtins.print, file=file)  # noqa: A001
+    print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}, `{info['command']}`\n")
     print("| triangles | R | frags/pass | tiles | append frag/s | empty frag/s | counter-only frag/s | walk nodes/s "
           "| trace(): GPU ms/dir | trace(): host ms/dir | trace_batch(): wall ms/dir | trace_batch(): GPU ms/dir "
           "| error: pixels checked, count mismatches, max depth error (m) |")

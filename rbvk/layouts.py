@@ -165,6 +165,19 @@ BUNDLE_COUNTERS = Struct(
     doc="Atomic counters of one bundle tile.",
 )
 
+EXCHANGE_PARAMS = Struct(
+    "ExchangeParams",
+    (
+        Field("dome_radiance", "vec4", "constant DomeLight radiance (rgb) seen by rays that leave the scene"),
+        Field("atlas_width", "uint", "light-map atlas width in texels"),
+        Field("atlas_height", "uint", "light-map atlas height in texels"),
+        Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
+        Field("pad0", "uint", "std140 padding"),
+    ),
+    rule="std140",
+    doc="Radiance-exchange parameters, constant over a bake.",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -184,6 +197,7 @@ STRUCTS: tuple[Struct, ...] = (
     BUNDLE_PARAMS,
     TILE_PUSH,
     BUNDLE_COUNTERS,
+    EXCHANGE_PARAMS,
     LAYOUT_PROBE,
 )
 
@@ -214,10 +228,11 @@ class Binding:
 
 @dataclass(frozen=True)
 class BindingTable:
-    """Descriptor set layout of one family of passes (set 0)."""
+    """Descriptor set layout of one family of passes, bound at descriptor set `set`."""
 
     name: str
     bindings: tuple[Binding, ...] = field(default_factory=tuple)
+    set: int = 0
 
     def __getitem__(self, name: str) -> Binding:
         for b in self.bindings:
@@ -245,6 +260,20 @@ PROBE_BINDINGS = BindingTable(
     (Binding("s_probe", 0, "storage_buffer", "LayoutProbeBuffer", LAYOUT_PROBE),),
 )
 
+#: What the radiance-exchange pass adds to the bundle's set 0: the scene's triangles and
+#: light-map UVs, the outgoing radiance it reads and the irradiance it accumulates.
+EXCHANGE_BINDINGS = BindingTable(
+    "EXCHANGE",
+    (
+        Binding("u_exchange", 0, "uniform_buffer", "ExchangeParamsBlock", EXCHANGE_PARAMS),
+        Binding("s_positions", 1, "storage_buffer", "PositionBuffer"),
+        Binding("s_lightmap_uvs", 2, "storage_buffer", "LightmapUvBuffer"),
+        Binding("s_radiance", 3, "storage_buffer", "RadianceBuffer"),
+        Binding("s_irradiance", 4, "storage_buffer", "IrradianceBuffer"),
+    ),
+    set=1,
+)
+
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(
     "KERNEL_TEST",
@@ -254,7 +283,8 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
-BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
+BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, PROBE_BINDINGS,
+                                             KERNEL_TEST_BINDINGS)
 
 
 def glsl_header() -> str:
@@ -273,6 +303,7 @@ def glsl_header() -> str:
     for table in BINDING_TABLES:
         for b in table.bindings:
             out.append(f"#define {table.name}_BINDING_{b.name.split('_', 1)[1].upper()} {b.binding}")
+        out.append(f"#define {table.name}_SET {table.set}")
     out.append("")
     for s in STRUCTS:
         out.append(s.glsl())

@@ -68,7 +68,10 @@ class BundleGeometry:
             return
         usage = buffer.VERTEX | buffer.TRANSFER_DST
         local64 = tris - center
-        self.buffers.append(self._upload(device, commands, local64.astype(np.float32), usage, name + "/positions"))
+        # Positions are also a storage buffer: passes that need whole triangles (radiance
+        # exchange) read the same centre-relative copy the rasterizer draws.
+        self.buffers.append(self._upload(device, commands, local64.astype(np.float32), usage | buffer.STORAGE,
+                                         name + "/positions"))
         self.planes = self._upload(device, commands, triangle_planes(local64), buffer.STORAGE | buffer.TRANSFER_DST,
                                    name + "/planes")
         if displacement is not None:
@@ -97,6 +100,11 @@ class BundleGeometry:
         buf = Buffer(device, data.nbytes, usage, name)
         buf.upload(commands, data)
         return buf
+
+    @property
+    def positions(self) -> Buffer | None:
+        """Centre-relative float32 corners, 9 floats a triangle (vertex and storage buffer)."""
+        return self.buffers[0] if self.buffers else None
 
     @property
     def vertex_streams(self) -> list[int]:

@@ -165,9 +165,18 @@ class RayBundleTracer:
         self._batch_cmds: dict[tuple[str, int], tuple] = {}
         self.stats: list[DirectionStats] = []
         self.frame: BundleFrame | None = None
+        self.consumers: list = []
         # Minimal lists until the first count sizes them.
         self._apply_plan(TilePlan(self.resolution, 1, (Tile(0, 0, 1, 1),), 1, 0))
         self.plan = None
+
+    def add_consumer(self, consumer) -> None:
+        """Record `consumer.record(cmd, tile, slot)` after every walk, in every tile and
+        batch command buffer: GPU passes that use a direction's lists before the next
+        direction overwrites them (radiance exchange). Re-records the command buffers."""
+        self.consumers.append(consumer)
+        if self.plan is not None:
+            self._apply_plan(self.plan, force=True)
 
     # ------------------------------------------------------------------ per direction
     def set_direction(self, direction) -> BundleFrame:
@@ -294,7 +303,8 @@ class RayBundleTracer:
         key = (kind, k)
         if key not in self._batch_cmds:
             cmd = self.commands.allocate(f"bundle/batch_{kind}{k}")
-            timer = TimestampPool(self.device, 3 * k + 2, f"bundle/batch_{kind}{k}_timer")
+            marks = 3 + len(self.consumers)
+            timer = TimestampPool(self.device, marks * k + 2, f"bundle/batch_{kind}{k}_timer")
             with cmd.record() as c:
                 self._begin(c, timer)
                 vk.vkCmdFillBuffer(c, self.counters.handle, 0, k * BUNDLE_COUNTERS.size, 0)
@@ -323,6 +333,7 @@ class RayBundleTracer:
         sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
         timer.mark(cmd, f"{slot}:walk")
         self.walk.record(cmd, tile, self.descriptors, slot)
+        self._record_consumers(cmd, timer, tile, slot, f"{slot}:")
         # The next slot clears the heads and rewrites the nodes this walk touched.
         sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER | sync.FRAGMENT | sync.COMPUTE, sync.SHADER_RW,
                             sync.TRANSFER_RW | sync.SHADER_RW)
@@ -341,11 +352,11 @@ class RayBundleTracer:
         plan = plan_tiles(counts, self.resolution, BLOCK, self.max_nodes, self.max_edge)
         self._apply_plan(plan)
 
-    def _apply_plan(self, plan: TilePlan) -> None:
+    def _apply_plan(self, plan: TilePlan, force: bool = False) -> None:
         same_grid = self.plan is not None and self.plan.tile_edge == plan.tile_edge and self.plan.tiles == plan.tiles
         grow = plan.node_capacity > self.capacity
         self.plan = plan
-        if same_grid and not grow:
+        if same_grid and not grow and not force:
             return
         self.device.wait_idle()
         if self.heads is None or self.heads.width != plan.tile_edge:
@@ -412,7 +423,7 @@ class RayBundleTracer:
         self._tile_cmds, self._tile_timers = [], []
         for i, tile in enumerate(self.plan.tiles):
             cmd = self.commands.allocate(f"bundle/tile{i}")
-            timer = TimestampPool(self.device, 4, f"bundle/tile{i}_timer")
+            timer = TimestampPool(self.device, 4 + len(self.consumers), f"bundle/tile{i}_timer")
             with cmd.record() as c:
                 self._record_build(c, tile, timer, "append")
             self._tile_cmds.append(cmd)
@@ -431,10 +442,17 @@ class RayBundleTracer:
             sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
             timer.mark(cmd, "walk")
             self.walk.record(cmd, tile, self.descriptors)
+            self._record_consumers(cmd, timer, tile, 0, "")
             self._to_host(cmd, self.counters, self.counters_host, sync.COMPUTE)
         else:
             self._to_host(cmd, self.counters, self.counters_host, sync.FRAGMENT)
         timer.mark(cmd, "end")
+
+    def _record_consumers(self, cmd, timer: TimestampPool, tile: Tile, slot: int, prefix: str) -> None:
+        for consumer in self.consumers:
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+            timer.mark(cmd, prefix + consumer.name)
+            consumer.record(cmd, tile, slot)
 
     # ------------------------------------------------------------------ benchmarks
     def variant_command(self, variant: str):

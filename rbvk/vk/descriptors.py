@@ -24,6 +24,7 @@ class DescriptorSetLayout(Resource):
     def __init__(self, device, table: BindingTable, name: str | None = None):
         super().__init__(device, name or f"{table.name.lower()}/set_layout")
         self.table = table
+        self.set_index = table.set
         bindings = [
             vk.VkDescriptorSetLayoutBinding(
                 binding=b.binding, descriptorType=DESCRIPTOR_TYPES[b.kind], descriptorCount=1, stageFlags=ALL_STAGES

@@ -7,7 +7,7 @@ import os
 import vulkan as vk
 
 from .errors import call
-from .instance import Instance
+from .instance import EXTENSION_FEATURES, Instance
 from .selection import DeviceRecord, Requirements, Selection, select_device
 
 log = logging.getLogger("rbvk.vk")
@@ -37,12 +37,19 @@ class Device:
             # caller may use (tessellation only matters for displaced scenes).
             enabled = set(req.features) | {f for f in features if f in self.record.features}
             self.enabled_features = frozenset(enabled)
-            feats = vk.VkPhysicalDeviceFeatures(**{f: vk.VK_TRUE for f in enabled})
+            core = [f for f in enabled if f not in EXTENSION_FEATURES]
+            feats = vk.VkPhysicalDeviceFeatures(**{f: vk.VK_TRUE for f in core})
+            extensions, chain = [], None
+            for feature in sorted(enabled - set(core)):
+                extension, struct = EXTENSION_FEATURES[feature]
+                extensions.append(extension)
+                chain = getattr(vk, struct)(pNext=chain, **{feature: vk.VK_TRUE})
             queue = vk.VkDeviceQueueCreateInfo(
                 queueFamilyIndex=self.queue_family, queueCount=1, pQueuePriorities=[1.0]
             )
             info = vk.VkDeviceCreateInfo(
-                queueCreateInfoCount=1, pQueueCreateInfos=[queue], pEnabledFeatures=feats
+                pNext=chain, queueCreateInfoCount=1, pQueueCreateInfos=[queue], pEnabledFeatures=feats,
+                enabledExtensionCount=len(extensions), ppEnabledExtensionNames=extensions or None,
             )
             self.handle = call("vkCreateDevice", vk.vkCreateDevice, self.physical, info, None)
         except BaseException:

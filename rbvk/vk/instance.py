@@ -140,7 +140,7 @@ class Instance:
             api_version=_version(props.apiVersion),
             driver=driver,
             vendor_id=props.vendorID,
-            features=frozenset(f for f in FEATURES if getattr(feats, f)),
+            features=frozenset({f for f in FEATURES if getattr(feats, f)} | _extension_features(pd, ext)),
             limits=limits,
             queue_family=family,
             extensions=frozenset(ext),
@@ -159,6 +159,25 @@ class Instance:
 
     def __exit__(self, *exc):
         self.destroy()
+
+
+#: Extension features rbvk can use: feature name -> (extension, feature struct factory).
+EXTENSION_FEATURES = {
+    # Radiance exchange accumulates light into texels with float atomics.
+    "shaderBufferFloat32AtomicAdd": ("VK_EXT_shader_atomic_float", "VkPhysicalDeviceShaderAtomicFloatFeaturesEXT"),
+}
+
+
+def _extension_features(pd, extensions: set[str]) -> set[str]:
+    found = set()
+    for feature, (extension, struct) in EXTENSION_FEATURES.items():
+        if extension not in extensions:
+            continue
+        query = getattr(vk, struct)()
+        vk.vkGetPhysicalDeviceFeatures2(pd, vk.VkPhysicalDeviceFeatures2(pNext=query))
+        if getattr(query, feature):
+            found.add(feature)
+    return found
 
 
 def _driver_name(pd) -> str:

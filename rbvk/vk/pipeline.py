@@ -49,7 +49,9 @@ class PipelineLayout(Resource):
         vk.vkCmdPushConstants(cmd, self.handle, vk.VK_SHADER_STAGE_ALL, 0, data.nbytes, vk.ffi.from_buffer(data))
 
     def bind(self, cmd, bind_point: int, descriptor_set) -> None:
-        vk.vkCmdBindDescriptorSets(cmd, bind_point, self.handle, 0, 1, [descriptor_set.set], 0, None)
+        """Bind `descriptor_set` at the set number its table declares."""
+        index = descriptor_set.layout.set_index
+        vk.vkCmdBindDescriptorSets(cmd, bind_point, self.handle, index, 1, [descriptor_set.set], 0, None)
 
     def _release(self, handle) -> None:
         vk.vkDestroyPipelineLayout(self.device.handle, handle, None)

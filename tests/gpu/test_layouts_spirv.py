@@ -10,6 +10,7 @@ from rbvk.spirv import reflect
 
 SPV_FILES = sorted(SPV_DIR.rglob("*.spv"))
 ENTRIES = {b.name: b for t in L.BINDING_TABLES for b in t.bindings}
+SETS = {b.name: t.set for t in L.BINDING_TABLES for b in t.bindings}
 STRUCTS = {s.name: s for s in L.STRUCTS}
 
 
@@ -25,7 +26,7 @@ def test_bindings_and_struct_layouts_match_the_tables(path):
             continue
         assert res.name in ENTRIES, f"{path.name}: {res.name} has no entry in rbvk/layouts.py"
         entry = ENTRIES[res.name]
-        assert (res.set, res.binding) == (0, entry.binding), f"{res.name} bound at {res.set}.{res.binding}"
+        assert (res.set, res.binding) == (SETS[res.name], entry.binding), f"{res.name} bound at {res.set}.{res.binding}"
         assert res.descriptor_kind == entry.kind, f"{res.name}: {res.descriptor_kind} != {entry.kind}"
         if entry.block:
             assert res.type_name.split("#")[0] == entry.block

@@ -16,9 +16,18 @@
 #define BUNDLE_BINDING_NEIGHBOURS 5
 #define BUNDLE_BINDING_HEIGHT_MAP 6
 #define BUNDLE_BINDING_PLANES 7
+#define BUNDLE_SET 0
+#define EXCHANGE_BINDING_EXCHANGE 0
+#define EXCHANGE_BINDING_POSITIONS 1
+#define EXCHANGE_BINDING_LIGHTMAP_UVS 2
+#define EXCHANGE_BINDING_RADIANCE 3
+#define EXCHANGE_BINDING_IRRADIANCE 4
+#define EXCHANGE_SET 1
 #define PROBE_BINDING_PROBE 0
+#define PROBE_SET 0
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
+#define KERNEL_TEST_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -66,6 +75,15 @@ struct TilePush {
 struct BundleCounters {
     uint appended;  // offset 0: nodes appended this tile (may exceed node_capacity: overflow)
     uint max_list;  // offset 4: longest list seen by the walk
+};
+
+// Radiance-exchange parameters, constant over a bake.
+struct ExchangeParams {
+    vec4 dome_radiance;  // offset 0: constant DomeLight radiance (rgb) seen by rays that leave the scene
+    uint atlas_width;  // offset 16: light-map atlas width in texels
+    uint atlas_height;  // offset 20: light-map atlas height in texels
+    uint texel_count;  // offset 24: atlas_width * atlas_height: stride between the two half accumulators
+    uint pad0;  // offset 28: std140 padding
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

@@ -1,0 +1,1 @@
+"""Light-map baking on ray-bundles: atlas layout, radiance exchange, bounces."""

@@ -1,0 +1,89 @@
+"""Radiance exchange on ray-bundles against analytic answers."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rbvk.bake.atlas import build_atlas
+from rbvk.bake.solver import bake
+
+pytestmark = pytest.mark.gpu
+
+
+@pytest.fixture(scope="module")
+def exchange_device():
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    dev = Device(validation=True, features=("shaderBufferFloat32AtomicAdd",))
+    if "shaderBufferFloat32AtomicAdd" not in dev.enabled_features:
+        dev.destroy()
+        pytest.skip("device lacks shaderBufferFloat32AtomicAdd")
+    pool = CommandPool(dev, "tests/exchange")
+    yield dev, pool
+    pool.destroy()
+    dev.destroy()
+
+
+def quad(corner, e0, e1):
+    """Two triangles of the parallelogram corner + [0,1] e0 + [0,1] e1, normal e0 x e1."""
+    c, a, b = (np.asarray(v, float) for v in (corner, e0, e1))
+    return np.array([[c, c + a, c + a + b], [c, c + a + b, c + b]])
+
+
+def inward_cube(size=1.0):
+    """A closed cube whose faces' normals point inside (a furnace)."""
+    s = size
+    faces = [
+        quad([0, 0, 0], [s, 0, 0], [0, s, 0]),  # z = 0, normal +z
+        quad([0, 0, s], [0, s, 0], [s, 0, 0]),  # z = s, normal -z
+        quad([0, 0, 0], [0, s, 0], [0, 0, s]),  # x = 0, normal +x
+        quad([s, 0, 0], [0, 0, s], [0, s, 0]),  # x = s, normal -x
+        quad([0, 0, 0], [0, 0, s], [s, 0, 0]),  # y = 0, normal +y
+        quad([0, s, 0], [s, 0, 0], [0, 0, s]),  # y = s, normal -y
+    ]
+    return np.concatenate(faces)
+
+
+def test_furnace_reaches_the_geometric_series(exchange_device):
+    """Closed box, albedo 0.5, emission 0.5 everywhere: after K bounces of Jacobi
+    iteration every texel's radiance is 0.5 * sum_{k<=K} 0.5^k (-> 1)."""
+    device, commands = exchange_device
+    tris = inward_cube()
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    assert np.all(np.einsum("ij,ij->i", n, 0.5 - tris[:, 0]) > 0), "normals must point inside"
+    atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
+    albedo = np.full((len(tris), 3), 0.5)
+    emission = np.full((len(tris), 3), 0.5)
+    result = bake(device, commands, tris, albedo, emission, atlas, directions=128, bounces=4, resolution=128)
+    expected = 0.5 * sum(0.5 ** k for k in range(5))
+    L = result.radiance[atlas.covered]
+    assert abs(L.mean() - expected) < 0.01 * expected, L.mean()
+    rms = np.sqrt(np.mean((L - expected) ** 2)) / expected
+    assert rms < 0.03, rms
+    assert result.error < 0.05
+
+
+def test_plane_under_a_uniform_dome_gets_pi_L(exchange_device):
+    device, commands = exchange_device
+    plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])  # normal +y
+    assert np.cross(plane[0, 1] - plane[0, 0], plane[0, 2] - plane[0, 0])[1] > 0
+    atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
+    dome = 0.8
+    result = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=256, bounces=1,
+                  resolution=64, dome_radiance=(dome, dome, dome))
+    E = result.irradiance[atlas.covered]
+    assert abs(E.mean() - np.pi * dome) < 0.01 * np.pi * dome, E.mean()
+
+
+def test_error_falls_with_directions(exchange_device):
+    """The two-halves error estimate falls about as 1/sqrt(N) or faster."""
+    device, commands = exchange_device
+    tris = inward_cube()
+    atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
+    errs = {}
+    for n in (32, 512):
+        r = bake(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=n,
+                 bounces=1, resolution=96)
+        errs[n] = r.error
+    assert errs[512] < errs[32] / np.sqrt(512 / 32) * 1.5, errs

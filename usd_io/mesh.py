@@ -25,14 +25,12 @@ baked as their control cage; faces with fewer than 3 vertices) become ``warnings
 """
 from __future__ import annotations
 
-import os
-import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from rbvk.vk.errors import RbvkError
+from .common import SceneError, stage_units
+from .common import gf_matrix as _mat, open_stage as _open, tf_message as _tf_message  # noqa: F401
 
 __all__ = ["SceneError", "SceneTriangles", "load_triangles"]
 
@@ -40,14 +38,6 @@ __all__ = ["SceneError", "SceneTriangles", "load_triangles"]
 ZERO_AREA_REL = 1e-10
 #: At most this many face indices are named in one warning.
 _NAMED = 5
-
-
-class SceneError(RbvkError):
-    """The scene cannot be used; ``problems`` holds one ``file: prim: attribute: what`` line each."""
-
-    def __init__(self, message: str, problems: list[str] | tuple[str, ...] = ()):
-        self.problems = list(problems)
-        super().__init__("\n".join([message] + [f"  {p}" for p in self.problems]))
 
 
 @dataclass
@@ -93,54 +83,13 @@ def load_triangles(path, frame: float | None = None) -> SceneTriangles:
     return _Loader(stage, file, time).run()
 
 
-# --------------------------------------------------------------------------- opening
-def _open(path):
-    from pxr import Tf, Usd
-
-    if isinstance(path, Usd.Stage):
-        return path, path.GetRootLayer().identifier
-    file = os.fspath(path)
-    p = Path(file)
-    if not p.exists():
-        raise SceneError(f"{file}: no such file")
-    if not p.is_file():
-        raise SceneError(f"{file}: not a file")
-    if not os.access(p, os.R_OK):
-        raise SceneError(f"{file}: not readable (permission denied)")
-    try:
-        stage = Usd.Stage.Open(file)
-    except Tf.ErrorException as exc:
-        raise SceneError(f"{file}: cannot open as a USD stage: {_tf_message(exc)}") from None
-    if stage is None:
-        raise SceneError(f"{file}: cannot open as a USD stage")
-    return stage, file
-
-
-def _tf_message(exc: Exception) -> str:
-    """The quoted messages of a Tf.ErrorException, without C++ file and line noise."""
-    text = str(exc)
-    # Each error reads: Error in 'function' at line N in file F : 'message'
-    found = re.findall(r" in file .*? : '(.*?)'\s*(?=Error in '|\Z)", text, flags=re.S)
-    return "; ".join(" ".join(m.split()) for m in found) if found else " ".join(text.split())
-
-
 # --------------------------------------------------------------------------- loading
-def _mat(gf_matrix) -> np.ndarray:
-    return np.array(gf_matrix, dtype=np.float64).reshape(4, 4)
-
-
 class _Loader:
     def __init__(self, stage, file: str, time):
-        from pxr import UsdGeom
-
         self.stage, self.file, self.time = stage, file, time
-        self.mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
-        self.up = str(UsdGeom.GetStageUpAxis(stage))
         self.errors: list[str] = []
         self.warnings: list[str] = []
-        if not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
-            self.warnings.append(f"{file}: metersPerUnit is not authored; USD's fallback {self.mpu:g} "
-                                 "(centimetres) is used")
+        self.mpu, self.up = stage_units(stage, file, self.warnings)
         self.paths: list[str] = []
         self._path_index: dict[str, int] = {}
         self.chunks: list[tuple[np.ndarray, int, np.ndarray, np.ndarray]] = []

@@ -229,7 +229,7 @@ def info(wanted: str | None) -> None:
     req = selection.Requirements()
     echo(f"devices ({len(records)}):")
     for rec in records:
-        for line in _device_lines(rec, vk_instance.FEATURES):
+        for line in _device_lines(rec, vk_instance.FEATURES + tuple(vk_instance.EXTENSION_FEATURES)):
             echo(f"  {line}")
     need = ", ".join(sorted(req.features)) + ", " + ", ".join(f"{k} >= {v}" for k, v in req.min_limits.items())
     echo(f"requirements: Vulkan {req.api_version[0]}.{req.api_version[1]}, graphics+compute queue, {need}")

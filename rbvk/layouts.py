@@ -139,6 +139,7 @@ BUNDLE_PARAMS = Struct(
         Field("tess_level", "float", "tessellation level when the tessellation stages run"),
         Field("phong_alpha", "float", "Phong tessellation shape factor (0 = flat, 0.75 usual)"),
         Field("displacement_scale", "float", "world units per unit of height map"),
+        Field("jitter", "vec2", "sub-pixel shift of the image plane (world units along u, v)"),
     ),
     rule="std140",
     doc="Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.",
@@ -169,6 +170,7 @@ EXCHANGE_PARAMS = Struct(
     "ExchangeParams",
     (
         Field("dome_radiance", "vec4", "constant DomeLight radiance (rgb) seen by rays that leave the scene"),
+        Field("light_irradiance", "vec4", "direct-light pass: irradiance (rgb) on a surface facing the light"),
         Field("atlas_width", "uint", "light-map atlas width in texels"),
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),

@@ -19,14 +19,20 @@ layout(push_constant) uniform TilePushBlock {
 
 #define BUNDLE u_params.p[u_push.tile.slot]
 
+// Plane coordinates (s, t) of the centre of pixel `pixel` (tile-local) of this bundle.
+vec2 pixel_plane_point(vec2 pixel) {
+    float pixel_size = 2.0 * BUNDLE.radius / float(BUNDLE.resolution);
+    return (pixel + 0.5 + vec2(u_push.tile.x0, u_push.tile.y0)) * pixel_size - BUNDLE.radius + BUNDLE.jitter;
+}
+
 // Clip-space position of a centre-relative point on the whole image plane, and its depth.
 // Tiles differ only in the viewport (the plane shifted by the tile origin), so the same
 // vertex lands on the same sub-pixel position in every tile.
 // z is a constant: the passes use no depth test and no depth attachment, so a fixed z
 // inside [0, 1] means no fragment is ever clipped by depth (displaced geometry included).
 vec4 bundle_clip_position(vec3 p, out float depth) {
-    float s = dot(p, BUNDLE.axis_u.xyz);
-    float t = dot(p, BUNDLE.axis_v.xyz);
+    float s = dot(p, BUNDLE.axis_u.xyz) - BUNDLE.jitter.x;
+    float t = dot(p, BUNDLE.axis_v.xyz) - BUNDLE.jitter.y;
     depth = dot(p, BUNDLE.axis_d.xyz);
     return vec4(vec2(s, t) / BUNDLE.radius, 0.5, 1.0);
 }

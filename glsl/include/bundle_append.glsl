@@ -21,9 +21,8 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_PLANES) readonly buffer Triangl
 
 float fragment_depth() {
     vec4 plane = s_planes.planes[v_prim].plane;
-    float pixel_size = 2.0 * BUNDLE.radius / float(BUNDLE.resolution);
     // gl_FragCoord.xy is the pixel centre (x + 0.5, y + 0.5) within the tile.
-    vec2 st = (gl_FragCoord.xy + vec2(u_push.tile.x0, u_push.tile.y0)) * pixel_size - BUNDLE.radius;
+    vec2 st = pixel_plane_point(floor(gl_FragCoord.xy));
     float nd = dot(plane.xyz, BUNDLE.axis_d.xyz);
     float along = plane.w - st.x * dot(plane.xyz, BUNDLE.axis_u.xyz) - st.y * dot(plane.xyz, BUNDLE.axis_v.xyz);
     // A rasterized triangle has a nonzero projection, so nd != 0; the clamp only guards

@@ -44,7 +44,8 @@ class BundleGeometry:
     """Triangles (T,3,3) in world space, float64; triangle i gets id i."""
 
     def __init__(self, device, commands, triangles: np.ndarray, displacement: Displacement | None = None,
-                 name: str = "scene", bounds: tuple[np.ndarray, float] | None = None):
+                 name: str = "scene", bounds: tuple[np.ndarray, float] | None = None,
+                 margin: float = 0.0):
         """`bounds` = (centre, radius) overrides the triangles' own bounding sphere (a
         bake shares one sphere across scene parts; tests align pixels to geometry)."""
         tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
@@ -60,7 +61,8 @@ class BundleGeometry:
             center, radius = np.zeros(3), 1.0
         if displacement is not None:
             radius += self._displacement_margin(tris, displacement)
-        self.center, self.radius = center, float(radius)
+        # `margin` (relative) keeps geometry inside the plane when bundles are jittered.
+        self.center, self.radius = center, float(radius) * (1.0 + margin)
         self.buffers: list[Buffer] = []
         self.planes: Buffer | None = None
         self.height_image = self.sampler = None

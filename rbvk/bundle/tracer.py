@@ -170,11 +170,12 @@ class RayBundleTracer:
         self._apply_plan(TilePlan(self.resolution, 1, (Tile(0, 0, 1, 1),), 1, 0))
         self.plan = None
 
-    def add_consumer(self, consumer) -> None:
-        """Record `consumer.record(cmd, tile, slot)` after every walk, in every tile and
-        batch command buffer: GPU passes that use a direction's lists before the next
+    def set_consumers(self, consumers) -> None:
+        """Record each `consumer.record(cmd, tile, slot)` after every walk, in every tile
+        and batch command buffer: GPU passes that use a direction's lists before the next
         direction overwrites them (radiance exchange). Re-records the command buffers."""
-        self.consumers.append(consumer)
+        self.device.wait_idle()
+        self.consumers = list(consumers)
         if self.plan is not None:
             self._apply_plan(self.plan, force=True)
 
@@ -185,10 +186,13 @@ class RayBundleTracer:
         self.set_directions(self.frame.direction[None])
         return self.frame
 
-    def set_directions(self, directions: np.ndarray) -> None:
-        """Write the parameters of unit `directions` (K, 3) into slots 0..K-1 at once."""
+    def set_directions(self, directions: np.ndarray, jitter: np.ndarray | None = None) -> None:
+        """Write the parameters of unit `directions` (K, 3) into slots 0..K-1 at once;
+        `jitter` (K, 2) shifts each image plane by that fraction of a pixel."""
         u, v = basis_for_direction(directions)
         p = BUNDLE_PARAMS.zeros(len(directions))
+        if jitter is not None:
+            p["jitter"] = np.asarray(jitter) * (2 * self.geometry.radius / self.resolution)
         p["axis_u"][:, :3], p["axis_v"][:, :3], p["axis_d"][:, :3] = u, v, directions
         p["radius"], p["resolution"] = self.geometry.radius, self.resolution
         p["node_capacity"] = self.capacity
@@ -238,14 +242,17 @@ class RayBundleTracer:
         """Trace and return the tiles (only the last one's buffers stay readable)."""
         return list(self.trace(direction))
 
-    def trace_batch(self, directions) -> list[DirectionStats]:
+    def trace_batch(self, directions, jitter: np.ndarray | None = None) -> list[DirectionStats]:
         """Trace up to BATCH_SLOTS directions in two submissions: first every direction's
         exact fragment count (so the node buffer is sized from a count before anything is
         built), then every direction's build and walk back to back in one command buffer,
         recorded once per batch size and reused. Host work per direction is writing its
         parameter slot. Afterwards the lists of the last direction remain readable.
 
-        Scenes whose lists need tiling fall back to `trace()` per direction.
+        `jitter` (K, 2) in [-0.5, 0.5) shifts each bundle's pixel grid by a fraction of a
+        pixel (anti-aliasing for estimators that count hits per texel); the geometry's
+        radius must then leave a pixel of margin (BundleGeometry(margin_pixels=...)).
+        Scenes whose lists need tiling fall back to `trace()` per direction (unjittered).
         """
         dirs = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
         k = len(dirs)
@@ -253,7 +260,7 @@ class RayBundleTracer:
             raise ValueError(f"a batch holds 1..{SLOTS} directions, got {k}")
         start = time.perf_counter()
         dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
-        self.set_directions(dirs)
+        self.set_directions(dirs, jitter)
         single_tile = self.resolution <= self.max_edge and (self.plan is None or self.plan.count == 1)
         totals = np.zeros(k, np.int64)
         count_ms = 0.0

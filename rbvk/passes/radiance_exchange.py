@@ -1,9 +1,12 @@
-"""Radiance exchange between consecutive fragments of every bundle ray.
+"""Passes that deposit light into a light-map atlas from a bundle's sorted lists.
 
-A consumer of `RayBundleTracer`: recorded after each direction's walk, it reads each
-texel's outgoing radiance and accumulates, per texel, the radiance its front side
-receives along that direction (into one of two half accumulators, by direction parity,
-so the bake can estimate its own error). See glsl/passes/radiance_exchange.comp.
+Consumers of `RayBundleTracer`, recorded after each direction's walk:
+- radiance exchange: per texel, the radiance its front side receives from the next
+  fragment along the ray (glsl/passes/radiance_exchange.comp);
+- distant light: the first fragment of a bundle along a DistantLight receives the
+  light's irradiance (glsl/passes/distant_light.comp).
+Both add into one of two half accumulators, by direction parity, so the bake can
+estimate its own error.
 """
 from __future__ import annotations
 
@@ -21,14 +24,13 @@ from .bundle_raster import tile_push_values
 GROUP = CONSTANTS["WALK_GROUP_SIZE"]
 
 
-class RadianceExchangePass:
-    """Owns the exchange's buffers: light-map UVs, radiance in, irradiance accumulators.
+class LightmapTarget:
+    """The light-map resources the deposit passes share (descriptor set 1): light-map
+    UVs, the texels' outgoing radiance, and two half accumulators of received light.
 
     `uvs` is (T, 3, 2) light-map UVs in [0, 1]^2 (u right, v down the atlas rows) for the
     tracer's triangles; the atlas is width x height texels.
     """
-
-    name = "exchange"
 
     def __init__(self, device, commands, tracer, uvs: np.ndarray, width: int, height: int,
                  dome_radiance=(0.0, 0.0, 0.0)):
@@ -42,15 +44,15 @@ class RadianceExchangePass:
         self.texels = self.width * self.height
         self.set_layout = DescriptorSetLayout(device, EXCHANGE_BINDINGS)
         self.layout = PipelineLayout(device, [tracer.set_layout, self.set_layout], TILE_PUSH.size, "exchange/layout")
-        self.pipeline = ComputePipeline(device, self.layout, "passes/radiance_exchange.comp")
         self.descriptors = DescriptorSet(self.set_layout, "exchange/descriptors")
         self.bundle_descriptors = tracer.descriptors
 
-        params = EXCHANGE_PARAMS.zeros()
-        params["dome_radiance"][:3] = dome_radiance
-        params["atlas_width"], params["atlas_height"], params["texel_count"] = self.width, self.height, self.texels
         self.params = Buffer(device, EXCHANGE_PARAMS.size, buf.UNIFORM, "exchange/params", host=True)
-        self.params.write(params)
+        params = self.params.view(EXCHANGE_PARAMS.dtype, 1)
+        params[0] = EXCHANGE_PARAMS.zeros()
+        params["dome_radiance"][0, :3] = dome_radiance
+        params["atlas_width"], params["atlas_height"], params["texel_count"] = self.width, self.height, self.texels
+        self._params = params
         uv32 = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 2)
         self.uvs = Buffer(device, max(uv32.nbytes, 16), buf.STORAGE | buf.TRANSFER_DST, "exchange/lightmap_uvs")
         if uv32.size:
@@ -65,6 +67,10 @@ class RadianceExchangePass:
         for name, resource in (("u_exchange", self.params), ("s_positions", positions), ("s_lightmap_uvs", self.uvs),
                                ("s_radiance", self.radiance), ("s_irradiance", self.irradiance)):
             self.descriptors.write(name, resource)
+
+    def set_light_irradiance(self, rgb) -> None:
+        """Perpendicular irradiance the distant-light pass deposits (GPU idle: host write)."""
+        self._params["light_irradiance"][0, :3] = rgb
 
     def set_radiance(self, radiance: np.ndarray) -> None:
         """Outgoing front-side radiance per texel, (height, width, 3)."""
@@ -81,15 +87,38 @@ class RadianceExchangePass:
         """(2, height, width, 4): per half, summed received radiance (rgb) and sample count."""
         return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
 
+    def destroy(self) -> None:
+        for r in (self._no_positions, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
+                  self.layout, self.set_layout):
+            if r is not None:
+                r.destroy()
+
+
+class LightmapPass:
+    """A tracer consumer: one compute shader over each pixel's sorted list that deposits
+    light into a LightmapTarget."""
+
+    def __init__(self, target: LightmapTarget, source: str, name: str):
+        self.target, self.name = target, name
+        self.pipeline = ComputePipeline(target.device, target.layout, source)
+
     def record(self, cmd, tile, slot: int) -> None:
+        t = self.target
         self.pipeline.bind(cmd)
-        self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, self.bundle_descriptors)
-        self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, self.descriptors)
-        self.layout.push(cmd, tile_push_values(tile, slot))
+        t.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, t.bundle_descriptors)
+        t.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, t.descriptors)
+        t.layout.push(cmd, tile_push_values(tile, slot))
         vk.vkCmdDispatch(cmd, -(-tile.width // GROUP), -(-tile.height // GROUP), 1)
 
     def destroy(self) -> None:
-        for r in (self._no_positions, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
-                  self.pipeline, self.layout, self.set_layout):
-            if r is not None:
-                r.destroy()
+        self.pipeline.destroy()
+
+
+def radiance_exchange(target: LightmapTarget) -> LightmapPass:
+    """Exchange between consecutive fragments (glsl/passes/radiance_exchange.comp)."""
+    return LightmapPass(target, "passes/radiance_exchange.comp", "exchange")
+
+
+def distant_light(target: LightmapTarget) -> LightmapPass:
+    """First hits of a bundle along a DistantLight (glsl/passes/distant_light.comp)."""
+    return LightmapPass(target, "passes/distant_light.comp", "distant_light")

@@ -87,3 +87,35 @@ def test_error_falls_with_directions(exchange_device):
                  bounces=1, resolution=96)
         errs[n] = r.error
     assert errs[512] < errs[32] / np.sqrt(512 / 32) * 1.5, errs
+
+
+def test_distant_light_gives_cosine_irradiance_and_shadows(exchange_device):
+    """A sun 30 degrees off the plane's normal: E = E_perp cos(30 deg) on the lit part,
+    zero in the shadow of a floating occluder (its shadow lands where geometry says)."""
+    from rbvk.bake.solver import DistantSource
+
+    device, commands = exchange_device
+    floor = quad([-2, 0, -2], [0, 0, 4], [4, 0, 0])  # normal +y
+    blocker = quad([-0.5, 1, -0.5], [1, 0, 0], [0, 0, 1])  # normal -y, 1 m above, 1 x 1 m
+    tris = np.concatenate([floor, blocker])
+    atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
+    theta = np.radians(30)
+    to_light = np.array([np.sin(theta), np.cos(theta), 0.0])
+    sun = DistantSource(to_light, np.array([3.0, 3.0, 3.0]), angle_deg=0.0, samples=64)
+    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+             resolution=256, distant=(sun,))
+    floor_texels = (atlas.texel_triangle >= 0) & (atlas.texel_triangle < 2) & (atlas.texel_area > 0.99 * 0.01)
+    E = r.irradiance[floor_texels][:, 0]
+    expected = 3.0 * np.cos(theta)
+    lit = E > 0.9 * expected
+    assert abs(E[lit].mean() / expected - 1) < 0.005  # jittered grids: unbiased
+    np.testing.assert_allclose(E[lit], expected, rtol=0.05)
+    # texels cut by the shadow's outline (4.3 m long, texels 0.1 m): partly lit
+    penumbra = (E > 0.02 * expected) & ~lit
+    assert penumbra.sum() < 2 * 4.3 / 0.1, penumbra.sum()
+    lit = E > 0.5 * expected
+    shadow_area = (~lit).sum() * 0.01
+    assert abs(shadow_area - 1.0) < 0.25, shadow_area  # the 1 m^2 blocker's shadow, sun unit-projected
+    # the blocker's underside faces away from the sun: unlit
+    under = (atlas.texel_triangle >= 2) & atlas.covered
+    assert np.all(r.irradiance[under] == 0)

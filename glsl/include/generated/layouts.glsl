@@ -60,6 +60,7 @@ struct BundleParams {
     float tess_level;  // offset 68: tessellation level when the tessellation stages run
     float phong_alpha;  // offset 72: Phong tessellation shape factor (0 = flat, 0.75 usual)
     float displacement_scale;  // offset 76: world units per unit of height map
+    vec2 jitter;  // offset 80: sub-pixel shift of the image plane (world units along u, v)
 };
 
 // Push constants: which sub-rectangle of the image plane, for which direction slot.
@@ -80,10 +81,11 @@ struct BundleCounters {
 // Radiance-exchange parameters, constant over a bake.
 struct ExchangeParams {
     vec4 dome_radiance;  // offset 0: constant DomeLight radiance (rgb) seen by rays that leave the scene
-    uint atlas_width;  // offset 16: light-map atlas width in texels
-    uint atlas_height;  // offset 20: light-map atlas height in texels
-    uint texel_count;  // offset 24: atlas_width * atlas_height: stride between the two half accumulators
-    uint pad0;  // offset 28: std140 padding
+    vec4 light_irradiance;  // offset 16: direct-light pass: irradiance (rgb) on a surface facing the light
+    uint atlas_width;  // offset 32: light-map atlas width in texels
+    uint atlas_height;  // offset 36: light-map atlas height in texels
+    uint texel_count;  // offset 40: atlas_width * atlas_height: stride between the two half accumulators
+    uint pad0;  // offset 44: std140 padding
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

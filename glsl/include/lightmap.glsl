@@ -1,0 +1,59 @@
+// Light-map resources shared by the passes that deposit light into atlas texels.
+#ifndef RBVK_LIGHTMAP_GLSL
+#define RBVK_LIGHTMAP_GLSL
+
+#extension GL_EXT_shader_atomic_float : require
+#include "bundle.glsl"
+
+layout(std140, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_EXCHANGE) uniform ExchangeParamsBlock {
+    ExchangeParams x;
+} u_exchange;
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_POSITIONS) readonly buffer PositionBuffer {
+    float p[];  // 9 floats a triangle, centre-relative, as the vertex buffer
+} s_positions;
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_UVS) readonly buffer LightmapUvBuffer {
+    vec2 uv[];  // 3 a triangle, in [0, 1]^2 of the atlas
+} s_lightmap_uvs;
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_RADIANCE) readonly buffer RadianceBuffer {
+    vec4 L[];  // outgoing radiance of each texel's front side
+} s_radiance;
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_IRRADIANCE) buffer IrradianceBuffer {
+    float e[];  // [half][texel][r, g, b, samples]
+} s_irradiance;
+
+vec3 vertex(uint tri, uint k) {
+    uint base = 9u * tri + 3u * k;
+    return vec3(s_positions.p[base], s_positions.p[base + 1u], s_positions.p[base + 2u]);
+}
+
+// Texel of the light map under the hit point of this pixel's ray with triangle `tri`.
+uint texel_of(uint tri, vec3 hit) {
+    vec3 a = vertex(tri, 0u), b = vertex(tri, 1u), c = vertex(tri, 2u);
+    vec3 e0 = b - a, e1 = c - a, ep = hit - a;
+    float d00 = dot(e0, e0), d01 = dot(e0, e1), d11 = dot(e1, e1);
+    float d20 = dot(ep, e0), d21 = dot(ep, e1);
+    float denom = d00 * d11 - d01 * d01;
+    float w1 = (d11 * d20 - d01 * d21) / denom;
+    float w2 = (d00 * d21 - d01 * d20) / denom;
+    vec2 uv = (1.0 - w1 - w2) * s_lightmap_uvs.uv[3u * tri] + w1 * s_lightmap_uvs.uv[3u * tri + 1u]
+              + w2 * s_lightmap_uvs.uv[3u * tri + 2u];
+    uvec2 size = uvec2(u_exchange.x.atlas_width, u_exchange.x.atlas_height);
+    uvec2 t = uvec2(clamp(uv * vec2(size), vec2(0.0), vec2(size) - 1.0));
+    return t.y * size.x + t.x;
+}
+
+void receive(uint texel, vec3 radiance) {
+    uint base = 4u * ((u_push.tile.slot & 1u) * u_exchange.x.texel_count + texel);
+    atomicAdd(s_irradiance.e[base], radiance.r);
+    atomicAdd(s_irradiance.e[base + 1u], radiance.g);
+    atomicAdd(s_irradiance.e[base + 2u], radiance.b);
+    atomicAdd(s_irradiance.e[base + 3u], 1.0);
+}
+
+// Point of this pixel's ray at `depth`, centre-relative.
+vec3 ray_point(ivec2 pixel, float depth) {
+    vec2 st = pixel_plane_point(vec2(pixel));
+    return st.x * BUNDLE.axis_u.xyz + st.y * BUNDLE.axis_v.xyz + depth * BUNDLE.axis_d.xyz;
+}
+
+#endif

@@ -1,0 +1,87 @@
+"""Write a bake back into USD as a new layer that sublayers the untouched input.
+
+The layer holds only overs (after shared/docs/usd-conventions.md section 4.2):
+`primvars:st1` (face-varying light-map UVs) and `rbvk:lightmap:*` asset attributes on
+each baked mesh, plus one preview material (`material:binding:preview`) whose
+UsdPreviewSurface emits the baked "lit albedo" texture through st1, so usdview/Storm
+shows the bake while production bindings stay as they were. Stage metadata is copied
+(only the root layer's metadata counts), provenance goes to `customLayerData`, and the
+file is written to a temporary name and renamed.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class BakedMesh:
+    prim_path: str
+    st1: np.ndarray  # (face-vertex count, 2) light-map UVs in USD st convention (0,0 lower-left)
+
+
+def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
+                     lit_texture: str, custom: dict) -> None:
+    """`irradiance_texture` and `lit_texture` are paths relative to `output`'s folder."""
+    from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
+
+    source, output = Path(source).resolve(), Path(output).resolve()
+    src = Usd.Stage.Open(str(source))
+    layer = Sdf.Layer.CreateAnonymous("rbvk_bake.usda")
+    layer.subLayerPaths.append(os.path.relpath(source, output.parent))
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(Usd.EditTarget(layer))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.GetStageUpAxis(src))
+    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(src))
+    root = src.GetRootLayer()
+    if root.HasDefaultPrim():
+        layer.defaultPrim = root.defaultPrim
+    for key in ("startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond"):
+        if root.HasInfo(key):
+            layer.SetInfo(key, root.GetInfo(key))
+
+    looks = "/" + (root.defaultPrim if root.HasDefaultPrim() else "rbvk") + "/rbvk_looks"
+    material = _preview_material(stage, looks + "/lightmap_preview", "./" + lit_texture)
+    for mesh in meshes:
+        prim = stage.OverridePrim(mesh.prim_path)
+        primvar = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("st1", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                          UsdGeom.Tokens.faceVarying)
+        primvar.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(mesh.st1, dtype=np.float32)))
+        prim.CreateAttribute("rbvk:lightmap:file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + irradiance_texture))
+        prim.CreateAttribute("rbvk:lightmap:uvSet", Sdf.ValueTypeNames.Token).Set("st1")
+        prim.CreateAttribute("rbvk:lightmap:quantity", Sdf.ValueTypeNames.Token).Set("irradiance")
+        binding = UsdShade.MaterialBindingAPI.Apply(prim)
+        binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
+    layer.customLayerData = {"rbvk:bake": custom}
+
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = output.with_name(f".{output.stem}.tmp{os.getpid()}{output.suffix}")
+    if not layer.Export(str(tmp)):
+        raise OSError(f"cannot write {tmp}")
+    os.replace(tmp, output)
+
+
+def _preview_material(stage, path: str, texture: str):
+    from pxr import Sdf, UsdShade
+
+    material = UsdShade.Material.Define(stage, path)
+    surface = UsdShade.Shader.Define(stage, path + "/surface")
+    surface.CreateIdAttr("UsdPreviewSurface")
+    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set((0.0, 0.0, 0.0))
+    surface.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+    surface.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set((0.0, 0.0, 0.0))
+    reader = UsdShade.Shader.Define(stage, path + "/st1")
+    reader.CreateIdAttr("UsdPrimvarReader_float2")
+    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st1")
+    tex = UsdShade.Shader.Define(stage, path + "/lit")
+    tex.CreateIdAttr("UsdUVTexture")
+    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
+    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
+    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
+    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
+    surface.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(tex.ConnectableAPI(), "rgb")
+    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    return material

@@ -82,27 +82,49 @@ def cone_directions(axis: np.ndarray, angle_deg: float, n: int, seed: int) -> np
     return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
 
 
+@dataclass
+class BakeProgress:
+    bounce: int
+    directions: int
+    error: float
+    elapsed: float
+
+
 def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: np.ndarray, atlas: Atlas,
-         directions: int, bounces: int, resolution: int, seed: int = 0,
-         dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = ()) -> BakeResult:
-    """`albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance)."""
-    if directions % 2:
-        directions += 1  # two equal halves
+         directions: int, bounces: int | None, resolution: int, seed: int = 0,
+         dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = (),
+         target_error: float | None = None, time_limit: float | None = None, bounce_threshold: float = 0.01,
+         progress=None) -> BakeResult:
+    """Bake irradiance and outgoing radiance into `atlas`.
+
+    `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
+    bounce gathers batches of up to 64 directions until it has `directions`, its error
+    estimate is below `target_error`, or `time_limit` seconds have passed since the
+    start, whichever comes first. `bounces=None` iterates until a bounce adds less than
+    `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
+    after every batch.
+    """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
     texel_emission = np.where(atlas.covered[..., None], np.asarray(emission)[np.maximum(atlas.texel_triangle, 0)], 0.0)
-    radiance = texel_emission.copy()
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
     gpu: dict[str, float] = {}
     rng = np.random.default_rng(seed)
+    max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance)
         exchange, sun = radiance_exchange(target), distant_light(target)
+
+        def trace(batch):
+            for stat in tracer.trace_batch(batch, rng.uniform(-0.5, 0.5, (len(batch), 2))):
+                for k, v in stat.gpu_ms.items():
+                    gpu[k] = gpu.get(k, 0.0) + v
+
         try:
             pixel_area = (2 * geometry.radius / resolution) ** 2
-            direct = np.zeros_like(radiance)
+            direct = np.zeros(texel_emission.shape)
             if distant:
                 tracer.set_consumers([sun])
                 target.clear()
@@ -110,30 +132,39 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     dirs = -cone_directions(light.to_light, light.angle_deg, light.samples, seed * 1000 + 500 + i)
                     target.set_light_irradiance(np.asarray(light.irradiance) / len(dirs))
                     for first in range(0, len(dirs), SLOTS):
-                        batch = dirs[first:first + SLOTS]
-                        tracer.trace_batch(batch, rng.uniform(-0.5, 0.5, (len(batch), 2)))
-                sums = target.read()[..., :3].sum(axis=0)
-                direct = sums * (pixel_area / area)[..., None]
+                        trace(dirs[first:first + SLOTS])
+                direct = target.read()[..., :3].sum(axis=0) * (pixel_area / area)[..., None]
             radiance = texel_emission + texel_albedo / np.pi * direct
+            irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
             tracer.set_consumers([exchange])
-            irradiance = direct.copy()
-            error = 0.0
-            for bounce in range(bounces):
+            for bounce in range(1, max_bounces + 1):
                 target.set_radiance(radiance)
                 target.clear()
-                dirs = bundle_directions(directions, seed * 1000 + bounce)
-                for start_index in range(0, directions, SLOTS):
-                    batch = dirs[start_index:start_index + SLOTS]
-                    for s in tracer.trace_batch(batch, rng.uniform(-0.5, 0.5, (len(batch), 2))):
-                        for k, v in s.gpu_ms.items():
-                            gpu[k] = gpu.get(k, 0.0) + v
-                sums = target.read()[..., :3]
-                halves = sums * (2 * np.pi * pixel_area / (directions / 2) / area)[None, ..., None] + direct
+                done, batch = 0, 0
+                while done < directions:
+                    n = min(SLOTS, directions - done)
+                    n += n % 2  # equal halves
+                    trace(bundle_directions(n, seed * 1_000_003 + bounce * 10_007 + batch))
+                    done, batch = done + n, batch + 1
+                    sums = target.read()[..., :3]
+                    halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct
+                    error = relative_error(halves, atlas.covered)
+                    elapsed = time.perf_counter() - start
+                    if progress is not None:
+                        progress(BakeProgress(bounce, done, error, elapsed))
+                    if (target_error is not None and error <= target_error) or \
+                            (time_limit is not None and elapsed >= time_limit):
+                        break
                 irradiance = 0.5 * (halves[0] + halves[1])
-                error = relative_error(halves, atlas.covered)
-                radiance = texel_emission + texel_albedo / np.pi * irradiance
+                previous, radiance = radiance, texel_emission + texel_albedo / np.pi * irradiance
+                change = np.abs(radiance - previous)[atlas.covered].sum()
+                total = np.abs(radiance)[atlas.covered].sum()
+                if time_limit is not None and time.perf_counter() - start >= time_limit:
+                    break
+                if bounces is None and (total == 0 or change <= bounce_threshold * total):
+                    break
         finally:
             tracer.set_consumers([])
             for r in (sun, exchange, target):
                 r.destroy()
-    return BakeResult(irradiance, radiance, error, bounces, directions, time.perf_counter() - start, gpu)
+    return BakeResult(irradiance, radiance, error, bounce, done, time.perf_counter() - start, gpu)

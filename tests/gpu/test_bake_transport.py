@@ -119,3 +119,19 @@ def test_distant_light_gives_cosine_irradiance_and_shadows(exchange_device):
     # the blocker's underside faces away from the sun: unlit
     under = (atlas.texel_triangle >= 2) & atlas.covered
     assert np.all(r.irradiance[under] == 0)
+
+
+def test_progressive_bake_stops_at_target_error_and_converged_bounces(exchange_device):
+    """bounces=None: iterate until a bounce adds < 1 % (the furnace tends to 1);
+    target_error stops each bounce's gathering once the two-halves estimate is below it."""
+    device, commands = exchange_device
+    tris = inward_cube()
+    atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
+    seen = []
+    r = bake(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=2048,
+             bounces=None, resolution=96, target_error=0.03, progress=seen.append)
+    assert 5 <= r.bounces <= 10, r.bounces  # 0.5^k < 1 % after ~7 bounces
+    assert r.error <= 0.03 and r.directions < 2048
+    L = r.radiance[atlas.covered].mean()
+    assert abs(L - 1.0) < 0.02, L
+    assert [p.bounce for p in seen] == sorted(p.bounce for p in seen)

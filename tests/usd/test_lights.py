@@ -667,3 +667,48 @@ def test_luxtest_dome_texture_is_integrated():
     solid = (np.cos(np.arange(h) / h * math.pi) - np.cos((np.arange(h) + 1) / h * math.pi)) * 2 * math.pi / w
     direct = (img * (np.abs(np.cos(theta)) * solid)[:, None, None]).sum(axis=(0, 1))
     np.testing.assert_allclose(total, direct, rtol=1e-3)
+
+
+def test_instanced_lights_and_point_instancer_prototypes(tmp_path):
+    body = '''def Xform "Proto" (
+    active = false
+)
+{
+    def SphereLight "L"
+    {
+        float inputs:radius = 0.25
+    }
+}
+def Xform "A" (
+    instanceable = true
+    references = </Proto>
+)
+{
+    double3 xformOp:translate = (1, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Xform "B" (
+    instanceable = true
+    references = </Proto>
+)
+{
+    double3 xformOp:translate = (2, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def PointInstancer "PI"
+{
+    rel prototypes = </PI/P>
+    int[] protoIndices = [0]
+    point3f[] positions = [(0, 0, 0)]
+    def Xform "P"
+    {
+        def RectLight "R"
+        {
+        }
+    }
+}
+'''
+    lights = load_lights(write(tmp_path, body))
+    assert sorted(l.path for l in lights) == ["/A/L", "/B/L"]
+    np.testing.assert_allclose(sorted(l.position[0] for l in lights), [1, 2])
+    assert any("/PI/P/R: lights inside PointInstancer prototypes are not supported" in w for w in lights.warnings)

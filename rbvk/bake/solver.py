@@ -157,8 +157,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                         break
                 irradiance = 0.5 * (halves[0] + halves[1])
                 previous, radiance = radiance, texel_emission + texel_albedo / np.pi * irradiance
-                change = np.abs(radiance - previous)[atlas.covered].sum()
-                total = np.abs(radiance)[atlas.covered].sum()
+                # Energy a bounce adds (area-weighted radiance sums), not per-texel change,
+                # which the gathering noise keeps above any small threshold.
+                weight = np.where(atlas.covered, atlas.texel_area, 0.0)[..., None]
+                change = abs(float((weight * (radiance - previous)).sum()))
+                total = abs(float((weight * radiance).sum()))
                 if time_limit is not None and time.perf_counter() - start >= time_limit:
                     break
                 if bounces is None and (total == 0 or change <= bounce_threshold * total):

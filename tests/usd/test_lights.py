@@ -670,9 +670,7 @@ def test_luxtest_dome_texture_is_integrated():
 
 
 def test_instanced_lights_and_point_instancer_prototypes(tmp_path):
-    body = '''def Xform "Proto" (
-    active = false
-)
+    body = '''class Xform "Proto"
 {
     def SphereLight "L"
     {

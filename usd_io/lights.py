@@ -467,7 +467,10 @@ class _LightLoader:
                 factor, units = distant_size_factor(shape["angle"]), "1"
             else:
                 units = "1"  # the dome ignores normalize
-        scalar = intensity * 2.0 ** exposure / factor
+        try:
+            scalar = intensity * 2.0 ** exposure / factor
+        except OverflowError:
+            scalar = math.inf
         if not math.isfinite(scalar):
             self.p.error(prim, "inputs:exposure", f"intensity·2^exposure overflows ({intensity:g}·2^{exposure:g})")
             return

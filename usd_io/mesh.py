@@ -58,6 +58,9 @@ class SceneTriangles:
     warnings: list[str] = field(default_factory=list)
     tri_instance: np.ndarray | None = None  # (T,) int64
     file: str = ""
+    #: (T, 3) int64: for each triangle corner, its face-vertex index in its mesh (the
+    #: position in faceVertexIndices), to write face-varying primvars back (st1)
+    tri_corners: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -92,7 +95,7 @@ class _Loader:
         self.mpu, self.up = stage_units(stage, file, self.warnings)
         self.paths: list[str] = []
         self._path_index: dict[str, int] = {}
-        self.chunks: list[tuple[np.ndarray, int, np.ndarray, np.ndarray]] = []
+        self.chunks: list[tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]] = []
 
     def error(self, prim, attribute: str, what: str) -> None:
         self.errors.append(f"{self.file}: {prim.GetPath()}: {attribute}: {what}")
@@ -113,11 +116,13 @@ class _Loader:
             tri_prim = np.concatenate([np.full(len(c[0]), c[1], np.int64) for c in self.chunks])
             tri_face = np.concatenate([c[2] for c in self.chunks])
             tri_inst = np.concatenate([c[3] for c in self.chunks])
+            tri_corners = np.concatenate([c[4] for c in self.chunks])
         else:
             tris = np.zeros((0, 3, 3))
             tri_prim = tri_face = tri_inst = np.zeros(0, np.int64)
+            tri_corners = np.zeros((0, 3), np.int64)
         return SceneTriangles(tris * self.mpu, self.paths, tri_prim, tri_face, self.mpu, self.up,
-                              self.warnings, tri_inst, self.file)
+                              self.warnings, tri_inst, self.file, tri_corners)
 
     # ------------------------------------------------------------------ traversal
     def _walk(self, root, base_inv: np.ndarray, placements: tuple[np.ndarray, np.ndarray]) -> None:
@@ -206,7 +211,7 @@ class _Loader:
         local = self._mesh_local(prim)
         if local is None:
             return
-        tris, faces, left_handed = local
+        tris, faces, left_handed, corners = local
         if not len(tris):
             return
         path = str(prim.GetPath())
@@ -225,8 +230,11 @@ class _Loader:
         # Mirroring placements reverse the winding just like leftHanded does.
         flip = (np.linalg.det(mats[:, :3, :3]) < 0) != left_handed
         world[flip] = world[flip][:, :, [0, 2, 1]]
+        fv = np.broadcast_to(corners, (len(mats),) + corners.shape).copy()
+        fv[flip] = fv[flip][:, :, [0, 2, 1]]  # corners follow the winding
         n = len(tris)
-        self.chunks.append((world.reshape(-1, 3, 3), index, np.tile(faces, len(mats)), np.repeat(ids, n)))
+        self.chunks.append((world.reshape(-1, 3, 3), index, np.tile(faces, len(mats)), np.repeat(ids, n),
+                            fv.reshape(-1, 3)))
 
     def _mesh_local(self, prim):
         """(triangles (n,3,3) in the mesh's own space, face of each, leftHanded) or None."""
@@ -299,8 +307,8 @@ class _Loader:
         if zero.any():
             zfaces = np.unique(tri_face[zero])
             self.warn(prim, f"{int(zero.sum())} zero-area triangles dropped (faces {_name(zfaces)})")
-            tris, tri_face = tris[~zero], tri_face[~zero]
-        return tris, tri_face.astype(np.int64), left_handed
+            tris, tri_face, corners = tris[~zero], tri_face[~zero], corners[~zero]
+        return tris, tri_face.astype(np.int64), left_handed, corners.astype(np.int64)
 
 
 def _name(ids: np.ndarray) -> str:

@@ -317,3 +317,25 @@ def test_nested_point_instancers_and_mirrored_instances(tmp_path):
     np.testing.assert_allclose(normals(scene.triangles), [[0, 0, 1]] * 4, atol=1e-12)  # mirrored ones too
     mirrored = scene.triangles[scene.triangles[:, :, 0].min(axis=1) < scene.triangles[:, 0, 0] - 0.5]
     assert len(mirrored) == 2
+
+
+def test_triangle_corners_index_face_vertices(tmp_path):
+    """tri_corners maps every triangle corner back to its face-vertex index, so
+    face-varying primvars (the baked st1) can be written for the original polygons."""
+    from pxr import Usd, UsdGeom
+
+    path = tmp_path / "pent.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    mesh = UsdGeom.Mesh.Define(stage, "/m")
+    angles = np.linspace(0, 2 * np.pi, 6)[:-1]
+    mesh.CreatePointsAttr([(float(np.cos(a)), float(np.sin(a)), 0.0) for a in angles] + [(0, 0, 1), (1, 0, 1), (0, 1, 1)])
+    mesh.CreateFaceVertexCountsAttr([5, 3])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3, 4, 5, 6, 7])
+    stage.Save()
+    scene = load_triangles(path)
+    assert scene.tri_corners.shape == (4, 3)
+    indices = np.array([0, 1, 2, 3, 4, 5, 6, 7])
+    points = np.array(mesh.GetPointsAttr().Get())
+    np.testing.assert_allclose(points[indices[scene.tri_corners]], scene.triangles)
+    assert set(scene.tri_corners[scene.tri_face == 1].ravel()) == {5, 6, 7}

@@ -437,3 +437,74 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+def _positive_float(ctx, param, value):
+    if value is not None and not value > 0:
+        raise click.BadParameter("must be > 0")
+    return value
+
+
+@main.command()
+@click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Output layer (default: STAGE's name with .baked.usda); textures go to textures/ beside it.")
+@click.option("--directions", "-n", default=4096, show_default=True, type=click.IntRange(min=2),
+              help="Most directions per bounce.")
+@click.option("--bundle-res", default=None, type=click.IntRange(min=1),
+              help="Bundle resolution R (default: a bundle pixel no larger than a texel).")
+@click.option("--texel-size", default=None, type=float, callback=_positive_float,
+              help="Light-map texel size in metres (default: 1/128 of the scene's bounding-sphere radius).")
+@click.option("--bounces", default=None, type=click.IntRange(min=0),
+              help="Bounces of indirect light (default: until a bounce adds < 1 % of the energy).")
+@click.option("--sh", type=click.Choice(["0", "1", "2", "auto"]), default="auto", show_default=True,
+              help="Spherical-harmonics order of the light maps (only L0 is implemented yet).")
+@click.option("--target-error", default=0.02, show_default=True, type=float, callback=_positive_float,
+              help="Stop a bounce once its estimated relative RMS error is below this.")
+@click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the directions' random rotations.")
+@click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
+@click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
+def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
+         bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
+         wanted: str | None, frame: float | None) -> None:
+    """Bake global illumination of STAGE into light maps and a new USD layer.
+
+    The input is never modified: the new layer sublayers it and holds only overs (the
+    light-map UVs `primvars:st1`, `rbvk:lightmap:file` on each mesh, and a preview
+    material bound for the `preview` purpose). Progress goes to stderr on a terminal;
+    the summary to stdout.
+
+    \b
+    Examples:
+      rbvk bake examples/cornell_box.usda
+      rbvk bake scene.usda -o out/scene.baked.usda --texel-size 0.05 --target-error 0.01
+      rbvk bake scene.usda --bounces 2 --directions 512 --device nvidia
+    """
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+
+    if sh in ("1", "2"):
+        raise click.UsageError(f"--sh {sh}: spherical-harmonics light maps are not implemented yet (use 0 or auto)")
+    if not stage.exists():
+        raise RbvkError(f"{stage}: no such file")
+    _vk_modules()
+    tty = sys.stderr.isatty()
+
+    def progress(p):
+        if tty:
+            sys.stderr.write(f"\rbounce {p.bounce}: directions {p.directions}, elapsed {p.elapsed:.1f} s, "
+                             f"estimated error {p.error:.2%}\x1b[K")
+            sys.stderr.flush()
+
+    options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
+                          wanted, frame)
+    summary = bake_stage(stage, options, progress)
+    if tty:
+        sys.stderr.write("\n")
+    click.echo(f"wrote {summary.output}")
+    for t in summary.textures:
+        click.echo(f"wrote {t}")
+    click.echo(f"baked in {summary.seconds:.1f} s: {summary.bounces} bounces, {summary.directions} directions in the "
+               f"last, estimated error {summary.error:.2%}, atlas {summary.atlas[0]}x{summary.atlas[1]} "
+               f"({summary.texels} texels of {summary.texel_size:.3g} m), bundles {summary.bundle_res}^2, "
+               f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")

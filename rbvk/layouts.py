@@ -180,6 +180,17 @@ EXCHANGE_PARAMS = Struct(
     doc="Radiance-exchange parameters, constant over a bake.",
 )
 
+SHADOW_PUSH = Struct(
+    "ShadowPush",
+    (
+        Field("origin_near", "vec4", "light sample point (centre-relative, xyz) and the near plane (w)"),
+        Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
+        Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
+        Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
+    ),
+    doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -200,6 +211,7 @@ STRUCTS: tuple[Struct, ...] = (
     TILE_PUSH,
     BUNDLE_COUNTERS,
     EXCHANGE_PARAMS,
+    SHADOW_PUSH,
     LAYOUT_PROBE,
 )
 
@@ -276,6 +288,17 @@ EXCHANGE_BINDINGS = BindingTable(
     set=1,
 )
 
+#: Explicit light sampling: a cube shadow map seen from one light sample, and the atlas
+#: texels' sample points it lights.
+SHADOW_BINDINGS = BindingTable(
+    "SHADOW",
+    (
+        Binding("u_shadow_map", 0, "combined_image_sampler"),
+        Binding("s_texel_points", 1, "storage_buffer", "TexelPointBuffer"),
+        Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
+    ),
+)
+
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(
     "KERNEL_TEST",
@@ -285,7 +308,7 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
-BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, PROBE_BINDINGS,
+BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, PROBE_BINDINGS,
                                              KERNEL_TEST_BINDINGS)
 
 

@@ -40,8 +40,8 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     if root.HasDefaultPrim():
         layer.defaultPrim = root.defaultPrim
     for key in ("startTimeCode", "endTimeCode", "timeCodesPerSecond", "framesPerSecond"):
-        if root.HasInfo(key):
-            layer.SetInfo(key, root.GetInfo(key))
+        if getattr(root, "Has" + key[0].upper() + key[1:])():
+            setattr(layer, key, getattr(root, key))
 
     looks = "/" + (root.defaultPrim if root.HasDefaultPrim() else "rbvk") + "/rbvk_looks"
     material = _preview_material(stage, looks + "/lightmap_preview", "./" + lit_texture)

@@ -104,3 +104,29 @@ def _majority(owner: np.ndarray) -> np.ndarray:
 def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2) -> Atlas:
     uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
     return rasterize_atlas(triangles, uvs, width, height)
+
+
+def texel_points(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:
+    """(H*W, 2, 4): each covered texel's sample point on its triangle (the texel centre,
+    clamped into the triangle so chart-border texels do not sample off the surface) and
+    the triangle's unit normal with w = 1; zeros for uncovered texels. World space."""
+    h, w = atlas.height, atlas.width
+    out = np.zeros((h * w, 2, 4))
+    owner = atlas.texel_triangle.ravel()
+    covered = np.flatnonzero(owner >= 0)
+    t = owner[covered]
+    ys, xs = np.divmod(covered, w)
+    centre = np.stack([(xs + 0.5) / w, (ys + 0.5) / h], axis=1)
+    uv = atlas.uvs[t]  # (n, 3, 2)
+    e0, e1, ep = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0], centre - uv[:, 0]
+    det = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
+    w1 = (ep[:, 0] * e1[:, 1] - ep[:, 1] * e1[:, 0]) / det
+    w2 = (e0[:, 0] * ep[:, 1] - e0[:, 1] * ep[:, 0]) / det
+    bary = np.clip(np.stack([1 - w1 - w2, w1, w2], axis=1), 0.0, None)
+    bary /= bary.sum(axis=1, keepdims=True)
+    tris = triangles[t]
+    out[covered, 0, :3] = np.einsum("ni,nij->nj", bary, tris)
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    out[covered, 1, :3] = n / np.linalg.norm(n, axis=1, keepdims=True)
+    out[covered, 1, 3] = 1.0
+    return out

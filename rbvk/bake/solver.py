@@ -66,6 +66,17 @@ class DistantSource:
     samples: int = 16
 
 
+@dataclass
+class AreaSource:
+    """An area light for explicit sampling: points on its surface (world, (n, 3)), their
+    emitting normals ((n, 3); zero rows emit all ways) and each sample's radiance times
+    its share of the area, L A / n (rgb)."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    weighted_radiance: np.ndarray
+
+
 def cone_directions(axis: np.ndarray, angle_deg: float, n: int, seed: int) -> np.ndarray:
     """n directions stratified over the disk of directions within angle_deg / 2 of axis."""
     from ..bundle.frame import basis_for_direction
@@ -82,6 +93,25 @@ def cone_directions(axis: np.ndarray, angle_deg: float, n: int, seed: int) -> np
     return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
 
 
+def _area_light(device, commands, geometry, atlas: Atlas, triangles, lights) -> np.ndarray:
+    """Direct irradiance (H, W, 3) of the area lights, by explicit sampling."""
+    from ..passes.area_light import AreaLightPass
+    from .atlas import texel_points
+
+    points = texel_points(atlas, triangles)
+    points[:, 0, :3] -= geometry.center
+    texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
+    total = np.zeros((atlas.height * atlas.width, 3))
+    with AreaLightPass(device, commands, geometry, points) as shadow:
+        for light in lights:
+            y = light.points - geometry.center
+            far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
+            halves = shadow.run(y, light.normals, light.weighted_radiance, bias=0.5 * texel,
+                                near=1e-4 * geometry.radius, far=far)
+            total += halves.sum(axis=0)
+    return total.reshape(atlas.height, atlas.width, 3)
+
+
 @dataclass
 class BakeProgress:
     bounce: int
@@ -93,8 +123,8 @@ class BakeProgress:
 def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: np.ndarray, atlas: Atlas,
          directions: int, bounces: int | None, resolution: int, seed: int = 0,
          dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = (),
-         target_error: float | None = None, time_limit: float | None = None, bounce_threshold: float = 0.01,
-         progress=None) -> BakeResult:
+         area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
+         time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -134,6 +164,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     for first in range(0, len(dirs), SLOTS):
                         trace(dirs[first:first + SLOTS])
                 direct = target.read()[..., :3].sum(axis=0) * (pixel_area / area)[..., None]
+            if area_lights:
+                direct = direct + _area_light(device, commands, geometry, atlas, triangles, area_lights)
             radiance = texel_emission + texel_albedo / np.pi * direct
             irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
             tracer.set_consumers([exchange])

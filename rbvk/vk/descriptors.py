@@ -54,8 +54,9 @@ class DescriptorSet(Resource):
         self.set = vk.vkAllocateDescriptorSets(device.handle, alloc)[0]
         device.set_name(vk.VK_OBJECT_TYPE_DESCRIPTOR_SET, self.set, name)
 
-    def write(self, name: str, resource, sampler=None) -> None:
-        """Point binding `name` (a table entry) at a Buffer or Image."""
+    def write(self, name: str, resource, sampler=None, image_layout: int | None = None) -> None:
+        """Point binding `name` (a table entry) at a Buffer or Image (sampled images are
+        read in `image_layout`, by default SHADER_READ_ONLY_OPTIMAL)."""
         b = self.layout.table[name]
         kind = DESCRIPTOR_TYPES[b.kind]
         common = dict(dstSet=self.set, dstBinding=b.binding, dstArrayElement=0, descriptorCount=1, descriptorType=kind)
@@ -64,6 +65,8 @@ class DescriptorSet(Resource):
             write = vk.VkWriteDescriptorSet(pBufferInfo=[info], **common)
         else:
             layout = vk.VK_IMAGE_LAYOUT_GENERAL if b.kind == "storage_image" else vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL
+            if image_layout is not None:
+                layout = image_layout
             info = vk.VkDescriptorImageInfo(sampler=sampler.handle if sampler else None, imageView=resource.view,
                                             imageLayout=layout)
             write = vk.VkWriteDescriptorSet(pImageInfo=[info], **common)

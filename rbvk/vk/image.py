@@ -14,6 +14,8 @@ SAMPLED = vk.VK_IMAGE_USAGE_SAMPLED_BIT
 TRANSFER_DST = vk.VK_IMAGE_USAGE_TRANSFER_DST_BIT
 TRANSFER_SRC = vk.VK_IMAGE_USAGE_TRANSFER_SRC_BIT
 COLOR_ATTACHMENT = vk.VK_IMAGE_USAGE_COLOR_ATTACHMENT_BIT
+DEPTH_ATTACHMENT = vk.VK_IMAGE_USAGE_DEPTH_STENCIL_ATTACHMENT_BIT
+DEPTH_FORMATS = (vk.VK_FORMAT_D32_SFLOAT,)
 
 _FORMAT_DTYPE = {
     vk.VK_FORMAT_R32_UINT: (np.uint32, 1),
@@ -22,9 +24,11 @@ _FORMAT_DTYPE = {
     vk.VK_FORMAT_R8G8B8A8_UNORM: (np.uint8, 4),
 }
 
-_COLOR = vk.VkImageSubresourceRange(
-    aspectMask=vk.VK_IMAGE_ASPECT_COLOR_BIT, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1
-)
+def _range(aspect: int):
+    return vk.VkImageSubresourceRange(aspectMask=aspect, baseMipLevel=0, levelCount=1, baseArrayLayer=0, layerCount=1)
+
+
+_COLOR = _range(vk.VK_IMAGE_ASPECT_COLOR_BIT)
 
 
 class Image(Resource):
@@ -46,8 +50,11 @@ class Image(Resource):
         self.memory = Allocation(device, req.size, find_memory_type(device, req.memoryTypeBits, DEVICE_LOCAL),
                                  name + "/memory")
         vk.vkBindImageMemory(device.handle, self.handle, self.memory.handle, 0)
+        # Depth formats get a depth-aspect view (attachment and sampling alike).
+        self.aspect = vk.VK_IMAGE_ASPECT_DEPTH_BIT if fmt in DEPTH_FORMATS else vk.VK_IMAGE_ASPECT_COLOR_BIT
+        self._range = _range(self.aspect)
         view_info = vk.VkImageViewCreateInfo(
-            image=self.handle, viewType=vk.VK_IMAGE_VIEW_TYPE_2D, format=fmt, subresourceRange=_COLOR
+            image=self.handle, viewType=vk.VK_IMAGE_VIEW_TYPE_2D, format=fmt, subresourceRange=self._range
         )
         self.view = vk.vkCreateImageView(device.handle, view_info, None)
         device.set_name(vk.VK_OBJECT_TYPE_IMAGE_VIEW, self.view, name + "/view")
@@ -62,7 +69,7 @@ class Image(Resource):
             srcAccessMask=src_access, dstAccessMask=dst_access,
             oldLayout=self.layout, newLayout=new_layout,
             srcQueueFamilyIndex=vk.VK_QUEUE_FAMILY_IGNORED, dstQueueFamilyIndex=vk.VK_QUEUE_FAMILY_IGNORED,
-            image=self.handle, subresourceRange=_COLOR,
+            image=self.handle, subresourceRange=self._range,
         )
         vk.vkCmdPipelineBarrier(cmd, src_stage, dst_stage, 0, 0, None, 0, None, 1, [barrier])
         self.layout = new_layout

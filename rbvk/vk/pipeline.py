@@ -82,13 +82,44 @@ class ComputePipeline(_Pipeline):
 
 
 class RenderPass(Resource):
-    """A render pass with no attachments: the bundle passes write only storage resources,
-    so the framebuffer is just a size (no colour or depth memory is paid for)."""
+    """A render pass with no attachments (the bundle passes write only storage resources,
+    so their framebuffer is just a size), or with one depth attachment (shadow maps),
+    cleared to 1 and left readable by shaders."""
 
-    def __init__(self, device, name: str):
+    def __init__(self, device, name: str, depth_format: int | None = None):
         super().__init__(device, name)
-        subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS)
-        info = vk.VkRenderPassCreateInfo(subpassCount=1, pSubpasses=[subpass])
+        self.depth_format = depth_format
+        if depth_format is None:
+            subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS)
+            info = vk.VkRenderPassCreateInfo(subpassCount=1, pSubpasses=[subpass])
+        else:
+            attachment = vk.VkAttachmentDescription(
+                format=depth_format, samples=vk.VK_SAMPLE_COUNT_1_BIT,
+                loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR, storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE,
+                stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE, stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE,
+                initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+                finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
+            ref = vk.VkAttachmentReference(attachment=0, layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
+            subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS,
+                                              pDepthStencilAttachment=ref)
+            # Earlier fragment-shader reads of the map (last light sample) before this write;
+            # this write before later shader reads.
+            deps = [
+                vk.VkSubpassDependency(srcSubpass=vk.VK_SUBPASS_EXTERNAL, dstSubpass=0,
+                                       srcStageMask=vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                                       dstStageMask=vk.VK_PIPELINE_STAGE_EARLY_FRAGMENT_TESTS_BIT
+                                       | vk.VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT,
+                                       srcAccessMask=vk.VK_ACCESS_SHADER_READ_BIT,
+                                       dstAccessMask=vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT
+                                       | vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_READ_BIT),
+                vk.VkSubpassDependency(srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+                                       srcStageMask=vk.VK_PIPELINE_STAGE_LATE_FRAGMENT_TESTS_BIT,
+                                       dstStageMask=vk.VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                                       srcAccessMask=vk.VK_ACCESS_DEPTH_STENCIL_ATTACHMENT_WRITE_BIT,
+                                       dstAccessMask=vk.VK_ACCESS_SHADER_READ_BIT),
+            ]
+            info = vk.VkRenderPassCreateInfo(attachmentCount=1, pAttachments=[attachment], subpassCount=1,
+                                             pSubpasses=[subpass], dependencyCount=2, pDependencies=deps)
         self.handle = call(f"vkCreateRenderPass({name})", vk.vkCreateRenderPass, device.handle, info, None)
 
     def _release(self, handle) -> None:
@@ -96,10 +127,13 @@ class RenderPass(Resource):
 
 
 class Framebuffer(Resource):
-    def __init__(self, render_pass: RenderPass, width: int, height: int, name: str):
+    def __init__(self, render_pass: RenderPass, width: int, height: int, name: str, depth=None):
+        """`depth`: the Image backing the render pass's depth attachment, if it has one."""
         super().__init__(render_pass.device, name)
         self.width, self.height = int(width), int(height)
-        info = vk.VkFramebufferCreateInfo(renderPass=render_pass.handle, attachmentCount=0,
+        views = [depth.view] if depth is not None else []
+        info = vk.VkFramebufferCreateInfo(renderPass=render_pass.handle, attachmentCount=len(views),
+                                          pAttachments=views or None,
                                           width=self.width, height=self.height, layers=1)
         self.handle = call(f"vkCreateFramebuffer({name})", vk.vkCreateFramebuffer, render_pass.device.handle, info, None)
         self.render_pass = render_pass
@@ -112,7 +146,10 @@ class Framebuffer(Resource):
         width = self.width if width is None else width
         height = self.height if height is None else height
         area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=width, height=height))
-        info = vk.VkRenderPassBeginInfo(renderPass=self.render_pass.handle, framebuffer=self.handle, renderArea=area)
+        clear = [vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0))]
+        has_depth = self.render_pass.depth_format is not None
+        info = vk.VkRenderPassBeginInfo(renderPass=self.render_pass.handle, framebuffer=self.handle, renderArea=area,
+                                        clearValueCount=1 if has_depth else 0, pClearValues=clear if has_depth else None)
         vk.vkCmdBeginRenderPass(cmd, info, vk.VK_SUBPASS_CONTENTS_INLINE)
         vx, vy, vw, vh = viewport if viewport is not None else (0.0, 0.0, float(width), float(height))
         vp = vk.VkViewport(x=float(vx), y=float(vy), width=float(vw), height=float(vh), minDepth=0.0, maxDepth=1.0)
@@ -137,6 +174,7 @@ class GraphicsPipeline(_Pipeline):
 
     def __init__(self, device, layout: PipelineLayout, render_pass: RenderPass, sources: list[str],
                  vertex_streams: list[int], name: str, patch_vertices: int = 0):
+        """With a depth render pass the pipeline depth-tests (less) and writes depth."""
         super().__init__(device, name)
         modules = [ShaderModule(device, s) for s in sources]
         try:
@@ -159,6 +197,10 @@ class GraphicsPipeline(_Pipeline):
                 frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0)
             multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=vk.VK_SAMPLE_COUNT_1_BIT)
             blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=0)
+            depth = None
+            if render_pass.depth_format is not None:
+                depth = vk.VkPipelineDepthStencilStateCreateInfo(
+                    depthTestEnable=vk.VK_TRUE, depthWriteEnable=vk.VK_TRUE, depthCompareOp=vk.VK_COMPARE_OP_LESS)
             dynamic = vk.VkPipelineDynamicStateCreateInfo(
                 dynamicStateCount=2, pDynamicStates=[vk.VK_DYNAMIC_STATE_VIEWPORT, vk.VK_DYNAMIC_STATE_SCISSOR])
             stages = [m.stage_info() for m in modules]  # alive until the pipeline exists
@@ -166,7 +208,7 @@ class GraphicsPipeline(_Pipeline):
                 stageCount=len(stages), pStages=stages,
                 pVertexInputState=vertex_input, pInputAssemblyState=assembly, pTessellationState=tess,
                 pViewportState=viewport, pRasterizationState=raster, pMultisampleState=multisample,
-                pColorBlendState=blend, pDynamicState=dynamic, layout=layout.handle,
+                pColorBlendState=blend, pDepthStencilState=depth, pDynamicState=dynamic, layout=layout.handle,
                 renderPass=render_pass.handle, subpass=0)
             self.handle = call(f"vkCreateGraphicsPipelines({name})", vk.vkCreateGraphicsPipelines,
                                device.handle, None, 1, [info], None)[0]

@@ -135,3 +135,47 @@ def test_progressive_bake_stops_at_target_error_and_converged_bounces(exchange_d
     L = r.radiance[atlas.covered].mean()
     assert abs(L - 1.0) < 0.02, L
     assert [p.bounce for p in seen] == sorted(p.bounce for p in seen)
+
+
+def rect_samples(corner, e0, e1, normal, radiance, k):
+    """k x k stratified (jittered) points on a parallelogram, with L A / n weights."""
+    from rbvk.bake.solver import AreaSource
+
+    rng = np.random.default_rng(7)
+    g = (np.arange(k)[:, None] + rng.uniform(size=(k, k))) / k
+    h = (np.arange(k)[None, :] + rng.uniform(size=(k, k))) / k
+    pts = np.asarray(corner) + g.reshape(-1, 1) * np.asarray(e0) + h.reshape(-1, 1) * np.asarray(e1)
+    area = np.linalg.norm(np.cross(e0, e1))
+    return AreaSource(pts, np.broadcast_to(normal, pts.shape).copy(), np.asarray(radiance) * area / (k * k))
+
+
+def test_rect_light_matches_the_polygon_formula_and_casts_shadows(exchange_device):
+    """A 1 x 1 m light 1.5 m above a floor: explicitly sampled irradiance on unshadowed
+    texels matches Lambert's polygon formula (an independent closed form) within 2 %,
+    and a blocker halfway up darkens the texels under it."""
+    from rbvk.usd_io.light_field import polygon_irradiance
+
+    device, commands = exchange_device
+    floor = quad([-2, 0, -2], [0, 0, 4], [4, 0, 0])  # normal +y
+    blocker = quad([-0.25, 0.75, -0.25], [0.5, 0, 0], [0, 0, 0.5])  # normal -y, 0.5 x 0.5 m
+    tris = np.concatenate([floor, blocker])
+    atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
+    corners = np.array([[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]])
+    light = rect_samples(corners[0], corners[1] - corners[0], corners[3] - corners[0], [0, -1, 0], [2.0] * 3, 16)
+    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+             resolution=128, area_lights=(light,))
+    from rbvk.bake.atlas import texel_points
+
+    pts = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)
+    on_floor = (atlas.texel_triangle >= 0) & (atlas.texel_triangle < 2) & (atlas.texel_area > 0.99 * 0.01)
+    xz = pts[on_floor][:, 0, [0, 2]]
+    E = r.irradiance[on_floor][:, 0]
+    exact = np.array([polygon_irradiance(corners, p, [0, 1, 0], 2.0) for p in pts[on_floor][:, 0, :3]])
+    exact = np.asarray(exact).reshape(len(E), -1)[:, 0]
+    # A segment from floor point p to light point q crosses the blocker's height at
+    # (p + q) / 2, inside the blocker for some q iff |p| < 1 in both x and z: beyond
+    # that (and a texel), the receiver sees the whole light.
+    clear = (np.abs(xz) > 1.1).any(axis=1)
+    np.testing.assert_allclose(E[clear], exact[clear], rtol=0.02)
+    under = (np.abs(xz) < 0.05).all(axis=1)
+    assert under.any() and np.all(E[under] < 0.3 * exact[under])

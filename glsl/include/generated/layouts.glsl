@@ -23,6 +23,10 @@
 #define EXCHANGE_BINDING_RADIANCE 3
 #define EXCHANGE_BINDING_IRRADIANCE 4
 #define EXCHANGE_SET 1
+#define SHADOW_BINDING_SHADOW_MAP 0
+#define SHADOW_BINDING_TEXEL_POINTS 1
+#define SHADOW_BINDING_DIRECT 2
+#define SHADOW_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
 #define KERNEL_TEST_BINDING_INPUT 0
@@ -86,6 +90,14 @@ struct ExchangeParams {
     uint atlas_height;  // offset 36: light-map atlas height in texels
     uint texel_count;  // offset 40: atlas_width * atlas_height: stride between the two half accumulators
     uint pad0;  // offset 44: std140 padding
+};
+
+// Push constants of the cube shadow map and the explicit area-light sampling pass.
+struct ShadowPush {
+    vec4 origin_near;  // offset 0: light sample point (centre-relative, xyz) and the near plane (w)
+    vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
+    vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
+    uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

@@ -1,0 +1,47 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Explicit sampling of an area light, one light sample at a time: each atlas texel's
+// sample point x receives L cos_x cos_y (A / N) / |x - y|^2 from the light sample y when
+// the cube shadow map around y sees x (distance along the face axis within the bias).
+#include "generated/layouts.glsl"
+#include "cube_shadow.glsl"
+
+layout(local_size_x = 64) in;
+layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
+layout(set = 0, binding = SHADOW_BINDING_SHADOW_MAP) uniform sampler2D u_shadow_map;
+layout(std430, set = 0, binding = SHADOW_BINDING_TEXEL_POINTS) readonly buffer TexelPointBuffer {
+    vec4 p[];  // [texel]: position (xyz, centre-relative), then normal (xyz; w = 1 if covered)
+} s_texel_points;
+layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT) buffer DirectBuffer {
+    vec4 e[];  // [half][texel] irradiance (rgb)
+} s_direct;
+
+void main() {
+    uint texel = gl_GlobalInvocationID.x;
+    uvec4 info = u_push.s.face_size_count_half;
+    if (texel >= info.z) return;
+    vec4 normal = s_texel_points.p[2u * texel + 1u];
+    if (normal.w == 0.0) return;
+    float bias = u_push.s.radiance.w;
+    vec3 x = s_texel_points.p[2u * texel].xyz;
+    vec3 rel = x - u_push.s.origin_near.xyz;
+    float d2 = dot(rel, rel);
+    vec3 w = rel * inversesqrt(d2);  // from the light sample to the receiver
+    float cos_x = dot(normal.xyz, -w);
+    vec3 ln = u_push.s.normal_far.xyz;
+    float cos_y = dot(ln, ln) > 0.0 ? dot(ln, w) : 1.0;
+    if (cos_x <= 0.0 || cos_y <= 0.0) return;
+
+    // Visibility of the point lifted off its surface by the bias (no self-shadowing);
+    // the radiometry above uses the point itself.
+    float near = u_push.s.origin_near.w, far = u_push.s.normal_far.w;
+    vec3 lifted = rel + normal.xyz * bias;
+    uint face = cube_face_of(lifted);
+    vec4 clip = cube_face_clip(lifted, face, near, far);
+    vec2 ndc = clip.xy / clip.w;
+    vec2 uv = vec2((float(face) + ndc.x * 0.5 + 0.5) / 6.0, ndc.y * 0.5 + 0.5);
+    float blocker = cube_linear_depth(textureLod(u_shadow_map, uv, 0.0).r, near, far);
+    if (clip.w > blocker + bias) return;
+    uint slot = info.w * info.z + texel;
+    s_direct.e[slot].rgb += u_push.s.radiance.rgb * (cos_x * cos_y / d2);
+}

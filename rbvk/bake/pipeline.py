@@ -1,0 +1,205 @@
+"""`rbvk bake`: a USD stage in, light maps and a USD layer out.
+
+The stages, in order:
+
+1. **scene**: triangles, materials and lights from the stage (rbvk.usd_io);
+2. **layout**: the light-map atlas at the texel size (xatlas charts, texel areas);
+3. **transport**: direct light (DistantLights as bundles, area lights by explicit
+   sampling with shadow maps), then bounces of radiance exchange on ray-bundles until
+   the target error (rbvk.bake.solver);
+4. **output**: irradiance and lit-albedo EXRs in `textures/`, and a layer that
+   sublayers the input with overs only (rbvk.usd_io.bake_layer).
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("rbvk.bake")
+
+
+@dataclass
+class BakeOptions:
+    output: Path | None = None
+    directions: int = 4096
+    bundle_res: int | None = None
+    texel_size: float | None = None
+    bounces: int | None = None
+    target_error: float | None = 0.02
+    time_limit: float | None = None
+    seed: int = 0
+    device: str | None = None
+    frame: float | None = None
+
+
+@dataclass
+class BakeSummary:
+    output: Path
+    textures: list[Path]
+    seconds: float
+    directions: int
+    bounces: int
+    error: float
+    peak_gpu_bytes: int
+    texels: int
+    atlas: tuple[int, int]
+    bundle_res: int
+    texel_size: float
+    warnings: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Scene:
+    path: Path
+    triangles: np.ndarray  # (T, 3, 3) metres
+    groups: np.ndarray  # (T,) chart group: one per mesh
+    albedo: np.ndarray  # (T, 3)
+    emission: np.ndarray  # (T, 3) outgoing radiance
+    meshes: object  # usd_io SceneTriangles
+    dome: np.ndarray  # constant DomeLight radiance
+    distant: list  # solver.DistantSource
+    area: list  # solver.AreaSource, explicitly sampled
+    warnings: list[str]
+
+
+def load_scene(path: Path, frame: float | None) -> Scene:
+    from ..usd_io.lights import load_lights
+    from ..usd_io.materials import load_materials
+    from ..usd_io.mesh import load_triangles
+    from ..usd_io.light_field import distant_irradiance_exact
+    from .light_samples import area_light_source
+    from .solver import DistantSource
+
+    meshes = load_triangles(path, frame)
+    warnings = list(meshes.warnings)
+    materials = load_materials(str(path), meshes.prim_paths, frame)
+    warnings += materials.warnings
+    lights = load_lights(str(path), frame)
+    warnings += lights.warnings
+    n = len(meshes.triangles)
+    albedo, emission = np.zeros((n, 3)), np.zeros((n, 3))
+    for i, prim in enumerate(meshes.prim_paths):
+        mat = materials.get(prim)
+        sel = meshes.tri_prim == i
+        albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings) if mat else 0.18
+        emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings) if mat else 0.0
+    dome, distant, area = np.zeros(3), [], []
+    rng = np.random.default_rng(0)
+    for light in lights:
+        if light.kind == "dome":
+            if light.texture_file:
+                warnings.append(f"{light.path}: DomeLight texture not transported yet: its constant colour is used")
+            dome = dome + light.radiance * light.diffuse
+        elif light.kind == "distant":
+            e = distant_irradiance_exact(light, -light.axis) * light.diffuse
+            distant.append(DistantSource(-light.axis, e, light.angle))
+        else:
+            source = area_light_source(light, rng)
+            if source is None:
+                warnings.append(f"{light.path}: {light.type_name} not transported by the bake yet (ignored)")
+                continue
+            if light.texture_file:
+                warnings.append(f"{light.path}: light texture not used yet: its constant radiance is baked")
+            area.append(source)
+    return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
+                 warnings)
+
+
+def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
+    """A material input as a constant colour; textures are averaged, with a warning."""
+    if inp.is_textured:
+        from .textures import read_exr
+
+        try:
+            pixels = read_exr(Path(inp.texture.file))
+            mean = pixels[..., :3].reshape(-1, pixels.shape[-1] if pixels.ndim == 3 else 1)[:, :3].mean(axis=0)
+        except OSError:
+            mean = np.asarray(inp.value, float)
+        warnings.append(f"{prim}: {name} texture baked with its mean colour (per-texel albedo not yet used)")
+        return np.broadcast_to(np.asarray(mean, float)[:3], (3,))
+    return np.broadcast_to(np.asarray(inp.value, float), (3,))
+
+
+def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> tuple[float, int]:
+    """Texel size from the scene's extent (1/128 of its bounding sphere's diameter)
+    unless given; bundle resolution so a bundle pixel is half a texel (no larger than a
+    texel, and about 4 hits a texel per direction, which keeps per-texel noise down)."""
+    from ..bundle.frame import bounding_sphere
+
+    centre, radius = bounding_sphere(scene.triangles.reshape(-1, 3))
+    texel = options.texel_size or float(2 * radius / 128)
+    res = options.bundle_res or int(np.ceil(2 * (2 * radius * 1.02) / texel))
+    return texel, int(min(max(res, 16), max_resolution))
+
+
+def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
+    from ..vk.commands import CommandPool
+    from ..vk.device import Device
+    from ..vk.memory import Allocation
+    from .atlas import build_atlas
+    from .solver import bake
+
+    start = time.perf_counter()
+    path = Path(path)
+    output = Path(options.output) if options.output else path.with_name(path.stem + ".baked.usda")
+
+    scene = load_scene(path, options.frame)                                   # 1. scene
+    for w in scene.warnings:
+        log.warning("%s", w)
+    with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
+        texel, res = scene_defaults(scene, options, 4096)
+        atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
+        log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+        with CommandPool(device, "bake/commands") as commands:
+            result = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas,  # 3. transport
+                          options.directions, options.bounces, res, options.seed, scene.dome,
+                          tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
+                          progress=progress)
+        peak = Allocation.peak_bytes
+    textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
+    return BakeSummary(output, textures, time.perf_counter() - start, result.directions, result.bounces,
+                       result.error, peak, int(atlas.covered.sum()), (atlas.width, atlas.height), res, texel,
+                       scene.warnings)
+
+
+def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOptions, texel: float,
+                  res: int) -> list[Path]:
+    from .. import __version__
+    from ..usd_io.bake_layer import BakedMesh, write_bake_layer
+    from .textures import dilate, write_exr
+
+    stem = output.name.split(".")[0]
+    tex_dir = output.parent / "textures"
+    covered = atlas.covered
+    texel_albedo = np.where(covered[..., None], scene.albedo[np.maximum(atlas.texel_triangle, 0)], 0.0)
+    lit = texel_albedo * result.irradiance / np.pi + np.where(
+        covered[..., None], scene.emission[np.maximum(atlas.texel_triangle, 0)], 0.0)
+    meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
+            "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
+            "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
+    irr_path, lit_path = tex_dir / f"{stem}.irradiance.exr", tex_dir / f"{stem}.lit.exr"
+    alpha = covered[..., None].astype(np.float32)
+    write_exr(irr_path, np.concatenate([dilate(result.irradiance, covered), alpha], axis=2), meta)
+    write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+
+    meshes = []
+    sc = scene.meshes
+    for i, prim in enumerate(sc.prim_paths):
+        sel = np.flatnonzero(sc.tri_prim == i)
+        if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
+            continue  # point instances share one prototype mesh: no per-instance UVs yet
+        n_fv = int(sc.tri_corners[sel].max()) + 1 if len(sel) else 0
+        st1 = np.zeros((n_fv, 2), np.float32)
+        uv = atlas.uvs[sel]  # (n, 3, 2), v down the rows
+        st1[sc.tri_corners[sel].ravel()] = np.stack([uv[..., 0], 1.0 - uv[..., 1]], axis=-1).reshape(-1, 2)
+        meshes.append(BakedMesh(prim, st1))
+    custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
+              "quantity": "irradiance", "units": "W m^-2 (UsdLux)", "shBasis": "L0 only (irradiance)",
+              "directions": result.directions, "bounces": result.bounces,
+              "estimatedRelativeRmsError": float(result.error), "texelSize": texel, "bundleResolution": res}
+    write_bake_layer(scene.path, output, meshes, f"textures/{irr_path.name}", f"textures/{lit_path.name}", custom)
+    return [irr_path, lit_path]

@@ -1,0 +1,109 @@
+"""Explicit sampling of area lights with cube shadow maps, into light-map texels.
+
+For each of N light samples y (stratified over the light's surface) the pass renders a
+cube shadow map of the scene around y (six 90-degree faces side by side in one depth
+image) and then, over every atlas texel's sample point x, adds
+L cos_x cos_y (A / N) / |x - y|^2 where the map sees x. All samples are recorded into
+one command buffer. Samples alternate between two half accumulators, so the bake can
+estimate this estimator's error as it does the exchange's.
+"""
+from __future__ import annotations
+
+import numpy as np
+import vulkan as vk
+
+from ..layouts import SHADOW_BINDINGS, SHADOW_PUSH
+from ..vk import buffer as buf
+from ..vk import sync
+from ..vk.buffer import Buffer
+from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
+from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
+from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+
+FACE = 256  # shadow-map face edge in texels
+DEPTH = vk.VK_FORMAT_D32_SFLOAT
+
+
+class AreaLightPass:
+    """`texel_points`: (H*W, 2, 4) centre-relative positions (xyz) and normals (xyz, w=1
+    where covered) of the atlas texels; `geometry`: the scene's BundleGeometry."""
+
+    def __init__(self, device, commands, geometry, texel_points: np.ndarray, face: int = FACE):
+        self.device, self.commands, self.geometry, self.face = device, commands, geometry, int(face)
+        self.texels = len(texel_points)
+        self.set_layout = DescriptorSetLayout(device, SHADOW_BINDINGS)
+        self.layout = PipelineLayout(device, [self.set_layout], SHADOW_PUSH.size, "area_light/layout")
+        self.render_pass = RenderPass(device, "area_light/shadow_pass", depth_format=DEPTH)
+        self.depth = Image(device, 6 * self.face, self.face, DEPTH, DEPTH_ATTACHMENT | SAMPLED, "area_light/shadow_map")
+        self.framebuffer = Framebuffer(self.render_pass, 6 * self.face, self.face, "area_light/shadow_fb", depth=self.depth)
+        self.raster = GraphicsPipeline(device, self.layout, self.render_pass, ["passes/shadow_cube.vert"], [3],
+                                       "area_light/shadow_raster")
+        self.lookup = ComputePipeline(device, self.layout, "passes/area_light.comp")
+        self.sampler = Sampler(device, "area_light/nearest", linear=False)
+        self.points = Buffer(device, max(texel_points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "area_light/texels")
+        self.points.upload(commands, np.ascontiguousarray(texel_points, np.float32))
+        self.direct = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+                             "area_light/direct")
+        self.descriptors = DescriptorSet(self.set_layout, "area_light/descriptors")
+        self.descriptors.write("u_shadow_map", self.depth, self.sampler,
+                               image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
+        self.descriptors.write("s_texel_points", self.points)
+        self.descriptors.write("s_direct", self.direct)
+
+    def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
+            near: float, far: float) -> np.ndarray:
+        """Add the light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
+        (zero rows: emits all ways) and per-sample radiance * A / N (rgb); returns the
+        (2, texels, 3) half sums accumulated so far."""
+        with self.commands.one_shot("area_light/samples") as cmd:
+            vk.vkCmdFillBuffer(cmd, self.direct.handle, 0, self.direct.size, 0)
+            sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+            for i, (y, n) in enumerate(zip(samples, normals)):
+                push = SHADOW_PUSH.zeros()
+                push["origin_near"] = [*y, near]
+                push["normal_far"] = [*n, far]
+                push["radiance"] = [*radiance, bias]
+                push["face_size_count_half"] = [0, self.face, self.texels, i % 2]
+                self._record_shadow_map(cmd, push)
+                self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
+                self.lookup.bind(cmd)
+                self.layout.push(cmd, push)
+                vk.vkCmdDispatch(cmd, -(-self.texels // 64), 1, 1)
+                # the next sample's raster rewrites the map this lookup read (render-pass
+                # dependency) and adds to the same accumulators (this barrier)
+                sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+            barrier_to_transfer = (sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
+            sync.memory_barrier(cmd, *barrier_to_transfer)
+        return self.direct.read(self.commands, np.float32).reshape(2, self.texels, 4)[..., :3]
+
+    def descriptors_bind(self, cmd, point) -> None:
+        self.layout.bind(cmd, point, self.descriptors)
+
+    def _record_shadow_map(self, cmd, push) -> None:
+        self.framebuffer.begin(cmd)
+        self.raster.bind(cmd)
+        if self.geometry.triangle_count:
+            vk.vkCmdBindVertexBuffers(cmd, 0, 1, [self.geometry.positions.handle], [0])
+        for face in range(6):
+            vp = vk.VkViewport(x=float(face * self.face), y=0.0, width=float(self.face), height=float(self.face),
+                               minDepth=0.0, maxDepth=1.0)
+            vk.vkCmdSetViewport(cmd, 0, 1, [vp])
+            scissor = vk.VkRect2D(offset=vk.VkOffset2D(x=face * self.face, y=0),
+                                  extent=vk.VkExtent2D(width=self.face, height=self.face))
+            vk.vkCmdSetScissor(cmd, 0, 1, [scissor])
+            push["face_size_count_half"][0] = face
+            self.layout.push(cmd, push)
+            if self.geometry.triangle_count:
+                vk.vkCmdDraw(cmd, 3 * self.geometry.triangle_count, 1, 0, 0)
+        self.framebuffer.end(cmd)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.destroy()
+
+    def destroy(self) -> None:
+        for r in (self.descriptors, self.direct, self.points, self.sampler, self.lookup, self.raster,
+                  self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
+            r.destroy()

@@ -50,6 +50,10 @@ void receive(uint texel, vec3 radiance) {
     atomicAdd(s_irradiance.e[base + 3u], 1.0);
 }
 
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_TEXEL_POINTS) readonly buffer TexelPointBuffer {
+    vec4 p[];  // [texel]: sample point (xyz, centre-relative), then normal (xyz; w = 1 if covered)
+} s_texel_points;
+
 // Point of this pixel's ray at `depth`, centre-relative.
 vec3 ray_point(ivec2 pixel, float depth) {
     vec2 st = pixel_plane_point(vec2(pixel));

@@ -88,7 +88,6 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings) if mat else 0.18
         emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings) if mat else 0.0
     dome, distant, area = np.zeros(3), [], []
-    rng = np.random.default_rng(0)
     for light in lights:
         if light.kind == "dome":
             if light.texture_file:
@@ -98,7 +97,7 @@ def load_scene(path: Path, frame: float | None) -> Scene:
             e = distant_irradiance_exact(light, -light.axis) * light.diffuse
             distant.append(DistantSource(-light.axis, e, light.angle))
         else:
-            source = area_light_source(light, rng)
+            source = area_light_source(light)
             if source is None:
                 warnings.append(f"{light.path}: {light.type_name} not transported by the bake yet (ignored)")
                 continue

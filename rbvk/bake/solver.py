@@ -20,6 +20,7 @@ their difference: see `relative_error`).
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -30,6 +31,8 @@ from ..bundle.geometry import BundleGeometry
 from ..bundle.tracer import SLOTS, RayBundleTracer
 from ..passes.radiance_exchange import LightmapTarget, distant_light, radiance_exchange
 from .atlas import Atlas
+
+log = logging.getLogger("rbvk.bake")
 
 
 @dataclass
@@ -68,13 +71,14 @@ class DistantSource:
 
 @dataclass
 class AreaSource:
-    """An area light for explicit sampling: points on its surface (world, (n, 3)), their
-    emitting normals ((n, 3); zero rows emit all ways) and each sample's radiance times
-    its share of the area, L A / n (rgb)."""
+    """An area light for explicit sampling: `draw(uv)` maps (n, 2) points of the unit
+    square, area-preservingly, to points on its surface (world, (n, 3)) and their
+    emitting normals ((n, 3); zero rows emit all ways); `power` is radiance times area,
+    L A (rgb): each of N samples carries L A / N."""
 
-    points: np.ndarray
-    normals: np.ndarray
-    weighted_radiance: np.ndarray
+    draw: object
+    power: np.ndarray
+    name: str = ""
 
 
 def cone_directions(axis: np.ndarray, angle_deg: float, n: int, seed: int) -> np.ndarray:
@@ -93,22 +97,89 @@ def cone_directions(axis: np.ndarray, angle_deg: float, n: int, seed: int) -> np
     return dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
 
 
-def _area_light(device, commands, geometry, atlas: Atlas, triangles, lights) -> np.ndarray:
-    """Direct irradiance (H, W, 3) of the area lights, by explicit sampling."""
+def halton(start: int, n: int, base: int) -> np.ndarray:
+    """Radical inverses of start .. start + n - 1 in `base`."""
+    i = np.arange(start, start + n, dtype=np.int64)
+    out, f = np.zeros(n), 1.0 / base
+    while np.any(i > 0):
+        out += f * (i % base)
+        i //= base
+        f /= base
+    return out
+
+
+def light_uv(start: int, n: int, shift: np.ndarray) -> np.ndarray:
+    """Points start .. start + n - 1 of the 2-D Halton sequence, rotated by `shift`
+    (Cranley-Patterson): consecutive batches keep filling the square evenly, so the
+    estimate keeps its stratification as samples are added, and each random shift
+    gives an independent estimate."""
+    uv = np.stack([halton(start + 1, n, 2), halton(start + 1, n, 3)], axis=1)
+    return (uv + shift) % 1.0
+
+
+def _distant_light(tracer, target, sun, lights, area, pixel_area, target_error, trace, seed) -> np.ndarray:
+    """Direct irradiance of DistantLights: per light, batches of 64 bundles (shadow maps)
+    along directions spread over its angular diameter, each with its own sub-pixel
+    jitter, until the two-halves (even / odd bundles) error estimate is below half the
+    target (penumbrae and shadow edges are what needs the samples)."""
+    goal = 0.5 * (target_error if target_error is not None else 0.02)
+    covered = area.ravel() > 0
+    total = 0.0
+    tracer.set_consumers([sun])
+    for i, light in enumerate(lights):
+        target.clear()
+        n = 0
+        while n < MAX_LIGHT_SAMPLES:
+            dirs = -cone_directions(light.to_light, light.angle_deg, LIGHT_BATCH, seed * 1000 + 500 + 7919 * i + n)
+            target.set_light_irradiance(np.asarray(light.irradiance))
+            trace(dirs)
+            n += LIGHT_BATCH
+            sums = target.read()[..., :3]
+            halves = sums / (n / 2)  # each bundle adds E cos to the texels it lights
+            if relative_error(halves.reshape(2, -1, 3), covered) <= goal:
+                break
+        log.debug("distant light %d: %d bundles", i, n)
+        total = total + 0.5 * (halves[0] + halves[1])
+    return total
+
+
+LIGHT_BATCH = 64
+MAX_LIGHT_SAMPLES = 4096
+
+
+def _area_light(device, commands, geometry, atlas: Atlas, triangles, lights, target_error, rng) -> np.ndarray:
+    """Direct irradiance (H, W, 3) of the area lights by explicit sampling: per light, two
+    independently shifted Halton sequences (the two halves), extended in batches of 64
+    samples each until the two-halves error estimate of that light's irradiance is below
+    half the target (or 4096 samples)."""
     from ..passes.area_light import AreaLightPass
     from .atlas import texel_points
 
     points = texel_points(atlas, triangles)
     points[:, 0, :3] -= geometry.center
+    covered = atlas.covered.ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
+    goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
     with AreaLightPass(device, commands, geometry, points) as shadow:
         for light in lights:
-            y = light.points - geometry.center
-            far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
-            halves = shadow.run(y, light.normals, light.weighted_radiance, bias=0.5 * texel,
-                                near=1e-4 * geometry.radius, far=far)
-            total += halves.sum(axis=0)
+            shadow.clear()
+            shifts = rng.uniform(size=(2, 2))
+            n = 0  # samples per half
+            while 2 * n < MAX_LIGHT_SAMPLES:
+                for half in (0, 1):
+                    y, normals = light.draw(light_uv(n, LIGHT_BATCH, shifts[half]))
+                    y = y - geometry.center
+                    far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
+                    sums = shadow.run(y, normals, light.power, bias=0.5 * texel, near=1e-4 * geometry.radius,
+                                      far=far, half=half)
+                n += LIGHT_BATCH
+                halves = sums / n
+                if relative_error(halves, covered) <= goal:
+                    break
+            log.debug("area light %s: %d samples, estimated error %.3g", light.name, 2 * n,
+                      relative_error(halves, covered))
+            total += sums.sum(axis=0) / (2 * n)
     return total.reshape(atlas.height, atlas.width, 3)
 
 
@@ -144,7 +215,12 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
-        target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance)
+        from .atlas import texel_points
+
+        points = texel_points(atlas, triangles)
+        points[:, 0, :3] -= geometry.center
+        target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
+                                points)
         exchange, sun = radiance_exchange(target), distant_light(target)
 
         def trace(batch):
@@ -156,16 +232,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             pixel_area = (2 * geometry.radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
             if distant:
-                tracer.set_consumers([sun])
-                target.clear()
-                for i, light in enumerate(distant):
-                    dirs = -cone_directions(light.to_light, light.angle_deg, light.samples, seed * 1000 + 500 + i)
-                    target.set_light_irradiance(np.asarray(light.irradiance) / len(dirs))
-                    for first in range(0, len(dirs), SLOTS):
-                        trace(dirs[first:first + SLOTS])
-                direct = target.read()[..., :3].sum(axis=0) * (pixel_area / area)[..., None]
+                direct = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
             if area_lights:
-                direct = direct + _area_light(device, commands, geometry, atlas, triangles, area_lights)
+                direct = direct + _area_light(device, commands, geometry, atlas, triangles, area_lights,
+                                              target_error, rng)
             radiance = texel_emission + texel_albedo / np.pi * direct
             irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
             tracer.set_consumers([exchange])

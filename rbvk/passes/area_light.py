@@ -4,8 +4,8 @@ For each of N light samples y (stratified over the light's surface) the pass ren
 cube shadow map of the scene around y (six 90-degree faces side by side in one depth
 image) and then, over every atlas texel's sample point x, adds
 L cos_x cos_y (A / N) / |x - y|^2 where the map sees x. All samples are recorded into
-one command buffer. Samples alternate between two half accumulators, so the bake can
-estimate this estimator's error as it does the exchange's.
+one command buffer. Batches of samples alternate between two half accumulators, so the
+bake can estimate this estimator's error as it does the exchange's.
 """
 from __future__ import annotations
 
@@ -50,20 +50,27 @@ class AreaLightPass:
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
 
-    def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
-            near: float, far: float) -> np.ndarray:
-        """Add the light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
-        (zero rows: emits all ways) and per-sample radiance * A / N (rgb); returns the
-        (2, texels, 3) half sums accumulated so far."""
-        with self.commands.one_shot("area_light/samples") as cmd:
+    def clear(self) -> None:
+        with self.commands.one_shot("area_light/clear") as cmd:
             vk.vkCmdFillBuffer(cmd, self.direct.handle, 0, self.direct.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
-            for i, (y, n) in enumerate(zip(samples, normals)):
+
+    def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
+            near: float, far: float, half: int) -> np.ndarray:
+        """Add the light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
+        (zero rows: emits all ways) and a per-sample weight `radiance` (rgb) into
+        accumulator `half`; returns the (2, texels, 3) half sums since `clear()`. Whole
+        stratified batches go to one half: samples of one batch are too alike (they
+        share its strata) for their difference to measure the error."""
+        with self.commands.one_shot("area_light/samples") as cmd:
+            sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
+                                sync.SHADER_RW)
+            for y, n in zip(samples, normals):
                 push = SHADOW_PUSH.zeros()
                 push["origin_near"] = [*y, near]
                 push["normal_far"] = [*n, far]
                 push["radiance"] = [*radiance, bias]
-                push["face_size_count_half"] = [0, self.face, self.texels, i % 2]
+                push["face_size_count_half"] = [0, self.face, self.texels, half]
                 self._record_shadow_map(cmd, push)
                 self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
                 self.lookup.bind(cmd)

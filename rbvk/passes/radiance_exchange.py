@@ -3,8 +3,8 @@
 Consumers of `RayBundleTracer`, recorded after each direction's walk:
 - radiance exchange: per texel, the radiance its front side receives from the next
   fragment along the ray (glsl/passes/radiance_exchange.comp);
-- distant light: the first fragment of a bundle along a DistantLight receives the
-  light's irradiance (glsl/passes/distant_light.comp).
+- distant light: a bundle along a DistantLight is its shadow map: texels in front of
+  every fragment receive the light's irradiance (glsl/passes/distant_light.comp).
 Both add into one of two half accumulators, by direction parity, so the bake can
 estimate its own error.
 """
@@ -33,7 +33,7 @@ class LightmapTarget:
     """
 
     def __init__(self, device, commands, tracer, uvs: np.ndarray, width: int, height: int,
-                 dome_radiance=(0.0, 0.0, 0.0)):
+                 dome_radiance=(0.0, 0.0, 0.0), texel_points: np.ndarray | None = None):
         if "shaderBufferFloat32AtomicAdd" not in device.enabled_features:
             from ..vk.errors import RbvkError
 
@@ -60,12 +60,16 @@ class LightmapTarget:
         self.radiance = Buffer(device, 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST, "exchange/radiance")
         self.irradiance = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                                  "exchange/irradiance")
+        points = np.zeros((self.texels, 2, 4), np.float32) if texel_points is None else texel_points
+        self.points = Buffer(device, max(points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "exchange/texel_points")
+        self.points.upload(commands, np.ascontiguousarray(points, np.float32))
         positions = tracer.geometry.positions
         self._no_positions = None
         if positions is None:  # empty scene: bind a stand-in
             positions = self._no_positions = Buffer(device, 16, buf.STORAGE, "exchange/no_positions")
         for name, resource in (("u_exchange", self.params), ("s_positions", positions), ("s_lightmap_uvs", self.uvs),
-                               ("s_radiance", self.radiance), ("s_irradiance", self.irradiance)):
+                               ("s_radiance", self.radiance), ("s_irradiance", self.irradiance),
+                               ("s_texel_points", self.points)):
             self.descriptors.write(name, resource)
 
     def set_light_irradiance(self, rgb) -> None:
@@ -88,18 +92,18 @@ class LightmapTarget:
         return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
 
     def destroy(self) -> None:
-        for r in (self._no_positions, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
+        for r in (self._no_positions, self.points, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
                   self.layout, self.set_layout):
             if r is not None:
                 r.destroy()
 
 
 class LightmapPass:
-    """A tracer consumer: one compute shader over each pixel's sorted list that deposits
-    light into a LightmapTarget."""
+    """A tracer consumer: one compute shader that deposits light into a LightmapTarget,
+    over the bundle's pixels (per_texel=False) or over the atlas texels."""
 
-    def __init__(self, target: LightmapTarget, source: str, name: str):
-        self.target, self.name = target, name
+    def __init__(self, target: LightmapTarget, source: str, name: str, per_texel: bool = False):
+        self.target, self.name, self.per_texel = target, name, per_texel
         self.pipeline = ComputePipeline(target.device, target.layout, source)
 
     def record(self, cmd, tile, slot: int) -> None:
@@ -108,7 +112,10 @@ class LightmapPass:
         t.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, t.bundle_descriptors)
         t.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, t.descriptors)
         t.layout.push(cmd, tile_push_values(tile, slot))
-        vk.vkCmdDispatch(cmd, -(-tile.width // GROUP), -(-tile.height // GROUP), 1)
+        if self.per_texel:
+            vk.vkCmdDispatch(cmd, -(-t.texels // 64), 1, 1)
+        else:
+            vk.vkCmdDispatch(cmd, -(-tile.width // GROUP), -(-tile.height // GROUP), 1)
 
     def destroy(self) -> None:
         self.pipeline.destroy()
@@ -120,5 +127,6 @@ def radiance_exchange(target: LightmapTarget) -> LightmapPass:
 
 
 def distant_light(target: LightmapTarget) -> LightmapPass:
-    """First hits of a bundle along a DistantLight (glsl/passes/distant_light.comp)."""
-    return LightmapPass(target, "passes/distant_light.comp", "distant_light")
+    """A bundle along a DistantLight as its shadow map, over the atlas texels
+    (glsl/passes/distant_light.comp)."""
+    return LightmapPass(target, "passes/distant_light.comp", "distant_light", per_texel=True)

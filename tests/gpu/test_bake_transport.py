@@ -137,16 +137,15 @@ def test_progressive_bake_stops_at_target_error_and_converged_bounces(exchange_d
     assert [p.bounce for p in seen] == sorted(p.bounce for p in seen)
 
 
-def rect_samples(corner, e0, e1, normal, radiance, k):
-    """k x k stratified (jittered) points on a parallelogram, with L A / n weights."""
+def rect_samples(corner, e0, e1, normal, radiance):
+    """A parallelogram light, sampled by the bake through `draw`."""
     from rbvk.bake.solver import AreaSource
 
-    rng = np.random.default_rng(7)
-    g = (np.arange(k)[:, None] + rng.uniform(size=(k, k))) / k
-    h = (np.arange(k)[None, :] + rng.uniform(size=(k, k))) / k
-    pts = np.asarray(corner) + g.reshape(-1, 1) * np.asarray(e0) + h.reshape(-1, 1) * np.asarray(e1)
-    area = np.linalg.norm(np.cross(e0, e1))
-    return AreaSource(pts, np.broadcast_to(normal, pts.shape).copy(), np.asarray(radiance) * area / (k * k))
+    def draw(uv):
+        pts = np.asarray(corner) + uv[:, :1] * np.asarray(e0) + uv[:, 1:] * np.asarray(e1)
+        return pts, np.broadcast_to(normal, pts.shape).copy()
+
+    return AreaSource(draw, np.asarray(radiance) * np.linalg.norm(np.cross(e0, e1)))
 
 
 def test_rect_light_matches_the_polygon_formula_and_casts_shadows(exchange_device):
@@ -161,9 +160,9 @@ def test_rect_light_matches_the_polygon_formula_and_casts_shadows(exchange_devic
     tris = np.concatenate([floor, blocker])
     atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
     corners = np.array([[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]])
-    light = rect_samples(corners[0], corners[1] - corners[0], corners[3] - corners[0], [0, -1, 0], [2.0] * 3, 16)
+    light = rect_samples(corners[0], corners[1] - corners[0], corners[3] - corners[0], [0, -1, 0], [2.0] * 3)
     r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
-             resolution=128, area_lights=(light,))
+             resolution=128, area_lights=(light,), target_error=0.01)
     from rbvk.bake.atlas import texel_points
 
     pts = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)

@@ -284,7 +284,7 @@ EXCHANGE_BINDINGS = BindingTable(
         Binding("s_lightmap_uvs", 2, "storage_buffer", "LightmapUvBuffer"),
         Binding("s_radiance", 3, "storage_buffer", "RadianceBuffer"),
         Binding("s_irradiance", 4, "storage_buffer", "IrradianceBuffer"),
-        Binding("s_texel_points", 5, "storage_buffer", "TexelPointBuffer"),
+        Binding("s_lightmap_points", 5, "storage_buffer", "LightmapPointBuffer"),
     ),
     set=1,
 )

@@ -50,9 +50,9 @@ void receive(uint texel, vec3 radiance) {
     atomicAdd(s_irradiance.e[base + 3u], 1.0);
 }
 
-layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_TEXEL_POINTS) readonly buffer TexelPointBuffer {
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) readonly buffer LightmapPointBuffer {
     vec4 p[];  // [texel]: sample point (xyz, centre-relative), then normal (xyz; w = 1 if covered)
-} s_texel_points;
+} s_lightmap_points;
 
 // Point of this pixel's ray at `depth`, centre-relative.
 vec3 ray_point(ivec2 pixel, float depth) {

@@ -15,7 +15,7 @@ layout(local_size_x = 64) in;
 void main() {
     uint texel = gl_GlobalInvocationID.x;
     if (texel >= u_exchange.x.texel_count) return;
-    vec4 normal = s_texel_points.p[2u * texel + 1u];
+    vec4 normal = s_lightmap_points.p[2u * texel + 1u];
     if (normal.w == 0.0) return;
     vec3 d = BUNDLE.axis_d.xyz;
     float cosine = -dot(normal.xyz, d);
@@ -24,7 +24,7 @@ void main() {
     float pixel_size = 2.0 * BUNDLE.radius / float(BUNDLE.resolution);
     // Lifted off its surface (normal offset) so the surface's own fragments, up to a
     // pixel away, never shadow it.
-    vec3 x = s_texel_points.p[2u * texel].xyz + normal.xyz * (1.5 * pixel_size);
+    vec3 x = s_lightmap_points.p[2u * texel].xyz + normal.xyz * (1.5 * pixel_size);
     vec2 st = vec2(dot(x, BUNDLE.axis_u.xyz), dot(x, BUNDLE.axis_v.xyz)) - BUNDLE.jitter;
     ivec2 pixel = ivec2(floor((st + BUNDLE.radius) / pixel_size)) - ivec2(u_push.tile.x0, u_push.tile.y0);
     if (any(lessThan(pixel, ivec2(0))) || pixel.x >= int(u_push.tile.width) || pixel.y >= int(u_push.tile.height)) {

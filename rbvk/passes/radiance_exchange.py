@@ -69,7 +69,7 @@ class LightmapTarget:
             positions = self._no_positions = Buffer(device, 16, buf.STORAGE, "exchange/no_positions")
         for name, resource in (("u_exchange", self.params), ("s_positions", positions), ("s_lightmap_uvs", self.uvs),
                                ("s_radiance", self.radiance), ("s_irradiance", self.irradiance),
-                               ("s_texel_points", self.points)):
+                               ("s_lightmap_points", self.points)):
             self.descriptors.write(name, resource)
 
     def set_light_irradiance(self, rgb) -> None:

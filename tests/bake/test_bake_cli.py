@@ -1,0 +1,113 @@
+"""`rbvk bake` end to end: a small stage in, a layer and light maps out, the input untouched."""
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+pytestmark = pytest.mark.gpu
+
+STAGE = """#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+
+def Xform "World"
+{
+    def Mesh "floor" (prepend apiSchemas = ["MaterialBindingAPI"])
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-2, 0, -2), (-2, 0, 2), (2, 0, 2), (2, 0, -2)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </World/Looks/grey>
+    }
+    def Scope "Looks"
+    {
+        def Material "grey"
+        {
+            token outputs:surface.connect = </World/Looks/grey/surface.outputs:surface>
+            def Shader "surface"
+            {
+                uniform token info:id = "UsdPreviewSurface"
+                color3f inputs:diffuseColor = (0.5, 0.5, 0.5)
+                token outputs:surface
+            }
+        }
+    }
+    def RectLight "light"
+    {
+        float inputs:intensity = 10
+        float inputs:width = 1
+        float inputs:height = 1
+        double3 xformOp:translate = (0, 1.5, 0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
+}
+"""
+
+
+def run(args):
+    from rbvk.cli.main import main
+
+    return CliRunner().invoke(main, args, catch_exceptions=False)
+
+
+def test_bake_writes_a_layer_of_overs_and_light_maps(tmp_path):
+    from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdUtils
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.usd_io.light_field import rect_irradiance_exact
+    from rbvk.usd_io.lights import load_lights
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    before = hashlib.sha256(src.read_bytes()).hexdigest()
+    out = tmp_path / "out" / "scene.baked.usda"
+    result = run(["bake", str(src), "-o", str(out), "--bounces", "1", "--directions", "64", "--texel-size", "0.2"])
+    assert result.exit_code == 0, result.output
+    assert hashlib.sha256(src.read_bytes()).hexdigest() == before, "the input stage must not change"
+    assert "estimated error" in result.output
+
+    stage = Usd.Stage.Open(str(out))
+    layer = stage.GetRootLayer()
+    assert list(layer.subLayerPaths) == ["../scene.usda"]
+    assert UsdGeom.GetStageUpAxis(stage) == "Y" and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert layer.defaultPrim == "World"
+    assert "rbvk:bake" in layer.customLayerData
+    floor = stage.GetPrimAtPath("/World/floor")
+    assert layer.GetPrimAtPath("/World/floor").specifier == Sdf.SpecifierOver
+    st1 = UsdGeom.PrimvarsAPI(floor).GetPrimvar("st1")
+    assert st1.GetInterpolation() == "faceVarying" and len(st1.Get()) == 4
+    preview = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial(UsdShade.Tokens.preview)[0]
+    assert preview.GetPath().pathString.endswith("lightmap_preview")
+    _, _, unresolved = UsdUtils.ComputeAllDependencies(str(out))
+    assert not unresolved
+
+    irradiance = read_exr(out.parent / "textures" / "scene.irradiance.exr")
+    light = load_lights(str(src))[0]
+    peak = float(rect_irradiance_exact(light, [0, 0, 0], [0, 1, 0])[0])
+    covered = irradiance[..., 3] > 0.5
+    # the brightest texel sits under the light: its irradiance (direct, plus one bounce
+    # of nothing: the floor alone sees no other surface) is the exact peak within 5 %
+    assert abs(irradiance[..., 0][covered].max() / peak - 1) < 0.05
+
+
+def test_bad_stage_exits_1_naming_prim_and_attribute(tmp_path):
+    bad = tmp_path / "bad.usda"
+    bad.write_text(STAGE.replace("(2, 0, 2)", "(nan, 0, 2)"))
+    result = run(["bake", str(bad), "-o", str(tmp_path / "x.usda")])
+    assert result.exit_code == 1
+    assert "/World/floor" in result.output and "points" in result.output
+    assert "Traceback" not in result.output
+    assert not (tmp_path / "x.usda").exists()
+
+
+def test_usage_errors_exit_2(tmp_path):
+    assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
+    assert run(["bake", "--sh", "2", str(tmp_path / "x.usda")]).exit_code == 2

@@ -49,6 +49,7 @@ class BakeSummary:
     atlas: tuple[int, int]
     bundle_res: int
     texel_size: float
+    device: str = ""
     warnings: list[str] = field(default_factory=list)
 
 
@@ -159,10 +160,11 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                           tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
                           progress=progress)
         peak = Allocation.peak_bytes
+        device_name = device.record.name
     textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
     return BakeSummary(output, textures, time.perf_counter() - start, result.directions, result.bounces,
                        result.error, peak, int(atlas.covered.sum()), (atlas.width, atlas.height), res, texel,
-                       scene.warnings)
+                       device_name, scene.warnings)
 
 
 def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOptions, texel: float,

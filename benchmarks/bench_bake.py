@@ -22,6 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 
 def main(argv=None) -> int:
+    import os
+
+    os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
     import conftest  # noqa: F401  (maps cli/ and usd_io/ into rbvk in a checkout)
 
     from rbvk.bake.pipeline import BakeOptions, bake_stage

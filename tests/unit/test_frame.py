@@ -48,7 +48,8 @@ def test_basis_is_right_handed_orthonormal(d: np.ndarray) -> None:
     np.testing.assert_allclose(b @ b.T, np.eye(3), atol=1e-15)
     np.testing.assert_allclose(np.cross(f.u, f.v), f.direction, atol=1e-15)
     assert np.linalg.det(b) == pytest.approx(1.0, abs=1e-14)
-    np.testing.assert_array_equal(f.direction, d / np.linalg.norm(d))
+    # within an ulp: platforms round the normalisation differently (seen on the H100 host)
+    np.testing.assert_allclose(f.direction, d / np.linalg.norm(d), rtol=0, atol=4e-16)
 
 
 @pytest.mark.parametrize(

@@ -22,7 +22,6 @@ void main() {
     if (texel >= info.z) return;
     vec4 normal = s_texel_points.p[2u * texel + 1u];
     if (normal.w == 0.0) return;
-    float bias = u_push.s.radiance.w;
     vec3 x = s_texel_points.p[2u * texel].xyz;
     vec3 rel = x - u_push.s.origin_near.xyz;
     float d2 = dot(rel, rel);
@@ -32,9 +31,12 @@ void main() {
     float cos_y = dot(ln, ln) > 0.0 ? dot(ln, w) : 1.0;
     if (cos_x <= 0.0 || cos_y <= 0.0) return;
 
-    // Visibility of the point lifted off its surface by the bias (no self-shadowing);
-    // the radiometry above uses the point itself.
+    // Visibility of the point lifted off its surface (no self-shadowing); the radiometry
+    // above uses the point itself. The bias is two shadow-map texels at the receiver's
+    // distance (a 90-degree face of S texels spans 2 z / S per texel there) plus the
+    // floor in radiance.w: a fixed bias larger than a thin wall lets light through it.
     float near = u_push.s.origin_near.w, far = u_push.s.normal_far.w;
+    float bias = 2.0 * (2.0 * sqrt(d2) / float(info.y)) + u_push.s.radiance.w;
     vec3 lifted = rel + normal.xyz * bias;
     uint face = cube_face_of(lifted);
     vec4 clip = cube_face_clip(lifted, face, near, far);

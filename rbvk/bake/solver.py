@@ -171,7 +171,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, triangles, lights, tar
                     y, normals = light.draw(light_uv(n, LIGHT_BATCH, shifts[half]))
                     y = y - geometry.center
                     far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
-                    sums = shadow.run(y, normals, light.power, bias=0.5 * texel, near=1e-4 * geometry.radius,
+                    sums = shadow.run(y, normals, light.power, bias=1e-4 * texel, near=1e-4 * geometry.radius,
                                       far=far, half=half)
                 n += LIGHT_BATCH
                 halves = sums / n

@@ -20,7 +20,7 @@ from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
 from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
 
-FACE = 256  # shadow-map face edge in texels
+FACE = 512  # shadow-map face edge in texels: the shadow bias is 4 / FACE of the distance
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 

@@ -88,6 +88,11 @@ def test_bake_writes_a_layer_of_overs_and_light_maps(tmp_path):
     assert preview.GetPath().pathString.endswith("lightmap_preview")
     _, _, unresolved = UsdUtils.ComputeAllDependencies(str(out))
     assert not unresolved
+    from pxr import UsdValidation
+
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    errors = UsdValidation.ValidationContext(validators).Validate(stage)
+    assert len(validators) > 10 and not errors, [e.GetMessage() for e in errors]
 
     irradiance = read_exr(out.parent / "textures" / "scene.irradiance.exr")
     light = load_lights(str(src))[0]

@@ -171,10 +171,13 @@ EXCHANGE_PARAMS = Struct(
     (
         Field("dome_radiance", "vec4", "constant DomeLight radiance (rgb) seen by rays that leave the scene"),
         Field("light_irradiance", "vec4", "direct-light pass: irradiance (rgb) on a surface facing the light"),
+        Field("dome_row0", "vec4", "world-to-texture rows of a textured DomeLight (xyz)"),
+        Field("dome_row1", "vec4", "(local = w.x * row0 + w.y * row1 + w.z * row2, +Y pole)"),
+        Field("dome_row2", "vec4", ""),
         Field("atlas_width", "uint", "light-map atlas width in texels"),
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
-        Field("pad0", "uint", "std140 padding"),
+        Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
     ),
     rule="std140",
     doc="Radiance-exchange parameters, constant over a bake.",
@@ -285,6 +288,7 @@ EXCHANGE_BINDINGS = BindingTable(
         Binding("s_radiance", 3, "storage_buffer", "RadianceBuffer"),
         Binding("s_irradiance", 4, "storage_buffer", "IrradianceBuffer"),
         Binding("s_lightmap_points", 5, "storage_buffer", "LightmapPointBuffer"),
+        Binding("u_dome", 6, "combined_image_sampler"),
     ),
     set=1,
 )

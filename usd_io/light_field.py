@@ -380,6 +380,10 @@ def _dome_texture_to_world(light: Light) -> np.ndarray:
     return m
 
 
+#: Public name of the texture-frame map, for the bake's dome lookup.
+dome_texture_to_world = _dome_texture_to_world
+
+
 @lru_cache(maxsize=8)
 def load_light_texture(path: str) -> np.ndarray:
     """(H, W, 3) float64 linear RGB of a light texture, row 0 = top. 8-bit images tagged

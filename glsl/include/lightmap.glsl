@@ -54,6 +54,21 @@ layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) r
     vec4 p[];  // [texel]: sample point (xyz, centre-relative), then normal (xyz; w = 1 if covered)
 } s_lightmap_points;
 
+layout(set = EXCHANGE_SET, binding = EXCHANGE_BINDING_DOME) uniform sampler2D u_dome;
+
+// Radiance of the DomeLight arriving from world direction `toward` (unit, pointing at the
+// dome). Lat-long layout of usd_io.lights.dome_direction_to_pixel: +Y pole at the top
+// row, +Z at the centre column, +X at u = 0.25.
+vec3 dome_radiance(vec3 toward) {
+    vec3 scale = u_exchange.x.dome_radiance.rgb;
+    if (u_exchange.x.dome_textured == 0u) return scale;
+    vec3 l = normalize(toward.x * u_exchange.x.dome_row0.xyz + toward.y * u_exchange.x.dome_row1.xyz
+                       + toward.z * u_exchange.x.dome_row2.xyz);
+    float u = fract(0.5 - atan(l.x, l.z) / (2.0 * 3.14159265358979));
+    float v = acos(clamp(l.y, -1.0, 1.0)) / 3.14159265358979;
+    return scale * textureLod(u_dome, vec2(u, v), 0.0).rgb;
+}
+
 // Point of this pixel's ray at `depth`, centre-relative.
 vec3 ray_point(ivec2 pixel, float depth) {
     vec2 st = pixel_plane_point(vec2(pixel));

@@ -24,7 +24,8 @@ void main() {
     uint node = imageLoad(s_heads, pixel).x;
     if (node == NODE_NONE) return;
 
-    vec3 dome = u_exchange.x.dome_radiance.rgb;
+    // Light travelling along +d arrives from the dome in direction -d, and vice versa.
+    vec3 dome_behind = dome_radiance(-BUNDLE.axis_d.xyz), dome_ahead = dome_radiance(BUNDLE.axis_d.xyz);
 
     // The lists are sorted front to back by the walk.
     bool prev_front = false;  // previous fragment's facing
@@ -36,7 +37,7 @@ void main() {
         uint texel = texel_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth));
         if (front) {
             // receives from the previous fragment's side that faces +d, or the dome
-            vec3 incoming = first ? dome : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
+            vec3 incoming = first ? dome_behind : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
             receive(texel, incoming);
         }
         if (!first && !prev_front) {
@@ -49,6 +50,6 @@ void main() {
         node = n.next;
     }
     if (!prev_front) {
-        receive(prev_texel, dome);  // the last fragment's front side sees the dome along +d
+        receive(prev_texel, dome_ahead);  // the last fragment's front side sees the dome along +d
     }
 }

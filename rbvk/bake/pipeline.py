@@ -65,6 +65,8 @@ class Scene:
     distant: list  # solver.DistantSource
     area: list  # solver.AreaSource, explicitly sampled
     warnings: list[str]
+    dome_texture: np.ndarray | None = None  # lat-long (H, W, 3) that `dome` scales
+    dome_world_to_texture: np.ndarray | None = None
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -88,12 +90,15 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         sel = meshes.tri_prim == i
         albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings) if mat else 0.18
         emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings) if mat else 0.0
-    dome, distant, area = np.zeros(3), [], []
+    dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
-            if light.texture_file:
-                warnings.append(f"{light.path}: DomeLight texture not transported yet: its constant colour is used")
-            dome = dome + light.radiance * light.diffuse
+            if dome_light is not None:
+                warnings.append(f"{light.path}: a second DomeLight is ignored (only one is baked)")
+                continue
+            dome_light, dome = light, light.radiance * light.diffuse
+            if light.texture_file and light.texture_format not in ("latlong", "automatic", ""):
+                warnings.append(f"{light.path}: texture:format {light.texture_format!r} not supported: constant used")
         elif light.kind == "distant":
             e = distant_irradiance_exact(light, -light.axis) * light.diffuse
             distant.append(DistantSource(-light.axis, e, light.angle))
@@ -105,8 +110,14 @@ def load_scene(path: Path, frame: float | None) -> Scene:
             if light.texture_file:
                 warnings.append(f"{light.path}: light texture not used yet: its constant radiance is baked")
             area.append(source)
+    dome_texture = dome_rows = None
+    if dome_light is not None and dome_light.texture_file and dome_light.texture_format in ("latlong", "automatic", ""):
+        from ..usd_io.light_field import dome_texture_to_world, load_light_texture
+
+        dome_texture = load_light_texture(dome_light.texture_file)
+        dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings)
+                 warnings, dome_texture, dome_rows)
 
 
 def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
@@ -158,7 +169,8 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
             result = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas,  # 3. transport
                           options.directions, options.bounces, res, options.seed, scene.dome,
                           tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
-                          progress=progress)
+                          progress=progress, dome_texture=scene.dome_texture,
+                          dome_world_to_texture=scene.dome_world_to_texture)
         peak = Allocation.peak_bytes
         device_name = device.record.name
     textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output

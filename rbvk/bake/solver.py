@@ -195,7 +195,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          directions: int, bounces: int | None, resolution: int, seed: int = 0,
          dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = (),
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
-         time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None) -> BakeResult:
+         time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
+         dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -220,7 +221,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         points = texel_points(atlas, triangles)
         points[:, 0, :3] -= geometry.center
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
-                                points)
+                                points, dome_texture, dome_world_to_texture)
         exchange, sun = radiance_exchange(target), distant_light(target)
 
         def trace(batch):

@@ -33,7 +33,11 @@ class LightmapTarget:
     """
 
     def __init__(self, device, commands, tracer, uvs: np.ndarray, width: int, height: int,
-                 dome_radiance=(0.0, 0.0, 0.0), texel_points: np.ndarray | None = None):
+                 dome_radiance=(0.0, 0.0, 0.0), texel_points: np.ndarray | None = None,
+                 dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None):
+        """`dome_texture` (H, W, 3): a lat-long DomeLight texture that `dome_radiance`
+        scales; `dome_world_to_texture` (3, 3) row-vector map from world directions to
+        the texture's frame."""
         if "shaderBufferFloat32AtomicAdd" not in device.enabled_features:
             from ..vk.errors import RbvkError
 
@@ -52,7 +56,18 @@ class LightmapTarget:
         params[0] = EXCHANGE_PARAMS.zeros()
         params["dome_radiance"][0, :3] = dome_radiance
         params["atlas_width"], params["atlas_height"], params["texel_count"] = self.width, self.height, self.texels
+        rows = np.eye(3) if dome_world_to_texture is None else np.asarray(dome_world_to_texture, float)
+        params["dome_row0"][0, :3], params["dome_row1"][0, :3], params["dome_row2"][0, :3] = rows
+        params["dome_textured"] = int(dome_texture is not None)
         self._params = params
+        from ..vk.image import SAMPLED, TRANSFER_DST, Image, Sampler
+
+        tex = np.zeros((1, 1, 3)) if dome_texture is None else np.asarray(dome_texture, float)
+        rgba = np.concatenate([tex, np.ones(tex.shape[:2] + (1,))], axis=2).astype(np.float32)
+        self.dome = Image(device, rgba.shape[1], rgba.shape[0], vk.VK_FORMAT_R32G32B32A32_SFLOAT,
+                          SAMPLED | TRANSFER_DST, "exchange/dome")
+        self.dome.upload(commands, rgba)
+        self.dome_sampler = Sampler(device, "exchange/dome_sampler", linear=True, clamp=False)
         uv32 = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 2)
         self.uvs = Buffer(device, max(uv32.nbytes, 16), buf.STORAGE | buf.TRANSFER_DST, "exchange/lightmap_uvs")
         if uv32.size:
@@ -71,6 +86,7 @@ class LightmapTarget:
                                ("s_radiance", self.radiance), ("s_irradiance", self.irradiance),
                                ("s_lightmap_points", self.points)):
             self.descriptors.write(name, resource)
+        self.descriptors.write("u_dome", self.dome, self.dome_sampler)
 
     def set_light_irradiance(self, rgb) -> None:
         """Perpendicular irradiance the distant-light pass deposits (GPU idle: host write)."""
@@ -92,7 +108,7 @@ class LightmapTarget:
         return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
 
     def destroy(self) -> None:
-        for r in (self._no_positions, self.points, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
+        for r in (self.dome_sampler, self.dome, self._no_positions, self.points, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
                   self.layout, self.set_layout):
             if r is not None:
                 r.destroy()

@@ -23,6 +23,7 @@
 #define EXCHANGE_BINDING_RADIANCE 3
 #define EXCHANGE_BINDING_IRRADIANCE 4
 #define EXCHANGE_BINDING_LIGHTMAP_POINTS 5
+#define EXCHANGE_BINDING_DOME 6
 #define EXCHANGE_SET 1
 #define SHADOW_BINDING_SHADOW_MAP 0
 #define SHADOW_BINDING_TEXEL_POINTS 1
@@ -87,10 +88,13 @@ struct BundleCounters {
 struct ExchangeParams {
     vec4 dome_radiance;  // offset 0: constant DomeLight radiance (rgb) seen by rays that leave the scene
     vec4 light_irradiance;  // offset 16: direct-light pass: irradiance (rgb) on a surface facing the light
-    uint atlas_width;  // offset 32: light-map atlas width in texels
-    uint atlas_height;  // offset 36: light-map atlas height in texels
-    uint texel_count;  // offset 40: atlas_width * atlas_height: stride between the two half accumulators
-    uint pad0;  // offset 44: std140 padding
+    vec4 dome_row0;  // offset 32: world-to-texture rows of a textured DomeLight (xyz)
+    vec4 dome_row1;  // offset 48: (local = w.x * row0 + w.y * row1 + w.z * row2, +Y pole)
+    vec4 dome_row2;  // offset 64
+    uint atlas_width;  // offset 80: light-map atlas width in texels
+    uint atlas_height;  // offset 84: light-map atlas height in texels
+    uint texel_count;  // offset 88: atlas_width * atlas_height: stride between the two half accumulators
+    uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
 };
 
 // Push constants of the cube shadow map and the explicit area-light sampling pass.

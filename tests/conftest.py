@@ -50,7 +50,7 @@ def device():
         from rbvk.vk.device import Device
         from rbvk.vk.errors import RbvkError
 
-        dev = Device(validation=True, features=("tessellationShader",))
+        dev = Device(validation=True, features=("tessellationShader", "shaderBufferFloat32AtomicAdd"))
     except (ImportError, OSError) as exc:
         pytest.skip(f"no Vulkan: {exc}")
     except RbvkError as exc:
@@ -72,6 +72,14 @@ def commands(device):
     pool = CommandPool(device, "tests/commands")
     yield pool
     pool.destroy()
+
+
+@pytest.fixture(scope="session")
+def bake_device(device, commands):
+    """(device, commands) for the light-map passes, which need float atomics."""
+    if "shaderBufferFloat32AtomicAdd" not in device.enabled_features:
+        pytest.skip(f"{device.record.name} lacks shaderBufferFloat32AtomicAdd")
+    return device, commands
 
 
 @pytest.fixture(autouse=True)

@@ -20,16 +20,6 @@ def box(lo, hi, inward: bool):
     return tris[:, [0, 2, 1]] if inward else tris
 
 
-@pytest.fixture(scope="module")
-def bake_device():
-    from rbvk.vk.commands import CommandPool
-    from rbvk.vk.device import Device
-
-    dev = Device(validation=True, features=("shaderBufferFloat32AtomicAdd",))
-    pool = CommandPool(dev, "tests/hard")
-    yield dev, pool
-    pool.destroy()
-    dev.destroy()
 
 
 def two_rooms(offset=np.zeros(3)):

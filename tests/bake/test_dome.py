@@ -42,15 +42,13 @@ def Xform "World"
 """
 
 
-def test_textured_dome_irradiance_matches_the_integrated_texture(tmp_path):
+def test_textured_dome_irradiance_matches_the_integrated_texture(tmp_path, bake_device):
     from rbvk.bake.atlas import build_atlas, texel_points
     from rbvk.bake.pipeline import load_scene
     from rbvk.bake.solver import bake
     from rbvk.bake.textures import write_exr
     from rbvk.usd_io.light_field import irradiance
     from rbvk.usd_io.lights import load_lights
-    from rbvk.vk.commands import CommandPool
-    from rbvk.vk.device import Device
 
     # sky: brighter towards u = 0.25 (+X of the texture frame) and towards the zenith,
     # dark lower half; the wall facing +X sees the azimuth variation, the floor the
@@ -65,10 +63,9 @@ def test_textured_dome_irradiance_matches_the_integrated_texture(tmp_path):
     assert scene.dome_texture is not None
     light = load_lights(str(tmp_path / "scene.usda"))[0]
     atlas = build_atlas(scene.triangles, scene.groups, 0.25)
-    with Device(validation=True, features=("shaderBufferFloat32AtomicAdd",)) as device, \
-            CommandPool(device, "tests/dome") as commands:
-        r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2048, 1, 256, 0,
-                 scene.dome, dome_texture=scene.dome_texture, dome_world_to_texture=scene.dome_world_to_texture)
+    device, commands = bake_device
+    r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2048, 1, 256, 0,
+             scene.dome, dome_texture=scene.dome_texture, dome_world_to_texture=scene.dome_world_to_texture)
     pts = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)
     owner = scene.groups[np.maximum(atlas.texel_triangle, 0)]
     results = {}

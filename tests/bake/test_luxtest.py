@@ -48,16 +48,6 @@ def reference(light, point, normal):
     return lf.irradiance(light, point, normal, n=256)
 
 
-@pytest.fixture(scope="module")
-def bake_device():
-    from rbvk.vk.commands import CommandPool
-    from rbvk.vk.device import Device
-
-    dev = Device(validation=True, features=("shaderBufferFloat32AtomicAdd",))
-    pool = CommandPool(dev, "tests/luxtest")
-    yield dev, pool
-    pool.destroy()
-    dev.destroy()
 
 
 @pytest.mark.parametrize("name", ["rect", "disk", "sphere", "distant"])

@@ -10,19 +10,6 @@ from rbvk.bake.solver import bake
 pytestmark = pytest.mark.gpu
 
 
-@pytest.fixture(scope="module")
-def exchange_device():
-    from rbvk.vk.commands import CommandPool
-    from rbvk.vk.device import Device
-
-    dev = Device(validation=True, features=("shaderBufferFloat32AtomicAdd",))
-    if "shaderBufferFloat32AtomicAdd" not in dev.enabled_features:
-        dev.destroy()
-        pytest.skip("device lacks shaderBufferFloat32AtomicAdd")
-    pool = CommandPool(dev, "tests/exchange")
-    yield dev, pool
-    pool.destroy()
-    dev.destroy()
 
 
 def quad(corner, e0, e1):
@@ -45,10 +32,10 @@ def inward_cube(size=1.0):
     return np.concatenate(faces)
 
 
-def test_furnace_reaches_the_geometric_series(exchange_device):
+def test_furnace_reaches_the_geometric_series(bake_device):
     """Closed box, albedo 0.5, emission 0.5 everywhere: after K bounces of Jacobi
     iteration every texel's radiance is 0.5 * sum_{k<=K} 0.5^k (-> 1)."""
-    device, commands = exchange_device
+    device, commands = bake_device
     tris = inward_cube()
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     assert np.all(np.einsum("ij,ij->i", n, 0.5 - tris[:, 0]) > 0), "normals must point inside"
@@ -64,8 +51,8 @@ def test_furnace_reaches_the_geometric_series(exchange_device):
     assert result.error < 0.05
 
 
-def test_plane_under_a_uniform_dome_gets_pi_L(exchange_device):
-    device, commands = exchange_device
+def test_plane_under_a_uniform_dome_gets_pi_L(bake_device):
+    device, commands = bake_device
     plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])  # normal +y
     assert np.cross(plane[0, 1] - plane[0, 0], plane[0, 2] - plane[0, 0])[1] > 0
     atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
@@ -76,9 +63,9 @@ def test_plane_under_a_uniform_dome_gets_pi_L(exchange_device):
     assert abs(E.mean() - np.pi * dome) < 0.01 * np.pi * dome, E.mean()
 
 
-def test_error_falls_with_directions(exchange_device):
+def test_error_falls_with_directions(bake_device):
     """The two-halves error estimate falls about as 1/sqrt(N) or faster."""
-    device, commands = exchange_device
+    device, commands = bake_device
     tris = inward_cube()
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
     errs = {}
@@ -89,12 +76,12 @@ def test_error_falls_with_directions(exchange_device):
     assert errs[512] < errs[32] / np.sqrt(512 / 32) * 1.5, errs
 
 
-def test_distant_light_gives_cosine_irradiance_and_shadows(exchange_device):
+def test_distant_light_gives_cosine_irradiance_and_shadows(bake_device):
     """A sun 30 degrees off the plane's normal: E = E_perp cos(30 deg) on the lit part,
     zero in the shadow of a floating occluder (its shadow lands where geometry says)."""
     from rbvk.bake.solver import DistantSource
 
-    device, commands = exchange_device
+    device, commands = bake_device
     floor = quad([-2, 0, -2], [0, 0, 4], [4, 0, 0])  # normal +y
     blocker = quad([-0.5, 1, -0.5], [1, 0, 0], [0, 0, 1])  # normal -y, 1 m above, 1 x 1 m
     tris = np.concatenate([floor, blocker])
@@ -121,10 +108,10 @@ def test_distant_light_gives_cosine_irradiance_and_shadows(exchange_device):
     assert np.all(r.irradiance[under] == 0)
 
 
-def test_progressive_bake_stops_at_target_error_and_converged_bounces(exchange_device):
+def test_progressive_bake_stops_at_target_error_and_converged_bounces(bake_device):
     """bounces=None: iterate until a bounce adds < 1 % (the furnace tends to 1);
     target_error stops each bounce's gathering once the two-halves estimate is below it."""
-    device, commands = exchange_device
+    device, commands = bake_device
     tris = inward_cube()
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
     seen = []
@@ -148,13 +135,13 @@ def rect_samples(corner, e0, e1, normal, radiance):
     return AreaSource(draw, np.asarray(radiance) * np.linalg.norm(np.cross(e0, e1)))
 
 
-def test_rect_light_matches_the_polygon_formula_and_casts_shadows(exchange_device):
+def test_rect_light_matches_the_polygon_formula_and_casts_shadows(bake_device):
     """A 1 x 1 m light 1.5 m above a floor: explicitly sampled irradiance on unshadowed
     texels matches Lambert's polygon formula (an independent closed form) within 2 %,
     and a blocker halfway up darkens the texels under it."""
     from rbvk.usd_io.light_field import polygon_irradiance
 
-    device, commands = exchange_device
+    device, commands = bake_device
     floor = quad([-2, 0, -2], [0, 0, 4], [4, 0, 0])  # normal +y
     blocker = quad([-0.25, 0.75, -0.25], [0.5, 0, 0], [0, 0, 0.5])  # normal -y, 0.5 x 0.5 m
     tris = np.concatenate([floor, blocker])

@@ -485,6 +485,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 
     if sh in ("1", "2"):
         raise click.UsageError(f"--sh {sh}: spherical-harmonics light maps are not implemented yet (use 0 or auto)")
+    if sh == "auto":
+        log.info("--sh auto: L0 (irradiance) light maps, the only order implemented yet")
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
     _vk_modules()

@@ -147,16 +147,15 @@ LIGHT_BATCH = 64
 MAX_LIGHT_SAMPLES = 4096
 
 
-def _area_light(device, commands, geometry, atlas: Atlas, triangles, lights, target_error, rng) -> np.ndarray:
-    """Direct irradiance (H, W, 3) of the area lights by explicit sampling: per light, two
+def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
+                rng) -> np.ndarray:
+    """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
+    centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
     samples each until the two-halves error estimate of that light's irradiance is below
     half the target (or 4096 samples)."""
     from ..passes.area_light import AreaLightPass
-    from .atlas import texel_points
 
-    points = texel_points(atlas, triangles)
-    points[:, 0, :3] -= geometry.center
     covered = atlas.covered.ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
@@ -235,7 +234,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             if distant:
                 direct = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
             if area_lights:
-                direct = direct + _area_light(device, commands, geometry, atlas, triangles, area_lights,
+                direct = direct + _area_light(device, commands, geometry, atlas, points, area_lights,
                                               target_error, rng)
             radiance = texel_emission + texel_albedo / np.pi * direct
             irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0

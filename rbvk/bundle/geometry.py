@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import vulkan as vk
 
 from ..vk import buffer
 from ..vk.buffer import Buffer
@@ -82,8 +83,6 @@ class BundleGeometry:
             self.buffers.append(self._upload(device, commands, displacement.uvs.astype(np.float32), usage,
                                              name + "/uvs"))
             hmap = np.asarray(displacement.height_map, dtype=np.float32)
-            import vulkan as vk
-
             self.height_image = Image(device, hmap.shape[1], hmap.shape[0], vk.VK_FORMAT_R32_SFLOAT,
                                       SAMPLED | TRANSFER_DST, name + "/height_map")
             self.height_image.upload(commands, hmap)

@@ -29,7 +29,8 @@ from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.commands import CommandPool
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
-from ..vk.image import STORAGE, TRANSFER_DST, TRANSFER_SRC, Image
+from ..vk.errors import RbvkError
+from ..vk.image import SAMPLED, STORAGE, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
 from ..vk.pipeline import Framebuffer, PipelineLayout, RenderPass
 from ..vk.query import TimestampPool
 from .frame import BundleFrame, basis_for_direction, make_frame
@@ -94,8 +95,6 @@ class RayBundleTracer:
         self.max_nodes = min(max_nodes or binding_bytes // BUNDLE_NODE.size, binding_bytes // BUNDLE_NODE.size)
         self.max_edge = min(limits["maxFramebufferWidth"], limits["maxFramebufferHeight"], limits["maxImageDimension2D"])
         if self.resolution > limits["maxViewportDimension"] or self.resolution < 1:
-            from ..vk.errors import RbvkError
-
             raise RbvkError(f"bundle resolution {self.resolution} outside 1..{limits['maxViewportDimension']} "
                             f"(the viewport limit of {device.record.name})")
         self.recount = recount
@@ -103,8 +102,6 @@ class RayBundleTracer:
         self.blocks_per_row = -(-self.resolution // BLOCK)
         tessellated = geometry.displacement is not None
         if tessellated and not device.has_tessellation:
-            from ..vk.errors import RbvkError
-
             raise RbvkError(f"{device.record.name}: the scene has displacement but the device lacks tessellationShader")
 
         self.commands = CommandPool(device, "bundle/commands")
@@ -140,8 +137,6 @@ class RayBundleTracer:
         if tessellated:
             self.descriptors.write("u_height_map", geometry.height_image, geometry.sampler)
         else:
-            from ..vk.image import SAMPLED, Sampler
-
             flat = Image(device, 1, 1, vk.VK_FORMAT_R32_SFLOAT, SAMPLED | TRANSFER_DST, "bundle/no_height_map")
             flat.upload(self.commands, np.zeros((1, 1), np.float32))
             sampler = Sampler(device, "bundle/no_height_sampler")

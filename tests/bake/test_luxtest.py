@@ -8,14 +8,14 @@ floor receives direct light only.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-LUXTEST = Path(__file__).resolve().parents[2].parent / "shared" / "scenes" / "luxtest" / "usd"
+from tests.data_paths import LUXTEST as _LUXTEST
 
-pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not LUXTEST.exists(), reason="shared/scenes/luxtest not present")]
+LUXTEST = _LUXTEST / "usd"
+
+pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not LUXTEST.exists(), reason=f"{LUXTEST} not present")]
 
 
 def segments_blocked(p, q, tris) -> np.ndarray:

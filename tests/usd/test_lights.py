@@ -15,7 +15,7 @@ from rbvk.usd_io import light_field as lf
 from rbvk.usd_io.common import SceneError
 from rbvk.usd_io.lights import Light, Shaping, blackbody_rgb, distant_size_factor, load_lights
 
-LUXTEST = Path("/work/shared/scenes/luxtest")
+from tests.data_paths import LUXTEST
 HEADER = '#usda 1.0\n(\n    metersPerUnit = {mpu}\n    upAxis = "Y"\n)\n'
 
 

@@ -510,3 +510,39 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"last, estimated error {summary.error:.2%}, atlas {summary.atlas[0]}x{summary.atlas[1]} "
                f"({summary.texels} texels of {summary.texel_size:.3g} m), bundles {summary.bundle_res}^2, "
                f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+
+
+@main.command()
+@click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--camera", default="/Camera", show_default=True, help="Path of the UsdGeom.Camera prim.")
+@click.option("--width", default=640, show_default=True, type=click.IntRange(min=1))
+@click.option("--height", default=480, show_default=True, type=click.IntRange(min=1))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="out.exr (linear) or out.png (clamped sRGB).")
+@click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
+@click.option("--frame", default=None, type=float, help="USD time code.")
+def render(stage: Path, camera: str, width: int, height: int, output: Path, wanted: str | None,
+           frame: float | None) -> None:
+    """Render a stage written by `rbvk bake` from its USD camera with the baked lighting.
+
+    Each pixel is the surface's albedo / pi times its baked irradiance plus emission,
+    times the camera's exposure; EXR output is linear, PNG is clamped sRGB.
+
+    \b
+    Examples:
+      rbvk render examples/cornell_box.baked.usda --camera /Camera -o cornell.png
+      rbvk render scene.baked.usda --width 1920 --height 1080 -o frame.exr
+    """
+    if output.suffix.lower() not in (".exr", ".png"):
+        raise click.UsageError(f"-o {output}: use .exr or .png")
+    if not stage.exists():
+        raise RbvkError(f"{stage}: no such file")
+    _vk_modules()
+    from rbvk.render.offline import render_baked, write_image
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    with Device(wanted) as device, CommandPool(device, "render/commands") as commands:
+        image = render_baked(device, commands, stage, camera, width, height, frame)
+    write_image(output, image)
+    click.echo(f"wrote {output} ({width}x{height})")

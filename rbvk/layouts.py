@@ -194,6 +194,18 @@ SHADOW_PUSH = Struct(
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
 )
 
+RENDER_PUSH = Struct(
+    "RenderPush",
+    (
+        Field("row0", "vec4", "rows of the world-to-clip matrix (column-vector convention)"),
+        Field("row1", "vec4", ""),
+        Field("row2", "vec4", ""),
+        Field("row3", "vec4", ""),
+        Field("exposure", "vec4", "linear exposure scale (x)"),
+    ),
+    doc="Push constants of the offline render of a bake.",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -215,6 +227,7 @@ STRUCTS: tuple[Struct, ...] = (
     BUNDLE_COUNTERS,
     EXCHANGE_PARAMS,
     SHADOW_PUSH,
+    RENDER_PUSH,
     LAYOUT_PROBE,
 )
 
@@ -304,6 +317,9 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
+#: The offline render of a bake: the baked irradiance atlas.
+RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
+
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(
     "KERNEL_TEST",
@@ -313,8 +329,8 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
-BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, PROBE_BINDINGS,
-                                             KERNEL_TEST_BINDINGS)
+BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -86,10 +86,15 @@ class RenderPass(Resource):
     so their framebuffer is just a size), or with one depth attachment (shadow maps),
     cleared to 1 and left readable by shaders."""
 
-    def __init__(self, device, name: str, depth_format: int | None = None):
+    def __init__(self, device, name: str, depth_format: int | None = None, color_format: int | None = None):
+        """`color_format` adds a colour attachment (0) before the depth one, cleared to
+        zero and left ready for a copy back to the host (offline renders)."""
         super().__init__(device, name)
-        self.depth_format = depth_format
-        if depth_format is None:
+        self.depth_format, self.color_format = depth_format, color_format
+        if color_format is not None:
+            # the nested structs must outlive vkCreateRenderPass: the binding frees them with their owner
+            info, keep = self._color_depth_info(color_format, depth_format)
+        elif depth_format is None:
             subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS)
             info = vk.VkRenderPassCreateInfo(subpassCount=1, pSubpasses=[subpass])
         else:
@@ -122,16 +127,42 @@ class RenderPass(Resource):
                                              pSubpasses=[subpass], dependencyCount=2, pDependencies=deps)
         self.handle = call(f"vkCreateRenderPass({name})", vk.vkCreateRenderPass, device.handle, info, None)
 
+    @staticmethod
+    def _color_depth_info(color_format: int, depth_format: int):
+        color = vk.VkAttachmentDescription(
+            format=color_format, samples=vk.VK_SAMPLE_COUNT_1_BIT, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            storeOp=vk.VK_ATTACHMENT_STORE_OP_STORE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+            stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+            finalLayout=vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL)
+        depth = vk.VkAttachmentDescription(
+            format=depth_format, samples=vk.VK_SAMPLE_COUNT_1_BIT, loadOp=vk.VK_ATTACHMENT_LOAD_OP_CLEAR,
+            storeOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, stencilLoadOp=vk.VK_ATTACHMENT_LOAD_OP_DONT_CARE,
+            stencilStoreOp=vk.VK_ATTACHMENT_STORE_OP_DONT_CARE, initialLayout=vk.VK_IMAGE_LAYOUT_UNDEFINED,
+            finalLayout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
+        color_ref = vk.VkAttachmentReference(attachment=0, layout=vk.VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL)
+        depth_ref = vk.VkAttachmentReference(attachment=1, layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_ATTACHMENT_OPTIMAL)
+        subpass = vk.VkSubpassDescription(pipelineBindPoint=vk.VK_PIPELINE_BIND_POINT_GRAPHICS,
+                                          colorAttachmentCount=1, pColorAttachments=[color_ref],
+                                          pDepthStencilAttachment=depth_ref)
+        dep = vk.VkSubpassDependency(srcSubpass=0, dstSubpass=vk.VK_SUBPASS_EXTERNAL,
+                                     srcStageMask=vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
+                                     dstStageMask=vk.VK_PIPELINE_STAGE_TRANSFER_BIT,
+                                     srcAccessMask=vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
+                                     dstAccessMask=vk.VK_ACCESS_TRANSFER_READ_BIT)
+        info = vk.VkRenderPassCreateInfo(attachmentCount=2, pAttachments=[color, depth], subpassCount=1,
+                                         pSubpasses=[subpass], dependencyCount=1, pDependencies=[dep])
+        return info, (color, depth, color_ref, depth_ref, subpass, dep)
+
     def _release(self, handle) -> None:
         vk.vkDestroyRenderPass(self.device.handle, handle, None)
 
 
 class Framebuffer(Resource):
-    def __init__(self, render_pass: RenderPass, width: int, height: int, name: str, depth=None):
-        """`depth`: the Image backing the render pass's depth attachment, if it has one."""
+    def __init__(self, render_pass: RenderPass, width: int, height: int, name: str, depth=None, color=None):
+        """`color`, `depth`: the Images backing the render pass's attachments, if any."""
         super().__init__(render_pass.device, name)
         self.width, self.height = int(width), int(height)
-        views = [depth.view] if depth is not None else []
+        views = [img.view for img in (color, depth) if img is not None]
         info = vk.VkFramebufferCreateInfo(renderPass=render_pass.handle, attachmentCount=len(views),
                                           pAttachments=views or None,
                                           width=self.width, height=self.height, layers=1)
@@ -146,10 +177,13 @@ class Framebuffer(Resource):
         width = self.width if width is None else width
         height = self.height if height is None else height
         area = vk.VkRect2D(offset=vk.VkOffset2D(x=0, y=0), extent=vk.VkExtent2D(width=width, height=height))
-        clear = [vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0))]
-        has_depth = self.render_pass.depth_format is not None
+        clear = []
+        if self.render_pass.color_format is not None:
+            clear.append(vk.VkClearValue(color=vk.VkClearColorValue(float32=[0.0, 0.0, 0.0, 0.0])))
+        if self.render_pass.depth_format is not None:
+            clear.append(vk.VkClearValue(depthStencil=vk.VkClearDepthStencilValue(depth=1.0, stencil=0)))
         info = vk.VkRenderPassBeginInfo(renderPass=self.render_pass.handle, framebuffer=self.handle, renderArea=area,
-                                        clearValueCount=1 if has_depth else 0, pClearValues=clear if has_depth else None)
+                                        clearValueCount=len(clear), pClearValues=clear or None)
         vk.vkCmdBeginRenderPass(cmd, info, vk.VK_SUBPASS_CONTENTS_INLINE)
         vx, vy, vw, vh = viewport if viewport is not None else (0.0, 0.0, float(width), float(height))
         vp = vk.VkViewport(x=float(vx), y=float(vy), width=float(vw), height=float(vh), minDepth=0.0, maxDepth=1.0)
@@ -173,8 +207,9 @@ class GraphicsPipeline(_Pipeline):
     bind_point = vk.VK_PIPELINE_BIND_POINT_GRAPHICS
 
     def __init__(self, device, layout: PipelineLayout, render_pass: RenderPass, sources: list[str],
-                 vertex_streams: list[int], name: str, patch_vertices: int = 0):
-        """With a depth render pass the pipeline depth-tests (less) and writes depth."""
+                 vertex_streams: list[int], name: str, patch_vertices: int = 0, cull_back: bool = False):
+        """With a depth render pass the pipeline depth-tests (less) and writes depth;
+        `cull_back` drops back faces (single-sided surfaces in a camera render)."""
         super().__init__(device, name)
         modules = [ShaderModule(device, s) for s in sources]
         try:
@@ -191,12 +226,20 @@ class GraphicsPipeline(_Pipeline):
             tess = vk.VkPipelineTessellationStateCreateInfo(patchControlPoints=patch_vertices) if patch_vertices else None
             viewport = vk.VkPipelineViewportStateCreateInfo(viewportCount=1, scissorCount=1)
             raster = vk.VkPipelineRasterizationStateCreateInfo(
-                polygonMode=vk.VK_POLYGON_MODE_FILL, cullMode=vk.VK_CULL_MODE_NONE,
+                polygonMode=vk.VK_POLYGON_MODE_FILL,
+                cullMode=vk.VK_CULL_MODE_BACK_BIT if cull_back else vk.VK_CULL_MODE_NONE,
                 # With (u, v, d) right-handed and Vulkan's y-down framebuffer, counter-clockwise
                 # in the framebuffer means dot(n, d) < 0: the ray meets the front side.
                 frontFace=vk.VK_FRONT_FACE_COUNTER_CLOCKWISE, lineWidth=1.0)
             multisample = vk.VkPipelineMultisampleStateCreateInfo(rasterizationSamples=vk.VK_SAMPLE_COUNT_1_BIT)
-            blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=0)
+            if render_pass.color_format is not None:
+                write_all = (vk.VK_COLOR_COMPONENT_R_BIT | vk.VK_COLOR_COMPONENT_G_BIT | vk.VK_COLOR_COMPONENT_B_BIT
+                             | vk.VK_COLOR_COMPONENT_A_BIT)
+                blend_attachment = vk.VkPipelineColorBlendAttachmentState(blendEnable=vk.VK_FALSE,
+                                                                          colorWriteMask=write_all)
+                blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=1, pAttachments=[blend_attachment])
+            else:
+                blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=0)
             depth = None
             if render_pass.depth_format is not None:
                 depth = vk.VkPipelineDepthStencilStateCreateInfo(

@@ -39,6 +39,16 @@ def Xform "World"
             }
         }
     }
+    def Camera "cam"
+    {
+        float focalLength = 10
+        float horizontalAperture = 20
+        float verticalAperture = 20
+        float2 clippingRange = (0.1, 100)
+        double3 xformOp:translate = (0, 3, 0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
     def RectLight "light"
     {
         float inputs:intensity = 10
@@ -101,6 +111,29 @@ def test_bake_writes_a_layer_of_overs_and_light_maps(tmp_path):
     # the brightest texel sits under the light: its irradiance (direct, plus one bounce
     # of nothing: the floor alone sees no other surface) is the exact peak within 5 %
     assert abs(irradiance[..., 0][covered].max() / peak - 1) < 0.05
+
+
+def test_render_of_the_bake_shows_albedo_over_pi_times_irradiance(tmp_path):
+    """`rbvk render` from a camera above the floor: the pixel at the image centre (the
+    point under the light) is albedo / pi * E_peak; beyond the floor, nothing."""
+    from rbvk.bake.textures import read_exr
+    from rbvk.usd_io.light_field import rect_irradiance_exact
+    from rbvk.usd_io.lights import load_lights
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    out = tmp_path / "scene.baked.usda"
+    assert run(["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.1"]).exit_code == 0
+    image_path = tmp_path / "view.exr"
+    result = run(["render", str(out), "--camera", "/World/cam", "--width", "65", "--height", "65",
+                  "-o", str(image_path)])
+    assert result.exit_code == 0, result.output
+    image = read_exr(image_path)
+    peak = float(rect_irradiance_exact(load_lights(str(src))[0], [0, 0, 0], [0, 1, 0])[0])
+    assert abs(image[32, 32, 0] / (0.5 / np.pi * peak) - 1) < 0.05
+    # the 4 m floor seen from 3 m with a 90-degree view fills the middle 4/6 of the image
+    assert image[32, 2, 3] == 0 and image[32, 20, 3] == 1
+    assert run(["render", str(out), "--camera", "/World/cam", "-o", str(tmp_path / "v.png")]).exit_code == 0
 
 
 def test_bad_stage_exits_1_naming_prim_and_attribute(tmp_path):

@@ -29,6 +29,8 @@
 #define SHADOW_BINDING_TEXEL_POINTS 1
 #define SHADOW_BINDING_DIRECT 2
 #define SHADOW_SET 0
+#define RENDER_BINDING_IRRADIANCE 0
+#define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
 #define KERNEL_TEST_BINDING_INPUT 0
@@ -103,6 +105,15 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
+};
+
+// Push constants of the offline render of a bake.
+struct RenderPush {
+    vec4 row0;  // offset 0: rows of the world-to-clip matrix (column-vector convention)
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 exposure;  // offset 64: linear exposure scale (x)
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

@@ -1,0 +1,1 @@
+"""Rendering: the offline view of a bake (rbvk render)."""

@@ -1,0 +1,141 @@
+"""`rbvk render` of a baked stage: the USD camera's view lit by the light maps.
+
+Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
+`rbvk:lightmap:file`), **camera** (usd_io.camera), **raster** (depth-tested, one
+draw; each fragment is albedo / pi * E(st1) + emission, times the camera exposure) and
+**read back** the linear image.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import vulkan as vk
+
+from ..layouts import RENDER_BINDINGS, RENDER_PUSH
+from ..vk import buffer as buf
+from ..vk.buffer import Buffer
+from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
+from ..vk.errors import RbvkError
+from ..vk.image import COLOR_ATTACHMENT, DEPTH_ATTACHMENT, SAMPLED, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
+from ..vk.pipeline import Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+
+COLOR = vk.VK_FORMAT_R32G32B32A32_SFLOAT
+DEPTH = vk.VK_FORMAT_D32_SFLOAT
+
+
+def baked_scene(path: Path, frame=None):
+    """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
+    emission (T, 3), irradiance texture path) of a stage written by `rbvk bake`."""
+    from pxr import Usd, UsdGeom
+
+    from ..bake.pipeline import _constant
+    from ..usd_io.materials import load_materials
+    from ..usd_io.mesh import load_triangles
+
+    scene = load_triangles(path, frame)
+    stage = Usd.Stage.Open(str(path))
+    warnings: list[str] = []
+    materials = load_materials(stage, scene.prim_paths, frame)
+    n = len(scene.triangles)
+    uvs, albedo, emission = np.zeros((n, 3, 2)), np.full((n, 3), 0.18), np.zeros((n, 3))
+    textures = set()
+    for i, prim_path in enumerate(scene.prim_paths):
+        sel = scene.tri_prim == i
+        prim = stage.GetPrimAtPath(prim_path)
+        st1 = UsdGeom.PrimvarsAPI(prim).GetPrimvar("st1")
+        attr = prim.GetAttribute("rbvk:lightmap:file")
+        if not st1 or not attr or attr.Get() is None:
+            raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake)")
+        values = np.asarray(st1.Get(), dtype=np.float64)
+        corner = values[scene.tri_corners[sel]]
+        uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
+        textures.add(attr.Get().resolvedPath)
+        mat = materials.get(prim_path)
+        if mat is not None:
+            albedo[sel] = _constant(mat.diffuse_color, prim_path, "diffuseColor", warnings)
+            emission[sel] = _constant(mat.emissive_color, prim_path, "emissiveColor", warnings)
+    if len(textures) != 1 or not next(iter(textures)):
+        raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
+    return scene.triangles, uvs, albedo, emission, next(iter(textures))
+
+
+def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
+    """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
+    from ..bake.textures import read_exr
+    from ..usd_io.camera import load_camera
+
+    tris, uvs, albedo, emission, texture = baked_scene(path, frame)
+    view = load_camera(str(path), camera, width, height, frame)
+    irradiance = read_exr(Path(texture))
+    rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
+    owned = []
+    try:
+        def keep(r):
+            owned.append(r)
+            return r
+
+        tex = keep(Image(device, rgba.shape[1], rgba.shape[0], COLOR, SAMPLED | TRANSFER_DST, "render/irradiance"))
+        tex.upload(commands, rgba)
+        sampler = keep(Sampler(device, "render/linear"))
+        set_layout = keep(DescriptorSetLayout(device, RENDER_BINDINGS))
+        dset = keep(DescriptorSet(set_layout, "render/descriptors"))
+        dset.write("u_irradiance", tex, sampler)
+        layout = keep(PipelineLayout(device, [set_layout], RENDER_PUSH.size, "render/layout"))
+        render_pass = keep(RenderPass(device, "render/pass", depth_format=DEPTH, color_format=COLOR))
+        color = keep(Image(device, width, height, COLOR, COLOR_ATTACHMENT | TRANSFER_SRC, "render/color"))
+        depth = keep(Image(device, width, height, DEPTH, DEPTH_ATTACHMENT, "render/depth"))
+        fb = keep(Framebuffer(render_pass, width, height, "render/fb", depth=depth, color=color))
+        pipeline = keep(GraphicsPipeline(device, layout, render_pass,
+                                         ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
+                                         [3, 2, 3, 3], "render/lightmap"))
+        streams = []
+        for name, data in (("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
+                           ("emission", np.repeat(emission[:, None], 3, 1))):
+            data32 = np.ascontiguousarray(data, np.float32)
+            b = keep(Buffer(device, max(data32.nbytes, 16), buf.VERTEX | buf.TRANSFER_DST, f"render/{name}"))
+            if data32.size:
+                b.upload(commands, data32)
+            streams.append(b)
+        push = RENDER_PUSH.zeros()
+        push["row0"], push["row1"], push["row2"], push["row3"] = view.world_to_clip
+        push["exposure"][0] = view.exposure
+        with commands.one_shot("render/draw") as cmd:
+            fb.begin(cmd)
+            pipeline.bind(cmd)
+            layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)
+            layout.push(cmd, push)
+            if len(tris):
+                vk.vkCmdBindVertexBuffers(cmd, 0, 4, [s.handle for s in streams], [0] * 4)
+                vk.vkCmdDraw(cmd, 3 * len(tris), 1, 0, 0)
+            fb.end(cmd)
+        color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout
+        return color.read(commands)
+    finally:
+        for r in reversed(owned):
+            r.destroy()
+
+
+def write_image(path: Path, image: np.ndarray) -> None:
+    """Linear half EXR, or (for .png) the clamped sRGB encoding of the linear values."""
+    import os
+
+    import OpenImageIO as oiio
+
+    from ..bake.textures import write_exr
+
+    path = Path(path)
+    if path.suffix.lower() == ".exr":
+        write_exr(path, image, {"rbvk:quantity": "outgoing radiance (UsdLux units) x camera exposure"})
+        return
+    lin = np.clip(image[..., :3], 0.0, 1.0)
+    srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
+    pixels = np.ascontiguousarray(np.round(srgb * 255), np.uint8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    out = oiio.ImageOutput.create(str(tmp))
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.UINT8)
+    if out is None or not out.open(str(tmp), spec) or not out.write_image(pixels):
+        raise OSError(f"cannot write {path}: {oiio.geterror()}")
+    out.close()
+    os.replace(tmp, path)

@@ -179,6 +179,11 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        device_name, scene.warnings)
 
 
+def _warn(scene: Scene, text: str) -> None:
+    scene.warnings.append(text)
+    log.warning("%s", text)
+
+
 def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOptions, texel: float,
                   res: int) -> list[Path]:
     from .. import __version__
@@ -199,16 +204,27 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
     write_exr(irr_path, np.concatenate([dilate(result.irradiance, covered), alpha], axis=2), meta)
     write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
 
+    from pxr import Usd, UsdGeom
+
     meshes = []
     sc = scene.meshes
+    source = Usd.Stage.Open(str(scene.path))
     for i, prim in enumerate(sc.prim_paths):
         sel = np.flatnonzero(sc.tri_prim == i)
         if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
-            continue  # point instances share one prototype mesh: no per-instance UVs yet
-        n_fv = int(sc.tri_corners[sel].max()) + 1 if len(sel) else 0
+            _warn(scene, f"{prim}: point-instanced: its light map is not written back yet")
+            continue
+        n_fv = len(UsdGeom.Mesh(source.GetPrimAtPath(prim)).GetFaceVertexIndicesAttr().Get(options.frame or
+                                                                                        Usd.TimeCode.Default()))
         st1 = np.zeros((n_fv, 2), np.float32)
-        uv = atlas.uvs[sel]  # (n, 3, 2), v down the rows
-        st1[sc.tri_corners[sel].ravel()] = np.stack([uv[..., 0], 1.0 - uv[..., 1]], axis=-1).reshape(-1, 2)
+        uv = np.stack([atlas.uvs[sel][..., 0], 1.0 - atlas.uvs[sel][..., 1]], axis=-1)  # (n, 3, 2) in st
+        st1[sc.tri_corners[sel].ravel()] = uv.reshape(-1, 2)
+        # A polygon whose triangles xatlas put in different charts has one face-vertex with
+        # two UVs; face-varying st1 can hold only one, so those faces would sample wrongly.
+        split = np.abs(st1[sc.tri_corners[sel]] - uv).max(axis=(1, 2)) > 1e-6
+        if split.any():
+            _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
+                         "light-map charts; their light map is sampled from one chart")
         meshes.append(BakedMesh(prim, st1))
     custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
               "quantity": "irradiance", "units": "W m^-2 (UsdLux)", "shBasis": "L0 only (irradiance)",

@@ -165,3 +165,30 @@ def test_rect_light_matches_the_polygon_formula_and_casts_shadows(bake_device):
     np.testing.assert_allclose(E[clear], exact[clear], rtol=0.02)
     under = (np.abs(xz) < 0.05).all(axis=1)
     assert under.any() and np.all(E[under] < 0.3 * exact[under])
+
+
+def test_diffuse_box_floor_matches_the_form_factor_closed_form(bake_device):
+    """A closed 1 m box whose ceiling emits L = 1 and whose walls are black: the floor's
+    irradiance at each texel is Lambert's polygon formula for the ceiling (pi L F), the
+    radiance exchange's direct path from emissive geometry against a closed form."""
+    from rbvk.bake.atlas import texel_points
+    from rbvk.usd_io.light_field import polygon_irradiance
+
+    device, commands = bake_device
+    tris = inward_cube()
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    ceiling = n[:, 1] < -0.5  # faces at y = 1, normals down
+    floor = n[:, 1] > 0.5
+    emission = np.zeros((12, 3))
+    emission[ceiling] = 1.0
+    atlas = build_atlas(tris, np.arange(12) // 2, texel_size=0.1)
+    r = bake(device, commands, tris, np.zeros((12, 3)), emission, atlas, directions=2048, bounces=1,
+             resolution=128, target_error=0.01)
+    pts = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)
+    on_floor = atlas.covered & floor[np.maximum(atlas.texel_triangle, 0)] & (atlas.texel_area > 0.99 * 0.01)
+    corners = np.array([[0, 1, 0], [1, 1, 0], [1, 1, 1], [0, 1, 1]], float)
+    exact = np.array([polygon_irradiance(corners, p, [0, 1, 0], 1.0) for p in pts[on_floor][:, 0, :3]])
+    got = r.irradiance[on_floor][:, 0]
+    exact = np.asarray(exact, float).reshape(len(got), -1)[:, 0]
+    assert abs(got.mean() / exact.mean() - 1) < 0.01
+    np.testing.assert_allclose(got, exact, rtol=0.05)

@@ -458,7 +458,8 @@ def _positive_float(ctx, param, value):
 @click.option("--bounces", default=None, type=click.IntRange(min=0),
               help="Bounces of indirect light (default: until a bounce adds < 1 % of the energy).")
 @click.option("--sh", type=click.Choice(["0", "1", "2", "auto"]), default="auto", show_default=True,
-              help="Spherical-harmonics order of the light maps (only L0 is implemented yet).")
+              help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), auto "
+                   "is 1 where a material has a normal map, else 0 (L2 is not implemented yet).")
 @click.option("--target-error", default=0.02, show_default=True, type=float, callback=_positive_float,
               help="Stop a bounce once its estimated relative RMS error is below this.")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
@@ -483,10 +484,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     """
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 
-    if sh in ("1", "2"):
-        raise click.UsageError(f"--sh {sh}: spherical-harmonics light maps are not implemented yet (use 0 or auto)")
-    if sh == "auto":
-        log.info("--sh auto: L0 (irradiance) light maps, the only order implemented yet")
+    if sh == "2":
+        raise click.UsageError("--sh 2: L2 spherical-harmonics light maps are not implemented yet (use 0, 1 or auto)")
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
     _vk_modules()
@@ -499,7 +498,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
             sys.stderr.flush()
 
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame)
+                          wanted, frame, sh)
     summary = bake_stage(stage, options, progress)
     if tty:
         sys.stderr.write("\n")

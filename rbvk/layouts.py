@@ -178,6 +178,10 @@ EXCHANGE_PARAMS = Struct(
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
+        Field("sh_order", "uint", "0: irradiance only; 1: also SH L1 of incident radiance into s_sh"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("pad2", "uint", ""),
     ),
     rule="std140",
     doc="Radiance-exchange parameters, constant over a bake.",
@@ -190,6 +194,7 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
 )
@@ -302,6 +307,7 @@ EXCHANGE_BINDINGS = BindingTable(
         Binding("s_irradiance", 4, "storage_buffer", "IrradianceBuffer"),
         Binding("s_lightmap_points", 5, "storage_buffer", "LightmapPointBuffer"),
         Binding("u_dome", 6, "combined_image_sampler"),
+        Binding("s_sh", 7, "storage_buffer", "ShBuffer"),
     ),
     set=1,
 )
@@ -314,6 +320,7 @@ SHADOW_BINDINGS = BindingTable(
         Binding("u_shadow_map", 0, "combined_image_sampler"),
         Binding("s_texel_points", 1, "storage_buffer", "TexelPointBuffer"),
         Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
+        Binding("s_direct_sh", 3, "storage_buffer", "DirectShBuffer"),
     ),
 )
 

@@ -24,8 +24,9 @@ class BakedMesh:
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
-                     lit_texture: str, custom: dict) -> None:
-    """`irradiance_texture` and `lit_texture` are paths relative to `output`'s folder."""
+                     lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None) -> None:
+    """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
+    path}) are paths relative to `output`'s folder."""
     from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
 
     source, output = Path(source).resolve(), Path(output).resolve()
@@ -53,6 +54,8 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
         prim.CreateAttribute("rbvk:lightmap:file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + irradiance_texture))
         prim.CreateAttribute("rbvk:lightmap:uvSet", Sdf.ValueTypeNames.Token).Set("st1")
         prim.CreateAttribute("rbvk:lightmap:quantity", Sdf.ValueTypeNames.Token).Set("irradiance")
+        for name, texture in (sh_textures or {}).items():
+            prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
     layer.customLayerData = {"rbvk:bake": custom}

@@ -4,6 +4,7 @@
 
 #extension GL_EXT_shader_atomic_float : require
 #include "bundle.glsl"
+#include "sh.glsl"
 
 layout(std140, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_EXCHANGE) uniform ExchangeParamsBlock {
     ExchangeParams x;
@@ -55,6 +56,28 @@ layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) r
 } s_lightmap_points;
 
 layout(set = EXCHANGE_SET, binding = EXCHANGE_BINDING_DOME) uniform sampler2D u_dome;
+
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_SH) buffer ShBuffer {
+    float c[];  // [half][texel][coefficient 0..3][r, g, b]
+} s_sh;
+
+// Adds the SH L1 projection of radiance arriving from direction `toward` (unit), with
+// the per-sample weight `weight` (1 / cos for cosine-distributed bundle hits).
+void receive_sh(uint texel, vec3 radiance, vec3 toward, float weight) {
+    if (u_exchange.x.sh_order == 0u) return;
+    vec4 y = sh_l1(toward) * weight;
+    uint base = 12u * ((u_push.tile.slot & 1u) * u_exchange.x.texel_count + texel);
+    for (uint k = 0u; k < 4u; k++) {
+        atomicAdd(s_sh.c[base + 3u * k], radiance.r * y[k]);
+        atomicAdd(s_sh.c[base + 3u * k + 1u], radiance.g * y[k]);
+        atomicAdd(s_sh.c[base + 3u * k + 2u], radiance.b * y[k]);
+    }
+}
+
+// The texel's sample-point normal (w = 1 where covered).
+vec3 texel_normal(uint texel) {
+    return s_lightmap_points.p[2u * texel + 1u].xyz;
+}
 
 // Radiance of the DomeLight arriving from world direction `toward` (unit, pointing at the
 // dome). Lat-long layout of usd_io.lights.dome_direction_to_pixel: +Y pole at the top

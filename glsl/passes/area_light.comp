@@ -5,6 +5,7 @@
 // the cube shadow map around y sees x (distance along the face axis within the bias).
 #include "generated/layouts.glsl"
 #include "cube_shadow.glsl"
+#include "sh.glsl"
 
 layout(local_size_x = 64) in;
 layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
@@ -15,6 +16,9 @@ layout(std430, set = 0, binding = SHADOW_BINDING_TEXEL_POINTS) readonly buffer T
 layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT) buffer DirectBuffer {
     vec4 e[];  // [half][texel] irradiance (rgb)
 } s_direct;
+layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT_SH) buffer DirectShBuffer {
+    vec4 c[];  // [half][texel][coefficient 0..3] SH L1 of incident radiance (rgb)
+} s_direct_sh;
 
 void main() {
     uint texel = gl_GlobalInvocationID.x;
@@ -45,5 +49,10 @@ void main() {
     float blocker = cube_linear_depth(textureLod(u_shadow_map, uv, 0.0).r, near, far);
     if (clip.w > blocker + bias) return;
     uint slot = info.w * info.z + texel;
-    s_direct.e[slot].rgb += u_push.s.radiance.rgb * (cos_x * cos_y / d2);
+    vec3 solid = u_push.s.radiance.rgb * (cos_y / d2);  // radiance times the sample's solid angle
+    s_direct.e[slot].rgb += solid * cos_x;
+    if (u_push.s.sh_order.x != 0u) {
+        vec4 y = sh_l1(-w);  // towards the light
+        for (uint k = 0u; k < 4u; k++) s_direct_sh.c[4u * slot + k].rgb += solid * y[k];
+    }
 }

@@ -33,4 +33,6 @@ void main() {
     uint head = imageLoad(s_heads, pixel).x;  // lists run front to back after the walk
     if (head != NODE_NONE && dot(x, d) > s_nodes.nodes[head].depth + 0.5 * pixel_size) return;
     receive(texel, u_exchange.x.light_irradiance.rgb * cosine);
+    // incident radiance integrated over the sun: its perpendicular irradiance, from -d
+    receive_sh(texel, u_exchange.x.light_irradiance.rgb, -d, 1.0);
 }

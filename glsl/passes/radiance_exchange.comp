@@ -24,6 +24,7 @@ void main() {
     uint node = imageLoad(s_heads, pixel).x;
     if (node == NODE_NONE) return;
 
+    vec3 d = BUNDLE.axis_d.xyz;
     // Light travelling along +d arrives from the dome in direction -d, and vice versa.
     vec3 dome_behind = dome_radiance(-BUNDLE.axis_d.xyz), dome_ahead = dome_radiance(BUNDLE.axis_d.xyz);
 
@@ -36,13 +37,17 @@ void main() {
         bool front = (n.prim_facing & FACING_BIT) != 0u;
         uint texel = texel_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth));
         if (front) {
-            // receives from the previous fragment's side that faces +d, or the dome
+            // receives from the previous fragment's side that faces +d, or the dome;
+            // the light comes from -d
             vec3 incoming = first ? dome_behind : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
             receive(texel, incoming);
+            receive_sh(texel, incoming, -d, sh_sample_weight(-dot(texel_normal(texel), d)));
         }
         if (!first && !prev_front) {
-            // the previous fragment is back-facing: its front side looks at this one
-            receive(prev_texel, front ? s_radiance.L[texel].rgb : vec3(0.0));
+            // the previous fragment is back-facing: its front side looks at this one (+d)
+            vec3 incoming = front ? s_radiance.L[texel].rgb : vec3(0.0);
+            receive(prev_texel, incoming);
+            receive_sh(prev_texel, incoming, d, sh_sample_weight(dot(texel_normal(prev_texel), d)));
         }
         prev_front = front;
         prev_texel = texel;
@@ -51,5 +56,6 @@ void main() {
     }
     if (!prev_front) {
         receive(prev_texel, dome_ahead);  // the last fragment's front side sees the dome along +d
+        receive_sh(prev_texel, dome_ahead, d, sh_sample_weight(dot(texel_normal(prev_texel), d)));
     }
 }

@@ -34,6 +34,7 @@ class BakeOptions:
     seed: int = 0
     device: str | None = None
     frame: float | None = None
+    sh: str = "auto"  # "0", "1" or "auto" (L1 where a material has a normal map)
 
 
 @dataclass
@@ -67,6 +68,7 @@ class Scene:
     warnings: list[str]
     dome_texture: np.ndarray | None = None  # lat-long (H, W, 3) that `dome` scales
     dome_world_to_texture: np.ndarray | None = None
+    needs_direction: bool = False  # a material has a normal map: SH light maps pay off
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -85,11 +87,13 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     warnings += lights.warnings
     n = len(meshes.triangles)
     albedo, emission = np.zeros((n, 3)), np.zeros((n, 3))
+    needs_direction = False
     for i, prim in enumerate(meshes.prim_paths):
         mat = materials.get(prim)
         sel = meshes.tri_prim == i
         albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings) if mat else 0.18
         emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings) if mat else 0.0
+        needs_direction = needs_direction or bool(mat and mat.normal.is_textured)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -117,7 +121,7 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows)
+                 warnings, dome_texture, dome_rows, needs_direction)
 
 
 def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
@@ -161,6 +165,9 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     scene = load_scene(path, options.frame)                                   # 1. scene
     for w in scene.warnings:
         log.warning("%s", w)
+    # Model only what the scene needs: direction (SH L1) only where a normal map uses it.
+    sh_order = 1 if options.sh == "1" or (options.sh == "auto" and scene.needs_direction) else 0
+    log.info("light maps: %s", "SH L1" if sh_order else "L0 (irradiance)")
     with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
         texel, res = scene_defaults(scene, options, 4096)
         atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
@@ -170,7 +177,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                           options.directions, options.bounces, res, options.seed, scene.dome,
                           tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
                           progress=progress, dome_texture=scene.dome_texture,
-                          dome_world_to_texture=scene.dome_world_to_texture)
+                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order)
         peak = Allocation.peak_bytes
         device_name = device.record.name
     textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
@@ -203,6 +210,13 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
     alpha = covered[..., None].astype(np.float32)
     write_exr(irr_path, np.concatenate([dilate(result.irradiance, covered), alpha], axis=2), meta)
     write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    sh_files = {}
+    if result.sh is not None:
+        for k, name in enumerate(SH_NAMES):
+            sh_path = tex_dir / f"{stem}.sh.{name}.exr"
+            write_exr(sh_path, dilate(result.sh[..., k, :], covered),
+                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance", "rbvk:shBasis": SH_BASIS})
+            sh_files[name] = f"textures/{sh_path.name}"
 
     from pxr import Usd, UsdGeom
 
@@ -227,8 +241,17 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
                          "light-map charts; their light map is sampled from one chart")
         meshes.append(BakedMesh(prim, st1))
     custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
-              "quantity": "irradiance", "units": "W m^-2 (UsdLux)", "shBasis": "L0 only (irradiance)",
+              "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
+              "shBasis": SH_BASIS if sh_files else "L0 only (irradiance)",
               "directions": result.directions, "bounces": result.bounces,
               "estimatedRelativeRmsError": float(result.error), "texelSize": texel, "bundleResolution": res}
-    write_bake_layer(scene.path, output, meshes, f"textures/{irr_path.name}", f"textures/{lit_path.name}", custom)
-    return [irr_path, lit_path]
+    write_bake_layer(scene.path, output, meshes, f"textures/{irr_path.name}", f"textures/{lit_path.name}", custom,
+                     sh_files)
+    return [irr_path, lit_path] + [output.parent / f for f in sh_files.values()]
+
+
+SH_NAMES = ("L00", "L1m1", "L10", "L11")
+SH_BASIS = ("real SH, Sloan order l(l+1)+m: Y00 = 0.282095, Y1-1 = 0.488603 y, Y10 = 0.488603 z, "
+            "Y11 = 0.488603 x, in the stage's world axes as authored; coefficients of incident radiance "
+            "(UsdLux units) on each texel's front side; irradiance for a normal n: "
+            "pi L00 Y00 + 2 pi / 3 sum L1m Y1m(n)")

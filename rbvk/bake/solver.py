@@ -44,6 +44,7 @@ class BakeResult:
     directions: int
     seconds: float
     gpu_ms: dict[str, float] = field(default_factory=dict)
+    sh: np.ndarray | None = None  # (H, W, 4, 3) SH L1 of incident radiance (Sloan order), when asked
 
 
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
@@ -117,14 +118,14 @@ def light_uv(start: int, n: int, shift: np.ndarray) -> np.ndarray:
     return (uv + shift) % 1.0
 
 
-def _distant_light(tracer, target, sun, lights, area, pixel_area, target_error, trace, seed) -> np.ndarray:
+def _distant_light(tracer, target, sun, lights, area, pixel_area, target_error, trace, seed):
     """Direct irradiance of DistantLights: per light, batches of 64 bundles (shadow maps)
     along directions spread over its angular diameter, each with its own sub-pixel
     jitter, until the two-halves (even / odd bundles) error estimate is below half the
-    target (penumbrae and shadow edges are what needs the samples)."""
+    target (penumbrae and shadow edges are what needs the samples). Returns (E, SH)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     covered = area.ravel() > 0
-    total = 0.0
+    total, total_sh = 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
         target.clear()
@@ -140,7 +141,9 @@ def _distant_light(tracer, target, sun, lights, area, pixel_area, target_error, 
                 break
         log.debug("distant light %d: %d bundles", i, n)
         total = total + 0.5 * (halves[0] + halves[1])
-    return total
+        if target.sh_order:
+            total_sh = total_sh + target.read_sh().sum(axis=0) / n
+    return total, total_sh
 
 
 LIGHT_BATCH = 64
@@ -148,19 +151,20 @@ MAX_LIGHT_SAMPLES = 4096
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
-                rng) -> np.ndarray:
+                rng, sh_order: int = 0):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
     samples each until the two-halves error estimate of that light's irradiance is below
-    half the target (or 4096 samples)."""
+    half the target (or 4096 samples). Returns (E, SH L1 of incident radiance or 0)."""
     from ..passes.area_light import AreaLightPass
 
     covered = atlas.covered.ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
-    with AreaLightPass(device, commands, geometry, points) as shadow:
+    total_sh = np.zeros((atlas.height * atlas.width, 4, 3))
+    with AreaLightPass(device, commands, geometry, points, sh_order=sh_order) as shadow:
         for light in lights:
             shadow.clear()
             shifts = rng.uniform(size=(2, 2))
@@ -179,7 +183,10 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
             log.debug("area light %s: %d samples, estimated error %.3g", light.name, 2 * n,
                       relative_error(halves, covered))
             total += sums.sum(axis=0) / (2 * n)
-    return total.reshape(atlas.height, atlas.width, 3)
+            if sh_order:
+                total_sh += shadow.read_sh().sum(axis=0) / (2 * n)
+    shape = (atlas.height, atlas.width)
+    return total.reshape(shape + (3,)), (total_sh.reshape(shape + (4, 3)) if sh_order else 0.0)
 
 
 @dataclass
@@ -195,7 +202,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = (),
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
-         dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None) -> BakeResult:
+         dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
+         sh_order: int = 0) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -203,7 +211,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     estimate is below `target_error`, or `time_limit` seconds have passed since the
     start, whichever comes first. `bounces=None` iterates until a bounce adds less than
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
-    after every batch.
+    after every batch. `sh_order=1` also returns the SH L1 projection of each texel's
+    incident radiance (Sloan order, world axes) after the last bounce.
     """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
@@ -220,7 +229,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         points = texel_points(atlas, triangles)
         points[:, 0, :3] -= geometry.center
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
-                                points, dome_texture, dome_world_to_texture)
+                                points, dome_texture, dome_world_to_texture, sh_order)
         exchange, sun = radiance_exchange(target), distant_light(target)
 
         def trace(batch):
@@ -231,11 +240,15 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         try:
             pixel_area = (2 * geometry.radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
+            direct_sh = np.zeros(texel_emission.shape[:2] + (4, 3))
             if distant:
-                direct = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
+                e, sh = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
+                direct, direct_sh = direct + e, direct_sh + sh
             if area_lights:
-                direct = direct + _area_light(device, commands, geometry, atlas, points, area_lights,
-                                              target_error, rng)
+                e, sh = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
+                                    sh_order)
+                direct, direct_sh = direct + e, direct_sh + sh
+            sh_total = direct_sh
             radiance = texel_emission + texel_albedo / np.pi * direct
             irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
             tracer.set_consumers([exchange])
@@ -258,6 +271,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                             (time_limit is not None and elapsed >= time_limit):
                         break
                 irradiance = 0.5 * (halves[0] + halves[1])
+                if sh_order:
+                    gathered = target.read_sh().sum(axis=0) / 2
+                    sh_total = direct_sh + gathered * (2 * np.pi * pixel_area / (done / 2) / area)[..., None, None]
                 previous, radiance = radiance, texel_emission + texel_albedo / np.pi * irradiance
                 # Energy a bounce adds (area-weighted radiance sums), not per-texel change,
                 # which the gathering noise keeps above any small threshold.
@@ -272,4 +288,5 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             tracer.set_consumers([])
             for r in (sun, exchange, target):
                 r.destroy()
-    return BakeResult(irradiance, radiance, error, bounce, done, time.perf_counter() - start, gpu)
+    return BakeResult(irradiance, radiance, error, bounce, done, time.perf_counter() - start, gpu,
+                      sh_total if sh_order else None)

@@ -28,7 +28,7 @@ class AreaLightPass:
     """`texel_points`: (H*W, 2, 4) centre-relative positions (xyz) and normals (xyz, w=1
     where covered) of the atlas texels; `geometry`: the scene's BundleGeometry."""
 
-    def __init__(self, device, commands, geometry, texel_points: np.ndarray, face: int = FACE):
+    def __init__(self, device, commands, geometry, texel_points: np.ndarray, face: int = FACE, sh_order: int = 0):
         self.device, self.commands, self.geometry, self.face = device, commands, geometry, int(face)
         self.texels = len(texel_points)
         self.set_layout = DescriptorSetLayout(device, SHADOW_BINDINGS)
@@ -44,16 +44,25 @@ class AreaLightPass:
         self.points.upload(commands, np.ascontiguousarray(texel_points, np.float32))
         self.direct = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                              "area_light/direct")
+        self.sh_order = int(sh_order)
+        self.direct_sh = Buffer(device, 2 * 64 * self.texels if sh_order else 64,
+                                buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC, "area_light/direct_sh")
         self.descriptors = DescriptorSet(self.set_layout, "area_light/descriptors")
         self.descriptors.write("u_shadow_map", self.depth, self.sampler,
                                image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
+        self.descriptors.write("s_direct_sh", self.direct_sh)
 
     def clear(self) -> None:
         with self.commands.one_shot("area_light/clear") as cmd:
             vk.vkCmdFillBuffer(cmd, self.direct.handle, 0, self.direct.size, 0)
+            vk.vkCmdFillBuffer(cmd, self.direct_sh.handle, 0, self.direct_sh.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+
+    def read_sh(self) -> np.ndarray:
+        """(2, texels, 4, 3) half sums of the SH L1 of incident radiance since `clear()`."""
+        return self.direct_sh.read(self.commands, np.float32).reshape(2, self.texels, 4, 4)[..., :3]
 
     def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
             near: float, far: float, half: int) -> np.ndarray:
@@ -71,6 +80,7 @@ class AreaLightPass:
                 push["normal_far"] = [*n, far]
                 push["radiance"] = [*radiance, bias]
                 push["face_size_count_half"] = [0, self.face, self.texels, half]
+                push["sh_order"] = [self.sh_order, 0, 0, 0]
                 self._record_shadow_map(cmd, push)
                 self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
                 self.lookup.bind(cmd)
@@ -111,6 +121,6 @@ class AreaLightPass:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.descriptors, self.direct, self.points, self.sampler, self.lookup, self.raster,
+        for r in (self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
             r.destroy()

@@ -34,7 +34,8 @@ class LightmapTarget:
 
     def __init__(self, device, commands, tracer, uvs: np.ndarray, width: int, height: int,
                  dome_radiance=(0.0, 0.0, 0.0), texel_points: np.ndarray | None = None,
-                 dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None):
+                 dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
+                 sh_order: int = 0):
         """`dome_texture` (H, W, 3): a lat-long DomeLight texture that `dome_radiance`
         scales; `dome_world_to_texture` (3, 3) row-vector map from world directions to
         the texture's frame."""
@@ -59,6 +60,7 @@ class LightmapTarget:
         rows = np.eye(3) if dome_world_to_texture is None else np.asarray(dome_world_to_texture, float)
         params["dome_row0"][0, :3], params["dome_row1"][0, :3], params["dome_row2"][0, :3] = rows
         params["dome_textured"] = int(dome_texture is not None)
+        params["sh_order"] = self.sh_order = int(sh_order)
         self._params = params
         from ..vk.image import SAMPLED, TRANSFER_DST, Image, Sampler
 
@@ -75,6 +77,9 @@ class LightmapTarget:
         self.radiance = Buffer(device, 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST, "exchange/radiance")
         self.irradiance = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                                  "exchange/irradiance")
+        # SH accumulators only when the bake writes SH light maps (model what is needed)
+        self.sh = Buffer(device, 2 * 48 * self.texels if sh_order else 48, buf.STORAGE | buf.TRANSFER_DST
+                         | buf.TRANSFER_SRC, "exchange/sh")
         points = np.zeros((self.texels, 2, 4), np.float32) if texel_points is None else texel_points
         self.points = Buffer(device, max(points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "exchange/texel_points")
         self.points.upload(commands, np.ascontiguousarray(points, np.float32))
@@ -84,7 +89,7 @@ class LightmapTarget:
             positions = self._no_positions = Buffer(device, 16, buf.STORAGE, "exchange/no_positions")
         for name, resource in (("u_exchange", self.params), ("s_positions", positions), ("s_lightmap_uvs", self.uvs),
                                ("s_radiance", self.radiance), ("s_irradiance", self.irradiance),
-                               ("s_lightmap_points", self.points)):
+                               ("s_lightmap_points", self.points), ("s_sh", self.sh)):
             self.descriptors.write(name, resource)
         self.descriptors.write("u_dome", self.dome, self.dome_sampler)
 
@@ -101,14 +106,19 @@ class LightmapTarget:
     def clear(self) -> None:
         with self.commands.one_shot("exchange/clear") as cmd:
             vk.vkCmdFillBuffer(cmd, self.irradiance.handle, 0, self.irradiance.size, 0)
+            vk.vkCmdFillBuffer(cmd, self.sh.handle, 0, self.sh.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+
+    def read_sh(self) -> np.ndarray:
+        """(2, height, width, 4, 3): per half, summed SH L1 of received radiance."""
+        return self.sh.read(self.commands, np.float32).reshape(2, self.height, self.width, 4, 3)
 
     def read(self) -> np.ndarray:
         """(2, height, width, 4): per half, summed received radiance (rgb) and sample count."""
         return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
 
     def destroy(self) -> None:
-        for r in (self.dome_sampler, self.dome, self._no_positions, self.points, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
+        for r in (self.sh, self.dome_sampler, self.dome, self._no_positions, self.points, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
                   self.layout, self.set_layout):
             if r is not None:
                 r.destroy()

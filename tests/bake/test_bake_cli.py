@@ -146,6 +146,32 @@ def test_bad_stage_exits_1_naming_prim_and_attribute(tmp_path):
     assert not (tmp_path / "x.usda").exists()
 
 
+def test_sh_1_writes_four_coefficient_maps_named_in_the_layer(tmp_path):
+    from pxr import Usd
+
+    from rbvk.bake.textures import read_exr
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    out = tmp_path / "scene.baked.usda"
+    result = run(["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.2", "--sh", "1"])
+    assert result.exit_code == 0, result.output
+    stage = Usd.Stage.Open(str(out))
+    floor = stage.GetPrimAtPath("/World/floor")
+    names = ["L00", "L1m1", "L10", "L11"]
+    files = [floor.GetAttribute(f"rbvk:lightmap:sh:{n}").Get().resolvedPath for n in names]
+    assert all(files)
+    c = [read_exr(f)[..., 0] for f in files]
+    irr = read_exr(out.parent / "textures" / "scene.irradiance.exr")
+    covered = irr[..., 3] > 0.5
+    # light from above: the y coefficient is positive everywhere, and under the light
+    # the L1 vector (x, y, z) = (L11, L1-1, L10) points straight up
+    assert np.all(c[1][covered] > 0)
+    y, x = np.unravel_index(np.argmax(np.where(covered, irr[..., 0], 0)), covered.shape)
+    v = np.array([c[3][y, x], c[1][y, x], c[2][y, x]])
+    np.testing.assert_allclose(v / np.linalg.norm(v), [0, 1, 0], atol=0.1)
+
+
 def test_usage_errors_exit_2(tmp_path):
     assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
     assert run(["bake", "--sh", "2", str(tmp_path / "x.usda")]).exit_code == 2

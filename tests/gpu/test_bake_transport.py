@@ -192,3 +192,39 @@ def test_diffuse_box_floor_matches_the_form_factor_closed_form(bake_device):
     exact = np.asarray(exact, float).reshape(len(got), -1)[:, 0]
     assert abs(got.mean() / exact.mean() - 1) < 0.01
     np.testing.assert_allclose(got, exact, rtol=0.05)
+
+
+SH_Y00, SH_Y1 = 0.282095, 0.488603
+
+
+def test_sh_l1_of_a_uniform_dome_and_the_irradiance_it_gives(bake_device):
+    """A plane (normal +y) under a uniform dome L: the SH projection of its incident
+    radiance is c00 = 2 pi Y00 L, c1-1 (y) = pi Y1 L, c10 = c11 = 0, and the cosine
+    convolution of those (A0 = pi, A1 = 2 pi / 3) gives back E = pi L for the normal."""
+    device, commands = bake_device
+    plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
+    atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
+    L = 0.8
+    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=1024, bounces=1,
+             resolution=64, dome_radiance=(L, L, L), sh_order=1)
+    c = r.sh[atlas.covered][..., 0].mean(axis=0)  # (4,) red channel
+    np.testing.assert_allclose(c, [2 * np.pi * SH_Y00 * L, np.pi * SH_Y1 * L, 0, 0], atol=0.02 * L)
+    e_from_sh = np.pi * c[0] * SH_Y00 + 2 * np.pi / 3 * c[1] * SH_Y1
+    assert abs(e_from_sh / (np.pi * L) - 1) < 0.02
+
+
+def test_sh_l1_of_a_sun_points_at_the_sun(bake_device):
+    """A DistantLight's incident radiance projects onto Y(w_sun): the L1 vector of the
+    coefficients points at the sun; bounces = 0, so all of it is direct."""
+    from rbvk.bake.solver import DistantSource
+
+    device, commands = bake_device
+    plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
+    atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
+    to_light = np.array([0.6, 0.8, 0.0])
+    sun = DistantSource(to_light, np.array([2.0, 2.0, 2.0]), angle_deg=0.0)
+    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+             resolution=64, distant=(sun,), sh_order=1)
+    c = r.sh[atlas.covered][..., 0].mean(axis=0)
+    np.testing.assert_allclose(c, 2.0 * np.array([SH_Y00, SH_Y1 * to_light[1], SH_Y1 * to_light[2],
+                                                   SH_Y1 * to_light[0]]), rtol=0.02, atol=1e-3)

@@ -24,10 +24,12 @@
 #define EXCHANGE_BINDING_IRRADIANCE 4
 #define EXCHANGE_BINDING_LIGHTMAP_POINTS 5
 #define EXCHANGE_BINDING_DOME 6
+#define EXCHANGE_BINDING_SH 7
 #define EXCHANGE_SET 1
 #define SHADOW_BINDING_SHADOW_MAP 0
 #define SHADOW_BINDING_TEXEL_POINTS 1
 #define SHADOW_BINDING_DIRECT 2
+#define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_SET 0
@@ -97,6 +99,10 @@ struct ExchangeParams {
     uint atlas_height;  // offset 84: light-map atlas height in texels
     uint texel_count;  // offset 88: atlas_width * atlas_height: stride between the two half accumulators
     uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
+    uint sh_order;  // offset 96: 0: irradiance only; 1: also SH L1 of incident radiance into s_sh
+    uint pad0;  // offset 100
+    uint pad1;  // offset 104
+    uint pad2;  // offset 108
 };
 
 // Push constants of the cube shadow map and the explicit area-light sampling pass.
@@ -105,6 +111,7 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh
 };
 
 // Push constants of the offline render of a bake.

@@ -151,7 +151,7 @@ MAX_LIGHT_SAMPLES = 4096
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
-                rng, sh_order: int = 0):
+                rng, sh_order: int = 0, gpu: dict | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
@@ -185,6 +185,8 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
             total += sums.sum(axis=0) / (2 * n)
             if sh_order:
                 total_sh += shadow.read_sh().sum(axis=0) / (2 * n)
+        if gpu is not None:
+            gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
     return total.reshape(shape + (3,)), (total_sh.reshape(shape + (4, 3)) if sh_order else 0.0)
 
@@ -246,7 +248,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 direct, direct_sh = direct + e, direct_sh + sh
             if area_lights:
                 e, sh = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                    sh_order)
+                                    sh_order, gpu)
                 direct, direct_sh = direct + e, direct_sh + sh
             sh_total = direct_sh
             radiance = texel_emission + texel_albedo / np.pi * direct

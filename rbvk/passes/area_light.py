@@ -19,6 +19,7 @@ from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
 from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+from ..vk.query import TimestampPool
 
 FACE = 512  # shadow-map face edge in texels: the shadow bias is 4 / FACE of the distance
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
@@ -48,6 +49,8 @@ class AreaLightPass:
         self.direct_sh = Buffer(device, 2 * 64 * self.texels if sh_order else 64,
                                 buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC, "area_light/direct_sh")
         self.descriptors = DescriptorSet(self.set_layout, "area_light/descriptors")
+        self.timer = TimestampPool(device, 2, "area_light/timer")
+        self.gpu_ms = 0.0  # GPU time of all run() calls
         self.descriptors.write("u_shadow_map", self.depth, self.sampler,
                                image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
         self.descriptors.write("s_texel_points", self.points)
@@ -74,6 +77,8 @@ class AreaLightPass:
         with self.commands.one_shot("area_light/samples") as cmd:
             sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
                                 sync.SHADER_RW)
+            self.timer.reset(cmd)
+            self.timer.mark(cmd, "area_light")
             for y, n in zip(samples, normals):
                 push = SHADOW_PUSH.zeros()
                 push["origin_near"] = [*y, near]
@@ -89,8 +94,10 @@ class AreaLightPass:
                 # the next sample's raster rewrites the map this lookup read (render-pass
                 # dependency) and adds to the same accumulators (this barrier)
                 sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+            self.timer.mark(cmd, "end")
             barrier_to_transfer = (sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
             sync.memory_barrier(cmd, *barrier_to_transfer)
+        self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
         return self.direct.read(self.commands, np.float32).reshape(2, self.texels, 4)[..., :3]
 
     def descriptors_bind(self, cmd, point) -> None:
@@ -121,6 +128,6 @@ class AreaLightPass:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
+        for r in (self.timer, self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
             r.destroy()

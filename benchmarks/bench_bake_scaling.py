@@ -20,17 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-
-def box(lo, hi, inward=False):
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    x, y, z = np.diag(hi - lo)
-
-    def quad(c, a, b):
-        return np.array([[c, c + a, c + a + b], [c, c + a + b, c + b]])
-
-    tris = np.concatenate([quad(lo, y, x), quad(lo + z, x, y), quad(lo, z, y), quad(lo + x, y, z), quad(lo, x, z),
-                           quad(lo + y, z, x)])
-    return tris[:, [0, 2, 1]] if inward else tris
+from tests.bake.test_bake_hard_cases import box  # noqa: E402  (one box builder for tests and benchmarks)
 
 
 def scene(n_boxes: int):
@@ -40,7 +30,7 @@ def scene(n_boxes: int):
         gx, gz = divmod(i, k)
         cx, cz = -4.5 + 9 * (gx + 0.5) / k, -4.5 + 9 * (gz + 0.5) / k
         s = 0.35 * 9 / k
-        parts.append(box([cx - s / 2, 0, cz - s / 2], [cx + s / 2, s, cz + s / 2]))
+        parts.append(box([cx - s / 2, 0, cz - s / 2], [cx + s / 2, s, cz + s / 2], inward=False))
     tris = np.concatenate(parts)
     return tris, np.repeat(np.arange(len(tris) // 2), 2)
 

@@ -69,6 +69,7 @@ class Scene:
     dome_texture: np.ndarray | None = None  # lat-long (H, W, 3) that `dome` scales
     dome_world_to_texture: np.ndarray | None = None
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
+    stage: object = None  # the composed input stage (read-only)
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -79,21 +80,16 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     from .light_samples import area_light_source
     from .solver import DistantSource
 
-    meshes = load_triangles(path, frame)
+    from ..usd_io.common import open_stage
+
+    stage, _ = open_stage(path)  # composed once, read by all three loaders
+    meshes = load_triangles(stage, frame)
     warnings = list(meshes.warnings)
-    materials = load_materials(str(path), meshes.prim_paths, frame)
+    materials = load_materials(stage, meshes.prim_paths, frame)
     warnings += materials.warnings
-    lights = load_lights(str(path), frame)
+    lights = load_lights(stage, frame)
     warnings += lights.warnings
-    n = len(meshes.triangles)
-    albedo, emission = np.zeros((n, 3)), np.zeros((n, 3))
-    needs_direction = False
-    for i, prim in enumerate(meshes.prim_paths):
-        mat = materials.get(prim)
-        sel = meshes.tri_prim == i
-        albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings) if mat else 0.18
-        emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings) if mat else 0.0
-        needs_direction = needs_direction or bool(mat and mat.normal.is_textured)
+    albedo, emission, needs_direction = surface_constants(meshes, materials, warnings)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -121,7 +117,24 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction)
+                 warnings, dome_texture, dome_rows, needs_direction, stage)
+
+
+def surface_constants(meshes, materials, warnings: list[str]):
+    """Per-triangle albedo and emission (T, 3) from each mesh's bound material (the
+    spec's 0.18 grey where none is bound), and whether any material has a normal map."""
+    n = len(meshes.triangles)
+    albedo, emission = np.full((n, 3), 0.18), np.zeros((n, 3))
+    needs_direction = False
+    for i, prim in enumerate(meshes.prim_paths):
+        mat = materials.get(prim)
+        if mat is None:
+            continue
+        sel = meshes.tri_prim == i
+        albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings)
+        emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings)
+        needs_direction = needs_direction or mat.normal.is_textured
+    return albedo, emission, needs_direction
 
 
 def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
@@ -222,7 +235,7 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
 
     meshes = []
     sc = scene.meshes
-    source = Usd.Stage.Open(str(scene.path))
+    source = scene.stage
     for i, prim in enumerate(sc.prim_paths):
         sel = np.flatnonzero(sc.tri_prim == i)
         if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():

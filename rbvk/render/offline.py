@@ -27,18 +27,18 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
     emission (T, 3), irradiance texture path) of a stage written by `rbvk bake`."""
-    from pxr import Usd, UsdGeom
+    from pxr import UsdGeom
 
-    from ..bake.pipeline import _constant
+    from ..bake.pipeline import surface_constants
+    from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
     from ..usd_io.mesh import load_triangles
 
-    scene = load_triangles(path, frame)
-    stage = Usd.Stage.Open(str(path))
+    stage, _ = open_stage(path)
+    scene = load_triangles(stage, frame)
     warnings: list[str] = []
-    materials = load_materials(stage, scene.prim_paths, frame)
-    n = len(scene.triangles)
-    uvs, albedo, emission = np.zeros((n, 3, 2)), np.full((n, 3), 0.18), np.zeros((n, 3))
+    albedo, emission, _ = surface_constants(scene, load_materials(stage, scene.prim_paths, frame), warnings)
+    uvs = np.zeros((len(scene.triangles), 3, 2))
     textures = set()
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
@@ -51,10 +51,6 @@ def baked_scene(path: Path, frame=None):
         corner = values[scene.tri_corners[sel]]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
         textures.add(attr.Get().resolvedPath)
-        mat = materials.get(prim_path)
-        if mat is not None:
-            albedo[sel] = _constant(mat.diffuse_color, prim_path, "diffuseColor", warnings)
-            emission[sel] = _constant(mat.emissive_color, prim_path, "emissiveColor", warnings)
     if len(textures) != 1 or not next(iter(textures)):
         raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
     return scene.triangles, uvs, albedo, emission, next(iter(textures))

@@ -245,6 +245,10 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # Sub-cells per texel edge: the atlas's supersampling and the light-leak fix's cells.
+    "LIGHTMAP_SUPERSAMPLE": 4,
+    # Light-leak test: a back face within this many bundle pixels counts as "near".
+    "BACKFACE_NEAR_PIXELS": 4,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -324,6 +328,18 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
+#: The light-leak test (rbvk/passes/backface_test.py): points on surfaces, and per point
+#: how many bundle rays of its front hemisphere were tested, how many first hit a back
+#: face, and how many of those within BACKFACE_NEAR_PIXELS.
+BACKFACE_BINDINGS = BindingTable(
+    "BACKFACE",
+    (
+        Binding("s_probe_points", 0, "storage_buffer", "ProbePointBuffer"),
+        Binding("s_backface_counts", 1, "storage_buffer", "BackfaceCountBuffer"),
+    ),
+    set=1,
+)
+
 #: The offline render of a bake: the baked irradiance atlas.
 RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
 
@@ -337,7 +353,7 @@ KERNEL_TEST_BINDINGS = BindingTable(
 )
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, BACKFACE_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -27,8 +27,9 @@ vec3 vertex(uint tri, uint k) {
     return vec3(s_positions.p[base], s_positions.p[base + 1u], s_positions.p[base + 2u]);
 }
 
-// Texel of the light map under the hit point of this pixel's ray with triangle `tri`.
-uint texel_of(uint tri, vec3 hit) {
+// Texel of the light map under the hit point of this pixel's ray with triangle `tri`, and
+// the sub-cell of the texel it falls in (row-major, LIGHTMAP_SUPERSAMPLE^2 a texel).
+uint texel_cell_of(uint tri, vec3 hit, out uint cell) {
     vec3 a = vertex(tri, 0u), b = vertex(tri, 1u), c = vertex(tri, 2u);
     vec3 e0 = b - a, e1 = c - a, ep = hit - a;
     float d00 = dot(e0, e0), d01 = dot(e0, e1), d11 = dot(e1, e1);
@@ -39,8 +40,16 @@ uint texel_of(uint tri, vec3 hit) {
     vec2 uv = (1.0 - w1 - w2) * s_lightmap_uvs.uv[3u * tri] + w1 * s_lightmap_uvs.uv[3u * tri + 1u]
               + w2 * s_lightmap_uvs.uv[3u * tri + 2u];
     uvec2 size = uvec2(u_exchange.x.atlas_width, u_exchange.x.atlas_height);
-    uvec2 t = uvec2(clamp(uv * vec2(size), vec2(0.0), vec2(size) - 1.0));
+    vec2 at = clamp(uv * vec2(size), vec2(0.0), vec2(size) - 1e-3);
+    uvec2 t = uvec2(at);
+    uvec2 sub = min(uvec2(fract(at) * float(LIGHTMAP_SUPERSAMPLE)), uvec2(LIGHTMAP_SUPERSAMPLE - 1));
+    cell = sub.y * uint(LIGHTMAP_SUPERSAMPLE) + sub.x;
     return t.y * size.x + t.x;
+}
+
+uint texel_of(uint tri, vec3 hit) {
+    uint cell;
+    return texel_cell_of(tri, hit, cell);
 }
 
 void receive(uint texel, vec3 radiance) {
@@ -54,6 +63,12 @@ void receive(uint texel, vec3 radiance) {
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) readonly buffer LightmapPointBuffer {
     vec4 p[];  // [texel]: sample point (xyz, centre-relative), then normal (xyz; w = 1 if covered)
 } s_lightmap_points;
+
+// Whether a fragment in sub-cell `cell` of `texel` deposits into it: the point's w holds
+// the bits of the sub-cells the light-leak fix cut off (enclosed, or beyond a wall).
+bool cell_deposits(uint texel, uint cell) {
+    return ((uint(s_lightmap_points.p[2u * texel].w) >> cell) & 1u) == 0u;
+}
 
 layout(set = EXCHANGE_SET, binding = EXCHANGE_BINDING_DOME) uniform sampler2D u_dome;
 

@@ -31,19 +31,24 @@ void main() {
     // The lists are sorted front to back by the walk.
     bool prev_front = false;  // previous fragment's facing
     uint prev_texel = 0u;
+    bool prev_deposits = false;
     bool first = true;
     while (node != NODE_NONE) {
         BundleNode n = s_nodes.nodes[node];
         bool front = (n.prim_facing & FACING_BIT) != 0u;
-        uint texel = texel_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth));
-        if (front) {
+        uint cell;
+        uint texel = texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell);
+        // fragments of a texel's cut-off part (light-leak fix) receive nothing but still
+        // pass on their texel's radiance
+        bool deposits = cell_deposits(texel, cell);
+        if (front && deposits) {
             // receives from the previous fragment's side that faces +d, or the dome;
             // the light comes from -d
             vec3 incoming = first ? dome_behind : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
             receive(texel, incoming);
             receive_sh(texel, incoming, -d, sh_sample_weight(-dot(texel_normal(texel), d)));
         }
-        if (!first && !prev_front) {
+        if (!first && !prev_front && prev_deposits) {
             // the previous fragment is back-facing: its front side looks at this one (+d)
             vec3 incoming = front ? s_radiance.L[texel].rgb : vec3(0.0);
             receive(prev_texel, incoming);
@@ -51,10 +56,11 @@ void main() {
         }
         prev_front = front;
         prev_texel = texel;
+        prev_deposits = deposits;
         first = false;
         node = n.next;
     }
-    if (!prev_front) {
+    if (!prev_front && prev_deposits) {
         receive(prev_texel, dome_ahead);  // the last fragment's front side sees the dome along +d
         receive_sh(prev_texel, dome_ahead, d, sh_sample_weight(dot(texel_normal(prev_texel), d)));
     }

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SUPERSAMPLE = 4
+from ..layouts import CONSTANTS
+
+SUPERSAMPLE = CONSTANTS["LIGHTMAP_SUPERSAMPLE"]
 
 
 @dataclass
@@ -21,6 +23,9 @@ class Atlas:
     uvs: np.ndarray  # (T, 3, 2) in [0, 1]^2: u along atlas columns, v along rows
     texel_area: np.ndarray  # (H, W) world area (m^2) of surface inside each texel
     texel_triangle: np.ndarray  # (H, W) triangle covering most of the texel, -1 for none
+    # (H, W, SUPERSAMPLE^2) int32 owner of each sub-cell (row-major within the texel), -1
+    # for none: where each part of the texel lies, for the light-leak test (texel_validity)
+    subsample_triangle: np.ndarray | None = None
 
     @property
     def covered(self) -> np.ndarray:
@@ -57,12 +62,8 @@ def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: 
     s = SUPERSAMPLE
     coverage = np.zeros((height * s, width * s), np.int64) - 1
     px = uvs * np.array([width * s, height * s])
-    world_area = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]),
-                                      axis=1)
-    uv_area = 0.5 * np.abs((px[:, 1, 0] - px[:, 0, 0]) * (px[:, 2, 1] - px[:, 0, 1])
-                           - (px[:, 2, 0] - px[:, 0, 0]) * (px[:, 1, 1] - px[:, 0, 1]))
-    area_per_sample = np.divide(world_area, uv_area, out=np.zeros_like(world_area), where=uv_area > 0)
-    for t in np.nonzero(uv_area > 0)[0]:
+    area_per_sample = _area_per_sample(triangles, px)
+    for t in np.nonzero(area_per_sample > 0)[0]:
         p = px[t]
         x0, y0 = np.floor(p.min(axis=0)).astype(int)
         x1, y1 = np.ceil(p.max(axis=0)).astype(int)
@@ -77,7 +78,25 @@ def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: 
     # each covered sub-sample stands for 1/s^2 of a texel of its triangle's world area
     texel_area = np.where(owner >= 0, area_per_sample[np.maximum(owner, 0)], 0.0).sum(axis=2)
     texel_triangle = _majority(owner)
-    return Atlas(width, height, uvs, texel_area, texel_triangle)
+    return Atlas(width, height, uvs, texel_area, texel_triangle, owner.astype(np.int32))
+
+
+def subsample_area(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:
+    """(H, W, SUPERSAMPLE^2) world area each sub-cell stands for (0 where uncovered):
+    its triangle's world area over its UV area in sub-cells, as rasterize_atlas counts."""
+    s = SUPERSAMPLE
+    per_sample = _area_per_sample(triangles, atlas.uvs * np.array([atlas.width * s, atlas.height * s]))
+    owner = atlas.subsample_triangle
+    return np.where(owner >= 0, per_sample[np.maximum(owner, 0)], 0.0)
+
+
+def _area_per_sample(triangles: np.ndarray, px: np.ndarray) -> np.ndarray:
+    """(T,) world area per sub-cell of each triangle, whose corners are `px` in sub-cells
+    (0 for triangles without UV area)."""
+    world = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
+    uv = 0.5 * np.abs((px[:, 1, 0] - px[:, 0, 0]) * (px[:, 2, 1] - px[:, 0, 1])
+                      - (px[:, 2, 0] - px[:, 0, 0]) * (px[:, 1, 1] - px[:, 0, 1]))
+    return np.divide(world, uv, out=np.zeros_like(world), where=uv > 0)
 
 
 def _inside(p, gx, gy):
@@ -114,19 +133,25 @@ def texel_points(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:
     out = np.zeros((h * w, 2, 4))
     owner = atlas.texel_triangle.ravel()
     covered = np.flatnonzero(owner >= 0)
-    t = owner[covered]
     ys, xs = np.divmod(covered, w)
-    centre = np.stack([(xs + 0.5) / w, (ys + 0.5) / h], axis=1)
-    uv = atlas.uvs[t]  # (n, 3, 2)
-    e0, e1, ep = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0], centre - uv[:, 0]
+    out[covered] = surface_points(atlas, triangles, owner[covered], np.stack([(xs + 0.5) / w, (ys + 0.5) / h], 1))
+    return out
+
+
+def surface_points(atlas: Atlas, triangles: np.ndarray, tri: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """(n, 2, 4): the points of triangles `tri` (n,) at atlas positions `uv` (n, 2),
+    clamped into each triangle, and its unit normal with w = 1. World space."""
+    out = np.zeros((len(tri), 2, 4))
+    corners = atlas.uvs[tri]  # (n, 3, 2)
+    e0, e1, ep = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0], uv - corners[:, 0]
     det = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
     w1 = (ep[:, 0] * e1[:, 1] - ep[:, 1] * e1[:, 0]) / det
     w2 = (e0[:, 0] * ep[:, 1] - e0[:, 1] * ep[:, 0]) / det
     bary = np.clip(np.stack([1 - w1 - w2, w1, w2], axis=1), 0.0, None)
     bary /= bary.sum(axis=1, keepdims=True)
-    tris = triangles[t]
-    out[covered, 0, :3] = np.einsum("ni,nij->nj", bary, tris)
+    tris = triangles[tri]
+    out[:, 0, :3] = np.einsum("ni,nij->nj", bary, tris)
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    out[covered, 1, :3] = n / np.linalg.norm(n, axis=1, keepdims=True)
-    out[covered, 1, 3] = 1.0
+    out[:, 1, :3] = n / np.linalg.norm(n, axis=1, keepdims=True)
+    out[:, 1, 3] = 1.0
     return out

@@ -226,9 +226,12 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
-        from .atlas import texel_points
+        from .texel_validity import bundle_backface_test, classify_texels, fill_invalid, log_counts
 
-        points = texel_points(atlas, triangles)
+        validity = classify_texels(atlas, triangles, bundle_backface_test(device, commands, tracer, seed))  # leaks
+        log_counts(validity, int(atlas.covered.sum()))
+        area = np.where(validity.valid, validity.visible_area, 1.0)
+        points = validity.sample_points()
         points[:, 0, :3] -= geometry.center
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
                                 points, dome_texture, dome_world_to_texture, sh_order)
@@ -251,8 +254,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                                     sh_order, gpu)
                 direct, direct_sh = direct + e, direct_sh + sh
             sh_total = direct_sh
-            radiance = texel_emission + texel_albedo / np.pi * direct
-            irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
+            irradiance, error, done, bounce = fill_invalid(direct, validity, atlas.covered), 0.0, 0, 0
+            radiance = texel_emission + texel_albedo / np.pi * irradiance
             tracer.set_consumers([exchange])
             for bounce in range(1, max_bounces + 1):
                 target.set_radiance(radiance)
@@ -272,7 +275,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     if (target_error is not None and error <= target_error) or \
                             (time_limit is not None and elapsed >= time_limit):
                         break
-                irradiance = 0.5 * (halves[0] + halves[1])
+                irradiance = fill_invalid(0.5 * (halves[0] + halves[1]), validity, atlas.covered)
                 if sh_order:
                     gathered = target.read_sh().sum(axis=0) / 2
                     sh_total = direct_sh + gathered * (2 * np.pi * pixel_area / (done / 2) / area)[..., None, None]
@@ -291,4 +294,4 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             for r in (sun, exchange, target):
                 r.destroy()
     return BakeResult(irradiance, radiance, error, bounce, done, time.perf_counter() - start, gpu,
-                      sh_total if sh_order else None)
+                      fill_invalid(sh_total, validity, atlas.covered) if sh_order else None)

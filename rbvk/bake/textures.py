@@ -7,10 +7,11 @@ from pathlib import Path
 import numpy as np
 
 
-def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4) -> np.ndarray:
+def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.ndarray | None = None) -> np.ndarray:
     """Fill `texels` rings of uncovered texels around charts with the mean of their
     covered (or already filled) 4-neighbours, so bilinear lookups near chart borders
-    never blend in the black background."""
+    never blend in the black background. With `region`, only texels inside it grow
+    (filling invalid texels within charts, rbvk.bake.texel_validity)."""
     out = image.copy()
     known = covered.copy()
     for _ in range(texels):
@@ -28,6 +29,10 @@ def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4) -> np.ndarra
             acc += np.where(shifted_known[..., None], shifted, 0.0)
             cnt += shifted_known
         grow = ~known & (cnt > 0)
+        if region is not None:
+            grow &= region
+        if not grow.any():
+            break
         out[grow] = acc[grow] / cnt[grow][:, None]
         known = known | grow
     return out

@@ -7,6 +7,8 @@
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
 #define BATCH_SLOTS 64
+#define LIGHTMAP_SUPERSAMPLE 4
+#define BACKFACE_NEAR_PIXELS 4
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -38,6 +40,9 @@
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
 #define KERNEL_TEST_SET 0
+#define BACKFACE_BINDING_PROBE_POINTS 0
+#define BACKFACE_BINDING_BACKFACE_COUNTS 1
+#define BACKFACE_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {

@@ -18,9 +18,9 @@ Unity do, each texel is tested and fixed, not averaged in:
    own surface (Bakery's approach); the texel keeps only the sub-cells connected to its
    sample point through open ones (`mask`), so the exchange deposits nothing from the
    enclosed part nor from the far side of a wall it straddles, and its estimate is
-   normalised by that visible area. A texel with no open sub-cell is *invalid*: it gets
-   no deposits and `fill_invalid` fills it from its valid neighbours, as gutters are
-   dilated.
+   normalised by that visible area. A texel with no open sub-cell, or with open cells on
+   both sides of a wall thinner than a texel, is *invalid*: it gets no deposits and
+   `fill_invalid` gives it its darkest valid neighbour, as gutters are dilated.
 """
 from __future__ import annotations
 
@@ -204,10 +204,15 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions) -> 
         t, c = tested[moving], seed[moving]
         points[t] = surface_points(atlas, triangles, owner[t, c], _cell_uv(atlas, t, c))
     keep = _connected(open_cells, seed) & has_open[:, None]
+    # Open cells cut off from the sample point: the texel straddles a wall thinner than a
+    # texel, and whichever side it kept, bilinear lookups on the other side would blend
+    # it in (light through the wall). Such texels take their darkest neighbour instead.
+    split = (owned_open & ~keep).any(axis=1)
     trimmed = has_open & ~moving & (on.reshape(-1, s2) & ~keep).any(axis=1)
     mask[tested] = (keep * (1 << np.arange(s2))).sum(axis=1)
     visible[tested] = (cell_area[tested] * keep).sum(axis=1)
-    invalid = ~has_open | (visible[tested] <= 0)
+    invalid = ~has_open | split | (visible[tested] <= 0)
+    moving &= ~invalid
     valid[tested[invalid]] = False
     mask[tested[invalid]] = 0
     points[tested[invalid], 1, 3] = 0.0  # no direct light either: filled from neighbours
@@ -246,16 +251,17 @@ def bundle_backface_test(device, commands, tracer, seed: int = 0):
 
 
 def fill_invalid(image: np.ndarray, validity: TexelValidity, covered: np.ndarray) -> np.ndarray:
-    """Covered invalid texels take the mean of their valid (or already filled) covered
-    4-neighbours, ring by ring, as gutters are dilated; never across uncovered texels,
-    so charts do not bleed into each other."""
+    """Covered invalid texels take their darkest valid (or already filled) covered
+    4-neighbour, ring by ring, as gutters are dilated: never across uncovered texels,
+    so charts do not bleed into each other, and never the mean of both sides of a wall,
+    so light does not leak through it (a dark junction texel is the lesser error)."""
     from .textures import dilate
 
     todo = covered & ~validity.valid
     if not todo.any():
         return image
     flat = image.reshape(image.shape[:2] + (-1,))
-    filled = dilate(flat, validity.valid, texels=int(max(image.shape[:2])), region=covered)
+    filled = dilate(flat, validity.valid, texels=int(max(image.shape[:2])), region=covered, darkest=True)
     return np.where(todo[..., None], filled, flat).reshape(image.shape)
 
 

@@ -7,16 +7,20 @@ from pathlib import Path
 import numpy as np
 
 
-def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.ndarray | None = None) -> np.ndarray:
+def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.ndarray | None = None,
+           darkest: bool = False) -> np.ndarray:
     """Fill `texels` rings of uncovered texels around charts with the mean of their
     covered (or already filled) 4-neighbours, so bilinear lookups near chart borders
-    never blend in the black background. With `region`, only texels inside it grow
-    (filling invalid texels within charts, rbvk.bake.texel_validity)."""
+    never blend in the black background. With `region`, only texels inside it grow;
+    with `darkest`, each takes its darkest known neighbour (smallest sum of the first
+    three channels) instead of the mean: the light-leak fill (rbvk.bake.texel_validity),
+    which must never carry light across the geometry that made a texel invalid."""
     out = image.copy()
     known = covered.copy()
     for _ in range(texels):
         acc = np.zeros_like(out)
         cnt = np.zeros(known.shape, np.int64)
+        best_key = np.full(known.shape, np.inf)
         for dy, dx in ((1, 0), (-1, 0), (0, 1), (0, -1)):
             shifted_known = np.zeros_like(known)
             shifted = np.zeros_like(out)
@@ -26,14 +30,19 @@ def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.n
             xd = slice(max(-dx, 0), known.shape[1] + min(-dx, 0))
             shifted_known[yd, xd] = known[ys, xs]
             shifted[yd, xd] = out[ys, xs]
-            acc += np.where(shifted_known[..., None], shifted, 0.0)
+            if darkest:
+                key = np.where(shifted_known, shifted[..., :3].sum(axis=-1), np.inf)
+                better = key < best_key
+                acc[better], best_key[better] = shifted[better], key[better]
+            else:
+                acc += np.where(shifted_known[..., None], shifted, 0.0)
             cnt += shifted_known
         grow = ~known & (cnt > 0)
         if region is not None:
             grow &= region
         if not grow.any():
             break
-        out[grow] = acc[grow] / cnt[grow][:, None]
+        out[grow] = acc[grow] if darkest else acc[grow] / cnt[grow][:, None]
         known = known | grow
     return out
 

@@ -33,14 +33,20 @@ def lookup(image: np.ndarray, atlas, triangles: np.ndarray, tri: np.ndarray, poi
             + fy * ((1 - fx) * at(y0 + 1, x0) + fx * at(y0 + 1, x0 + 1)))
 
 
-def floor_triangle(points: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """Index (0 or 1) of the floor quad's triangle under each point (x, z)."""
-    a, b, c = floor[0]
-    v0, v1, vp = (b - a)[[0, 2]], (c - a)[[0, 2]], points[:, [0, 2]] - a[[0, 2]]
-    den = v0[0] * v1[1] - v0[1] * v1[0]
-    w1 = (vp[:, 0] * v1[1] - vp[:, 1] * v1[0]) / den
-    w2 = (v0[0] * vp[:, 1] - v0[1] * vp[:, 0]) / den
-    return np.where((w1 >= -1e-9) & (w2 >= -1e-9) & (w1 + w2 <= 1 + 1e-9), 0, 1)
+def containing_triangle(points: np.ndarray, triangles: np.ndarray, candidates, axes=(0, 2)) -> np.ndarray:
+    """Index among `candidates` (triangles of one plane) of the triangle containing each
+    point, tested in the plane's two coordinate `axes`."""
+    axes = list(axes)
+    out = np.full(len(points), -1)
+    for t in candidates:
+        a, b, c = triangles[t][:, axes]
+        v0, v1, vp = b - a, c - a, points[:, axes] - a
+        den = v0[0] * v1[1] - v0[1] * v1[0]
+        w1 = (vp[:, 0] * v1[1] - vp[:, 1] * v1[0]) / den
+        w2 = (v0[0] * vp[:, 1] - v0[1] * vp[:, 0]) / den
+        out[(out < 0) & (w1 >= -1e-9) & (w2 >= -1e-9) & (w1 + w2 <= 1 + 1e-9)] = t
+    assert np.all(out >= 0)
+    return out
 
 
 def ring_points(half: float, offset: float, n: int, rng) -> np.ndarray:
@@ -55,7 +61,7 @@ def ring_points(half: float, offset: float, n: int, rng) -> np.ndarray:
     return np.stack([xz[:, 0], np.zeros(n), xz[:, 1]], axis=1)
 
 
-def baked_lookup(result, atlas, covered_only=True):
+def baked_lookup(result, atlas):
     """The irradiance texture as the bake writes it (gutters dilated)."""
     from rbvk.bake.textures import dilate
 
@@ -82,10 +88,8 @@ def test_box_on_a_floor_under_the_sun_does_not_darken_the_floor_beside_it(bake_d
     image = baked_lookup(r, atlas)
     rng = np.random.default_rng(1)
     pts = ring_points(0.25, 0.25 * texel, 200, rng)
-    got = lookup(image, atlas, tris, floor_triangle(pts, floor), pts)[:, 0]
+    got = lookup(image, atlas, tris, containing_triangle(pts, tris, (0, 1)), pts)[:, 0]
     np.testing.assert_allclose(got, 3.0, rtol=0.02)
-    # and the floor under the box gets no light of its own
-    under = atlas.covered & (atlas.texel_triangle < 2)
 
 
 def dome_irradiance_numpy(points: np.ndarray, normal: np.ndarray, triangles: np.ndarray, radiance: float,
@@ -124,8 +128,49 @@ def test_box_on_a_floor_under_a_dome_matches_ray_casting_beside_it(bake_device):
     image = baked_lookup(r, atlas)
     rng = np.random.default_rng(2)
     pts = ring_points(0.25, 0.5 * texel, 40, rng)
-    got = lookup(image, atlas, tris, floor_triangle(pts, floor), pts)[:, 0]
+    got = lookup(image, atlas, tris, containing_triangle(pts, tris, (0, 1)), pts)[:, 0]
     want = dome_irradiance_numpy(pts, np.array([0.0, 1.0, 0.0]), tris, dome, 8000, rng)
     assert 0.5 * np.pi * dome < want.mean() < 0.7 * np.pi * dome  # the box takes a real part of the sky
     assert abs(got.mean() / want.mean() - 1) < 0.03, (got.mean(), want.mean())
     np.testing.assert_allclose(got, want, rtol=0.08)
+
+
+@pytest.mark.parametrize("thickness", [0.02, 0.1])
+def test_a_wall_through_another_wall_lets_no_light_through(bake_device, thickness):
+    """Wall A (a 10 cm slab) runs through wall B (a slab of `thickness`, 2 cm: thinner
+    than a 5 cm texel, or 10 cm); a sun lights only the far side of B (x > 0), and one
+    bounce off everything (albedo 0.5). No light path reaches A's near side (B shadows
+    it and blocks every bounce), so its irradiance and every lookup on it up to the wall
+    must be 0, while the far side gets at least the sun's E cos = 1 W m^-2. Texels of A
+    that straddle or sit inside B would otherwise carry the far side's light."""
+    from rbvk.bake.atlas import build_atlas
+    from rbvk.bake.solver import DistantSource, bake
+
+    device, commands = bake_device
+    a = box([-0.5, 0, -0.05], [0.5, 0.6, 0.05], inward=False)
+    b = box([-thickness / 2, 0, -0.6], [thickness / 2, 1.2, 0.6], inward=False)
+    tris = np.concatenate([a, b])
+    texel = 0.05
+    atlas = build_atlas(tris, np.repeat([0, 1], 12), texel_size=texel)
+    to_light = np.array([1.0, 1.0, 0.5]) / 1.5
+    sun = DistantSource(to_light, np.array([3.0] * 3), angle_deg=0.0)
+    r = bake(device, commands, tris, np.full((len(tris), 3), 0.5), np.zeros((len(tris), 3)), atlas,
+             directions=64, bounces=1, resolution=256, distant=(sun,), target_error=None)
+    # texels of A wholly on the near side
+    centre = atlas.texel_triangle >= 0
+    near_side = centre & (atlas.texel_triangle < 12)
+    xs = tris[np.maximum(atlas.texel_triangle, 0)][..., 0].max(axis=-1)
+    assert np.all(r.irradiance[near_side & (xs < -thickness / 2)] == 0)
+    image = baked_lookup(r, atlas)
+    normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    side = np.flatnonzero((normals[:12, 2] > 0))  # A's +z face, lit by the sun on the far side
+    rng = np.random.default_rng(4)
+    for gap in (0.0, 0.25, 0.5, 1.0, 2.0):  # texels from B's near face
+        pts = np.stack([np.full(100, -thickness / 2 - gap * texel - 1e-4), rng.uniform(0.05, 0.55, 100),
+                        np.full(100, 0.05)], axis=1)
+        got = lookup(image, atlas, tris, containing_triangle(pts, tris, side, (0, 1)), pts)
+        assert np.all(got == 0), (gap, got.max())
+    pts = np.stack([rng.uniform(thickness / 2 + 2 * texel, 0.45, 100), rng.uniform(0.05, 0.55, 100),
+                    np.full(100, 0.05)], axis=1)
+    far = lookup(image, atlas, tris, containing_triangle(pts, tris, side, (0, 1)), pts)
+    assert far.min() > 0.98 * 3.0 * to_light[2], far.min()

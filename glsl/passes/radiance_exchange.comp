@@ -18,6 +18,8 @@
 
 layout(local_size_x = WALK_GROUP_SIZE, local_size_y = WALK_GROUP_SIZE) in;
 
+const uint MAX_COPLANAR = 8u;  // coincident back-facing fragments one ray serves at once
+
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
     if (pixel.x >= int(u_push.tile.width) || pixel.y >= int(u_push.tile.height)) return;
@@ -28,11 +30,19 @@ void main() {
     // Light travelling along +d arrives from the dome in direction -d, and vice versa.
     vec3 dome_behind = dome_radiance(-BUNDLE.axis_d.xyz), dome_ahead = dome_radiance(BUNDLE.axis_d.xyz);
 
+    // Coincident surfaces (coplanar faces, z-fighting) must not shadow each other:
+    // consecutive fragments of one facing within this depth form a group whose members
+    // all receive what the group's outermost member would.
+    float coplanar = 0.01 * 2.0 * BUNDLE.radius / float(BUNDLE.resolution);
     // The lists are sorted front to back by the walk.
     bool prev_front = false;  // previous fragment's facing
     uint prev_texel = 0u;
-    bool prev_deposits = false;
+    float prev_depth = 0.0;
     bool first = true;
+    vec3 front_incoming = vec3(0.0);  // what the current front-facing group receives
+    // back-facing group waiting for the fragment behind it (its front sides look along +d)
+    uint waiting[MAX_COPLANAR];
+    uint waiting_count = 0u;
     while (node != NODE_NONE) {
         BundleNode n = s_nodes.nodes[node];
         bool front = (n.prim_facing & FACING_BIT) != 0u;
@@ -41,27 +51,35 @@ void main() {
         // fragments of a texel's cut-off part (light-leak fix) receive nothing but still
         // pass on their texel's radiance
         bool deposits = cell_deposits(texel, cell);
-        if (front && deposits) {
+        bool grouped = !first && front == prev_front && abs(n.depth - prev_depth) <= coplanar;
+        if (front) {
             // receives from the previous fragment's side that faces +d, or the dome;
             // the light comes from -d
-            vec3 incoming = first ? dome_behind : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
-            receive(texel, incoming);
-            receive_sh(texel, incoming, -d, sh_sample_weight(-dot(texel_normal(texel), d)));
+            if (!grouped) front_incoming = first ? dome_behind : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
+            if (deposits) {
+                receive(texel, front_incoming);
+                receive_sh(texel, front_incoming, -d, sh_sample_weight(-dot(texel_normal(texel), d)));
+            }
         }
-        if (!first && !prev_front && prev_deposits) {
-            // the previous fragment is back-facing: its front side looks at this one (+d)
+        if (!(grouped && !front)) {
+            // the waiting back-facing fragments' front sides look at this one (+d)
             vec3 incoming = front ? s_radiance.L[texel].rgb : vec3(0.0);
-            receive(prev_texel, incoming);
-            receive_sh(prev_texel, incoming, d, sh_sample_weight(dot(texel_normal(prev_texel), d)));
+            for (uint k = 0u; k < waiting_count; k++) {
+                receive(waiting[k], incoming);
+                receive_sh(waiting[k], incoming, d, sh_sample_weight(dot(texel_normal(waiting[k]), d)));
+            }
+            waiting_count = 0u;
         }
+        if (!front && deposits && waiting_count < MAX_COPLANAR) waiting[waiting_count++] = texel;
         prev_front = front;
         prev_texel = texel;
-        prev_deposits = deposits;
+        prev_depth = n.depth;
         first = false;
         node = n.next;
     }
-    if (!prev_front && prev_deposits) {
-        receive(prev_texel, dome_ahead);  // the last fragment's front side sees the dome along +d
-        receive_sh(prev_texel, dome_ahead, d, sh_sample_weight(dot(texel_normal(prev_texel), d)));
+    for (uint k = 0u; k < waiting_count; k++) {
+        // the last fragments' front sides see the dome along +d
+        receive(waiting[k], dome_ahead);
+        receive_sh(waiting[k], dome_ahead, d, sh_sample_weight(dot(texel_normal(waiting[k]), d)));
     }
 }

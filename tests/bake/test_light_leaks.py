@@ -174,3 +174,87 @@ def test_a_wall_through_another_wall_lets_no_light_through(bake_device, thicknes
                     np.full(100, 0.05)], axis=1)
     far = lookup(image, atlas, tris, containing_triangle(pts, tris, side, (0, 1)), pts)
     assert far.min() > 0.98 * 3.0 * to_light[2], far.min()
+
+
+def grid(corner, e0, e1, n: int) -> np.ndarray:
+    """The parallelogram corner + [0,1] e0 + [0,1] e1 as n x n quads (2 n^2 triangles,
+    normal e0 x e1)."""
+    e0, e1 = np.asarray(e0, float) / n, np.asarray(e1, float) / n
+    return np.concatenate([quad(np.asarray(corner, float) + i * e0 + j * e1, e0, e1)
+                           for i in range(n) for j in range(n)])
+
+
+def test_sun_at_grazing_incidence_gives_cosine_irradiance(bake_device):
+    """A sun 89 degrees from a plane's normal: E = E_sun cos(89 deg) = 0.0524 W m^-2
+    for E_sun = 3, within 0.5 % (the shadow test must not let the plane shadow itself)."""
+    from rbvk.bake.atlas import build_atlas
+    from rbvk.bake.solver import DistantSource, bake
+
+    device, commands = bake_device
+    plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])  # normal +y
+    atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.1)
+    theta = np.radians(89.0)
+    sun = DistantSource(np.array([np.sin(theta), np.cos(theta), 0.0]), np.array([3.0] * 3), angle_deg=0.0)
+    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+             resolution=128, distant=(sun,))
+    E = r.irradiance[atlas.covered]
+    np.testing.assert_allclose(E, 3.0 * np.cos(theta), rtol=0.005)
+
+
+def test_coplanar_faces_both_get_the_plane_answer(bake_device):
+    """Two coincident 2 x 2 m quads (opposite diagonals, albedo 0.2 and 0.8) under a
+    uniform dome and a sun 30 degrees off the normal: z-fighting must neither shadow one
+    by the other nor make NaNs; both get E = pi L + E_sun cos(30 deg)."""
+    from rbvk.bake.atlas import build_atlas
+    from rbvk.bake.solver import DistantSource, bake
+
+    device, commands = bake_device
+    a = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
+    c = np.array([[-1, 0, -1], [-1, 0, 1], [1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1]], float).reshape(2, 3, 3)
+    assert np.all(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])[:, 1] > 0)  # normal +y, other diagonal
+    tris = np.concatenate([a, c])
+    atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.125)
+    albedo = np.array([[0.2] * 3] * 2 + [[0.8] * 3] * 2)
+    theta, dome = np.radians(30.0), 0.5
+    sun = DistantSource(np.array([np.sin(theta), np.cos(theta), 0.0]), np.array([2.0] * 3), angle_deg=0.0)
+    r = bake(device, commands, tris, albedo, np.zeros((4, 3)), atlas, directions=256, bounces=2, resolution=64,
+             dome_radiance=(dome,) * 3, distant=(sun,), target_error=None)
+    assert np.all(np.isfinite(r.irradiance)) and np.all(np.isfinite(r.radiance))
+    expected = np.pi * dome + 2.0 * np.cos(theta)
+    for quad_tris in ((0, 1), (2, 3)):
+        E = r.irradiance[np.isin(atlas.texel_triangle, quad_tris)][:, 0]
+        assert abs(E.mean() / expected - 1) < 0.01, (quad_tris, E.mean(), expected)
+        np.testing.assert_allclose(E, expected, rtol=0.05)
+
+
+def test_sub_texel_triangles_keep_irradiance_and_energy(bake_device):
+    """Triangles smaller than a texel: a plane of 3200 triangles (5 cm quads, 25 cm
+    texels) under a uniform dome gets pi L; a closed furnace cube whose faces are 16 x 16
+    quads (half a texel each), albedo 0.5 and emission 0.5, reaches the geometric series
+    0.5 sum_k 0.5^k after 3 bounces (energy is conserved across triangles in a texel)."""
+    from rbvk.bake.atlas import build_atlas
+    from rbvk.bake.solver import bake
+
+    device, commands = bake_device
+    plane = grid([-1, 0, -1], [0, 0, 2], [2, 0, 0], 40)
+    atlas = build_atlas(plane, np.zeros(len(plane), int), texel_size=0.25)
+    dome = 0.8
+    r = bake(device, commands, plane, np.zeros((len(plane), 3)), np.zeros((len(plane), 3)), atlas, directions=128,
+             bounces=1, resolution=64, dome_radiance=(dome,) * 3, target_error=None)
+    E = r.irradiance[atlas.covered][:, 0]
+    assert abs(E.mean() / (np.pi * dome) - 1) < 0.01, E.mean()
+
+    s, n = 1.0, 16
+    faces = [grid([0, 0, 0], [s, 0, 0], [0, s, 0], n), grid([0, 0, s], [0, s, 0], [s, 0, 0], n),
+             grid([0, 0, 0], [0, s, 0], [0, 0, s], n), grid([s, 0, 0], [0, 0, s], [0, s, 0], n),
+             grid([0, 0, 0], [0, 0, s], [s, 0, 0], n), grid([0, s, 0], [s, 0, 0], [0, 0, s], n)]
+    cube = np.concatenate(faces)
+    normals = np.cross(cube[:, 1] - cube[:, 0], cube[:, 2] - cube[:, 0])
+    assert np.all(np.einsum("ij,ij->i", normals, 0.5 - cube[:, 0]) > 0), "normals must point inside"
+    atlas = build_atlas(cube, np.repeat(np.arange(6), 2 * n * n), texel_size=0.125)
+    r = bake(device, commands, cube, np.full((len(cube), 3), 0.5), np.full((len(cube), 3), 0.5), atlas,
+             directions=128, bounces=3, resolution=96, target_error=None)
+    expected = 0.5 * sum(0.5 ** k for k in range(4))
+    L = r.radiance[atlas.covered]
+    assert abs(L.mean() / expected - 1) < 0.01, L.mean()
+    assert np.sqrt(np.mean((L / expected - 1) ** 2)) < 0.03

@@ -18,7 +18,26 @@
 
 layout(local_size_x = WALK_GROUP_SIZE, local_size_y = WALK_GROUP_SIZE) in;
 
-const uint MAX_COPLANAR = 8u;  // coincident back-facing fragments one ray serves at once
+// A back-facing fragment's front side looks along +d and receives `incoming` from ahead.
+void receive_from_ahead(uint texel, vec3 incoming, vec3 d) {
+    receive(texel, incoming);
+    receive_sh(texel, incoming, d, sh_sample_weight(dot(texel_normal(texel), d)));
+}
+
+// The waiting group of coincident back-facing fragments receives `incoming`: its first
+// member's texel is at hand; the rare further members are found again along the list.
+void flush_waiting(uint first_texel, bool first_deposits, uint first_node, uint count, vec3 incoming, ivec2 pixel,
+                   vec3 d) {
+    if (first_deposits) receive_from_ahead(first_texel, incoming, d);
+    uint node = first_node;
+    for (uint k = 1u; k < count; k++) {
+        node = s_nodes.nodes[node].next;
+        BundleNode n = s_nodes.nodes[node];
+        uint cell;
+        uint texel = texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell);
+        if (cell_deposits(texel, cell)) receive_from_ahead(texel, incoming, d);
+    }
+}
 
 void main() {
     ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
@@ -41,17 +60,19 @@ void main() {
     bool first = true;
     vec3 front_incoming = vec3(0.0);  // what the current front-facing group receives
     // back-facing group waiting for the fragment behind it (its front sides look along +d)
-    uint waiting[MAX_COPLANAR];
-    uint waiting_count = 0u;
-    while (node != NODE_NONE) {
-        BundleNode n = s_nodes.nodes[node];
-        bool front = (n.prim_facing & FACING_BIT) != 0u;
-        uint cell;
-        uint texel = texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell);
+    uint wait_node = NODE_NONE, wait_count = 0u, wait_texel = 0u;
+    bool wait_deposits = false;
+    while (true) {
+        // one step past the last fragment, so the waiting group has one place to be served
+        bool end = node == NODE_NONE;
+        BundleNode n = s_nodes.nodes[end ? 0u : node];
+        bool front = !end && (n.prim_facing & FACING_BIT) != 0u;
+        uint cell = 0u, texel = 0u;
+        if (!end) texel = texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell);
         // fragments of a texel's cut-off part (light-leak fix) receive nothing but still
         // pass on their texel's radiance
-        bool deposits = cell_deposits(texel, cell);
-        bool grouped = !first && front == prev_front && abs(n.depth - prev_depth) <= coplanar;
+        bool deposits = !end && cell_deposits(texel, cell);
+        bool grouped = !first && !end && front == prev_front && abs(n.depth - prev_depth) <= coplanar;
         if (front) {
             // receives from the previous fragment's side that faces +d, or the dome;
             // the light comes from -d
@@ -61,25 +82,27 @@ void main() {
                 receive_sh(texel, front_incoming, -d, sh_sample_weight(-dot(texel_normal(texel), d)));
             }
         }
-        if (!(grouped && !front)) {
-            // the waiting back-facing fragments' front sides look at this one (+d)
-            vec3 incoming = front ? s_radiance.L[texel].rgb : vec3(0.0);
-            for (uint k = 0u; k < waiting_count; k++) {
-                receive(waiting[k], incoming);
-                receive_sh(waiting[k], incoming, d, sh_sample_weight(dot(texel_normal(waiting[k]), d)));
-            }
-            waiting_count = 0u;
+        // The waiting back-facing fragments' front sides look along +d at this fragment's
+        // front (its radiance) or past the last one (the dome); at a back side they get
+        // nothing, and nothing is deposited.
+        if ((front || end) && wait_count > 0u) {
+            flush_waiting(wait_texel, wait_deposits, wait_node, wait_count,
+                          end ? dome_ahead : s_radiance.L[texel].rgb, pixel, d);
         }
-        if (!front && deposits && waiting_count < MAX_COPLANAR) waiting[waiting_count++] = texel;
+        if (end) break;
+        if (front || !grouped) wait_count = 0u;
+        if (!front) {
+            if (wait_count == 0u) {
+                wait_node = node;
+                wait_texel = texel;
+                wait_deposits = deposits;
+            }
+            wait_count++;
+        }
         prev_front = front;
         prev_texel = texel;
         prev_depth = n.depth;
         first = false;
         node = n.next;
-    }
-    for (uint k = 0u; k < waiting_count; k++) {
-        // the last fragments' front sides see the dome along +d
-        receive(waiting[k], dome_ahead);
-        receive_sh(waiting[k], dome_ahead, d, sh_sample_weight(dot(texel_normal(waiting[k]), d)));
     }
 }

@@ -236,6 +236,8 @@ def bundle_backface_test(device, commands, tracer, seed: int = 0):
     directions = probe_directions(seed)
 
     def fractions(points: np.ndarray) -> np.ndarray:
+        if len(points) == 0:
+            return np.zeros((0, 2))
         rel = points.copy()
         rel[:, 0, :3] -= tracer.geometry.center
         previous = list(tracer.consumers)

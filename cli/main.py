@@ -466,9 +466,12 @@ def _positive_float(ctx, param, value):
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the directions' random rotations.")
 @click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
 @click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
+@click.option("--max-texels", default=None, type=click.IntRange(min=1024),
+              help="Largest light-map atlas baked in one piece (default 2048^2); a vast scene beyond it is "
+                   "baked in sectors against a coarse whole-scene solution, one texture set each.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
-         wanted: str | None, frame: float | None) -> None:
+         wanted: str | None, frame: float | None, max_texels: int | None) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -498,7 +501,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
             sys.stderr.flush()
 
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh)
+                          wanted, frame, sh, max_texels)
     summary = bake_stage(stage, options, progress)
     if tty:
         sys.stderr.write("\n")
@@ -508,7 +511,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     click.echo(f"baked in {summary.seconds:.1f} s: {summary.bounces} bounces, {summary.directions} directions in the "
                f"last, estimated error {summary.error:.2%}, atlas {summary.atlas[0]}x{summary.atlas[1]} "
                f"({summary.texels} texels of {summary.texel_size:.3g} m), bundles {summary.bundle_res}^2, "
-               f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+               + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")
+               + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
 
 
 @main.command()

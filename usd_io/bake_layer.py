@@ -21,6 +21,11 @@ import numpy as np
 class BakedMesh:
     prim_path: str
     st1: np.ndarray  # (face-vertex count, 2) light-map UVs in USD st convention (0,0 lower-left)
+    # Its own textures (a sector of a vast scene), relative to the layer's folder; empty:
+    # the layer's shared ones.
+    irradiance: str = ""
+    lit: str = ""
+    sh: dict[str, str] | None = None
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
@@ -45,16 +50,25 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             setattr(layer, key, getattr(root, key))
 
     looks = "/" + (root.defaultPrim if root.HasDefaultPrim() else "rbvk") + "/rbvk_looks"
-    material = _preview_material(stage, looks + "/lightmap_preview", "./" + lit_texture)
+    materials = {}  # one preview material per lit texture
+
+    def preview(lit: str):
+        if lit not in materials:
+            name = "lightmap_preview" + (f"_{len(materials)}" if materials else "")
+            materials[lit] = _preview_material(stage, f"{looks}/{name}", "./" + lit)
+        return materials[lit]
+
     for mesh in meshes:
+        irradiance = mesh.irradiance or irradiance_texture
+        material = preview(mesh.lit or lit_texture)
         prim = stage.OverridePrim(mesh.prim_path)
         primvar = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("st1", Sdf.ValueTypeNames.TexCoord2fArray,
                                                           UsdGeom.Tokens.faceVarying)
         primvar.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(mesh.st1, dtype=np.float32)))
-        prim.CreateAttribute("rbvk:lightmap:file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + irradiance_texture))
+        prim.CreateAttribute("rbvk:lightmap:file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + irradiance))
         prim.CreateAttribute("rbvk:lightmap:uvSet", Sdf.ValueTypeNames.Token).Set("st1")
         prim.CreateAttribute("rbvk:lightmap:quantity", Sdf.ValueTypeNames.Token).Set("irradiance")
-        for name, texture in (sh_textures or {}).items():
+        for name, texture in (mesh.sh if mesh.sh is not None else sh_textures or {}).items():
             prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)

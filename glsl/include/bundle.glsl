@@ -1,6 +1,7 @@
 // Resources and projection shared by every ray-bundle pass.
 // A bundle looks along axis_d; the image plane spans [-radius, radius] along axis_u
-// (pixel x) and axis_v (pixel y). Positions arrive relative to the bounding-sphere centre
+// (pixel x) and axis_v (pixel y) around its centre, shifted by `jitter` (a sector's
+// focus centre plus the sub-pixel jitter) from the scene's centre. Positions arrive relative to the bounding-sphere centre
 // (subtracted in float64 on the host), which keeps depth precise far from the origin.
 #ifndef RBVK_BUNDLE_GLSL
 #define RBVK_BUNDLE_GLSL

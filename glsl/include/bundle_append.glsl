@@ -27,7 +27,7 @@ float fragment_depth() {
     float along = plane.w - st.x * dot(plane.xyz, BUNDLE.axis_u.xyz) - st.y * dot(plane.xyz, BUNDLE.axis_v.xyz);
     // A rasterized triangle has a nonzero projection, so nd != 0; the clamp only guards
     // the bounding sphere against round-off on nearly edge-on triangles.
-    return clamp(along / nd, -BUNDLE.radius, BUNDLE.radius);
+    return clamp(along / nd, -BUNDLE.depth_radius, BUNDLE.depth_radius);
 }
 #else
 float fragment_depth() {

@@ -35,6 +35,7 @@ class BakeOptions:
     device: str | None = None
     frame: float | None = None
     sh: str = "auto"  # "0", "1" or "auto" (L1 where a material has a normal map)
+    max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
 
 
 @dataclass
@@ -52,6 +53,7 @@ class BakeSummary:
     texel_size: float
     device: str = ""
     warnings: list[str] = field(default_factory=list)
+    sectors: int = 1
 
 
 @dataclass
@@ -164,12 +166,27 @@ def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> t
     return texel, int(min(max(res, 16), max_resolution))
 
 
+# The largest atlas baked in one piece: 2048^2 texels keep every per-texel buffer (two
+# half accumulators of 16 B a texel, radiance, sample points) well inside the 128 MiB a
+# storage binding may span on lavapipe; larger scenes are baked in sectors.
+MAX_TEXELS = 2048 * 2048
+
+
+@dataclass
+class BakedPart:
+    """Light maps of some meshes: the whole scene, or one sector of a vast scene."""
+    atlas: object  # rbvk.bake.atlas.Atlas over the scene's triangles
+    result: object  # rbvk.bake.solver.BakeResult on that atlas
+    groups: np.ndarray | None = None  # the meshes (chart groups) it holds; None: all
+    name: str = ""  # texture file infix: "" for a whole-scene bake, "s0", "s1", ... for sectors
+
+
 def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from ..vk.memory import Allocation
     from .atlas import build_atlas
-    from .solver import bake
+    from .sectors import estimated_texels
 
     start = time.perf_counter()
     path = Path(path)
@@ -183,20 +200,75 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     log.info("light maps: %s", "SH L1" if sh_order else "L0 (irradiance)")
     with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
         texel, res = scene_defaults(scene, options, 4096)
-        atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
-        log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+        budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
-            result = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas,  # 3. transport
-                          options.directions, options.bounces, res, options.seed, scene.dome,
-                          tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
-                          progress=progress, dome_texture=scene.dome_texture,
-                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order)
+            if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
+                atlas = build_atlas(scene.triangles, scene.groups, texel)     # 2. layout
+                log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+                parts = [BakedPart(atlas, _transport(device, commands, scene, atlas, res, options, sh_order,  # 3.
+                                                     progress))]
+            else:                                                             # 2.-3. sector by sector
+                parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
-    textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
-    return BakeSummary(output, textures, time.perf_counter() - start, result.directions, result.bounces,
-                       result.error, peak, int(atlas.covered.sum()), (atlas.width, atlas.height), res, texel,
-                       device_name, scene.warnings)
+    textures = write_outputs(scene, parts, output, options, texel, res)       # 4. output
+    worst = max(parts, key=lambda p: p.result.error).result
+    return BakeSummary(output, textures, time.perf_counter() - start, worst.directions, worst.bounces,
+                       worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
+                       (parts[0].atlas.width, parts[0].atlas.height), res, texel, device_name, scene.warnings,
+                       len(parts) if parts[0].name else 1)
+
+
+def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
+               **sector):
+    from .solver import bake
+
+    return bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, options.directions,
+                options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
+                options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
+                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order, **sector)
+
+
+def _bundle_resolution(radius: float, texel: float) -> int:
+    """A bundle pixel half a texel across the sphere's diameter (see scene_defaults)."""
+    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), 4096))
+
+
+def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, options: BakeOptions, sh_order: int,
+                  progress) -> list[BakedPart]:
+    """The seed's adaptive solution for vast scenes (rbvk.bake.sectors): a coarse
+    whole-scene solution, then each sector at full resolution against it."""
+    from ..bundle.frame import bounding_sphere
+    from .atlas import build_atlas
+    from .sectors import beside, coarse_texel_size, crop, far_field, plan_sectors, subset_atlas
+
+    tris, groups = scene.triangles, scene.groups
+    coarse_texel = coarse_texel_size(tris, groups, texel, budget)
+    coarse_atlas = build_atlas(tris, groups, coarse_texel)
+    _, radius = bounding_sphere(tris.reshape(-1, 3))
+    sectors = plan_sectors(tris, groups, texel, budget)
+    log.info("vast scene: %d sectors; coarse atlas %dx%d at %.3g m a texel", len(sectors), coarse_atlas.width,
+             coarse_atlas.height, coarse_texel)
+    coarse = _transport(device, commands, scene, coarse_atlas, _bundle_resolution(radius, coarse_texel), options, 0,
+                        None)
+    parts = []
+    for k, sector in enumerate(sectors):
+        if len(sector.groups) == 1 and len(sectors) > 1:
+            _warn(scene, f"sector {k}: one mesh ({scene.meshes.prim_paths[int(sector.groups[0])]}) needs more "
+                         f"texels than --max-texels {budget}; it is baked as one sector anyway")
+        fine = subset_atlas(build_atlas(tris[sector.triangles], groups[sector.triangles], texel), sector.triangles,
+                            len(tris))
+        in_sector = np.zeros(len(tris), bool)
+        in_sector[sector.triangles] = True
+        atlas, held = beside(fine, coarse_atlas, in_sector)
+        res = _bundle_resolution(sector.radius, texel)
+        log.info("sector %d/%d: %d meshes, atlas %dx%d, bundles %d^2 over %.3g m", k + 1, len(sectors),
+                 len(sector.groups), fine.width, fine.height, res, 2 * sector.radius)
+        result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,
+                            focus=(sector.center, sector.radius * (1 + 2.0 / res)), held=held,
+                            held_radiance=far_field(coarse.radiance, fine, coarse_atlas, held.shape))
+        parts.append(BakedPart(fine, crop(result, fine), sector.groups, f"s{k}"))
+    return parts
 
 
 def _warn(scene: Scene, text: str) -> None:
@@ -204,14 +276,45 @@ def _warn(scene: Scene, text: str) -> None:
     log.warning("%s", text)
 
 
-def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOptions, texel: float,
+def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: BakeOptions, texel: float,
                   res: int) -> list[Path]:
     from .. import __version__
-    from ..usd_io.bake_layer import BakedMesh, write_bake_layer
-    from .textures import dilate, write_exr
+    from ..usd_io.bake_layer import write_bake_layer
 
     stem = output.name.split(".")[0]
     tex_dir = output.parent / "textures"
+    meshes, files, first = [], [], None
+    for part in parts:
+        textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""))
+        first = first or textures
+        files += [output.parent / f for f in textures.files()]
+        meshes += _baked_meshes(scene, part, textures, options)
+    worst = max(parts, key=lambda p: p.result.error).result
+    custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
+              "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
+              "shBasis": SH_BASIS if first.sh else "L0 only (irradiance)",
+              "directions": worst.directions, "bounces": worst.bounces,
+              "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
+    if parts[0].name:
+        custom["sectors"] = len(parts)
+    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh)
+    return files
+
+
+@dataclass
+class _Textures:
+    irradiance: str  # paths relative to the layer's folder
+    lit: str
+    sh: dict[str, str]
+
+    def files(self) -> list[str]:
+        return [self.irradiance, self.lit] + list(self.sh.values())
+
+
+def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -> _Textures:
+    from .textures import dilate, write_exr
+
+    atlas, result = part.atlas, part.result
     covered = atlas.covered
     texel_albedo = np.where(covered[..., None], scene.albedo[np.maximum(atlas.texel_triangle, 0)], 0.0)
     lit = texel_albedo * result.irradiance / np.pi + np.where(
@@ -219,24 +322,30 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
     meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
             "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
-    irr_path, lit_path = tex_dir / f"{stem}.irradiance.exr", tex_dir / f"{stem}.lit.exr"
+    irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
     write_exr(irr_path, np.concatenate([dilate(result.irradiance, covered), alpha], axis=2), meta)
     write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     sh_files = {}
     if result.sh is not None:
         for k, name in enumerate(SH_NAMES):
-            sh_path = tex_dir / f"{stem}.sh.{name}.exr"
+            sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
             write_exr(sh_path, dilate(result.sh[..., k, :], covered),
                       {**meta, "rbvk:quantity": f"SH {name} of incident radiance", "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
+    return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files)
 
+
+def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: BakeOptions) -> list:
+    """The layer's overs for the meshes of `part`: light-map UVs (st1) and textures."""
     from pxr import Usd, UsdGeom
 
-    meshes = []
-    sc = scene.meshes
-    source = scene.stage
+    from ..usd_io.bake_layer import BakedMesh
+
+    atlas, meshes, sc, source = part.atlas, [], scene.meshes, scene.stage
     for i, prim in enumerate(sc.prim_paths):
+        if part.groups is not None and i not in part.groups:
+            continue
         sel = np.flatnonzero(sc.tri_prim == i)
         if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
             _warn(scene, f"{prim}: point-instanced: its light map is not written back yet")
@@ -252,15 +361,8 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
         if split.any():
             _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
                          "light-map charts; their light map is sampled from one chart")
-        meshes.append(BakedMesh(prim, st1))
-    custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
-              "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
-              "shBasis": SH_BASIS if sh_files else "L0 only (irradiance)",
-              "directions": result.directions, "bounces": result.bounces,
-              "estimatedRelativeRmsError": float(result.error), "texelSize": texel, "bundleResolution": res}
-    write_bake_layer(scene.path, output, meshes, f"textures/{irr_path.name}", f"textures/{lit_path.name}", custom,
-                     sh_files)
-    return [irr_path, lit_path] + [output.parent / f for f in sh_files.values()]
+        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh))
+    return meshes
 
 
 SH_NAMES = ("L00", "L1m1", "L10", "L11")

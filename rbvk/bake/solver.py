@@ -118,13 +118,13 @@ def light_uv(start: int, n: int, shift: np.ndarray) -> np.ndarray:
     return (uv + shift) % 1.0
 
 
-def _distant_light(tracer, target, sun, lights, area, pixel_area, target_error, trace, seed):
+def _distant_light(tracer, target, sun, lights, solved, target_error, trace, seed):
     """Direct irradiance of DistantLights: per light, batches of 64 bundles (shadow maps)
     along directions spread over its angular diameter, each with its own sub-pixel
     jitter, until the two-halves (even / odd bundles) error estimate is below half the
     target (penumbrae and shadow edges are what needs the samples). Returns (E, SH)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
-    covered = area.ravel() > 0
+    covered = solved.ravel()
     total, total_sh = 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
@@ -151,7 +151,7 @@ MAX_LIGHT_SAMPLES = 4096
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
-                rng, sh_order: int = 0, gpu: dict | None = None):
+                rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
@@ -159,7 +159,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     half the target (or 4096 samples). Returns (E, SH L1 of incident radiance or 0)."""
     from ..passes.area_light import AreaLightPass
 
-    covered = atlas.covered.ravel()
+    covered = (atlas.covered if solved is None else solved).ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
@@ -205,7 +205,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-         sh_order: int = 0) -> BakeResult:
+         sh_order: int = 0,
+         focus: tuple[np.ndarray, float] | None = None,
+         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -215,17 +217,30 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
     after every batch. `sh_order=1` also returns the SH L1 projection of each texel's
     incident radiance (Sloan order, world axes) after the last bounce.
+
+    For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
+    the bundles at the sector, and the texels where `held` (H, W) is true keep the
+    outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
+    far field): they are sources only, left out of the error and energy estimates.
     """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
     texel_emission = np.where(atlas.covered[..., None], np.asarray(emission)[np.maximum(atlas.texel_triangle, 0)], 0.0)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
+    held = np.zeros(atlas.covered.shape, bool) if held is None else np.asarray(held, bool)
+    solved = atlas.covered & ~held  # the texels this bake estimates
+
+    def hold(radiance):
+        return np.where(held[..., None], held_radiance, radiance) if held.any() else radiance
+
     gpu: dict[str, float] = {}
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
+        if focus is not None:
+            tracer.set_focus(*focus)
         from .atlas import texel_points
 
         points = texel_points(atlas, triangles)
@@ -240,18 +255,18 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     gpu[k] = gpu.get(k, 0.0) + v
 
         try:
-            pixel_area = (2 * geometry.radius / resolution) ** 2
+            pixel_area = (2 * tracer.plane_radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
             direct_sh = np.zeros(texel_emission.shape[:2] + (4, 3))
             if distant:
-                e, sh = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
+                e, sh = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
                 direct, direct_sh = direct + e, direct_sh + sh
             if area_lights:
                 e, sh = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                    sh_order, gpu)
+                                    sh_order, gpu, solved)
                 direct, direct_sh = direct + e, direct_sh + sh
             sh_total = direct_sh
-            radiance = texel_emission + texel_albedo / np.pi * direct
+            radiance = hold(texel_emission + texel_albedo / np.pi * direct)
             irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
             tracer.set_consumers([exchange])
             for bounce in range(1, max_bounces + 1):
@@ -265,7 +280,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     done, batch = done + n, batch + 1
                     sums = target.read()[..., :3]
                     halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct
-                    error = relative_error(halves, atlas.covered)
+                    error = relative_error(halves, solved)
                     elapsed = time.perf_counter() - start
                     if progress is not None:
                         progress(BakeProgress(bounce, done, error, elapsed))
@@ -276,10 +291,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 if sh_order:
                     gathered = target.read_sh().sum(axis=0) / 2
                     sh_total = direct_sh + gathered * (2 * np.pi * pixel_area / (done / 2) / area)[..., None, None]
-                previous, radiance = radiance, texel_emission + texel_albedo / np.pi * irradiance
+                previous, radiance = radiance, hold(texel_emission + texel_albedo / np.pi * irradiance)
                 # Energy a bounce adds (area-weighted radiance sums), not per-texel change,
                 # which the gathering noise keeps above any small threshold.
-                weight = np.where(atlas.covered, atlas.texel_area, 0.0)[..., None]
+                weight = np.where(solved, atlas.texel_area, 0.0)[..., None]
                 change = abs(float((weight * (radiance - previous)).sum()))
                 total = abs(float((weight * radiance).sum()))
                 if time_limit is not None and time.perf_counter() - start >= time_limit:

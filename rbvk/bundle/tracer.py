@@ -148,6 +148,8 @@ class RayBundleTracer:
         self.count_cmd = self.commands.allocate("bundle/count")
         self.count_timer = TimestampPool(device, 2, "bundle/count_timer")
 
+        # The image plane: the scene's bounding disk, or a sector's (set_focus).
+        self.focus_offset, self.plane_radius = np.zeros(3), float(geometry.radius)
         self.plan: TilePlan | None = None
         self.heads: Image | None = None
         self.nodes: Buffer | None = None
@@ -175,10 +177,32 @@ class RayBundleTracer:
             self._apply_plan(self.plan, force=True)
 
     # ------------------------------------------------------------------ per direction
-    def set_direction(self, direction) -> BundleFrame:
+    def set_focus(self, center=None, radius: float | None = None) -> None:
+        """Aim every following bundle's image plane at the sphere (`center` world,
+        `radius`) instead of the whole scene: the seed's dense bundles for one sector of a
+        vast scene. Rays still cross all geometry along them (depth is never clipped), so
+        the sector's surfaces see the whole scene. No arguments: the whole scene again."""
+        if center is None:
+            self.focus_offset, self.plane_radius = np.zeros(3), float(self.geometry.radius)
+        else:
+            if not (radius is not None and np.isfinite(radius) and radius > 0):
+                raise ValueError(f"focus radius must be finite and > 0, got {radius!r}")
+            self.focus_offset = np.asarray(center, np.float64) - self.geometry.center
+            self.plane_radius = float(radius)
+        self.plan = None  # lists of another region: plan anew
+
+    def frame_for(self, direction) -> BundleFrame:
+        """The projection frame of the bundle along `direction` (unjittered): centred on
+        the focus, moved along the direction to the scene centre's depth."""
+        d = np.asarray(direction, np.float64)
+        d = d / np.linalg.norm(d)
+        centre = self.geometry.center + self.focus_offset - (self.focus_offset @ d) * d
+        return make_frame(d, centre, self.plane_radius, self.resolution)
+
+    def set_direction(self, direction, jitter=None) -> BundleFrame:
         """Write `direction`'s parameters into slot 0 (the per-direction path)."""
-        self.frame = make_frame(direction, self.geometry.center, self.geometry.radius, self.resolution)
-        self.set_directions(self.frame.direction[None])
+        self.frame = self.frame_for(direction)
+        self.set_directions(self.frame.direction[None], None if jitter is None else np.reshape(jitter, (1, 2)))
         return self.frame
 
     def set_directions(self, directions: np.ndarray, jitter: np.ndarray | None = None) -> None:
@@ -186,10 +210,12 @@ class RayBundleTracer:
         `jitter` (K, 2) shifts each image plane by that fraction of a pixel."""
         u, v = basis_for_direction(directions)
         p = BUNDLE_PARAMS.zeros(len(directions))
+        p["jitter"] = np.stack([u @ self.focus_offset, v @ self.focus_offset], axis=1)
         if jitter is not None:
-            p["jitter"] = np.asarray(jitter) * (2 * self.geometry.radius / self.resolution)
+            p["jitter"] += np.asarray(jitter) * (2 * self.plane_radius / self.resolution)
         p["axis_u"][:, :3], p["axis_v"][:, :3], p["axis_d"][:, :3] = u, v, directions
-        p["radius"], p["resolution"] = self.geometry.radius, self.resolution
+        p["radius"], p["resolution"] = self.plane_radius, self.resolution
+        p["depth_radius"] = self.geometry.radius
         p["node_capacity"] = self.capacity
         p["block_shift"], p["blocks_per_row"] = self.block_shift, self.blocks_per_row
         disp = self.geometry.displacement
@@ -201,10 +227,11 @@ class RayBundleTracer:
         """The counters of the first `count` slots, as last copied back to the host."""
         return self.counters_host.view(BUNDLE_COUNTERS.dtype, count).copy()
 
-    def trace(self, direction):
-        """Yield a BundleTile per tile of the bundle along `direction` (unit 3-vector)."""
+    def trace(self, direction, jitter=None):
+        """Yield a BundleTile per tile of the bundle along `direction` (unit 3-vector),
+        its pixel grid shifted by `jitter` (2,) pixels when given."""
         start = time.perf_counter()
-        frame = self.set_direction(direction)
+        frame = self.set_direction(direction, jitter)
         gpu: dict[str, float] = {}
         counted = False
         if self.plan is None or self.plan.count > 1 or self.recount == "always":
@@ -247,7 +274,9 @@ class RayBundleTracer:
         `jitter` (K, 2) in [-0.5, 0.5) shifts each bundle's pixel grid by a fraction of a
         pixel (anti-aliasing for estimators that count hits per texel); the geometry's
         radius must then leave a pixel of margin (BundleGeometry(margin_pixels=...)).
-        Scenes whose lists need tiling fall back to `trace()` per direction (unjittered).
+        Bundles whose lists need tiling (the seed's multi-pass tiling: a resolution
+        beyond one binding or framebuffer) go through `trace()` one direction at a time,
+        tile by tile, with the same jitter.
         """
         dirs = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
         k = len(dirs)
@@ -266,7 +295,7 @@ class RayBundleTracer:
             count_ms = sum(timer.intervals().values())
         need = int(totals.max())
         if not single_tile or need > self.max_nodes:
-            return self._trace_each(dirs)
+            return self._trace_each(dirs, jitter)
         if self.plan is None or need > self.capacity:
             self._apply_plan(TilePlan(self.resolution, self.resolution, grid_tiles(self.resolution, self.resolution),
                                       max(need, 1), need))
@@ -282,13 +311,13 @@ class RayBundleTracer:
             gpu = dict(per_slot.get(slot, {}))
             gpu["count"] = count_ms / k
             stats.append(DirectionStats(dirs[slot], int(totals[slot]), 1, True, gpu, wall / k))
-        self.frame = make_frame(dirs[-1], self.geometry.center, self.geometry.radius, self.resolution)
+        self.frame = self.frame_for(dirs[-1])
         self.stats += stats
         return stats
 
-    def _trace_each(self, dirs) -> list[DirectionStats]:
-        for d in dirs:
-            for _ in self.trace(d):
+    def _trace_each(self, dirs, jitter=None) -> list[DirectionStats]:
+        for i, d in enumerate(dirs):
+            for _ in self.trace(d, None if jitter is None else jitter[i]):
                 pass
         return self.stats[-len(dirs):]
 

@@ -26,10 +26,13 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance texture path) of a stage written by `rbvk bake`."""
+    emission (T, 3), irradiance atlas (H, W, 3)) of a stage written by `rbvk bake`.
+    A bake in sectors has one atlas per sector: they are placed side by side in one
+    image and each mesh's uvs moved to its own."""
     from pxr import UsdGeom
 
     from ..bake.pipeline import surface_constants
+    from ..bake.textures import read_exr
     from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
     from ..usd_io.mesh import load_triangles
@@ -39,7 +42,8 @@ def baked_scene(path: Path, frame=None):
     warnings: list[str] = []
     albedo, emission, _ = surface_constants(scene, load_materials(stage, scene.prim_paths, frame), warnings)
     uvs = np.zeros((len(scene.triangles), 3, 2))
-    textures = set()
+    texture_of = np.zeros(len(scene.triangles), np.int64)
+    textures: dict[str, int] = {}
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
         prim = stage.GetPrimAtPath(prim_path)
@@ -47,23 +51,31 @@ def baked_scene(path: Path, frame=None):
         attr = prim.GetAttribute("rbvk:lightmap:file")
         if not st1 or not attr or attr.Get() is None:
             raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake)")
+        resolved = attr.Get().resolvedPath
+        if not resolved:
+            raise RbvkError(f"{path}: {prim_path}: rbvk:lightmap:file: {attr.Get().path} does not resolve")
         values = np.asarray(st1.Get(), dtype=np.float64)
         corner = values[scene.tri_corners[sel]]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
-        textures.add(attr.Get().resolvedPath)
-    if len(textures) != 1 or not next(iter(textures)):
-        raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
-    return scene.triangles, uvs, albedo, emission, next(iter(textures))
+        texture_of[sel] = textures.setdefault(resolved, len(textures))
+    images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]
+    width, height = sum(im.shape[1] for im in images), max(im.shape[0] for im in images)
+    atlas = np.zeros((height, width, 3))
+    x0 = 0
+    for k, im in enumerate(images):
+        atlas[:im.shape[0], x0:x0 + im.shape[1]] = im
+        sel = texture_of == k
+        uvs[sel] = (uvs[sel] * [im.shape[1], im.shape[0]] + [x0, 0]) / [width, height]
+        x0 += im.shape[1]
+    return scene.triangles, uvs, albedo, emission, atlas
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
-    from ..bake.textures import read_exr
     from ..usd_io.camera import load_camera
 
-    tris, uvs, albedo, emission, texture = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance = baked_scene(path, frame)
     view = load_camera(str(path), camera, width, height, frame)
-    irradiance = read_exr(Path(texture))
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
     owned = []
     try:

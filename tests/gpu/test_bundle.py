@@ -254,3 +254,51 @@ def test_batch_falls_back_to_tiles_when_lists_do_not_fit(device, commands):
         stats = tracer.trace_batch(dirs)
         assert [s.fragments for s in stats] == expected
         assert all(s.tiles > 1 for s in stats)
+
+
+def test_focused_bundle_matches_numpy_ray_casting(device, commands):
+    """set_focus aims the image plane at a sub-sphere (a sector of a vast scene): its
+    lists are the numpy rays through that smaller plane, and they still hold every
+    surface along each ray, beyond the sphere included."""
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+    from tests.gpu.bundle_lists import collect
+
+    rng = np.random.default_rng(31)
+    tris = random_scene(rng, 500, size=0.4)
+    with BundleGeometry(device, commands, tris) as geometry, RayBundleTracer(device, geometry, 96) as tracer:
+        centre, radius = geometry.center + np.array([0.3, -0.2, 0.1]) * geometry.radius, 0.35 * geometry.radius
+        tracer.set_focus(centre, radius)
+        for d in bundle_directions(3, 7):
+            got = collect(tracer, d)
+            assert got.frame.radius == radius
+            ref = reference_bundle(got.frame, tris)
+            compared, problems = compare(got, ref, tris)
+            assert not problems, problems
+            assert compared > 0.9 * 96 * 96 and len(ref.depth) > 1000
+            outside = np.abs(got.depth - (centre - geometry.center) @ got.frame.direction) > radius
+            assert outside.any(), "rays must keep surfaces beyond the focus sphere"
+        tracer.set_focus()
+        whole = collect(tracer, bundle_directions(1, 8)[0])
+        assert whole.frame.radius == geometry.radius
+
+
+def test_tiled_batch_keeps_each_directions_jitter(device, commands):
+    """Bundles too big for one pass go tile by tile, and keep their sub-pixel jitter
+    (the estimators that count hits per texel need it)."""
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+
+    rng = np.random.default_rng(23)
+    tris = random_scene(rng, 300, size=0.4)
+    dirs = bundle_directions(4, 6)
+    jitter = rng.uniform(-0.5, 0.5, (4, 2))
+    with BundleGeometry(device, commands, tris, margin=2.0 / 128) as geometry:
+        with RayBundleTracer(device, geometry, 128) as tracer:
+            one_pass = [s.fragments for s in tracer.trace_batch(dirs, jitter)]
+            plain = [s.fragments for s in tracer.trace_batch(dirs)]
+        with RayBundleTracer(device, geometry, 128, max_nodes=min(one_pass) // 4) as tracer:
+            stats = tracer.trace_batch(dirs, jitter)
+    assert all(s.tiles > 1 for s in stats)
+    assert [s.fragments for s in stats] == one_pass
+    assert one_pass != plain, "the jitter must change what the bundles hit"

@@ -62,7 +62,7 @@ struct BundleParams {
     vec4 axis_u;  // offset 0: image-plane x axis (xyz); w unused
     vec4 axis_v;  // offset 16: image-plane y axis (xyz); w unused
     vec4 axis_d;  // offset 32: bundle direction (xyz); w unused
-    float radius;  // offset 48: bounding-sphere radius: the plane spans [-radius, radius]
+    float radius;  // offset 48: half-width of the image plane: it spans [-radius, radius] around its centre
     uint resolution;  // offset 52: R: the full image plane is R x R pixels
     uint node_capacity;  // offset 56: nodes the node buffer holds; appends beyond are counted, not written
     uint block_shift;  // offset 60: log2 of the counting block edge in pixels
@@ -70,7 +70,8 @@ struct BundleParams {
     float tess_level;  // offset 68: tessellation level when the tessellation stages run
     float phong_alpha;  // offset 72: Phong tessellation shape factor (0 = flat, 0.75 usual)
     float displacement_scale;  // offset 76: world units per unit of height map
-    vec2 jitter;  // offset 80: sub-pixel shift of the image plane (world units along u, v)
+    vec2 jitter;  // offset 80: shift of the image plane (world units along u, v): its focus centre plus sub-pixel jitter
+    float depth_radius;  // offset 88: the scene's bounding-sphere radius: depths along axis_d lie in [-it, it]
 };
 
 // Push constants: which sub-rectangle of the image plane, for which direction slot.

@@ -1,4 +1,5 @@
-"""Bake time, peak GPU memory and the share of each pass against triangles and texels.
+"""Bake time, peak GPU memory and the share of each pass against triangles, texels and
+directions.
 
 Scenes: a closed room (inward box, 10 x 4 x 10 m) holding a grid of boxes, lit by a
 RectLight sampled explicitly, 1 bounce, a fixed number of directions (no target
@@ -7,6 +8,7 @@ error), so rows differ only in scene size. Reports wall time split into atlas la
 GPU memory, and the bake's estimated error.
 
     python benchmarks/bench_bake_scaling.py --boxes 8 64 512 --texel-sizes 0.2 0.1
+    python benchmarks/bench_bake_scaling.py --boxes 64 --texel-sizes 0.1 --directions 64 256 1024
 """
 from __future__ import annotations
 
@@ -46,7 +48,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--boxes", type=int, nargs="+", default=[8, 64, 512])
     ap.add_argument("--texel-sizes", type=float, nargs="+", default=[0.2, 0.1])
-    ap.add_argument("--directions", type=int, default=256)
+    ap.add_argument("--directions", type=int, nargs="+", default=[256])
     ap.add_argument("--resolution", type=int, default=512)
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
@@ -66,21 +68,22 @@ def main(argv=None) -> int:
                 t0 = time.perf_counter()
                 atlas = build_atlas(tris, groups, texel)
                 atlas_s = time.perf_counter() - t0
-                Allocation.reset_peak()
-                r = bake(device, commands, tris, np.full((len(tris), 3), 0.6), np.zeros((len(tris), 3)), atlas,
-                         args.directions, 1, args.resolution, area_lights=(light,))
-                rows.append((len(tris), int(atlas.covered.sum()), texel, atlas_s, r, Allocation.peak_bytes))
-                print(f"{len(tris)} tris, {atlas.covered.sum()} texels: atlas {atlas_s:.1f} s, bake {r.seconds:.1f} s",
-                      file=sys.stderr)
-    print(f"\n{name}, {time.strftime('%Y-%m-%d')}, `{' '.join(sys.argv)}`: {args.directions} directions, "
+                for n_dirs in args.directions:
+                    Allocation.reset_peak()
+                    r = bake(device, commands, tris, np.full((len(tris), 3), 0.6), np.zeros((len(tris), 3)), atlas,
+                             n_dirs, 1, args.resolution, area_lights=(light,))
+                    rows.append((len(tris), int(atlas.covered.sum()), texel, atlas_s, r, Allocation.peak_bytes))
+                    print(f"{len(tris)} tris, {atlas.covered.sum()} texels, {n_dirs} directions: atlas {atlas_s:.1f} s,"
+                          f" bake {r.seconds:.1f} s", file=sys.stderr)
+    print(f"\n{name}, {time.strftime('%Y-%m-%d')}, `{' '.join(sys.argv)}`: "
           f"bundles {args.resolution}^2, 1 bounce, one RectLight (explicit samples until 2 % estimated error)\n")
-    print("| triangles | texels (m) | atlas s (CPU) | transport s | GPU ms per pass, all directions (share) "
-          "| peak GPU memory | estimated error |")
-    print("|---|---|---|---|---|---|---|")
+    print("| triangles | texels (m) | directions | atlas s (CPU) | transport s | GPU ms per pass, all directions "
+          "(share) | peak GPU memory | estimated error |")
+    print("|---|---|---|---|---|---|---|---|")
     for n_tris, texels, texel, atlas_s, r, peak in rows:
         total = sum(r.gpu_ms.values()) or 1.0
         passes = ", ".join(f"{k} {v:.0f} ({100 * v / total:.0f} %)" for k, v in sorted(r.gpu_ms.items()))
-        print(f"| {n_tris:,} | {texels:,} ({texel}) | {atlas_s:.2f} | {r.seconds:.2f} | {passes} | "
+        print(f"| {n_tris:,} | {texels:,} ({texel}) | {r.directions} | {atlas_s:.2f} | {r.seconds:.2f} | {passes} | "
               f"{peak / 2**20:.1f} MiB | {r.error:.3f} |")
     return 0
 

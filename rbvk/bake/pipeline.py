@@ -215,7 +215,8 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     worst = max(parts, key=lambda p: p.result.error).result
     return BakeSummary(output, textures, time.perf_counter() - start, worst.directions, worst.bounces,
                        worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
-                       (parts[0].atlas.width, parts[0].atlas.height), res, texel, device_name, scene.warnings,
+                       max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
+                       texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1)
 
 

@@ -7,8 +7,8 @@ import pytest
 pytestmark = pytest.mark.gpu
 
 
-def corridor_stage(path, albedo=0.5):
-    """An 8 m corridor (x 0..8, 2 m square section) of 2 m segments, every floor,
+def corridor_stage(path, albedo=0.5, segments=4):
+    """A corridor of `segments` 2 m segments (default 8 m: x 0..8, 2 m square section) of 2 m segments, every floor,
     ceiling and wall segment its own inward-facing mesh, lit only by a RectLight at the
     x = 0 end: the far end receives light only by interreflection along the corridor, so
     it depends on the far field of the other sectors. /Camera looks down the corridor
@@ -36,14 +36,15 @@ def corridor_stage(path, albedo=0.5):
         UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
 
     x, y, z = np.eye(3) * 2
-    for i in range(4):
+    for i in range(segments):
         o = np.array([2.0 * i, 0, 0])
         quad(f"floor{i}", o, z, x)            # normal +y
         quad(f"ceiling{i}", o + y, x, z)      # normal -y
         quad(f"wall_near{i}", o, x, y)        # z = 0, normal +z
         quad(f"wall_far{i}", o + z, y, x)     # z = 2, normal -z
     quad("end0", [0, 0, 0], y, z)             # x = 0, normal +x
-    quad("end8", [8, 0, 0], z, y)             # x = 8, normal -x
+    end = 2.0 * segments
+    quad("end", [end, 0, 0], z, y)            # x = end, normal -x
     light = UsdLux.RectLight.Define(stage, "/World/light")
     light.CreateIntensityAttr(30.0)
     light.CreateWidthAttr(1.0)
@@ -57,7 +58,7 @@ def corridor_stage(path, albedo=0.5):
     cam.CreateVerticalApertureAttr(20.0)
     cam.CreateClippingRangeAttr(Gf.Vec2f(0.01, 100))
     cx = UsdGeom.Xformable(cam)
-    cx.AddTranslateOp().Set(Gf.Vec3d(7.9, 1.0, 1.0))
+    cx.AddTranslateOp().Set(Gf.Vec3d(end - 0.1, 1.0, 1.0))
     cx.AddRotateXYZOp().Set(Gf.Vec3f(0, 90, 0))  # looks down -x
     stage.GetRootLayer().Save()
 

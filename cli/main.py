@@ -511,37 +511,114 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
 
 
-@main.command()
+@main.command(epilog=None)
 @click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--camera", default="/Camera", show_default=True, help="Path of the UsdGeom.Camera prim.")
 @click.option("--width", default=640, show_default=True, type=click.IntRange(min=1))
 @click.option("--height", default=480, show_default=True, type=click.IntRange(min=1))
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="out.exr (linear) or out.png (clamped sRGB).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=None,
+              help="out.exr (linear) or out.png (clamped sRGB); with --frames, a folder for frame_NNNN files.")
 @click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
-@click.option("--frame", default=None, type=float, help="USD time code.")
-def render(stage: Path, camera: str, width: int, height: int, output: Path, wanted: str | None,
-           frame: float | None) -> None:
-    """Render a stage written by `rbvk bake` from its USD camera with the baked lighting.
+@click.option("--frame", default=None, type=float, help="USD time code (with --frames: the first one).")
+@click.option("--frames", default=None, type=click.IntRange(min=1),
+              help="Render this many frames (time codes --frame, +--time-step, ...) into the -o folder.")
+@click.option("--time-step", default=1.0, show_default=True, type=float, help="Time codes between frames.")
+@click.option("--format", "fmt", type=click.Choice(["exr", "png"]), default="exr", show_default=True,
+              help="Frame files with --frames: linear EXR or tone-mapped sRGB PNG.")
+@click.option("--interactive", is_flag=True, help="Open a window (GLFW, Vulkan swapchain); keys below.")
+@click.option("--gi", type=click.Choice(["auto", "dynamic"]), default="auto", show_default=True,
+              help="auto: a baked stage is shown with its bake, any other lit every frame; dynamic: always "
+                   "light every frame (ignore a bake).")
+@click.option("--estimator", type=click.Choice(["direct", "vpl", "bidir", "reference"]), default="direct",
+              show_default=True, help="Dynamic lighting estimator; only direct (shadow-mapped direct light) "
+                                      "exists until the GI passes land.")
+@click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
+              help="Points (each with its shadow map) per rect, disk or cylinder light.")
+def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
+           frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
+           estimator: str, light_samples: int) -> None:
+    """Render a stage from its USD camera.
 
-    Each pixel is the surface's albedo / pi times its baked irradiance plus emission,
-    times the camera's exposure; EXR output is linear, PNG is clamped sRGB.
+    A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
+    surface's albedo / pi times its baked irradiance plus emission, times the camera's
+    exposure. Any other stage, or --gi dynamic, is lit anew every frame: a G-buffer,
+    direct light from every UsdLux light with shadow maps, emission, tone mapping (the
+    DomeLight only as unoccluded ambient, with a warning). EXR output is linear, PNG is
+    clamped sRGB.
+
+    \b
+    Keys in the --interactive window:
+      left drag orbit, right/middle drag (or shift) pan, wheel zoom
+      W A S D fly forward/left/back/right, Q E down/up (shift: faster)
+      arrows move the main light in the view plane, PageUp/PageDown along the view
+      space play/pause time samples, , . step back/forward one time code
+      1 2 3 4 estimator direct / vpl / bidir / reference (unavailable ones say so)
+      L toggle direct light, H toggle shadows, - = exposure down/up
+      R reset the camera, P print per-pass GPU ms, Esc quit
+      The title shows per-pass GPU milliseconds.
 
     \b
     Examples:
       rbvk render examples/cornell_box.baked.usda --camera /Camera -o cornell.png
       rbvk render scene.baked.usda --width 1920 --height 1080 -o frame.exr
+      rbvk render examples/cornell_box.usda --frames 4 -o frames/ --format png
+      rbvk render examples/cornell_box.usda --interactive
     """
-    if output.suffix.lower() not in (".exr", ".png"):
-        raise click.UsageError(f"-o {output}: use .exr or .png")
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
+    if interactive and frames:
+        raise click.UsageError("--interactive and --frames: choose one")
+    if not interactive:
+        if output is None:
+            raise click.UsageError("-o/--output is required (a file, or a folder with --frames)")
+        if not frames and output.suffix.lower() not in (".exr", ".png"):
+            raise click.UsageError(f"-o {output}: use .exr or .png")
+        if frames and output.suffix.lower() in (".exr", ".png"):
+            raise click.UsageError(f"-o {output}: with --frames, -o names a folder (files frame_NNNN.{fmt})")
     _vk_modules()
+    from rbvk.render.dynamic import RenderOptions, check_estimator
+    from rbvk.usd_io.bake_layer import has_bake
+
+    baked = gi == "auto" and has_bake(stage)
+    if not baked:
+        check_estimator(estimator)
+    options = RenderOptions(width, height, camera, estimator, light_samples)
+    if interactive:
+        from rbvk.render.window import run_window
+
+        if baked:
+            log.warning("%s: the window lights the stage every frame (its bake is not shown there)", stage)
+            check_estimator(estimator)
+        run_window(stage, options, frame, wanted)
+        return
+    if not baked:
+        from rbvk.render.dynamic import render_frames
+
+        def progress(i, t, path, gpu_ms):
+            ms = ", ".join(f"{k} {v:.2f}" for k, v in gpu_ms.items())
+            click.echo(f"wrote {path} (time {t if t is not None else 'default'}; GPU ms: {ms})")
+
+        if frames:
+            render_frames(stage, output, frames, options, fmt, frame, time_step, wanted, progress)
+        else:
+            tmp_dir = Path(tempfile.mkdtemp(prefix=".rbvk-render-", dir=output.parent if output.parent.exists()
+                                            else None))
+            try:
+                [path] = render_frames(stage, tmp_dir, 1, options, output.suffix.lower()[1:], frame, time_step,
+                                       wanted)
+                output.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(path, output)
+            finally:
+                shutil.rmtree(tmp_dir, ignore_errors=True)
+            click.echo(f"wrote {output} ({width}x{height}, lit every frame: direct light with shadow maps)")
+        return
     from rbvk.render.offline import render_baked, write_image
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
+    times = [frame] if not frames else [(frame or 0.0) + i * time_step for i in range(frames)]
     with Device(wanted) as device, CommandPool(device, "render/commands") as commands:
-        image = render_baked(device, commands, stage, camera, width, height, frame)
-    write_image(output, image)
-    click.echo(f"wrote {output} ({width}x{height})")
+        for i, t in enumerate(times):
+            path = output if not frames else output / f"frame_{i:04d}.{fmt}"
+            write_image(path, render_baked(device, commands, stage, camera, width, height, t))
+            click.echo(f"wrote {path} ({width}x{height})")

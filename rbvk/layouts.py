@@ -211,6 +211,46 @@ RENDER_PUSH = Struct(
     doc="Push constants of the offline render of a bake.",
 )
 
+GBUFFER_PUSH = Struct(
+    "GBufferPush",
+    (
+        Field("row0", "vec4", "rows of the centre-relative world-to-clip matrix (column-vector convention)"),
+        Field("row1", "vec4", ""),
+        Field("row2", "vec4", ""),
+        Field("row3", "vec4", ""),
+        Field("eye", "vec4", "camera position (centre-relative, xyz): normals are turned towards it"),
+    ),
+    doc="Push constants of the G-buffer raster of the dynamic renderer.",
+)
+
+DIRECT_PUSH = Struct(
+    "DirectPush",
+    (
+        Field("row0", "vec4", "distant: rows of the light's orthographic centre-relative world-to-clip matrix"),
+        Field("row1", "vec4", ""),
+        Field("row2", "vec4", ""),
+        Field("row3", "vec4", ""),
+        Field("origin_near", "vec4", "point sample: position (centre-relative, xyz), near plane (w); distant: "
+              "direction towards the light (xyz)"),
+        Field("normal_far", "vec4", "point sample: emitting normal (xyz; zero: emits all ways), far plane (w)"),
+        Field("power_bias", "vec4", "point: intensity weight L A / N or L pi r^2 (rgb); distant: irradiance "
+              "facing the light (rgb); w: shadow bias floor (m)"),
+        Field("kind_face_size", "uvec4", "x: DIRECT_KIND_*, y: cube face drawn, z: shadow map edge (texels), "
+              "w: 1 = shadows on"),
+    ),
+    doc="Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).",
+)
+
+COMPOSE_PUSH = Struct(
+    "ComposePush",
+    (
+        Field("ambient", "vec4", "unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused"),
+        Field("background", "vec4", "radiance (rgb) of pixels where no surface was hit"),
+        Field("exposure", "vec4", "x: linear exposure scale (camera exposure times the user's)"),
+    ),
+    doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -233,6 +273,9 @@ STRUCTS: tuple[Struct, ...] = (
     EXCHANGE_PARAMS,
     SHADOW_PUSH,
     RENDER_PUSH,
+    GBUFFER_PUSH,
+    DIRECT_PUSH,
+    COMPOSE_PUSH,
     LAYOUT_PROBE,
 )
 
@@ -245,6 +288,11 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # Light-sample kinds of the dynamic renderer's direct-light pass.
+    "DIRECT_KIND_POINT": 0,
+    "DIRECT_KIND_DISTANT": 1,
+    # Workgroup edge of the dynamic renderer's per-pixel compute passes.
+    "FRAME_GROUP_SIZE": 8,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -327,6 +375,25 @@ SHADOW_BINDINGS = BindingTable(
 #: The offline render of a bake: the baked irradiance atlas.
 RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
 
+#: One descriptor set for the dynamic renderer's per-pixel compute passes (direct light,
+#: compose, tone mapping; the GI passes may add theirs): the G-buffer, read as sampled
+#: images (rbvk/render/gbuffer.py), the current light sample's shadow maps, and the
+#: frame's irradiance, radiance and display images. Each shader declares what it uses.
+FRAME_BINDINGS = BindingTable(
+    "FRAME",
+    (
+        Binding("u_gb_position", 0, "combined_image_sampler"),
+        Binding("u_gb_normal", 1, "combined_image_sampler"),
+        Binding("u_gb_albedo", 2, "combined_image_sampler"),
+        Binding("u_gb_emission", 3, "combined_image_sampler"),
+        Binding("u_cube_map", 4, "combined_image_sampler"),
+        Binding("u_ortho_map", 5, "combined_image_sampler"),
+        Binding("s_frame_irradiance", 6, "storage_image"),
+        Binding("s_frame_radiance", 7, "storage_image"),
+        Binding("s_display", 8, "storage_image"),
+    ),
+)
+
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(
     "KERNEL_TEST",
@@ -337,7 +404,7 @@ KERNEL_TEST_BINDINGS = BindingTable(
 )
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS)
 
 
 def glsl_header() -> str:

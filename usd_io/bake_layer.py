@@ -88,3 +88,12 @@ def _preview_material(stage, path: str, texture: str):
     surface.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(tex.ConnectableAPI(), "rgb")
     material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
     return material
+
+
+def has_bake(path) -> bool:
+    """Whether the stage's root layer is a bake layer written by `write_bake_layer`
+    (its customLayerData carries `rbvk:bake`)."""
+    from .common import open_stage
+
+    stage, _ = open_stage(path)
+    return "rbvk:bake" in dict(stage.GetRootLayer().customLayerData)

@@ -114,10 +114,6 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
 def write_image(path: Path, image: np.ndarray) -> None:
     """Linear half EXR, or (for .png) the clamped sRGB encoding of the linear values."""
-    import os
-
-    import OpenImageIO as oiio
-
     from ..bake.textures import write_exr
 
     path = Path(path)
@@ -126,7 +122,17 @@ def write_image(path: Path, image: np.ndarray) -> None:
         return
     lin = np.clip(image[..., :3], 0.0, 1.0)
     srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
-    pixels = np.ascontiguousarray(np.round(srgb * 255), np.uint8)
+    write_png(path, np.round(srgb * 255))
+
+
+def write_png(path: Path, srgb8: np.ndarray) -> None:
+    """(H, W, 3+) sRGB-encoded 8-bit values as an RGB PNG, written atomically."""
+    import os
+
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    pixels = np.ascontiguousarray(srgb8[..., :3], np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     out = oiio.ImageOutput.create(str(tmp))

@@ -78,6 +78,10 @@ class Image(Resource):
         color = vk.VkClearColorValue(uint32=[value, value, value, value])
         vk.vkCmdClearColorImage(cmd, self.handle, self.layout, color, 1, [_COLOR])
 
+    def clear_float(self, cmd, value: float) -> None:
+        color = vk.VkClearColorValue(float32=[value, value, value, value])
+        vk.vkCmdClearColorImage(cmd, self.handle, self.layout, color, 1, [_COLOR])
+
     def _region(self):
         return vk.VkBufferImageCopy(
             bufferOffset=0, bufferRowLength=0, bufferImageHeight=0,

@@ -237,7 +237,9 @@ class GraphicsPipeline(_Pipeline):
                              | vk.VK_COLOR_COMPONENT_A_BIT)
                 blend_attachment = vk.VkPipelineColorBlendAttachmentState(blendEnable=vk.VK_FALSE,
                                                                           colorWriteMask=write_all)
-                blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=1, pAttachments=[blend_attachment])
+                targets = len(getattr(render_pass, "color_formats", (render_pass.color_format,)))  # G-buffers: several
+                blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=targets,
+                                                               pAttachments=[blend_attachment] * targets)
             else:
                 blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=0)
             depth = None

@@ -7,6 +7,9 @@
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
 #define BATCH_SLOTS 64
+#define DIRECT_KIND_POINT 0
+#define DIRECT_KIND_DISTANT 1
+#define FRAME_GROUP_SIZE 8
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -38,6 +41,16 @@
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
 #define KERNEL_TEST_SET 0
+#define FRAME_BINDING_GB_POSITION 0
+#define FRAME_BINDING_GB_NORMAL 1
+#define FRAME_BINDING_GB_ALBEDO 2
+#define FRAME_BINDING_GB_EMISSION 3
+#define FRAME_BINDING_CUBE_MAP 4
+#define FRAME_BINDING_ORTHO_MAP 5
+#define FRAME_BINDING_FRAME_IRRADIANCE 6
+#define FRAME_BINDING_FRAME_RADIANCE 7
+#define FRAME_BINDING_DISPLAY 8
+#define FRAME_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -121,6 +134,34 @@ struct RenderPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
+};
+
+// Push constants of the G-buffer raster of the dynamic renderer.
+struct GBufferPush {
+    vec4 row0;  // offset 0: rows of the centre-relative world-to-clip matrix (column-vector convention)
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 eye;  // offset 64: camera position (centre-relative, xyz): normals are turned towards it
+};
+
+// Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).
+struct DirectPush {
+    vec4 row0;  // offset 0: distant: rows of the light's orthographic centre-relative world-to-clip matrix
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 origin_near;  // offset 64: point sample: position (centre-relative, xyz), near plane (w); distant: direction towards the light (xyz)
+    vec4 normal_far;  // offset 80: point sample: emitting normal (xyz; zero: emits all ways), far plane (w)
+    vec4 power_bias;  // offset 96: point: intensity weight L A / N or L pi r^2 (rgb); distant: irradiance facing the light (rgb); w: shadow bias floor (m)
+    uvec4 kind_face_size;  // offset 112: x: DIRECT_KIND_*, y: cube face drawn, z: shadow map edge (texels), w: 1 = shadows on
+};
+
+// Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.
+struct ComposePush {
+    vec4 ambient;  // offset 0: unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused
+    vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
+    vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

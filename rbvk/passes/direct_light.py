@@ -1,0 +1,122 @@
+"""Direct light of the dynamic renderer: for each light sample of the frame
+(`rbvk.render.light_samples`) its shadow map, then its irradiance at every G-buffer
+pixel, added to the frame's irradiance image.
+
+Shadow maps: one depth render pass, two maps kept readable between samples:
+- a cube map (six faces side by side, `cube_face` texels each; `cube_shadow.glsl`)
+  around point samples (sphere centres, rect/disk/cylinder surface points); faces
+  entirely behind a one-sided emitter are not drawn;
+- an orthographic map (`ortho_size` texels square) along a DistantLight over the scene's
+  bounding sphere.
+
+Shaders `passes/direct_shadow_cube.vert`, `passes/direct_shadow_ortho.vert`,
+`passes/direct_light.comp`; push constants `DIRECT_PUSH`; descriptor set
+`FRAME_BINDINGS` (reads u_gb_position, u_gb_normal, u_cube_map, u_ortho_map; read-writes
+s_frame_irradiance in GENERAL layout).
+"""
+from __future__ import annotations
+
+import numpy as np
+import vulkan as vk
+
+from ..layouts import CONSTANTS, DIRECT_PUSH
+from ..render.light_samples import KIND_DISTANT, cube_faces_in_front
+from ..vk import sync
+from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image
+from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+
+DEPTH = vk.VK_FORMAT_D32_SFLOAT
+SHADOW_READ = vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL
+GROUP = CONSTANTS["FRAME_GROUP_SIZE"]
+assert KIND_DISTANT == CONSTANTS["DIRECT_KIND_DISTANT"]
+
+
+class DirectLightPass:
+    shaders = ("passes/direct_shadow_cube.vert", "passes/direct_shadow_ortho.vert", "passes/direct_light.comp")
+    push = DIRECT_PUSH
+
+    def __init__(self, device, commands, frame_set_layout, cube_face: int = 256, ortho_size: int = 1024,
+                 bias_floor: float = 1e-4):
+        self.cube_face, self.ortho_size, self.bias_floor = int(cube_face), int(ortho_size), float(bias_floor)
+        self.layout = PipelineLayout(device, [frame_set_layout], DIRECT_PUSH.size, "direct/layout")
+        self.render_pass = RenderPass(device, "direct/shadow_pass", depth_format=DEPTH)
+        self.cube = Image(device, 6 * self.cube_face, self.cube_face, DEPTH, DEPTH_ATTACHMENT | SAMPLED,
+                          "direct/cube_map")
+        self.ortho = Image(device, self.ortho_size, self.ortho_size, DEPTH, DEPTH_ATTACHMENT | SAMPLED,
+                           "direct/ortho_map")
+        self.cube_fb = Framebuffer(self.render_pass, 6 * self.cube_face, self.cube_face, "direct/cube_fb",
+                                   depth=self.cube)
+        self.ortho_fb = Framebuffer(self.render_pass, self.ortho_size, self.ortho_size, "direct/ortho_fb",
+                                    depth=self.ortho)
+        self.cube_raster = GraphicsPipeline(device, self.layout, self.render_pass, [self.shaders[0]], [3],
+                                            "direct/cube_raster")
+        self.ortho_raster = GraphicsPipeline(device, self.layout, self.render_pass, [self.shaders[1]], [3],
+                                             "direct/ortho_raster")
+        self.lookup = ComputePipeline(device, self.layout, self.shaders[2])
+        # Both maps are bound every dispatch, so both start in the layout they are read in.
+        with commands.one_shot("direct/map_layouts") as cmd:
+            for img in (self.cube, self.ortho):
+                img.transition(cmd, SHADOW_READ)
+
+    def bind_maps(self, frame_set, sampler) -> None:
+        frame_set.write("u_cube_map", self.cube, sampler, image_layout=SHADOW_READ)
+        frame_set.write("u_ortho_map", self.ortho, sampler, image_layout=SHADOW_READ)
+
+    def record(self, cmd, scene_buffers, samples, frame_set, width: int, height: int, scene_radius: float,
+               shadows: bool = True) -> None:
+        """Record every sample's map and lookup; the irradiance image must be cleared and
+        in GENERAL layout before."""
+        far = 4.0 * max(scene_radius, 1e-6) + max((float(np.linalg.norm(s.origin)) for s in samples), default=0.0)
+        near = 1e-4 * max(scene_radius, 1e-6)
+        for s in samples:
+            push = DIRECT_PUSH.zeros()
+            push["power_bias"] = [*s.power, self.bias_floor * max(scene_radius, 1e-6)]
+            if s.kind == KIND_DISTANT:
+                push["row0"], push["row1"], push["row2"], push["row3"] = s.ortho_rows
+                push["origin_near"][:3] = s.origin
+                push["kind_face_size"] = [s.kind, 0, self.ortho_size, int(shadows)]
+                if shadows:
+                    self._record_ortho(cmd, scene_buffers, push)
+            else:
+                push["origin_near"] = [*s.origin, near]
+                push["normal_far"] = [*s.normal, far]
+                push["kind_face_size"] = [s.kind, 0, self.cube_face, int(shadows)]
+                if shadows:
+                    self._record_cube(cmd, scene_buffers, push, cube_faces_in_front(s.normal))
+            self.lookup.bind(cmd)
+            self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, frame_set)
+            self.layout.push(cmd, push)
+            vk.vkCmdDispatch(cmd, -(-width // GROUP), -(-height // GROUP), 1)
+            # the next sample adds to the same irradiance texels
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+
+    def _draw(self, cmd, scene_buffers) -> None:
+        if scene_buffers.triangle_count:
+            vk.vkCmdBindVertexBuffers(cmd, 0, 1, [scene_buffers.positions.handle], [0])
+            vk.vkCmdDraw(cmd, 3 * scene_buffers.triangle_count, 1, 0, 0)
+
+    def _record_ortho(self, cmd, scene_buffers, push) -> None:
+        self.ortho_fb.begin(cmd)
+        self.ortho_raster.bind(cmd)
+        self.layout.push(cmd, push)
+        self._draw(cmd, scene_buffers)
+        self.ortho_fb.end(cmd)
+
+    def _record_cube(self, cmd, scene_buffers, push, faces) -> None:
+        self.cube_fb.begin(cmd)
+        self.cube_raster.bind(cmd)
+        f = self.cube_face
+        for face in faces:
+            vk.vkCmdSetViewport(cmd, 0, 1, [vk.VkViewport(x=float(face * f), y=0.0, width=float(f), height=float(f),
+                                                          minDepth=0.0, maxDepth=1.0)])
+            vk.vkCmdSetScissor(cmd, 0, 1, [vk.VkRect2D(offset=vk.VkOffset2D(x=face * f, y=0),
+                                                       extent=vk.VkExtent2D(width=f, height=f))])
+            push["kind_face_size"][1] = face
+            self.layout.push(cmd, push)
+            self._draw(cmd, scene_buffers)
+        self.cube_fb.end(cmd)
+
+    def destroy(self) -> None:
+        for r in (self.lookup, self.ortho_raster, self.cube_raster, self.ortho_fb, self.cube_fb, self.ortho, self.cube,
+                  self.render_pass, self.layout):
+            r.destroy()

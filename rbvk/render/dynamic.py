@@ -1,0 +1,236 @@
+"""`rbvk render` of a stage lit anew every frame (no bake): the dynamic renderer.
+
+A frame, in order (`DynamicRenderer.render`; the host side is `render_frames` and the
+window's loop):
+
+1. **scene** at the frame's time (`dynamic_scene`: meshes, materials, lights re-read
+   when the stage is animated) and its vertex streams (`scene_buffers`);
+2. **camera** (`camera.usd_view`, or the window's controls);
+3. **lights** as shadow-mapped samples (`light_samples`);
+4. **G-buffer** (`passes/gbuffer.py`, interface in `render/gbuffer.py`);
+5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
+6. **GI**: not in this build: only the direct-only estimator exists (`ESTIMATORS`);
+7. **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
+   the exposure (`passes/compose.py`);
+8. **tone map** to the sRGB display image (`passes/tonemap.py`).
+
+GPU milliseconds of each pass come from timestamps around it (`DynamicRenderer.gpu_ms`).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import vulkan as vk
+
+from ..layouts import FRAME_BINDINGS
+from ..passes.compose import ComposePass
+from ..passes.direct_light import DirectLightPass
+from ..passes.gbuffer import GBufferPass
+from ..passes.tonemap import TonemapPass
+from ..vk import sync
+from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
+from ..vk.errors import RbvkError
+from ..vk.image import SAMPLED, STORAGE, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
+from ..vk.query import TimestampPool
+from .gbuffer import GBuffer
+from .light_samples import FrameLights
+from .scene_buffers import SceneBuffers
+
+log = logging.getLogger("rbvk.render")
+
+#: Estimators of issue 4: only the direct-only path exists until the GI passes land.
+ESTIMATORS = ("direct", "vpl", "bidir", "reference")
+AVAILABLE_ESTIMATORS = ("direct",)
+PASSES = ("gbuffer", "direct", "compose", "tonemap")
+RADIANCE = vk.VK_FORMAT_R32G32B32A32_SFLOAT
+DISPLAY = vk.VK_FORMAT_R8G8B8A8_UNORM
+
+
+def check_estimator(estimator: str) -> None:
+    if estimator not in AVAILABLE_ESTIMATORS:
+        raise RbvkError(f"--estimator {estimator}: the GI passes (VPLs from reflective shadow maps, imperfect shadow "
+                        "maps, interleaved sampling, the bidirectional estimator) are not in this build yet; "
+                        f"available: {', '.join(AVAILABLE_ESTIMATORS)} (direct light with shadow maps only)")
+
+
+@dataclass
+class RenderOptions:
+    width: int = 640
+    height: int = 480
+    camera: str = "/Camera"
+    estimator: str = "direct"
+    light_samples: int = 4  # points a rect, disk or cylinder light is sampled with
+    cube_face: int = 256
+    ortho_size: int = 1024
+    shadows: bool = True
+    direct: bool = True
+    exposure_scale: float = 1.0  # the user's factor on the camera's exposure
+
+
+class DynamicRenderer:
+    """Owns the frame's images and passes for one size; `render()` runs one frame."""
+
+    def __init__(self, device, commands, scene, options: RenderOptions):
+        self.device, self.commands, self.scene, self.options = device, commands, scene, options
+        w, h = options.width, options.height
+        self._owned: list = []
+        try:
+            self.gbuffer = self._own(GBuffer(device, w, h, scene.centre))
+            self.irradiance = self._own(Image(device, w, h, RADIANCE, STORAGE | TRANSFER_DST | TRANSFER_SRC,
+                                              "frame/irradiance"))
+            self.radiance = self._own(Image(device, w, h, RADIANCE, STORAGE | TRANSFER_SRC, "frame/radiance"))
+            self.display = self._own(Image(device, w, h, DISPLAY, STORAGE | TRANSFER_SRC | SAMPLED, "frame/display"))
+            self.sampler = self._own(Sampler(device, "frame/nearest", linear=False))
+            self.set_layout = self._own(DescriptorSetLayout(device, FRAME_BINDINGS))
+            self.frame_set = self._own(DescriptorSet(self.set_layout, "frame/descriptors"))
+            self.scene_buffers = self._own(SceneBuffers(device, commands))
+            self.gbuffer_pass = self._own(GBufferPass(device, self.gbuffer))
+            self.direct_pass = self._own(DirectLightPass(device, commands, self.set_layout, options.cube_face,
+                                                         options.ortho_size))
+            self.compose_pass = self._own(ComposePass(device, self.set_layout))
+            self.tonemap_pass = self._own(TonemapPass(device, self.set_layout))
+            self.timer = self._own(TimestampPool(device, len(PASSES) + 1, "frame/timestamps"))
+            self.frame_cmd = commands.allocate("frame/commands")
+        except BaseException:
+            self.destroy()
+            raise
+        with commands.one_shot("frame/layouts") as cmd:
+            for img in (self.irradiance, self.radiance, self.display):
+                img.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
+            for img in self.gbuffer.colors:  # sampled before the first G-buffer pass? never; bound, so valid
+                img.transition(cmd, vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL)
+        for name in ("position", "normal", "albedo", "emission"):
+            self.frame_set.write(f"u_gb_{name}", self.gbuffer.images[name], self.sampler)
+        self.direct_pass.bind_maps(self.frame_set, self.sampler)
+        for name, img in (("s_frame_irradiance", self.irradiance), ("s_frame_radiance", self.radiance),
+                          ("s_display", self.display)):
+            self.frame_set.write(name, img)
+        self.scene_buffers.update(scene.triangles, scene.centre, scene.albedo, scene.emission)
+        self.gpu_ms: dict[str, float] = {}
+
+    def _own(self, resource):
+        self._owned.append(resource)
+        return resource
+
+    def update_scene(self) -> None:
+        """Upload the scene's geometry after `scene.set_time` moved it."""
+        s = self.scene
+        self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission)
+
+    def render(self, view, lights: FrameLights, after=None) -> dict[str, float]:
+        """Stages 4-8 of one frame; `after(cmd)` records more work (a swapchain blit)
+        into the same submission. Returns and keeps `gpu_ms` ({pass: ms})."""
+        o, s = self.options, self.scene
+        w, h = o.width, o.height
+        samples = lights.samples if o.direct else []
+        with self.frame_cmd.record() as cmd:
+            self.timer.reset(cmd)
+            self.timer.mark(cmd, "gbuffer")                                                   # 4. G-buffer
+            self.gbuffer_pass.record(cmd, self.scene_buffers, view.world_to_clip(s.centre), view.eye - s.centre)
+            self.timer.mark(cmd, "direct")                                                    # 5. direct light
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_W)
+            self.irradiance.clear_float(cmd, 0.0)
+            sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+            self.direct_pass.record(cmd, self.scene_buffers, samples, self.frame_set, w, h, s.radius, o.shadows)
+            # 6. GI: none in this build (check_estimator refuses the others)
+            self.timer.mark(cmd, "compose")                                                   # 7. compose
+            self.compose_pass.record(cmd, self.frame_set, w, h, lights.ambient, lights.background,
+                                     view.exposure * o.exposure_scale)
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+            self.timer.mark(cmd, "tonemap")                                                   # 8. tone map
+            self.tonemap_pass.record(cmd, self.frame_set, w, h)
+            self.timer.mark(cmd, "end")
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE | sync.TRANSFER, sync.SHADER_RW,
+                                sync.SHADER_RW | sync.TRANSFER_RW)
+            if after is not None:
+                after(cmd)
+        self.frame_cmd.submit(wait=True)
+        self.gpu_ms = self.timer.intervals()
+        return self.gpu_ms
+
+    def read_radiance(self) -> np.ndarray:
+        """(H, W, 4) exposed linear radiance of the last frame."""
+        return self.radiance.read(self.commands)
+
+    def read_display(self) -> np.ndarray:
+        """(H, W, 4) uint8 sRGB display image of the last frame."""
+        return self.display.read(self.commands)
+
+    def destroy(self) -> None:
+        cmd = getattr(self, "frame_cmd", None)
+        if cmd is not None:
+            cmd.free()
+        for r in reversed(self._owned):
+            r.destroy()
+        self._owned = []
+
+
+def frame_times(scene, frames: int, start: float | None, step: float) -> list[float | None]:
+    """Time codes of `frames` frames: from `start` (default: the stage's start time
+    code) by `step`; a stage without time samples renders its default time."""
+    if start is None and not scene.animated:
+        return [None] * frames
+    t0 = float(scene.stage.GetStartTimeCode()) if start is None else float(start)
+    return [t0 + i * step for i in range(frames)]
+
+
+def frame_view(scene, options: RenderOptions, time, warned: set):
+    from .camera import framing_view, usd_view
+
+    prim = scene.stage.GetPrimAtPath(options.camera)
+    if not prim:
+        if options.camera not in warned:
+            warned.add(options.camera)
+            log.warning("%s: %s: no such camera prim: framing the whole scene instead", scene.path, options.camera)
+        return framing_view(scene.centre, scene.radius, scene.up_axis, options.width, options.height)
+    return usd_view(scene.stage, options.camera, options.width, options.height, time)
+
+
+def log_new_warnings(scene, extra=(), seen: set | None = None) -> None:
+    seen = set() if seen is None else seen
+    for w in list(scene.new_warnings()) + list(extra):
+        if w not in seen:
+            seen.add(w)
+            log.warning("%s", w)
+
+
+def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOptions, fmt: str = "exr",
+                  start: float | None = None, step: float = 1.0, device_name: str | None = None,
+                  progress=None) -> list[Path]:
+    """Headless: `frames` frames written as `output_dir/frame_NNNN.exr` (linear, exposed
+    radiance) or `.png` (the tone-mapped display image). Returns the paths."""
+    from ..vk.commands import CommandPool
+    from ..vk.device import Device
+    from .dynamic_scene import load_dynamic_scene
+    from .light_samples import light_samples
+    from .offline import write_image, write_png
+
+    check_estimator(options.estimator)
+    scene = load_dynamic_scene(stage, start)                                                  # 1. scene
+    times = frame_times(scene, frames, start, step)
+    seen: set = set()
+    written = []
+    with Device(device_name) as device, CommandPool(device, "render/commands") as commands:
+        renderer = DynamicRenderer(device, commands, scene, options)
+        try:
+            for i, t in enumerate(times):
+                if scene.set_time(t):                                                         # 1. at time t
+                    renderer.update_scene()
+                view = frame_view(scene, options, t, seen)                                    # 2. camera
+                lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples)  # 3.
+                log_new_warnings(scene, lights.warnings, seen)
+                gpu_ms = renderer.render(view, lights)                                        # 4-8
+                path = Path(output_dir) / f"frame_{i:04d}.{fmt}"
+                if fmt == "png":
+                    write_png(path, renderer.read_display())
+                else:
+                    write_image(path, renderer.read_radiance())
+                written.append(path)
+                if progress is not None:
+                    progress(i, t, path, gpu_ms)
+        finally:
+            renderer.destroy()
+    return written

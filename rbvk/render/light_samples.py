@@ -1,0 +1,181 @@
+"""The dynamic renderer's lights as shadow-mapped samples, per frame.
+
+Radiometry is UsdLux's as `usd_io.lights` computes it (radiance `L`, times the light's
+`diffuse` multiplier); geometry is centre-relative (positions minus the scene centre),
+as in the G-buffer. What each light becomes:
+
+- **DistantLight**: one orthographic shadow map along the light over the scene's
+  bounding sphere; irradiance `E_facing (n . s)` with `E_facing` the exact irradiance on a
+  surface facing the light (`light_field.distant_irradiance_exact`, which accounts for
+  `angle`); the shadow is hard (no penumbra from `angle`).
+- **SphereLight** (finite or `treatAsPoint`): a representative point at its centre with
+  the spec's intensity `L x projected area` (`Light.point_intensity`, `L pi r^2` for a
+  round sphere), which gives the finite sphere's exact irradiance wherever it is above
+  the receiver's horizon; one cube shadow map from the centre (hard shadow).
+- **RectLight, DiskLight**: `samples` stratified points on the emitting surface (the
+  bake's `area_light_source`), each `L A / N` with its `cos` at the light, each with a
+  cube shadow map of which only the faces in front of the light are drawn: the soft
+  shadow is the average of N hard ones.
+- **CylinderLight** (and `treatAsLine`): `samples` stratified points on its side,
+  emitting outward; a line is approximated by its cylinder, whose projected area
+  `2 r l sin(theta)` is the line's.
+- **DomeLight**: NOT shadowed: its radiance (a texture's mean times it) is added as
+  unoccluded ambient (`albedo x L`) and shown as the background, with a warning, until
+  the GI passes light the scene from it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+KIND_POINT, KIND_DISTANT = 0, 1  # layouts.CONSTANTS DIRECT_KIND_*
+
+
+@dataclass
+class LightSample:
+    """One shadow map and one direct-light dispatch."""
+
+    kind: int
+    origin: np.ndarray  # point: centre-relative position; distant: unit direction towards the light
+    normal: np.ndarray  # point: emitting normal, zero for samples that emit all ways
+    power: np.ndarray  # point: intensity weight (W sr^-1); distant: irradiance facing the light (W m^-2)
+    light: str  # prim path, for messages and `move_light`
+    ortho_rows: np.ndarray | None = None  # distant: (4, 4) centre-relative world-to-clip
+
+
+@dataclass
+class FrameLights:
+    samples: list[LightSample] = field(default_factory=list)
+    ambient: np.ndarray = field(default_factory=lambda: np.zeros(3))  # unoccluded dome radiance
+    background: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    warnings: list[str] = field(default_factory=list)
+
+
+def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
+                  light_offset: np.ndarray | None = None) -> FrameLights:
+    """`lights`: a usd_io LightList (world metres); `centre`, `radius`: the scene's bounding
+    sphere; `light_offset` (metres) moves the first non-dome light (the window's "main
+    light"): a translation for local lights, a rotation of a DistantLight's direction
+    by the offset seen as a displacement of a point one radius away."""
+    from ..usd_io.light_field import distant_irradiance_exact
+
+    out = FrameLights()
+    radius = max(float(radius), 1e-6)
+    moved = False
+    for light in lights:
+        if light.shaping is not None:
+            out.warnings.append(f"{light.path}: ShapingAPI not applied by the dynamic renderer (unshaped light)")
+        diffuse = float(light.diffuse)
+        offset = None
+        if light.kind != "dome" and light_offset is not None and not moved:
+            offset, moved = np.asarray(light_offset, float), True
+        if light.kind == "dome":
+            scale = np.ones(3)
+            if light.texture_file:
+                scale = _texture_mean(light, out.warnings)
+            out.ambient = out.ambient + light.radiance * diffuse * scale
+            out.background = out.ambient.copy()
+            out.warnings.append(f"{light.path}: DomeLight lit as unoccluded ambient (no shadow) by the direct-only "
+                                "renderer")
+        elif light.kind == "distant":
+            s = -light.axis
+            if offset is not None:
+                s = s * radius + offset
+                s = s / np.linalg.norm(s)
+            facing = distant_irradiance_exact(light, -light.axis) * diffuse  # moving it does not change it
+            out.samples.append(LightSample(KIND_DISTANT, s, np.zeros(3), facing, light.path,
+                                           ortho_shadow_rows(-s, radius)))
+        elif light.kind == "sphere":
+            towards = -centre + light.position
+            w = -towards / max(np.linalg.norm(towards), 1e-12) if np.any(towards) else np.array([0.0, 0.0, 1.0])
+            intensity = light.point_intensity(w).reshape(3) * diffuse
+            origin = light.position - centre + (offset if offset is not None else 0.0)
+            out.samples.append(LightSample(KIND_POINT, origin, np.zeros(3), intensity, light.path))
+        else:
+            draw, area = _surface_sampler(light)
+            if light.texture_file:
+                out.warnings.append(f"{light.path}: light texture not used yet: its constant radiance is used")
+            uv = stratified_unit_square(samples)
+            points, normals = draw(uv)
+            weight = light.radiance * diffuse * area / len(uv)
+            for p, n in zip(points, normals):
+                origin = p - centre + (offset if offset is not None else 0.0)
+                out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), weight, light.path))
+    return out
+
+
+def stratified_unit_square(n: int) -> np.ndarray:
+    """(k*k, 2) cell centres of a k x k grid, k = ceil(sqrt(n)): deterministic, so a
+    static scene gives the same frame every time."""
+    k = max(1, int(np.ceil(np.sqrt(n))))
+    g = (np.arange(k) + 0.5) / k
+    u, v = np.meshgrid(g, g, indexing="ij")
+    return np.stack([u.ravel(), v.ravel()], axis=1)
+
+
+def ortho_shadow_rows(direction: np.ndarray, radius: float) -> np.ndarray:
+    """Centre-relative world-to-clip of an orthographic map looking along `direction`
+    (the light's travel) over the sphere of `radius` around the centre: clip x, y in
+    [-1, 1] across it, depth (dot(p, d) + r) / (2 r) in [0, 1]."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(helper, d)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    r = 1.01 * radius  # a margin so the sphere's rim is inside the map
+    return np.array([[*(u / r), 0.0], [*(v / r), 0.0], [*(d / (2 * r)), 0.5], [0.0, 0.0, 0.0, 1.0]])
+
+
+def cube_faces_in_front(normal: np.ndarray) -> list[int]:
+    """Cube-map faces (cube_shadow.glsl order) any of whose directions leave the front of
+    an emitter with `normal`; all six for emitters without one."""
+    n = np.asarray(normal, float)
+    if not np.any(n):
+        return list(range(6))
+    faces = []
+    for face in range(6):
+        axis, sign = face >> 1, 1.0 if face % 2 == 0 else -1.0
+        forward, right = np.zeros(3), np.zeros(3)
+        forward[axis], right[(axis + 1) % 3] = sign, 1.0
+        up = np.cross(forward, right)
+        if forward @ n + abs(right @ n) + abs(up @ n) > 1e-9:
+            faces.append(face)
+    return faces
+
+
+def _surface_sampler(light):
+    """(draw(uv) -> (points, normals), world area) of a rect, disk or cylinder light."""
+    from ..bake.light_samples import disk_area, rect_area
+
+    if light.kind == "cylinder":
+        return _cylinder_side(light)
+    return (rect_area if light.kind == "rect" else disk_area)(light)
+
+
+def _cylinder_side(light):
+    """Area-uniform points on a cylinder's side (local X axis, no caps) and outward normals."""
+    inv_t = np.linalg.inv(light.linear).T
+
+    def draw(uv):
+        x, phi = (uv[:, 0] - 0.5) * light.length, 2 * np.pi * uv[:, 1]
+        radial = np.stack([np.zeros_like(x), np.cos(phi), np.sin(phi)], axis=1)
+        local = radial * light.radius + np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+        normals = radial @ inv_t
+        return local @ light.linear + light.position, normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+    return draw, light.world_area
+
+
+def _texture_mean(light, warnings: list[str]) -> np.ndarray:
+    from ..usd_io.light_field import load_light_texture
+
+    try:
+        pixels = load_light_texture(light.texture_file)
+    except Exception as exc:  # an unreadable texture is the loader's error; here it only dims
+        warnings.append(f"{light.path}: texture:file unreadable ({exc}): its constant radiance is used")
+        return np.ones(3)
+    warnings.append(f"{light.path}: DomeLight texture reduced to its mean colour")
+    rgb = np.asarray(pixels[..., :3], float)
+    rows = np.cos((np.arange(rgb.shape[0]) + 0.5) / rgb.shape[0] * np.pi - np.pi / 2)  # lat-long solid angle
+    return (rgb * rows[:, None, None]).sum(axis=(0, 1)) / (rows.sum() * rgb.shape[1])

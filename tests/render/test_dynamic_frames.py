@@ -1,0 +1,201 @@
+"""Headless frames of the dynamic renderer against independent numpy answers, with the
+validation layers on: Lambertian radiance under a DistantLight and a SphereLight, shadows
+of a box by numpy ray casting, emission, tone mapping, an empty stage, a stage without
+lights, an animated transform, and the CLI's numbered frames."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.render import scenes
+from tests.render.frames import render
+from tests.render.rays import first_hit, pixel_rays
+
+pytestmark = pytest.mark.gpu
+ALBEDO = 0.5
+
+
+def _world(frame) -> tuple[np.ndarray, np.ndarray]:
+    hit = frame.position[..., 3] > 0
+    return frame.position[..., :3].astype(np.float64) + frame.centre, hit
+
+
+def test_gbuffer_positions_are_the_camera_rays_meeting_the_ground(device, commands, tmp_path):
+    """G-buffer positions and normals vs the numpy intersection of each pixel-centre ray
+    with the plane y = 0."""
+    path = scenes.write_stage(tmp_path / "g.usda", scenes.material("Grey"), scenes.ground(), scenes.camera_down())
+    [f] = render(device, commands, path, 48, 40)
+    origins, dirs = pixel_rays(f.world_to_clip, 48, 40)
+    t = -origins[:, 1] / dirs[:, 1]
+    expected = (origins + t[:, None] * dirs).reshape(40, 48, 3)
+    world, hit = _world(f)
+    inside = (np.abs(expected[..., 0]) < 1.95) & (np.abs(expected[..., 2]) < 1.95)
+    assert hit[inside].all()
+    np.testing.assert_allclose(world[inside], expected[inside], atol=2e-4)
+    np.testing.assert_allclose(f.normal[inside][:, :3], np.tile([0.0, 1.0, 0.0], (inside.sum(), 1)), atol=1e-6)
+
+
+@pytest.mark.parametrize("tilt", [0.0, 35.0])
+def test_distant_light_radiance_is_albedo_over_pi_times_e_cos(device, commands, tmp_path, tilt):
+    """Rotating -90 about X points the light down -Y; `tilt` more degrees tilt it."""
+    path = scenes.write_stage(tmp_path / "d.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.distant_light(3.0, (-90.0 + tilt, 0, 0)), scenes.camera_down())
+    [f] = render(device, commands, path)
+    world, hit = _world(f)
+    cos = math.cos(math.radians(tilt))
+    expected = ALBEDO / math.pi * 3.0 * cos
+    assert hit.mean() > 0.9
+    np.testing.assert_allclose(f.radiance[hit][:, :3], expected, rtol=2e-3)
+    assert np.all(f.radiance[~hit][:, :3] == 0)
+    assert set(f.gpu_ms) == {"gbuffer", "direct", "compose", "tonemap"} and all(v >= 0 for v in f.gpu_ms.values())
+
+
+def test_sphere_light_radiance_is_the_exact_sphere_irradiance(device, commands, tmp_path):
+    """A sphere of radiance L and radius r above the horizon gives E = L pi r^2 cos / d^2."""
+    c, r, intensity = np.array([0.3, 1.0, -0.2]), 0.2, 5.0
+    path = scenes.write_stage(tmp_path / "s.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.sphere_light(intensity, r, c), scenes.camera_down())
+    [f] = render(device, commands, path)
+    world, hit = _world(f)
+    v = c - world[hit]
+    d2 = np.einsum("ni,ni->n", v, v)
+    cos = v[:, 1] / np.sqrt(d2)
+    expected = ALBEDO / math.pi * intensity * math.pi * r * r * cos / d2
+    np.testing.assert_allclose(f.radiance[hit][:, 0], expected, rtol=2e-3)
+
+
+def _shadow_reference(f, light_point=None, towards_light=None, box=None):
+    world, hit = _world(f)
+    ground = hit & (np.abs(world[..., 1]) < 1e-4)
+    p = world[ground] + np.array([0.0, 1e-6, 0.0])
+    if light_point is not None:
+        d = light_point - p
+        t = first_hit(p, d, box, t_max=1.0)
+    else:
+        t = first_hit(p, np.broadcast_to(towards_light, p.shape), box)
+    lit = np.zeros(ground.shape, bool)
+    lit[ground] = ~np.isfinite(t)
+    shadow = np.zeros(ground.shape, bool)
+    shadow[ground] = np.isfinite(t)
+    return ground, lit, shadow
+
+
+def _near_edge(mask: np.ndarray, width: int = 2) -> np.ndarray:
+    """Pixels within `width` of a change of `mask` (shadow-map texels and pixels disagree there)."""
+    edge = np.zeros_like(mask)
+    for dy in range(-width, width + 1):
+        for dx in range(-width, width + 1):
+            edge |= np.roll(mask, (dy, dx), axis=(0, 1)) != mask
+    return edge
+
+
+@pytest.mark.parametrize("light", ["distant", "sphere"])
+def test_box_shadow_matches_numpy_ray_casting(device, commands, tmp_path, light):
+    lo, hi = (-0.4, 0.3, -0.4), (0.3, 0.9, 0.3)
+    if light == "distant":
+        piece = scenes.distant_light(2.0, (-90.0 + 50.0, 30.0, 0))
+    else:
+        piece = scenes.sphere_light(20.0, 0.01, (0.6, 1.6, 0.5))
+    path = scenes.write_stage(tmp_path / "b.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.box(lo, hi), piece, scenes.camera_down())
+    [f] = render(device, commands, path, 96, 96)
+    box = scenes.box_triangles(lo, hi)
+    if light == "distant":
+        from rbvk.usd_io.lights import load_lights
+
+        [sun] = load_lights(str(path))
+        ground, lit, shadow = _shadow_reference(f, towards_light=-sun.axis, box=box)
+    else:
+        ground, lit, shadow = _shadow_reference(f, light_point=np.array([0.6, 1.6, 0.5]), box=box)
+    keep = ~_near_edge(shadow)
+    assert shadow[keep].sum() > 100 and lit[keep].sum() > 100, "the scene must show both"
+    rendered_dark = f.radiance[..., 0] <= 1e-6
+    assert not rendered_dark[lit & keep].any(), f"{(rendered_dark & lit & keep).sum()} lit pixels shadowed"
+    assert rendered_dark[shadow & keep].all(), f"{(~rendered_dark & shadow & keep).sum()} shadowed pixels lit"
+
+
+def test_emission_and_tone_mapping(device, commands, tmp_path):
+    """An emissive ground with no lights shows its emission; the display image is the
+    clamped sRGB encoding of the radiance (within one 8-bit step)."""
+    path = scenes.write_stage(tmp_path / "e.usda", scenes.material("Grey", (ALBEDO,) * 3, (0.2, 0.05, 1.7)),
+                              scenes.ground(), scenes.camera_down())
+    [f] = render(device, commands, path)
+    world, hit = _world(f)
+    np.testing.assert_allclose(f.radiance[hit][:, :3], np.tile([0.2, 0.05, 1.7], (hit.sum(), 1)), rtol=1e-3)
+    lin = np.clip(f.radiance[..., :3].astype(np.float64), 0, 1)
+    srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055) * 255
+    assert np.abs(f.display[..., :3] - srgb).max() <= 0.51
+    assert any("no UsdLux lights" in w for w in f.warnings)
+
+
+def test_empty_stage_is_black_with_a_warning(device, commands, tmp_path):
+    path = scenes.write_stage(tmp_path / "empty.usda", scenes.distant_light(1.0), scenes.camera_down())
+    [f] = render(device, commands, path)
+    assert np.isfinite(f.radiance).all() and np.all(f.radiance[..., :3] == 0)
+    assert np.all(f.display[..., :3] == 0)
+    assert any("no meshes" in w for w in f.warnings)
+
+
+def test_stage_without_lights_is_black_with_a_warning(device, commands, tmp_path):
+    path = scenes.write_stage(tmp_path / "dark.usda", scenes.material("Grey"), scenes.ground(), scenes.box(
+        (-0.3, 0, -0.3), (0.3, 0.5, 0.3)), scenes.camera_down())
+    [f] = render(device, commands, path)
+    assert f.position[..., 3].mean() > 0.9
+    assert np.isfinite(f.radiance).all() and np.all(f.radiance[..., :3] == 0)
+    assert any("no UsdLux lights" in w for w in f.warnings)
+
+
+def test_dome_light_is_unoccluded_ambient_with_a_warning(device, commands, tmp_path):
+    dome = 'def DomeLight "Sky"\n{\n    float inputs:intensity = 0.8\n}\n'
+    path = scenes.write_stage(tmp_path / "dome.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              dome, scenes.camera_down())
+    [f] = render(device, commands, path)
+    world, hit = _world(f)
+    np.testing.assert_allclose(f.radiance[hit][:, :3], ALBEDO * 0.8, rtol=2e-3)  # rho / pi * (pi L)
+    assert any("DomeLight lit as unoccluded ambient" in w for w in f.warnings)
+
+
+def test_animated_box_moves_as_numpy_predicts(device, commands, tmp_path):
+    """An emissive box translated by time samples: at each time its pixels are the pixels
+    whose centre ray hits the moved box first (numpy), away from silhouette edges."""
+    lo, hi = (-0.25, 0.0, -0.25), (0.25, 0.4, 0.25)
+    moves = {1: (-0.8, 0.0, 0.3), 3: (0.9, 0.0, -0.5)}
+    path = scenes.write_stage(tmp_path / "anim.usda", scenes.material("Grey", (ALBEDO,) * 3),
+                              scenes.material("Glow", (0.0,) * 3, (1.0, 1.0, 1.0)), scenes.ground(),
+                              scenes.box(lo, hi, "Glow", moves), scenes.camera_down(), time_range=(1, 3))
+    frames = render(device, commands, path, 80, 80, times=(1.0, 2.0, 3.0))
+    centroids = []
+    for f, t in zip(frames, (1.0, 2.0, 3.0)):
+        offset = np.array(moves[1]) + (np.array(moves[3]) - np.array(moves[1])) * (t - 1) / 2  # linear in time
+        tris = scenes.box_triangles(lo, hi, offset)
+        origins, dirs = pixel_rays(f.world_to_clip, 80, 80)
+        expected = np.isfinite(first_hit(origins, dirs, tris)).reshape(80, 80)
+        glowing = f.radiance[..., 0] > 0.5
+        keep = ~_near_edge(expected, 1)
+        assert expected[keep].sum() > 30
+        assert np.array_equal(glowing[keep], expected[keep]), f"time {t}"
+        centroids.append(np.argwhere(glowing).mean(axis=0))
+    assert np.linalg.norm(centroids[2] - centroids[0]) > 20  # it did move across the image
+
+
+def test_cli_writes_numbered_frames(tmp_path):
+    from click.testing import CliRunner
+
+    from rbvk.cli.main import main
+    from rbvk.bake.textures import read_exr
+
+    path = scenes.write_stage(tmp_path / "c.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.distant_light(3.0, (-90.0, 0, 0)), scenes.camera_down())
+    out = tmp_path / "frames"
+    result = CliRunner().invoke(main, ["render", str(path), "--frames", "2", "-o", str(out), "--width", "32",
+                                       "--height", "24"])
+    assert result.exit_code == 0, result.output
+    files = sorted(out.iterdir())
+    assert [p.name for p in files] == ["frame_0000.exr", "frame_0001.exr"]
+    img = read_exr(files[1])
+    assert img.shape[:2] == (24, 32)
+    np.testing.assert_allclose(img[12, 16, :3], ALBEDO / math.pi * 3.0, rtol=2e-3)
+    bad = CliRunner().invoke(main, ["render", str(path), "--frames", "1", "-o", str(out), "--estimator", "bidir"])
+    assert bad.exit_code == 1 and "not in this build yet" in bad.output and "Traceback" not in bad.output

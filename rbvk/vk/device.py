@@ -6,7 +6,7 @@ import os
 
 import vulkan as vk
 
-from .errors import call
+from .errors import RbvkError, call
 from .instance import EXTENSION_FEATURES, Instance
 from .selection import DeviceRecord, Requirements, Selection, select_device
 
@@ -22,8 +22,11 @@ class Device:
     """
 
     def __init__(self, wanted: str | None = None, requirements: Requirements | None = None,
-                 validation: bool | None = None, features: tuple[str, ...] = ()):
-        self.instance = Instance(validation=validation)
+                 validation: bool | None = None, features: tuple[str, ...] = (),
+                 instance_extensions: tuple[str, ...] = (), device_extensions: tuple[str, ...] = ()):
+        """`instance_extensions`, `device_extensions`: what a window needs (a surface,
+        VK_KHR_swapchain); a device lacking a device extension is an error."""
+        self.instance = Instance(validation=validation, extensions=tuple(instance_extensions))
         self._children: dict[int, object] = {}  # insertion-ordered: creation order
         try:
             wanted = wanted if wanted is not None else (os.environ.get("RBVK_DEVICE") or None)
@@ -39,7 +42,10 @@ class Device:
             self.enabled_features = frozenset(enabled)
             core = [f for f in enabled if f not in EXTENSION_FEATURES]
             feats = vk.VkPhysicalDeviceFeatures(**{f: vk.VK_TRUE for f in core})
-            extensions, chain = [], None
+            missing = [e for e in device_extensions if e not in self.record.extensions]
+            if missing:
+                raise RbvkError(f"{self.record.name}: lacks the Vulkan device extensions {', '.join(missing)}")
+            extensions, chain = list(device_extensions), None
             for feature in sorted(enabled - set(core)):
                 extension, struct = EXTENSION_FEATURES[feature]
                 extensions.append(extension)

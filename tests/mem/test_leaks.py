@@ -86,8 +86,28 @@ def make_tracer(device, commands):
     return [tracer, geometry]
 
 
+def make_render_targets(device, commands):
+    from rbvk.vk.image import COLOR_ATTACHMENT, DEPTH_ATTACHMENT, Image
+    from rbvk.vk.render_targets import MultiTargetFramebuffer, MultiTargetRenderPass
+
+    color = vk.VK_FORMAT_R32G32B32A32_SFLOAT
+    render_pass = MultiTargetRenderPass(device, "leak/targets", (color, color), vk.VK_FORMAT_D32_SFLOAT)
+    images = [Image(device, 8, 8, color, COLOR_ATTACHMENT, f"leak/target{i}") for i in range(2)]
+    depth = Image(device, 8, 8, vk.VK_FORMAT_D32_SFLOAT, DEPTH_ATTACHMENT, "leak/depth")
+    fb = MultiTargetFramebuffer(render_pass, images, depth, "leak/targets_fb")
+    return [fb, depth, *images, render_pass]
+
+
+def make_semaphore(device, commands):
+    from rbvk.vk.semaphore import Semaphore
+
+    return [Semaphore(device, "leak/semaphore")]
+
+
+#: Classes that need a window: tests/render/test_window.py leak-tests them under Xvfb.
+WINDOW_ONLY = {"Surface", "Swapchain"}
 FACTORIES = [make_buffer, make_image, make_sampler, make_fence, make_command_pool, make_query_pool,
-             make_descriptors, make_pipelines, make_shader_module, make_tracer]
+             make_descriptors, make_pipelines, make_shader_module, make_tracer, make_render_targets, make_semaphore]
 
 
 def snapshot():
@@ -143,5 +163,5 @@ def test_every_wrapper_class_has_a_leak_test(device, commands):
         seen |= {k for k in LIVE if LIVE[k] > before.get(k, 0)}
         for obj in made:
             obj.destroy()
-    concrete = {c.__name__ for c in all_subclasses(Resource) if not c.__name__.startswith("_")}
+    concrete = {c.__name__ for c in all_subclasses(Resource) if not c.__name__.startswith("_")} - WINDOW_ONLY
     assert concrete <= seen, f"no leak test creates {concrete - seen}"

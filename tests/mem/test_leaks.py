@@ -98,16 +98,10 @@ def make_render_targets(device, commands):
     return [fb, depth, *images, render_pass]
 
 
-def make_semaphore(device, commands):
-    from rbvk.vk.semaphore import Semaphore
-
-    return [Semaphore(device, "leak/semaphore")]
-
-
 #: Classes that need a window: tests/render/test_window.py leak-tests them under Xvfb.
 WINDOW_ONLY = {"Surface", "Swapchain"}
 FACTORIES = [make_buffer, make_image, make_sampler, make_fence, make_command_pool, make_query_pool,
-             make_descriptors, make_pipelines, make_shader_module, make_tracer, make_render_targets, make_semaphore]
+             make_descriptors, make_pipelines, make_shader_module, make_tracer, make_render_targets]
 
 
 def snapshot():

@@ -1,0 +1,128 @@
+"""Per-pass GPU milliseconds of the dynamic renderer (`rbvk render --frames/--interactive`).
+
+Renders `--frames` frames of a stage (default: the Cornell box, whose RectLight is
+sampled with `--light-samples` points, each with a cube shadow map) after one warm-up
+frame, and prints for each pass (timestamps: gbuffer, direct = shadow maps + lookups,
+compose, tonemap) the median GPU ms and its spread (half the interquartile range).
+The result is checked as well: on an unoccluded floor under a RectLight at the same
+resolution, the relative RMS error of the rendered radiance against the exact polygon
+irradiance (usd_io.light_field.rect_irradiance_exact) is reported beside the times.
+
+    python benchmarks/bench_interactive.py --width 1920 --height 1080
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
+
+import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
+from tests.render import scenes  # noqa: E402  (the tests' stage builder)
+
+
+def rect_stage(path: Path) -> Path:
+    rect = """
+def RectLight "Panel"
+{
+    float inputs:intensity = 10
+    float inputs:width = 0.8
+    float inputs:height = 0.5
+    double3 xformOp:translate = (0.2, 1.2, -0.1)
+    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+"""
+    return scenes.write_stage(path, scenes.material("Grey", (0.5, 0.5, 0.5)), scenes.ground(), rect,
+                              scenes.camera_down())
+
+
+def frames_ms(device, commands, stage, options, frames: int):
+    from rbvk.render.dynamic import DynamicRenderer, frame_view
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+    from rbvk.render.light_samples import light_samples
+
+    scene = load_dynamic_scene(stage)
+    renderer = DynamicRenderer(device, commands, scene, options)
+    try:
+        view = frame_view(scene, options, None, set())
+        lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples)
+        renderer.render(view, lights)  # warm-up
+        runs, wall = [], []
+        for _ in range(frames):
+            t0 = time.perf_counter()
+            runs.append(dict(renderer.render(view, lights)))
+            wall.append((time.perf_counter() - t0) * 1e3)
+        radiance = renderer.read_radiance()
+        position = renderer.gbuffer.position.read(commands)
+    finally:
+        renderer.destroy()
+    return runs, wall, radiance, position, scene, len(lights.samples)
+
+
+def rect_error(device, commands, options) -> float:
+    from rbvk.usd_io.light_field import rect_irradiance_exact
+    from rbvk.usd_io.lights import load_lights
+
+    with tempfile.TemporaryDirectory() as tmp:
+        stage = rect_stage(Path(tmp) / "rect.usda")
+        _, _, radiance, position, scene, _ = frames_ms(device, commands, stage, options, 1)
+        [light] = load_lights(str(stage))
+    hit = position[..., 3] > 0
+    world = position[hit][:, :3].astype(np.float64) + scene.centre
+    step = max(1, len(world) // 4000)  # the exact formula runs per point in Python
+    pick = np.arange(0, len(world), step)
+    exact = np.array([rect_irradiance_exact(light, p, np.array([0.0, 1.0, 0.0]))[0] for p in world[pick]])
+    got = radiance[hit][pick, 0] * math.pi / 0.5
+    return float(np.sqrt(np.mean((got - exact) ** 2)) / np.sqrt(np.mean(exact ** 2)))
+
+
+def main(argv=None) -> int:
+    from rbvk.render.dynamic import PASSES, RenderOptions
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
+    ap.add_argument("--width", type=int, default=320)
+    ap.add_argument("--height", type=int, default=240)
+    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--light-samples", type=int, default=4)
+    ap.add_argument("--cube-face", type=int, default=256)
+    ap.add_argument("--device", default=None)
+    args = ap.parse_args(argv)
+    options = RenderOptions(args.width, args.height, light_samples=args.light_samples, cube_face=args.cube_face)
+    with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
+        runs, wall, radiance, _, _, n_samples = frames_ms(device, commands, args.stage, options, args.frames)
+        assert np.isfinite(radiance).all() and radiance[..., :3].max() > 0, "the frame is black or not finite"
+        error = rect_error(device, commands, options)
+        name = device.record.name
+    print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, "
+          f"{n_samples} light samples (cube face {args.cube_face}), {args.frames} frames after 1 warm-up")
+    print("| pass | GPU ms (median) | +- (half IQR) |")
+    print("|---|---|---|")
+    totals = []
+    for p in PASSES + ("total",):
+        v = np.array([sum(r.values()) if p == "total" else r.get(p, 0.0) for r in runs])
+        q1, med, q3 = np.percentile(v, [25, 50, 75])
+        print(f"| {p} | {med:.2f} | {(q3 - q1) / 2:.2f} |")
+        totals.append(med)
+    w = np.percentile(wall, [25, 50, 75])
+    print(f"| host wall per frame (submit + wait) | {w[1]:.2f} | {(w[2] - w[0]) / 2:.2f} |")
+    print(f"rect-light check at {args.width}x{args.height}, {args.light_samples} samples: relative RMS error of "
+          f"the floor radiance vs the exact polygon irradiance {error:.2%}")
+    assert error < 0.1, "the direct light is wrong"
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

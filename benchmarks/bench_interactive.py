@@ -31,17 +31,7 @@ from tests.render import scenes  # noqa: E402  (the tests' stage builder)
 
 
 def rect_stage(path: Path) -> Path:
-    rect = """
-def RectLight "Panel"
-{
-    float inputs:intensity = 10
-    float inputs:width = 0.8
-    float inputs:height = 0.5
-    double3 xformOp:translate = (0.2, 1.2, -0.1)
-    float3 xformOp:rotateXYZ = (-90, 0, 0)
-    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
-}
-"""
+    rect = scenes.rect_light(10.0, 0.8, 0.5, (0.2, 1.2, -0.1), (-90.0, 0.0, 0.0))
     return scenes.write_stage(path, scenes.material("Grey", (0.5, 0.5, 0.5)), scenes.ground(), rect,
                               scenes.camera_down())
 

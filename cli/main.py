@@ -511,7 +511,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
 
 
-@main.command(epilog=None)
+@main.command()
 @click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--camera", default="/Camera", show_default=True, help="Path of the UsdGeom.Camera prim.")
 @click.option("--width", default=640, show_default=True, type=click.IntRange(min=1))
@@ -547,15 +547,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     clamped sRGB.
 
     \b
-    Keys in the --interactive window:
-      left drag orbit, right/middle drag (or shift) pan, wheel zoom
-      W A S D fly forward/left/back/right, Q E down/up (shift: faster)
-      arrows move the main light in the view plane, PageUp/PageDown along the view
-      space play/pause time samples, , . step back/forward one time code
-      1 2 3 4 estimator direct / vpl / bidir / reference (unavailable ones say so)
-      L toggle direct light, H toggle shadows, - = exposure down/up
-      R reset the camera, P print per-pass GPU ms, Esc quit
-      The title shows per-pass GPU milliseconds.
+    Keys in the --interactive window (the title shows per-pass GPU ms):
+      {keys}
 
     \b
     Examples:
@@ -622,3 +615,14 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
             write_image(path, render_baked(device, commands, stage, camera, width, height, t))
             click.echo(f"wrote {path} ({width}x{height})")
+
+
+def _with_window_keys(command: click.Command) -> click.Command:
+    """The window's key list (written once, in rbvk.render.window) in the command's help."""
+    from rbvk.render.window import KEYS
+
+    command.help = command.help.replace("{keys}", KEYS.replace("\n", "\n      "))
+    return command
+
+
+_with_window_keys(render)

@@ -211,13 +211,15 @@ RENDER_PUSH = Struct(
     doc="Push constants of the offline render of a bake.",
 )
 
+def _matrix_rows(doc: str) -> tuple[Field, ...]:
+    """Fields row0..row3 of a 4x4 matrix (column-vector convention), `doc` on the first."""
+    return tuple(Field(f"row{i}", "vec4", doc if i == 0 else "") for i in range(4))
+
+
 GBUFFER_PUSH = Struct(
     "GBufferPush",
     (
-        Field("row0", "vec4", "rows of the centre-relative world-to-clip matrix (column-vector convention)"),
-        Field("row1", "vec4", ""),
-        Field("row2", "vec4", ""),
-        Field("row3", "vec4", ""),
+        *_matrix_rows("rows of the centre-relative world-to-clip matrix (column-vector convention)"),
         Field("eye", "vec4", "camera position (centre-relative, xyz): normals are turned towards it"),
     ),
     doc="Push constants of the G-buffer raster of the dynamic renderer.",
@@ -226,10 +228,7 @@ GBUFFER_PUSH = Struct(
 DIRECT_PUSH = Struct(
     "DirectPush",
     (
-        Field("row0", "vec4", "distant: rows of the light's orthographic centre-relative world-to-clip matrix"),
-        Field("row1", "vec4", ""),
-        Field("row2", "vec4", ""),
-        Field("row3", "vec4", ""),
+        *_matrix_rows("distant: rows of the light's orthographic centre-relative world-to-clip matrix"),
         Field("origin_near", "vec4", "point sample: position (centre-relative, xyz), near plane (w); distant: "
               "direction towards the light (xyz)"),
         Field("normal_far", "vec4", "point sample: emitting normal (xyz; zero: emits all ways), far plane (w)"),

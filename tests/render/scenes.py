@@ -111,6 +111,20 @@ def SphereLight "Bulb"
 """
 
 
+def rect_light(intensity: float, width: float, height: float, position, rotate_xyz) -> str:
+    return f"""
+def RectLight "Panel"
+{{
+    float inputs:intensity = {intensity}
+    float inputs:width = {width}
+    float inputs:height = {height}
+    double3 xformOp:translate = {_vec(position)}
+    float3 xformOp:rotateXYZ = {_vec(rotate_xyz)}
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}}
+"""
+
+
 def camera_down(height: float = 3.0) -> str:
     """Looking straight down -Y from (0, height, 0), image up = -Z; about 67 degrees of view."""
     return f"""

@@ -199,3 +199,24 @@ def test_cli_writes_numbered_frames(tmp_path):
     np.testing.assert_allclose(img[12, 16, :3], ALBEDO / math.pi * 3.0, rtol=2e-3)
     bad = CliRunner().invoke(main, ["render", str(path), "--frames", "1", "-o", str(out), "--estimator", "bidir"])
     assert bad.exit_code == 1 and "not in this build yet" in bad.output and "Traceback" not in bad.output
+
+
+def test_rect_light_samples_converge_to_the_exact_polygon_irradiance(device, commands, tmp_path):
+    """Stratified points on a RectLight (each with a cube shadow map) against the exact
+    irradiance of a Lambertian polygon: 64 points within 1 %, and better than 4 points."""
+    from rbvk.usd_io.light_field import rect_irradiance_exact
+    from rbvk.usd_io.lights import load_lights
+
+    rect = scenes.rect_light(10.0, 0.8, 0.5, (0.2, 0.8, -0.1), (-90.0, 20.0, 0.0))
+    path = scenes.write_stage(tmp_path / "r.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(), rect,
+                              scenes.camera_down())
+    [light] = load_lights(str(path))
+    errors = []
+    for n in (4, 64):
+        [f] = render(device, commands, path, 24, 24, light_samples=n)
+        world, hit = _world(f)
+        exact = np.array([rect_irradiance_exact(light, p, np.array([0.0, 1.0, 0.0]))[0] for p in world[hit]])
+        got = f.radiance[hit][:, 0] * math.pi / ALBEDO
+        lit = exact > 0.05 * exact.max()
+        errors.append(np.abs(got[lit] - exact[lit]).max() / exact.max())
+    assert errors[1] < 0.01 and errors[1] < errors[0], errors

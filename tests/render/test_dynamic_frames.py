@@ -220,3 +220,43 @@ def test_rect_light_samples_converge_to_the_exact_polygon_irradiance(device, com
         lit = exact > 0.05 * exact.max()
         errors.append(np.abs(got[lit] - exact[lit]).max() / exact.max())
     assert errors[1] < 0.01 and errors[1] < errors[0], errors
+
+
+def test_a_fast_moving_light_lights_each_frame_where_it_is(device, commands, tmp_path):
+    """A SphereLight jumping 1.5 m between time codes: each frame's radiance is the exact
+    sphere irradiance from the light's position at that frame's time (no lag)."""
+    r, intensity = 0.1, 8.0
+    positions = {1: (-0.9, 0.8, 0.2), 2: (0.6, 0.8, -0.5)}
+    samples = ", ".join(f"{t}: {scenes._vec(p)}" for t, p in positions.items())
+    bulb = scenes.sphere_light(intensity, r, (0, 0, 0)).replace(
+        "double3 xformOp:translate = (0, 0, 0)", f"double3 xformOp:translate.timeSamples = {{ {samples} }}")
+    path = scenes.write_stage(tmp_path / "moving.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              bulb, scenes.camera_down(), time_range=(1, 2))
+    for f, t in zip(render(device, commands, path, 32, 32, times=(1.0, 2.0)), (1, 2)):
+        world, hit = _world(f)
+        v = np.array(positions[t]) - world[hit]
+        d2 = np.einsum("ni,ni->n", v, v)
+        expected = ALBEDO / math.pi * intensity * math.pi * r * r * (v[:, 1] / np.sqrt(d2)) / d2
+        np.testing.assert_allclose(f.radiance[hit][:, 0], expected, rtol=2e-3, err_msg=f"time {t}")
+
+
+def test_bake_layer_is_detected_and_gi_dynamic_overrides_it(tmp_path):
+    """A root layer whose customLayerData carries rbvk:bake goes to the baked render (which
+    here reports the missing light-map UVs); --gi dynamic lights it every frame instead."""
+    from click.testing import CliRunner
+
+    from rbvk.cli.main import main
+
+    scenes.write_stage(tmp_path / "s.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                       scenes.distant_light(3.0, (-90.0, 0, 0)), scenes.camera_down())
+    baked = tmp_path / "s.baked.usda"
+    baked.write_text('#usda 1.0\n(\n    customLayerData = {\n        dictionary "rbvk:bake" = {\n'
+                     '            string version = "test"\n        }\n    }\n    metersPerUnit = 1\n'
+                     '    upAxis = "Y"\n    subLayers = [@./s.usda@]\n)\n')
+    out = tmp_path / "o.exr"
+    as_baked = CliRunner().invoke(main, ["render", str(baked), "-o", str(out), "--width", "16", "--height", "16"])
+    assert as_baked.exit_code == 1 and "not baked (run rbvk bake)" in as_baked.output
+    dynamic = CliRunner().invoke(main, ["render", str(baked), "-o", str(out), "--width", "16", "--height", "16",
+                                        "--gi", "dynamic"])
+    assert dynamic.exit_code == 0, dynamic.output
+    assert out.exists() and "lit every frame" in dynamic.output

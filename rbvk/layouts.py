@@ -246,6 +246,7 @@ COMPOSE_PUSH = Struct(
         Field("ambient", "vec4", "unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused"),
         Field("background", "vec4", "radiance (rgb) of pixels where no surface was hit"),
         Field("exposure", "vec4", "x: linear exposure scale (camera exposure times the user's)"),
+        Field("flags", "uvec4", "x: 1 = add the GI stage's indirect radiance (u_indirect)"),
     ),
     doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
 )
@@ -377,7 +378,8 @@ RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_i
 #: One descriptor set for the dynamic renderer's per-pixel compute passes (direct light,
 #: compose, tone mapping; the GI passes may add theirs): the G-buffer, read as sampled
 #: images (rbvk/render/gbuffer.py), the current light sample's shadow maps, and the
-#: frame's irradiance, radiance and display images. Each shader declares what it uses.
+#: frame's irradiance, radiance and display images, and the GI stage's indirect radiance
+#: (RGBA32F, GENERAL layout). Each shader declares what it uses.
 FRAME_BINDINGS = BindingTable(
     "FRAME",
     (
@@ -390,6 +392,7 @@ FRAME_BINDINGS = BindingTable(
         Binding("s_frame_irradiance", 6, "storage_image"),
         Binding("s_frame_radiance", 7, "storage_image"),
         Binding("s_display", 8, "storage_image"),
+        Binding("u_indirect", 9, "combined_image_sampler"),
     ),
 )
 

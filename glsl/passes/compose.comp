@@ -3,7 +3,8 @@
 // Outgoing radiance of each pixel, times the exposure: a Lambertian surface of albedo
 // rho under irradiance E leaves L = rho / pi E (UsdPreviewSurface diffuse), plus its
 // emission, plus rho L_dome for an unoccluded constant DomeLight (its irradiance is
-// pi L_dome). Pixels with no surface show the background radiance.
+// pi L_dome), plus the GI stage's indirect radiance when there is one (flags.x). Pixels
+// with no surface show the background radiance.
 #include "generated/layouts.glsl"
 
 layout(local_size_x = FRAME_GROUP_SIZE, local_size_y = FRAME_GROUP_SIZE) in;
@@ -13,6 +14,7 @@ layout(set = 0, binding = FRAME_BINDING_GB_ALBEDO) uniform sampler2D u_gb_albedo
 layout(set = 0, binding = FRAME_BINDING_GB_EMISSION) uniform sampler2D u_gb_emission;
 layout(set = 0, binding = FRAME_BINDING_FRAME_IRRADIANCE, rgba32f) uniform readonly image2D s_frame_irradiance;
 layout(set = 0, binding = FRAME_BINDING_FRAME_RADIANCE, rgba32f) uniform writeonly image2D s_frame_radiance;
+layout(set = 0, binding = FRAME_BINDING_INDIRECT) uniform sampler2D u_indirect;
 
 const float kPi = 3.14159265358979;
 
@@ -25,6 +27,7 @@ void main() {
         vec3 albedo = texelFetch(u_gb_albedo, px, 0).rgb;
         vec3 e = imageLoad(s_frame_irradiance, px).rgb;
         l = albedo / kPi * e + texelFetch(u_gb_emission, px, 0).rgb + albedo * u_push.c.ambient.rgb;
+        if (u_push.c.flags.x != 0u) l += texelFetch(u_indirect, px, 0).rgb;
     }
     imageStore(s_frame_radiance, px, vec4(l * u_push.c.exposure.x, 1.0));
 }

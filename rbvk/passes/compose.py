@@ -1,9 +1,10 @@
-"""Compose pass of the dynamic renderer: outgoing radiance from the G-buffer and the
-frame's irradiance (direct, plus whatever the GI passes added), times the exposure.
+"""Compose pass of the dynamic renderer: outgoing radiance from the G-buffer, the frame's
+direct irradiance and (with a GI stage) its indirect radiance, times the exposure.
 
 Shader `passes/compose.comp`; push constants `COMPOSE_PUSH` (unoccluded DomeLight
-ambient, background radiance, exposure); descriptor set `FRAME_BINDINGS` (reads
-u_gb_position, u_gb_albedo, u_gb_emission, s_frame_irradiance; writes s_frame_radiance).
+ambient, background radiance, exposure, whether to add indirect light); descriptor set
+`FRAME_BINDINGS` (reads u_gb_position, u_gb_albedo, u_gb_emission, s_frame_irradiance,
+u_indirect; writes s_frame_radiance).
 """
 from __future__ import annotations
 
@@ -25,9 +26,11 @@ class ComposePass:
         self.pipeline = ComputePipeline(device, self.layout, self.shaders[0])
 
     def record(self, cmd, frame_set, width: int, height: int, ambient: np.ndarray, background: np.ndarray,
-               exposure: float) -> None:
+               exposure: float, indirect: bool = False) -> None:
+        """`indirect`: add the GI stage's radiance (u_indirect)."""
         push = COMPOSE_PUSH.zeros()
         push["ambient"][:3], push["background"][:3], push["exposure"][0] = ambient, background, exposure
+        push["flags"][0] = int(indirect)
         self.pipeline.bind(cmd)
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, frame_set)
         self.layout.push(cmd, push)

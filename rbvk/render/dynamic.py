@@ -9,7 +9,8 @@ window's loop):
 3. **lights** as shadow-mapped samples (`light_samples`);
 4. **G-buffer** (`passes/gbuffer.py`, interface in `render/gbuffer.py`);
 5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
-6. **GI**: not in this build: only the direct-only estimator exists (`ESTIMATORS`);
+6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
+   they are in the build (`available_estimators()`); its GPU ms are `gi/<pass>`;
 7. **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
    the exposure (`passes/compose.py`);
 8. **tone map** to the sRGB display image (`passes/tonemap.py`).
@@ -41,19 +42,27 @@ from .scene_buffers import SceneBuffers
 
 log = logging.getLogger("rbvk.render")
 
-#: Estimators of issue 4: only the direct-only path exists until the GI passes land.
+#: Estimators of issue 4: direct only; VPLs (when the GI passes are in the build);
+#: the bidirectional and accumulated-reference ones are not yet.
 ESTIMATORS = ("direct", "vpl", "bidir", "reference")
-AVAILABLE_ESTIMATORS = ("direct",)
 PASSES = ("gbuffer", "direct", "compose", "tonemap")
 RADIANCE = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 DISPLAY = vk.VK_FORMAT_R8G8B8A8_UNORM
 
 
+def available_estimators() -> tuple[str, ...]:
+    from .gi_stage import gi_available
+
+    return ("direct", "vpl") if gi_available() else ("direct",)
+
+
 def check_estimator(estimator: str) -> None:
-    if estimator not in AVAILABLE_ESTIMATORS:
-        raise RbvkError(f"--estimator {estimator}: the GI passes (VPLs from reflective shadow maps, imperfect shadow "
-                        "maps, interleaved sampling, the bidirectional estimator) are not in this build yet; "
-                        f"available: {', '.join(AVAILABLE_ESTIMATORS)} (direct light with shadow maps only)")
+    available = available_estimators()
+    if estimator not in available:
+        what = ("the bidirectional estimator and the accumulated reference are" if "vpl" in available else
+                "the GI passes (VPLs from reflective shadow maps, imperfect shadow maps, interleaved sampling, "
+                "the bidirectional estimator) are")
+        raise RbvkError(f"--estimator {estimator}: {what} not in this build yet; available: {', '.join(available)}")
 
 
 @dataclass
@@ -79,7 +88,7 @@ class DynamicRenderer:
         self._owned: list = []
         try:
             self.gbuffer = self._own(GBuffer(device, w, h, scene.centre))
-            self.irradiance = self._own(Image(device, w, h, RADIANCE, STORAGE | TRANSFER_DST | TRANSFER_SRC,
+            self.irradiance = self._own(Image(device, w, h, RADIANCE, STORAGE | TRANSFER_DST | TRANSFER_SRC | SAMPLED,
                                               "frame/irradiance"))
             self.radiance = self._own(Image(device, w, h, RADIANCE, STORAGE | TRANSFER_SRC, "frame/radiance"))
             self.display = self._own(Image(device, w, h, DISPLAY, STORAGE | TRANSFER_SRC | SAMPLED, "frame/display"))
@@ -92,8 +101,10 @@ class DynamicRenderer:
                                                          options.ortho_size))
             self.compose_pass = self._own(ComposePass(device, self.set_layout))
             self.tonemap_pass = self._own(TonemapPass(device, self.set_layout))
-            self.timer = self._own(TimestampPool(device, len(PASSES) + 1, "frame/timestamps"))
+            self.timer = self._own(TimestampPool(device, len(PASSES) + 2, "frame/timestamps"))
+            self.gi = None  # the GI stage, built when an estimator needs it (set_estimator)
             self.frame_cmd = commands.allocate("frame/commands")
+            self.compose_cmd = commands.allocate("frame/compose_commands")
         except BaseException:
             self.destroy()
             raise
@@ -108,8 +119,32 @@ class DynamicRenderer:
         for name, img in (("s_frame_irradiance", self.irradiance), ("s_frame_radiance", self.radiance),
                           ("s_display", self.display)):
             self.frame_set.write(name, img)
+        self._bind_indirect()
         self.scene_buffers.update(scene.triangles, scene.centre, scene.albedo, scene.emission)
         self.gpu_ms: dict[str, float] = {}
+        self.set_estimator(options.estimator)
+
+    def _bind_indirect(self) -> None:
+        # Without a GI stage compose never reads u_indirect (flags.x = 0), but a bound
+        # descriptor must still be valid: it then names the irradiance image.
+        image = self.gi.image if self.gi is not None else self.irradiance
+        self.frame_set.write("u_indirect", image, self.sampler, image_layout=vk.VK_IMAGE_LAYOUT_GENERAL)
+
+    def set_estimator(self, estimator: str) -> None:
+        """Build or drop the GI stage for `estimator` (checked by check_estimator)."""
+        from .gi_stage import GiStage
+
+        check_estimator(estimator)
+        self.options.estimator = estimator
+        wants_gi = estimator == "vpl" and len(self.scene.triangles) > 0
+        if wants_gi and self.gi is None:
+            self.gi = self._own(GiStage(self.device, self.commands, self.scene, self.options.width,
+                                        self.options.height))
+        elif not wants_gi and self.gi is not None:
+            self.gi.destroy()
+            self._owned.remove(self.gi)
+            self.gi = None
+        self._bind_indirect()
 
     def _own(self, resource):
         self._owned.append(resource)
@@ -119,6 +154,9 @@ class DynamicRenderer:
         """Upload the scene's geometry after `scene.set_time` moved it."""
         s = self.scene
         self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission)
+        if self.gi is not None:
+            self.gi.update_scene()
+            self._bind_indirect()
 
     def render(self, view, lights: FrameLights, after=None) -> dict[str, float]:
         """Stages 4-8 of one frame; `after(cmd)` records more work (a swapchain blit)
@@ -135,21 +173,35 @@ class DynamicRenderer:
             self.irradiance.clear_float(cmd, 0.0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
             self.direct_pass.record(cmd, self.scene_buffers, samples, self.frame_set, w, h, s.radius, o.shadows)
-            # 6. GI: none in this build (check_estimator refuses the others)
-            self.timer.mark(cmd, "compose")                                                   # 7. compose
-            self.compose_pass.record(cmd, self.frame_set, w, h, lights.ambient, lights.background,
-                                     view.exposure * o.exposure_scale)
-            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
-            self.timer.mark(cmd, "tonemap")                                                   # 8. tone map
-            self.tonemap_pass.record(cmd, self.frame_set, w, h)
-            self.timer.mark(cmd, "end")
-            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE | sync.TRANSFER, sync.SHADER_RW,
-                                sync.SHADER_RW | sync.TRANSFER_RW)
-            if after is not None:
-                after(cmd)
+            if self.gi is None:
+                self._record_compose(cmd, view, lights, after)
+            else:
+                self.timer.mark(cmd, "_gi")  # GI runs in its own submissions: this interval is dropped
         self.frame_cmd.submit(wait=True)
-        self.gpu_ms = self.timer.intervals()
+        gi_ms = {}
+        if self.gi is not None:                                                               # 6. GI
+            gi_ms = self.gi.run(self.gbuffer)
+            with self.compose_cmd.record() as cmd:
+                self._record_compose(cmd, view, lights, after)
+            self.compose_cmd.submit(wait=True)
+        self.gpu_ms = {k: v for k, v in self.timer.intervals().items() if not k.startswith("_")} | gi_ms
         return self.gpu_ms
+
+    def _record_compose(self, cmd, view, lights: FrameLights, after) -> None:
+        o = self.options
+        w, h = o.width, o.height
+        sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        self.timer.mark(cmd, "compose")                                                       # 7. compose
+        self.compose_pass.record(cmd, self.frame_set, w, h, lights.ambient, lights.background,
+                                 view.exposure * o.exposure_scale, indirect=self.gi is not None)
+        sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        self.timer.mark(cmd, "tonemap")                                                       # 8. tone map
+        self.tonemap_pass.record(cmd, self.frame_set, w, h)
+        self.timer.mark(cmd, "end")
+        sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE | sync.TRANSFER, sync.SHADER_RW,
+                            sync.SHADER_RW | sync.TRANSFER_RW)
+        if after is not None:
+            after(cmd)
 
     def read_radiance(self) -> np.ndarray:
         """(H, W, 4) exposed linear radiance of the last frame."""
@@ -160,9 +212,10 @@ class DynamicRenderer:
         return self.display.read(self.commands)
 
     def destroy(self) -> None:
-        cmd = getattr(self, "frame_cmd", None)
-        if cmd is not None:
-            cmd.free()
+        for name in ("frame_cmd", "compose_cmd"):
+            cmd = getattr(self, name, None)
+            if cmd is not None:
+                cmd.free()
         for r in reversed(self._owned):
             r.destroy()
         self._owned = []

@@ -45,7 +45,7 @@ class WindowState:
 
 def handle_key(name: str, state: WindowState, options, scene_radius: float, view) -> None:
     """Apply one key press (`name`: a glfw key name such as "space", "1", "left")."""
-    from .dynamic import AVAILABLE_ESTIMATORS, ESTIMATORS
+    from .dynamic import ESTIMATORS, available_estimators
 
     step = 0.05 * scene_radius
     right, up, back = (view.camera_to_world[:3, k] for k in range(3))
@@ -54,7 +54,7 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
         state.light_offset = state.light_offset + moves[name] * step
     elif name in ("1", "2", "3", "4"):
         wanted = ESTIMATORS[int(name) - 1]
-        if wanted in AVAILABLE_ESTIMATORS:
+        if wanted in available_estimators():
             options.estimator, state.message = wanted, ""
         else:
             state.message = f"{wanted}: GI passes not in this build yet"
@@ -198,6 +198,7 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
                 glfw.KEY_Q: (0, -1, 0), glfw.KEY_E: (0, 1, 0)}
     tcps = float(scene.stage.GetTimeCodesPerSecond() or 24.0)
     last, last_title, i = clock.perf_counter(), 0.0, 0
+    active = options.estimator
     while not glfw.window_should_close(window) and not state.quit and (max_frames is None or i < max_frames):
         glfw.poll_events()
         now = clock.perf_counter()
@@ -213,6 +214,9 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
         if state.playing and state.time_range is not None:
             lo, hi = state.time_range
             state.time = lo + ((state.time - lo + dt * tcps) % max(hi - lo, 1e-9))
+        if options.estimator != active:  # a key asked for another estimator
+            renderer.set_estimator(options.estimator)
+            active = options.estimator
         if scene.set_time(state.time):                                                         # 1. scene at t
             renderer.update_scene()
         if not user_moved:                                                                     # 2. camera

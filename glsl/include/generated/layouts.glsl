@@ -50,6 +50,7 @@
 #define FRAME_BINDING_FRAME_IRRADIANCE 6
 #define FRAME_BINDING_FRAME_RADIANCE 7
 #define FRAME_BINDING_DISPLAY 8
+#define FRAME_BINDING_INDIRECT 9
 #define FRAME_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
@@ -162,6 +163,7 @@ struct ComposePush {
     vec4 ambient;  // offset 0: unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused
     vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
     vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
+    uvec4 flags;  // offset 48: x: 1 = add the GI stage's indirect radiance (u_indirect)
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

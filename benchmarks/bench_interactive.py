@@ -77,7 +77,7 @@ def rect_error(device, commands, options) -> float:
 
 
 def main(argv=None) -> int:
-    from rbvk.render.dynamic import PASSES, RenderOptions
+    from rbvk.render.dynamic import RenderOptions
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
@@ -88,20 +88,23 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--light-samples", type=int, default=4)
     ap.add_argument("--cube-face", type=int, default=256)
+    ap.add_argument("--estimator", default="direct", help="direct, or vpl where the GI passes are in the build")
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
-    options = RenderOptions(args.width, args.height, light_samples=args.light_samples, cube_face=args.cube_face)
+    options = RenderOptions(args.width, args.height, light_samples=args.light_samples, cube_face=args.cube_face,
+                            estimator=args.estimator)
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
         runs, wall, radiance, _, _, n_samples = frames_ms(device, commands, args.stage, options, args.frames)
         assert np.isfinite(radiance).all() and radiance[..., :3].max() > 0, "the frame is black or not finite"
         error = rect_error(device, commands, options)
         name = device.record.name
-    print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, "
+    print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, {args.estimator}, "
           f"{n_samples} light samples (cube face {args.cube_face}), {args.frames} frames after 1 warm-up")
     print("| pass | GPU ms (median) | +- (half IQR) |")
     print("|---|---|---|")
     totals = []
-    for p in PASSES + ("total",):
+    passes = list(dict.fromkeys(k for r in runs for k in r))  # gbuffer, direct, gi/*, compose, tonemap
+    for p in passes + ["total"]:
         v = np.array([sum(r.values()) if p == "total" else r.get(p, 0.0) for r in runs])
         q1, med, q3 = np.percentile(v, [25, 50, 75])
         print(f"| {p} | {med:.2f} | {(q3 - q1) / 2:.2f} |")

@@ -530,8 +530,9 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
               help="auto: a baked stage is shown with its bake, any other lit every frame; dynamic: always "
                    "light every frame (ignore a bake).")
 @click.option("--estimator", type=click.Choice(["direct", "vpl", "bidir", "reference"]), default="direct",
-              show_default=True, help="Dynamic lighting estimator; only direct (shadow-mapped direct light) "
-                                      "exists until the GI passes land.")
+              show_default=True, help="Dynamic lighting: direct (shadow-mapped direct light); vpl (plus "
+                                      "VPL indirect light, where the GI passes are in the build); bidir and "
+                                      "reference are not in yet (refused with a message).")
 @click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
               help="Points (each with its shadow map) per rect, disk or cylinder light.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,

@@ -197,6 +197,14 @@ def test_cli_writes_numbered_frames(tmp_path):
     img = read_exr(files[1])
     assert img.shape[:2] == (24, 32)
     np.testing.assert_allclose(img[12, 16, :3], ALBEDO / math.pi * 3.0, rtol=2e-3)
+    png = CliRunner().invoke(main, ["render", str(path), "--frames", "1", "-o", str(tmp_path / "png"), "--format",
+                                    "png", "--width", "32", "--height", "24"])
+    assert png.exit_code == 0, png.output
+    import OpenImageIO as oiio
+
+    pixels = oiio.ImageBuf(str(tmp_path / "png" / "frame_0000.png")).get_pixels(oiio.UINT8)
+    lin = ALBEDO / math.pi * 3.0
+    assert abs(int(pixels[12, 16, 0]) - round((1.055 * lin ** (1 / 2.4) - 0.055) * 255)) <= 1
     bad = CliRunner().invoke(main, ["render", str(path), "--frames", "1", "-o", str(out), "--estimator", "bidir"])
     assert bad.exit_code == 1 and "not in this build yet" in bad.output and "Traceback" not in bad.output
 

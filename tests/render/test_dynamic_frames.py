@@ -91,9 +91,13 @@ def _near_edge(mask: np.ndarray, width: int = 2) -> np.ndarray:
     return edge
 
 
-@pytest.mark.parametrize("light", ["distant", "sphere"])
-def test_box_shadow_matches_numpy_ray_casting(device, commands, tmp_path, light):
-    lo, hi = (-0.4, 0.3, -0.4), (0.3, 0.9, 0.3)
+THIN = ((-0.4, 0.5, -0.4), (0.3, 0.501, 0.3))  # a 1 mm plate: thinner than the shadow bias
+
+
+@pytest.mark.parametrize("light,shape", [("distant", "box"), ("sphere", "box"), ("distant", "thin"),
+                                         ("sphere", "thin")])
+def test_box_shadow_matches_numpy_ray_casting(device, commands, tmp_path, light, shape):
+    lo, hi = ((-0.4, 0.3, -0.4), (0.3, 0.9, 0.3)) if shape == "box" else THIN
     if light == "distant":
         piece = scenes.distant_light(2.0, (-90.0 + 50.0, 30.0, 0))
     else:
@@ -110,7 +114,7 @@ def test_box_shadow_matches_numpy_ray_casting(device, commands, tmp_path, light)
     else:
         ground, lit, shadow = _shadow_reference(f, light_point=np.array([0.6, 1.6, 0.5]), box=box)
     keep = ~_near_edge(shadow)
-    assert shadow[keep].sum() > 100 and lit[keep].sum() > 100, "the scene must show both"
+    assert shadow[keep].sum() > 50 and lit[keep].sum() > 100, "the scene must show both"
     rendered_dark = f.radiance[..., 0] <= 1e-6
     assert not rendered_dark[lit & keep].any(), f"{(rendered_dark & lit & keep).sum()} lit pixels shadowed"
     assert rendered_dark[shadow & keep].all(), f"{(~rendered_dark & shadow & keep).sum()} shadowed pixels lit"

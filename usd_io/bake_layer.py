@@ -37,7 +37,8 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     source, output = Path(source).resolve(), Path(output).resolve()
     src = Usd.Stage.Open(str(source))
     layer = Sdf.Layer.CreateAnonymous("rbvk_bake.usda")
-    layer.subLayerPaths.append(os.path.relpath(source, output.parent))
+    # Overs need no composition: the sublayer is added once they are authored (an
+    # anonymous layer cannot resolve a relative sublayer path).
     stage = Usd.Stage.Open(layer)
     stage.SetEditTarget(Usd.EditTarget(layer))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.GetStageUpAxis(src))
@@ -73,6 +74,8 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
     layer.customLayerData = {"rbvk:bake": custom}
+    del stage
+    layer.subLayerPaths.append(os.path.relpath(source, output.parent))
 
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(f".{output.stem}.tmp{os.getpid()}{output.suffix}")

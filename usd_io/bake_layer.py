@@ -59,6 +59,10 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             materials[lit] = _preview_material(stage, f"{looks}/{name}", "./" + lit)
         return materials[lit]
 
+    for root_path in instance_roots(src, [m.prim_path for m in meshes]):
+        # Each instance needs its own light-map UVs, but overs under an instance are
+        # ignored by composition: the bake layer makes those instances real prims.
+        stage.OverridePrim(root_path).SetInstanceable(False)
     for mesh in meshes:
         irradiance = mesh.irradiance or irradiance_texture
         material = preview(mesh.lit or lit_texture)
@@ -82,6 +86,21 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     if not layer.Export(str(tmp)):
         raise OSError(f"cannot write {tmp}")
     os.replace(tmp, output)
+
+
+def instance_roots(stage, prim_paths) -> list[str]:
+    """The instanceable prims above any of `prim_paths` (instance proxies), outermost first."""
+    roots = set()
+    for path in prim_paths:
+        prim = stage.GetPrimAtPath(path)
+        if not prim or not prim.IsInstanceProxy():
+            continue
+        prim = prim.GetParent()
+        while prim and not prim.IsPseudoRoot():
+            if prim.IsInstance():
+                roots.add(str(prim.GetPath()))
+            prim = prim.GetParent()
+    return sorted(roots, key=lambda p: (p.count("/"), p))
 
 
 def _preview_material(stage, path: str, texture: str):

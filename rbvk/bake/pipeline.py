@@ -290,6 +290,12 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
         first = first or textures
         files += [output.parent / f for f in textures.files()]
         meshes += _baked_meshes(scene, part, textures, options)
+    from ..usd_io.bake_layer import instance_roots
+
+    roots = instance_roots(scene.stage, [m.prim_path for m in meshes])
+    if roots:
+        _warn(scene, f"{len(roots)} instanceable prims (first {roots[0]}) are made instanceable = false in the bake "
+                     "layer: each instance gets its own light map")
     worst = max(parts, key=lambda p: p.result.error).result
     custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
               "quantity": "irradiance", "units": "W m^-2 (UsdLux)",

@@ -175,3 +175,95 @@ def test_sh_1_writes_four_coefficient_maps_named_in_the_layer(tmp_path):
 def test_usage_errors_exit_2(tmp_path):
     assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
     assert run(["bake", "--sh", "2", str(tmp_path / "x.usda")]).exit_code == 2
+
+
+INSTANCED = """#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+
+class Xform "Proto"
+{
+    def Mesh "Geo"
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-1, 0, -1), (-1, 0, 1), (1, 0, 1), (1, 0, -1)]
+        uniform token subdivisionScheme = "none"
+    }
+}
+
+def Xform "World"
+{
+    def Xform "A" (
+        instanceable = true
+        references = </Proto>
+    )
+    {
+        double3 xformOp:translate = (-1.5, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def Xform "B" (
+        instanceable = true
+        references = </Proto>
+    )
+    {
+        double3 xformOp:translate = (1.5, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def Camera "Cam"
+    {
+        float focalLength = 10
+        float horizontalAperture = 20
+        float verticalAperture = 20
+        double3 xformOp:translate = (0, 6, 0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
+    def DistantLight "sun"
+    {
+        float inputs:intensity = 2
+        bool inputs:normalize = 1
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
+    }
+}
+"""
+
+
+def test_scene_graph_instances_get_their_own_light_maps(tmp_path):
+    """Overs below an instance are ignored by composition, so the bake layer makes the
+    baked instances real prims; each then carries its own st1 into the shared atlas."""
+    from pxr import Usd, UsdGeom
+
+    from rbvk.cli.main import main
+
+    src = tmp_path / "inst.usda"
+    src.write_text(INSTANCED)
+    before = src.read_bytes()
+    result = CliRunner().invoke(main, ["bake", str(src), "--texel-size", "0.1", "--bounces", "0"])
+    assert result.exit_code == 0, result.output
+    assert src.read_bytes() == before
+    stage = Usd.Stage.Open(str(tmp_path / "inst.baked.usda"))
+    uvs = []
+    for name in ("A", "B"):
+        assert not stage.GetPrimAtPath(f"/World/{name}").IsInstance()
+        geo = stage.GetPrimAtPath(f"/World/{name}/Geo")
+        st1 = UsdGeom.PrimvarsAPI(geo).GetPrimvar("st1").Get()
+        assert st1 is not None and geo.GetAttribute("rbvk:lightmap:file").Get() is not None
+        uvs.append(np.asarray(st1))
+    # two different charts of the atlas (not one shared set of UVs)
+    assert np.abs(uvs[0] - uvs[1]).max() > 0.05
+    from rbvk.bake.textures import read_exr
+
+    out = tmp_path / "view.exr"
+    result = CliRunner().invoke(main, ["render", str(tmp_path / "inst.baked.usda"), "--camera", "/World/Cam",
+                                       "--width", "64", "--height", "64", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    image = read_exr(out)[..., :3]
+    # both instances lit by the sun from straight above: 0.18 / pi * 2 W m^-2 (default albedo)
+    for x in (0.5 - 1.5 / 12, 0.5 + 1.5 / 12):  # the instances' centres in the image (12 m wide at 6 m)
+        px = image[32, int(x * 64)]
+        np.testing.assert_allclose(px, 0.18 / np.pi * 2, rtol=0.02)

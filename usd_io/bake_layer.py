@@ -29,9 +29,12 @@ class BakedMesh:
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
-                     lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None) -> None:
+                     lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None,
+                     instancers: dict[str, np.ndarray] | None = None) -> None:
     """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
-    path}) are paths relative to `output`'s folder."""
+    path}) are paths relative to `output`'s folder. `instancers` {PointInstancer path:
+    (instances, 4)}: each instance's light-map st = prototype st1 * (sx, sy) + (ox, oy),
+    written as the per-instance primvar `primvars:rbvk:lightmapScaleOffset`."""
     from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
 
     source, output = Path(source).resolve(), Path(output).resolve()
@@ -77,6 +80,10 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
+    for path, scale_offset in (instancers or {}).items():
+        primvar = UsdGeom.PrimvarsAPI(stage.OverridePrim(path)).CreatePrimvar(
+            "rbvk:lightmapScaleOffset", Sdf.ValueTypeNames.Float4Array, UsdGeom.Tokens.vertex)  # per instance
+        primvar.Set(Vt.Vec4fArray.FromNumpy(np.ascontiguousarray(scale_offset, dtype=np.float32)))
     layer.customLayerData = {"rbvk:bake": custom}
     del stage
     layer.subLayerPaths.append(os.path.relpath(source, output.parent))

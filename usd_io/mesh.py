@@ -61,6 +61,9 @@ class SceneTriangles:
     #: (T, 3) int64: for each triangle corner, its face-vertex index in its mesh (the
     #: position in faceVertexIndices), to write face-varying primvars back (st1)
     tri_corners: np.ndarray | None = None
+    #: prim index -> path of the innermost PointInstancer that places it (point-instanced
+    #: prims only), to write per-instance data back
+    prim_instancer: dict[int, str] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.triangles)
@@ -96,6 +99,8 @@ class _Loader:
         self.paths: list[str] = []
         self._path_index: dict[str, int] = {}
         self.chunks: list[tuple[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._instancers: list[str] = []  # the PointInstancers the walk is inside, innermost last
+        self.prim_instancer: dict[int, str] = {}
 
     def error(self, prim, attribute: str, what: str) -> None:
         self.errors.append(f"{self.file}: {prim.GetPath()}: {attribute}: {what}")
@@ -122,7 +127,7 @@ class _Loader:
             tri_prim = tri_face = tri_inst = np.zeros(0, np.int64)
             tri_corners = np.zeros((0, 3), np.int64)
         return SceneTriangles(tris * self.mpu, self.paths, tri_prim, tri_face, self.mpu, self.up,
-                              self.warnings, tri_inst, self.file, tri_corners)
+                              self.warnings, tri_inst, self.file, tri_corners, self.prim_instancer)
 
     # ------------------------------------------------------------------ traversal
     def _walk(self, root, base_inv: np.ndarray, placements: tuple[np.ndarray, np.ndarray]) -> None:
@@ -204,7 +209,11 @@ class _Loader:
             # instancer's space; the instancer's placements take it on to world.
             mats = (inst[chosen][None, :] @ placements[0][:, None]).reshape(-1, 4, 4)
             ids = np.tile(chosen.astype(np.int64), len(placements[0]))
-            self._walk(proto, proto_inv, (mats, ids))
+            self._instancers.append(str(prim.GetPath()))
+            try:
+                self._walk(proto, proto_inv, (mats, ids))
+            finally:
+                self._instancers.pop()
 
     # ------------------------------------------------------------------ meshes
     def _mesh(self, prim, placements: tuple[np.ndarray, np.ndarray]) -> None:
@@ -220,6 +229,8 @@ class _Loader:
             index = self._path_index[path] = len(self.paths)
             self.paths.append(path)
         mats, ids = placements
+        if self._instancers:
+            self.prim_instancer[index] = self._instancers[-1]
         finite = np.isfinite(mats).all(axis=(1, 2))
         if not finite.all():
             self.error(prim, "xformOp", f"the local-to-world transform is not finite ({int((~finite).sum())} of "

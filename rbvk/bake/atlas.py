@@ -7,7 +7,7 @@ density, with padding so bilinear lookups do not bleed), or from the caller.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,6 +21,9 @@ class Atlas:
     uvs: np.ndarray  # (T, 3, 2) in [0, 1]^2: u along atlas columns, v along rows
     texel_area: np.ndarray  # (H, W) world area (m^2) of surface inside each texel
     texel_triangle: np.ndarray  # (H, W) triangle covering most of the texel, -1 for none
+    # Point-instanced geometry laid out as copies of one unwrap per prototype:
+    # {instancer path: InstanceLayout}
+    instanced: dict = field(default_factory=dict)
 
     @property
     def covered(self) -> np.ndarray:
@@ -101,9 +104,85 @@ def _majority(owner: np.ndarray) -> np.ndarray:
     return best
 
 
-def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2) -> Atlas:
-    uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
-    return rasterize_atlas(triangles, uvs, width, height)
+@dataclass
+class InstanceLayout:
+    """A PointInstancer's instances in the atlas: every instance of a prototype holds a
+    copy of that prototype's one unwrap, scaled to the instance's size, so the prototype
+    meshes carry one st1 and each instance a scale and offset into the atlas."""
+    instances: np.ndarray  # (K,) instance ids
+    scale_offset: np.ndarray  # (K, 4): atlas uv = proto uv * (sx, sy) + (ox, oy), u right, v down
+    proto_uvs: dict[int, np.ndarray]  # prim index -> (n, 3, 2) its triangles' uvs in [0, 1] of its prototype
+
+
+def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2,
+                instancers: np.ndarray | None = None, instances: np.ndarray | None = None,
+                names: dict | None = None) -> Atlas:
+    """xatlas charts per group (mesh). With `instancers` (T,) (an index per triangle into
+    `names`, the PointInstancer paths, or -1) and `instances` (T,) instance ids,
+    point-instanced triangles are laid out per instance as copies of their prototype's
+    unwrap (see InstanceLayout), packed beside the other meshes' atlas."""
+    if instancers is None or not (instancers >= 0).any():
+        uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
+        return rasterize_atlas(triangles, uvs, width, height)
+    blocks = []  # (width, height, triangle indices, uvs in [0, 1] of the block, instance key)
+    plain = np.flatnonzero(instancers < 0)
+    if len(plain):
+        uv, w, h = xatlas_uvs(triangles[plain], groups[plain], texel_size, padding)
+        blocks.append((w, h, plain, uv, None))
+    for p in np.unique(instancers[instancers >= 0]):
+        mine = np.flatnonzero(instancers == p)
+        by_instance = {int(k): mine[instances[mine] == k] for k in np.unique(instances[mine])}
+        prototypes: dict[tuple, list[int]] = {}
+        for k, tri in by_instance.items():
+            sig = tuple(np.unique(groups[tri], return_counts=True)[1].tolist() + groups[tri][:1].tolist())
+            prototypes.setdefault(sig, []).append(k)
+        for ks in prototypes.values():
+            areas = np.array([_areas(triangles[by_instance[k]]).sum() for k in ks])
+            base = by_instance[ks[int(np.argmin(areas))]]  # the smallest: others only grow its padding
+            uv, w0, h0 = xatlas_uvs(triangles[base], groups[base], texel_size, padding)
+            for k, a in zip(ks, areas):
+                s = float(np.sqrt(a / areas.min())) if areas.min() > 0 else 1.0
+                w, h = int(np.ceil(w0 * s)), int(np.ceil(h0 * s))
+                blocks.append((w, h, by_instance[k], uv * [w0 * s / w, h0 * s / h], (int(p), k, uv, w0 * s, h0 * s)))
+    offsets, width, height = _shelf_pack([(b[0], b[1]) for b in blocks], padding)
+    uvs = np.zeros(triangles.shape[:2] + (2,))
+    layouts: dict[int, dict] = {}
+    for (w, h, tri, uv, key), (x0, y0) in zip(blocks, offsets):
+        uvs[tri] = (uv * [w, h] + [x0, y0]) / [width, height]
+        if key is not None:
+            p, k, proto_uv, sw, sh = key
+            entry = layouts.setdefault(p, {"ids": [], "so": [], "proto": {}})
+            entry["ids"].append(k)
+            entry["so"].append([sw / width, sh / height, x0 / width, y0 / height])
+            for g in np.unique(groups[tri]):
+                entry["proto"].setdefault(int(g), proto_uv[groups[tri] == g])
+    atlas = rasterize_atlas(triangles, uvs, width, height)
+    for p, e in layouts.items():
+        order = np.argsort(e["ids"])
+        atlas.instanced[(names or {}).get(p, p)] = InstanceLayout(np.asarray(e["ids"])[order],
+                                                                  np.asarray(e["so"])[order], e["proto"])
+    return atlas
+
+
+def _areas(tris: np.ndarray) -> np.ndarray:
+    return 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+
+
+def _shelf_pack(sizes, gap: int) -> tuple[list[tuple[int, int]], int, int]:
+    """Rectangles (w, h) in rows, tallest first, `gap` texels apart: offsets, width, height."""
+    order = sorted(range(len(sizes)), key=lambda i: -sizes[i][1])
+    row_width = max(max(w for w, _ in sizes), int(np.ceil(np.sqrt(sum((w + gap) * (h + gap) for w, h in sizes)))))
+    offsets = [(0, 0)] * len(sizes)
+    x = y = row_h = 0
+    width = 0
+    for i in order:
+        w, h = sizes[i]
+        if x and x + w > row_width:
+            x, y, row_h = 0, y + row_h + gap, 0
+        offsets[i] = (x, y)
+        x += w + gap
+        width, row_h = max(width, x - gap), max(row_h, h)
+    return offsets, width, y + row_h
 
 
 def texel_points(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:

@@ -203,7 +203,8 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
             if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
-                atlas = build_atlas(scene.triangles, scene.groups, texel)     # 2. layout
+                atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
+                                    **_instancing(scene.meshes))
                 log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
                 parts = [BakedPart(atlas, _transport(device, commands, scene, atlas, res, options, sh_order,  # 3.
                                                      progress))]
@@ -218,6 +219,17 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1)
+
+
+def _instancing(meshes) -> dict:
+    """build_atlas's arguments laying point instances out as copies of their prototype."""
+    if meshes.tri_instance is None or not meshes.prim_instancer:
+        return {}
+    names = sorted(set(meshes.prim_instancer.values()))
+    of_prim = np.array([names.index(meshes.prim_instancer[i]) if i in meshes.prim_instancer else -1
+                        for i in range(len(meshes.prim_paths))], np.int64)
+    instancers = np.where(meshes.tri_instance >= 0, of_prim[meshes.tri_prim], -1)
+    return {"instancers": instancers, "instances": meshes.tri_instance, "names": dict(enumerate(names))}
 
 
 def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
@@ -304,8 +316,26 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
               "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)
-    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh)
+    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh,
+                     _instance_scale_offsets(scene, parts, options.frame))
     return files
+
+
+def _instance_scale_offsets(scene: Scene, parts, frame) -> dict[str, np.ndarray]:
+    """{PointInstancer path: (instances, 4) st scale and offset of each instance's light
+    map: st = st1 * (sx, sy) + (ox, oy)}; zeros for instances not drawn."""
+    from pxr import Usd, UsdGeom
+
+    out = {}
+    for part in parts:
+        for path, layout in part.atlas.instanced.items():
+            n = len(UsdGeom.PointInstancer(scene.stage.GetPrimAtPath(path)).GetProtoIndicesAttr().Get(
+                Usd.TimeCode.Default() if frame is None else frame) or [])
+            so = np.zeros((max(n, int(layout.instances.max()) + 1), 4))
+            sx, sy, ox, oy = layout.scale_offset.T  # atlas uv (v down) -> st (v up)
+            so[layout.instances] = np.stack([sx, sy, ox, 1.0 - sy - oy], axis=1)
+            out[path] = so
+    return out
 
 
 @dataclass
@@ -354,13 +384,20 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
         if part.groups is not None and i not in part.groups:
             continue
         sel = np.flatnonzero(sc.tri_prim == i)
+        uvs = atlas.uvs[sel]
         if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
-            _warn(scene, f"{prim}: point-instanced: its light map is not written back yet")
-            continue
+            layout = atlas.instanced.get(sc.prim_instancer.get(i))
+            if layout is None or i not in layout.proto_uvs:
+                _warn(scene, f"{prim}: point-instanced: its light map is not written back (nested instancers or "
+                             "a sector bake)")
+                continue
+            # one instance's triangles: the prototype's st1; each instance scales it
+            sel = sel[sc.tri_instance[sel] == sc.tri_instance[sel][0]]
+            uvs = layout.proto_uvs[i]
         n_fv = len(UsdGeom.Mesh(source.GetPrimAtPath(prim)).GetFaceVertexIndicesAttr().Get(options.frame or
                                                                                         Usd.TimeCode.Default()))
         st1 = np.zeros((n_fv, 2), np.float32)
-        uv = np.stack([atlas.uvs[sel][..., 0], 1.0 - atlas.uvs[sel][..., 1]], axis=-1)  # (n, 3, 2) in st
+        uv = np.stack([uvs[..., 0], 1.0 - uvs[..., 1]], axis=-1)  # (n, 3, 2) in st
         st1[sc.tri_corners[sel].ravel()] = uv.reshape(-1, 2)
         # A polygon whose triangles xatlas put in different charts has one face-vertex with
         # two UVs; face-varying st1 can hold only one, so those faces would sample wrongly.

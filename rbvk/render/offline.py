@@ -56,6 +56,14 @@ def baked_scene(path: Path, frame=None):
             raise RbvkError(f"{path}: {prim_path}: rbvk:lightmap:file: {attr.Get().path} does not resolve")
         values = np.asarray(st1.Get(), dtype=np.float64)
         corner = values[scene.tri_corners[sel]]
+        if i in scene.prim_instancer and scene.tri_instance is not None:
+            # point instances: the prototype's st1 scaled and offset per instance
+            so = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(scene.prim_instancer[i])).GetPrimvar(
+                "rbvk:lightmapScaleOffset")
+            if not so or so.Get() is None:
+                raise RbvkError(f"{path}: {scene.prim_instancer[i]}: primvars:rbvk:lightmapScaleOffset: not baked")
+            per = np.asarray(so.Get(), np.float64)[scene.tri_instance[sel]][:, None, :]
+            corner = corner * per[..., :2] + per[..., 2:]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
         texture_of[sel] = textures.setdefault(resolved, len(textures))
     images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]

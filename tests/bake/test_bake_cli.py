@@ -267,3 +267,85 @@ def test_scene_graph_instances_get_their_own_light_maps(tmp_path):
     for x in (0.5 - 1.5 / 12, 0.5 + 1.5 / 12):  # the instances' centres in the image (12 m wide at 6 m)
         px = image[32, int(x * 64)]
         np.testing.assert_allclose(px, 0.18 / np.pi * 2, rtol=0.02)
+
+
+POINT_INSTANCED = """#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+
+def Xform "World"
+{
+    def PointInstancer "PI"
+    {
+        point3f[] positions = [(-2, 0, 0), (0, 0, 0), (2.5, 0, 0)]
+        float3[] scales = [(1, 1, 1), (0.5, 0.5, 0.5), (1.5, 1.5, 1.5)]
+        int[] protoIndices = [0, 0, 0]
+        rel prototypes = [</World/PI/Protos/Plate>]
+        def Scope "Protos"
+        {
+            def Mesh "Plate"
+            {
+                int[] faceVertexCounts = [4]
+                int[] faceVertexIndices = [0, 1, 2, 3]
+                point3f[] points = [(-0.5, 0, -0.5), (-0.5, 0, 0.5), (0.5, 0, 0.5), (0.5, 0, -0.5)]
+                uniform token subdivisionScheme = "none"
+            }
+        }
+    }
+    def Camera "Cam"
+    {
+        float focalLength = 10
+        float horizontalAperture = 20
+        float verticalAperture = 20
+        double3 xformOp:translate = (0, 6, 0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
+    def DistantLight "sun"
+    {
+        float inputs:intensity = 2
+        bool inputs:normalize = 1
+        float3 xformOp:rotateXYZ = (-60, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
+    }
+}
+"""
+
+
+def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tmp_path):
+    """Like Unity's lightmapScaleOffset: the prototype carries one st1, every instance a
+    scale and offset into the atlas (primvars:rbvk:lightmapScaleOffset on the
+    PointInstancer), sized to the instance; rbvk render shows each instance lit."""
+    from pxr import Usd, UsdGeom
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.cli.main import main
+
+    src = tmp_path / "pi.usda"
+    src.write_text(POINT_INSTANCED)
+    result = CliRunner().invoke(main, ["bake", str(src), "--texel-size", "0.05", "--bounces", "0"])
+    assert result.exit_code == 0, result.output
+    assert "not written back" not in result.output
+    stage = Usd.Stage.Open(str(tmp_path / "pi.baked.usda"))
+    so = np.asarray(UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/PI")).GetPrimvar("rbvk:lightmapScaleOffset").Get())
+    assert so.shape == (3, 4)
+    # each instance's region scales with its size (scales 1, 0.5, 1.5), regions disjoint
+    np.testing.assert_allclose(so[:, 0] / so[0, 0], [1, 0.5, 1.5], rtol=0.05)
+    st1 = np.asarray(UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/PI/Protos/Plate")).GetPrimvar("st1").Get())
+    boxes = [(st1 * s[:2] + s[2:]) for s in so]
+    for a in range(3):
+        assert np.all((boxes[a] >= -1e-6) & (boxes[a] <= 1 + 1e-6))
+        for b in range(a):
+            lo_a, hi_a, lo_b, hi_b = boxes[a].min(0), boxes[a].max(0), boxes[b].min(0), boxes[b].max(0)
+            assert np.any(hi_a <= lo_b + 1e-6) or np.any(hi_b <= lo_a + 1e-6), (a, b)
+    out = tmp_path / "view.exr"
+    result = CliRunner().invoke(main, ["render", str(tmp_path / "pi.baked.usda"), "--camera", "/World/Cam",
+                                       "--width", "96", "--height", "96", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    image = read_exr(out)[..., :3]
+    expected = 0.18 / np.pi * 2 * np.cos(np.radians(30))  # the sun 60 degrees above the horizon
+    for x in (-2, 0, 2.5):  # instance centres, 12 m across the image at 6 m
+        np.testing.assert_allclose(image[48, int((0.5 + x / 12) * 96)], expected, rtol=0.03)

@@ -203,6 +203,7 @@ def test_point_instancer(tmp_path):
 '''
     scene = load_triangles(write(tmp_path, body))
     assert scene.prim_paths == ["/World/PI/Protos/A/Tri", "/World/PI/Protos/B"]
+    assert scene.prim_instancer == {0: "/World/PI", 1: "/World/PI"}
     # A at instances 0 and 2 (1 triangle each), B at instance 1 (2 triangles); 3 is masked.
     assert sorted(zip(scene.tri_prim.tolist(), scene.tri_instance.tolist())) == [(0, 0), (0, 2), (1, 1), (1, 1)]
     tri0 = scene.triangles[(scene.tri_prim == 0) & (scene.tri_instance == 0)][0]

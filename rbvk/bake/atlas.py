@@ -56,31 +56,47 @@ def xatlas_uvs(triangles: np.ndarray, groups: np.ndarray, texel_size: float, pad
 
 
 def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: int) -> Atlas:
-    """Texel areas and owners by supersampled point-in-triangle tests in UV space."""
+    """Texel areas and owners by supersampled point-in-triangle tests in UV space. A
+    sub-sample inside several triangles (shared edges) belongs to the lowest index."""
     s = SUPERSAMPLE
-    coverage = np.zeros((height * s, width * s), np.int64) - 1
-    px = uvs * np.array([width * s, height * s])
+    gw, gh = width * s, height * s
+    px = uvs * np.array([gw, gh])
     world_area = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]),
                                       axis=1)
     uv_area = 0.5 * np.abs((px[:, 1, 0] - px[:, 0, 0]) * (px[:, 2, 1] - px[:, 0, 1])
                            - (px[:, 2, 0] - px[:, 0, 0]) * (px[:, 1, 1] - px[:, 0, 1]))
     area_per_sample = np.divide(world_area, uv_area, out=np.zeros_like(world_area), where=uv_area > 0)
-    for t in np.nonzero(uv_area > 0)[0]:
-        p = px[t]
-        x0, y0 = np.floor(p.min(axis=0)).astype(int)
-        x1, y1 = np.ceil(p.max(axis=0)).astype(int)
-        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width * s), min(y1, height * s)
-        if x0 >= x1 or y0 >= y1:
+    coverage = np.full(gh * gw, np.iinfo(np.int64).max)
+    # Every triangle's bounding box of sub-samples at once, in chunks of bounded size.
+    live = np.flatnonzero(uv_area > 0)
+    lo = np.clip(np.floor(px[live].min(axis=1)).astype(np.int64), 0, [gw, gh])
+    hi = np.clip(np.ceil(px[live].max(axis=1)).astype(np.int64), 0, [gw, gh])
+    size = np.maximum(hi - lo, 0)
+    count = size[:, 0] * size[:, 1]
+    bounds = np.searchsorted(np.cumsum(count), np.arange(1, int(count.sum()) // CHUNK + 2) * CHUNK)
+    start = 0
+    for stop in np.unique(np.append(bounds, len(live))):
+        part = slice(start, int(stop) + 1)
+        start = int(stop) + 1
+        n = count[part]
+        if not n.sum():
             continue
-        gx, gy = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(y0, y1) + 0.5)
-        inside = _inside(p, gx, gy)
-        region = coverage[y0:y1, x0:x1]
-        region[inside & (region < 0)] = t
+        tri = np.repeat(live[part], n)
+        k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)  # index within each box
+        w = np.repeat(size[part, 0], n)
+        gx = np.repeat(lo[part, 0], n) + k % w
+        gy = np.repeat(lo[part, 1], n) + k // w
+        inside = _inside(px[tri].transpose(1, 2, 0), gx + 0.5, gy + 0.5)
+        np.minimum.at(coverage, gy[inside] * gw + gx[inside], tri[inside])
+    coverage = np.where(coverage == np.iinfo(np.int64).max, -1, coverage).reshape(gh, gw)
     owner = coverage.reshape(height, s, width, s).transpose(0, 2, 1, 3).reshape(height, width, s * s)
     # each covered sub-sample stands for 1/s^2 of a texel of its triangle's world area
     texel_area = np.where(owner >= 0, area_per_sample[np.maximum(owner, 0)], 0.0).sum(axis=2)
     texel_triangle = _majority(owner)
     return Atlas(width, height, uvs, texel_area, texel_triangle)
+
+
+CHUNK = 1 << 22  # sub-sample candidates per vectorised step (~200 MB of temporaries)
 
 
 def _inside(p, gx, gy):
@@ -92,16 +108,23 @@ def _inside(p, gx, gy):
 
 
 def _majority(owner: np.ndarray) -> np.ndarray:
-    """Most frequent non-negative owner per texel (-1 where none)."""
+    """Most frequent non-negative owner per texel (-1 where none; ties: the first
+    sub-sample's). Texels with one owner throughout (the interior of charts) are
+    settled at once; only the mixed ones are counted."""
     h, w, n = owner.shape
-    best = np.full((h, w), -1, np.int64)
-    best_count = np.zeros((h, w), np.int64)
+    flat = owner.reshape(-1, n)
+    best = flat[:, 0].copy()
+    mixed = np.flatnonzero((flat != flat[:, :1]).any(axis=1))
+    sub = flat[mixed]
+    sub_best = np.full(len(mixed), -1, np.int64)
+    best_count = np.zeros(len(mixed), np.int64)
     for k in range(n):
-        cand = owner[..., k]
-        count = (owner == cand[..., None]).sum(axis=2)
+        cand = sub[:, k]
+        count = (sub == cand[:, None]).sum(axis=1)
         better = (cand >= 0) & (count > best_count)
-        best[better], best_count[better] = cand[better], count[better]
-    return best
+        sub_best[better], best_count[better] = cand[better], count[better]
+    best[mixed] = sub_best
+    return best.reshape(h, w)
 
 
 @dataclass

@@ -539,9 +539,12 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                                       "reference are not in yet (refused with a message).")
 @click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
               help="Points (each with its shadow map) per rect, disk or cylinder light.")
+@click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
+              help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
+                   "filmic curve (highlights roll off); EXR stays linear.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, light_samples: int) -> None:
+           estimator: str, light_samples: int, tonemap: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -549,7 +552,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     exposure. Any other stage, or --gi dynamic, is lit anew every frame: a G-buffer,
     direct light from every UsdLux light with shadow maps, emission, tone mapping (the
     DomeLight only as unoccluded ambient, with a warning). EXR output is linear, PNG is
-    clamped sRGB.
+    sRGB through --tonemap.
 
     \b
     Keys in the --interactive window (the title shows per-pass GPU ms):
@@ -580,7 +583,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     baked = gi == "auto" and has_bake(stage)
     if not baked:
         check_estimator(estimator)
-    options = RenderOptions(width, height, camera, estimator, light_samples)
+    options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap)
     if interactive:
         from rbvk.render.window import run_window
 
@@ -618,7 +621,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     with Device(wanted) as device, CommandPool(device, "render/commands") as commands:
         for i, t in enumerate(times):
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
-            write_image(path, render_baked(device, commands, stage, camera, width, height, t))
+            write_image(path, render_baked(device, commands, stage, camera, width, height, t), tonemap)
             click.echo(f"wrote {path} ({width}x{height})")
 
 

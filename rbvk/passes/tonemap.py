@@ -1,7 +1,8 @@
-"""Tone mapping of the dynamic renderer: exposed linear radiance, clamped to [0, 1] and
-sRGB-encoded, into the 8-bit display image (what the window shows and PNG frames hold).
+"""Tone mapping of the dynamic renderer: exposed linear radiance, clamped to [0, 1] or
+through the ACES curve (rbvk.render.tonemap mirrors both), sRGB-encoded, into the 8-bit
+display image (what the window shows and PNG frames hold).
 
-Shader `passes/tonemap.comp`; no push constants; descriptor set `FRAME_BINDINGS`
+Shader `passes/tonemap.comp` or `passes/tonemap_aces.comp`; no push constants; descriptor set `FRAME_BINDINGS`
 (reads s_frame_radiance, writes s_display, both in GENERAL layout).
 """
 from __future__ import annotations
@@ -15,11 +16,11 @@ GROUP = CONSTANTS["FRAME_GROUP_SIZE"]
 
 
 class TonemapPass:
-    shaders = ("passes/tonemap.comp",)
+    shaders = ("passes/tonemap.comp", "passes/tonemap_aces.comp")
 
-    def __init__(self, device, frame_set_layout):
+    def __init__(self, device, frame_set_layout, operator: str = "clamp"):
         self.layout = PipelineLayout(device, [frame_set_layout], 0, "tonemap/layout")
-        self.pipeline = ComputePipeline(device, self.layout, self.shaders[0])
+        self.pipeline = ComputePipeline(device, self.layout, self.shaders[("clamp", "aces").index(operator)])
 
     def record(self, cmd, frame_set, width: int, height: int) -> None:
         self.pipeline.bind(cmd)

@@ -77,6 +77,7 @@ class RenderOptions:
     shadows: bool = True
     direct: bool = True
     exposure_scale: float = 1.0  # the user's factor on the camera's exposure
+    tonemap: str = "clamp"  # display transform (rbvk.render.tonemap.TONEMAPS)
 
 
 class DynamicRenderer:
@@ -100,7 +101,7 @@ class DynamicRenderer:
             self.direct_pass = self._own(DirectLightPass(device, commands, self.set_layout, options.cube_face,
                                                          options.ortho_size))
             self.compose_pass = self._own(ComposePass(device, self.set_layout))
-            self.tonemap_pass = self._own(TonemapPass(device, self.set_layout))
+            self.tonemap_pass = self._own(TonemapPass(device, self.set_layout, options.tonemap))
             self.timer = self._own(TimestampPool(device, len(PASSES) + 2, "frame/timestamps"))
             self.gi = None  # the GI stage, built when an estimator needs it (set_estimator)
             self.frame_cmd = commands.allocate("frame/commands")

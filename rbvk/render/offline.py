@@ -132,17 +132,18 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
             r.destroy()
 
 
-def write_image(path: Path, image: np.ndarray) -> None:
-    """Linear half EXR, or (for .png) the clamped sRGB encoding of the linear values."""
+def write_image(path: Path, image: np.ndarray, tonemap: str = "clamp") -> None:
+    """Linear half EXR, or (for .png) the sRGB encoding of the linear values through
+    the `tonemap` display transform (rbvk.render.tonemap)."""
     from ..bake.textures import write_exr
+    from .tonemap import srgb_encode
+    from .tonemap import tonemap as display
 
     path = Path(path)
     if path.suffix.lower() == ".exr":
         write_exr(path, image, {"rbvk:quantity": "outgoing radiance (UsdLux units) x camera exposure"})
         return
-    lin = np.clip(image[..., :3], 0.0, 1.0)
-    srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
-    write_png(path, np.round(srgb * 255))
+    write_png(path, np.round(srgb_encode(display(image[..., :3], tonemap)) * 255))
 
 
 def write_png(path: Path, srgb8: np.ndarray) -> None:

@@ -272,3 +272,17 @@ def test_bake_layer_is_detected_and_gi_dynamic_overrides_it(tmp_path):
                                         "--gi", "dynamic"])
     assert dynamic.exit_code == 0, dynamic.output
     assert out.exists() and "lit every frame" in dynamic.output
+
+
+def test_aces_display_transform_matches_numpy(device, commands, tmp_path):
+    """--tonemap aces: the GPU display image is the numpy mirror's ACES curve then sRGB;
+    an emission above 1 keeps its hue instead of clipping channel by channel."""
+    from rbvk.render.tonemap import srgb_encode, tonemap
+
+    path = scenes.write_stage(tmp_path / "e.usda", scenes.material("Grey", (ALBEDO,) * 3, (0.2, 0.05, 1.7)),
+                              scenes.ground(), scenes.camera_down())
+    [f] = render(device, commands, path, tonemap="aces")
+    _, hit = _world(f)
+    expected = srgb_encode(tonemap(f.radiance[..., :3].astype(np.float64), "aces")) * 255
+    assert np.abs(f.display[..., :3] - expected).max() <= 0.51
+    assert np.all(f.display[hit][:, 2] < 255), "1.7 must roll off below white, not clip"

@@ -223,6 +223,62 @@ LAYOUT_PROBE = Struct(
     doc="Awkwardly aligned probe struct for the std430 round-trip test.",
 )
 
+# ---- GI passes (rbvk/passes/rsm.py, ism.py, vpl_gather.py): structs of the interactive renderer's indirect light
+
+VPL = Struct(
+    "Vpl",
+    (
+        Field("position", "vec4", "centre-relative position (xyz, metres); w unused"),
+        Field("normal", "vec4", "unit normal of the side the light reached (xyz); w unused"),
+        Field("flux", "vec4", "reflected flux (rgb, W) the VPL re-emits diffusely; w unused"),
+    ),
+    doc="A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.",
+)
+
+RSM_PUSH = Struct(
+    "RsmPush",
+    (
+        Field("axis_x", "vec4", "light frame x axis (world xyz); distant: the image-plane u axis"),
+        Field("axis_y", "vec4", "light frame y axis; distant: the image-plane v axis"),
+        Field("axis_z", "vec4", "light frame z axis; distant: the direction light travels; rect/disk: emits to -z"),
+        Field("origin_radius", "vec4", "light origin (centre-relative xyz; distant: 0) and the scene radius (w)"),
+        Field("power", "vec4", "distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)"),
+        Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres"),
+        Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S"),
+    ),
+    doc="Push constants of the reflective shadow map raster and resolve.",
+)
+
+ISM_PUSH = Struct(
+    "IsmPush",
+    (
+        Field("vpl_count", "uint", "VPLs (one paraboloid map each)"),
+        Field("point_count", "uint", "scene points splatted into every map"),
+        Field("map_size", "uint", "edge of one paraboloid map in texels"),
+        Field("maps_per_row", "uint", "maps side by side in one atlas row"),
+        Field("bias", "float", "relative depth bias of the visibility lookup"),
+        Field("far", "float", "distance stored for an empty texel (beyond the scene)"),
+        Field("pad0", "float", ""),
+        Field("pad1", "float", ""),
+    ),
+    doc="Push constants of the imperfect shadow map splat, pull-push and lookups.",
+)
+
+GATHER_PUSH = Struct(
+    "GatherPush",
+    (
+        Field("width", "uint", "frame width in pixels"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("interleave", "uint", "interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)"),
+        Field("vpl_count", "uint", "VPLs in the buffer; subset k holds those with index % (n*n) == k"),
+        Field("normal_power", "float", "filter: weight = max(dot(n_p, n_q), 0)^normal_power ..."),
+        Field("plane_scale", "float", "... * exp(-(distance of q from p's tangent plane / plane_scale)^2)"),
+        Field("pad0", "float", ""),
+        Field("pad1", "float", ""),
+    ),
+    doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
+)
+
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
@@ -234,6 +290,10 @@ STRUCTS: tuple[Struct, ...] = (
     SHADOW_PUSH,
     RENDER_PUSH,
     LAYOUT_PROBE,
+    VPL,
+    RSM_PUSH,
+    ISM_PUSH,
+    GATHER_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -245,6 +305,10 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # Reflective shadow map projections (RsmPush.mode_face_size.x).
+    "RSM_DISTANT": 0,
+    "RSM_COSINE": 1,
+    "RSM_ISOTROPIC": 2,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -336,8 +400,50 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
+#: Reflective shadow map resolve: the raster's triangle ids, the scene's planes and
+#: per-triangle albedo in, the RSM's position / normal / flux images out.
+RSM_BINDINGS = BindingTable(
+    "RSM",
+    (
+        Binding("u_rsm_ids", 0, "combined_image_sampler"),
+        Binding("s_rsm_planes", 1, "storage_buffer", "RsmPlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_rsm_albedo", 2, "storage_buffer", "RsmAlbedoBuffer"),
+        Binding("s_rsm_position", 3, "storage_image"),
+        Binding("s_rsm_normal", 4, "storage_image"),
+        Binding("s_rsm_flux", 5, "storage_image"),
+    ),
+)
+
+#: Imperfect shadow maps: scene points and VPLs in, an atlas of paraboloid depth maps
+#: (one per VPL) out; the gather binds this set too for its visibility lookups.
+ISM_BINDINGS = BindingTable(
+    "ISM",
+    (
+        Binding("s_ism_points", 0, "storage_buffer", "IsmPointBuffer"),
+        Binding("s_ism_vpls", 1, "storage_buffer", "IsmVplBuffer", VPL),
+        Binding("s_ism_splat", 2, "storage_buffer", "IsmSplatBuffer"),
+        Binding("s_ism_depth", 3, "storage_buffer", "IsmDepthBuffer"),
+    ),
+)
+
+#: G-buffer split, interleaved gather and geometry-aware filter (set 1, beside ISM_BINDINGS).
+GATHER_BINDINGS = BindingTable(
+    "GATHER",
+    (
+        Binding("u_gbuffer_position", 0, "combined_image_sampler"),
+        Binding("u_gbuffer_normal", 1, "combined_image_sampler"),
+        Binding("u_gbuffer_albedo", 2, "combined_image_sampler"),
+        Binding("s_split_position", 3, "storage_image"),
+        Binding("s_split_normal", 4, "storage_image"),
+        Binding("s_gathered", 5, "storage_image"),
+        Binding("s_indirect", 6, "storage_image"),
+    ),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS,
+                                             RSM_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -7,6 +7,9 @@
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
 #define BATCH_SLOTS 64
+#define RSM_DISTANT 0
+#define RSM_COSINE 1
+#define RSM_ISOTROPIC 2
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -38,6 +41,13 @@
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
 #define KERNEL_TEST_SET 0
+#define RSM_BINDING_RSM_IDS 0
+#define RSM_BINDING_RSM_PLANES 1
+#define RSM_BINDING_RSM_ALBEDO 2
+#define RSM_BINDING_RSM_POSITION 3
+#define RSM_BINDING_RSM_NORMAL 4
+#define RSM_BINDING_RSM_FLUX 5
+#define RSM_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -130,6 +140,48 @@ struct LayoutProbe {
     vec4 v4;  // offset 16
     int i;  // offset 32
     uint u;  // offset 36
+};
+
+// A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.
+struct Vpl {
+    vec4 position;  // offset 0: centre-relative position (xyz, metres); w unused
+    vec4 normal;  // offset 16: unit normal of the side the light reached (xyz); w unused
+    vec4 flux;  // offset 32: reflected flux (rgb, W) the VPL re-emits diffusely; w unused
+};
+
+// Push constants of the reflective shadow map raster and resolve.
+struct RsmPush {
+    vec4 axis_x;  // offset 0: light frame x axis (world xyz); distant: the image-plane u axis
+    vec4 axis_y;  // offset 16: light frame y axis; distant: the image-plane v axis
+    vec4 axis_z;  // offset 32: light frame z axis; distant: the direction light travels; rect/disk: emits to -z
+    vec4 origin_radius;  // offset 48: light origin (centre-relative xyz; distant: 0) and the scene radius (w)
+    vec4 power;  // offset 64: distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)
+    vec4 near_far;  // offset 80: cube faces: near (x) and far (y) planes in metres
+    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S
+};
+
+// Push constants of the imperfect shadow map splat, pull-push and lookups.
+struct IsmPush {
+    uint vpl_count;  // offset 0: VPLs (one paraboloid map each)
+    uint point_count;  // offset 4: scene points splatted into every map
+    uint map_size;  // offset 8: edge of one paraboloid map in texels
+    uint maps_per_row;  // offset 12: maps side by side in one atlas row
+    float bias;  // offset 16: relative depth bias of the visibility lookup
+    float far;  // offset 20: distance stored for an empty texel (beyond the scene)
+    float pad0;  // offset 24
+    float pad1;  // offset 28
+};
+
+// Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.
+struct GatherPush {
+    uint width;  // offset 0: frame width in pixels
+    uint height;  // offset 4: frame height in pixels
+    uint interleave;  // offset 8: interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)
+    uint vpl_count;  // offset 12: VPLs in the buffer; subset k holds those with index % (n*n) == k
+    float normal_power;  // offset 16: filter: weight = max(dot(n_p, n_q), 0)^normal_power ...
+    float plane_scale;  // offset 20: ... * exp(-(distance of q from p's tangent plane / plane_scale)^2)
+    float pad0;  // offset 24
+    float pad1;  // offset 28
 };
 
 #endif

@@ -1,0 +1,93 @@
+"""What a reflective shadow map needs to know of a UsdLux light: projection and power.
+
+Radiometry (usd_io/lights.py gives each light's radiance as the UsdLux spec does):
+
+- DistantLight: orthographic over the scene's bounding sphere; a texel of edge
+  2 R / S carries the irradiance E on a surface facing the light times its area
+  (`light_field.distant_irradiance_exact`, which spreads a finite angle exactly);
+- RectLight, DiskLight: a hemicube at the light's origin; a texel carries the radiant
+  intensity I(w) = L A cos(theta) (A the world area, theta from the emitting -z axis)
+  times its solid angle;
+- SphereLight (and treat-as-point): a full cube; I = L pi r^2 in every direction.
+
+Local lights are seen from their origin (the RSM's point-light approximation of an area
+light). Cylinder and dome lights have no RSM; ShapingAPI is not modelled (a warning).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...layouts import CONSTANTS, RSM_PUSH
+
+log = logging.getLogger(__name__)
+
+KINDS_WITH_RSM = ("distant", "rect", "disk", "sphere")
+
+
+@dataclass(frozen=True)
+class RsmLight:
+    """A light as its RSM sees it; `frame` rows are the orthonormal x, y, z axes (world)."""
+
+    mode: int  # RSM_DISTANT, RSM_COSINE or RSM_ISOTROPIC
+    frame: np.ndarray  # (3, 3)
+    origin: np.ndarray  # (3,) centre-relative metres (distant: zeros)
+    power: np.ndarray  # (3,) distant: irradiance W/m^2; local: intensity on the axis W/sr
+    path: str = ""
+
+    @property
+    def faces(self) -> tuple[int, ...]:
+        """Cube faces drawn (+x, -x, +y, -y, +z, -z); one orthographic image when distant."""
+        if self.mode == CONSTANTS["RSM_DISTANT"]:
+            return (0,)
+        if self.mode == CONSTANTS["RSM_COSINE"]:
+            return (0, 1, 2, 3, 5)  # emits towards -z only: the +z face sees nothing lit
+        return tuple(range(6))
+
+
+def orthonormal_frame(z: np.ndarray, x_hint: np.ndarray | None = None) -> np.ndarray:
+    """Rows x, y, z: right-handed, z along `z`, x as close to `x_hint` as allowed."""
+    z = np.asarray(z, np.float64) / np.linalg.norm(z)
+    if x_hint is None or np.linalg.norm(np.cross(z, x_hint)) < 1e-6:
+        x_hint = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = x_hint - (x_hint @ z) * z
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z])
+
+
+def rsm_light(light, center: np.ndarray) -> RsmLight:
+    """The RSM view of a `usd_io.lights.Light`; `center` is the scene centre (metres)."""
+    from ...usd_io.light_field import distant_irradiance_exact
+
+    if light.kind not in KINDS_WITH_RSM:
+        raise ValueError(f"{light.file}: {light.path}: a {light.type_name} has no reflective shadow map "
+                         f"(supported: DistantLight, RectLight, DiskLight, SphereLight)")
+    if light.shaping is not None:
+        log.warning("%s: %s: inputs:shaping:* is not modelled by the reflective shadow map", light.file, light.path)
+    if light.kind == "distant":
+        power = distant_irradiance_exact(light, -light.axis) * light.diffuse
+        return RsmLight(CONSTANTS["RSM_DISTANT"], orthonormal_frame(light.axis), np.zeros(3), power, light.path)
+    frame = orthonormal_frame(light.transform[2, :3], light.transform[0, :3])
+    origin = light.position - np.asarray(center, np.float64)
+    if light.kind == "sphere":
+        # the projected area of a round sphere is the same every way (scaled ones: taken on the axis)
+        return RsmLight(CONSTANTS["RSM_ISOTROPIC"], frame, origin, light.point_intensity(light.axis) * light.diffuse,
+                        light.path)
+    return RsmLight(CONSTANTS["RSM_COSINE"], frame, origin, light.radiance * light.world_area * light.diffuse,
+                    light.path)
+
+
+def rsm_push(light: RsmLight, radius: float, size: int) -> np.ndarray:
+    """The RsmPush of `light` over a scene of bounding radius `radius` (metres)."""
+    push = RSM_PUSH.zeros()
+    push["axis_x"][:3], push["axis_y"][:3], push["axis_z"][:3] = light.frame
+    push["origin_radius"] = [*light.origin, radius]
+    push["power"][:3] = light.power
+    # the farthest scene point is |origin| + R from the light; the near plane only has to
+    # stay in front of the nearest surface, which the light does not touch
+    far = float(np.linalg.norm(light.origin)) + radius
+    push["near_far"][:2] = [1e-4 * radius, 1.01 * far]
+    push["mode_face_size"][:3] = [light.mode, 0, size]
+    return push

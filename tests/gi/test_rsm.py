@@ -1,0 +1,109 @@
+"""Reflective shadow maps against numpy: the exact texel rays, positions and fluxes of a
+plane under a distant light, and the total power local lights send onto a square against
+closed-form solid angles and form factors."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rbvk.bundle.geometry import BundleGeometry
+from rbvk.layouts import CONSTANTS
+from rbvk.passes.rsm import ReflectiveShadowMap
+from rbvk.render.gi.rsm_light import RsmLight, orthonormal_frame, rsm_light
+from rbvk.usd_io.lights import Light
+from tests.gi.scenes import floor
+
+pytestmark = pytest.mark.gpu
+ALBEDO = np.array([0.8, 0.5, 0.25])
+
+
+def _render(device, commands, tris, light, size, local, radius=None):
+    bounds = (np.zeros(3), radius) if radius else None
+    with BundleGeometry(device, commands, tris, bounds=bounds) as geometry, \
+            ReflectiveShadowMap(device, commands, geometry, np.tile(ALBEDO, (len(tris), 1)), size, local) as rsm:
+        rsm.run(light)
+        return rsm.read(), geometry.radius
+
+
+def test_distant_light_rsm_of_a_plane_matches_numpy(device, commands):
+    d = np.array([0.3, -1.0, 0.2])
+    d /= np.linalg.norm(d)
+    e = np.array([2.0, 1.0, 0.5])
+    light = RsmLight(CONSTANTS["RSM_DISTANT"], orthonormal_frame(d), np.zeros(3), e)
+    size, radius = 96, 1.5
+    got, _ = _render(device, commands, floor(), light, size, local=False, radius=radius)
+
+    # numpy: the ray through each texel centre, intersected with y = 0
+    x_axis, y_axis, z_axis = light.frame
+    ndc = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    nx, ny = np.meshgrid(ndc, ndc)  # [row, column]: row is the image's y
+    origin = (nx[..., None] * x_axis + ny[..., None] * y_axis) * radius - 2.0 * radius * z_axis
+    hit = origin - (origin[..., 1] / z_axis[1])[..., None] * z_axis
+    inside = (np.abs(hit[..., 0]) < 1.0) & (np.abs(hit[..., 2]) < 1.0)
+    # texels whose centre ray lands within a texel of the square's edge may go either way
+    texel = 2.0 * radius / size / abs(z_axis[1])
+    clear = (np.abs(np.abs(hit[..., 0]) - 1.0) > texel) & (np.abs(np.abs(hit[..., 2]) - 1.0) > texel)
+    covered = got["position"][..., 3] == 1.0
+    np.testing.assert_array_equal(covered[clear], inside[clear])
+    assert covered.sum() > 0.3 * size * size
+    np.testing.assert_allclose(got["position"][covered][:, :3], hit[covered], atol=2e-6)
+    np.testing.assert_allclose(got["normal"][covered][:, :3], np.tile([0.0, 1.0, 0.0], (covered.sum(), 1)), atol=1e-6)
+    texel_flux = e * ALBEDO * (2.0 * radius / size) ** 2
+    np.testing.assert_allclose(got["flux"][covered][:, :3], np.tile(texel_flux, (covered.sum(), 1)), rtol=1e-5)
+    assert not got["flux"][~covered].any() and not got["position"][~covered].any()
+    # the plane intercepts E cos(theta) A of the beam
+    total = got["flux"][..., :3].sum(axis=(0, 1))
+    np.testing.assert_allclose(total, e * ALBEDO * 4.0 * abs(d[1]), rtol=0.02)
+
+
+def _square_solid_angle(half: float, h: float) -> float:
+    """Solid angle of the square |x|, |z| <= half seen from height h above its centre."""
+    a = 2.0 * half
+    return 4.0 * math.asin(a * a / (a * a + 4.0 * h * h))
+
+
+def _square_cosine_integral(half: float, h: float) -> float:
+    """Integral of cos(theta) over the square's solid angle from a point at height h
+    facing it: pi x the point-to-rectangle form factor, four corner rectangles."""
+    x = y = half / h
+    f = (x / math.sqrt(1 + x * x) * math.atan(y / math.sqrt(1 + x * x))
+         + y / math.sqrt(1 + y * y) * math.atan(x / math.sqrt(1 + y * y))) / (2.0 * math.pi)
+    return math.pi * 4.0 * f
+
+
+@pytest.mark.parametrize("mode", ["RSM_ISOTROPIC", "RSM_COSINE"])
+def test_local_light_rsm_power_onto_a_square_matches_closed_form(device, commands, mode):
+    h, intensity = 0.6, np.array([3.0, 2.0, 1.0])
+    frame = orthonormal_frame([0.0, 1.0, 0.0])  # local -z points down at the square
+    light = RsmLight(CONSTANTS[mode], frame, np.array([0.0, h, 0.0]), intensity)
+    got, _ = _render(device, commands, floor(), light, 128, local=True)
+    covered = got["position"][..., 3] == 1.0
+    np.testing.assert_allclose(got["position"][covered][:, 1], 0.0, atol=1e-6)
+    total = got["flux"][..., :3].sum(axis=(0, 1)) / ALBEDO
+    expected = _square_solid_angle(1.0, h) if mode == "RSM_ISOTROPIC" else _square_cosine_integral(1.0, h)
+    # texels straddling the square's edge are counted whole or not at all: about 1 %
+    np.testing.assert_allclose(total, intensity * expected, rtol=0.015)
+    if mode == "RSM_COSINE":  # the hemicube never draws the face behind the light
+        assert not covered[:, 4 * 128:5 * 128].any()
+
+
+def test_usd_lights_give_rsm_power_as_ulux_radiance():
+    m = np.eye(4)
+    m[3, :3] = [0.0, 2.0, 0.0]
+    rect = Light("rect", "/Rect", "RectLight", m, np.array([4.0, 4.0, 4.0]), width=0.5, height=0.25,
+                 world_area=0.125)
+    view = rsm_light(rect, np.array([0.0, 1.0, 0.0]))
+    np.testing.assert_allclose(view.power, 4.0 * 0.125)
+    np.testing.assert_allclose(view.origin, [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(view.frame[2], [0.0, 0.0, 1.0])
+    sphere = Light("sphere", "/Sphere", "SphereLight", m, np.array([1.0, 2.0, 3.0]), radius=0.1)
+    np.testing.assert_allclose(rsm_light(sphere, np.zeros(3)).power, np.array([1.0, 2.0, 3.0]) * math.pi * 0.01)
+    sun = Light("distant", "/Sun", "DistantLight", np.eye(4), np.array([5.0, 5.0, 5.0]))
+    view = rsm_light(sun, np.zeros(3))
+    np.testing.assert_allclose(view.power, 5.0)
+    np.testing.assert_allclose(view.frame[2], [0.0, 0.0, -1.0])
+    dome = Light("dome", "/Dome", "DomeLight", np.eye(4), np.ones(3))
+    with pytest.raises(ValueError, match="/Dome"):
+        rsm_light(dome, np.zeros(3))

@@ -253,15 +253,15 @@ ISM_PUSH = Struct(
     "IsmPush",
     (
         Field("vpl_count", "uint", "VPLs (one paraboloid map each)"),
-        Field("point_count", "uint", "scene points splatted into every map"),
-        Field("map_size", "uint", "edge of one paraboloid map in texels"),
-        Field("maps_per_row", "uint", "maps side by side in one atlas row"),
+        Field("point_count", "uint", "scene points"),
+        Field("map_size", "uint", "edge S of one paraboloid map in texels (a power of two, at most 64)"),
+        Field("point_stride", "uint", "map v splats the points i with i % point_stride == v % point_stride"),
+        Field("query_count", "uint", "visibility queries (ism_query.comp)"),
         Field("bias", "float", "relative depth bias of the visibility lookup"),
-        Field("far", "float", "distance stored for an empty texel (beyond the scene)"),
+        Field("slope_bias", "float", "slope-scaled part of the bias, in map texels (ism.glsl)"),
         Field("pad0", "float", ""),
-        Field("pad1", "float", ""),
     ),
-    doc="Push constants of the imperfect shadow map splat, pull-push and lookups.",
+    doc="Push constants of the imperfect shadow map splat, pull-push and queries.",
 )
 
 GATHER_PUSH = Struct(
@@ -273,8 +273,12 @@ GATHER_PUSH = Struct(
         Field("vpl_count", "uint", "VPLs in the buffer; subset k holds those with index % (n*n) == k"),
         Field("normal_power", "float", "filter: weight = max(dot(n_p, n_q), 0)^normal_power ..."),
         Field("plane_scale", "float", "... * exp(-(distance of q from p's tangent plane / plane_scale)^2)"),
+        Field("ism_bias", "float", "relative depth bias of the ISM visibility lookup"),
+        Field("ism_size", "uint", "edge of one paraboloid map in texels"),
+        Field("ism_slope_bias", "float", "slope-scaled part of the ISM bias, in map texels (ism.glsl)"),
         Field("pad0", "float", ""),
         Field("pad1", "float", ""),
+        Field("pad2", "float", ""),
     ),
     doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
 )
@@ -423,6 +427,8 @@ ISM_BINDINGS = BindingTable(
         Binding("s_ism_vpls", 1, "storage_buffer", "IsmVplBuffer", VPL),
         Binding("s_ism_splat", 2, "storage_buffer", "IsmSplatBuffer"),
         Binding("s_ism_depth", 3, "storage_buffer", "IsmDepthBuffer"),
+        Binding("s_ism_queries", 4, "storage_buffer", "IsmQueryBuffer"),
+        Binding("s_ism_visible", 5, "storage_buffer", "IsmVisibleBuffer"),
     ),
 )
 
@@ -443,7 +449,7 @@ GATHER_BINDINGS = BindingTable(
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS,
-                                             RSM_BINDINGS)
+                                             RSM_BINDINGS, ISM_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -48,6 +48,13 @@
 #define RSM_BINDING_RSM_NORMAL 4
 #define RSM_BINDING_RSM_FLUX 5
 #define RSM_SET 0
+#define ISM_BINDING_ISM_POINTS 0
+#define ISM_BINDING_ISM_VPLS 1
+#define ISM_BINDING_ISM_SPLAT 2
+#define ISM_BINDING_ISM_DEPTH 3
+#define ISM_BINDING_ISM_QUERIES 4
+#define ISM_BINDING_ISM_VISIBLE 5
+#define ISM_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -160,16 +167,16 @@ struct RsmPush {
     uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S
 };
 
-// Push constants of the imperfect shadow map splat, pull-push and lookups.
+// Push constants of the imperfect shadow map splat, pull-push and queries.
 struct IsmPush {
     uint vpl_count;  // offset 0: VPLs (one paraboloid map each)
-    uint point_count;  // offset 4: scene points splatted into every map
-    uint map_size;  // offset 8: edge of one paraboloid map in texels
-    uint maps_per_row;  // offset 12: maps side by side in one atlas row
-    float bias;  // offset 16: relative depth bias of the visibility lookup
-    float far;  // offset 20: distance stored for an empty texel (beyond the scene)
-    float pad0;  // offset 24
-    float pad1;  // offset 28
+    uint point_count;  // offset 4: scene points
+    uint map_size;  // offset 8: edge S of one paraboloid map in texels (a power of two, at most 64)
+    uint point_stride;  // offset 12: map v splats the points i with i % point_stride == v % point_stride
+    uint query_count;  // offset 16: visibility queries (ism_query.comp)
+    float bias;  // offset 20: relative depth bias of the visibility lookup
+    float slope_bias;  // offset 24: slope-scaled part of the bias, in map texels (ism.glsl)
+    float pad0;  // offset 28
 };
 
 // Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.
@@ -180,8 +187,12 @@ struct GatherPush {
     uint vpl_count;  // offset 12: VPLs in the buffer; subset k holds those with index % (n*n) == k
     float normal_power;  // offset 16: filter: weight = max(dot(n_p, n_q), 0)^normal_power ...
     float plane_scale;  // offset 20: ... * exp(-(distance of q from p's tangent plane / plane_scale)^2)
-    float pad0;  // offset 24
-    float pad1;  // offset 28
+    float ism_bias;  // offset 24: relative depth bias of the ISM visibility lookup
+    uint ism_size;  // offset 28: edge of one paraboloid map in texels
+    float ism_slope_bias;  // offset 32: slope-scaled part of the ISM bias, in map texels (ism.glsl)
+    float pad0;  // offset 36
+    float pad1;  // offset 40
+    float pad2;  // offset 44
 };
 
 #endif

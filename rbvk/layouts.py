@@ -449,7 +449,7 @@ GATHER_BINDINGS = BindingTable(
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS,
-                                             RSM_BINDINGS, ISM_BINDINGS)
+                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -21,6 +21,7 @@ _FORMAT_DTYPE = {
     vk.VK_FORMAT_R32_UINT: (np.uint32, 1),
     vk.VK_FORMAT_R32_SFLOAT: (np.float32, 1),
     vk.VK_FORMAT_R32G32B32A32_SFLOAT: (np.float32, 4),
+    vk.VK_FORMAT_R16G16B16A16_SFLOAT: (np.float16, 4),
     vk.VK_FORMAT_R8G8B8A8_UNORM: (np.uint8, 4),
 }
 

@@ -55,6 +55,14 @@
 #define ISM_BINDING_ISM_QUERIES 4
 #define ISM_BINDING_ISM_VISIBLE 5
 #define ISM_SET 0
+#define GATHER_BINDING_GBUFFER_POSITION 0
+#define GATHER_BINDING_GBUFFER_NORMAL 1
+#define GATHER_BINDING_GBUFFER_ALBEDO 2
+#define GATHER_BINDING_SPLIT_POSITION 3
+#define GATHER_BINDING_SPLIT_NORMAL 4
+#define GATHER_BINDING_GATHERED 5
+#define GATHER_BINDING_INDIRECT 6
+#define GATHER_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {

@@ -1,0 +1,162 @@
+"""The VPL gather against a numpy sum over VPLs (ISM visibility, geometry term, no
+clamp), its interleaved split, and the geometry-aware filter on a flat wall: the
+interleave pattern's energy (FFT) is removed, the mean is kept."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import vulkan as vk
+
+from rbvk.layouts import VPL
+from rbvk.passes.ism import ImperfectShadowMaps
+from rbvk.passes.vpl_gather import VplGather
+from rbvk.render.gi.points import sample_surface_points, triangle_normals
+from rbvk.vk.image import SAMPLED, TRANSFER_DST, Image
+from tests.gi.scenes import quad
+from tests.gi.test_ism import _vpls_on, occluder_scene
+
+pytestmark = pytest.mark.gpu
+
+
+class GBuffer:
+    """G-buffer images uploaded from numpy (H, W, 4) arrays: position RGBA32F, normal
+    RGBA16F, albedo RGBA8 (the interface the renderer's frame hands over)."""
+
+    def __init__(self, device, commands, position, normal, albedo):
+        h, w = position.shape[:2]
+        spec = (("position", vk.VK_FORMAT_R32G32B32A32_SFLOAT, position),
+                ("normal", vk.VK_FORMAT_R16G16B16A16_SFLOAT, normal),
+                ("albedo", vk.VK_FORMAT_R8G8B8A8_UNORM, np.round(np.clip(albedo, 0, 1) * 255)))
+        self.images = {}
+        for name, fmt, data in spec:
+            self.images[name] = Image(device, w, h, fmt, SAMPLED | TRANSFER_DST, f"test/gbuffer_{name}")
+            self.images[name].upload(commands, data)
+        # what the shaders read back from those formats
+        self.position = position.astype(np.float32).astype(np.float64)
+        self.normal = normal.astype(np.float16).astype(np.float64)
+        self.albedo = np.round(np.clip(albedo, 0, 1) * 255) / 255.0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        for img in self.images.values():
+            img.destroy()
+
+
+def _numpy_irradiance(position, normal, vpls, visible):
+    """(n, 3) sum over VPLs of Phi cos_j cos_x / (pi d^2) V; `visible` (n_vpl, n)."""
+    e = np.zeros((len(position), 3))
+    for j, v in enumerate(vpls):
+        d = position - v["position"][:3].astype(np.float64)
+        d2 = np.einsum("nk,nk->n", d, d)
+        w = d / np.sqrt(d2)[:, None]
+        cos_j = np.maximum(w @ v["normal"][:3].astype(np.float64), 0.0)
+        cos_x = np.maximum(-np.einsum("nk,nk->n", normal, w), 0.0)
+        e += (visible[j] * cos_j * cos_x / (np.pi * d2))[:, None] * v["flux"][:3].astype(np.float64)
+    return e
+
+
+def _scattered_gbuffer(rng, tris, width, height):
+    """A G-buffer of surface points scattered over the scene (every tenth pixel empty),
+    normals turned to the eye's side as a camera's shading normals are."""
+    n = width * height
+    points, which = sample_surface_points(tris, n, rng, return_triangles=True)
+    normals = triangle_normals(tris)[which]
+    eye = np.array([0.5, 1.5, 1.5])
+    normals *= np.where(np.einsum("nk,nk->n", eye - points, normals) < 0, -1.0, 1.0)[:, None]
+    position = np.concatenate([points, np.ones((n, 1))], 1)
+    position[::10] = 0.0
+    albedo = np.tile([0.9, 0.5, 0.2, 1.0], (n, 1))
+    shape = (height, width, 4)
+    return position.reshape(shape), np.concatenate([normals, np.zeros((n, 1))], 1).reshape(shape), albedo.reshape(shape)
+
+
+@pytest.mark.parametrize("interleave", [1, 4])
+def test_gather_matches_a_numpy_sum_over_vpls(device, commands, interleave):
+    rng = np.random.default_rng(5)
+    tris = occluder_scene()
+    vpls = _vpls_on(rng, 64)
+    vpls["flux"][:, :3] = rng.uniform(0.5, 2.0, (64, 3))
+    width, height = 36, 20  # not multiples of the interleave: partial blocks
+    position, normal, albedo = _scattered_gbuffer(rng, tris, width, height)
+    with GBuffer(device, commands, position, normal, albedo) as gb, \
+            ImperfectShadowMaps(device, commands, sample_surface_points(tris, 16384, rng), len(vpls)) as ism, \
+            VplGather(device, commands, width, height, interleave) as gather:
+        ism.run(vpls)
+        gather.set_gbuffer(gb.images["position"], gb.images["normal"], gb.images["albedo"])
+        gather.run(ism)
+        got = gather.read()
+        pos, nrm = gb.position.reshape(-1, 4), gb.normal.reshape(-1, 4)[:, :3]
+        hit = pos[:, 3] == 1.0
+        visible = np.stack([ism.visibility(pos[hit, :3], nrm[hit], np.full(hit.sum(), j)) for j in range(len(vpls))])
+    assert 0.05 < 1.0 - visible.mean() < 0.6  # the plate shadows part of the pairs
+    e_all = _numpy_irradiance(pos[hit, :3], nrm[hit], vpls, visible)
+    if interleave == 1:
+        expected = e_all
+    else:  # pixel (x, y) sums VPLs j = k mod n^2, k = x % n + n (y % n), times n^2
+        y, x = np.divmod(np.arange(width * height), width)
+        k = (x % interleave + interleave * (y % interleave))[hit]
+        expected = np.zeros_like(e_all)
+        for c in range(interleave ** 2):
+            members = np.arange(c, len(vpls), interleave ** 2)
+            mask = np.zeros_like(visible)
+            mask[members] = visible[members]
+            expected[k == c] = (_numpy_irradiance(pos[hit, :3], nrm[hit], vpls, mask)[k == c]
+                                * len(vpls) / len(members))
+    gathered = got["gathered"].reshape(-1, 4)
+    assert not gathered[~hit].any()
+    np.testing.assert_allclose(gathered[hit, :3], expected, rtol=2e-4, atol=1e-6 * expected.max())
+    if interleave == 1:  # the filter of a 1 x 1 window is the identity: radiance = albedo / pi E
+        alb = gb.albedo.reshape(-1, 4)[hit, :3]
+        np.testing.assert_allclose(got["indirect"].reshape(-1, 4)[hit, :3], alb / np.pi * expected, rtol=3e-4,
+                                   atol=1e-6 * expected.max())
+
+
+def _wall_frame(device, commands, interleave, size=128):
+    """The back wall z = -1 seen head-on (pixel = 2 / size m), lit by 256 VPLs 0.5 to
+    1.5 m in front of it facing it; ISM points on the wall only (nothing occludes)."""
+    rng = np.random.default_rng(9)
+    ys, xs = np.meshgrid((np.arange(size) + 0.5) / size * 2.0, (np.arange(size) + 0.5) / size * 2.0 - 1.0,
+                         indexing="ij")
+    position = np.stack([xs, ys, np.full_like(xs, -1.0), np.ones_like(xs)], -1)
+    normal = np.broadcast_to([0.0, 0.0, 1.0, 0.0], position.shape).copy()
+    albedo = np.broadcast_to([0.6, 0.6, 0.6, 1.0], position.shape).copy()
+    vpls = VPL.zeros(256)
+    vpls["position"][:, :3] = np.stack([rng.uniform(-1, 1, 256), rng.uniform(0, 2, 256), rng.uniform(-0.5, 0.5, 256)], 1)
+    vpls["normal"][:, :3] = [0.0, 0.0, -1.0]
+    vpls["flux"][:, :3] = 0.05
+    wall = quad([0.0, 1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    with GBuffer(device, commands, position, normal, albedo) as gb, \
+            ImperfectShadowMaps(device, commands, sample_surface_points(wall, 16384, rng), 256) as ism, \
+            VplGather(device, commands, size, size, interleave) as gather:
+        ism.run(vpls)
+        gather.set_gbuffer(gb.images["position"], gb.images["normal"], gb.images["albedo"])
+        gather.run(ism)
+        out = gather.read()
+    albedo = round(0.6 * 255) / 255  # as the RGBA8 G-buffer holds it
+    return out["gathered"][..., :3].mean(-1), out["indirect"][..., :3].mean(-1) * np.pi / albedo
+
+
+def _pattern_energy(image: np.ndarray, period: int) -> float:
+    """Spectral energy at the interleave's frequencies: the grid of multiples of
+    size / period on both axes (a pattern of that period lives there), DC left out."""
+    spectrum = np.abs(np.fft.fft2(image)) ** 2
+    step = image.shape[0] // period
+    on_grid = np.zeros(spectrum.shape, bool)
+    on_grid[::step, ::step] = True
+    on_grid[0, 0] = False
+    return float(spectrum[on_grid].sum())
+
+
+def test_filter_removes_the_interleave_pattern_and_keeps_the_mean(device, commands):
+    raw, filtered = _wall_frame(device, commands, 8)
+    full, _ = _wall_frame(device, commands, 1)
+    before, after, smooth = (_pattern_energy(a, 8) for a in (raw, filtered, full))
+    print(f"interleave-pattern energy: raw {before:.4g}, filtered {after:.4g}, full gather {smooth:.4g}; "
+          f"means raw {raw.mean():.5f} filtered {filtered.mean():.5f} full {full.mean():.5f}; "
+          f"filtered vs full gather: mean |rel err| {np.mean(np.abs(filtered / full - 1)):.4f}")
+    assert before > 1e3 * smooth  # the interleaved gather has the pattern, the full one none
+    assert after < 1e-3 * before  # measured 6.3e-4 (and 2x the full gather's own energy there)
+    np.testing.assert_allclose(filtered.mean(), raw.mean(), rtol=0.01)
+    np.testing.assert_allclose(filtered.mean(), full.mean(), rtol=0.02)

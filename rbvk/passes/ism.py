@@ -19,6 +19,7 @@ from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.pipeline import ComputePipeline, PipelineLayout
+from ..vk.query import mark_if
 
 EMPTY_BITS = 0x7F800000  # +inf as float bits: the splat buffer's clear value
 MAX_SIZE = 64  # the pull-push keeps a whole map's pyramid in shared memory
@@ -74,8 +75,9 @@ class ImperfectShadowMaps:
         if len(vpls):
             self.vpls.upload(self.commands, np.ascontiguousarray(vpls, VPL.dtype))
 
-    def record(self, cmd) -> None:
-        """Record clear, splat and pull-push of the current VPLs' maps."""
+    def record(self, cmd, timer=None) -> None:
+        """Record clear, splat and pull-push of the current VPLs' maps (`timer`, a
+        TimestampPool, gets the marks ism_splat and ism_pull_push)."""
         sync.memory_barrier(cmd, sync.COMPUTE | sync.TRANSFER, sync.TRANSFER, sync.SHADER_RW | sync.TRANSFER_RW,
                             sync.TRANSFER_W)
         vk.vkCmdFillBuffer(cmd, self.splats.handle, 0, self.splats.size, EMPTY_BITS)
@@ -84,9 +86,11 @@ class ImperfectShadowMaps:
             return
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, self.descriptors)
         self.layout.push(cmd, self.push())
+        mark_if(timer, cmd, "ism_splat")
         self.splat.bind(cmd)
         vk.vkCmdDispatch(cmd, -(-max(self.point_count, 1) // 64), self.vpl_count, 1)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        mark_if(timer, cmd, "ism_pull_push")
         self.pull_push.bind(cmd)
         vk.vkCmdDispatch(cmd, self.vpl_count, 1, 1)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE | sync.TRANSFER, sync.SHADER_RW,

@@ -23,6 +23,7 @@ from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import COLOR_ATTACHMENT, DEPTH_ATTACHMENT, SAMPLED, STORAGE, TRANSFER_SRC, Image, Sampler
 from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+from ..vk.query import mark_if
 
 IDS = vk.VK_FORMAT_R32_UINT
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
@@ -68,15 +69,17 @@ class ReflectiveShadowMap:
             for image in (self.position, self.normal, self.flux):
                 image.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
 
-    def record(self, cmd, light: RsmLight) -> None:
+    def record(self, cmd, light: RsmLight, timer=None) -> None:
         """Record the raster and resolve of `light`'s map; the images are then readable by
-        compute shaders (GENERAL layout) and by transfers."""
+        compute shaders (GENERAL layout) and by transfers. `timer` (a TimestampPool)
+        gets the marks rsm_raster and rsm_resolve."""
         push = rsm_push(light, self.geometry.radius, self.size)
         if light.faces != (0,) and self.width == self.size:
             raise ValueError(f"{light.path}: a local light's cube RSM needs ReflectiveShadowMap(local=True)")
         # the last resolve's reads of the id image before this raster rewrites it
         sync.memory_barrier(cmd, sync.COMPUTE, vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
                             vk.VK_ACCESS_SHADER_READ_BIT, vk.VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT)
+        mark_if(timer, cmd, "rsm_raster")
         self.framebuffer.begin(cmd)
         self.raster.bind(cmd)
         if self.geometry.triangle_count:
@@ -100,6 +103,7 @@ class ReflectiveShadowMap:
         # earlier readers of the RSM images (last light's VPL sampling) before this write
         sync.memory_barrier(cmd, sync.COMPUTE | sync.TRANSFER, sync.COMPUTE,
                             sync.SHADER_RW | sync.TRANSFER_RW, sync.SHADER_RW)
+        mark_if(timer, cmd, "rsm_resolve")
         self.resolve.bind(cmd)
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, self.descriptors)
         self.layout.push(cmd, push)

@@ -22,6 +22,7 @@ from ..vk import sync
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import SAMPLED, STORAGE, TRANSFER_SRC, Image, Sampler
 from ..vk.pipeline import ComputePipeline, PipelineLayout
+from ..vk.query import mark_if
 
 FLOAT4 = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 READ_ONLY = vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL
@@ -77,9 +78,9 @@ class VplGather:
         push["ism_bias"], push["ism_size"], push["ism_slope_bias"] = ism.bias, ism.size, ism.slope_bias
         return push
 
-    def record(self, cmd, ism) -> None:
+    def record(self, cmd, ism, timer=None) -> None:
         """Record split, gather (VPLs and visibility from `ism`, an ImperfectShadowMaps
-        whose maps are built) and filter."""
+        whose maps are built) and filter (`timer`, a TimestampPool, gets a mark before each)."""
         push = self.push(ism)
         bind = vk.VK_PIPELINE_BIND_POINT_COMPUTE
         sync.memory_barrier(cmd, sync.COMPUTE | sync.TRANSFER | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
@@ -88,12 +89,15 @@ class VplGather:
         self.layout.bind(cmd, bind, ism.descriptors)
         self.layout.bind(cmd, bind, self.descriptors)
         self.layout.push(cmd, push)
+        mark_if(timer, cmd, "gbuffer_split")
         self.split.bind(cmd)
         vk.vkCmdDispatch(cmd, -(-self.width // 8), -(-self.height // 8), 1)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        mark_if(timer, cmd, "vpl_gather")
         self.gather.bind(cmd)
         vk.vkCmdDispatch(cmd, -(-self.split_position.width // 8), -(-self.split_position.height // 8), 1)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        mark_if(timer, cmd, "gi_filter")
         self.filter.bind(cmd)
         vk.vkCmdDispatch(cmd, -(-self.width // 8), -(-self.height // 8), 1)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE | sync.TRANSFER, sync.SHADER_RW,

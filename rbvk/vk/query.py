@@ -50,3 +50,9 @@ class TimestampPool(Resource):
 
     def _release(self, handle) -> None:
         vk.vkDestroyQueryPool(self.device.handle, handle, None)
+
+
+def mark_if(timer: TimestampPool | None, cmd, label: str) -> None:
+    """`timer.mark(cmd, label)` where a pass was handed a timer (passes time themselves only on request)."""
+    if timer is not None:
+        timer.mark(cmd, label)

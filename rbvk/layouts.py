@@ -264,6 +264,21 @@ ISM_PUSH = Struct(
     doc="Push constants of the imperfect shadow map splat, pull-push and queries.",
 )
 
+VPL_SAMPLE_PUSH = Struct(
+    "VplSamplePush",
+    (
+        Field("texel_count", "uint", "texels of the reflective shadow map (width x height)"),
+        Field("width", "uint", "RSM width: texel i is (i % width, i / width)"),
+        Field("vpl_count", "uint", "VPLs to draw"),
+        Field("vpl_offset", "uint", "first VPL slot written"),
+        Field("seed", "uint", "random stream of this frame's draws"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("pad2", "uint", ""),
+    ),
+    doc="Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).",
+)
+
 GATHER_PUSH = Struct(
     "GatherPush",
     (
@@ -298,6 +313,7 @@ STRUCTS: tuple[Struct, ...] = (
     RSM_PUSH,
     ISM_PUSH,
     GATHER_PUSH,
+    VPL_SAMPLE_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -432,6 +448,18 @@ ISM_BINDINGS = BindingTable(
     ),
 )
 
+#: VPL sampling on the GPU: the RSM's images in, the flux prefix sum and the VPLs out.
+VPL_SAMPLE_BINDINGS = BindingTable(
+    "VPL_SAMPLE",
+    (
+        Binding("s_sample_position", 0, "storage_image"),
+        Binding("s_sample_normal", 1, "storage_image"),
+        Binding("s_sample_flux", 2, "storage_image"),
+        Binding("s_sample_cdf", 3, "storage_buffer", "SampleCdfBuffer"),
+        Binding("s_sample_vpls", 4, "storage_buffer", "SampleVplBuffer", VPL),
+    ),
+)
+
 #: G-buffer split, interleaved gather and geometry-aware filter (set 1, beside ISM_BINDINGS).
 GATHER_BINDINGS = BindingTable(
     "GATHER",
@@ -449,7 +477,7 @@ GATHER_BINDINGS = BindingTable(
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS,
-                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS)
+                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS)
 
 
 def glsl_header() -> str:

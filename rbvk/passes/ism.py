@@ -49,7 +49,8 @@ class ImperfectShadowMaps:
         data[:self.point_count, :3] = points
         self.points = Buffer(device, data.nbytes, buf.STORAGE | buf.TRANSFER_DST, "ism/points")
         self.points.upload(commands, data)
-        self.vpls = Buffer(device, VPL.size * max(self.max_vpls, 1), buf.STORAGE | buf.TRANSFER_DST, "ism/vpls")
+        self.vpls = Buffer(device, VPL.size * max(self.max_vpls, 1), buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+                           "ism/vpls")
         texels = max(self.max_vpls, 1) * self.size * self.size
         self.splats = Buffer(device, 4 * texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC, "ism/splats")
         self.depth = Buffer(device, 4 * texels, buf.STORAGE | buf.TRANSFER_SRC, "ism/depth")
@@ -74,6 +75,10 @@ class ImperfectShadowMaps:
         self.vpl_count = len(vpls)
         if len(vpls):
             self.vpls.upload(self.commands, np.ascontiguousarray(vpls, VPL.dtype))
+
+    def read_vpls(self) -> np.ndarray:
+        """The VPLs the maps are for (as uploaded, or as the GPU sampler drew them)."""
+        return self.vpls.read(self.commands, VPL.dtype, self.vpl_count)
 
     def record(self, cmd, timer=None) -> None:
         """Record clear, splat and pull-push of the current VPLs' maps (`timer`, a
@@ -124,20 +129,26 @@ class ImperfectShadowMaps:
         queries[:n, 0, :3] = points
         queries[:n, 0, 3] = np.asarray(vpl_index, np.uint32).view(np.float32)
         queries[:n, 1, :3] = normals
-        with Buffer(self.device, queries.nbytes, buf.STORAGE | buf.TRANSFER_DST, "ism/queries") as q_buf, \
-                Buffer(self.device, 4 * max(n, 1), buf.STORAGE | buf.TRANSFER_SRC, "ism/visible") as v_buf:
-            q_buf.upload(self.commands, queries)
-            self.descriptors.write("s_ism_queries", q_buf)
-            self.descriptors.write("s_ism_visible", v_buf)
-            with self.commands.one_shot("ism/query") as cmd:
-                sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE,
-                                    sync.TRANSFER_W | sync.SHADER_RW, sync.SHADER_RW)
-                self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, self.descriptors)
-                self.layout.push(cmd, self.push(n))
-                self.query.bind(cmd)
-                vk.vkCmdDispatch(cmd, -(-max(n, 1) // 64), 1, 1)
-                sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
-            return v_buf.read(self.commands, np.float32, n)
+        if self._queries is None or self._queries.size < queries.nbytes:
+            # kept (grown when needed) and destroyed with the maps: a descriptor never
+            # points at a freed buffer, even where the shaders bound with it do not read it
+            for b in (self._queries, self._visible):
+                if b is not None:
+                    b.destroy()
+            self._queries = Buffer(self.device, queries.nbytes, buf.STORAGE | buf.TRANSFER_DST, "ism/queries")
+            self._visible = Buffer(self.device, queries.nbytes // 8, buf.STORAGE | buf.TRANSFER_SRC, "ism/visible")
+            self.descriptors.write("s_ism_queries", self._queries)
+            self.descriptors.write("s_ism_visible", self._visible)
+        self._queries.upload(self.commands, queries)
+        with self.commands.one_shot("ism/query") as cmd:
+            sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE,
+                                sync.TRANSFER_W | sync.SHADER_RW, sync.SHADER_RW)
+            self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE, self.descriptors)
+            self.layout.push(cmd, self.push(n))
+            self.query.bind(cmd)
+            vk.vkCmdDispatch(cmd, -(-max(n, 1) // 64), 1, 1)
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
+        return self._visible.read(self.commands, np.float32, n)
 
     def __enter__(self):
         return self
@@ -146,6 +157,7 @@ class ImperfectShadowMaps:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.descriptors, self.depth, self.splats, self.vpls, self.points, self.query, self.pull_push,
-                  self.splat, self.layout, self.set_layout):
-            r.destroy()
+        for r in (self.descriptors, self._visible, self._queries, self.depth, self.splats, self.vpls, self.points,
+                  self.query, self.pull_push, self.splat, self.layout, self.set_layout):
+            if r is not None:
+                r.destroy()

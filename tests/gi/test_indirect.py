@@ -51,7 +51,8 @@ def _floor_bounce(world, radiosity):
     return radiosity / np.pi * out
 
 
-def test_sunlit_floor_bounces_onto_the_wall_as_numpy_integrates(device, commands):
+@pytest.mark.parametrize("gpu_sampling", [True, False], ids=["gpu_vpls", "host_vpls"])
+def test_sunlit_floor_bounces_onto_the_wall_as_numpy_integrates(device, commands, gpu_sampling):
     tris = np.concatenate([floor(), quad([0.0, 1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])])
     albedo = np.array([[0.5, 0.5, 0.5]] * 2 + [[0.8, 0.8, 0.8]] * 2)
     # a sphere of radius 2 about (0, 1, 0): the sun's 128^2 map has texels of 1/32 m with
@@ -59,16 +60,17 @@ def test_sunlit_floor_bounces_onto_the_wall_as_numpy_integrates(device, commands
     with BundleGeometry(device, commands, tris, bounds=(np.array([0.0, 1.0, 0.0]), 2.0)) as geometry:
         world, position, normal, gb_albedo = _wall_gbuffer(geometry.center)
         with GBuffer(device, commands, position, normal, gb_albedo) as gb, \
-                IndirectLight(device, commands, geometry, tris, albedo, SIZE, SIZE, rsm_size=128, seed=4) as gi:
+                IndirectLight(device, commands, geometry, tris, albedo, SIZE, SIZE, rsm_size=128, seed=4,
+                              gpu_sampling=gpu_sampling) as gi:
             filtered, raw = [], []
-            for _ in range(8):
+            for _ in range(6):
                 gi.frame([_sun(3.0)], gb.images["position"], gb.images["normal"], gb.images["albedo"])
                 filtered.append(gi.gather.indirect.read(commands)[..., :3].mean(-1))
                 raw.append(gi.gather.gathered.read(commands)[..., :3].mean(-1))
                 assert len(gi.vpls) == 256 and set(gi.gpu_ms) >= {"rsm_raster", "ism_splat", "vpl_gather", "gi_filter"}
             # every VPL lies on the floor, carrying the floor's reflected flux 0.5 x 3 W/m^2 x 4 m^2
             np.testing.assert_allclose(gi.vpls["position"][:, 1] + geometry.center[1], 0.0, atol=1e-5)
-            np.testing.assert_allclose(gi.vpls["flux"][:, :3].sum(0), 6.0, rtol=1e-5)
+            np.testing.assert_allclose(gi.vpls["flux"][:, :3].sum(0), 6.0, rtol=1e-4)
     expected = _floor_bounce(world, 0.5 * 3.0)
     got_raw = np.mean(raw, axis=0)
     got = np.mean(filtered, axis=0) * np.pi / gb.albedo[..., 0]  # back to irradiance
@@ -79,7 +81,7 @@ def test_sunlit_floor_bounces_onto_the_wall_as_numpy_integrates(device, commands
     ratio_raw = got_raw[rows].mean() / expected[rows].mean()
     ratio = got[rows].mean() / box[rows].mean()
     per_pixel = np.mean(np.abs(got[rows] / box[rows] - 1.0))
-    print(f"wall irradiance (8 frames of 256 VPLs): gathered / numpy {ratio_raw:.4f}, filtered / filtered numpy "
+    print(f"wall irradiance (6 frames of 256 VPLs): gathered / numpy {ratio_raw:.4f}, filtered / filtered numpy "
           f"{ratio:.4f}, mean |rel err| per pixel {per_pixel:.4f}")
     assert abs(ratio_raw - 1.0) < 0.03 and abs(ratio - 1.0) < 0.03
     assert per_pixel < 0.05

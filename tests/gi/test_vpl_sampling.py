@@ -2,6 +2,8 @@
 RSM regions), and carrying exactly the RSM's reflected flux in total."""
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -16,16 +18,22 @@ from tests.gi.scenes import floor, quad
 pytestmark = pytest.mark.gpu
 
 
-def _corner_rsm(device, commands, albedo_wall):
+@contextmanager
+def _corner_rsm_pass(device, commands, albedo_wall, power=1.0):
     """A floor and a back wall of another albedo under a sphere light: flux varies over
-    the cube map by distance, angle and albedo."""
+    the 64^2 cube map by distance, angle and albedo. Yields the rendered pass."""
     tris = np.concatenate([floor(), quad([0.0, 1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])])
     albedo = np.array([[0.7, 0.6, 0.5]] * 2 + [albedo_wall] * 2)
     light = RsmLight(CONSTANTS["RSM_ISOTROPIC"], orthonormal_frame([0.0, 1.0, 0.0]), np.array([0.3, 1.2, 0.2]),
-                     np.array([5.0, 4.0, 3.0]))
+                     power * np.array([5.0, 4.0, 3.0]))
     with BundleGeometry(device, commands, tris) as geometry, \
             ReflectiveShadowMap(device, commands, geometry, albedo, 64) as rsm:
         rsm.run(light)
+        yield rsm
+
+
+def _corner_rsm(device, commands, albedo_wall):
+    with _corner_rsm_pass(device, commands, albedo_wall) as rsm:
         return rsm.read()
 
 

@@ -63,6 +63,12 @@
 #define GATHER_BINDING_GATHERED 5
 #define GATHER_BINDING_INDIRECT 6
 #define GATHER_SET 1
+#define VPL_SAMPLE_BINDING_SAMPLE_POSITION 0
+#define VPL_SAMPLE_BINDING_SAMPLE_NORMAL 1
+#define VPL_SAMPLE_BINDING_SAMPLE_FLUX 2
+#define VPL_SAMPLE_BINDING_SAMPLE_CDF 3
+#define VPL_SAMPLE_BINDING_SAMPLE_VPLS 4
+#define VPL_SAMPLE_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -201,6 +207,18 @@ struct GatherPush {
     float pad0;  // offset 36
     float pad1;  // offset 40
     float pad2;  // offset 44
+};
+
+// Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).
+struct VplSamplePush {
+    uint texel_count;  // offset 0: texels of the reflective shadow map (width x height)
+    uint width;  // offset 4: RSM width: texel i is (i % width, i / width)
+    uint vpl_count;  // offset 8: VPLs to draw
+    uint vpl_offset;  // offset 12: first VPL slot written
+    uint seed;  // offset 16: random stream of this frame's draws
+    uint pad0;  // offset 20
+    uint pad1;  // offset 24
+    uint pad2;  // offset 28
 };
 
 #endif

@@ -5,8 +5,10 @@ passes; `frame(lights, position, normal, albedo)` takes the UsdLux lights
 (usd_io.lights.Light, world metres) and the frame's G-buffer images and runs:
 
 1. a reflective shadow map per light that has one (rbvk/passes/rsm.py);
-2. VPL sampling over all the maps together, in proportion to flux (host numpy over the
-   read-back maps, rbvk/render/gi/vpl.py), so lights share the VPL budget by power;
+2. VPL sampling in proportion to flux: with one such light on the GPU
+   (rbvk/passes/vpl_sample.py, the whole frame is then one submission with no read-back);
+   with several, over all their maps together on the host (rbvk/render/gi/vpl.py, the
+   maps read back), so lights share the VPL budget by power;
 3. imperfect shadow maps of the VPLs (rbvk/passes/ism.py);
 4. split, interleaved gather and filter (rbvk/passes/vpl_gather.py).
 
@@ -23,6 +25,7 @@ import numpy as np
 from ...passes.ism import ImperfectShadowMaps
 from ...passes.rsm import ReflectiveShadowMap
 from ...passes.vpl_gather import READ_ONLY, VplGather
+from ...passes.vpl_sample import VplSampler
 from ...vk.query import TimestampPool
 from .points import sample_surface_points
 from .rsm_light import KINDS_WITH_RSM, rsm_light
@@ -37,7 +40,8 @@ class IndirectLight:
 
     def __init__(self, device, commands, geometry, triangles: np.ndarray, albedo: np.ndarray, width: int,
                  height: int, *, vpl_count: int = 256, interleave: int = 8, rsm_size: int = 256,
-                 ism_size: int = 64, point_count: int = 16384, seed: int = 0):
+                 ism_size: int = 64, point_count: int = 16384, seed: int = 0, gpu_sampling: bool = True):
+        """`gpu_sampling=False` samples VPLs on the host even for a single light."""
         self.commands, self.geometry, self.vpl_count = commands, geometry, int(vpl_count)
         self.rng = np.random.default_rng(seed)
         local = np.asarray(triangles, np.float64).reshape(-1, 3, 3) - geometry.center
@@ -45,17 +49,48 @@ class IndirectLight:
         self.rsm = ReflectiveShadowMap(device, commands, geometry, albedo, rsm_size)
         self.ism = ImperfectShadowMaps(device, commands, points, self.vpl_count, ism_size)
         self.gather = VplGather(device, commands, width, height, interleave)
+        self.sampler = VplSampler(device, commands, self.rsm, self.ism.vpls) if gpu_sampling else None
         self.timer = TimestampPool(device, 64, "indirect/timer")
         self.gpu_ms: dict[str, float] = {}
-        self.vpls = None
+        self._vpls = None
+
+    @property
+    def vpls(self) -> np.ndarray:
+        """The last frame's VPLs (a layouts.VPL array; read back when the GPU drew them)."""
+        if self._vpls is None:
+            self._vpls = self.ism.read_vpls()
+        return self._vpls
 
     def frame(self, lights, position, normal, albedo, image_layout: int = READ_ONLY) -> None:
-        maps, ms = [], {}
+        casting = []
         for light in lights:
-            if light.kind not in KINDS_WITH_RSM:
+            if light.kind in KINDS_WITH_RSM:
+                casting.append(light)
+            else:
                 log.warning("%s: %s: a %s casts no VPLs (no reflective shadow map)", light.file, light.path,
                             light.type_name)
-                continue
+        self.gather.set_gbuffer(position, normal, albedo, image_layout)
+        if len(casting) == 1 and self.sampler is not None:
+            self._gpu_frame(casting[0])
+        else:
+            self._host_frame(casting)
+
+    def _gpu_frame(self, light) -> None:
+        """RSM, GPU VPL sampling, ISMs and gather in one submission."""
+        with self.commands.one_shot("indirect/frame") as cmd:
+            self.timer.reset(cmd)
+            self.rsm.record(cmd, rsm_light(light, self.geometry.center), self.timer)
+            self.sampler.record(cmd, self.vpl_count, int(self.rng.integers(2 ** 32)), timer=self.timer)
+            self.ism.vpl_count = self.vpl_count  # drawn straight into the ISMs' VPL buffer
+            self.ism.record(cmd, self.timer)
+            self.gather.record(cmd, self.ism, self.timer)
+            self.timer.mark(cmd, "end")
+        self.gpu_ms = self.timer.intervals()
+        self._vpls = None
+
+    def _host_frame(self, lights) -> None:
+        maps, ms = [], {}
+        for light in lights:
             with self.commands.one_shot("indirect/rsm") as cmd:
                 self.timer.reset(cmd)
                 self.rsm.record(cmd, rsm_light(light, self.geometry.center), self.timer)
@@ -64,9 +99,8 @@ class IndirectLight:
             maps.append(self.rsm.read())
         joined = {k: np.concatenate([m[k].reshape(-1, 4) for m in maps]) if maps else np.zeros((0, 4), np.float32)
                   for k in ("position", "normal", "flux")}
-        self.vpls = sample_vpls(joined, self.vpl_count, self.rng)
-        self.ism.set_vpls(self.vpls)
-        self.gather.set_gbuffer(position, normal, albedo, image_layout)
+        self._vpls = sample_vpls(joined, self.vpl_count, self.rng)
+        self.ism.set_vpls(self._vpls)
         with self.commands.one_shot("indirect/gather") as cmd:
             self.timer.reset(cmd)
             self.ism.record(cmd, self.timer)
@@ -82,8 +116,9 @@ class IndirectLight:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.timer, self.gather, self.ism, self.rsm):
-            r.destroy()
+        for r in (self.timer, self.sampler, self.gather, self.ism, self.rsm):
+            if r is not None:
+                r.destroy()
 
 
 def _add(total: dict[str, float], more: dict[str, float]) -> None:

@@ -1,7 +1,7 @@
 """Virtual point lights sampled from a reflective shadow map in proportion to flux.
 
-Sampling runs on the host over the read-back RSM (numpy; the maps are small: 6 x 256^2
-texels): N independent texels are drawn with probability p_i = w_i / W, where
+Here sampling runs on the host over the read-back RSM (numpy); rbvk/passes/vpl_sample.py
+is the same estimator on the GPU (its uniforms are `gpu_uniforms`). N independent texels are drawn with probability p_i = w_i / W, where
 w_i = sum of the texel's rgb flux and W = sum w_i, and each VPL carries
 Phi_i / (N p_i), an unbiased estimate of the RSM's reflected flux. Its rgb sum is
 exactly W / N, so the VPLs' total of that scalar is exactly the RSM's.
@@ -37,3 +37,17 @@ def sample_vpls(rsm: dict[str, np.ndarray], count: int, rng: np.random.Generator
     out["flux"][:, :3] = flux * (total / (count * weights[texels]))[:, None]
     return (out, texels) if return_texels else out
 
+
+
+def _pcg_hash(v: np.ndarray) -> np.ndarray:
+    """glsl/include/vpl_sample.glsl's pcg_hash on uint32 arrays."""
+    v = np.asarray(v, np.uint64) & 0xFFFFFFFF
+    state = (v * 747796405 + 2891336453) & 0xFFFFFFFF
+    word = (((state >> ((state >> 28) + 4)) ^ state) * 277803737) & 0xFFFFFFFF
+    return ((word >> 22) ^ word) & 0xFFFFFFFF
+
+
+def gpu_uniforms(count: int, seed: int) -> np.ndarray:
+    """The uniforms in [0, 1) the GPU sampler draws for VPLs 0..count-1 with `seed`."""
+    k = np.arange(count, dtype=np.uint64)
+    return (_pcg_hash(k ^ _pcg_hash(np.uint64(seed & 0xFFFFFFFF))) >> 8).astype(np.float64) / 16777216.0

@@ -125,6 +125,7 @@ def main(argv=None) -> int:
     ap.add_argument("--interleave", type=int, default=8)
     ap.add_argument("--points", type=int, default=16384)
     ap.add_argument("--rsm", type=int, default=256)
+    ap.add_argument("--footprint", type=float, default=1.0, help="ISM splat size (1: each point's disc)")
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
 
@@ -142,7 +143,7 @@ def main(argv=None) -> int:
             with GBuffer(device, commands, position, normal, albedo) as gb, \
                     IndirectLight(device, commands, geometry, scene.triangles, scene.albedo, args.width, args.height,
                                   vpl_count=args.vpls, interleave=args.interleave, rsm_size=args.rsm,
-                                  point_count=args.points, seed=1) as gi:
+                                  point_count=args.points, seed=1, footprint=args.footprint) as gi:
                 times, walls, frames = [], [], []
                 for i in range(args.frames + 1):  # frame 0 warms up
                     start = time.perf_counter()
@@ -166,6 +167,7 @@ def main(argv=None) -> int:
                 truth = ~segments_blocked(a[front] + center, b[front] + center, scene.triangles)
                 got = gi.ism.visibility(b[front], nb[front], vi[front]) > 0.5
                 misclassified = float(np.mean(got != truth))
+                missed, false_shadow = float(np.mean(got[~truth])), float(np.mean(~got[truth]))
                 host = host_pass_times(gi, lights, commands, args.frames)
     finally:
         commands.destroy()
@@ -185,7 +187,8 @@ def main(argv=None) -> int:
     print("| " + " | ".join(PASSES) + " | GPU total ms | frame wall ms (host) | noise (rel. RMS per frame) | ISM misclassified |")
     print("|" + "---|" * (len(PASSES) + 4))
     print("| " + " | ".join(f"{med[k]:.2f}" for k in PASSES) + f" | {total:.2f} | {1e3 * np.median(walls):.0f} | "
-          f"{noise:.3f} | {misclassified:.4f} ({int(front.sum())} pairs) |")
+          f"{noise:.3f} | {misclassified:.4f} of {int(front.sum())} pairs (missed shadow {missed:.3f}, "
+          f"false shadow {false_shadow:.3f}) |")
     print("\nHost wall ms per pass group, each in its own submission (median):\n")
     print("| " + " | ".join(host) + " |")
     print("|" + "---|" * len(host))

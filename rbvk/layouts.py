@@ -259,7 +259,7 @@ ISM_PUSH = Struct(
         Field("query_count", "uint", "visibility queries (ism_query.comp)"),
         Field("bias", "float", "relative depth bias of the visibility lookup"),
         Field("slope_bias", "float", "slope-scaled part of the bias, in map texels (ism.glsl)"),
-        Field("pad0", "float", ""),
+        Field("point_radius", "float", "radius (m) of the surface disc one point stands for: its splat footprint"),
     ),
     doc="Push constants of the imperfect shadow map splat, pull-push and queries.",
 )

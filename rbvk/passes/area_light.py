@@ -20,6 +20,7 @@ from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
 from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
 from ..vk.query import TimestampPool
+from .cube_faces import draw_cube_faces
 
 FACE = 512  # shadow-map face edge in texels: the shadow bias is 4 / FACE of the distance
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
@@ -108,17 +109,8 @@ class AreaLightPass:
         self.raster.bind(cmd)
         if self.geometry.triangle_count:
             vk.vkCmdBindVertexBuffers(cmd, 0, 1, [self.geometry.positions.handle], [0])
-        for face in range(6):
-            vp = vk.VkViewport(x=float(face * self.face), y=0.0, width=float(self.face), height=float(self.face),
-                               minDepth=0.0, maxDepth=1.0)
-            vk.vkCmdSetViewport(cmd, 0, 1, [vp])
-            scissor = vk.VkRect2D(offset=vk.VkOffset2D(x=face * self.face, y=0),
-                                  extent=vk.VkExtent2D(width=self.face, height=self.face))
-            vk.vkCmdSetScissor(cmd, 0, 1, [scissor])
-            push["face_size_count_half"][0] = face
-            self.layout.push(cmd, push)
-            if self.geometry.triangle_count:
-                vk.vkCmdDraw(cmd, 3 * self.geometry.triangle_count, 1, 0, 0)
+        draw_cube_faces(cmd, self.layout, push, ("face_size_count_half", 0), range(6), self.face,
+                        self.geometry.triangle_count)
         self.framebuffer.end(cmd)
 
     def __enter__(self):

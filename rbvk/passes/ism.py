@@ -33,12 +33,16 @@ class ImperfectShadowMaps:
     point_stride (1: every point in every map)."""
 
     def __init__(self, device, commands, points: np.ndarray, max_vpls: int, size: int = 64, point_stride: int = 1,
-                 bias: float = DEFAULT_BIAS, slope_bias: float = DEFAULT_SLOPE_BIAS):
+                 bias: float = DEFAULT_BIAS, slope_bias: float = DEFAULT_SLOPE_BIAS, point_radius: float = 0.0,
+                 footprint: float = 1.0):
+        """`point_radius` (m): the disc one point stands for, sqrt(area / (pi points)) for
+        points spread over `area`; 0 splats single texels. `footprint` scales it."""
         if size > MAX_SIZE or size & (size - 1):
             raise ValueError(f"ISM size must be a power of two up to {MAX_SIZE}, not {size}")
         self.device, self.commands = device, commands
         self.size, self.max_vpls, self.point_stride = int(size), int(max_vpls), int(point_stride)
         self.bias, self.slope_bias = float(bias), float(slope_bias)
+        self.point_radius = float(point_radius) * float(footprint)
         self.point_count = len(points)
         self.set_layout = DescriptorSetLayout(device, ISM_BINDINGS)
         self.layout = PipelineLayout(device, [self.set_layout], ISM_PUSH.size, "ism/layout")
@@ -65,7 +69,7 @@ class ImperfectShadowMaps:
         push = ISM_PUSH.zeros()
         push["vpl_count"], push["point_count"], push["map_size"] = self.vpl_count, self.point_count, self.size
         push["point_stride"], push["query_count"], push["bias"] = self.point_stride, query_count, self.bias
-        push["slope_bias"] = self.slope_bias
+        push["slope_bias"], push["point_radius"] = self.slope_bias, self.point_radius
         return push
 
     def set_vpls(self, vpls: np.ndarray) -> None:

@@ -18,6 +18,7 @@ import vulkan as vk
 from ..layouts import RSM_BINDINGS, RSM_PUSH
 from ..render.gi.rsm_light import RsmLight, rsm_push
 from ..vk import buffer as buf
+from .cube_faces import draw_cube_faces
 from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
@@ -84,17 +85,8 @@ class ReflectiveShadowMap:
         self.raster.bind(cmd)
         if self.geometry.triangle_count:
             vk.vkCmdBindVertexBuffers(cmd, 0, 1, [self.geometry.positions.handle], [0])
-        for face in light.faces:
-            viewport = vk.VkViewport(x=float(face * self.size), y=0.0, width=float(self.size),
-                                     height=float(self.size), minDepth=0.0, maxDepth=1.0)
-            vk.vkCmdSetViewport(cmd, 0, 1, [viewport])
-            scissor = vk.VkRect2D(offset=vk.VkOffset2D(x=face * self.size, y=0),
-                                  extent=vk.VkExtent2D(width=self.size, height=self.size))
-            vk.vkCmdSetScissor(cmd, 0, 1, [scissor])
-            push["mode_face_size"][1] = face
-            self.layout.push(cmd, push)
-            if self.geometry.triangle_count:
-                vk.vkCmdDraw(cmd, 3 * self.geometry.triangle_count, 1, 0, 0)
+        draw_cube_faces(cmd, self.layout, push, ("mode_face_size", 1), light.faces, self.size,
+                        self.geometry.triangle_count)
         self.framebuffer.end(cmd)
         self.ids.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout
         self.ids.transition(cmd, vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL,

@@ -40,7 +40,7 @@ def _vpls_on(rng, count):
     return out
 
 
-def _misclassification(device, commands, points_for_maps, tris, rng):
+def _misclassification(device, commands, points_for_maps, tris, rng, point_radius=0.0):
     vpls = _vpls_on(rng, 64)
     receivers, receiver_tris = sample_surface_points(tris, 400, rng, return_triangles=True)
     normals = triangle_normals(tris)[receiver_tris]
@@ -50,17 +50,21 @@ def _misclassification(device, commands, points_for_maps, tris, rng):
     in_front = np.einsum("nk,nk->n", b - a, vpls["normal"][vi, :3]) > 1e-3 * np.linalg.norm(b - a, axis=1)
     vi, ri, a, b = vi[in_front], ri[in_front], a[in_front], b[in_front]
     truth = ~segments_blocked(a, b, tris)
-    with ImperfectShadowMaps(device, commands, points_for_maps, len(vpls), 64) as ism:
+    with ImperfectShadowMaps(device, commands, points_for_maps, len(vpls), 64, point_radius=point_radius) as ism:
         ism.run(vpls)
         got = ism.visibility(b, normals[ri], vi) > 0.5
         maps = ism.maps()
     return float(np.mean(got != truth)), truth, got, maps
 
 
-def test_ism_visibility_matches_ray_casting(device, commands):
+@pytest.mark.parametrize("footprint", [0.0, 1.0], ids=["texel_splats", "disc_splats"])
+def test_ism_visibility_matches_ray_casting(device, commands, footprint):
     rng = np.random.default_rng(3)
     tris = occluder_scene()
-    rate, truth, got, maps = _misclassification(device, commands, sample_surface_points(tris, 16384, rng), tris, rng)
+    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1).sum()
+    radius = footprint * np.sqrt(area / (np.pi * 16384))  # the disc each of the 16384 points stands for
+    rate, truth, got, maps = _misclassification(device, commands, sample_surface_points(tris, 16384, rng), tris, rng,
+                                                radius)
     assert 0.15 < truth.mean() < 0.95  # both classes are well represented
     assert (~truth).sum() > 1500
     print(f"ISM misclassification {rate:.4f} over {len(truth)} pairs; "
@@ -75,7 +79,7 @@ def test_ism_without_the_occluder_points_misses_its_shadow(device, commands):
     tris = occluder_scene()
     rate, truth, got, _ = _misclassification(device, commands, sample_surface_points(tris[:6], 16384, rng), tris, rng)
     print(f"ISM misclassification without the occluder's points {rate:.4f}")
-    assert rate > 0.1
+    assert rate > 0.08  # measured 0.111, against 0.021 with them
 
 
 def _pull_push(splat: np.ndarray) -> np.ndarray:

@@ -190,7 +190,7 @@ struct IsmPush {
     uint query_count;  // offset 16: visibility queries (ism_query.comp)
     float bias;  // offset 20: relative depth bias of the visibility lookup
     float slope_bias;  // offset 24: slope-scaled part of the bias, in map texels (ism.glsl)
-    float pad0;  // offset 28
+    float point_radius;  // offset 28: radius (m) of the surface disc one point stands for: its splat footprint
 };
 
 // Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.

@@ -40,14 +40,19 @@ class IndirectLight:
 
     def __init__(self, device, commands, geometry, triangles: np.ndarray, albedo: np.ndarray, width: int,
                  height: int, *, vpl_count: int = 256, interleave: int = 8, rsm_size: int = 256,
-                 ism_size: int = 64, point_count: int = 16384, seed: int = 0, gpu_sampling: bool = True):
-        """`gpu_sampling=False` samples VPLs on the host even for a single light."""
+                 ism_size: int = 64, point_count: int = 16384, seed: int = 0, gpu_sampling: bool = True,
+                 footprint: float = 1.0):
+        """`gpu_sampling=False` samples VPLs on the host even for a single light;
+        `footprint` scales the ISM splats' size (1: the disc each point stands for)."""
         self.commands, self.geometry, self.vpl_count = commands, geometry, int(vpl_count)
         self.rng = np.random.default_rng(seed)
         local = np.asarray(triangles, np.float64).reshape(-1, 3, 3) - geometry.center
         points = sample_surface_points(local, point_count, self.rng)
+        area = 0.5 * float(np.linalg.norm(np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0]), axis=1).sum())
+        point_radius = float(np.sqrt(area / (np.pi * max(point_count, 1))))
         self.rsm = ReflectiveShadowMap(device, commands, geometry, albedo, rsm_size)
-        self.ism = ImperfectShadowMaps(device, commands, points, self.vpl_count, ism_size)
+        self.ism = ImperfectShadowMaps(device, commands, points, self.vpl_count, ism_size, point_radius=point_radius,
+                                       footprint=footprint)
         self.gather = VplGather(device, commands, width, height, interleave)
         self.sampler = VplSampler(device, commands, self.rsm, self.ism.vpls) if gpu_sampling else None
         self.timer = TimestampPool(device, 64, "indirect/timer")

@@ -120,3 +120,19 @@ def test_pull_push_matches_numpy_and_splats_are_nearest_points(device, commands)
     stored = splats[0][np.isfinite(splats[0])]
     assert np.all(np.min(np.abs(stored[:, None] - d[front][None, :]), axis=1) < 1e-5)
     assert np.isclose(stored.min(), d[front].min(), rtol=1e-6)
+
+
+def test_point_stride_gives_each_map_its_own_point_subset(device, commands):
+    rng = np.random.default_rng(12)
+    points = sample_surface_points(occluder_scene(), 2000, rng)
+    vpls = _vpls_on(rng, 4)
+    with ImperfectShadowMaps(device, commands, points, len(vpls), 32, point_stride=2) as ism:
+        ism.run(vpls)
+        splats = ism.splats.read(commands, np.float32, 4 * 32 * 32).reshape(4, 32, 32)
+    for v in range(4):
+        p, n = vpls["position"][v, :3].astype(np.float64), vpls["normal"][v, :3].astype(np.float64)
+        d = np.linalg.norm(points - p, axis=1)
+        front = ((points - p) @ n > 1e-6 * d) & (np.arange(len(points)) % 2 == v % 2)
+        stored = splats[v][np.isfinite(splats[v])]
+        assert np.all(np.min(np.abs(stored[:, None] - d[front][None, :]), axis=1) < 1e-5)  # only its subset
+        assert np.isclose(stored.min(), d[front].min(), rtol=1e-6)

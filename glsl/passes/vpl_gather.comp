@@ -36,6 +36,7 @@ void main() {
         Vpl v = s_ism_vpls.vpls[j];
         vec3 d = x.xyz - v.position.xyz;
         float d2 = dot(d, d);
+        if (!(d2 > 0.0)) continue;  // the receiver is the VPL's own point: it lies in its plane, cos_j = 0
         vec3 w = d * inversesqrt(d2);
         float cos_j = dot(v.normal.xyz, w), cos_x = -dot(nx, w);
         if (cos_j <= 0.0 || cos_x <= 0.0) continue;

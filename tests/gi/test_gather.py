@@ -160,3 +160,37 @@ def test_filter_removes_the_interleave_pattern_and_keeps_the_mean(device, comman
     assert after < 1e-3 * before  # measured 6.3e-4 (and 2x the full gather's own energy there)
     np.testing.assert_allclose(filtered.mean(), raw.mean(), rtol=0.01)
     np.testing.assert_allclose(filtered.mean(), full.mean(), rtol=0.02)
+
+
+def test_gather_next_to_a_vpl_is_finite_and_exact(device, commands):
+    """The singularity: receivers on a VPL's own point, 1 mm and 1 cm from it, and on the
+    adjacent wall 1 mm from a VPL in the corner: finite, clamp-free, as numpy sums."""
+    vpls = VPL.zeros(2)
+    vpls["position"][:, :3] = [[0.0, 0.0, 0.0], [0.0, 0.001, -0.999]]  # on the floor; in the corner
+    vpls["normal"][:, :3] = [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]]
+    vpls["flux"][:, :3] = 1.0
+    points = np.array([[0.0, 0.0, 0.0], [0.001, 0.0, 0.0], [0.0, 0.01, 0.01], [0.0, 0.002, -1.0],
+                       [0.0, 0.5, -1.0], [0.3, 0.0, 0.4]])
+    normals = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0],
+                        [0.0, 1.0, 0.0]])
+    position = np.concatenate([points, np.ones((6, 1))], 1).reshape(1, 6, 4)
+    normal = np.concatenate([normals, np.zeros((6, 1))], 1).reshape(1, 6, 4)
+    albedo = np.ones((1, 6, 4))
+    tris = np.concatenate([quad([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+                           quad([0.0, 1.0, -1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])])
+    rng = np.random.default_rng(2)
+    with GBuffer(device, commands, position, normal, albedo) as gb, \
+            ImperfectShadowMaps(device, commands, sample_surface_points(tris, 4096, rng), 2) as ism, \
+            VplGather(device, commands, 6, 1, 1) as gather:
+        ism.run(vpls)
+        gather.set_gbuffer(gb.images["position"], gb.images["normal"], gb.images["albedo"])
+        gather.run(ism)
+        got = gather.read()["gathered"][0, :, :3]
+        visible = np.stack([ism.visibility(gb.position[0, :, :3], gb.normal[0, :, :3], np.full(6, j)) for j in range(2)])
+    assert np.all(np.isfinite(got))
+    d = np.linalg.norm(gb.position[0, :, None, :3] - vpls["position"][None, :, :3], axis=2)
+    keep = np.all(d > 0, axis=1)  # numpy's sum is undefined on the VPL's own point; the GPU's is 0 there
+    expected = _numpy_irradiance(gb.position[0, keep, :3], gb.normal[0, keep, :3], vpls, visible[:, keep])
+    np.testing.assert_allclose(got[keep], expected, rtol=2e-4)
+    assert not got[~keep].any()
+    assert got[keep].max() > 1e3  # the spike is there: nothing clamps it

@@ -110,3 +110,16 @@ def test_no_lights_and_lights_without_rsm_give_no_indirect_light(device, command
                 gi.frame([dome], gb.images["position"], gb.images["normal"], gb.images["albedo"])
             assert "scene.usda: /World/Dome" in caplog.text
             assert len(gi.vpls) == 0
+
+
+@pytest.mark.parametrize("gpu_sampling", [True, False], ids=["gpu_vpls", "host_vpls"])
+def test_empty_scene_under_a_sun_gives_no_indirect_light(device, commands, gpu_sampling):
+    empty = np.zeros((0, 3, 3))
+    with BundleGeometry(device, commands, empty) as geometry:
+        world, position, normal, gb_albedo = _wall_gbuffer(geometry.center)
+        with GBuffer(device, commands, position, normal, gb_albedo) as gb, \
+                IndirectLight(device, commands, geometry, empty, np.zeros((0, 3)), SIZE, SIZE, rsm_size=32,
+                              gpu_sampling=gpu_sampling) as gi:
+            gi.frame([_sun(3.0)], gb.images["position"], gb.images["normal"], gb.images["albedo"])
+            assert not gi.gather.indirect.read(commands)[..., :3].any()
+            assert not gi.vpls["flux"].any()

@@ -229,7 +229,8 @@ VPL = Struct(
     "Vpl",
     (
         Field("position", "vec4", "centre-relative position (xyz, metres); w unused"),
-        Field("normal", "vec4", "unit normal of the side the light reached (xyz); w unused"),
+        Field("normal", "vec4", "unit normal of the side the light reached (xyz); w: the rgb sum of the reflected "
+                                "exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)"),
         Field("flux", "vec4", "reflected flux (rgb, W) the VPL re-emits diffusely; w unused"),
     ),
     doc="A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.",

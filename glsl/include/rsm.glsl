@@ -33,9 +33,10 @@ float rsm_face_solid_angle(vec2 lo, vec2 hi) {
 }
 
 // The ray through texel `t` (centre) of the map: origin and unit direction (world,
-// centre-relative), and the power it carries before the surface's albedo: irradiance
-// times the texel's area (distant) or intensity times its solid angle (local).
-void rsm_texel_ray(RsmPush s, uvec2 t, out vec3 origin, out vec3 dir, out vec3 power) {
+// centre-relative), the power it carries before the surface's albedo (irradiance times
+// the texel's area when distant, intensity times its solid angle when local) and that
+// area or solid angle (`extent`: m^2 across the beam, or sr).
+void rsm_texel_ray(RsmPush s, uvec2 t, out vec3 origin, out vec3 dir, out vec3 power, out float extent) {
     float size = float(s.mode_face_size.z);
     if (s.mode_face_size.x == RSM_DISTANT) {
         float r = s.origin_radius.w;
@@ -43,7 +44,8 @@ void rsm_texel_ray(RsmPush s, uvec2 t, out vec3 origin, out vec3 dir, out vec3 p
         origin = rsm_to_world(s, vec3(ndc * r, -2.0 * r));
         dir = s.axis_z.xyz;
         float edge = 2.0 * r / size;
-        power = s.power.rgb * edge * edge;
+        extent = edge * edge;
+        power = s.power.rgb * extent;
         return;
     }
     uint face = t.x / s.mode_face_size.z;
@@ -56,7 +58,8 @@ void rsm_texel_ray(RsmPush s, uvec2 t, out vec3 origin, out vec3 dir, out vec3 p
     origin = s.origin_radius.xyz;
     dir = rsm_to_world(s, q);
     float lobe = s.mode_face_size.x == RSM_COSINE ? max(-q.z, 0.0) : 1.0;
-    power = s.power.rgb * lobe * rsm_face_solid_angle(lo, hi);
+    extent = rsm_face_solid_angle(lo, hi);
+    power = s.power.rgb * lobe * extent;
 }
 
 #endif

@@ -2,7 +2,9 @@
 #extension GL_GOOGLE_include_directive : require
 // Reflective shadow map resolve: per texel, the exact ray-plane hit of the triangle the
 // raster kept (position), its normal turned towards the light, and the flux it reflects:
-// the power the light sends through the texel onto the surface times the albedo.
+// the power the light sends through the texel onto the surface times the albedo (rgb),
+// and the surface area the texel covers (w): the beam's cross-section over |cos| at the
+// surface (a VPL's area density is the texel's flux over W and over this area).
 #include "generated/layouts.glsl"
 #include "rsm.glsl"
 
@@ -25,7 +27,8 @@ void main() {
     if (t.x >= uint(size.x) || t.y >= uint(size.y)) return;
     uint id = texelFetch(u_rsm_ids, ivec2(t), 0).r;
     vec3 origin, dir, power;
-    rsm_texel_ray(u_push.s, t, origin, dir, power);
+    float extent;
+    rsm_texel_ray(u_push.s, t, origin, dir, power, extent);
     if (id == 0u) {
         imageStore(s_rsm_position, ivec2(t), vec4(0.0));
         imageStore(s_rsm_normal, ivec2(t), vec4(0.0));
@@ -39,5 +42,6 @@ void main() {
     vec3 normal = nd > 0.0 ? -plane.xyz : plane.xyz;  // the side the light reaches
     imageStore(s_rsm_position, ivec2(t), vec4(origin + along * dir, 1.0));
     imageStore(s_rsm_normal, ivec2(t), vec4(normal, 0.0));
-    imageStore(s_rsm_flux, ivec2(t), vec4(power * s_rsm_albedo.albedo[id - 1u].rgb, 0.0));
+    float across = u_push.s.mode_face_size.x == RSM_DISTANT ? extent : extent * along * along;
+    imageStore(s_rsm_flux, ivec2(t), vec4(power * s_rsm_albedo.albedo[id - 1u].rgb, across / abs(nd)));
 }

@@ -2,7 +2,8 @@
 #extension GL_GOOGLE_include_directive : require
 // GPU VPL sampling, step 2: VPL k draws u = hash(k, seed) in [0, 1), takes the first
 // texel whose prefix sum exceeds u W (binary search; that texel's weight is > 0) and
-// becomes a VPL there with flux Phi_texel W / (N w_texel). No VPL when W = 0 (flux 0).
+// becomes a VPL there with flux Phi_texel W / (N w_texel) and normal.w = w_texel / area
+// (reflected exitance, for MIS). No VPL when W = 0 (flux 0).
 #include "generated/layouts.glsl"
 #include "vpl_sample.glsl"
 
@@ -31,8 +32,9 @@ void main() {
         if (s_sample_cdf.cdf[mid] > target) hi = mid; else lo = mid + 1u;
     }
     ivec2 t = sample_texel_xy(lo);
-    vec3 flux = imageLoad(s_sample_flux, t).rgb;
+    vec4 flux = imageLoad(s_sample_flux, t);  // w: the texel's surface area
     float w = flux.r + flux.g + flux.b;
-    s_sample_vpls.vpls[slot] = Vpl(vec4(imageLoad(s_sample_position, t).xyz, 1.0), imageLoad(s_sample_normal, t),
-                                   vec4(flux * (total / (float(u_push.s.vpl_count) * w)), 0.0));
+    s_sample_vpls.vpls[slot] = Vpl(vec4(imageLoad(s_sample_position, t).xyz, 1.0),
+                                   vec4(imageLoad(s_sample_normal, t).xyz, w / flux.w),
+                                   vec4(flux.rgb * (total / (float(u_push.s.vpl_count) * w)), 0.0));
 }

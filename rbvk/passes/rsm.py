@@ -108,7 +108,8 @@ class ReflectiveShadowMap:
             self.record(cmd, light)
 
     def read(self) -> dict[str, np.ndarray]:
-        """position, normal, flux: (S, width, 4) float32 arrays (position w = 1 where hit)."""
+        """position, normal, flux: (S, width, 4) float32 arrays (position w = 1 where hit;
+        flux w = the surface area in m^2 the texel covers)."""
         return {name: getattr(self, name).read(self.commands) for name in ("position", "normal", "flux")}
 
     def __enter__(self):

@@ -52,6 +52,7 @@ def test_distant_light_rsm_of_a_plane_matches_numpy(device, commands):
     np.testing.assert_allclose(got["normal"][covered][:, :3], np.tile([0.0, 1.0, 0.0], (covered.sum(), 1)), atol=1e-6)
     texel_flux = e * ALBEDO * (2.0 * radius / size) ** 2
     np.testing.assert_allclose(got["flux"][covered][:, :3], np.tile(texel_flux, (covered.sum(), 1)), rtol=1e-5)
+    np.testing.assert_allclose(got["flux"][covered][:, 3], (2.0 * radius / size) ** 2 / abs(d[1]), rtol=1e-5)
     assert not got["flux"][~covered].any() and not got["position"][~covered].any()
     # the plane intercepts E cos(theta) A of the beam
     total = got["flux"][..., :3].sum(axis=(0, 1))
@@ -85,6 +86,9 @@ def test_local_light_rsm_power_onto_a_square_matches_closed_form(device, command
     expected = _square_solid_angle(1.0, h) if mode == "RSM_ISOTROPIC" else _square_cosine_integral(1.0, h)
     # texels straddling the square's edge are counted whole or not at all: about 1 %
     np.testing.assert_allclose(total, intensity * expected, rtol=0.015)
+    # the texels' surface areas add up to the square's: edge texels are counted whole, and
+    # at the square's rim they are the largest (oblique): 2.1 % measured
+    np.testing.assert_allclose(got["flux"][covered][:, 3].sum(), 4.0, rtol=0.03)
     if mode == "RSM_COSINE":  # the hemicube never draws the face behind the light
         assert not covered[:, 4 * 128:5 * 128].any()
 

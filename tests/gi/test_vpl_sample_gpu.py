@@ -38,6 +38,7 @@ def test_gpu_sampler_draws_the_texels_numpy_draws_with_its_uniforms(device, comm
     flat = {name: maps[name].reshape(-1, 4) for name in maps}
     np.testing.assert_array_equal(vpls["position"][:, :3], flat["position"][texels, :3])
     np.testing.assert_array_equal(vpls["normal"][:, :3], flat["normal"][texels, :3])
+    np.testing.assert_allclose(vpls["normal"][:, 3], weights[texels] / flat["flux"][texels, 3], rtol=1e-6)
     expected_flux = flat["flux"][texels, :3] * (cdf[-1] / (4096 * weights[texels]))[:, None]
     np.testing.assert_allclose(vpls["flux"][:, :3], expected_flux, rtol=1e-5)
     # each VPL's rgb sum is W / N: the total is exactly the map's

@@ -51,8 +51,11 @@ def _chi_square(expected, observed):
 def test_vpls_are_drawn_in_proportion_to_flux(device, commands):
     rsm = _corner_rsm(device, commands, [0.2, 0.4, 0.9])
     count = 40000
-    _, texels = sample_vpls(rsm, count, np.random.default_rng(7), return_texels=True)
+    vpls, texels = sample_vpls(rsm, count, np.random.default_rng(7), return_texels=True)
     weights = flux_weights(rsm["flux"])  # (64, 384)
+    flat = rsm["flux"].reshape(-1, 4)
+    np.testing.assert_allclose(vpls["normal"][:, 3], weights.reshape(-1)[texels] / flat[texels, 3], rtol=1e-6)
+    np.testing.assert_allclose(vpls["position"][:, :3], rsm["position"].reshape(-1, 4)[texels, :3])
     # regions: 8 x 8 texel blocks; those expecting fewer than 5 draws are pooled
     block = lambda a: a.reshape(8, 8, 48, 8).sum(axis=(1, 3)).reshape(-1)
     expected = block(weights) / weights.sum() * count

@@ -166,7 +166,7 @@ struct LayoutProbe {
 // A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.
 struct Vpl {
     vec4 position;  // offset 0: centre-relative position (xyz, metres); w unused
-    vec4 normal;  // offset 16: unit normal of the side the light reached (xyz); w unused
+    vec4 normal;  // offset 16: unit normal of the side the light reached (xyz); w: the rgb sum of the reflected exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)
     vec4 flux;  // offset 32: reflected flux (rgb, W) the VPL re-emits diffusely; w unused
 };
 

@@ -4,7 +4,9 @@ Here sampling runs on the host over the read-back RSM (numpy); rbvk/passes/vpl_s
 is the same estimator on the GPU (its uniforms are `gpu_uniforms`). N independent texels are drawn with probability p_i = w_i / W, where
 w_i = sum of the texel's rgb flux and W = sum w_i, and each VPL carries
 Phi_i / (N p_i), an unbiased estimate of the RSM's reflected flux. Its rgb sum is
-exactly W / N, so the VPLs' total of that scalar is exactly the RSM's.
+exactly W / N, so the VPLs' total of that scalar is exactly the RSM's. A VPL's normal.w is
+w_i / A_i (A_i the surface area of its texel, the map's flux.w): the reflected exitance,
+from which MIS gets its area density p(y) = w_i / (W A_i).
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ def sample_vpls(rsm: dict[str, np.ndarray], count: int, rng: np.random.Generator
     out["position"][:, :3] = rsm["position"].reshape(-1, 4)[texels, :3]
     out["position"][:, 3] = 1.0
     out["normal"][:, :3] = rsm["normal"].reshape(-1, 4)[texels, :3]
+    out["normal"][:, 3] = weights[texels] / rsm["flux"].reshape(-1, 4)[texels, 3]
     out["flux"][:, :3] = flux * (total / (count * weights[texels]))[:, None]
     return (out, texels) if return_texels else out
 

@@ -292,9 +292,9 @@ GATHER_PUSH = Struct(
         Field("ism_bias", "float", "relative depth bias of the ISM visibility lookup"),
         Field("ism_size", "uint", "edge of one paraboloid map in texels"),
         Field("ism_slope_bias", "float", "slope-scaled part of the ISM bias, in map texels (ism.glsl)"),
+        Field("mis_eye_density", "float", "MIS: eye directions a frame x their solid-angle density; 0: no MIS"),
+        Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
         Field("pad0", "float", ""),
-        Field("pad1", "float", ""),
-        Field("pad2", "float", ""),
     ),
     doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
 )

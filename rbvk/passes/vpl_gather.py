@@ -33,12 +33,18 @@ class VplGather:
     gathers every VPL and the filter is the identity)."""
 
     def __init__(self, device, commands, width: int, height: int, interleave: int = 8,
-                 normal_power: float = 8.0, plane_scale: float = 0.05):
+                 normal_power: float = 8.0, plane_scale: float = 0.05, mis_eye_density: float = 0.0,
+                 mis_beta: float = 2.0):
         """`plane_scale` (metres): how far off a pixel's tangent plane a neighbour may lie
-        and still be averaged with it (exp(-(distance / plane_scale)^2))."""
+        and still be averaged with it (exp(-(distance / plane_scale)^2)).
+        `mis_eye_density` > 0 (eye directions a frame x their solid-angle density, e.g.
+        16 / (4 pi)) weights every VPL connection by its MIS weight against those eye
+        paths (`mis_beta`: 1 balance, 2 power heuristic): the VPL half of the
+        bidirectional estimator, whose eye half must add the rest."""
         self.device, self.commands = device, commands
         self.width, self.height, self.interleave = int(width), int(height), int(interleave)
         self.normal_power, self.plane_scale = float(normal_power), float(plane_scale)
+        self.mis_eye_density, self.mis_beta = float(mis_eye_density), float(mis_beta)
         n = self.interleave
         split_w, split_h = n * -(-self.width // n), n * -(-self.height // n)
         self.ism_layout = DescriptorSetLayout(device, ISM_BINDINGS, "gather/ism_set_layout")
@@ -76,6 +82,7 @@ class VplGather:
         push["width"], push["height"], push["interleave"] = self.width, self.height, self.interleave
         push["vpl_count"], push["normal_power"], push["plane_scale"] = ism.vpl_count, self.normal_power, self.plane_scale
         push["ism_bias"], push["ism_size"], push["ism_slope_bias"] = ism.bias, ism.size, ism.slope_bias
+        push["mis_eye_density"], push["mis_beta"] = self.mis_eye_density, self.mis_beta
         return push
 
     def record(self, cmd, ism, timer=None) -> None:

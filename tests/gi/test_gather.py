@@ -194,3 +194,58 @@ def test_gather_next_to_a_vpl_is_finite_and_exact(device, commands):
     np.testing.assert_allclose(got[keep], expected, rtol=2e-4)
     assert not got[~keep].any()
     assert got[keep].max() > 1e3  # the spike is there: nothing clamps it
+
+
+@pytest.mark.parametrize("interleave", [1, 4])
+def test_mis_weighted_gather_matches_numpy_and_removes_the_spike(device, commands, interleave):
+    """With MIS on, each VPL connection is weighted against 16 uniform eye directions a
+    frame (power heuristic); numpy computes the same weights with rbvk/render/gi/mis.py."""
+    from rbvk.render.gi.mis import UNIFORM_SPHERE_PDF, eye_area_pdf, mis_weights
+
+    rng = np.random.default_rng(8)
+    tris = occluder_scene()
+    vpls = _vpls_on(rng, 64)
+    vpls["flux"][:, :3] = rng.uniform(0.5, 2.0, (64, 3))
+    vpls["normal"][:, 3] = rng.uniform(0.5, 5.0, 64)  # reflected exitance at the VPL (W/m^2, rgb sum)
+    width, height = 16, 8
+    position, normal, albedo = _scattered_gbuffer(rng, tris, width, height)
+    # two receivers 1 cm in front of VPLs 1 (back wall) and 34 (left wall), facing them: the
+    # spikes; pixels 1 and 2 are in the interleave classes 1 and 2, which hold those VPLs
+    for pixel, j in ((1, 1), (2, 34)):
+        position.reshape(-1, 4)[pixel, :3] = vpls["position"][j, :3] + 0.01 * vpls["normal"][j, :3]
+        normal.reshape(-1, 4)[pixel, :3] = -vpls["normal"][j, :3]
+    density = 16 * UNIFORM_SPHERE_PDF
+    with GBuffer(device, commands, position, normal, albedo) as gb, \
+            ImperfectShadowMaps(device, commands, sample_surface_points(tris, 16384, rng), len(vpls)) as ism, \
+            VplGather(device, commands, width, height, interleave, mis_eye_density=density) as weighted, \
+            VplGather(device, commands, width, height, interleave) as plain:
+        ism.run(vpls)
+        for gather in (weighted, plain):
+            gather.set_gbuffer(gb.images["position"], gb.images["normal"], gb.images["albedo"])
+            gather.run(ism)
+        got, unweighted = (g.read()["gathered"].reshape(-1, 4)[:, :3] for g in (weighted, plain))
+        pos, nrm = gb.position.reshape(-1, 4), gb.normal.reshape(-1, 4)[:, :3]
+        hit = pos[:, 3] == 1.0
+        visible = np.stack([ism.visibility(pos[hit, :3], nrm[hit], np.full(hit.sum(), j)) for j in range(len(vpls))])
+    # numpy: pixel classes, their VPL subsets and MIS weights
+    y, x = np.divmod(np.arange(width * height), width)
+    k = (x % interleave + interleave * (y % interleave))[hit]
+    vp = vpls["position"][:, :3].astype(np.float64)
+    d = pos[hit, None, :3] - vp[None]  # (pixel, vpl)
+    dist = np.linalg.norm(d, axis=2)
+    cos_j = np.einsum("pjk,jk->pj", d, vpls["normal"][:, :3].astype(np.float64)) / dist
+    p_vpl = vpls["normal"][:, 3].astype(np.float64) / (64 * vpls["flux"][:, :3].astype(np.float64).sum(1))
+    expected = np.zeros((hit.sum(), 3))
+    for c in range(interleave ** 2):
+        members = np.arange(c, 64, interleave ** 2)
+        rows = k == c
+        pdfs = np.stack([np.broadcast_to(p_vpl[members], (rows.sum(), len(members))),
+                         eye_area_pdf(UNIFORM_SPHERE_PDF, cos_j[rows][:, members], dist[rows][:, members])], -1)
+        w = mis_weights([len(members), 16], pdfs)[..., 0]  # (pixels, members)
+        mask = np.zeros_like(visible)
+        mask[np.ix_(members, np.flatnonzero(rows))] = visible[np.ix_(members, np.flatnonzero(rows))] * w.T
+        expected[rows] = _numpy_irradiance(pos[hit, :3], nrm[hit], vpls, mask)[rows] * 64 / len(members)
+    np.testing.assert_allclose(got[hit], expected, rtol=5e-4, atol=1e-6 * expected.max())
+    # the spikes (receivers 1 cm from a VPL) are gone; weights never exceed one
+    assert np.all(unweighted[1:3].sum(1) > 1e3) and np.all(got[1:3].sum(1) < 1e-2 * unweighted[1:3].sum(1))
+    assert np.all(got[hit] <= unweighted[hit] * (1 + 1e-5) + 1e-6)

@@ -204,9 +204,9 @@ struct GatherPush {
     float ism_bias;  // offset 24: relative depth bias of the ISM visibility lookup
     uint ism_size;  // offset 28: edge of one paraboloid map in texels
     float ism_slope_bias;  // offset 32: slope-scaled part of the ISM bias, in map texels (ism.glsl)
-    float pad0;  // offset 36
-    float pad1;  // offset 40
-    float pad2;  // offset 44
+    float mis_eye_density;  // offset 36: MIS: eye directions a frame x their solid-angle density; 0: no MIS
+    float mis_beta;  // offset 40: MIS heuristic exponent (1 balance, 2 power)
+    float pad0;  // offset 44
 };
 
 // Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).

@@ -41,9 +41,11 @@ class IndirectLight:
     def __init__(self, device, commands, geometry, triangles: np.ndarray, albedo: np.ndarray, width: int,
                  height: int, *, vpl_count: int = 256, interleave: int = 8, rsm_size: int = 256,
                  ism_size: int = 64, point_count: int = 16384, seed: int = 0, gpu_sampling: bool = True,
-                 footprint: float = 1.0):
+                 footprint: float = 1.0, mis_eye_density: float = 0.0):
         """`gpu_sampling=False` samples VPLs on the host even for a single light;
-        `footprint` scales the ISM splats' size (1: the disc each point stands for)."""
+        `footprint` scales the ISM splats' size (1: the disc each point stands for);
+        `mis_eye_density` > 0 MIS-weights the gather against that many eye directions x
+        their density (VplGather): only with an eye-path estimator adding the rest."""
         self.commands, self.geometry, self.vpl_count = commands, geometry, int(vpl_count)
         self.rng = np.random.default_rng(seed)
         local = np.asarray(triangles, np.float64).reshape(-1, 3, 3) - geometry.center
@@ -53,7 +55,7 @@ class IndirectLight:
         self.rsm = ReflectiveShadowMap(device, commands, geometry, albedo, rsm_size)
         self.ism = ImperfectShadowMaps(device, commands, points, self.vpl_count, ism_size, point_radius=point_radius,
                                        footprint=footprint)
-        self.gather = VplGather(device, commands, width, height, interleave)
+        self.gather = VplGather(device, commands, width, height, interleave, mis_eye_density=mis_eye_density)
         self.sampler = VplSampler(device, commands, self.rsm, self.ism.vpls) if gpu_sampling else None
         self.timer = TimestampPool(device, 64, "indirect/timer")
         self.gpu_ms: dict[str, float] = {}

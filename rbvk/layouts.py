@@ -264,6 +264,82 @@ LAYOUT_PROBE = Struct(
     doc="Awkwardly aligned probe struct for the std430 round-trip test.",
 )
 
+# ---- GI passes (rbvk/passes/rsm.py, ism.py, vpl_gather.py): structs of the interactive renderer's indirect light
+
+VPL = Struct(
+    "Vpl",
+    (
+        Field("position", "vec4", "centre-relative position (xyz, metres); w unused"),
+        Field("normal", "vec4", "unit normal of the side the light reached (xyz); w: the rgb sum of the reflected "
+                                "exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)"),
+        Field("flux", "vec4", "reflected flux (rgb, W) the VPL re-emits diffusely; w unused"),
+    ),
+    doc="A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.",
+)
+
+RSM_PUSH = Struct(
+    "RsmPush",
+    (
+        Field("axis_x", "vec4", "light frame x axis (world xyz); distant: the image-plane u axis"),
+        Field("axis_y", "vec4", "light frame y axis; distant: the image-plane v axis"),
+        Field("axis_z", "vec4", "light frame z axis; distant: the direction light travels; rect/disk: emits to -z"),
+        Field("origin_radius", "vec4", "light origin (centre-relative xyz; distant: 0) and the scene radius (w)"),
+        Field("power", "vec4", "distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)"),
+        Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres"),
+        Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S"),
+    ),
+    doc="Push constants of the reflective shadow map raster and resolve.",
+)
+
+ISM_PUSH = Struct(
+    "IsmPush",
+    (
+        Field("vpl_count", "uint", "VPLs (one paraboloid map each)"),
+        Field("point_count", "uint", "scene points"),
+        Field("map_size", "uint", "edge S of one paraboloid map in texels (a power of two, at most 64)"),
+        Field("point_stride", "uint", "map v splats the points i with i % point_stride == v % point_stride"),
+        Field("query_count", "uint", "visibility queries (ism_query.comp)"),
+        Field("bias", "float", "relative depth bias of the visibility lookup"),
+        Field("slope_bias", "float", "slope-scaled part of the bias, in map texels (ism.glsl)"),
+        Field("point_radius", "float", "radius (m) of the surface disc one point stands for: its splat footprint"),
+    ),
+    doc="Push constants of the imperfect shadow map splat, pull-push and queries.",
+)
+
+VPL_SAMPLE_PUSH = Struct(
+    "VplSamplePush",
+    (
+        Field("texel_count", "uint", "texels of the reflective shadow map (width x height)"),
+        Field("width", "uint", "RSM width: texel i is (i % width, i / width)"),
+        Field("vpl_count", "uint", "VPLs to draw"),
+        Field("vpl_offset", "uint", "first VPL slot written"),
+        Field("seed", "uint", "random stream of this frame's draws"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("pad2", "uint", ""),
+    ),
+    doc="Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).",
+)
+
+GATHER_PUSH = Struct(
+    "GatherPush",
+    (
+        Field("width", "uint", "frame width in pixels"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("interleave", "uint", "interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)"),
+        Field("vpl_count", "uint", "VPLs in the buffer; subset k holds those with index % (n*n) == k"),
+        Field("normal_power", "float", "filter: weight = max(dot(n_p, n_q), 0)^normal_power ..."),
+        Field("plane_scale", "float", "... * exp(-(distance of q from p's tangent plane / plane_scale)^2)"),
+        Field("ism_bias", "float", "relative depth bias of the ISM visibility lookup"),
+        Field("ism_size", "uint", "edge of one paraboloid map in texels"),
+        Field("ism_slope_bias", "float", "slope-scaled part of the ISM bias, in map texels (ism.glsl)"),
+        Field("mis_eye_density", "float", "MIS: eye directions a frame x their solid-angle density; 0: no MIS"),
+        Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
+        Field("pad0", "float", ""),
+    ),
+    doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
+)
+
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
@@ -278,6 +354,11 @@ STRUCTS: tuple[Struct, ...] = (
     DIRECT_PUSH,
     COMPOSE_PUSH,
     LAYOUT_PROBE,
+    VPL,
+    RSM_PUSH,
+    ISM_PUSH,
+    GATHER_PUSH,
+    VPL_SAMPLE_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -294,6 +375,10 @@ CONSTANTS: dict[str, int] = {
     "DIRECT_KIND_DISTANT": 1,
     # Workgroup edge of the dynamic renderer's per-pixel compute passes.
     "FRAME_GROUP_SIZE": 8,
+    # Reflective shadow map projections (RsmPush.mode_face_size.x).
+    "RSM_DISTANT": 0,
+    "RSM_COSINE": 1,
+    "RSM_ISOTROPIC": 2,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -406,8 +491,64 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
+#: Reflective shadow map resolve: the raster's triangle ids, the scene's planes and
+#: per-triangle albedo in, the RSM's position / normal / flux images out.
+RSM_BINDINGS = BindingTable(
+    "RSM",
+    (
+        Binding("u_rsm_ids", 0, "combined_image_sampler"),
+        Binding("s_rsm_planes", 1, "storage_buffer", "RsmPlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_rsm_albedo", 2, "storage_buffer", "RsmAlbedoBuffer"),
+        Binding("s_rsm_position", 3, "storage_image"),
+        Binding("s_rsm_normal", 4, "storage_image"),
+        Binding("s_rsm_flux", 5, "storage_image"),
+    ),
+)
+
+#: Imperfect shadow maps: scene points and VPLs in, an atlas of paraboloid depth maps
+#: (one per VPL) out; the gather binds this set too for its visibility lookups.
+ISM_BINDINGS = BindingTable(
+    "ISM",
+    (
+        Binding("s_ism_points", 0, "storage_buffer", "IsmPointBuffer"),
+        Binding("s_ism_vpls", 1, "storage_buffer", "IsmVplBuffer", VPL),
+        Binding("s_ism_splat", 2, "storage_buffer", "IsmSplatBuffer"),
+        Binding("s_ism_depth", 3, "storage_buffer", "IsmDepthBuffer"),
+        Binding("s_ism_queries", 4, "storage_buffer", "IsmQueryBuffer"),
+        Binding("s_ism_visible", 5, "storage_buffer", "IsmVisibleBuffer"),
+    ),
+)
+
+#: VPL sampling on the GPU: the RSM's images in, the flux prefix sum and the VPLs out.
+VPL_SAMPLE_BINDINGS = BindingTable(
+    "VPL_SAMPLE",
+    (
+        Binding("s_sample_position", 0, "storage_image"),
+        Binding("s_sample_normal", 1, "storage_image"),
+        Binding("s_sample_flux", 2, "storage_image"),
+        Binding("s_sample_cdf", 3, "storage_buffer", "SampleCdfBuffer"),
+        Binding("s_sample_vpls", 4, "storage_buffer", "SampleVplBuffer", VPL),
+    ),
+)
+
+#: G-buffer split, interleaved gather and geometry-aware filter (set 1, beside ISM_BINDINGS).
+GATHER_BINDINGS = BindingTable(
+    "GATHER",
+    (
+        Binding("u_gbuffer_position", 0, "combined_image_sampler"),
+        Binding("u_gbuffer_normal", 1, "combined_image_sampler"),
+        Binding("u_gbuffer_albedo", 2, "combined_image_sampler"),
+        Binding("s_split_position", 3, "storage_image"),
+        Binding("s_split_normal", 4, "storage_image"),
+        Binding("s_gathered", 5, "storage_image"),
+        Binding("s_indirect", 6, "storage_image"),
+    ),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
+                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -10,6 +10,9 @@
 #define DIRECT_KIND_POINT 0
 #define DIRECT_KIND_DISTANT 1
 #define FRAME_GROUP_SIZE 8
+#define RSM_DISTANT 0
+#define RSM_COSINE 1
+#define RSM_ISOTROPIC 2
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -52,6 +55,34 @@
 #define FRAME_BINDING_DISPLAY 8
 #define FRAME_BINDING_INDIRECT 9
 #define FRAME_SET 0
+#define RSM_BINDING_RSM_IDS 0
+#define RSM_BINDING_RSM_PLANES 1
+#define RSM_BINDING_RSM_ALBEDO 2
+#define RSM_BINDING_RSM_POSITION 3
+#define RSM_BINDING_RSM_NORMAL 4
+#define RSM_BINDING_RSM_FLUX 5
+#define RSM_SET 0
+#define ISM_BINDING_ISM_POINTS 0
+#define ISM_BINDING_ISM_VPLS 1
+#define ISM_BINDING_ISM_SPLAT 2
+#define ISM_BINDING_ISM_DEPTH 3
+#define ISM_BINDING_ISM_QUERIES 4
+#define ISM_BINDING_ISM_VISIBLE 5
+#define ISM_SET 0
+#define GATHER_BINDING_GBUFFER_POSITION 0
+#define GATHER_BINDING_GBUFFER_NORMAL 1
+#define GATHER_BINDING_GBUFFER_ALBEDO 2
+#define GATHER_BINDING_SPLIT_POSITION 3
+#define GATHER_BINDING_SPLIT_NORMAL 4
+#define GATHER_BINDING_GATHERED 5
+#define GATHER_BINDING_INDIRECT 6
+#define GATHER_SET 1
+#define VPL_SAMPLE_BINDING_SAMPLE_POSITION 0
+#define VPL_SAMPLE_BINDING_SAMPLE_NORMAL 1
+#define VPL_SAMPLE_BINDING_SAMPLE_FLUX 2
+#define VPL_SAMPLE_BINDING_SAMPLE_CDF 3
+#define VPL_SAMPLE_BINDING_SAMPLE_VPLS 4
+#define VPL_SAMPLE_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -174,6 +205,64 @@ struct LayoutProbe {
     vec4 v4;  // offset 16
     int i;  // offset 32
     uint u;  // offset 36
+};
+
+// A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.
+struct Vpl {
+    vec4 position;  // offset 0: centre-relative position (xyz, metres); w unused
+    vec4 normal;  // offset 16: unit normal of the side the light reached (xyz); w: the rgb sum of the reflected exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)
+    vec4 flux;  // offset 32: reflected flux (rgb, W) the VPL re-emits diffusely; w unused
+};
+
+// Push constants of the reflective shadow map raster and resolve.
+struct RsmPush {
+    vec4 axis_x;  // offset 0: light frame x axis (world xyz); distant: the image-plane u axis
+    vec4 axis_y;  // offset 16: light frame y axis; distant: the image-plane v axis
+    vec4 axis_z;  // offset 32: light frame z axis; distant: the direction light travels; rect/disk: emits to -z
+    vec4 origin_radius;  // offset 48: light origin (centre-relative xyz; distant: 0) and the scene radius (w)
+    vec4 power;  // offset 64: distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)
+    vec4 near_far;  // offset 80: cube faces: near (x) and far (y) planes in metres
+    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S
+};
+
+// Push constants of the imperfect shadow map splat, pull-push and queries.
+struct IsmPush {
+    uint vpl_count;  // offset 0: VPLs (one paraboloid map each)
+    uint point_count;  // offset 4: scene points
+    uint map_size;  // offset 8: edge S of one paraboloid map in texels (a power of two, at most 64)
+    uint point_stride;  // offset 12: map v splats the points i with i % point_stride == v % point_stride
+    uint query_count;  // offset 16: visibility queries (ism_query.comp)
+    float bias;  // offset 20: relative depth bias of the visibility lookup
+    float slope_bias;  // offset 24: slope-scaled part of the bias, in map texels (ism.glsl)
+    float point_radius;  // offset 28: radius (m) of the surface disc one point stands for: its splat footprint
+};
+
+// Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.
+struct GatherPush {
+    uint width;  // offset 0: frame width in pixels
+    uint height;  // offset 4: frame height in pixels
+    uint interleave;  // offset 8: interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)
+    uint vpl_count;  // offset 12: VPLs in the buffer; subset k holds those with index % (n*n) == k
+    float normal_power;  // offset 16: filter: weight = max(dot(n_p, n_q), 0)^normal_power ...
+    float plane_scale;  // offset 20: ... * exp(-(distance of q from p's tangent plane / plane_scale)^2)
+    float ism_bias;  // offset 24: relative depth bias of the ISM visibility lookup
+    uint ism_size;  // offset 28: edge of one paraboloid map in texels
+    float ism_slope_bias;  // offset 32: slope-scaled part of the ISM bias, in map texels (ism.glsl)
+    float mis_eye_density;  // offset 36: MIS: eye directions a frame x their solid-angle density; 0: no MIS
+    float mis_beta;  // offset 40: MIS heuristic exponent (1 balance, 2 power)
+    float pad0;  // offset 44
+};
+
+// Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).
+struct VplSamplePush {
+    uint texel_count;  // offset 0: texels of the reflective shadow map (width x height)
+    uint width;  // offset 4: RSM width: texel i is (i % width, i / width)
+    uint vpl_count;  // offset 8: VPLs to draw
+    uint vpl_offset;  // offset 12: first VPL slot written
+    uint seed;  // offset 16: random stream of this frame's draws
+    uint pad0;  // offset 20
+    uint pad1;  // offset 24
+    uint pad2;  // offset 28
 };
 
 #endif

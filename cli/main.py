@@ -458,8 +458,8 @@ def _positive_float(ctx, param, value):
 @click.option("--bounces", default=None, type=click.IntRange(min=0),
               help="Bounces of indirect light (default: until a bounce adds < 1 % of the energy).")
 @click.option("--sh", type=click.Choice(["0", "1", "2", "auto"]), default="auto", show_default=True,
-              help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), auto "
-                   "is 1 where a material has a normal map, else 0 (L2 is not implemented yet).")
+              help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), 2 SH L2 "
+                   "(9); auto per material: 0 without a normal map, 1 for a rough normal-mapped one, else 2.")
 @click.option("--target-error", default=0.02, show_default=True, type=float, callback=_positive_float,
               help="Stop a bounce once its estimated relative RMS error is below this.")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
@@ -484,8 +484,6 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     """
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 
-    if sh == "2":
-        raise click.UsageError("--sh 2: L2 spherical-harmonics light maps are not implemented yet (use 0, 1 or auto)")
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
     _vk_modules()

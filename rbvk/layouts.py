@@ -178,7 +178,7 @@ EXCHANGE_PARAMS = Struct(
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
-        Field("sh_order", "uint", "0: irradiance only; 1: also SH L1 of incident radiance into s_sh"),
+        Field("sh_order", "uint", "0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh"),
         Field("pad0", "uint", ""),
         Field("pad1", "uint", ""),
         Field("pad2", "uint", ""),
@@ -194,7 +194,7 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
-        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh"),
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
 )
@@ -207,6 +207,7 @@ RENDER_PUSH = Struct(
         Field("row2", "vec4", ""),
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
+        Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
     ),
     doc="Push constants of the offline render of a bake.",
 )
@@ -245,6 +246,8 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # Coefficients of the highest SH order baked (L2: 9 per colour channel).
+    "SH_MAX_COEFFICIENTS": 9,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -324,8 +327,10 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
-#: The offline render of a bake: the baked irradiance atlas.
-RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
+#: The offline render of a bake: the baked irradiance atlas, and its SH coefficient maps
+#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)).
+RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
+                                          Binding("u_sh", 1, "combined_image_sampler")))
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(

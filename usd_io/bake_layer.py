@@ -21,12 +21,14 @@ import numpy as np
 class BakedMesh:
     prim_path: str
     st1: np.ndarray  # (face-vertex count, 2) light-map UVs in USD st convention (0,0 lower-left)
+    sh_order: int | None = None  # SH order of this mesh's light maps (None: every map in sh_textures)
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
                      lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None) -> None:
     """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
-    path}) are paths relative to `output`'s folder."""
+    path}, in coefficient order) are paths relative to `output`'s folder; a mesh names the
+    first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`."""
     from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
 
     source, output = Path(source).resolve(), Path(output).resolve()
@@ -54,8 +56,13 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
         prim.CreateAttribute("rbvk:lightmap:file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + irradiance_texture))
         prim.CreateAttribute("rbvk:lightmap:uvSet", Sdf.ValueTypeNames.Token).Set("st1")
         prim.CreateAttribute("rbvk:lightmap:quantity", Sdf.ValueTypeNames.Token).Set("irradiance")
-        for name, texture in (sh_textures or {}).items():
+        sh_maps = list((sh_textures or {}).items())
+        if mesh.sh_order is not None:
+            sh_maps = sh_maps[:(mesh.sh_order + 1) ** 2]
+        for name, texture in sh_maps:
             prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
+        if sh_maps:
+            prim.CreateAttribute("rbvk:lightmap:shOrder", Sdf.ValueTypeNames.Int).Set(int(np.sqrt(len(sh_maps))) - 1)
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
     layer.customLayerData = {"rbvk:bake": custom}

@@ -58,19 +58,23 @@ layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) r
 layout(set = EXCHANGE_SET, binding = EXCHANGE_BINDING_DOME) uniform sampler2D u_dome;
 
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_SH) buffer ShBuffer {
-    float c[];  // [half][texel][coefficient 0..3][r, g, b]
+    float c[];  // [half][texel][coefficient 0 .. (sh_order + 1)^2 - 1][r, g, b]
 } s_sh;
 
-// Adds the SH L1 projection of radiance arriving from direction `toward` (unit), with
-// the per-sample weight `weight` (1 / cos for cosine-distributed bundle hits).
+// Adds the SH projection (order u_exchange.x.sh_order) of radiance arriving from
+// direction `toward` (unit), with the per-sample weight `weight` (1 / cos for
+// cosine-distributed bundle hits).
 void receive_sh(uint texel, vec3 radiance, vec3 toward, float weight) {
     if (u_exchange.x.sh_order == 0u) return;
-    vec4 y = sh_l1(toward) * weight;
-    uint base = 12u * ((u_push.tile.slot & 1u) * u_exchange.x.texel_count + texel);
-    for (uint k = 0u; k < 4u; k++) {
-        atomicAdd(s_sh.c[base + 3u * k], radiance.r * y[k]);
-        atomicAdd(s_sh.c[base + 3u * k + 1u], radiance.g * y[k]);
-        atomicAdd(s_sh.c[base + 3u * k + 2u], radiance.b * y[k]);
+    float y[SH_MAX_COEFFICIENTS];
+    sh_l2(toward, y);
+    uint n = sh_coefficients(u_exchange.x.sh_order);
+    uint base = 3u * n * ((u_push.tile.slot & 1u) * u_exchange.x.texel_count + texel);
+    for (uint k = 0u; k < n; k++) {
+        float yk = y[k] * weight;
+        atomicAdd(s_sh.c[base + 3u * k], radiance.r * yk);
+        atomicAdd(s_sh.c[base + 3u * k + 1u], radiance.g * yk);
+        atomicAdd(s_sh.c[base + 3u * k + 2u], radiance.b * yk);
     }
 }
 

@@ -17,7 +17,7 @@ layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT) buffer DirectBuffer {
     vec4 e[];  // [half][texel] irradiance (rgb)
 } s_direct;
 layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT_SH) buffer DirectShBuffer {
-    vec4 c[];  // [half][texel][coefficient 0..3] SH L1 of incident radiance (rgb)
+    vec4 c[];  // [half][texel][coefficient 0 .. (order + 1)^2 - 1] SH of incident radiance (rgb)
 } s_direct_sh;
 
 void main() {
@@ -52,7 +52,9 @@ void main() {
     vec3 solid = u_push.s.radiance.rgb * (cos_y / d2);  // radiance times the sample's solid angle
     s_direct.e[slot].rgb += solid * cos_x;
     if (u_push.s.sh_order.x != 0u) {
-        vec4 y = sh_l1(-w);  // towards the light
-        for (uint k = 0u; k < 4u; k++) s_direct_sh.c[4u * slot + k].rgb += solid * y[k];
+        float y[SH_MAX_COEFFICIENTS];
+        sh_l2(-w, y);  // towards the light
+        uint n = sh_coefficients(u_push.s.sh_order.x);
+        for (uint k = 0u; k < n; k++) s_direct_sh.c[n * slot + k].rgb += solid * y[k];
     }
 }

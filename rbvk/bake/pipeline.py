@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders
+
 log = logging.getLogger("rbvk.bake")
 
 
@@ -34,7 +36,7 @@ class BakeOptions:
     seed: int = 0
     device: str | None = None
     frame: float | None = None
-    sh: str = "auto"  # "0", "1" or "auto" (L1 where a material has a normal map)
+    sh: str = "auto"  # "0", "1", "2" or "auto" (per material: rbvk.bake.sh_maps.SH_ORDER_RULE)
 
 
 @dataclass
@@ -70,6 +72,7 @@ class Scene:
     dome_world_to_texture: np.ndarray | None = None
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
     stage: object = None  # the composed input stage (read-only)
+    materials: object = None  # usd_io MaterialMap: bound material per mesh prim
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -117,7 +120,7 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction, stage)
+                 warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
@@ -178,9 +181,11 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     scene = load_scene(path, options.frame)                                   # 1. scene
     for w in scene.warnings:
         log.warning("%s", w)
-    # Model only what the scene needs: direction (SH L1) only where a normal map uses it.
-    sh_order = 1 if options.sh == "1" or (options.sh == "auto" and scene.needs_direction) else 0
-    log.info("light maps: %s", "SH L1" if sh_order else "L0 (irradiance)")
+    # Model only what the scene needs: direction (SH) only where a material uses it; the
+    # atlas holds the highest order any mesh needs.
+    mesh_orders = mesh_sh_orders(scene.meshes.prim_paths, scene.materials, options.sh)
+    sh_order = max(mesh_orders.values(), default=0)
+    log.info("light maps: %s", f"SH L{sh_order}" if sh_order else "L0 (irradiance)")
     with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
         texel, res = scene_defaults(scene, options, 4096)
         atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
@@ -193,7 +198,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                           dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order)
         peak = Allocation.peak_bytes
         device_name = device.record.name
-    textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
+    textures = write_outputs(scene, atlas, result, output, options, texel, res, mesh_orders)  # 4. output
     return BakeSummary(output, textures, time.perf_counter() - start, result.directions, result.bounces,
                        result.error, peak, int(atlas.covered.sum()), (atlas.width, atlas.height), res, texel,
                        device_name, scene.warnings)
@@ -205,7 +210,7 @@ def _warn(scene: Scene, text: str) -> None:
 
 
 def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOptions, texel: float,
-                  res: int) -> list[Path]:
+                  res: int, mesh_orders: dict[str, int] | None = None) -> list[Path]:
     from .. import __version__
     from ..usd_io.bake_layer import BakedMesh, write_bake_layer
     from .textures import dilate, write_exr
@@ -225,10 +230,11 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
     write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     sh_files = {}
     if result.sh is not None:
-        for k, name in enumerate(SH_NAMES):
+        for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
             sh_path = tex_dir / f"{stem}.sh.{name}.exr"
             write_exr(sh_path, dilate(result.sh[..., k, :], covered),
-                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance", "rbvk:shBasis": SH_BASIS})
+                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})",
+                       "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
 
     from pxr import Usd, UsdGeom
@@ -252,10 +258,10 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
         if split.any():
             _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
                          "light-map charts; their light map is sampled from one chart")
-        meshes.append(BakedMesh(prim, st1))
+        meshes.append(BakedMesh(prim, st1, (mesh_orders or {}).get(prim, 0) if sh_files else 0))
     custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
               "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
-              "shBasis": SH_BASIS if sh_files else "L0 only (irradiance)",
+              **layer_data(int(np.sqrt(result.sh.shape[2])) - 1 if sh_files else 0, options.sh),
               "directions": result.directions, "bounces": result.bounces,
               "estimatedRelativeRmsError": float(result.error), "texelSize": texel, "bundleResolution": res}
     write_bake_layer(scene.path, output, meshes, f"textures/{irr_path.name}", f"textures/{lit_path.name}", custom,
@@ -263,8 +269,3 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
     return [irr_path, lit_path] + [output.parent / f for f in sh_files.values()]
 
 
-SH_NAMES = ("L00", "L1m1", "L10", "L11")
-SH_BASIS = ("real SH, Sloan order l(l+1)+m: Y00 = 0.282095, Y1-1 = 0.488603 y, Y10 = 0.488603 z, "
-            "Y11 = 0.488603 x, in the stage's world axes as authored; coefficients of incident radiance "
-            "(UsdLux units) on each texel's front side; irradiance for a normal n: "
-            "pi L00 Y00 + 2 pi / 3 sum L1m Y1m(n)")

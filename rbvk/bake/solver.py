@@ -44,7 +44,7 @@ class BakeResult:
     directions: int
     seconds: float
     gpu_ms: dict[str, float] = field(default_factory=dict)
-    sh: np.ndarray | None = None  # (H, W, 4, 3) SH L1 of incident radiance (Sloan order), when asked
+    sh: np.ndarray | None = None  # (H, W, (order + 1)^2, 3) SH of incident radiance (Sloan order), when asked
 
 
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
@@ -156,14 +156,14 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
     samples each until the two-halves error estimate of that light's irradiance is below
-    half the target (or 4096 samples). Returns (E, SH L1 of incident radiance or 0)."""
+    half the target (or 4096 samples). Returns (E, SH of incident radiance or 0)."""
     from ..passes.area_light import AreaLightPass
 
     covered = atlas.covered.ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
-    total_sh = np.zeros((atlas.height * atlas.width, 4, 3))
+    total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
     with AreaLightPass(device, commands, geometry, points, sh_order=sh_order) as shadow:
         for light in lights:
             shadow.clear()
@@ -188,7 +188,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
-    return total.reshape(shape + (3,)), (total_sh.reshape(shape + (4, 3)) if sh_order else 0.0)
+    return total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0)
 
 
 @dataclass
@@ -213,8 +213,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     estimate is below `target_error`, or `time_limit` seconds have passed since the
     start, whichever comes first. `bounces=None` iterates until a bounce adds less than
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
-    after every batch. `sh_order=1` also returns the SH L1 projection of each texel's
-    incident radiance (Sloan order, world axes) after the last bounce.
+    after every batch. `sh_order=1` or `2` also returns the SH L1 or L2 projection of each
+    texel's incident radiance (Sloan order, world axes) after the last bounce.
     """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
@@ -242,7 +242,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         try:
             pixel_area = (2 * geometry.radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
-            direct_sh = np.zeros(texel_emission.shape[:2] + (4, 3))
+            direct_sh = np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3))
             if distant:
                 e, sh = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
                 direct, direct_sh = direct + e, direct_sh + sh

@@ -46,8 +46,12 @@ class AreaLightPass:
         self.direct = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                              "area_light/direct")
         self.sh_order = int(sh_order)
-        self.direct_sh = Buffer(device, 2 * 64 * self.texels if sh_order else 64,
-                                buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC, "area_light/direct_sh")
+        # (order + 1)^2 vec4 coefficients a texel and half, only for SH light maps; at L0
+        # the irradiance accumulator stands in for the binding (never written then).
+        self.coefficients = (self.sh_order + 1) ** 2
+        self.direct_sh = None if not sh_order else Buffer(device, 2 * 16 * self.coefficients * self.texels,
+                                                          buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+                                                          "area_light/direct_sh")
         self.descriptors = DescriptorSet(self.set_layout, "area_light/descriptors")
         self.timer = TimestampPool(device, 2, "area_light/timer")
         self.gpu_ms = 0.0  # GPU time of all run() calls
@@ -55,17 +59,18 @@ class AreaLightPass:
                                image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
-        self.descriptors.write("s_direct_sh", self.direct_sh)
+        self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
 
     def clear(self) -> None:
         with self.commands.one_shot("area_light/clear") as cmd:
             vk.vkCmdFillBuffer(cmd, self.direct.handle, 0, self.direct.size, 0)
-            vk.vkCmdFillBuffer(cmd, self.direct_sh.handle, 0, self.direct_sh.size, 0)
+            if self.direct_sh is not None:
+                vk.vkCmdFillBuffer(cmd, self.direct_sh.handle, 0, self.direct_sh.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
 
     def read_sh(self) -> np.ndarray:
-        """(2, texels, 4, 3) half sums of the SH L1 of incident radiance since `clear()`."""
-        return self.direct_sh.read(self.commands, np.float32).reshape(2, self.texels, 4, 4)[..., :3]
+        """(2, texels, (order + 1)^2, 3) half sums of the SH of incident radiance since `clear()`."""
+        return self.direct_sh.read(self.commands, np.float32).reshape(2, self.texels, self.coefficients, 4)[..., :3]
 
     def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
             near: float, far: float, half: int) -> np.ndarray:
@@ -130,4 +135,5 @@ class AreaLightPass:
     def destroy(self) -> None:
         for r in (self.timer, self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
-            r.destroy()
+            if r is not None:
+                r.destroy()

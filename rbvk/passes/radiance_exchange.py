@@ -77,9 +77,12 @@ class LightmapTarget:
         self.radiance = Buffer(device, 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST, "exchange/radiance")
         self.irradiance = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                                  "exchange/irradiance")
-        # SH accumulators only when the bake writes SH light maps (model what is needed)
-        self.sh = Buffer(device, 2 * 48 * self.texels if sh_order else 48, buf.STORAGE | buf.TRANSFER_DST
-                         | buf.TRANSFER_SRC, "exchange/sh")
+        # SH accumulators ((order + 1)^2 RGB coefficients a texel and half) only when the
+        # bake writes SH light maps; at L0 the irradiance accumulator stands in for the
+        # binding, which the shaders then never touch (model only what is needed).
+        self.coefficients = (self.sh_order + 1) ** 2
+        self.sh = None if not sh_order else Buffer(device, 2 * 12 * self.coefficients * self.texels,
+                                                   buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC, "exchange/sh")
         points = np.zeros((self.texels, 2, 4), np.float32) if texel_points is None else texel_points
         self.points = Buffer(device, max(points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "exchange/texel_points")
         self.points.upload(commands, np.ascontiguousarray(points, np.float32))
@@ -89,7 +92,7 @@ class LightmapTarget:
             positions = self._no_positions = Buffer(device, 16, buf.STORAGE, "exchange/no_positions")
         for name, resource in (("u_exchange", self.params), ("s_positions", positions), ("s_lightmap_uvs", self.uvs),
                                ("s_radiance", self.radiance), ("s_irradiance", self.irradiance),
-                               ("s_lightmap_points", self.points), ("s_sh", self.sh)):
+                               ("s_lightmap_points", self.points), ("s_sh", self.irradiance if self.sh is None else self.sh)):
             self.descriptors.write(name, resource)
         self.descriptors.write("u_dome", self.dome, self.dome_sampler)
 
@@ -106,12 +109,13 @@ class LightmapTarget:
     def clear(self) -> None:
         with self.commands.one_shot("exchange/clear") as cmd:
             vk.vkCmdFillBuffer(cmd, self.irradiance.handle, 0, self.irradiance.size, 0)
-            vk.vkCmdFillBuffer(cmd, self.sh.handle, 0, self.sh.size, 0)
+            if self.sh is not None:
+                vk.vkCmdFillBuffer(cmd, self.sh.handle, 0, self.sh.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
 
     def read_sh(self) -> np.ndarray:
-        """(2, height, width, 4, 3): per half, summed SH L1 of received radiance."""
-        return self.sh.read(self.commands, np.float32).reshape(2, self.height, self.width, 4, 3)
+        """(2, height, width, (order + 1)^2, 3): per half, summed SH of received radiance."""
+        return self.sh.read(self.commands, np.float32).reshape(2, self.height, self.width, self.coefficients, 3)
 
     def read(self) -> np.ndarray:
         """(2, height, width, 4): per half, summed received radiance (rgb) and sample count."""

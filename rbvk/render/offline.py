@@ -1,12 +1,15 @@
 """`rbvk render` of a baked stage: the USD camera's view lit by the light maps.
 
 Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
-`rbvk:lightmap:file`), **camera** (usd_io.camera), **raster** (depth-tested, one
-draw; each fragment is albedo / pi * E(st1) + emission, times the camera exposure) and
-**read back** the linear image.
+`rbvk:lightmap:file`, and any SH maps `rbvk:lightmap:sh:*`), **camera** (usd_io.camera),
+**raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
+the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
+maps, their cosine-lobe convolution at the fragment's normal) and **read back** the
+linear image.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +29,7 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance texture path) of a stage written by `rbvk bake`."""
+    emission (T, 3), irradiance texture path, SHMaps) of a stage written by `rbvk bake`."""
     from pxr import UsdGeom
 
     from ..bake.pipeline import surface_constants
@@ -40,6 +43,7 @@ def baked_scene(path: Path, frame=None):
     albedo, emission, _ = surface_constants(scene, load_materials(stage, scene.prim_paths, frame), warnings)
     uvs = np.zeros((len(scene.triangles), 3, 2))
     textures = set()
+    sh = SHMaps(np.zeros(len(scene.triangles), np.int32))
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
         prim = stage.GetPrimAtPath(prim_path)
@@ -51,9 +55,54 @@ def baked_scene(path: Path, frame=None):
         corner = values[scene.tri_corners[sel]]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
         textures.add(attr.Get().resolvedPath)
+        sh.add(prim, sel)
     if len(textures) != 1 or not next(iter(textures)):
         raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
-    return scene.triangles, uvs, albedo, emission, next(iter(textures))
+    return scene.triangles, uvs, albedo, emission, next(iter(textures)), sh
+
+
+@dataclass
+class SHMaps:
+    """The SH light maps of a bake: per triangle the order of its mesh's maps (0: the
+    irradiance map), and the coefficient map files of the highest order, in order."""
+
+    tri_order: np.ndarray  # (T,) int
+    files: list[str] = field(default_factory=list)
+
+    def add(self, prim, sel: np.ndarray) -> None:
+        from ..bake.sh_maps import SH_NAMES, coefficients
+
+        attr = prim.GetAttribute("rbvk:lightmap:shOrder")
+        order = int(attr.Get()) if attr and attr.Get() is not None else 0
+        files = []
+        for name in SH_NAMES[:coefficients(order) if order else 0]:
+            a = prim.GetAttribute(f"rbvk:lightmap:sh:{name}")
+            if not a or a.Get() is None or not a.Get().resolvedPath:
+                raise RbvkError(f"{prim.GetStage().GetRootLayer().identifier}: {prim.GetPath()}: "
+                                f"rbvk:lightmap:sh:{name}: missing or unresolvable (shOrder {order})")
+            files.append(a.Get().resolvedPath)
+        if files[:len(self.files)] != self.files[:len(files)]:
+            raise RbvkError(f"{prim.GetPath()}: rbvk:lightmap:sh:*: a second set of SH maps (one atlas expected)")
+        self.files = max(self.files, files, key=len)
+        self.tri_order[sel] = order
+
+    def grid(self, commands, device):
+        """The coefficient maps side by side in one RGBA float image (3 columns), and
+        (columns, rows); None when there are none."""
+        from ..bake.textures import read_exr
+
+        if not self.files:
+            return None, (1, 1)
+        maps = [read_exr(Path(f))[..., :3] for f in self.files]
+        cols, rows = min(3, len(maps)), -(-len(maps) // 3)
+        h, w = maps[0].shape[:2]
+        pixels = np.zeros((rows * h, cols * w, 4), np.float32)
+        for k, m in enumerate(maps):
+            r, c = divmod(k, cols)
+            pixels[r * h:(r + 1) * h, c * w:(c + 1) * w, :3] = m
+        image = Image(device, pixels.shape[1], pixels.shape[0], COLOR, SAMPLED | TRANSFER_DST, "render/sh")
+        image.upload(commands, pixels)
+        return image, (cols, rows)
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
@@ -61,7 +110,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
     from ..bake.textures import read_exr
     from ..usd_io.camera import load_camera
 
-    tris, uvs, albedo, emission, texture = baked_scene(path, frame)
+    tris, uvs, albedo, emission, texture, sh = baked_scene(path, frame)
     view = load_camera(str(path), camera, width, height, frame)
     irradiance = read_exr(Path(texture))
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
@@ -77,6 +126,8 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         set_layout = keep(DescriptorSetLayout(device, RENDER_BINDINGS))
         dset = keep(DescriptorSet(set_layout, "render/descriptors"))
         dset.write("u_irradiance", tex, sampler)
+        sh_image, sh_grid = sh.grid(commands, device)
+        dset.write("u_sh", tex if sh_image is None else keep(sh_image), sampler)  # L0: a stand-in, never read
         layout = keep(PipelineLayout(device, [set_layout], RENDER_PUSH.size, "render/layout"))
         render_pass = keep(RenderPass(device, "render/pass", depth_format=DEPTH, color_format=COLOR))
         color = keep(Image(device, width, height, COLOR, COLOR_ATTACHMENT | TRANSFER_SRC, "render/color"))
@@ -84,10 +135,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         fb = keep(Framebuffer(render_pass, width, height, "render/fb", depth=depth, color=color))
         pipeline = keep(GraphicsPipeline(device, layout, render_pass,
                                          ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                         [3, 2, 3, 3], "render/lightmap"))
+                                         [3, 2, 3, 3, 4], "render/lightmap"))
         streams = []
+        normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+        normal_order = np.concatenate([normal, sh.tri_order[:, None]], axis=1)  # the face's, as the bake's texels
         for name, data in (("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
-                           ("emission", np.repeat(emission[:, None], 3, 1))):
+                           ("emission", np.repeat(emission[:, None], 3, 1)),
+                           ("normal_order", np.repeat(normal_order[:, None], 3, 1))):
             data32 = np.ascontiguousarray(data, np.float32)
             b = keep(Buffer(device, max(data32.nbytes, 16), buf.VERTEX | buf.TRANSFER_DST, f"render/{name}"))
             if data32.size:
@@ -96,13 +151,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         push = RENDER_PUSH.zeros()
         push["row0"], push["row1"], push["row2"], push["row3"] = view.world_to_clip
         push["exposure"][0] = view.exposure
+        push["sh_grid"] = [int(sh.tri_order.max(initial=0)), *sh_grid, 0]
         with commands.one_shot("render/draw") as cmd:
             fb.begin(cmd)
             pipeline.bind(cmd)
             layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)
             layout.push(cmd, push)
             if len(tris):
-                vk.vkCmdBindVertexBuffers(cmd, 0, 4, [s.handle for s in streams], [0] * 4)
+                vk.vkCmdBindVertexBuffers(cmd, 0, len(streams), [s.handle for s in streams], [0] * len(streams))
                 vk.vkCmdDraw(cmd, 3 * len(tris), 1, 0, 0)
             fb.end(cmd)
         color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout

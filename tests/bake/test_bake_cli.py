@@ -174,4 +174,4 @@ def test_sh_1_writes_four_coefficient_maps_named_in_the_layer(tmp_path):
 
 def test_usage_errors_exit_2(tmp_path):
     assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
-    assert run(["bake", "--sh", "2", str(tmp_path / "x.usda")]).exit_code == 2
+    assert run(["bake", "--sh", "3", str(tmp_path / "x.usda")]).exit_code == 2

@@ -7,6 +7,7 @@
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
 #define BATCH_SLOTS 64
+#define SH_MAX_COEFFICIENTS 9
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -32,6 +33,7 @@
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
+#define RENDER_BINDING_SH 1
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -99,7 +101,7 @@ struct ExchangeParams {
     uint atlas_height;  // offset 84: light-map atlas height in texels
     uint texel_count;  // offset 88: atlas_width * atlas_height: stride between the two half accumulators
     uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
-    uint sh_order;  // offset 96: 0: irradiance only; 1: also SH L1 of incident radiance into s_sh
+    uint sh_order;  // offset 96: 0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh
     uint pad0;  // offset 100
     uint pad1;  // offset 104
     uint pad2;  // offset 108
@@ -111,7 +113,7 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
-    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh
 };
 
 // Push constants of the offline render of a bake.
@@ -121,6 +123,7 @@ struct RenderPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
+    uvec4 sh_grid;  // offset 80: SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

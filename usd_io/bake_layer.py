@@ -58,7 +58,7 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
         prim.CreateAttribute("rbvk:lightmap:quantity", Sdf.ValueTypeNames.Token).Set("irradiance")
         sh_maps = list((sh_textures or {}).items())
         if mesh.sh_order is not None:
-            sh_maps = sh_maps[:(mesh.sh_order + 1) ** 2]
+            sh_maps = sh_maps[:(mesh.sh_order + 1) ** 2] if mesh.sh_order > 0 else []
         for name, texture in sh_maps:
             prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
         if sh_maps:

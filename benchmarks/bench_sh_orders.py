@@ -29,21 +29,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 def sh_irradiance_error(stage_out: Path, normals: np.ndarray, order: int) -> float:
     """Relative RMS over covered texels of E_SH(n_texel) - E_map; `normals` (H, W, 3)."""
-    from rbvk.bake.sh_maps import SH_NAMES, coefficients
+    from rbvk.bake.sh_maps import SH_NAMES, coefficients, irradiance
     from rbvk.bake.textures import read_exr
 
     tex = stage_out.parent / "textures"
     stem = stage_out.name.split(".")[0]
     irr = read_exr(tex / f"{stem}.irradiance.exr")
     covered = irr[..., 3] > 0.5
-    n = coefficients(order)
-    c = np.stack([read_exr(tex / f"{stem}.sh.{name}.exr")[..., :3] for name in SH_NAMES[:n]], axis=2)
-    x, y, z = normals[..., 0], normals[..., 1], normals[..., 2]
-    basis = np.stack([np.full_like(x, 0.282095), 0.488603 * y, 0.488603 * z, 0.488603 * x, 1.092548 * x * y,
-                      1.092548 * y * z, 0.315392 * (3 * z * z - 1), 1.092548 * x * z, 0.546274 * (x * x - y * y)],
-                     axis=-1)[..., :n]
-    a = np.array([np.pi] + [2 * np.pi / 3] * 3 + [np.pi / 4] * 5)[:n]
-    e_sh = np.einsum("hwk,hwkc->hwc", basis * a, c)
+    c = np.stack([read_exr(tex / f"{stem}.sh.{name}.exr")[..., :3] for name in SH_NAMES[:coefficients(order)]],
+                 axis=2)
+    e_sh = irradiance(c, normals)
     diff = (e_sh - irr[..., :3])[covered]
     return float(np.sqrt(np.mean(diff ** 2)) / np.sqrt(np.mean(irr[..., :3][covered] ** 2)))
 

@@ -44,6 +44,24 @@ SH_ORDER_RULE = (f"--sh auto, per material: L0 (irradiance only) without a norma
                  "mesh names the coefficient maps of its own order (rbvk:lightmap:shOrder)")
 
 
+#: Cosine-lobe convolution A_l of each coefficient, in Sloan order.
+COSINE_LOBE = np.array([np.pi] + [2 * np.pi / 3] * 3 + [np.pi / 4] * 5)
+
+
+def sh_basis(w: np.ndarray) -> np.ndarray:
+    """(..., 9) basis functions at unit directions w (..., 3), as glsl/include/sh.glsl."""
+    x, y, z = w[..., 0], w[..., 1], w[..., 2]
+    return np.stack([np.full_like(x, 0.282095), 0.488603 * y, 0.488603 * z, 0.488603 * x, 1.092548 * x * y,
+                     1.092548 * y * z, 0.315392 * (3 * z * z - 1), 1.092548 * x * z, 0.546274 * (x * x - y * y)],
+                    axis=-1)
+
+
+def irradiance(c: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """E(n) = sum_k A_k c_k Y_k(n) of coefficients c (..., K, channels) at normals (..., 3)."""
+    k = c.shape[-2]
+    return np.einsum("...k,...kc->...c", sh_basis(normals)[..., :k] * COSINE_LOBE[:k], c)
+
+
 def coefficients(order: int) -> int:
     return (int(order) + 1) ** 2
 

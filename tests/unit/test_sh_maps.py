@@ -36,3 +36,20 @@ def test_coefficient_names_and_layer_data():
     assert layer_data(0, "0")["shBasis"].startswith("L0 only")
     assert layer_data(1, "1")["shCoefficients"] == "L00 L1m1 L10 L11"
     assert "per material" in layer_data(2, "auto")["shOrderRule"]
+
+
+def test_numpy_basis_is_orthonormal_and_convolves_a_sun_to_the_l2_kernel():
+    """sh_basis: int Y_i Y_j dw = delta_ij (midpoint quadrature over the sphere), and the
+    irradiance of a sun's coefficients E Y(l) is E (3/32 + t/2 + 15/32 t^2), t = n.l."""
+    from rbvk.bake.sh_maps import irradiance, sh_basis
+
+    n = 400
+    ct, ph = np.meshgrid(1 - 2 * (np.arange(n) + 0.5) / n, (np.arange(2 * n) + 0.5) * np.pi / n, indexing="ij")
+    st = np.sqrt(1 - ct ** 2)
+    w = np.stack([st * np.cos(ph), st * np.sin(ph), ct], axis=-1).reshape(-1, 3)
+    y = sh_basis(w)
+    np.testing.assert_allclose(y.T @ y * (4 * np.pi / len(w)), np.eye(9), atol=1e-4)
+    sun = np.array([0.6, 0.0, 0.8])
+    e = irradiance((2.0 * sh_basis(sun))[:, None], w)[:, 0]
+    t = w @ sun
+    np.testing.assert_allclose(e, 2.0 * (3 / 32 + t / 2 + 15 / 32 * t * t), atol=1e-5)

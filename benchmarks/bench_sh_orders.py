@@ -64,13 +64,15 @@ def main(argv=None) -> int:
     captured = {}
     real_write = pipeline.write_outputs
 
-    def write_outputs(scene, atlas, result, output, *rest, **kw):
+    def write_outputs(scene, parts, *rest, **kw):
         from rbvk.bake.atlas import texel_points
 
+        assert len(parts) == 1, "one-piece bakes only"
+        atlas = parts[0].atlas
         pts = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)
         captured["normals"] = pts[..., 1, :3]
-        captured["gpu_ms"] = dict(result.gpu_ms)
-        return real_write(scene, atlas, result, output, *rest, **kw)
+        captured["gpu_ms"] = dict(parts[0].result.gpu_ms)
+        return real_write(scene, parts, *rest, **kw)
 
     pipeline.write_outputs = write_outputs
     rows = []

@@ -29,10 +29,13 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance texture path, SHMaps) of a stage written by `rbvk bake`."""
+    emission (T, 3), irradiance atlas (H, W, 3), SHMaps) of a stage written by `rbvk bake`.
+    A bake in sectors has one atlas per sector: they are placed side by side in one
+    image (and so are their SH maps) and each mesh's uvs moved to its own."""
     from pxr import UsdGeom
 
     from ..bake.pipeline import surface_constants
+    from ..bake.textures import read_exr
     from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
     from ..usd_io.mesh import load_triangles
@@ -42,7 +45,8 @@ def baked_scene(path: Path, frame=None):
     warnings: list[str] = []
     albedo, emission, _ = surface_constants(scene, load_materials(stage, scene.prim_paths, frame), warnings)
     uvs = np.zeros((len(scene.triangles), 3, 2))
-    textures = set()
+    texture_of = np.zeros(len(scene.triangles), np.int64)
+    textures: dict[str, int] = {}
     sh = SHMaps(np.zeros(len(scene.triangles), np.int32))
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
@@ -51,25 +55,37 @@ def baked_scene(path: Path, frame=None):
         attr = prim.GetAttribute("rbvk:lightmap:file")
         if not st1 or not attr or attr.Get() is None:
             raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake)")
+        resolved = attr.Get().resolvedPath
+        if not resolved:
+            raise RbvkError(f"{path}: {prim_path}: rbvk:lightmap:file: {attr.Get().path} does not resolve")
         values = np.asarray(st1.Get(), dtype=np.float64)
         corner = values[scene.tri_corners[sel]]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
-        textures.add(attr.Get().resolvedPath)
-        sh.add(prim, sel)
-    if len(textures) != 1 or not next(iter(textures)):
-        raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
-    return scene.triangles, uvs, albedo, emission, next(iter(textures)), sh
+        texture_of[sel] = textures.setdefault(resolved, len(textures))
+        sh.add(prim, sel, texture_of[sel][0] if sel.any() else 0)
+    images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]
+    width, height = sum(im.shape[1] for im in images), max(im.shape[0] for im in images)
+    atlas = np.zeros((height, width, 3))
+    x0 = 0
+    for k, im in enumerate(images):
+        atlas[:im.shape[0], x0:x0 + im.shape[1]] = im
+        sh.place(k, x0, im.shape[:2], atlas.shape[:2])
+        sel = texture_of == k
+        uvs[sel] = (uvs[sel] * [im.shape[1], im.shape[0]] + [x0, 0]) / [width, height]
+        x0 += im.shape[1]
+    return scene.triangles, uvs, albedo, emission, atlas, sh
 
 
 @dataclass
 class SHMaps:
     """The SH light maps of a bake: per triangle the order of its mesh's maps (0: the
-    irradiance map), and the coefficient map files of the highest order, in order."""
+    irradiance map), and per coefficient one map laid out as the irradiance atlas."""
 
     tri_order: np.ndarray  # (T,) int
-    files: list[str] = field(default_factory=list)
+    files: dict[int, list[str]] = field(default_factory=dict)  # per irradiance texture: its maps, in order
+    maps: list[np.ndarray] = field(default_factory=list)  # per coefficient (H, W, 3)
 
-    def add(self, prim, sel: np.ndarray) -> None:
+    def add(self, prim, sel: np.ndarray, texture: int) -> None:
         from ..bake.sh_maps import SH_NAMES, coefficients
 
         attr = prim.GetAttribute("rbvk:lightmap:shOrder")
@@ -81,23 +97,34 @@ class SHMaps:
                 raise RbvkError(f"{prim.GetStage().GetRootLayer().identifier}: {prim.GetPath()}: "
                                 f"rbvk:lightmap:sh:{name}: missing or unresolvable (shOrder {order})")
             files.append(a.Get().resolvedPath)
-        if files[:len(self.files)] != self.files[:len(files)]:
-            raise RbvkError(f"{prim.GetPath()}: rbvk:lightmap:sh:*: a second set of SH maps (one atlas expected)")
-        self.files = max(self.files, files, key=len)
+        known = self.files.get(texture, [])
+        if files[:len(known)] != known[:len(files)]:
+            raise RbvkError(f"{prim.GetPath()}: rbvk:lightmap:sh:*: not the SH maps of its atlas's other meshes")
+        self.files[texture] = max(known, files, key=len)
         self.tri_order[sel] = order
+
+    def place(self, texture: int, x0: int, size: tuple[int, int], atlas_size: tuple[int, int]) -> None:
+        """Put irradiance texture `texture`'s SH maps at column x0 of the composed atlas."""
+        from ..bake.textures import read_exr
+
+        files = self.files.get(texture, [])
+        while len(self.maps) < len(files):
+            self.maps.append(np.zeros(atlas_size + (3,)))
+        for k, f in enumerate(files):
+            im = read_exr(Path(f))[..., :3]
+            if im.shape[:2] != tuple(size):
+                raise RbvkError(f"{f}: {im.shape[1]}x{im.shape[0]}: not the size of its irradiance map")
+            self.maps[k][:size[0], x0:x0 + size[1]] = im
 
     def grid(self, commands, device):
         """The coefficient maps side by side in one RGBA float image (3 columns), and
-        (columns, rows); None when there are none."""
-        from ..bake.textures import read_exr
-
-        if not self.files:
+        (columns, rows); (None, (1, 1)) when there are none."""
+        if not self.maps:
             return None, (1, 1)
-        maps = [read_exr(Path(f))[..., :3] for f in self.files]
-        cols, rows = min(3, len(maps)), -(-len(maps) // 3)
-        h, w = maps[0].shape[:2]
+        cols, rows = min(3, len(self.maps)), -(-len(self.maps) // 3)
+        h, w = self.maps[0].shape[:2]
         pixels = np.zeros((rows * h, cols * w, 4), np.float32)
-        for k, m in enumerate(maps):
+        for k, m in enumerate(self.maps):
             r, c = divmod(k, cols)
             pixels[r * h:(r + 1) * h, c * w:(c + 1) * w, :3] = m
         image = Image(device, pixels.shape[1], pixels.shape[0], COLOR, SAMPLED | TRANSFER_DST, "render/sh")
@@ -107,12 +134,10 @@ class SHMaps:
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
-    from ..bake.textures import read_exr
     from ..usd_io.camera import load_camera
 
-    tris, uvs, albedo, emission, texture, sh = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance, sh = baked_scene(path, frame)
     view = load_camera(str(path), camera, width, height, frame)
-    irradiance = read_exr(Path(texture))
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
     owned = []
     try:
@@ -170,10 +195,6 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
 def write_image(path: Path, image: np.ndarray) -> None:
     """Linear half EXR, or (for .png) the clamped sRGB encoding of the linear values."""
-    import os
-
-    import OpenImageIO as oiio
-
     from ..bake.textures import write_exr
 
     path = Path(path)
@@ -182,7 +203,17 @@ def write_image(path: Path, image: np.ndarray) -> None:
         return
     lin = np.clip(image[..., :3], 0.0, 1.0)
     srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
-    pixels = np.ascontiguousarray(np.round(srgb * 255), np.uint8)
+    write_png(path, np.round(srgb * 255))
+
+
+def write_png(path: Path, srgb8: np.ndarray) -> None:
+    """(H, W, 3+) sRGB-encoded 8-bit values as an RGB PNG, written atomically."""
+    import os
+
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    pixels = np.ascontiguousarray(srgb8[..., :3], np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     out = oiio.ImageOutput.create(str(tmp))

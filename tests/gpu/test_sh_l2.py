@@ -258,7 +258,7 @@ def test_render_evaluates_l2_and_l1_irradiance_at_each_face_normal(bake_device, 
     src.write_text(RENDER_STAGE % prims)
     st1 = np.array([[0.3, 0.3], [0.7, 0.3], [0.7, 0.7], [0.3, 0.7]])
     out = tmp_path / "b.usda"
-    write_bake_layer(src, out, [BakedMesh(f"/World/{n}", st1, order) for n, (_, _, order) in quads.items()],
+    write_bake_layer(src, out, [BakedMesh(f"/World/{n}", st1, sh_order=order) for n, (_, _, order) in quads.items()],
                      "textures/b.irradiance.exr", "textures/b.irradiance.exr", {}, files)
     image = render_baked(device, commands, out, "/World/cam", 160, 120)[..., :3]
     albedo = 0.18  # the spec's fallback: no material bound

@@ -2,6 +2,8 @@
 them, and the order `auto` gives each material."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -132,3 +134,40 @@ def test_sh_auto_picks_the_order_per_material(tmp_path):
     data = stage.GetRootLayer().customLayerData["rbvk:bake"]
     assert data["shOrder"] == 2 and data["shOrderRule"].startswith("--sh auto, per material")
     assert len(list((tmp_path / "textures").glob("*.sh.*.exr"))) == 9
+
+
+def test_sh_2_in_sectors_each_mesh_names_its_sectors_maps_and_renders(bake_device, tmp_path):
+    """A vast-scene bake (sectors) with --sh 2: every mesh names the nine maps of its own
+    sector's texture set, and `rbvk render` places each sector's SH maps under its
+    meshes: the SH render agrees with the render of the irradiance maps (an --sh 0 bake
+    of the same seed: the same irradiance) within the L2 truncation error, where maps
+    of the wrong sector would light the corridor's far end from its near end."""
+    from pxr import Usd
+
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+    from rbvk.render.offline import render_baked
+    from tests.bake.test_sectors import corridor_stage
+
+    device, commands = bake_device
+    src = tmp_path / "corridor.usda"
+    corridor_stage(src)
+    kw = dict(texel_size=0.25, target_error=0.05, bounces=1, seed=3, max_texels=1200)
+    sh = bake_stage(src, BakeOptions(output=tmp_path / "sh" / "corridor.baked.usda", sh="2", **kw))
+    l0 = bake_stage(src, BakeOptions(output=tmp_path / "l0" / "corridor.baked.usda", sh="0", **kw))
+    assert sh.sectors >= 2
+    stage = Usd.Stage.Open(str(sh.output))
+    for prim in stage.Traverse():
+        if not prim.GetAttribute("rbvk:lightmap:file"):
+            continue
+        sector = Path(prim.GetAttribute("rbvk:lightmap:file").Get().path).name.split(".")[1]  # s0, s1, ...
+        assert prim.GetAttribute("rbvk:lightmap:shOrder").Get() == 2
+        for name in NAMES:
+            assert prim.GetAttribute(f"rbvk:lightmap:sh:{name}").Get().path.endswith(f".{sector}.sh.{name}.exr")
+    images = [render_baked(device, commands, s.output, "/Camera", 64, 64)[..., :3] for s in (sh, l0)]
+    covered = images[1].sum(axis=2) > 0
+    assert covered.mean() > 0.9
+    a, b = images[0][covered], images[1][covered]
+    rel = np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2))
+    assert 0 < rel < 0.1, rel
+    far_end = images[0][24:40, 24:40].mean() / images[1][24:40, 24:40].mean()
+    assert abs(far_end - 1) < 0.1, far_end

@@ -30,16 +30,21 @@ class BakedMesh:
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
-                     lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None) -> None:
+                     lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None,
+                     instancers: dict[str, np.ndarray] | None = None) -> None:
     """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
     path}, in coefficient order) are paths relative to `output`'s folder; a mesh names the
-    first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`."""
+    first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`.
+    `instancers` {PointInstancer path: (instances, 4)}: each instance's light-map st =
+    prototype st1 * (sx, sy) + (ox, oy), written as the per-instance primvar
+    `primvars:rbvk:lightmapScaleOffset`."""
     from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
 
     source, output = Path(source).resolve(), Path(output).resolve()
     src = Usd.Stage.Open(str(source))
     layer = Sdf.Layer.CreateAnonymous("rbvk_bake.usda")
-    layer.subLayerPaths.append(os.path.relpath(source, output.parent))
+    # Overs need no composition: the sublayer is added once they are authored (an
+    # anonymous layer cannot resolve a relative sublayer path).
     stage = Usd.Stage.Open(layer)
     stage.SetEditTarget(Usd.EditTarget(layer))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.GetStageUpAxis(src))
@@ -60,6 +65,10 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             materials[lit] = _preview_material(stage, f"{looks}/{name}", "./" + lit)
         return materials[lit]
 
+    for root_path in instance_roots(src, [m.prim_path for m in meshes]):
+        # Each instance needs its own light-map UVs, but overs under an instance are
+        # ignored by composition: the bake layer makes those instances real prims.
+        stage.OverridePrim(root_path).SetInstanceable(False)
     for mesh in meshes:
         irradiance = mesh.irradiance or irradiance_texture
         material = preview(mesh.lit or lit_texture)
@@ -79,13 +88,34 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             prim.CreateAttribute("rbvk:lightmap:shOrder", Sdf.ValueTypeNames.Int).Set(int(np.sqrt(len(sh_maps))) - 1)
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
+    for path, scale_offset in (instancers or {}).items():
+        primvar = UsdGeom.PrimvarsAPI(stage.OverridePrim(path)).CreatePrimvar(
+            "rbvk:lightmapScaleOffset", Sdf.ValueTypeNames.Float4Array, UsdGeom.Tokens.vertex)  # per instance
+        primvar.Set(Vt.Vec4fArray.FromNumpy(np.ascontiguousarray(scale_offset, dtype=np.float32)))
     layer.customLayerData = {"rbvk:bake": custom}
+    del stage
+    layer.subLayerPaths.append(os.path.relpath(source, output.parent))
 
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(f".{output.stem}.tmp{os.getpid()}{output.suffix}")
     if not layer.Export(str(tmp)):
         raise OSError(f"cannot write {tmp}")
     os.replace(tmp, output)
+
+
+def instance_roots(stage, prim_paths) -> list[str]:
+    """The instanceable prims above any of `prim_paths` (instance proxies), outermost first."""
+    roots = set()
+    for path in prim_paths:
+        prim = stage.GetPrimAtPath(path)
+        if not prim or not prim.IsInstanceProxy():
+            continue
+        prim = prim.GetParent()
+        while prim and not prim.IsPseudoRoot():
+            if prim.IsInstance():
+                roots.add(str(prim.GetPath()))
+            prim = prim.GetParent()
+    return sorted(roots, key=lambda p: (p.count("/"), p))
 
 
 def _preview_material(stage, path: str, texture: str):

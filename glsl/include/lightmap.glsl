@@ -52,7 +52,7 @@ void receive(uint texel, vec3 radiance) {
 }
 
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) readonly buffer LightmapPointBuffer {
-    vec4 p[];  // [texel]: sample point (xyz, centre-relative), then normal (xyz; w = 1 if covered)
+    vec4 p[];  // [texel]: sample point (xyz, centre-relative; w = its SH order), then normal (xyz; w = 1 if covered)
 } s_lightmap_points;
 
 layout(set = EXCHANGE_SET, binding = EXCHANGE_BINDING_DOME) uniform sampler2D u_dome;
@@ -70,7 +70,9 @@ void receive_sh(uint texel, vec3 radiance, vec3 toward, float weight) {
     sh_l2(toward, y);
     uint n = sh_coefficients(u_exchange.x.sh_order);
     uint base = 3u * n * ((u_push.tile.slot & 1u) * u_exchange.x.texel_count + texel);
-    for (uint k = 0u; k < n; k++) {
+    // the texel's own order (its mesh's): higher coefficients stay zero
+    uint own = sh_texel_coefficients(s_lightmap_points.p[2u * texel].w, u_exchange.x.sh_order);
+    for (uint k = 0u; k < own; k++) {
         float yk = y[k] * weight;
         atomicAdd(s_sh.c[base + 3u * k], radiance.r * yk);
         atomicAdd(s_sh.c[base + 3u * k + 1u], radiance.g * yk);

@@ -31,6 +31,13 @@ uint sh_coefficients(uint order) {
     return (order + 1u) * (order + 1u);
 }
 
+// Coefficients a texel of SH order `texel_order` (its mesh's; 0: it has no SH maps, only
+// the irradiance map) receives in a bake of order `bake_order` (its buffer's stride).
+uint sh_texel_coefficients(float texel_order, uint bake_order) {
+    uint order = min(uint(texel_order), bake_order);
+    return order == 0u ? 0u : sh_coefficients(order);
+}
+
 // Cosine-lobe convolution of band l (Ramamoorthi & Hanrahan 2001): irradiance for normal
 // n is sum_lm A_l c_lm Y_lm(n) with A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4.
 float sh_cosine_lobe(uint k) {

@@ -11,7 +11,7 @@ layout(local_size_x = 64) in;
 layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
 layout(set = 0, binding = SHADOW_BINDING_SHADOW_MAP) uniform sampler2D u_shadow_map;
 layout(std430, set = 0, binding = SHADOW_BINDING_TEXEL_POINTS) readonly buffer TexelPointBuffer {
-    vec4 p[];  // [texel]: position (xyz, centre-relative), then normal (xyz; w = 1 if covered)
+    vec4 p[];  // [texel]: position (xyz, centre-relative; w = its SH order), then normal (xyz; w = 1 if covered)
 } s_texel_points;
 layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT) buffer DirectBuffer {
     vec4 e[];  // [half][texel] irradiance (rgb)
@@ -55,6 +55,7 @@ void main() {
         float y[SH_MAX_COEFFICIENTS];
         sh_l2(-w, y);  // towards the light
         uint n = sh_coefficients(u_push.s.sh_order.x);
-        for (uint k = 0u; k < n; k++) s_direct_sh.c[n * slot + k].rgb += solid * y[k];
+        uint own = sh_texel_coefficients(s_texel_points.p[2u * texel].w, u_push.s.sh_order.x);
+        for (uint k = 0u; k < own; k++) s_direct_sh.c[n * slot + k].rgb += solid * y[k];
     }
 }

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders
+from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders, triangle_sh_orders
 
 log = logging.getLogger("rbvk.bake")
 
@@ -243,7 +243,8 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
     return bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
                 options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
-                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order, **sector)
+                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
+                triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order), **sector)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:

@@ -41,7 +41,8 @@ SH_ORDER_RULE = (f"--sh auto, per material: L0 (irradiance only) without a norma
                  "that blurs band 2 as much as the diffuse cosine lobe: L1 keeps the light's dominant "
                  "direction, worst case 25 % irradiance error under a sun), else L2 (worst case 9.4 %); a "
                  "textured roughness counts as low (L2). The atlas holds the highest order any mesh needs; each "
-                 "mesh names the coefficient maps of its own order (rbvk:lightmap:shOrder)")
+                 "mesh's texels receive, and the mesh names, the coefficient maps of its own order only "
+                 "(rbvk:lightmap:shOrder; the others stay zero)")
 
 
 #: Cosine-lobe convolution A_l of each coefficient, in Sloan order.
@@ -80,6 +81,12 @@ def mesh_sh_orders(prim_paths, materials, option: str) -> dict[str, int]:
     if option != "auto":
         return {prim: int(option) for prim in prim_paths}
     return {prim: material_sh_order(materials.get(prim)) for prim in prim_paths}
+
+
+def triangle_sh_orders(scene, option: str) -> np.ndarray:
+    """(T,) the SH order of each triangle's mesh (a bake Scene)."""
+    orders = mesh_sh_orders(scene.meshes.prim_paths, scene.materials, option)
+    return np.array([orders[p] for p in scene.meshes.prim_paths] or [0], int)[scene.meshes.tri_prim]
 
 
 def layer_data(order: int, option: str) -> dict:

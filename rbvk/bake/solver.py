@@ -205,7 +205,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-         sh_order: int = 0,
+         sh_order: int = 0, triangle_sh_order: np.ndarray | None = None,
          focus: tuple[np.ndarray, float] | None = None,
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
@@ -245,6 +245,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
 
         points = texel_points(atlas, triangles)
         points[:, 0, :3] -= geometry.center
+        # each texel's own SH order in its sample point's w (the passes project onto its
+        # (order + 1)^2 coefficients only): a mesh that needs less pays less
+        orders = np.full(len(triangles), sh_order) if triangle_sh_order is None else triangle_sh_order
+        points[:, 0, 3] = np.where(atlas.texel_triangle >= 0, np.asarray(orders)[np.maximum(atlas.texel_triangle, 0)],
+                                   0).ravel()
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
                                 points, dome_texture, dome_world_to_texture, sh_order)
         exchange, sun = radiance_exchange(target), distant_light(target)

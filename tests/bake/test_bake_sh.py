@@ -103,11 +103,12 @@ LOOK = """
 def test_sh_auto_picks_the_order_per_material(tmp_path):
     """--sh auto: a smooth normal-mapped material gets L2 (nine maps), a rough one L1
     (four), one without a normal map L0 (none); the atlas holds L2 and the layer states
-    the rule."""
-    from pxr import Usd
+    the rule; the passes project each texel onto its own mesh's coefficients only (the
+    rest stay zero; an L0 mesh's texels get none)."""
+    from pxr import Usd, UsdGeom
 
     from rbvk.bake.sh_maps import L1_MIN_ROUGHNESS
-    from rbvk.bake.textures import write_exr
+    from rbvk.bake.textures import read_exr, write_exr
 
     write_exr(tmp_path / "normal.exr", np.broadcast_to([0.0, 0.0, 1.0], (4, 4, 3)), {})
     normal = "                normal3f inputs:normal.connect = </World/Looks/%s/bumps.outputs:rgb>\n"
@@ -134,6 +135,17 @@ def test_sh_auto_picks_the_order_per_material(tmp_path):
     data = stage.GetRootLayer().customLayerData["rbvk:bake"]
     assert data["shOrder"] == 2 and data["shOrderRule"].startswith("--sh auto, per material")
     assert len(list((tmp_path / "textures").glob("*.sh.*.exr"))) == 9
+
+    maps = np.stack([read_exr(tmp_path / "textures" / f"scene.sh.{n}.exr")[..., 0] for n in NAMES], axis=-1)
+    irr = read_exr(tmp_path / "textures" / "scene.irradiance.exr")
+    h, w = irr.shape[:2]
+    for name, order in (("smooth", 2), ("rough", 1), ("plain", 0)):
+        st1 = np.asarray(UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(f"/World/{name}")).GetPrimvar("st1").Get())
+        centre = st1.mean(axis=0)  # the quad's centre texel (one chart a quad)
+        c = maps[int((1 - centre[1]) * h), int(centre[0] * w)]
+        n = (order + 1) ** 2 if order else 0
+        assert np.all(c[n:] == 0), (name, c)
+        assert np.all(c[:n] != 0) or n == 0, (name, c)  # lit from above: every used coefficient set
 
 
 def test_sh_2_in_sectors_each_mesh_names_its_sectors_maps_and_renders(bake_device, tmp_path):

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders, triangle_sh_orders
+
 log = logging.getLogger("rbvk.bake")
 
 
@@ -34,7 +36,7 @@ class BakeOptions:
     seed: int = 0
     device: str | None = None
     frame: float | None = None
-    sh: str = "auto"  # "0", "1" or "auto" (L1 where a material has a normal map)
+    sh: str = "auto"  # "0", "1", "2" or "auto" (per material: rbvk.bake.sh_maps.SH_ORDER_RULE)
     max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
 
 
@@ -72,6 +74,7 @@ class Scene:
     dome_world_to_texture: np.ndarray | None = None
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
     stage: object = None  # the composed input stage (read-only)
+    materials: object = None  # usd_io MaterialMap: bound material per mesh prim
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -119,7 +122,7 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction, stage)
+                 warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
@@ -195,9 +198,10 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     scene = load_scene(path, options.frame)                                   # 1. scene
     for w in scene.warnings:
         log.warning("%s", w)
-    # Model only what the scene needs: direction (SH L1) only where a normal map uses it.
-    sh_order = 1 if options.sh == "1" or (options.sh == "auto" and scene.needs_direction) else 0
-    log.info("light maps: %s", "SH L1" if sh_order else "L0 (irradiance)")
+    # Model only what the scene needs: direction (SH) only where a material uses it; the
+    # atlas holds the highest order any mesh needs.
+    sh_order = max(mesh_sh_orders(scene.meshes.prim_paths, scene.materials, options.sh).values(), default=0)
+    log.info("light maps: %s", f"SH L{sh_order}" if sh_order else "L0 (irradiance)")
     with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
         texel, res = scene_defaults(scene, options, 4096)
         budget = options.max_texels or MAX_TEXELS
@@ -239,7 +243,8 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
     return bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
                 options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
-                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order, **sector)
+                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
+                triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order), **sector)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:
@@ -311,7 +316,7 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
     worst = max(parts, key=lambda p: p.result.error).result
     custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
               "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
-              "shBasis": SH_BASIS if first.sh else "L0 only (irradiance)",
+              **layer_data(int(np.sqrt(len(first.sh))) - 1 if first.sh else 0, options.sh),
               "directions": worst.directions, "bounces": worst.bounces,
               "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
@@ -365,10 +370,11 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -
     write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     sh_files = {}
     if result.sh is not None:
-        for k, name in enumerate(SH_NAMES):
+        for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
             sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
             write_exr(sh_path, dilate(result.sh[..., k, :], covered),
-                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance", "rbvk:shBasis": SH_BASIS})
+                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})",
+                       "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
     return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files)
 
@@ -380,6 +386,7 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
     from ..usd_io.bake_layer import BakedMesh
 
     atlas, meshes, sc, source = part.atlas, [], scene.meshes, scene.stage
+    orders = mesh_sh_orders(sc.prim_paths, scene.materials, options.sh) if textures.sh else {}
     for i, prim in enumerate(sc.prim_paths):
         if part.groups is not None and i not in part.groups:
             continue
@@ -405,12 +412,5 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
         if split.any():
             _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
                          "light-map charts; their light map is sampled from one chart")
-        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh))
+        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh, orders.get(prim, 0)))
     return meshes
-
-
-SH_NAMES = ("L00", "L1m1", "L10", "L11")
-SH_BASIS = ("real SH, Sloan order l(l+1)+m: Y00 = 0.282095, Y1-1 = 0.488603 y, Y10 = 0.488603 z, "
-            "Y11 = 0.488603 x, in the stage's world axes as authored; coefficients of incident radiance "
-            "(UsdLux units) on each texel's front side; irradiance for a normal n: "
-            "pi L00 Y00 + 2 pi / 3 sum L1m Y1m(n)")

@@ -1,12 +1,15 @@
 """`rbvk render` of a baked stage: the USD camera's view lit by the light maps.
 
 Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
-`rbvk:lightmap:file`), **camera** (usd_io.camera), **raster** (depth-tested, one
-draw; each fragment is albedo / pi * E(st1) + emission, times the camera exposure) and
-**read back** the linear image.
+`rbvk:lightmap:file`, and any SH maps `rbvk:lightmap:sh:*`), **camera** (usd_io.camera),
+**raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
+the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
+maps, their cosine-lobe convolution at the fragment's normal) and **read back** the
+linear image.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +29,9 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance atlas (H, W, 3)) of a stage written by `rbvk bake`.
+    emission (T, 3), irradiance atlas (H, W, 3), SHMaps) of a stage written by `rbvk bake`.
     A bake in sectors has one atlas per sector: they are placed side by side in one
-    image and each mesh's uvs moved to its own."""
+    image (and so are their SH maps) and each mesh's uvs moved to its own."""
     from pxr import UsdGeom
 
     from ..bake.pipeline import surface_constants
@@ -44,6 +47,7 @@ def baked_scene(path: Path, frame=None):
     uvs = np.zeros((len(scene.triangles), 3, 2))
     texture_of = np.zeros(len(scene.triangles), np.int64)
     textures: dict[str, int] = {}
+    sh = SHMaps(np.zeros(len(scene.triangles), np.int32))
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
         prim = stage.GetPrimAtPath(prim_path)
@@ -66,23 +70,81 @@ def baked_scene(path: Path, frame=None):
             corner = corner * per[..., :2] + per[..., 2:]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
         texture_of[sel] = textures.setdefault(resolved, len(textures))
+        sh.add(prim, sel, texture_of[sel][0] if sel.any() else 0)
     images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]
     width, height = sum(im.shape[1] for im in images), max(im.shape[0] for im in images)
     atlas = np.zeros((height, width, 3))
     x0 = 0
     for k, im in enumerate(images):
         atlas[:im.shape[0], x0:x0 + im.shape[1]] = im
+        sh.place(k, x0, im.shape[:2], atlas.shape[:2])
         sel = texture_of == k
         uvs[sel] = (uvs[sel] * [im.shape[1], im.shape[0]] + [x0, 0]) / [width, height]
         x0 += im.shape[1]
-    return scene.triangles, uvs, albedo, emission, atlas
+    return scene.triangles, uvs, albedo, emission, atlas, sh
+
+
+@dataclass
+class SHMaps:
+    """The SH light maps of a bake: per triangle the order of its mesh's maps (0: the
+    irradiance map), and per coefficient one map laid out as the irradiance atlas."""
+
+    tri_order: np.ndarray  # (T,) int
+    files: dict[int, list[str]] = field(default_factory=dict)  # per irradiance texture: its maps, in order
+    maps: list[np.ndarray] = field(default_factory=list)  # per coefficient (H, W, 3)
+
+    def add(self, prim, sel: np.ndarray, texture: int) -> None:
+        from ..bake.sh_maps import SH_NAMES, coefficients
+
+        attr = prim.GetAttribute("rbvk:lightmap:shOrder")
+        order = int(attr.Get()) if attr and attr.Get() is not None else 0
+        files = []
+        for name in SH_NAMES[:coefficients(order) if order else 0]:
+            a = prim.GetAttribute(f"rbvk:lightmap:sh:{name}")
+            if not a or a.Get() is None or not a.Get().resolvedPath:
+                raise RbvkError(f"{prim.GetStage().GetRootLayer().identifier}: {prim.GetPath()}: "
+                                f"rbvk:lightmap:sh:{name}: missing or unresolvable (shOrder {order})")
+            files.append(a.Get().resolvedPath)
+        known = self.files.get(texture, [])
+        if files[:len(known)] != known[:len(files)]:
+            raise RbvkError(f"{prim.GetPath()}: rbvk:lightmap:sh:*: not the SH maps of its atlas's other meshes")
+        self.files[texture] = max(known, files, key=len)
+        self.tri_order[sel] = order
+
+    def place(self, texture: int, x0: int, size: tuple[int, int], atlas_size: tuple[int, int]) -> None:
+        """Put irradiance texture `texture`'s SH maps at column x0 of the composed atlas."""
+        from ..bake.textures import read_exr
+
+        files = self.files.get(texture, [])
+        while len(self.maps) < len(files):
+            self.maps.append(np.zeros(atlas_size + (3,)))
+        for k, f in enumerate(files):
+            im = read_exr(Path(f))[..., :3]
+            if im.shape[:2] != tuple(size):
+                raise RbvkError(f"{f}: {im.shape[1]}x{im.shape[0]}: not the size of its irradiance map")
+            self.maps[k][:size[0], x0:x0 + size[1]] = im
+
+    def grid(self, commands, device):
+        """The coefficient maps side by side in one RGBA float image (3 columns), and
+        (columns, rows); (None, (1, 1)) when there are none."""
+        if not self.maps:
+            return None, (1, 1)
+        cols, rows = min(3, len(self.maps)), -(-len(self.maps) // 3)
+        h, w = self.maps[0].shape[:2]
+        pixels = np.zeros((rows * h, cols * w, 4), np.float32)
+        for k, m in enumerate(self.maps):
+            r, c = divmod(k, cols)
+            pixels[r * h:(r + 1) * h, c * w:(c + 1) * w, :3] = m
+        image = Image(device, pixels.shape[1], pixels.shape[0], COLOR, SAMPLED | TRANSFER_DST, "render/sh")
+        image.upload(commands, pixels)
+        return image, (cols, rows)
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
     from ..usd_io.camera import load_camera
 
-    tris, uvs, albedo, emission, irradiance = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance, sh = baked_scene(path, frame)
     view = load_camera(str(path), camera, width, height, frame)
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
     owned = []
@@ -97,6 +159,8 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         set_layout = keep(DescriptorSetLayout(device, RENDER_BINDINGS))
         dset = keep(DescriptorSet(set_layout, "render/descriptors"))
         dset.write("u_irradiance", tex, sampler)
+        sh_image, sh_grid = sh.grid(commands, device)
+        dset.write("u_sh", tex if sh_image is None else keep(sh_image), sampler)  # L0: a stand-in, never read
         layout = keep(PipelineLayout(device, [set_layout], RENDER_PUSH.size, "render/layout"))
         render_pass = keep(RenderPass(device, "render/pass", depth_format=DEPTH, color_format=COLOR))
         color = keep(Image(device, width, height, COLOR, COLOR_ATTACHMENT | TRANSFER_SRC, "render/color"))
@@ -104,10 +168,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         fb = keep(Framebuffer(render_pass, width, height, "render/fb", depth=depth, color=color))
         pipeline = keep(GraphicsPipeline(device, layout, render_pass,
                                          ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                         [3, 2, 3, 3], "render/lightmap"))
+                                         [3, 2, 3, 3, 4], "render/lightmap"))
         streams = []
+        normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+        normal_order = np.concatenate([normal, sh.tri_order[:, None]], axis=1)  # the face's, as the bake's texels
         for name, data in (("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
-                           ("emission", np.repeat(emission[:, None], 3, 1))):
+                           ("emission", np.repeat(emission[:, None], 3, 1)),
+                           ("normal_order", np.repeat(normal_order[:, None], 3, 1))):
             data32 = np.ascontiguousarray(data, np.float32)
             b = keep(Buffer(device, max(data32.nbytes, 16), buf.VERTEX | buf.TRANSFER_DST, f"render/{name}"))
             if data32.size:
@@ -116,13 +184,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         push = RENDER_PUSH.zeros()
         push["row0"], push["row1"], push["row2"], push["row3"] = view.world_to_clip
         push["exposure"][0] = view.exposure
+        push["sh_grid"] = [int(sh.tri_order.max(initial=0)), *sh_grid, 0]
         with commands.one_shot("render/draw") as cmd:
             fb.begin(cmd)
             pipeline.bind(cmd)
             layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)
             layout.push(cmd, push)
             if len(tris):
-                vk.vkCmdBindVertexBuffers(cmd, 0, 4, [s.handle for s in streams], [0] * 4)
+                vk.vkCmdBindVertexBuffers(cmd, 0, len(streams), [s.handle for s in streams], [0] * len(streams))
                 vk.vkCmdDraw(cmd, 3 * len(tris), 1, 0, 0)
             fb.end(cmd)
         color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout

@@ -252,6 +252,19 @@ COMPOSE_PUSH = Struct(
     doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
 )
 
+TEMPORAL_PUSH = Struct(
+    "TemporalPush",
+    (
+        *_matrix_rows("rows of the previous frame's centre-relative world-to-clip matrix"),
+        Field("previous_eye", "vec4", "previous frame's camera position (centre-relative, xyz); w: depth tolerance "
+              "as a fraction of the distance to it"),
+        Field("params", "vec4", "x: blend weight alpha of the current frame, y: cosine below which normals "
+              "disagree, z: least bilinear weight of agreeing history taps"),
+        Field("flags", "uvec4", "x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too"),
+    ),
+    doc="Push constants of the temporal reprojection / accumulation pass.",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -277,6 +290,7 @@ STRUCTS: tuple[Struct, ...] = (
     GBUFFER_PUSH,
     DIRECT_PUSH,
     COMPOSE_PUSH,
+    TEMPORAL_PUSH,
     LAYOUT_PROBE,
 )
 
@@ -294,6 +308,11 @@ CONSTANTS: dict[str, int] = {
     "DIRECT_KIND_DISTANT": 1,
     # Workgroup edge of the dynamic renderer's per-pixel compute passes.
     "FRAME_GROUP_SIZE": 8,
+    # What the temporal pass does with history: none (reset), reproject and blend, or
+    # accumulate the running mean in place (the reference estimator).
+    "TEMPORAL_MODE_RESET": 0,
+    "TEMPORAL_MODE_REPROJECT": 1,
+    "TEMPORAL_MODE_ACCUMULATE": 2,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -394,7 +413,29 @@ FRAME_BINDINGS = BindingTable(
         Binding("s_frame_radiance", 7, "storage_image"),
         Binding("s_display", 8, "storage_image"),
         Binding("u_indirect", 9, "combined_image_sampler"),
+        Binding("u_gb_motion", 10, "combined_image_sampler"),
     ),
+)
+
+#: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
+#: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
+#: history), the surfaces they were computed on (centre-relative position, w = object
+#: id; normal), and the filtered indirect radiance; the GI stage's current indirect
+#: radiance is read from u_current_indirect. All in GENERAL layout.
+TEMPORAL_BINDINGS = BindingTable(
+    "TEMPORAL",
+    (
+        Binding("s_history_irradiance", 0, "storage_image"),
+        Binding("s_next_irradiance", 1, "storage_image"),
+        Binding("s_history_geometry", 2, "storage_image"),
+        Binding("s_next_geometry", 3, "storage_image"),
+        Binding("s_history_normal", 4, "storage_image"),
+        Binding("s_next_normal", 5, "storage_image"),
+        Binding("s_history_indirect", 6, "storage_image"),
+        Binding("s_next_indirect", 7, "storage_image"),
+        Binding("u_current_indirect", 8, "combined_image_sampler"),
+    ),
+    set=1,
 )
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
@@ -407,7 +448,8 @@ KERNEL_TEST_BINDINGS = BindingTable(
 )
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
+                                             TEMPORAL_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -1,10 +1,10 @@
 """G-buffer pass of the dynamic renderer: one depth-tested raster of the scene into the
-targets of `rbvk.render.gbuffer` (position, normal, albedo, emission, depth).
+targets of `rbvk.render.gbuffer` (position, normal, albedo, emission, motion, depth).
 
 Shaders `passes/gbuffer.vert` + `passes/gbuffer.frag`; push constants `GBUFFER_PUSH`
 (centre-relative world-to-clip rows and the eye); vertex streams from
 `rbvk.render.scene_buffers.SceneBuffers` (position, normal, albedo, emission: three
-floats each, three vertices a triangle). No culling: single-sided surfaces are seen from
+floats each; previous position and object id: four; three vertices a triangle). No culling: single-sided surfaces are seen from
 both sides, with the normal turned towards the eye.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ class GBufferPass:
         self.render_pass = MultiTargetRenderPass(device, "gbuffer/pass", tuple(f for _, f in TARGETS), DEPTH)
         self.framebuffer = MultiTargetFramebuffer(self.render_pass, gbuffer.colors, gbuffer.depth, "gbuffer/fb")
         self.layout = PipelineLayout(device, [], GBUFFER_PUSH.size, "gbuffer/layout")
-        self.pipeline = GraphicsPipeline(device, self.layout, self.render_pass, list(self.shaders), [3, 3, 3, 3],
+        self.pipeline = GraphicsPipeline(device, self.layout, self.render_pass, list(self.shaders), [3, 3, 3, 3, 4],
                                          "gbuffer/raster")
 
     def record(self, cmd, scene_buffers, world_to_clip: np.ndarray, eye: np.ndarray) -> None:

@@ -11,11 +11,18 @@ window's loop):
 5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
 6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
    they are in the build (`available_estimators()`); its GPU ms are `gi/<pass>`;
-7. **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
+7. **temporal** (with `--temporal on` or `--estimator reference`): the direct irradiance
+   and indirect radiance blended with their reprojected history, or accumulated into
+   the reference's running mean (`passes/temporal.py`; when history is kept or reset:
+   `history.py`);
+   **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
    the exposure (`passes/compose.py`);
 8. **tone map** to the sRGB display image (`passes/tonemap.py`).
 
 GPU milliseconds of each pass come from timestamps around it (`DynamicRenderer.gpu_ms`).
+A frame that re-randomises its estimator (temporal filtering and the reference do:
+`RenderOptions.resamples`) seeds its area-light points and the GI stage's VPLs with its
+frame index (`DynamicRenderer.sample_seed`).
 """
 from __future__ import annotations
 
@@ -42,10 +49,11 @@ from .scene_buffers import SceneBuffers
 
 log = logging.getLogger("rbvk.render")
 
-#: Estimators of issue 4: direct only; VPLs (when the GI passes are in the build);
-#: the bidirectional and accumulated-reference ones are not yet.
+#: Estimators of issue 4: direct only; VPLs (when the GI passes are in the build); the
+#: accumulated reference (direct light, plus the GI passes where they are in the build);
+#: the bidirectional one is not yet.
 ESTIMATORS = ("direct", "vpl", "bidir", "reference")
-PASSES = ("gbuffer", "direct", "compose", "tonemap")
+PASSES = ("gbuffer", "direct", "temporal", "compose", "tonemap")
 RADIANCE = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 DISPLAY = vk.VK_FORMAT_R8G8B8A8_UNORM
 
@@ -53,13 +61,13 @@ DISPLAY = vk.VK_FORMAT_R8G8B8A8_UNORM
 def available_estimators() -> tuple[str, ...]:
     from .gi_stage import gi_available
 
-    return ("direct", "vpl") if gi_available() else ("direct",)
+    return ("direct", "vpl", "reference") if gi_available() else ("direct", "reference")
 
 
 def check_estimator(estimator: str) -> None:
     available = available_estimators()
     if estimator not in available:
-        what = ("the bidirectional estimator and the accumulated reference are" if "vpl" in available else
+        what = ("the bidirectional estimator is" if "vpl" in available else
                 "the GI passes (VPLs from reflective shadow maps, imperfect shadow maps, interleaved sampling, "
                 "the bidirectional estimator) are")
         raise RbvkError(f"--estimator {estimator}: {what} not in this build yet; available: {', '.join(available)}")
@@ -77,6 +85,15 @@ class RenderOptions:
     shadows: bool = True
     direct: bool = True
     exposure_scale: float = 1.0  # the user's factor on the camera's exposure
+    temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
+    temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
+    resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
+
+    @property
+    def resamples(self) -> bool:
+        if self.resample is not None:
+            return self.resample
+        return self.temporal or self.estimator == "reference"
 
 
 class DynamicRenderer:
@@ -103,6 +120,7 @@ class DynamicRenderer:
             self.tonemap_pass = self._own(TonemapPass(device, self.set_layout))
             self.timer = self._own(TimestampPool(device, len(PASSES) + 2, "frame/timestamps"))
             self.gi = None  # the GI stage, built when an estimator needs it (set_estimator)
+            self.temporal = None  # the temporal pass, built while temporal or reference is on
             self.frame_cmd = commands.allocate("frame/commands")
             self.compose_cmd = commands.allocate("frame/compose_commands")
         except BaseException:
@@ -113,14 +131,19 @@ class DynamicRenderer:
                 img.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
             for img in self.gbuffer.colors:  # sampled before the first G-buffer pass? never; bound, so valid
                 img.transition(cmd, vk.VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL)
-        for name in ("position", "normal", "albedo", "emission"):
+        for name in ("position", "normal", "albedo", "emission", "motion"):
             self.frame_set.write(f"u_gb_{name}", self.gbuffer.images[name], self.sampler)
         self.direct_pass.bind_maps(self.frame_set, self.sampler)
         for name, img in (("s_frame_irradiance", self.irradiance), ("s_frame_radiance", self.radiance),
                           ("s_display", self.display)):
             self.frame_set.write(name, img)
         self._bind_indirect()
-        self.scene_buffers.update(scene.triangles, scene.centre, scene.albedo, scene.emission)
+        self.scene_buffers.update(scene.triangles, scene.centre, scene.albedo, scene.emission, scene.objects)
+        self._uploaded = scene.triangles  # the geometry the G-buffer shows (the next frame's "previous")
+        self._moved = False  # the previous-position stream differs from the current one
+        self._fresh_motion = False  # update_scene ran since the last frame
+        self._history_key = None
+        self.frame_index = 0  # frames rendered: the seed of re-randomised estimators
         self.gpu_ms: dict[str, float] = {}
         self.set_estimator(options.estimator)
 
@@ -132,11 +155,11 @@ class DynamicRenderer:
 
     def set_estimator(self, estimator: str) -> None:
         """Build or drop the GI stage for `estimator` (checked by check_estimator)."""
-        from .gi_stage import GiStage
+        from .gi_stage import GiStage, gi_available
 
         check_estimator(estimator)
         self.options.estimator = estimator
-        wants_gi = estimator == "vpl" and len(self.scene.triangles) > 0
+        wants_gi = (estimator == "vpl" or estimator == "reference" and gi_available()) and len(self.scene.triangles) > 0
         if wants_gi and self.gi is None:
             self.gi = self._own(GiStage(self.device, self.commands, self.scene, self.options.width,
                                         self.options.height))
@@ -145,6 +168,30 @@ class DynamicRenderer:
             self._owned.remove(self.gi)
             self.gi = None
         self._bind_indirect()
+        self._sync_temporal()
+
+    def _sync_temporal(self) -> None:
+        """Build the temporal pass while temporal filtering or the reference is on (with
+        an indirect history while there is a GI stage); drop it otherwise."""
+        from ..passes.temporal import TemporalPass
+
+        o = self.options
+        wanted = o.temporal or o.estimator == "reference"
+        indirect = self.gi is not None
+        if self.temporal is not None and (not wanted or self.temporal.indirect != indirect):
+            self.temporal.destroy()
+            self._owned.remove(self.temporal)
+            self.temporal, self._history_key = None, None
+            self._bind_indirect()  # compose may have read the dropped pass's indirect image
+        if wanted and self.temporal is None:
+            self.temporal = self._own(TemporalPass(self.device, self.commands, self.set_layout, o.width, o.height,
+                                                   indirect))
+            self._history_key = None
+
+    def sample_seed(self) -> int | None:
+        """The seed of this frame's random choices (its index), None when the options
+        keep the estimator fixed."""
+        return self.frame_index if self.options.resamples else None
 
     def _own(self, resource):
         self._owned.append(resource)
@@ -153,7 +200,9 @@ class DynamicRenderer:
     def update_scene(self) -> None:
         """Upload the scene's geometry after `scene.set_time` moved it."""
         s = self.scene
-        self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission)
+        previous = self._uploaded if self._uploaded.shape == s.triangles.shape else None
+        self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission, s.objects, previous)
+        self._uploaded, self._moved, self._fresh_motion = s.triangles, previous is not None, True
         if self.gi is not None:
             self.gi.update_scene()
             self._bind_indirect()
@@ -161,9 +210,29 @@ class DynamicRenderer:
     def render(self, view, lights: FrameLights, after=None) -> dict[str, float]:
         """Stages 4-8 of one frame; `after(cmd)` records more work (a swapchain blit)
         into the same submission. Returns and keeps `gpu_ms` ({pass: ms})."""
+        from .history import HistoryKey, history_mode
+
         o, s = self.options, self.scene
         w, h = o.width, o.height
         samples = lights.samples if o.direct else []
+        if self._moved and not self._fresh_motion:  # nothing moved since: the previous positions are the current
+            self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission, s.objects)
+            self._moved = False
+        self._fresh_motion = False
+        self._sync_temporal()
+        mode = None
+        if self.temporal is not None:
+            key = HistoryKey(lights.signature.tobytes(), (o.estimator, o.direct, o.shadows, o.light_samples,
+                                                          self.gi is not None), len(s.triangles),
+                             view.camera_to_world.tobytes() + view.projection.tobytes(), s.time)
+            mode = history_mode(self._history_key, key, o.estimator == "reference")
+            self._history_key = key
+            if self.gi is not None:  # compose reads the filtered indirect radiance
+                self.temporal.bind_current_indirect(self.gi.image, self.sampler)
+                self.frame_set.write("u_indirect", self.temporal.next_indirect, self.sampler,
+                                     image_layout=vk.VK_IMAGE_LAYOUT_GENERAL)
+            else:
+                self.temporal.bind_current_indirect(self.irradiance, self.sampler)
         with self.frame_cmd.record() as cmd:
             self.timer.reset(cmd)
             self.timer.mark(cmd, "gbuffer")                                                   # 4. G-buffer
@@ -174,23 +243,29 @@ class DynamicRenderer:
             sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
             self.direct_pass.record(cmd, self.scene_buffers, samples, self.frame_set, w, h, s.radius, o.shadows)
             if self.gi is None:
-                self._record_compose(cmd, view, lights, after)
+                self._record_compose(cmd, view, lights, after, mode)
             else:
                 self.timer.mark(cmd, "_gi")  # GI runs in its own submissions: this interval is dropped
         self.frame_cmd.submit(wait=True)
         gi_ms = {}
         if self.gi is not None:                                                               # 6. GI
-            gi_ms = self.gi.run(self.gbuffer)
+            gi_ms = self.gi.run(self.gbuffer, self.sample_seed())
             with self.compose_cmd.record() as cmd:
-                self._record_compose(cmd, view, lights, after)
+                self._record_compose(cmd, view, lights, after, mode)
             self.compose_cmd.submit(wait=True)
+        self.frame_index += 1
         self.gpu_ms = {k: v for k, v in self.timer.intervals().items() if not k.startswith("_")} | gi_ms
         return self.gpu_ms
 
-    def _record_compose(self, cmd, view, lights: FrameLights, after) -> None:
-        o = self.options
+    def _record_compose(self, cmd, view, lights: FrameLights, after, mode) -> None:
+        o, s = self.options, self.scene
         w, h = o.width, o.height
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        if mode is not None:                                                                  # 7. temporal
+            self.timer.mark(cmd, "temporal")
+            self.temporal.record(cmd, self.frame_set, mode, view.world_to_clip(s.centre), view.eye - s.centre,
+                                 o.temporal_alpha)
+            sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
         self.timer.mark(cmd, "compose")                                                       # 7. compose
         self.compose_pass.record(cmd, self.frame_set, w, h, lights.ambient, lights.background,
                                  view.exposure * o.exposure_scale, indirect=self.gi is not None)
@@ -242,6 +317,15 @@ def frame_view(scene, options: RenderOptions, time, warned: set):
     return usd_view(scene.stage, options.camera, options.width, options.height, time)
 
 
+def frame_lights(scene, options: RenderOptions, renderer: DynamicRenderer, light_offset=None) -> FrameLights:
+    """Stage 3: the lights as samples for the renderer's next frame (re-randomised with its
+    `sample_seed` when the options ask for it)."""
+    from .light_samples import light_samples
+
+    return light_samples(scene.lights, scene.centre, scene.radius, options.light_samples, light_offset,
+                         renderer.sample_seed())
+
+
 def log_new_warnings(scene, extra=(), seen: set | None = None) -> None:
     seen = set() if seen is None else seen
     for w in list(scene.new_warnings()) + list(extra):
@@ -258,7 +342,6 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from .dynamic_scene import load_dynamic_scene
-    from .light_samples import light_samples
     from .offline import write_image, write_png
 
     check_estimator(options.estimator)
@@ -273,7 +356,7 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
                 if scene.set_time(t):                                                         # 1. at time t
                     renderer.update_scene()
                 view = frame_view(scene, options, t, seen)                                    # 2. camera
-                lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples)  # 3.
+                lights = frame_lights(scene, options, renderer)                                  # 3. lights
                 log_new_warnings(scene, lights.warnings, seen)
                 gpu_ms = renderer.render(view, lights)                                        # 4-8
                 path = Path(output_dir) / f"frame_{i:04d}.{fmt}"

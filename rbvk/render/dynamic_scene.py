@@ -31,6 +31,7 @@ class DynamicScene:
     time: float | None
     animated: bool  # the stage authors a time-code range: re-read at each time
     warnings: list[str] = field(default_factory=list)
+    objects: np.ndarray | None = None  # (T,) object id of each triangle: its mesh prim index + 1
 
     @property
     def time_range(self) -> tuple[float, float] | None:
@@ -47,6 +48,7 @@ class DynamicScene:
         if len(meshes.triangles) != len(self.triangles):  # topology changed: materials follow the triangles
             self.albedo, self.emission = _surfaces(self.stage, meshes, time, self.warnings)
         self.triangles, self.lights, self.time = meshes.triangles, lights, time
+        self.objects = np.asarray(meshes.tri_prim) + 1
         self.radius = max(self.radius, _radius_about(self.triangles, self.centre))
         return True
 
@@ -73,7 +75,7 @@ def load_dynamic_scene(path: Path, time: float | None = None) -> DynamicScene:
     if not len(lights):
         warnings.append(f"{file}: no UsdLux lights: only emissive surfaces are visible")
     return DynamicScene(Path(path), stage, mpu, up, meshes.triangles, albedo, emission, lights, centre, float(radius),
-                        time, bool(stage.HasAuthoredTimeCodeRange()), warnings)
+                        time, bool(stage.HasAuthoredTimeCodeRange()), warnings, np.asarray(meshes.tri_prim) + 1)
 
 
 def _load_geometry(stage, time, warnings):

@@ -15,6 +15,10 @@ normal      RGBA32F                world shading normal (unit, turned towards th
                                    surfaces are shaded on the side one sees); w unused
 albedo      RGBA16F                linear diffuse albedo rgb; a = opacity (1: opaque)
 emission    RGBA16F                emitted radiance (linear RGB, UsdLux units); a unused
+motion      RGBA32F                xyz: where the same surface point was at the previous
+                                   frame (centre-relative, the previous time sample's
+                                   geometry; equal to position for what did not move);
+                                   w: object id (mesh prim index + 1; 0 = background)
 depth       D32_SFLOAT             the camera's depth, cleared to 1 (far)
 ==========  =====================  ======================================================
 
@@ -33,13 +37,15 @@ POSITION = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 NORMAL = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 ALBEDO = vk.VK_FORMAT_R16G16B16A16_SFLOAT
 EMISSION = vk.VK_FORMAT_R16G16B16A16_SFLOAT
+MOTION = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
 #: Colour targets in attachment (and fragment output location) order.
-TARGETS = (("position", POSITION), ("normal", NORMAL), ("albedo", ALBEDO), ("emission", EMISSION))
+TARGETS = (("position", POSITION), ("normal", NORMAL), ("albedo", ALBEDO), ("emission", EMISSION),
+           ("motion", MOTION))
 
 
 class GBuffer:
-    """The five images; `centre` is the scene centre positions are relative to."""
+    """The six images; `centre` is the scene centre positions are relative to."""
 
     def __init__(self, device, width: int, height: int, centre: np.ndarray):
         self.width, self.height = int(width), int(height)
@@ -55,6 +61,7 @@ class GBuffer:
             raise
         self.position, self.normal = self.images["position"], self.images["normal"]
         self.albedo, self.emission, self.depth = self.images["albedo"], self.images["emission"], self.images["depth"]
+        self.motion = self.images["motion"]
 
     @property
     def colors(self) -> list[Image]:

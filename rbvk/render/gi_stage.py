@@ -10,9 +10,17 @@ time sample moves the geometry, runs it on the frame's G-buffer, and hands its i
 radiance image (RGBA32F, GENERAL) to the compose pass. Where `IndirectLight` is not
 importable, `gi_available()` is False and the estimators that need it are refused.
 The window's light moves act on direct light only: the GI stage sees the USD lights.
+
+`run(gbuffer, seed)`: a frame that re-randomises its estimator (temporal filtering, the
+accumulated reference) passes its frame index as `seed`, so each frame draws a new VPL
+set: to `IndirectLight.frame(..., seed=)` where it takes one, else as a fresh generator
+for its host-side sampling. Without a seed the passes keep their own sequence.
 """
 from __future__ import annotations
 
+import inspect
+
+import numpy as np
 import vulkan as vk
 
 GENERAL = vk.VK_IMAGE_LAYOUT_GENERAL
@@ -55,10 +63,16 @@ class GiStage:
         self._release()
         self._build()
 
-    def run(self, gbuffer) -> dict[str, float]:
+    def run(self, gbuffer, seed: int | None = None) -> dict[str, float]:
         """One frame's indirect light from the G-buffer (its colour images in
         SHADER_READ_ONLY layout); returns {"gi/<pass>": GPU ms}."""
-        self.light.frame(self.scene.lights, gbuffer.position, gbuffer.normal, gbuffer.albedo)
+        extra = {}
+        if seed is not None:
+            if "seed" in inspect.signature(self.light.frame).parameters:
+                extra["seed"] = int(seed)
+            else:
+                self.light.rng = np.random.default_rng(seed)
+        self.light.frame(self.scene.lights, gbuffer.position, gbuffer.normal, gbuffer.albedo, **extra)
         return {f"gi/{k}": v for k, v in self.light.gpu_ms.items()}
 
     def _release(self) -> None:

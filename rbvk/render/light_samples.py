@@ -15,7 +15,9 @@ as in the G-buffer. What each light becomes:
 - **RectLight, DiskLight**: `samples` stratified points on the emitting surface (the
   bake's `area_light_source`), each `L A / N` with its `cos` at the light, each with a
   cube shadow map of which only the faces in front of the light are drawn: the soft
-  shadow is the average of N hard ones.
+  shadow is the average of N hard ones. The points are the strata's centres, or with a
+  `seed` (a frame re-randomising its estimator: temporal filtering, the reference) one
+  uniform point in each stratum, which makes the frame an unbiased estimate.
 - **CylinderLight** (and `treatAsLine`): `samples` stratified points on its side,
   emitting outward; a line is approximated by its cylinder, whose projected area
   `2 r l sin(theta)` is the line's.
@@ -50,19 +52,25 @@ class FrameLights:
     ambient: np.ndarray = field(default_factory=lambda: np.zeros(3))  # unoccluded dome radiance
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
     warnings: list[str] = field(default_factory=list)
+    #: every light's parameters (not its per-frame sample points): equal from frame to
+    #: frame exactly when no light changed
+    signature: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
-                  light_offset: np.ndarray | None = None) -> FrameLights:
+                  light_offset: np.ndarray | None = None, seed: int | None = None) -> FrameLights:
     """`lights`: a usd_io LightList (world metres); `centre`, `radius`: the scene's bounding
     sphere; `light_offset` (metres) moves the first non-dome light (the window's "main
     light"): a translation for local lights, a rotation of a DistantLight's direction
-    by the offset seen as a displacement of a point one radius away."""
+    by the offset seen as a displacement of a point one radius away; `seed`: jitter the
+    area lights' points within their strata (None: strata centres)."""
     from ..usd_io.light_field import distant_irradiance_exact
 
     out = FrameLights()
     radius = max(float(radius), 1e-6)
+    rng = None if seed is None else np.random.default_rng(seed)
     moved = False
+    signature = []
     for light in lights:
         if light.shaping is not None:
             out.warnings.append(f"{light.path}: ShapingAPI not applied by the dynamic renderer (unshaped light)")
@@ -70,6 +78,8 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
         offset = None
         if light.kind != "dome" and light_offset is not None and not moved:
             offset, moved = np.asarray(light_offset, float), True
+        signature += [light.transform.ravel(), light.radiance, [light.width, light.height, light.radius,
+                      light.length, light.angle, diffuse], offset if offset is not None else np.zeros(3)]
         if light.kind == "dome":
             scale = np.ones(3)
             if light.texture_file:
@@ -96,22 +106,25 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
             draw, area = _surface_sampler(light)
             if light.texture_file:
                 out.warnings.append(f"{light.path}: light texture not used yet: its constant radiance is used")
-            uv = stratified_unit_square(samples)
+            uv = stratified_unit_square(samples, rng)
             points, normals = draw(uv)
             weight = light.radiance * diffuse * area / len(uv)
             for p, n in zip(points, normals):
                 origin = p - centre + (offset if offset is not None else 0.0)
                 out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), weight, light.path))
+    out.signature = np.concatenate([np.asarray(x, float).ravel() for x in signature]) if signature else np.zeros(0)
     return out
 
 
-def stratified_unit_square(n: int) -> np.ndarray:
-    """(k*k, 2) cell centres of a k x k grid, k = ceil(sqrt(n)): deterministic, so a
-    static scene gives the same frame every time."""
+def stratified_unit_square(n: int, rng: np.random.Generator | None = None) -> np.ndarray:
+    """(k*k, 2) points of a k x k grid, k = ceil(sqrt(n)): the cell centres (deterministic,
+    so a static scene gives the same frame every time), or with `rng` one uniform point
+    per cell (jittered stratification: unbiased, and independent from frame to frame)."""
     k = max(1, int(np.ceil(np.sqrt(n))))
-    g = (np.arange(k) + 0.5) / k
-    u, v = np.meshgrid(g, g, indexing="ij")
-    return np.stack([u.ravel(), v.ravel()], axis=1)
+    i, j = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+    cells = np.stack([i.ravel(), j.ravel()], axis=1).astype(float)
+    offset = 0.5 if rng is None else rng.random(cells.shape)
+    return (cells + offset) / k
 
 
 def ortho_shadow_rows(direction: np.ndarray, radius: float) -> np.ndarray:

@@ -215,7 +215,8 @@ class GraphicsPipeline(_Pipeline):
         try:
             bindings = [vk.VkVertexInputBindingDescription(binding=i, stride=4 * n, inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)
                         for i, n in enumerate(vertex_streams)]
-            formats = {2: vk.VK_FORMAT_R32G32_SFLOAT, 3: vk.VK_FORMAT_R32G32B32_SFLOAT}
+            formats = {2: vk.VK_FORMAT_R32G32_SFLOAT, 3: vk.VK_FORMAT_R32G32B32_SFLOAT,
+                       4: vk.VK_FORMAT_R32G32B32A32_SFLOAT}
             attributes = [vk.VkVertexInputAttributeDescription(location=i, binding=i, format=formats[n], offset=0)
                           for i, n in enumerate(vertex_streams)]
             vertex_input = vk.VkPipelineVertexInputStateCreateInfo(

@@ -19,9 +19,8 @@ class Frame:
 
 
 def render(device, commands, path, width=64, height=64, times=(None,), **options) -> list[Frame]:
-    from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_view
+    from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
-    from rbvk.render.light_samples import light_samples
 
     opts = RenderOptions(width, height, **options)
     scene = load_dynamic_scene(path, times[0])
@@ -33,7 +32,7 @@ def render(device, commands, path, width=64, height=64, times=(None,), **options
             if scene.set_time(t):
                 renderer.update_scene()
             view = frame_view(scene, opts, t, set())
-            lights = light_samples(scene.lights, scene.centre, scene.radius, opts.light_samples)
+            lights = frame_lights(scene, opts, renderer)
             warnings += lights.warnings + scene.new_warnings()
             ms = renderer.render(view, lights)
             out.append(Frame(renderer.read_radiance(), renderer.read_display(), renderer.gbuffer.position.read(commands),

@@ -10,6 +10,9 @@
 #define DIRECT_KIND_POINT 0
 #define DIRECT_KIND_DISTANT 1
 #define FRAME_GROUP_SIZE 8
+#define TEMPORAL_MODE_RESET 0
+#define TEMPORAL_MODE_REPROJECT 1
+#define TEMPORAL_MODE_ACCUMULATE 2
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -51,7 +54,18 @@
 #define FRAME_BINDING_FRAME_RADIANCE 7
 #define FRAME_BINDING_DISPLAY 8
 #define FRAME_BINDING_INDIRECT 9
+#define FRAME_BINDING_GB_MOTION 10
 #define FRAME_SET 0
+#define TEMPORAL_BINDING_HISTORY_IRRADIANCE 0
+#define TEMPORAL_BINDING_NEXT_IRRADIANCE 1
+#define TEMPORAL_BINDING_HISTORY_GEOMETRY 2
+#define TEMPORAL_BINDING_NEXT_GEOMETRY 3
+#define TEMPORAL_BINDING_HISTORY_NORMAL 4
+#define TEMPORAL_BINDING_NEXT_NORMAL 5
+#define TEMPORAL_BINDING_HISTORY_INDIRECT 6
+#define TEMPORAL_BINDING_NEXT_INDIRECT 7
+#define TEMPORAL_BINDING_CURRENT_INDIRECT 8
+#define TEMPORAL_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -165,6 +179,17 @@ struct ComposePush {
     vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
     vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
     uvec4 flags;  // offset 48: x: 1 = add the GI stage's indirect radiance (u_indirect)
+};
+
+// Push constants of the temporal reprojection / accumulation pass.
+struct TemporalPush {
+    vec4 row0;  // offset 0: rows of the previous frame's centre-relative world-to-clip matrix
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 previous_eye;  // offset 64: previous frame's camera position (centre-relative, xyz); w: depth tolerance as a fraction of the distance to it
+    vec4 params;  // offset 80: x: blend weight alpha of the current frame, y: cosine below which normals disagree, z: least bilinear weight of agreeing history taps
+    uvec4 flags;  // offset 96: x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

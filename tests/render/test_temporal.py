@@ -1,0 +1,185 @@
+"""Temporal reprojection (rbvk/passes/temporal.py) and the accumulated reference of the
+dynamic renderer, headless with the validation layers on, against independent answers:
+
+- flicker: on a static scene with a per-frame re-randomised rect light (one jittered
+  point a frame), the filtered sequence is the exponential blend of the unfiltered one
+  (numpy), its temporal variance falls by a / (2 - a) (checked against the spread of
+  the same blend over shuffled frame orders), and its mean is the unfiltered mean;
+- a camera pan: the history lands where a numpy reprojection (bilinear, with the same
+  agreement tests) puts it, and disoccluded pixels are the current frame alone;
+- a moving object: the pixels it uncovers are rejected (history length 1) and equal the
+  frame rendered without history (no trail); its own pixels follow it (motion vectors);
+- a light jumping between time codes: the history is reset, so the first frame after
+  the jump is already the exact irradiance from the new position;
+- the reference: the running mean of independent frames converges to the exact polygon
+  irradiance of a RectLight as 1 / sqrt(frames).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tests.render import scenes
+
+pytestmark = pytest.mark.gpu
+ALBEDO = 0.5
+
+
+def run(device, commands, path, width, height, steps, read=("radiance",), **options):
+    """Render `steps` [(time, camera offset in metres or None)] with one renderer;
+    returns per frame a dict of the `read` images ("radiance", "position", "normal",
+    "motion", "history": the temporal pass's irradiance output, w = history length) and
+    "clip" (centre-relative world-to-clip), "eye" (centre-relative) and "ms"."""
+    from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    opts = RenderOptions(width, height, **options)
+    scene = load_dynamic_scene(path, steps[0][0])
+    renderer = DynamicRenderer(device, commands, scene, opts)
+    out = []
+    try:
+        for t, offset in steps:
+            if scene.set_time(t):
+                renderer.update_scene()
+            view = frame_view(scene, opts, t, set())
+            if offset is not None:
+                moved = view.camera_to_world.copy()
+                moved[:3, 3] += offset
+                view = replace(view, camera_to_world=moved)
+            renderer.render(view, frame_lights(scene, opts, renderer))
+            frame = {"clip": view.world_to_clip(scene.centre), "eye": view.eye - scene.centre, "ms": renderer.gpu_ms}
+            for name in read:
+                if name == "radiance":
+                    frame[name] = renderer.read_radiance().astype(np.float64)
+                elif name == "history":
+                    frame[name] = renderer.temporal.history(commands).astype(np.float64)
+                else:
+                    frame[name] = renderer.gbuffer.images[name].read(commands).astype(np.float64)
+            out.append(frame)
+    finally:
+        renderer.destroy()
+    return out
+
+
+def rect_over_plane(tmp_path):
+    rect = scenes.rect_light(10.0, 0.8, 0.5, (0.2, 0.8, -0.1), (-90.0, 20.0, 0.0))
+    return scenes.write_stage(tmp_path / "rect.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(), rect,
+                              scenes.camera_down())
+
+
+def blend(x: np.ndarray, alpha: float) -> np.ndarray:
+    """The temporal pass's rule on a static pixel: y0 = x0, then
+    y_t = mix(y_{t-1}, x_t, max(alpha, 1 / (t + 1)))."""
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for t in range(1, len(x)):
+        a = max(alpha, 1.0 / (t + 1))
+        y[t] = y[t - 1] * (1 - a) + x[t] * a
+    return y
+
+
+def test_flicker_falls_by_the_blend_factor_and_the_mean_is_kept(device, commands, tmp_path):
+    path = rect_over_plane(tmp_path)
+    alpha, frames, burn_in = 0.25, 200, 24
+    common = dict(light_samples=1, cube_face=64, resample=True, temporal_alpha=alpha)
+    steps = [(None, None)] * frames
+    raw = np.stack([f["radiance"][..., 0] for f in run(device, commands, path, 16, 16, steps, **common)])
+    filtered = np.stack([f["radiance"][..., 0] for f in run(device, commands, path, 16, 16, steps, temporal=True,
+                                                            **common)])
+    lit = raw.mean(axis=0) > 0.05 * raw.mean(axis=0).max()
+    assert lit.sum() > 100 and raw[:, lit].std(axis=0).min() > 0, "the estimator must be random from frame to frame"
+    # the pass computes exactly the blend of the unfiltered frames (same seeds)
+    np.testing.assert_allclose(filtered[:, lit], blend(raw[:, lit], alpha), rtol=2e-4, atol=1e-7)
+    # its temporal variance (after the blend settles) falls by a / (2 - a) for i.i.d. frames
+    def ratio(x, y):
+        return float(np.mean(y[burn_in:].var(axis=0)) / np.mean(x[burn_in:].var(axis=0)))
+
+    measured = ratio(raw[:, lit], filtered[:, lit])
+    rng = np.random.default_rng(1)
+    shuffled = [ratio(x, blend(x, alpha)) for x in (raw[rng.permutation(frames)][:, lit] for _ in range(100))]
+    predicted = alpha / (2 - alpha)
+    spread = float(np.std(shuffled))
+    assert abs(np.mean(shuffled) - predicted) < 0.15 * predicted, (np.mean(shuffled), predicted)
+    assert abs(measured - predicted) < 4 * spread + 0.02 * predicted, (measured, predicted, spread)
+    # unbiased: the filtered mean is the unfiltered mean, up to the blend's end terms
+    # (sum of (x_t - y_{t-1}) telescopes to (y_T - y_0) / a)
+    end_terms = (np.abs(filtered[-1] - filtered[burn_in - 1]) + raw[:, lit].std()) / (alpha * (frames - burn_in))
+    gap = np.abs(filtered[burn_in:].mean(axis=0) - raw[burn_in:].mean(axis=0))[lit]
+    assert np.all(gap <= 2 * end_terms[lit] + 1e-6), gap.max()
+    assert "temporal" in run(device, commands, path, 8, 8, [(None, None)], temporal=True, cube_face=64)[0]["ms"]
+
+
+def _reprojection(prev, cur, alpha_now):
+    """Numpy version of the temporal pass for a static scene (previous position = current
+    position): per pixel of `cur`, the bilinear taps of `prev` at its reprojection through
+    the previous camera, each agreeing with the pixel's surface or not (decided with a
+    margin around the pass's thresholds). Returns (expected radiance, pixels clearly
+    accepted, pixels clearly rejected)."""
+    from rbvk.passes.temporal import DEPTH_TOLERANCE, MIN_WEIGHT, NORMAL_COS
+
+    h, w = cur["position"].shape[:2]
+    p = cur["position"][..., :3].reshape(-1, 3)
+    n = cur["normal"][..., :3].reshape(-1, 3)
+    ids = cur["motion"][..., 3].reshape(-1)
+    surface = cur["position"][..., 3].reshape(-1) > 0
+    clip = np.c_[p, np.ones(len(p))] @ prev["clip"].T
+    f = (clip[:, :2] / clip[:, 3:] * 0.5 + 0.5) * [w, h] - 0.5
+    base = np.floor(f).astype(int)
+    frac = f - base
+    tolerance = DEPTH_TOLERANCE * np.linalg.norm(p - prev["eye"], axis=1)
+    prev_p = prev["position"][..., :3].reshape(-1, 3)
+    prev_n = prev["normal"][..., :3].reshape(-1, 3)
+    prev_id = prev["motion"][..., 3].reshape(-1)
+    prev_rad = prev["radiance"][..., :3].reshape(-1, 3)
+    weight = np.zeros(len(p))
+    history = np.zeros((len(p), 3))
+    unclear = np.zeros(len(p), bool)
+    for ox, oy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        tx, ty = base[:, 0] + ox, base[:, 1] + oy
+        wk = (frac[:, 0] if ox else 1 - frac[:, 0]) * (frac[:, 1] if oy else 1 - frac[:, 1])
+        inside = (wk > 0) & (tx >= 0) & (ty >= 0) & (tx < w) & (ty < h)
+        k = np.where(inside, ty * w + tx, 0)
+        plane = np.abs(np.einsum("ni,ni->n", prev_p[k] - p, n))
+        cos = np.einsum("ni,ni->n", prev_n[k], n)
+        same_id = prev_id[k] == ids
+        agree = inside & same_id & (cos > NORMAL_COS + 0.02) & (plane < 0.5 * tolerance)
+        disagree = ~inside | ~same_id | (cos < NORMAL_COS - 0.02) | (plane > 2 * tolerance)
+        unclear |= ~agree & ~disagree & (wk > 1e-3)
+        weight += np.where(agree, wk, 0.0)
+        history += np.where(agree, wk, 0.0)[:, None] * prev_rad[k]
+    accept = surface & (clip[:, 3] > 0) & ~unclear & (weight >= 2 * MIN_WEIGHT)
+    reject = surface & ~unclear & ((weight <= 0.5 * MIN_WEIGHT) | (clip[:, 3] <= 0))
+    cur_rad = cur["radiance"][..., :3].reshape(-1, 3)
+    expected = cur_rad.copy()
+    history = history / np.maximum(weight, 1e-30)[:, None]
+    expected[accept] = (1 - alpha_now) * history[accept] + alpha_now * cur_rad[accept]
+    return expected.reshape(h, w, 3), accept.reshape(h, w), reject.reshape(h, w)
+
+
+def test_camera_pan_lands_history_where_numpy_reprojects_it(device, commands, tmp_path):
+    """A box on a plane under a rect light sampled at one random point a frame (so the
+    two frames differ everywhere); the camera moves 0.85 m sideways and 0.2 m up between
+    them. Frame 2 = 0.5 history + 0.5 current (history one frame long) where the
+    reprojected taps agree, the current frame alone where the box disoccludes."""
+    rect = scenes.rect_light(20.0, 0.8, 0.5, (0.4, 1.5, -0.3), (-90.0, 20.0, 0.0))
+    path = scenes.write_stage(tmp_path / "pan.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.box((-0.4, 0.0, -0.4), (0.2, 1.2, 0.2)), rect, scenes.camera_down())
+    steps = [(None, None), (None, np.array([0.8, 0.2, 0.3]))]
+    read = ("radiance", "position", "normal", "motion")
+    common = dict(light_samples=1, cube_face=64, resample=True)
+    size = (48, 40)
+    plain = run(device, commands, path, *size, steps, read, **common)
+    filtered = run(device, commands, path, *size, steps, read + ("history",), temporal=True, **common)
+    np.testing.assert_array_equal(filtered[0]["radiance"], plain[0]["radiance"])  # a reset frame is the frame
+    expected, accept, reject = _reprojection(plain[0], plain[1], alpha_now=0.5)
+    got = filtered[1]["radiance"][..., :3]
+    assert accept.sum() > 400 and reject.sum() > 20, (accept.sum(), reject.sum())
+    np.testing.assert_allclose(got[accept], expected[accept], rtol=2e-3, atol=1e-5)
+    np.testing.assert_array_equal(got[reject], plain[1]["radiance"][..., :3][reject])
+    length = filtered[1]["history"][..., 3]
+    assert np.all(length[accept] > 1.99) and np.all(length[reject] == 1.0)
+    # and the history did matter: the two frames' lighting differs on the accepted pixels
+    assert np.abs(plain[1]["radiance"][..., 0] - expected[..., 0])[accept].max() > 0.05 * got[accept].max()

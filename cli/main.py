@@ -535,13 +535,18 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                    "light every frame (ignore a bake).")
 @click.option("--estimator", type=click.Choice(["direct", "vpl", "bidir", "reference"]), default="direct",
               show_default=True, help="Dynamic lighting: direct (shadow-mapped direct light); vpl (plus "
-                                      "VPL indirect light, where the GI passes are in the build); bidir and "
-                                      "reference are not in yet (refused with a message).")
+                                      "VPL indirect light, where the GI passes are in the build); reference "
+                                      "(every frame re-randomised and accumulated while nothing moves); bidir "
+                                      "is not in yet (refused with a message).")
+@click.option("--temporal", type=click.Choice(["on", "off"]), default="off", show_default=True,
+              help="Dynamic lighting: temporal reprojection of the lighting (history blended with weight "
+                   "0.85, rejected at disocclusions, reset when a light changes); the estimator is then "
+                   "re-randomised every frame.")
 @click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
               help="Points (each with its shadow map) per rect, disk or cylinder light.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, light_samples: int) -> None:
+           estimator: str, temporal: str, light_samples: int) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -580,7 +585,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     baked = gi == "auto" and has_bake(stage)
     if not baked:
         check_estimator(estimator)
-    options = RenderOptions(width, height, camera, estimator, light_samples)
+    options = RenderOptions(width, height, camera, estimator, light_samples, temporal=temporal == "on")
     if interactive:
         from rbvk.render.window import run_window
 

@@ -25,7 +25,7 @@ W A S D fly forward/left/back/right, Q E down/up (shift: faster)
 arrows move the main light in the view plane, PageUp/PageDown along the view
 space play/pause time samples, , . step back/forward one time code
 1 2 3 4 estimator direct / vpl / bidir / reference (unavailable ones say so)
-L toggle direct light, H toggle shadows, - = exposure down/up
+T toggle temporal reprojection, L toggle direct light, H toggle shadows, - = exposure down/up
 R reset the camera, P print per-pass GPU ms, Esc quit"""
 
 
@@ -58,6 +58,8 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
             options.estimator, state.message = wanted, ""
         else:
             state.message = f"{wanted}: GI passes not in this build yet"
+    elif name == "t":
+        options.temporal = not options.temporal
     elif name == "l":
         options.direct = not options.direct
     elif name == "h":
@@ -81,7 +83,7 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
 _KEY_NAMES = {"SPACE": "space", "COMMA": "comma", "PERIOD": "period", "MINUS": "minus", "EQUAL": "equal",
               "LEFT": "left", "RIGHT": "right", "UP": "up", "DOWN": "down", "PAGE_UP": "page_up",
               "PAGE_DOWN": "page_down", "ESCAPE": "escape", "1": "1", "2": "2", "3": "3", "4": "4", "L": "l",
-              "H": "h", "R": "r", "P": "p"}
+              "H": "h", "R": "r", "P": "p", "T": "t"}
 
 
 def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
@@ -89,7 +91,8 @@ def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
     total = sum(gpu_ms.values())
     t = "" if state.time is None else f" t={state.time:g}{' >' if state.playing else ''}"
     extra = f" | {state.message}" if state.message else ""
-    return f"rbvk {stage.name} [{options.estimator}]{t} | GPU ms: {ms} = {total:.1f}{extra}"
+    filtered = "+temporal" if options.temporal and options.estimator != "reference" else ""
+    return f"rbvk {stage.name} [{options.estimator}{filtered}]{t} | GPU ms: {ms} = {total:.1f}{extra}"
 
 
 def run_window(stage: Path, options, frame: float | None, device_name: str | None = None,
@@ -106,9 +109,8 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
     from ..vk.surface import Surface
     from ..vk.swapchain import Swapchain
     from .camera import OrbitControls
-    from .dynamic import DynamicRenderer, check_estimator, frame_view, log_new_warnings
+    from .dynamic import DynamicRenderer, check_estimator, frame_lights, frame_view, log_new_warnings
     from .dynamic_scene import load_dynamic_scene
-    from .light_samples import light_samples
 
     check_estimator(options.estimator)
     stage = Path(stage)
@@ -132,7 +134,7 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
             renderer = DynamicRenderer(device, commands, scene, options)
             try:
                 _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, screenshot, frame,
-                      max_frames, on_frame, OrbitControls, frame_view, light_samples, log_new_warnings)
+                      max_frames, on_frame, OrbitControls, frame_view, frame_lights, log_new_warnings)
             finally:
                 device.wait_idle()
                 renderer.destroy()
@@ -147,7 +149,7 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
 
 
 def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, screenshot, frame, max_frames, on_frame,
-          OrbitControls, frame_view, light_samples, log_new_warnings):
+          OrbitControls, frame_view, frame_lights, log_new_warnings):
     from ..vk.swapchain import Swapchain
 
     seen: set = set()
@@ -222,8 +224,7 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
         if not user_moved:                                                                     # 2. camera
             base = frame_view(scene, options, state.time, seen)
             controls.view = base
-        lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples,  # 3. lights
-                               state.light_offset)
+        lights = frame_lights(scene, options, renderer, state.light_offset)                    # 3. lights
         log_new_warnings(scene, lights.warnings, seen)
         index = swapchain.acquire()
         if index is None:

@@ -32,7 +32,8 @@ def run(device, commands, path, width, height, steps, read=("radiance",), **opti
     """Render `steps` [(time, camera offset in metres or None)] with one renderer;
     returns per frame a dict of the `read` images ("radiance", "position", "normal",
     "motion", "history": the temporal pass's irradiance output, w = history length) and
-    "clip" (centre-relative world-to-clip), "eye" (centre-relative) and "ms"."""
+    "clip" (centre-relative world-to-clip), "world_clip" (from world metres), "eye"
+    (centre-relative), "centre" and "ms"."""
     from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
@@ -50,7 +51,8 @@ def run(device, commands, path, width, height, steps, read=("radiance",), **opti
                 moved[:3, 3] += offset
                 view = replace(view, camera_to_world=moved)
             renderer.render(view, frame_lights(scene, opts, renderer))
-            frame = {"clip": view.world_to_clip(scene.centre), "eye": view.eye - scene.centre, "ms": renderer.gpu_ms}
+            frame = {"clip": view.world_to_clip(scene.centre), "world_clip": view.world_to_clip(np.zeros(3)),
+                     "eye": view.eye - scene.centre, "centre": scene.centre.copy(), "ms": renderer.gpu_ms}
             for name in read:
                 if name == "radiance":
                     frame[name] = renderer.read_radiance().astype(np.float64)
@@ -183,3 +185,147 @@ def test_camera_pan_lands_history_where_numpy_reprojects_it(device, commands, tm
     assert np.all(length[accept] > 1.99) and np.all(length[reject] == 1.0)
     # and the history did matter: the two frames' lighting differs on the accepted pixels
     assert np.abs(plain[1]["radiance"][..., 0] - expected[..., 0])[accept].max() > 0.05 * got[accept].max()
+
+
+def test_a_moving_box_leaves_no_trail(device, commands, tmp_path):
+    """A box translated between time codes under a sun straight down (its shadow hides
+    under it), a fixed camera: ground pixels the box uncovered (numpy: its first-time
+    silhouette, ground now) are rejected and equal the frame rendered without history;
+    the box's own pixels reproject onto where it was (motion vectors: accepted)."""
+    from tests.render.rays import first_hit, pixel_rays
+
+    lo, hi = (-0.25, 0.0, -0.25), (0.25, 0.4, 0.25)
+    moves = {1: (-0.6, 0.0, 0.2), 2: (0.1, 0.0, -0.1)}
+    path = scenes.write_stage(tmp_path / "anim.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.box(lo, hi, "Grey", moves), scenes.distant_light(3.0, (-90.0, 0, 0)),
+                              scenes.camera_down(), time_range=(1, 2))
+    steps = [(1.0, None), (2.0, None)]
+    size = 64
+    filtered = run(device, commands, path, size, size, steps, ("radiance", "history", "position"), temporal=True)
+    [fresh] = run(device, commands, path, size, size, [(2.0, None)], ("radiance", "motion"))
+    origins, dirs = pixel_rays(filtered[0]["world_clip"], size, size)
+    covered = {t: np.isfinite(first_hit(origins, dirs, scenes.box_triangles(lo, hi, moves[t]))).reshape(size, size)
+               for t in (1, 2)}
+    keep = ~(_near_edge(covered[1]) | _near_edge(covered[2]))
+    uncovered = covered[1] & ~covered[2] & keep
+    length = filtered[1]["history"][..., 3]
+    assert uncovered.sum() > 30
+    assert np.all(length[uncovered] == 1.0), "uncovered pixels kept history"
+    np.testing.assert_array_equal(filtered[1]["radiance"][uncovered], fresh["radiance"][uncovered])
+    top = np.abs(filtered[1]["position"][..., 1] + filtered[1]["centre"][1] - hi[1]) < 1e-4
+    box_now = covered[2] & ~covered[1] & keep & top  # the box's top where it was not before
+    assert box_now.sum() > 30 and np.all(length[box_now] > 1.99), "the box lost its history though it only moved"
+    static_ground = ~covered[1] & ~covered[2] & keep & (filtered[1]["position"][..., 3] > 0)
+    assert np.all(length[static_ground] > 1.99)
+    # no trail anywhere: the lighting is deterministic, so the filtered frame is the fresh one
+    np.testing.assert_allclose(filtered[1]["radiance"][keep], fresh["radiance"][keep], rtol=1e-4, atol=1e-6)
+
+
+def _near_edge(mask: np.ndarray, width: int = 1) -> np.ndarray:
+    edge = np.zeros_like(mask)
+    for dy in range(-width, width + 1):
+        for dx in range(-width, width + 1):
+            edge |= np.roll(mask, (dy, dx), axis=(0, 1)) != mask
+    return edge
+
+
+def test_a_fast_moving_light_resets_the_history(device, commands, tmp_path):
+    """A SphereLight jumping 1.5 m between time codes: the light's parameters changed, so
+    the history is reset and the first frame after the jump is already the exact sphere
+    irradiance from its new position; the next frame builds on it (length 2)."""
+    r, intensity = 0.1, 8.0
+    positions = {1: (-0.9, 0.8, 0.2), 2: (0.6, 0.8, -0.5)}
+    samples = ", ".join(f"{t}: {scenes._vec(p)}" for t, p in positions.items())
+    bulb = scenes.sphere_light(intensity, r, (0, 0, 0)).replace(
+        "double3 xformOp:translate = (0, 0, 0)", f"double3 xformOp:translate.timeSamples = {{ {samples} }}")
+    path = scenes.write_stage(tmp_path / "moving.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              bulb, scenes.camera_down(), time_range=(1, 2))
+    frames = run(device, commands, path, 32, 32, [(1.0, None)] * 3 + [(2.0, None)] * 2,
+                 ("radiance", "history", "position"), temporal=True, cube_face=64)
+    jump = frames[3]
+    hit = jump["position"][..., 3] > 0
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    world = jump["position"][..., :3][hit] + load_dynamic_scene(path, 2.0).centre
+    v = np.array(positions[2]) - world
+    d2 = np.einsum("ni,ni->n", v, v)
+    exact = ALBEDO / math.pi * intensity * math.pi * r * r * (v[:, 1] / np.sqrt(d2)) / d2
+    np.testing.assert_allclose(jump["radiance"][hit][:, 0], exact, rtol=2e-3)
+    assert np.all(jump["history"][..., 3][hit] == 1.0) and np.all(frames[4]["history"][..., 3][hit] == 2.0)
+    assert np.all(frames[2]["history"][..., 3][hit] == 3.0)
+    np.testing.assert_allclose(frames[4]["radiance"][hit][:, 0], exact, rtol=2e-3)
+
+
+def test_reference_converges_to_the_exact_rect_irradiance(device, commands, tmp_path):
+    """--estimator reference over a RectLight on a plane (one jittered point a frame):
+    the accumulated frame is the running mean of the independent frames (rendered
+    without accumulation with the same seeds), its squared error against the exact
+    polygon irradiance falls as 1 / frames (within chi-square bounds of the single-frame
+    variance), and it is unbiased."""
+    from rbvk.usd_io.light_field import rect_irradiance_exact
+    from rbvk.usd_io.lights import load_lights
+
+    path = rect_over_plane(tmp_path)
+    frames, size = 64, 16
+    common = dict(light_samples=1, cube_face=64)
+    steps = [(None, None)] * frames
+    acc = run(device, commands, path, size, size, steps, ("radiance", "position"), estimator="reference", **common)
+    single = np.stack([f["radiance"][..., 0] for f in run(device, commands, path, size, size, steps, resample=True,
+                                                          **common)])
+    running = np.stack([f["radiance"][..., 0] for f in acc])
+    hit = acc[0]["position"][..., 3] > 0
+    [light] = load_lights(str(path))
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    world = acc[0]["position"][..., :3][hit] + load_dynamic_scene(path).centre
+    exact = np.array([rect_irradiance_exact(light, p, np.array([0.0, 1.0, 0.0]))[0] for p in world]) * ALBEDO / math.pi
+    np.testing.assert_allclose(running[:, hit], np.cumsum(single[:, hit], axis=0) / np.arange(1, frames + 1)[:, None],
+                               rtol=1e-4, atol=1e-7)
+    variance = single[:, hit].var(axis=0, ddof=1).mean()  # single-frame variance, mean over pixels
+    mse = ((running[:, hit] - exact) ** 2).mean(axis=1)
+    for n in (1, 4, 16, 64):
+        # mean over correlated pixels of a squared mean of n i.i.d. errors: at least one
+        # degree of freedom, so below 10.8 x its expectation (chi-square_1, 99.9 %)
+        assert mse[n - 1] < 10.8 * variance / n, (n, mse[n - 1], variance / n)
+    assert mse[63] < mse[0] / 8, "no 1 / frames convergence"
+    z = (single[:, hit].mean(axis=0) - exact) / np.sqrt(single[:, hit].var(axis=0, ddof=1) / frames)
+    assert np.sqrt(np.mean(z ** 2)) < 3.0, "biased"
+    print(f"single frame: RMS error {np.sqrt(mse[0]) / exact.mean():.1%}, {frames} frames: "
+          f"{np.sqrt(mse[63]) / exact.mean():.2%} of the mean radiance")
+
+
+def test_reference_resets_when_the_camera_moves(device, commands, tmp_path):
+    path = rect_over_plane(tmp_path)
+    steps = [(None, None)] * 3 + [(None, np.array([0.1, 0.0, 0.0]))] * 2
+    frames = run(device, commands, path, 8, 8, steps, ("history", "position"), estimator="reference", cube_face=64)
+    hit = frames[0]["position"][..., 3] > 0
+    assert [float(f["history"][..., 3][hit].max()) for f in frames] == [1.0, 2.0, 3.0, 1.0, 2.0]
+
+
+def test_history_rules():
+    from rbvk.passes.temporal import ACCUMULATE, REPROJECT, RESET
+    from rbvk.render.history import HistoryKey, history_mode
+
+    key = HistoryKey(b"light", ("direct", True, True, 4, False), 12, b"camera", 1.0)
+    assert history_mode(None, key, False) == RESET and history_mode(None, key, True) == RESET
+    assert history_mode(key, key, False) == REPROJECT and history_mode(key, key, True) == ACCUMULATE
+    moved_camera, later = replace(key, camera=b"other"), replace(key, time=2.0)
+    assert history_mode(key, moved_camera, False) == REPROJECT and history_mode(key, later, False) == REPROJECT
+    assert history_mode(key, moved_camera, True) == RESET and history_mode(key, later, True) == RESET
+    for changed in (replace(key, lights=b"moved"), replace(key, switches=("direct", False, True, 4, False)),
+                    replace(key, triangles=13)):
+        assert history_mode(key, changed, False) == RESET and history_mode(key, changed, True) == RESET
+
+
+def test_cli_temporal_and_reference_frames(tmp_path):
+    from click.testing import CliRunner
+
+    from rbvk.cli.main import main
+
+    path = rect_over_plane(tmp_path)
+    for extra in (["--temporal", "on"], ["--estimator", "reference"]):
+        out = tmp_path / extra[-1]
+        result = CliRunner().invoke(main, ["render", str(path), "--frames", "2", "-o", str(out), "--width", "16",
+                                           "--height", "12", *extra])
+        assert result.exit_code == 0, result.output
+        assert len(list(out.iterdir())) == 2 and "temporal" in result.output

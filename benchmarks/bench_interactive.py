@@ -7,8 +7,18 @@ compose, tonemap) the median GPU ms and its spread (half the interquartile range
 The result is checked as well: on an unoccluded floor under a RectLight at the same
 resolution, the relative RMS error of the rendered radiance against the exact polygon
 irradiance (usd_io.light_field.rect_irradiance_exact) is reported beside the times.
+`--temporal` adds the temporal reprojection pass (and re-randomises the light samples
+every frame, as `--temporal on` does).
+
+`--flicker N` measures instead the temporal flicker of the static stage with the
+estimator re-randomised every frame (jittered light samples), without and with temporal
+reprojection: over N frames after a burn-in, the frame-to-frame relative std (RMS of
+x_t - x_{t-1} over surface pixels, divided by their mean radiance), the per-pixel
+std over time (RMS over pixels, same divisor), and the relative RMS error of a frame against the accumulated
+reference (`--estimator reference`, `--reference-frames` frames).
 
     python benchmarks/bench_interactive.py --width 1920 --height 1080
+    python benchmarks/bench_interactive.py --width 160 --height 120 --flicker 200
 """
 from __future__ import annotations
 
@@ -37,15 +47,14 @@ def rect_stage(path: Path) -> Path:
 
 
 def frames_ms(device, commands, stage, options, frames: int):
-    from rbvk.render.dynamic import DynamicRenderer, frame_view
+    from rbvk.render.dynamic import DynamicRenderer, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
-    from rbvk.render.light_samples import light_samples
 
     scene = load_dynamic_scene(stage)
     renderer = DynamicRenderer(device, commands, scene, options)
     try:
         view = frame_view(scene, options, None, set())
-        lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples)
+        lights = frame_lights(scene, options, renderer)
         renderer.render(view, lights)  # warm-up
         runs, wall = [], []
         for _ in range(frames):
@@ -59,13 +68,63 @@ def frames_ms(device, commands, stage, options, frames: int):
     return runs, wall, radiance, position, scene, len(lights.samples)
 
 
+def frame_sequence(device, commands, stage, options, frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, H, W) red radiance of consecutive frames of a static stage, and the surface mask."""
+    from rbvk.render.dynamic import DynamicRenderer, frame_lights, frame_view
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    scene = load_dynamic_scene(stage)
+    renderer = DynamicRenderer(device, commands, scene, options)
+    try:
+        view = frame_view(scene, options, None, set())
+        out = []
+        for _ in range(frames):
+            renderer.render(view, frame_lights(scene, options, renderer))
+            out.append(renderer.read_radiance()[..., 0].astype(np.float64))
+        surface = renderer.gbuffer.position.read(commands)[..., 3] > 0
+    finally:
+        renderer.destroy()
+    return np.stack(out), surface
+
+
+def flicker_table(device, commands, stage, options, frames: int, reference_frames: int, burn_in: int = 20) -> None:
+    from dataclasses import replace
+
+    reference, surface = frame_sequence(device, commands, stage, replace(options, estimator="reference"),
+                                        reference_frames)
+    converged = reference[-1][surface]
+    scale = converged.mean()
+    print(f"| temporal | alpha | frame-to-frame relative std | per-pixel relative std over time | "
+          f"relative RMS error vs the {reference_frames}-frame reference | temporal GPU ms |")
+    print("|---|---|---|---|---|---|")
+    for temporal in (False, True):
+        opts = replace(options, resample=True, temporal=temporal)
+        x, _ = frame_sequence(device, commands, stage, opts, frames + burn_in)
+        x = x[burn_in:][:, surface]
+        step = np.sqrt(np.mean(np.diff(x, axis=0) ** 2)) / scale
+        spread = np.sqrt(np.mean(x.var(axis=0))) / scale
+        error = np.sqrt(np.mean((x - converged) ** 2)) / scale
+        ms = "-"
+        if temporal:
+            ms = f"{np.median([r['temporal'] for r in frames_ms(device, commands, stage, opts, 5)[0]]):.2f}"
+        print(f"| {'on' if temporal else 'off'} | {options.temporal_alpha if temporal else '-'} | {step:.2%} | "
+              f"{spread:.2%} | {error:.2%} | {ms} |")
+    a = options.temporal_alpha
+    print(f"i.i.d. prediction: std ratio sqrt(a / (2 - a)) = {math.sqrt(a / (2 - a)):.3f}, frame-to-frame "
+          f"ratio a / sqrt(2 - a) = {a / math.sqrt(2 - a):.3f}")
+
+
 def rect_error(device, commands, options) -> float:
+    """With fixed (not re-randomised) light samples, after 3 frames: with --temporal the
+    pass has history by then, which must leave a still frame as it is."""
+    from dataclasses import replace
+
     from rbvk.usd_io.light_field import rect_irradiance_exact
     from rbvk.usd_io.lights import load_lights
 
     with tempfile.TemporaryDirectory() as tmp:
         stage = rect_stage(Path(tmp) / "rect.usda")
-        _, _, radiance, position, scene, _ = frames_ms(device, commands, stage, options, 1)
+        _, _, radiance, position, scene, _ = frames_ms(device, commands, stage, replace(options, resample=False), 3)
         [light] = load_lights(str(stage))
     hit = position[..., 3] > 0
     world = position[hit][:, :3].astype(np.float64) + scene.centre
@@ -89,11 +148,19 @@ def main(argv=None) -> int:
     ap.add_argument("--light-samples", type=int, default=4)
     ap.add_argument("--cube-face", type=int, default=256)
     ap.add_argument("--estimator", default="direct", help="direct, or vpl where the GI passes are in the build")
+    ap.add_argument("--temporal", action="store_true", help="with the temporal reprojection pass")
+    ap.add_argument("--flicker", type=int, default=0, metavar="N", help="measure temporal flicker over N frames")
+    ap.add_argument("--reference-frames", type=int, default=256)
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
     options = RenderOptions(args.width, args.height, light_samples=args.light_samples, cube_face=args.cube_face,
-                            estimator=args.estimator)
+                            estimator=args.estimator, temporal=args.temporal)
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
+        if args.flicker:
+            print(f"{device.record.name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, "
+                  f"{args.estimator}, {args.light_samples} jittered light samples a frame, {args.flicker} frames")
+            flicker_table(device, commands, args.stage, options, args.flicker, args.reference_frames)
+            return 0
         runs, wall, radiance, _, _, n_samples = frames_ms(device, commands, args.stage, options, args.frames)
         assert np.isfinite(radiance).all() and radiance[..., :3].max() > 0, "the frame is black or not finite"
         error = rect_error(device, commands, options)

@@ -78,12 +78,12 @@ void main() {
                 ivec2 offset = ivec2(k & 1, k >> 1);
                 ivec2 tap = ivec2(base) + offset;
                 float w = (offset.x == 1 ? frac.x : 1.0 - frac.x) * (offset.y == 1 ? frac.y : 1.0 - frac.y);
-                if (w <= 0.0 || any(lessThan(tap, ivec2(0))) || any(greaterThanEqual(tap, size))) continue;
+                // taps of negligible weight are skipped (a still camera lands on texel
+                // centres: one tap, a quarter of the loads)
+                if (w < 1e-4 || any(lessThan(tap, ivec2(0))) || any(greaterThanEqual(tap, size))) continue;
                 vec4 g = imageLoad(s_history_geometry, tap);
-                vec3 gn = imageLoad(s_history_normal, tap).xyz;
-                bool agrees = g.w == motion.w && dot(gn, n) >= u_push.t.params.y
-                              && abs(dot(g.xyz - motion.xyz, n)) <= tolerance;
-                if (!agrees) continue;
+                if (g.w != motion.w || abs(dot(g.xyz - motion.xyz, n)) > tolerance) continue;
+                if (dot(imageLoad(s_history_normal, tap).xyz, n) < u_push.t.params.y) continue;
                 vec4 h = imageLoad(s_history_irradiance, tap);
                 history_e += w * h.rgb;
                 frames += w * h.w;

@@ -329,3 +329,29 @@ def test_cli_temporal_and_reference_frames(tmp_path):
                                            "--height", "12", *extra])
         assert result.exit_code == 0, result.output
         assert len(list(out.iterdir())) == 2 and "temporal" in result.output
+
+
+def test_reference_accumulates_the_gi_stage_too(device, commands):
+    """Where the GI passes are in the build: the reference's frame is the running mean of
+    the vpl estimator's frames drawn with the same seeds (each frame a new VPL set), on
+    the Cornell box's ceiling, which only indirect light reaches."""
+    from pathlib import Path
+
+    from rbvk.render.gi_stage import gi_available
+
+    if not gi_available():
+        pytest.skip("the GI passes (rbvk.render.gi.indirect) are not in this build")
+    cornell = Path(__file__).resolve().parents[2] / "examples" / "cornell_box.usda"
+    steps = [(None, None)] * 5
+    common = dict(light_samples=1, cube_face=64)
+    acc = run(device, commands, cornell, 32, 24, steps, ("radiance", "position"), estimator="reference", **common)
+    single = np.stack([f["radiance"][..., :3] for f in run(device, commands, cornell, 32, 24, steps,
+                                                           estimator="vpl", resample=True, **common)])
+    position = acc[0]["position"]
+    ceiling = (position[..., 3] > 0) & (position[..., 1] + acc[0]["centre"][1] > 1.99)
+    assert ceiling.sum() > 20
+    values = single[:, ceiling]
+    assert values.min() >= 0 and np.ptp(values.mean(axis=(1, 2))) > 0, "the VPL sets must differ between frames"
+    running = np.cumsum(values, axis=0) / np.arange(1, 6)[:, None, None]
+    for f, expected in zip(acc, running):
+        np.testing.assert_allclose(f["radiance"][..., :3][ceiling], expected, rtol=1e-4, atol=1e-7)

@@ -125,6 +125,32 @@ def RectLight "Panel"
 """
 
 
+def jumping_sphere_light(path: Path, positions: dict, intensity: float = 8.0, radius: float = 0.1) -> Path:
+    """A stage: the grey ground, a SphereLight translated by time samples {time: position}
+    (time codes 1..2), the camera looking down."""
+    samples = ", ".join(f"{t}: {_vec(p)}" for t, p in positions.items())
+    bulb = sphere_light(intensity, radius, (0, 0, 0)).replace(
+        "double3 xformOp:translate = (0, 0, 0)", f"double3 xformOp:translate.timeSamples = {{ {samples} }}")
+    return write_stage(path, material("Grey", (0.5, 0.5, 0.5)), ground(), bulb, camera_down(), time_range=(1, 2))
+
+
+def sphere_radiance(world: np.ndarray, position, intensity: float, radius: float, albedo: float = 0.5) -> np.ndarray:
+    """(N,) exact radiance of ground points (normal +Y) under a sphere light above their
+    horizon: albedo / pi x L pi r^2 cos / d^2."""
+    v = np.asarray(position, float) - world
+    d2 = np.einsum("ni,ni->n", v, v)
+    return albedo / np.pi * intensity * np.pi * radius * radius * (v[:, 1] / np.sqrt(d2)) / d2
+
+
+def near_edge(mask: np.ndarray, width: int = 2) -> np.ndarray:
+    """Pixels within `width` of a change of `mask` (shadow-map texels and pixels disagree there)."""
+    edge = np.zeros_like(mask)
+    for dy in range(-width, width + 1):
+        for dx in range(-width, width + 1):
+            edge |= np.roll(mask, (dy, dx), axis=(0, 1)) != mask
+    return edge
+
+
 def camera_down(height: float = 3.0) -> str:
     """Looking straight down -Y from (0, height, 0), image up = -Z; about 67 degrees of view."""
     return f"""

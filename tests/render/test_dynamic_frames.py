@@ -82,15 +82,6 @@ def _shadow_reference(f, light_point=None, towards_light=None, box=None):
     return ground, lit, shadow
 
 
-def _near_edge(mask: np.ndarray, width: int = 2) -> np.ndarray:
-    """Pixels within `width` of a change of `mask` (shadow-map texels and pixels disagree there)."""
-    edge = np.zeros_like(mask)
-    for dy in range(-width, width + 1):
-        for dx in range(-width, width + 1):
-            edge |= np.roll(mask, (dy, dx), axis=(0, 1)) != mask
-    return edge
-
-
 THIN = ((-0.4, 0.5, -0.4), (0.3, 0.501, 0.3))  # a 1 mm plate: thinner than the shadow bias
 
 
@@ -113,7 +104,7 @@ def test_box_shadow_matches_numpy_ray_casting(device, commands, tmp_path, light,
         ground, lit, shadow = _shadow_reference(f, towards_light=-sun.axis, box=box)
     else:
         ground, lit, shadow = _shadow_reference(f, light_point=np.array([0.6, 1.6, 0.5]), box=box)
-    keep = ~_near_edge(shadow)
+    keep = ~scenes.near_edge(shadow)
     assert shadow[keep].sum() > 50 and lit[keep].sum() > 100, "the scene must show both"
     rendered_dark = f.radiance[..., 0] <= 1e-6
     assert not rendered_dark[lit & keep].any(), f"{(rendered_dark & lit & keep).sum()} lit pixels shadowed"
@@ -177,7 +168,7 @@ def test_animated_box_moves_as_numpy_predicts(device, commands, tmp_path):
         origins, dirs = pixel_rays(f.world_to_clip, 80, 80)
         expected = np.isfinite(first_hit(origins, dirs, tris)).reshape(80, 80)
         glowing = f.radiance[..., 0] > 0.5
-        keep = ~_near_edge(expected, 1)
+        keep = ~scenes.near_edge(expected, 1)
         assert expected[keep].sum() > 30
         assert np.array_equal(glowing[keep], expected[keep]), f"time {t}"
         centroids.append(np.argwhere(glowing).mean(axis=0))
@@ -239,16 +230,10 @@ def test_a_fast_moving_light_lights_each_frame_where_it_is(device, commands, tmp
     sphere irradiance from the light's position at that frame's time (no lag)."""
     r, intensity = 0.1, 8.0
     positions = {1: (-0.9, 0.8, 0.2), 2: (0.6, 0.8, -0.5)}
-    samples = ", ".join(f"{t}: {scenes._vec(p)}" for t, p in positions.items())
-    bulb = scenes.sphere_light(intensity, r, (0, 0, 0)).replace(
-        "double3 xformOp:translate = (0, 0, 0)", f"double3 xformOp:translate.timeSamples = {{ {samples} }}")
-    path = scenes.write_stage(tmp_path / "moving.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
-                              bulb, scenes.camera_down(), time_range=(1, 2))
+    path = scenes.jumping_sphere_light(tmp_path / "moving.usda", positions, intensity, r)
     for f, t in zip(render(device, commands, path, 32, 32, times=(1.0, 2.0)), (1, 2)):
         world, hit = _world(f)
-        v = np.array(positions[t]) - world[hit]
-        d2 = np.einsum("ni,ni->n", v, v)
-        expected = ALBEDO / math.pi * intensity * math.pi * r * r * (v[:, 1] / np.sqrt(d2)) / d2
+        expected = scenes.sphere_radiance(world[hit], positions[t], intensity, r, ALBEDO)
         np.testing.assert_allclose(f.radiance[hit][:, 0], expected, rtol=2e-3, err_msg=f"time {t}")
 
 

@@ -206,7 +206,7 @@ def test_a_moving_box_leaves_no_trail(device, commands, tmp_path):
     origins, dirs = pixel_rays(filtered[0]["world_clip"], size, size)
     covered = {t: np.isfinite(first_hit(origins, dirs, scenes.box_triangles(lo, hi, moves[t]))).reshape(size, size)
                for t in (1, 2)}
-    keep = ~(_near_edge(covered[1]) | _near_edge(covered[2]))
+    keep = ~(scenes.near_edge(covered[1], 1) | scenes.near_edge(covered[2], 1))
     uncovered = covered[1] & ~covered[2] & keep
     length = filtered[1]["history"][..., 3]
     assert uncovered.sum() > 30
@@ -221,25 +221,13 @@ def test_a_moving_box_leaves_no_trail(device, commands, tmp_path):
     np.testing.assert_allclose(filtered[1]["radiance"][keep], fresh["radiance"][keep], rtol=1e-4, atol=1e-6)
 
 
-def _near_edge(mask: np.ndarray, width: int = 1) -> np.ndarray:
-    edge = np.zeros_like(mask)
-    for dy in range(-width, width + 1):
-        for dx in range(-width, width + 1):
-            edge |= np.roll(mask, (dy, dx), axis=(0, 1)) != mask
-    return edge
-
-
 def test_a_fast_moving_light_resets_the_history(device, commands, tmp_path):
     """A SphereLight jumping 1.5 m between time codes: the light's parameters changed, so
     the history is reset and the first frame after the jump is already the exact sphere
     irradiance from its new position; the next frame builds on it (length 2)."""
     r, intensity = 0.1, 8.0
     positions = {1: (-0.9, 0.8, 0.2), 2: (0.6, 0.8, -0.5)}
-    samples = ", ".join(f"{t}: {scenes._vec(p)}" for t, p in positions.items())
-    bulb = scenes.sphere_light(intensity, r, (0, 0, 0)).replace(
-        "double3 xformOp:translate = (0, 0, 0)", f"double3 xformOp:translate.timeSamples = {{ {samples} }}")
-    path = scenes.write_stage(tmp_path / "moving.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
-                              bulb, scenes.camera_down(), time_range=(1, 2))
+    path = scenes.jumping_sphere_light(tmp_path / "moving.usda", positions, intensity, r)
     frames = run(device, commands, path, 32, 32, [(1.0, None)] * 3 + [(2.0, None)] * 2,
                  ("radiance", "history", "position"), temporal=True, cube_face=64)
     jump = frames[3]
@@ -247,9 +235,7 @@ def test_a_fast_moving_light_resets_the_history(device, commands, tmp_path):
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
     world = jump["position"][..., :3][hit] + load_dynamic_scene(path, 2.0).centre
-    v = np.array(positions[2]) - world
-    d2 = np.einsum("ni,ni->n", v, v)
-    exact = ALBEDO / math.pi * intensity * math.pi * r * r * (v[:, 1] / np.sqrt(d2)) / d2
+    exact = scenes.sphere_radiance(world, positions[2], intensity, r, ALBEDO)
     np.testing.assert_allclose(jump["radiance"][hit][:, 0], exact, rtol=2e-3)
     assert np.all(jump["history"][..., 3][hit] == 1.0) and np.all(frames[4]["history"][..., 3][hit] == 2.0)
     assert np.all(frames[2]["history"][..., 3][hit] == 3.0)

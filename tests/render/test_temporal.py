@@ -341,3 +341,22 @@ def test_reference_accumulates_the_gi_stage_too(device, commands):
     running = np.cumsum(values, axis=0) / np.arange(1, 6)[:, None, None]
     for f, expected in zip(acc, running):
         np.testing.assert_allclose(f["radiance"][..., :3][ceiling], expected, rtol=1e-4, atol=1e-7)
+
+
+def test_window_keys_toggle_temporal_and_pick_the_reference():
+    from pathlib import Path
+
+    from rbvk.render.camera import View, look_at
+    from rbvk.render.dynamic import RenderOptions
+    from rbvk.render.window import WindowState, handle_key, title
+
+    view = View(look_at(np.array([0.0, 0.0, 5.0]), np.zeros(3), np.array([0.0, 1.0, 0.0])), np.eye(4), 1.0)
+    state, options = WindowState(None, None), RenderOptions()
+    assert not options.resamples
+    handle_key("t", state, options, 2.0, view)
+    assert options.temporal and options.resamples
+    assert "[direct+temporal]" in title(Path("s.usda"), options, {"temporal": 1.25}, state)
+    assert "temporal 1.2" in title(Path("s.usda"), options, {"temporal": 1.25}, state)
+    handle_key("t", state, options, 2.0, view)
+    handle_key("4", state, options, 2.0, view)
+    assert not options.temporal and options.estimator == "reference" and options.resamples and not state.message

@@ -54,10 +54,11 @@ class TexelValidity:
     invalid: int = 0  # covered texels filled from their neighbours
 
     def sample_points(self) -> np.ndarray:
-        """`points` with the cut-off sub-cells' bits in each position's w, as the
-        exchange pass reads them (glsl/include/lightmap.glsl: cell_deposits)."""
+        """`points` with the normal's w = 1 + the bits of the cut-off sub-cells where
+        covered (0 stays uncovered or invalid), as the exchange pass reads them
+        (glsl/include/lightmap.glsl: cell_deposits); the other passes test w == 0 only."""
         out = self.points.copy()
-        out[:, 0, 3] = ALL_CELLS & ~self.mask.ravel()
+        out[:, 1, 3] = np.where(out[:, 1, 3] > 0, 1 + (ALL_CELLS & ~self.mask.ravel()), 0)
         return out
 
 

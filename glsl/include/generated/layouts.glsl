@@ -9,6 +9,16 @@
 #define BATCH_SLOTS 64
 #define LIGHTMAP_SUPERSAMPLE 4
 #define BACKFACE_NEAR_PIXELS 4
+#define DIRECT_KIND_POINT 0
+#define DIRECT_KIND_DISTANT 1
+#define FRAME_GROUP_SIZE 8
+#define RSM_DISTANT 0
+#define RSM_COSINE 1
+#define RSM_ISOTROPIC 2
+#define SH_MAX_COEFFICIENTS 9
+#define TEMPORAL_MODE_RESET 0
+#define TEMPORAL_MODE_REPROJECT 1
+#define TEMPORAL_MODE_ACCUMULATE 2
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -34,12 +44,63 @@
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
+#define RENDER_BINDING_SH 1
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
 #define KERNEL_TEST_SET 0
+#define FRAME_BINDING_GB_POSITION 0
+#define FRAME_BINDING_GB_NORMAL 1
+#define FRAME_BINDING_GB_ALBEDO 2
+#define FRAME_BINDING_GB_EMISSION 3
+#define FRAME_BINDING_CUBE_MAP 4
+#define FRAME_BINDING_ORTHO_MAP 5
+#define FRAME_BINDING_FRAME_IRRADIANCE 6
+#define FRAME_BINDING_FRAME_RADIANCE 7
+#define FRAME_BINDING_DISPLAY 8
+#define FRAME_BINDING_INDIRECT 9
+#define FRAME_BINDING_GB_MOTION 10
+#define FRAME_SET 0
+#define RSM_BINDING_RSM_IDS 0
+#define RSM_BINDING_RSM_PLANES 1
+#define RSM_BINDING_RSM_ALBEDO 2
+#define RSM_BINDING_RSM_POSITION 3
+#define RSM_BINDING_RSM_NORMAL 4
+#define RSM_BINDING_RSM_FLUX 5
+#define RSM_SET 0
+#define ISM_BINDING_ISM_POINTS 0
+#define ISM_BINDING_ISM_VPLS 1
+#define ISM_BINDING_ISM_SPLAT 2
+#define ISM_BINDING_ISM_DEPTH 3
+#define ISM_BINDING_ISM_QUERIES 4
+#define ISM_BINDING_ISM_VISIBLE 5
+#define ISM_SET 0
+#define GATHER_BINDING_GBUFFER_POSITION 0
+#define GATHER_BINDING_GBUFFER_NORMAL 1
+#define GATHER_BINDING_GBUFFER_ALBEDO 2
+#define GATHER_BINDING_SPLIT_POSITION 3
+#define GATHER_BINDING_SPLIT_NORMAL 4
+#define GATHER_BINDING_GATHERED 5
+#define GATHER_BINDING_INDIRECT 6
+#define GATHER_SET 1
+#define VPL_SAMPLE_BINDING_SAMPLE_POSITION 0
+#define VPL_SAMPLE_BINDING_SAMPLE_NORMAL 1
+#define VPL_SAMPLE_BINDING_SAMPLE_FLUX 2
+#define VPL_SAMPLE_BINDING_SAMPLE_CDF 3
+#define VPL_SAMPLE_BINDING_SAMPLE_VPLS 4
+#define VPL_SAMPLE_SET 0
+#define TEMPORAL_BINDING_HISTORY_IRRADIANCE 0
+#define TEMPORAL_BINDING_NEXT_IRRADIANCE 1
+#define TEMPORAL_BINDING_HISTORY_GEOMETRY 2
+#define TEMPORAL_BINDING_NEXT_GEOMETRY 3
+#define TEMPORAL_BINDING_HISTORY_NORMAL 4
+#define TEMPORAL_BINDING_NEXT_NORMAL 5
+#define TEMPORAL_BINDING_HISTORY_INDIRECT 6
+#define TEMPORAL_BINDING_NEXT_INDIRECT 7
+#define TEMPORAL_BINDING_CURRENT_INDIRECT 8
+#define TEMPORAL_SET 1
 #define BACKFACE_BINDING_PROBE_POINTS 0
 #define BACKFACE_BINDING_BACKFACE_COUNTS 1
 #define BACKFACE_SET 1
@@ -67,7 +128,7 @@ struct BundleParams {
     vec4 axis_u;  // offset 0: image-plane x axis (xyz); w unused
     vec4 axis_v;  // offset 16: image-plane y axis (xyz); w unused
     vec4 axis_d;  // offset 32: bundle direction (xyz); w unused
-    float radius;  // offset 48: bounding-sphere radius: the plane spans [-radius, radius]
+    float radius;  // offset 48: half-width of the image plane: it spans [-radius, radius] around its centre
     uint resolution;  // offset 52: R: the full image plane is R x R pixels
     uint node_capacity;  // offset 56: nodes the node buffer holds; appends beyond are counted, not written
     uint block_shift;  // offset 60: log2 of the counting block edge in pixels
@@ -75,7 +136,8 @@ struct BundleParams {
     float tess_level;  // offset 68: tessellation level when the tessellation stages run
     float phong_alpha;  // offset 72: Phong tessellation shape factor (0 = flat, 0.75 usual)
     float displacement_scale;  // offset 76: world units per unit of height map
-    vec2 jitter;  // offset 80: sub-pixel shift of the image plane (world units along u, v)
+    vec2 jitter;  // offset 80: shift of the image plane (world units along u, v): its focus centre plus sub-pixel jitter
+    float depth_radius;  // offset 88: the scene's bounding-sphere radius: depths along axis_d lie in [-it, it]
 };
 
 // Push constants: which sub-rectangle of the image plane, for which direction slot.
@@ -104,7 +166,7 @@ struct ExchangeParams {
     uint atlas_height;  // offset 84: light-map atlas height in texels
     uint texel_count;  // offset 88: atlas_width * atlas_height: stride between the two half accumulators
     uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
-    uint sh_order;  // offset 96: 0: irradiance only; 1: also SH L1 of incident radiance into s_sh
+    uint sh_order;  // offset 96: 0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh
     uint pad0;  // offset 100
     uint pad1;  // offset 104
     uint pad2;  // offset 108
@@ -116,7 +178,7 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
-    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh
 };
 
 // Push constants of the offline render of a bake.
@@ -126,6 +188,47 @@ struct RenderPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
+    uvec4 sh_grid;  // offset 80: SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)
+};
+
+// Push constants of the G-buffer raster of the dynamic renderer.
+struct GBufferPush {
+    vec4 row0;  // offset 0: rows of the centre-relative world-to-clip matrix (column-vector convention)
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 eye;  // offset 64: camera position (centre-relative, xyz): normals are turned towards it
+};
+
+// Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).
+struct DirectPush {
+    vec4 row0;  // offset 0: distant: rows of the light's orthographic centre-relative world-to-clip matrix
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 origin_near;  // offset 64: point sample: position (centre-relative, xyz), near plane (w); distant: direction towards the light (xyz)
+    vec4 normal_far;  // offset 80: point sample: emitting normal (xyz; zero: emits all ways), far plane (w)
+    vec4 power_bias;  // offset 96: point: intensity weight L A / N or L pi r^2 (rgb); distant: irradiance facing the light (rgb); w: shadow bias floor (m)
+    uvec4 kind_face_size;  // offset 112: x: DIRECT_KIND_*, y: cube face drawn, z: shadow map edge (texels), w: 1 = shadows on
+};
+
+// Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.
+struct ComposePush {
+    vec4 ambient;  // offset 0: unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused
+    vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
+    vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
+    uvec4 flags;  // offset 48: x: 1 = add the GI stage's indirect radiance (u_indirect)
+};
+
+// Push constants of the temporal reprojection / accumulation pass.
+struct TemporalPush {
+    vec4 row0;  // offset 0: rows of the previous frame's centre-relative world-to-clip matrix
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 previous_eye;  // offset 64: previous frame's camera position (centre-relative, xyz); w: depth tolerance as a fraction of the distance to it
+    vec4 params;  // offset 80: x: blend weight alpha of the current frame, y: cosine below which normals disagree, z: least bilinear weight of agreeing history taps
+    uvec4 flags;  // offset 96: x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.
@@ -135,6 +238,64 @@ struct LayoutProbe {
     vec4 v4;  // offset 16
     int i;  // offset 32
     uint u;  // offset 36
+};
+
+// A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.
+struct Vpl {
+    vec4 position;  // offset 0: centre-relative position (xyz, metres); w unused
+    vec4 normal;  // offset 16: unit normal of the side the light reached (xyz); w: the rgb sum of the reflected exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)
+    vec4 flux;  // offset 32: reflected flux (rgb, W) the VPL re-emits diffusely; w unused
+};
+
+// Push constants of the reflective shadow map raster and resolve.
+struct RsmPush {
+    vec4 axis_x;  // offset 0: light frame x axis (world xyz); distant: the image-plane u axis
+    vec4 axis_y;  // offset 16: light frame y axis; distant: the image-plane v axis
+    vec4 axis_z;  // offset 32: light frame z axis; distant: the direction light travels; rect/disk: emits to -z
+    vec4 origin_radius;  // offset 48: light origin (centre-relative xyz; distant: 0) and the scene radius (w)
+    vec4 power;  // offset 64: distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)
+    vec4 near_far;  // offset 80: cube faces: near (x) and far (y) planes in metres
+    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S
+};
+
+// Push constants of the imperfect shadow map splat, pull-push and queries.
+struct IsmPush {
+    uint vpl_count;  // offset 0: VPLs (one paraboloid map each)
+    uint point_count;  // offset 4: scene points
+    uint map_size;  // offset 8: edge S of one paraboloid map in texels (a power of two, at most 64)
+    uint point_stride;  // offset 12: map v splats the points i with i % point_stride == v % point_stride
+    uint query_count;  // offset 16: visibility queries (ism_query.comp)
+    float bias;  // offset 20: relative depth bias of the visibility lookup
+    float slope_bias;  // offset 24: slope-scaled part of the bias, in map texels (ism.glsl)
+    float point_radius;  // offset 28: radius (m) of the surface disc one point stands for: its splat footprint
+};
+
+// Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.
+struct GatherPush {
+    uint width;  // offset 0: frame width in pixels
+    uint height;  // offset 4: frame height in pixels
+    uint interleave;  // offset 8: interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)
+    uint vpl_count;  // offset 12: VPLs in the buffer; subset k holds those with index % (n*n) == k
+    float normal_power;  // offset 16: filter: weight = max(dot(n_p, n_q), 0)^normal_power ...
+    float plane_scale;  // offset 20: ... * exp(-(distance of q from p's tangent plane / plane_scale)^2)
+    float ism_bias;  // offset 24: relative depth bias of the ISM visibility lookup
+    uint ism_size;  // offset 28: edge of one paraboloid map in texels
+    float ism_slope_bias;  // offset 32: slope-scaled part of the ISM bias, in map texels (ism.glsl)
+    float mis_eye_density;  // offset 36: MIS: eye directions a frame x their solid-angle density; 0: no MIS
+    float mis_beta;  // offset 40: MIS heuristic exponent (1 balance, 2 power)
+    float pad0;  // offset 44
+};
+
+// Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).
+struct VplSamplePush {
+    uint texel_count;  // offset 0: texels of the reflective shadow map (width x height)
+    uint width;  // offset 4: RSM width: texel i is (i % width, i / width)
+    uint vpl_count;  // offset 8: VPLs to draw
+    uint vpl_offset;  // offset 12: first VPL slot written
+    uint seed;  // offset 16: random stream of this frame's draws
+    uint pad0;  // offset 20
+    uint pad1;  // offset 24
+    uint pad2;  // offset 28
 };
 
 #endif

@@ -103,6 +103,8 @@ def subsample_area(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:
     s = SUPERSAMPLE
     per_sample = _area_per_sample(triangles, atlas.uvs * np.array([atlas.width * s, atlas.height * s]))
     owner = atlas.subsample_triangle
+    if owner is None:  # an atlas made without sub-cell owners: its texel areas spread evenly
+        return np.repeat(atlas.texel_area[..., None] / SUPERSAMPLE ** 2, SUPERSAMPLE ** 2, axis=2)
     return np.where(owner >= 0, per_sample[np.maximum(owner, 0)], 0.0)
 
 

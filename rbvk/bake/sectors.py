@@ -98,7 +98,10 @@ def subset_atlas(atlas: Atlas, triangles: np.ndarray, count: int) -> Atlas:
     uvs = np.zeros((count, 3, 2))
     uvs[triangles] = atlas.uvs
     owner = np.where(atlas.texel_triangle >= 0, triangles[np.maximum(atlas.texel_triangle, 0)], -1)
-    return Atlas(atlas.width, atlas.height, uvs, atlas.texel_area, owner)
+    cells = atlas.subsample_triangle
+    if cells is not None:
+        cells = np.where(cells >= 0, triangles[np.maximum(cells, 0)], -1).astype(np.int32)
+    return Atlas(atlas.width, atlas.height, uvs, atlas.texel_area, owner, subsample_triangle=cells)
 
 
 def beside(fine: Atlas, coarse: Atlas, in_sector: np.ndarray) -> tuple[Atlas, np.ndarray]:
@@ -119,7 +122,12 @@ def beside(fine: Atlas, coarse: Atlas, in_sector: np.ndarray) -> tuple[Atlas, np
     owner[:coarse.height, fine.width:] = np.where(far, coarse.texel_triangle, -1)
     held = np.zeros((h, w), bool)
     held[:coarse.height, fine.width:] = far
-    return Atlas(w, h, uvs, area, owner), held
+    cells = None
+    if fine.subsample_triangle is not None and coarse.subsample_triangle is not None:
+        cells = np.full((h, w, fine.subsample_triangle.shape[2]), -1, np.int32)
+        cells[:fine.height, :fine.width] = fine.subsample_triangle
+        cells[:coarse.height, fine.width:] = np.where(far[..., None], coarse.subsample_triangle, -1)
+    return Atlas(w, h, uvs, area, owner, subsample_triangle=cells), held
 
 
 def far_field(coarse_radiance: np.ndarray, fine: Atlas, coarse: Atlas, shape: tuple[int, int]) -> np.ndarray:

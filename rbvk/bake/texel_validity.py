@@ -153,7 +153,11 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions) -> 
     s2 = SUPERSAMPLE ** 2
     h, w = atlas.height, atlas.width
     points = texel_points(atlas, triangles)
-    owner = atlas.subsample_triangle.reshape(h * w, s2)
+    # an atlas made without sub-cell owners: each covered texel's cells are its triangle's
+    cells = atlas.subsample_triangle
+    if cells is None:
+        cells = np.repeat(atlas.texel_triangle[..., None], s2, axis=2)
+    owner = cells.reshape(h * w, s2)
     covered = np.flatnonzero(atlas.texel_triangle.ravel() >= 0)
     cell_area = subsample_area(atlas, triangles).reshape(h * w, s2)
     mask = np.zeros(h * w, np.int64)

@@ -117,10 +117,15 @@ def mitsuba_reference(args, desc_path: Path, desc: dict) -> dict:
         raise SystemExit(f"{path}: no reference image; run once with Mitsuba (--mitsuba-python) to make it")
     raw = path.with_suffix(".run.npz")
     passes = max(2, args.reference_spp // 256)
+    marker = raw.with_suffix(".inprogress")  # another run is making it: wait for it
+    while marker.exists() and not raw.exists():
+        time.sleep(10)
     if not raw.exists():
+        marker.touch()
         _run([args.mitsuba_python, HERE / "references" / "mitsuba_render.py", "render", desc_path, raw,
               "--variant", args.variant, "--max-depth", args.max_depth, "--spp-per-pass", 256,
               "--passes", passes, "--seed", 1000], "mitsuba reference")
+        marker.unlink()
     run = np.load(raw)
     exposure = desc["sensor"]["exposure"]
     out = {"image": run["image"] * exposure, "halves": run["halves"] * exposure,
@@ -131,7 +136,7 @@ def mitsuba_reference(args, desc_path: Path, desc: dict) -> dict:
     return out
 
 
-def mitsuba_curve(args, desc_path: Path, desc: dict, reference, mask, noise) -> list[dict]:
+def mitsuba_curve(args, desc_path: Path, desc: dict) -> list[dict]:
     raw = Path(args.out_dir) / "mitsuba_curve.npz"
     _run([args.mitsuba_python, HERE / "references" / "mitsuba_render.py", "curve", desc_path, raw,
           "--variant", args.variant, "--max-depth", args.max_depth, "--seed", 1, "--spp", *args.mitsuba_spp],
@@ -139,9 +144,8 @@ def mitsuba_curve(args, desc_path: Path, desc: dict, reference, mask, noise) -> 
     run = np.load(raw)
     rows = []
     for img, seconds, spp in zip(run["images"], run["seconds"], run["spp"]):
-        img = img * desc["sensor"]["exposure"]
-        rows.append(_row("Mitsuba 3 path (" + str(run["variant"]) + ")", f"{spp} spp", float(seconds), None, img,
-                         reference, mask, noise))
+        rows.append(_pending(f"Mitsuba 3 path ({run['variant']})", f"{spp} spp", float(seconds), None,
+                             img * desc["sensor"]["exposure"]))
     return rows
 
 
@@ -228,7 +232,7 @@ def cycles_analytic_check(args) -> dict:
     return {"checks": checks, "worst_relative_deviation": worst, "samples": 1024}
 
 
-def cycles_rows(args, baked: Path, atlas: tuple[int, int], render, reference, mask, noise) -> list[dict]:
+def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]:
     from rbvk.bake.textures import read_exr, write_exr
 
     width, height = atlas
@@ -250,8 +254,8 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render, reference, ma
         write_exr(folder / texture.relative_to(baked.parent), np.concatenate([irradiance, alpha], axis=2),
                   {"rbvk:quantity": f"irradiance baked by Cycles {run['blender']} ({samples} samples)"})
         img, render_s = render(folder / baked.name)
-        rows.append(_row(f"Cycles bake (Blender {run['blender']})", f"{samples} samples, {int(run['bounces'])} bounces",
-                         float(seconds), render_s, img, reference, mask, noise))
+        rows.append(_pending(f"Cycles bake (Blender {run['blender']})",
+                             f"{samples} samples, {int(run['bounces'])} bounces", float(seconds), render_s, img))
     return rows
 
 
@@ -262,14 +266,24 @@ def read_baked_texture(baked: Path) -> str:
 
 
 # --------------------------------------------------------------------------- rows
-def _row(method, budget, seconds, render_s, image, reference, mask, noise, **extra) -> dict:
+IMAGES: dict[str, np.ndarray] = {}  # every row's camera image, saved beside results.json
+
+
+def _pending(method, budget, seconds, render_s, image, **extra) -> dict:
+    """A measured row whose error is computed once the reference is there."""
+    IMAGES[f"{method} | {budget}"] = np.asarray(image[..., :3], np.float32)
+    return {"method": method, "budget": budget, "seconds": seconds, "render_seconds": render_s, "image": image,
+            **extra}
+
+
+def _score(row: dict, reference, mask, noise) -> dict:
+    image = row.pop("image")
     e = relative_rmse(image, reference, mask)
-    return {"method": method, "budget": budget, "seconds": seconds, "render_seconds": render_s,
-            "relative_rmse": e, "rmse_minus_ref_noise": math.sqrt(max(e * e - noise * noise, 0.0)),
-            "mean_ratio": mean_ratio(image, reference, mask), **extra}
+    return {**row, "relative_rmse": e, "rmse_minus_ref_noise": math.sqrt(max(e * e - noise * noise, 0.0)),
+            "mean_ratio": mean_ratio(image, reference, mask)}
 
 
-def rbvk_rows(args, render, reference, mask_fn) -> tuple[list[dict], Path, tuple[int, int], np.ndarray]:
+def rbvk_rows(args, render) -> tuple[list[dict], Path, tuple[int, int]]:
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 
     budgets = [("target", t) for t in args.targets] + [("directions", n) for n in args.directions_list]
@@ -283,12 +297,13 @@ def rbvk_rows(args, render, reference, mask_fn) -> tuple[list[dict], Path, tuple
         s = bake_stage(stage, options)
         img, render_s = render(s.output)
         if first is None:
-            first = (s.output, s.atlas, img)
+            first = (s.output, s.atlas)
         budget = (f"--target-error {value}" if kind == "target" else f"--directions {value}")
-        results.append((budget, s, img, render_s))
+        results.append(_pending("rbvk bake", budget, s.seconds, render_s, img, bounces=s.bounces,
+                                directions=s.directions, estimated_error=s.error, atlas=list(s.atlas),
+                                texels=s.texels, bundle_res=s.bundle_res, coverage=img[..., 3]))
         print(f"rbvk {budget}: {s.seconds:.1f} s, {s.bounces} bounces, {s.directions} directions", file=sys.stderr)
-    mask = mask_fn(first[2])
-    return results, first[0], first[1], mask
+    return results, first[0], first[1]
 
 
 def main(argv=None) -> int:
@@ -331,33 +346,36 @@ def main(argv=None) -> int:
     desc = describe_stage(args.stage, args.camera, args.width, args.height)
     desc_path = out_dir / f"{stage_name}.{args.width}x{args.height}.mitsuba.json"
     desc_path.write_text(json.dumps(desc))
-    ref = mitsuba_reference(args, desc_path, desc)
+    if args.skip_mitsuba and not Path(args.reference).exists():
+        raise SystemExit(f"{args.reference}: no reference image (copy it here, or run once with Mitsuba)")
+    if not args.skip_cycles and not Path(args.bpy_python).exists():
+        raise SystemExit(f"--bpy-python {args.bpy_python}: not found (or pass --skip-cycles)")
+
+    render = Renderer(args.device, args.camera, args.width, args.height, args.supersample)
+    pending, extra = [], {}
+    try:
+        pending, baked, atlas = rbvk_rows(args, render)
+        device = render.device.record.name
+        if not args.skip_mitsuba:
+            pending += mitsuba_curve(args, desc_path, desc)
+        if not args.skip_cycles:
+            extra["cycles_analytic_check"] = cycles_analytic_check(args)
+            pending += cycles_rows(args, baked, atlas, render)
+    finally:
+        render.close()
+
+    ref = mitsuba_reference(args, desc_path, desc)  # last: it may still be rendering elsewhere
     reference = np.asarray(ref["image"], np.float64)[..., :3]
     if reference.shape[:2] != (args.height, args.width):
         raise SystemExit(f"{args.reference}: image is {reference.shape[1]}x{reference.shape[0]}, "
                          f"not {args.width}x{args.height}")
-
-    render = Renderer(args.device, args.camera, args.width, args.height, args.supersample)
-    rows, extra = [], {}
-    try:
-        # the pixels the box covers entirely (every supersample of the rbvk render hit a surface)
-        results, baked, atlas, mask = rbvk_rows(args, render, reference, lambda img: img[..., 3] >= 1.0 - 1e-6)
-        halves = np.asarray(ref["halves"], np.float64)[..., :3]
-        noise = relative_rmse(halves[0], halves[1], mask) / 2  # of the mean of both halves
-        device = render.device.record.name
-        for budget, s, img, render_s in results:
-            rows.append(_row("rbvk bake", budget, s.seconds, render_s, img, reference, mask, noise,
-                             bounces=s.bounces, directions=s.directions, estimated_error=s.error,
-                             atlas=list(s.atlas), texels=s.texels, bundle_res=s.bundle_res))
-        if not args.skip_mitsuba:
-            rows += mitsuba_curve(args, desc_path, desc, reference, mask, noise)
-        if not args.skip_cycles:
-            if not Path(args.bpy_python).exists():
-                raise SystemExit(f"--bpy-python {args.bpy_python}: not found (or pass --skip-cycles)")
-            extra["cycles_analytic_check"] = cycles_analytic_check(args)
-            rows += cycles_rows(args, baked, atlas, render, reference, mask, noise)
-    finally:
-        render.close()
+    # the pixels the box covers entirely (every supersample of the first rbvk render hit a surface)
+    mask = pending[0].pop("coverage") >= 1.0 - 1e-6
+    for row in pending:
+        row.pop("coverage", None)
+    halves = np.asarray(ref["halves"], np.float64)[..., :3]
+    noise = relative_rmse(halves[0], halves[1], mask) / 2  # of the mean of both halves
+    rows = [_score(row, reference, mask, noise) for row in pending]
 
     header = (f"{device} (rbvk), {platform.processor() or platform.machine()} with {os.cpu_count()} CPUs "
               f"(Mitsuba, Cycles), {time.strftime('%Y-%m-%d')}, `{' '.join(sys.argv)}`: "
@@ -379,6 +397,8 @@ def main(argv=None) -> int:
               "reference": str(args.reference), "reference_noise": noise, "pixels": int(mask.sum()),
               "rows": rows, **extra}
     (out_dir / "results.json").write_text(json.dumps(result, indent=1, default=str))
+    np.savez_compressed(out_dir / "images.npz", reference=reference.astype(np.float32), mask=mask,
+                        names=np.array(list(IMAGES)), images=np.stack(list(IMAGES.values())))
     return 0
 
 

@@ -11,7 +11,8 @@ the diffuse colour, which is the outgoing radiance of a white Lambertian surface
 The caller turns it into irradiance (times pi; checked against an analytic RectLight
 in bench_references.py).
 
-Diffuse only, as the rbvk bake and the Mitsuba reference: each Principled BSDF becomes a
+Flat faces (see ``prepare``) and diffuse only, as the rbvk bake and the Mitsuba
+reference: each Principled BSDF becomes a
 Diffuse BSDF of its Base Color (the importer's Principled keeps a 4 % specular layer that
 the other two do not model). Converged settings: ``--bounces`` for total and diffuse
 bounces (Blender's default of 4 leaves a Cornell box a few per cent dark), no clamping,
@@ -44,6 +45,12 @@ def prepare(stage: str, uv: str, width: int, height: int, bounces: int):
             for link in list(p.outputs["BSDF"].links):
                 links.new(d.outputs["BSDF"], link.to_socket)
             nodes.remove(p)
+    # The importer shades meshes without authored normals smooth (the cubes' 8 shared points
+    # then get corner-averaged normals: tops ~20 % dark, sides up to 2x bright); rbvk and the
+    # Mitsuba reference use the flat geometric normal, so every face is made flat here.
+    for o in meshes:
+        for poly in o.data.polygons:
+            poly.use_smooth = False
     bpy.ops.object.select_all(action="DESELECT")
     for o in meshes:
         o.select_set(True)

@@ -73,6 +73,22 @@ def _run(cmd: list[str], what: str) -> None:
         raise SystemExit(f"{what} failed with status {proc.returncode}")
 
 
+def _cached_run(raw: Path, cmd: list, what: str, reuse: bool) -> None:
+    """Run ``cmd`` (which writes ``raw``) unless ``reuse`` and ``raw`` exists; a
+    ``raw.inprogress`` marker means another run is writing it: wait for that instead."""
+    marker = raw.with_suffix(".inprogress")
+    while marker.exists() and not raw.exists():
+        time.sleep(10)
+    if reuse and raw.exists():
+        print(f"[{what}] reusing {raw}", file=sys.stderr)
+        return
+    marker.touch()
+    try:
+        _run(cmd, what)
+    finally:
+        marker.unlink()
+
+
 def _copy_stage(stage: Path, folder: Path) -> Path:
     """A private copy of the (single-file) stage, so each bake writes its own textures/."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -117,15 +133,9 @@ def mitsuba_reference(args, desc_path: Path, desc: dict) -> dict:
         raise SystemExit(f"{path}: no reference image; run once with Mitsuba (--mitsuba-python) to make it")
     raw = path.with_suffix(".run.npz")
     passes = max(2, args.reference_spp // 256)
-    marker = raw.with_suffix(".inprogress")  # another run is making it: wait for it
-    while marker.exists() and not raw.exists():
-        time.sleep(10)
-    if not raw.exists():
-        marker.touch()
-        _run([args.mitsuba_python, HERE / "references" / "mitsuba_render.py", "render", desc_path, raw,
-              "--variant", args.variant, "--max-depth", args.max_depth, "--spp-per-pass", 256,
-              "--passes", passes, "--seed", 1000], "mitsuba reference")
-        marker.unlink()
+    _cached_run(raw, [args.mitsuba_python, HERE / "references" / "mitsuba_render.py", "render", desc_path, raw,
+                      "--variant", args.variant, "--max-depth", args.max_depth, "--spp-per-pass", 256,
+                      "--passes", passes, "--seed", 1000], "mitsuba reference", True)
     run = np.load(raw)
     exposure = desc["sensor"]["exposure"]
     out = {"image": run["image"] * exposure, "halves": run["halves"] * exposure,
@@ -138,9 +148,9 @@ def mitsuba_reference(args, desc_path: Path, desc: dict) -> dict:
 
 def mitsuba_curve(args, desc_path: Path, desc: dict) -> list[dict]:
     raw = Path(args.out_dir) / "mitsuba_curve.npz"
-    _run([args.mitsuba_python, HERE / "references" / "mitsuba_render.py", "curve", desc_path, raw,
-          "--variant", args.variant, "--max-depth", args.max_depth, "--seed", 1, "--spp", *args.mitsuba_spp],
-         "mitsuba curve")
+    _cached_run(raw, [args.mitsuba_python, HERE / "references" / "mitsuba_render.py", "curve", desc_path, raw,
+                      "--variant", args.variant, "--max-depth", args.max_depth, "--seed", 1, "--spp",
+                      *args.mitsuba_spp], "mitsuba curve", args.reuse)
     run = np.load(raw)
     rows = []
     for img, seconds, spp in zip(run["images"], run["seconds"], run["spp"]):
@@ -237,9 +247,9 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
 
     width, height = atlas
     raw = Path(args.out_dir) / "cycles_bake.npz"
-    _run([args.bpy_python, HERE / "references" / "cycles_bake.py", "--", baked, raw, "--uv", "st1",
-          "--width", width, "--height", height, "--bounces", args.cycles_bounces, "--samples", *args.cycles_samples],
-         "cycles bake")
+    _cached_run(raw, [args.bpy_python, HERE / "references" / "cycles_bake.py", "--", baked, raw, "--uv", "st1",
+                      "--width", width, "--height", height, "--bounces", args.cycles_bounces, "--samples",
+                      *args.cycles_samples], "cycles bake", args.reuse)
     run = np.load(raw)
     baked = baked.resolve()
     texture = Path(read_baked_texture(baked)).resolve()
@@ -336,6 +346,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cycles-samples", type=int, nargs="+", default=[16, 64, 256, 1024])
     ap.add_argument("--cycles-bounces", type=int, default=64)
     ap.add_argument("--skip-cycles", action="store_true")
+    ap.add_argument("--reuse", action="store_true",
+                    help="Reuse the raw Mitsuba-curve and Cycles results in --out-dir when present.")
     args = ap.parse_args(argv)
     out_dir = Path(args.out_dir).resolve()
     args.out_dir = str(out_dir)

@@ -22,6 +22,7 @@ rbvk's light-map EXRs. The seconds are those of each ``bpy.ops.object.bake`` cal
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -111,8 +112,11 @@ def main(argv=None) -> int:
         px = np.array(image.pixels[:], dtype=np.float32).reshape(args.height, args.width, 4)
         images.append(px[::-1].copy())
         print(f"cycles: {n} samples in {seconds[-1]:.1f} s", file=sys.stderr, flush=True)
-    np.savez(args.out, images=np.stack(images), seconds=np.array(seconds), samples=np.array(args.samples),
-             bounces=args.bounces, blender=bpy.app.version_string, lights=np.array(repr(lights)))
+        # after every bake, so an interrupted run keeps what it has (written, then renamed)
+        tmp = f"{args.out}.tmp.npz"
+        np.savez(tmp, images=np.stack(images), seconds=np.array(seconds), samples=np.array(args.samples[:len(images)]),
+                 bounces=args.bounces, blender=bpy.app.version_string, lights=np.array(repr(lights)))
+        os.replace(tmp, args.out)
     return 0
 
 

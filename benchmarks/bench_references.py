@@ -22,9 +22,13 @@ Mitsuba and bpy run in their own virtual environments (``--mitsuba-python``,
         --reference benchmarks/out/references/cornell_box.128x128.reference.npz
 
 The converged reference is computed once and cached (``--reference``, default under
-``benchmarks/out/references/``): an ``.npz`` with the image (exposure applied), two
-independent halves (its own noise, reported as "ref. noise") and how it was made. Raw
-results go to ``benchmarks/out/references/results.json``; the table is printed.
+``benchmarks/out/references/``; 16384 spp took 46 min on 2 shared cores): an ``.npz``
+with the image (exposure applied), two independent halves (its own noise, reported as
+"ref. noise") and how it was made. Mitsuba runs its ``scalar_rgb`` variant by default
+(``llvm_ad_rgb`` aborts with the system's LLVM 15 here; ``--variant`` to choose).
+``--reuse`` keeps the raw Mitsuba-curve and Cycles results of an earlier run in
+``--out-dir``. Raw results go to ``results.json`` there and every row's image (with the
+reference and the pixel mask) to ``images.npz``; the table is printed.
 """
 from __future__ import annotations
 
@@ -389,8 +393,9 @@ def main(argv=None) -> int:
     noise = relative_rmse(halves[0], halves[1], mask) / 2  # of the mean of both halves
     rows = [_score(row, reference, mask, noise) for row in pending]
 
-    header = (f"{device} (rbvk), {platform.processor() or platform.machine()} with {os.cpu_count()} CPUs "
-              f"(Mitsuba, Cycles), {time.strftime('%Y-%m-%d')}, `{' '.join(sys.argv)}`: "
+    cpu = "" if args.skip_mitsuba and args.skip_cycles else (
+        f", {platform.processor() or platform.machine()} with {os.cpu_count()} CPUs (Mitsuba, Cycles)")
+    header = (f"{device} (rbvk){cpu}, {time.strftime('%Y-%m-%d')}, `{' '.join(sys.argv)}`: "
               f"{Path(args.stage).name} {args.width}x{args.height}, {int(mask.sum())} pixels compared, reference "
               f"{int(ref['spp'])} spp Mitsuba {ref['variant']} max_depth {int(ref['max_depth'])} "
               f"(its own relative noise {noise:.4f})")

@@ -274,9 +274,15 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
 
 
 def read_baked_texture(baked: Path) -> str:
-    from rbvk.render.offline import baked_scene
+    """The one irradiance atlas (``rbvk:lightmap:file``) of a baked layer."""
+    from pxr import Usd
 
-    return baked_scene(baked)[4]
+    stage = Usd.Stage.Open(str(baked))
+    files = {p.GetAttribute("rbvk:lightmap:file").Get().resolvedPath for p in stage.Traverse()
+             if p.HasAttribute("rbvk:lightmap:file")}
+    if len(files) != 1 or not next(iter(files)):
+        raise SystemExit(f"{baked}: expected one resolvable rbvk:lightmap:file, found {files}")
+    return next(iter(files))
 
 
 # --------------------------------------------------------------------------- rows

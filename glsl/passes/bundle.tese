@@ -9,6 +9,7 @@ layout(triangles, equal_spacing, ccw) in;
 layout(location = 0) in vec3 c_position[];
 layout(location = 1) in vec3 c_normal[];
 layout(location = 2) in vec2 c_uv[];
+layout(location = 3) patch in uint c_triangle;
 layout(location = 0) noperspective out float v_depth;
 layout(location = 1) flat out uint v_prim;
 
@@ -24,5 +25,5 @@ void main() {
         p = displace(p, n, textureLod(u_height_map, uv, 0.0).r, BUNDLE.displacement_scale);
     }
     gl_Position = bundle_clip_position(p, v_depth);
-    v_prim = uint(gl_PrimitiveID);  // the patch: the input triangle's index
+    v_prim = c_triangle;  // the patch's input triangle
 }

@@ -2,8 +2,10 @@
 
 Positions are made relative to the bounding-sphere centre in float64 before the cast to
 float32, so a scene 10 km from the origin keeps sub-millimetre precision (a float32 at
-1e4 m resolves only about 1 mm). Normals, UVs and a height map are uploaded only when
-the scene has displacement (the tessellation stages need them; nothing else does).
+1e4 m resolves only about 1 mm). Normals, UVs and a height map are uploaded only for
+the displaced triangles (the tessellation stages need them; nothing else does). The
+triangles are drawn in runs (`ranges`): displaced runs through the tessellation
+pipeline, the others through the plain one, each keeping its input triangle id.
 """
 from __future__ import annotations
 
@@ -20,15 +22,43 @@ from .frame import bounding_sphere
 
 @dataclass
 class Displacement:
-    """Per-corner normals (T,3,3), UVs (T,3,2), a height map (H,W) in [0,1] and its
-    scale in world units; `phong_alpha` > 0 also curves the triangles."""
+    """Per-corner normals (T,3,3), UVs (T,3,2), a height map (H,W) and its scale in
+    world units; `phong_alpha` > 0 also curves the triangles. `displaced` (T,) bool
+    selects the triangles that are tessellated (default: all); `tess_level` None lets
+    the tracer choose it from its pixel size (rbvk.bundle.tessellation)."""
 
     normals: np.ndarray
     uvs: np.ndarray
     height_map: np.ndarray
     scale: float = 0.0
-    tess_level: float = 8.0
+    tess_level: float | None = 8.0
     phong_alpha: float = 0.0
+    displaced: np.ndarray | None = None
+
+    def mask(self, count: int) -> np.ndarray:
+        return np.ones(count, bool) if self.displaced is None else np.asarray(self.displaced, bool)
+
+
+@dataclass(frozen=True)
+class DrawRange:
+    """Triangles start .. start + count - 1; displaced ones also have normals and UVs
+    from row `first_displaced` of the compact displaced-triangle streams."""
+
+    start: int
+    count: int
+    displaced: bool
+    first_displaced: int = 0
+
+
+def draw_ranges(mask: np.ndarray) -> list[DrawRange]:
+    """Maximal runs of equal `mask` (T,) bool."""
+    out, done = [], 0
+    edges = np.flatnonzero(np.diff(mask.astype(np.int8))) + 1
+    for a, b in zip(np.r_[0, edges], np.r_[edges, len(mask)]):
+        if b > a:
+            out.append(DrawRange(int(a), int(b - a), bool(mask[a]), done))
+            done += int(b - a) if mask[a] else 0
+    return out
 
 
 def triangle_planes(local: np.ndarray) -> np.ndarray:
@@ -53,15 +83,18 @@ class BundleGeometry:
         if not np.all(np.isfinite(tris)):
             raise ValueError("triangle positions must be finite")
         self.triangle_count = len(tris)
+        self.world_triangles = tris
         self.displacement = displacement
+        mask = displacement.mask(len(tris)) if displacement is not None else np.zeros(len(tris), bool)
+        self.ranges = draw_ranges(mask)
         if bounds is not None:
             center, radius = np.asarray(bounds[0], dtype=np.float64), float(bounds[1])
         elif len(tris):
             center, radius = bounding_sphere(tris.reshape(-1, 3))
         else:
             center, radius = np.zeros(3), 1.0
-        if displacement is not None:
-            radius += self._displacement_margin(tris, displacement)
+        if displacement is not None and mask.any():
+            radius += self._displacement_margin(tris[mask], displacement)
         # `margin` (relative) keeps geometry inside the plane when bundles are jittered.
         self.center, self.radius = center, float(radius) * (1.0 + margin)
         self.buffers: list[Buffer] = []
@@ -77,11 +110,11 @@ class BundleGeometry:
                                          name + "/positions"))
         self.planes = self._upload(device, commands, triangle_planes(local64), buffer.STORAGE | buffer.TRANSFER_DST,
                                    name + "/planes")
-        if displacement is not None:
-            self.buffers.append(self._upload(device, commands, displacement.normals.astype(np.float32), usage,
-                                             name + "/normals"))
-            self.buffers.append(self._upload(device, commands, displacement.uvs.astype(np.float32), usage,
-                                             name + "/uvs"))
+        if mask.any():
+            self.buffers.append(self._upload(device, commands, np.asarray(displacement.normals)[mask].astype(np.float32),
+                                             usage, name + "/normals"))
+            self.buffers.append(self._upload(device, commands, np.asarray(displacement.uvs)[mask].astype(np.float32),
+                                             usage, name + "/uvs"))
             hmap = np.asarray(displacement.height_map, dtype=np.float32)
             self.height_image = Image(device, hmap.shape[1], hmap.shape[0], vk.VK_FORMAT_R32_SFLOAT,
                                       SAMPLED | TRANSFER_DST, name + "/height_map")
@@ -108,8 +141,21 @@ class BundleGeometry:
         return self.buffers[0] if self.buffers else None
 
     @property
-    def vertex_streams(self) -> list[int]:
-        return [3, 3, 2] if self.displacement is not None else [3]
+    def has_flat(self) -> bool:
+        """Some triangles are drawn without tessellation."""
+        return any(not r.displaced for r in self.ranges)
+
+    @property
+    def has_tessellated(self) -> bool:
+        """Some triangles are displaced: the tessellation pipeline is needed."""
+        return any(r.displaced for r in self.ranges)
+
+    @property
+    def displaced_patches(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(positions, normals, uvs) of the displaced triangles, world space float64."""
+        mask = self.displacement.mask(self.triangle_count)
+        d = self.displacement
+        return self.world_triangles[mask], np.asarray(d.normals)[mask], np.asarray(d.uvs)[mask]
 
     def destroy(self) -> None:
         for b in self.buffers + ([self.planes] if self.planes is not None else []):

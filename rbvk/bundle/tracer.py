@@ -100,7 +100,7 @@ class RayBundleTracer:
         self.recount = recount
         self.block_shift = BLOCK.bit_length() - 1
         self.blocks_per_row = -(-self.resolution // BLOCK)
-        tessellated = geometry.displacement is not None
+        tessellated = geometry.has_tessellated
         if tessellated and not device.has_tessellation:
             raise RbvkError(f"{device.record.name}: the scene has displacement but the device lacks tessellationShader")
 
@@ -109,7 +109,9 @@ class RayBundleTracer:
         self.layout = PipelineLayout(device, [self.set_layout], TILE_PUSH.size, "bundle/layout")
         self.render_pass = RenderPass(device, "bundle/render_pass")
         variants = ("append", "count", "counter_only") + (("empty",) if benchmark_variants else ())
-        self.raster = BundleRasterPass(device, self.layout, self.render_pass, tessellated, variants)
+        self.raster = BundleRasterPass(device, self.layout, self.render_pass, geometry, variants)
+        self.micro_edge: float | None = None  # longest displaced micro-triangle edge, when chosen here
+        self.tess_level = self._tess_level(limits) if tessellated else 0.0
         self.walk = ListWalkPass(device, self.layout)
         self.descriptors = DescriptorSet(self.set_layout, "bundle/descriptors")
 
@@ -165,6 +167,19 @@ class RayBundleTracer:
         self._apply_plan(TilePlan(self.resolution, 1, (Tile(0, 0, 1, 1),), 1, 0))
         self.plan = None
 
+    def _tess_level(self, limits) -> float:
+        """The displacement's own level, or (None) the smallest at which a displaced
+        micro-triangle is no larger than a bundle pixel (rbvk.bundle.tessellation)."""
+        from .tessellation import tessellation_level
+
+        disp = self.geometry.displacement
+        if disp.tess_level is not None:
+            return float(disp.tess_level)
+        pixel = 2 * self.geometry.radius / self.resolution
+        p, _, uv = self.geometry.displaced_patches
+        level, self.micro_edge = tessellation_level(p, uv, disp, pixel, float(limits["maxTessellationGenerationLevel"]))
+        return level
+
     def set_consumers(self, consumers) -> None:
         """Record each `consumer.record(cmd, tile, slot)` after every walk, in every tile
         and batch command buffer: GPU passes that use a direction's lists before the next
@@ -193,8 +208,8 @@ class RayBundleTracer:
         p["node_capacity"] = self.capacity
         p["block_shift"], p["blocks_per_row"] = self.block_shift, self.blocks_per_row
         disp = self.geometry.displacement
-        if disp is not None:
-            p["tess_level"], p["phong_alpha"], p["displacement_scale"] = disp.tess_level, disp.phong_alpha, disp.scale
+        if self.tess_level:
+            p["tess_level"], p["phong_alpha"], p["displacement_scale"] = self.tess_level, disp.phong_alpha, disp.scale
         self.params.write(p)
 
     def slot_counters(self, count: int = 1) -> np.ndarray:

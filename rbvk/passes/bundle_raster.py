@@ -33,22 +33,28 @@ def tile_push_values(tile, slot: int = 0):
 
 
 class BundleRasterPass:
-    """Pipelines for one geometry layout (flat triangles, or tessellated patches)."""
+    """Pipelines for the geometry's kinds of triangles: plain (flat) and, only when some
+    are displaced, tessellated patches; each variant draws every triangle."""
 
-    def __init__(self, device, layout, render_pass, tessellated: bool, variants=("append", "count")):
+    def __init__(self, device, layout, render_pass, geometry, variants=("append", "count")):
         self.layout = layout
-        self.tessellated = tessellated
-        front = (["passes/bundle_tess.vert", "passes/bundle.tesc", "passes/bundle.tese"]
-                 if tessellated else ["passes/bundle.vert"])
-        streams = [3, 3, 2] if tessellated else [3]
-        sources = dict(FRAGMENT_SOURCES)
-        if tessellated:  # generated triangles have no stored plane: interpolated depth
-            sources["append"] = "passes/bundle_append_tess.frag"
-        self.pipelines = {
-            v: GraphicsPipeline(device, layout, render_pass, front + [sources[v]], streams,
-                                name=f"bundle/raster_{v}", patch_vertices=3 if tessellated else 0)
-            for v in variants
-        }
+        self.pipelines: dict[tuple[str, bool], GraphicsPipeline] = {}
+        kinds = ([False] if geometry.has_flat else []) + ([True] if geometry.has_tessellated else [])
+        for tessellated in kinds:
+            front = (["passes/bundle_tess.vert", "passes/bundle.tesc", "passes/bundle.tese"]
+                     if tessellated else ["passes/bundle.vert"])
+            sources = dict(FRAGMENT_SOURCES)
+            if tessellated:  # generated triangles have no stored plane: interpolated depth
+                sources["append"] = "passes/bundle_append_tess.frag"
+            for v in variants:
+                self.pipelines[v, tessellated] = GraphicsPipeline(
+                    device, layout, render_pass, front + [sources[v]], [3, 3, 2] if tessellated else [3],
+                    name=f"bundle/raster_{v}" + ("_tess" if tessellated else ""),
+                    patch_vertices=3 if tessellated else 0)
+
+    @property
+    def tessellated(self) -> bool:
+        return any(t for _, t in self.pipelines)
 
     def record(self, cmd, variant: str, framebuffer, tile, resolution: int, descriptor_set, geometry,
                slot: int = 0) -> None:
@@ -57,16 +63,27 @@ class BundleRasterPass:
         The viewport is the whole R x R image plane shifted by the tile's origin, so every
         tile sees bit-identical vertex positions and the fill rule decides edge pixels
         exactly as one untiled pass would; the scissor keeps the tile's pixels.
+        Displaced runs bind their streams at the run's first row and pass the run's first
+        triangle id as firstInstance (bundle_tess.vert adds it); plain runs keep
+        gl_VertexIndex / 3 as the id through firstVertex.
         """
         r = resolution
         framebuffer.begin(cmd, tile.width, tile.height, viewport=(-tile.x0, -tile.y0, r, r))
-        self.pipelines[variant].bind(cmd)
         self.layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, descriptor_set)
         self.layout.push(cmd, tile_push_values(tile, slot))
-        if geometry.triangle_count:
-            handles = [b.handle for b in geometry.buffers]
-            vk.vkCmdBindVertexBuffers(cmd, 0, len(handles), handles, [0] * len(handles))
-            vk.vkCmdDraw(cmd, 3 * geometry.triangle_count, 1, 0, 0)
+        bound = None
+        for run in geometry.ranges:
+            if bound != run.displaced:
+                self.pipelines[variant, run.displaced].bind(cmd)
+                bound = run.displaced
+            if run.displaced:
+                handles = [b.handle for b in geometry.buffers[:3]]
+                offsets = [36 * run.start, 36 * run.first_displaced, 24 * run.first_displaced]
+                vk.vkCmdBindVertexBuffers(cmd, 0, 3, handles, offsets)
+                vk.vkCmdDraw(cmd, 3 * run.count, 1, 0, run.start)
+            else:
+                vk.vkCmdBindVertexBuffers(cmd, 0, 1, [geometry.buffers[0].handle], [0])
+                vk.vkCmdDraw(cmd, 3 * run.count, 1, 3 * run.start, 0)
         framebuffer.end(cmd)
 
     def destroy(self) -> None:

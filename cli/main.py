@@ -541,7 +541,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path, want
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
-    with Device(wanted) as device, CommandPool(device, "render/commands") as commands:
+    with Device(wanted, features=("tessellationShader",)) as device, \
+            CommandPool(device, "render/commands") as commands:  # tessellation: displaced meshes
         image = render_baked(device, commands, stage, camera, width, height, frame)
     write_image(output, image)
     click.echo(f"wrote {output} ({width}x{height})")

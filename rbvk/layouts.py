@@ -207,6 +207,7 @@ RENDER_PUSH = Struct(
         Field("row2", "vec4", ""),
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
+        Field("tessellation", "vec4", "displaced meshes: tessellation level, Phong alpha, displacement scale"),
     ),
     doc="Push constants of the offline render of a bake.",
 )
@@ -324,8 +325,9 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
-#: The offline render of a bake: the baked irradiance atlas.
-RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
+#: The offline render of a bake: the baked irradiance atlas, and the height map of displaced meshes.
+RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
+                                           Binding("u_height_map", 1, "combined_image_sampler")))
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(

@@ -20,7 +20,7 @@ and the effective colour space (``auto`` is sRGB for 8-bit 3- or 4-channel image
 otherwise, as the spec says), with the image header OpenImageIO reads to decide it.
 Unbound prims get :data:`DEFAULT_MATERIAL` (UsdPreviewSurface fallbacks: diffuse 0.18
 grey) without a warning. Anything read but unsupported (a non-UsdPreviewSurface or
-MaterialX surface, an input fed by an unsupported node, displacement, unknown inputs) is
+MaterialX surface, an input fed by an unsupported node, a constant displacement, unknown inputs) is
 a warning naming the prim and the input. Missing or unreadable texture files and
 non-finite constants are errors, all raised together in one :class:`SceneError`
 (``missing_textures="warn"`` turns missing/unreadable textures into warnings, and the
@@ -292,9 +292,9 @@ class _MaterialLoader:
             values[name] = self._input(shader, name)
         plain = {name: self._plain(shader, name) for name in _PLAIN}
         disp = values["displacement"]
-        if disp.texture is not None or (disp.authored and disp.value != 0.0):
-            self.p.warn(sprim, "displacement is recorded but not applied (rbvk does not displace geometry)",
-                        "inputs:displacement")
+        if disp.texture is None and disp.authored and disp.value != 0.0:
+            self.p.warn(sprim, "a constant displacement is not applied (only a UsdUVTexture height map displaces "
+                        "geometry, through the tessellation stages)", "inputs:displacement")
         threshold = float(plain["opacityThreshold"])
         if not 0.0 <= threshold <= 1.0:
             self.p.warn(sprim, f"{threshold:g} is outside [0, 1]", "inputs:opacityThreshold")

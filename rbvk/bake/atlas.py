@@ -4,6 +4,10 @@ The bake's estimator needs the world-space area each texel covers (the hits a bu
 puts in a texel are proportional to it), so the atlas is rasterized here on the CPU
 with 4x4 supersampling per texel. UVs come from xatlas (charts packed at a texel
 density, with padding so bilinear lookups do not bleed), or from the caller.
+
+Displaced triangles (a rbvk.bundle.geometry.Displacement) keep their flat triangle's
+chart; their texels' areas, sample points and normals are those of the displaced
+surface, from the numpy mirror of the tessellation stages (rbvk.bundle.tessellation).
 """
 from __future__ import annotations
 
@@ -52,8 +56,9 @@ def xatlas_uvs(triangles: np.ndarray, groups: np.ndarray, texel_size: float, pad
     return uvs, int(atlas.width), int(atlas.height)
 
 
-def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: int) -> Atlas:
-    """Texel areas and owners by supersampled point-in-triangle tests in UV space."""
+def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: int, displacement=None) -> Atlas:
+    """Texel areas and owners by supersampled point-in-triangle tests in UV space; a
+    displaced triangle's sub-samples count the displaced surface's area."""
     s = SUPERSAMPLE
     coverage = np.zeros((height * s, width * s), np.int64) - 1
     px = uvs * np.array([width * s, height * s])
@@ -73,11 +78,54 @@ def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: 
         inside = _inside(p, gx, gy)
         region = coverage[y0:y1, x0:x1]
         region[inside & (region < 0)] = t
+    sample_area = np.where(coverage >= 0, area_per_sample[np.maximum(coverage, 0)], 0.0)
+    if displacement is not None:
+        sample_area *= _displaced_stretch(coverage, triangles, uvs, displacement, width)
     owner = coverage.reshape(height, s, width, s).transpose(0, 2, 1, 3).reshape(height, width, s * s)
     # each covered sub-sample stands for 1/s^2 of a texel of its triangle's world area
-    texel_area = np.where(owner >= 0, area_per_sample[np.maximum(owner, 0)], 0.0).sum(axis=2)
+    texel_area = sample_area.reshape(height, s, width, s).sum(axis=(1, 3))
     texel_triangle = _majority(owner)
     return Atlas(width, height, uvs, texel_area, texel_triangle)
+
+
+def _displaced_stretch(coverage, triangles, uvs, disp, width: int) -> np.ndarray:
+    """Per sub-sample, displaced area / flat area of the surface under it (1 where the
+    owner is not displaced)."""
+    from ..bundle.tessellation import surface_frames
+
+    out = np.ones(coverage.shape)
+    mask = disp.mask(len(triangles))
+    ys, xs = np.nonzero(coverage >= 0)
+    t = coverage[ys, xs]
+    keep = mask[t]
+    ys, xs, t = ys[keep], xs[keep], t[keep]
+    if not len(t):
+        return out
+    rows, cols = coverage.shape
+    centre = np.stack([(xs + 0.5) / cols, (ys + 0.5) / rows], axis=1)
+    bary = barycentrics(uvs[t], centre)
+    _, _, stretch = surface_frames(triangles[t], np.asarray(disp.normals)[t], np.asarray(disp.uvs)[t], bary, disp,
+                                   texel_step(uvs[t], width))
+    out[ys, xs] = stretch
+    return out
+
+
+def barycentrics(uv: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(n, 3) barycentrics of (n, 2) points in (n, 3, 2) UV triangles, clamped into the
+    triangle (chart-border texels sample its nearest part, not off the surface)."""
+    e0, e1, ep = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0], points - uv[:, 0]
+    det = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
+    w1 = (ep[:, 0] * e1[:, 1] - ep[:, 1] * e1[:, 0]) / det
+    w2 = (e0[:, 0] * ep[:, 1] - e0[:, 1] * ep[:, 0]) / det
+    bary = np.clip(np.stack([1 - w1 - w2, w1, w2], axis=1), 0.0, None)
+    return bary / bary.sum(axis=1, keepdims=True)
+
+
+def texel_step(uv: np.ndarray, width: int) -> np.ndarray:
+    """Half a light-map texel in barycentric units of each (n, 3, 2) UV triangle: the
+    span over which a texel's displaced normal and area are differenced."""
+    edge = 0.5 * (np.linalg.norm(uv[:, 1] - uv[:, 0], axis=1) + np.linalg.norm(uv[:, 2] - uv[:, 0], axis=1))
+    return 0.5 / (width * np.maximum(edge, 1e-12))
 
 
 def _inside(p, gx, gy):
@@ -101,15 +149,18 @@ def _majority(owner: np.ndarray) -> np.ndarray:
     return best
 
 
-def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2) -> Atlas:
+def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2,
+                displacement=None) -> Atlas:
     uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
-    return rasterize_atlas(triangles, uvs, width, height)
+    return rasterize_atlas(triangles, uvs, width, height, displacement)
 
 
-def texel_points(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:
+def texel_points(atlas: Atlas, triangles: np.ndarray, displacement=None) -> np.ndarray:
     """(H*W, 2, 4): each covered texel's sample point on its triangle (the texel centre,
     clamped into the triangle so chart-border texels do not sample off the surface) and
-    the triangle's unit normal with w = 1; zeros for uncovered texels. World space."""
+    the triangle's unit normal with w = 1; zeros for uncovered texels. World space.
+    Texels of displaced triangles get the displaced surface's point and mean normal over
+    the texel (rbvk.bundle.tessellation.surface_frames, the GPU's formula)."""
     h, w = atlas.height, atlas.width
     out = np.zeros((h * w, 2, 4))
     owner = atlas.texel_triangle.ravel()
@@ -117,16 +168,19 @@ def texel_points(atlas: Atlas, triangles: np.ndarray) -> np.ndarray:
     t = owner[covered]
     ys, xs = np.divmod(covered, w)
     centre = np.stack([(xs + 0.5) / w, (ys + 0.5) / h], axis=1)
-    uv = atlas.uvs[t]  # (n, 3, 2)
-    e0, e1, ep = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0], centre - uv[:, 0]
-    det = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
-    w1 = (ep[:, 0] * e1[:, 1] - ep[:, 1] * e1[:, 0]) / det
-    w2 = (e0[:, 0] * ep[:, 1] - e0[:, 1] * ep[:, 0]) / det
-    bary = np.clip(np.stack([1 - w1 - w2, w1, w2], axis=1), 0.0, None)
-    bary /= bary.sum(axis=1, keepdims=True)
+    bary = barycentrics(atlas.uvs[t], centre)
     tris = triangles[t]
     out[covered, 0, :3] = np.einsum("ni,nij->nj", bary, tris)
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     out[covered, 1, :3] = n / np.linalg.norm(n, axis=1, keepdims=True)
     out[covered, 1, 3] = 1.0
+    if displacement is not None:
+        from ..bundle.tessellation import surface_frames
+
+        sel = displacement.mask(len(triangles))[t]
+        ts = t[sel]
+        points, normals, _ = surface_frames(tris[sel], np.asarray(displacement.normals)[ts],
+                                            np.asarray(displacement.uvs)[ts], bary[sel], displacement,
+                                            texel_step(atlas.uvs[ts], w))
+        out[covered[sel], 0, :3], out[covered[sel], 1, :3] = points, normals
     return out

@@ -70,6 +70,7 @@ class Scene:
     dome_world_to_texture: np.ndarray | None = None
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
     stage: object = None  # the composed input stage (read-only)
+    displacement: object = None  # rbvk.bundle.geometry.Displacement of displaced meshes, or None
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -90,6 +91,9 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     lights = load_lights(stage, frame)
     warnings += lights.warnings
     albedo, emission, needs_direction = surface_constants(meshes, materials, warnings)
+    from .displacement import load_displacement
+
+    displacement = load_displacement(stage, meshes, materials, frame, warnings)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -116,8 +120,11 @@ def load_scene(path: Path, frame: float | None) -> Scene:
 
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
+    if displacement is not None and area:
+        warnings.append("area lights' shadow maps are cast by the undisplaced meshes (displaced shadows come only "
+                        "from DistantLights and the bounces yet)")
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction, stage)
+                 warnings, dome_texture, dome_rows, needs_direction, stage, displacement)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
@@ -181,16 +188,19 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     # Model only what the scene needs: direction (SH L1) only where a normal map uses it.
     sh_order = 1 if options.sh == "1" or (options.sh == "auto" and scene.needs_direction) else 0
     log.info("light maps: %s", "SH L1" if sh_order else "L0 (irradiance)")
-    with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
+    # Tessellation only where a mesh is displaced (model only what the scene needs).
+    features = ("shaderBufferFloat32AtomicAdd",) + (("tessellationShader",) if scene.displacement else ())
+    with Device(options.device, features=features) as device:
         texel, res = scene_defaults(scene, options, 4096)
-        atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
+        atlas = build_atlas(scene.triangles, scene.groups, texel, displacement=scene.displacement)  # 2. layout
         log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
         with CommandPool(device, "bake/commands") as commands:
             result = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas,  # 3. transport
                           options.directions, options.bounces, res, options.seed, scene.dome,
                           tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
                           progress=progress, dome_texture=scene.dome_texture,
-                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order)
+                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
+                          displacement=scene.displacement)
         peak = Allocation.peak_bytes
         device_name = device.record.name
     textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output

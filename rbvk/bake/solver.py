@@ -205,7 +205,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-         sh_order: int = 0) -> BakeResult:
+         sh_order: int = 0, displacement=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -214,7 +214,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     start, whichever comes first. `bounces=None` iterates until a bounce adds less than
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
     after every batch. `sh_order=1` also returns the SH L1 projection of each texel's
-    incident radiance (Sloan order, world axes) after the last bounce.
+    incident radiance (Sloan order, world axes) after the last bounce. `displacement`
+    (rbvk.bundle.geometry.Displacement, tess_level None: from the bundle pixel) traces
+    its triangles through the tessellation stages; the atlas must have been rasterized
+    with it (displaced texel areas).
     """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
@@ -224,11 +227,14 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
-    with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
+    with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         from .atlas import texel_points
 
-        points = texel_points(atlas, triangles)
+        if tracer.tess_level:
+            log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
+                     tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
+        points = texel_points(atlas, triangles, displacement)
         points[:, 0, :3] -= geometry.center
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
                                 points, dome_texture, dome_world_to_texture, sh_order)

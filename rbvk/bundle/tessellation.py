@@ -58,15 +58,12 @@ def surface_frames(p, n, uv, b, disp, step) -> tuple[np.ndarray, np.ndarray, np.
     of `surface_points` over +-`step` (k,) in barycentric units along both patch edges:
     with `step` half a light-map texel the normal is the texel's mean slope, which is
     what the texel's irradiance integrates."""
-    step = np.minimum(np.broadcast_to(np.asarray(step, np.float64), (len(b),)), 0.1)[:, None]
+    step = np.broadcast_to(np.asarray(step, np.float64), (len(b),))[:, None]
     e1, e2 = np.array([-1.0, 1.0, 0.0]), np.array([-1.0, 0.0, 1.0])
-    # Differences around a centre moved inside the patch far enough that every probe
-    # keeps barycentrics >= 0 (texels on a patch's border).
-    lo = b.min(axis=1, keepdims=True)
-    shift = np.where(lo < step, (step - lo) / (1 - 3 * step), 0.0)
-    centre = (b + shift) / (1 + 3 * shift)
-    d1 = surface_points(p, n, uv, centre + step * e1, disp) - surface_points(p, n, uv, centre - step * e1, disp)
-    d2 = surface_points(p, n, uv, centre + step * e2, disp) - surface_points(p, n, uv, centre - step * e2, disp)
+    # The formula extends past the patch's edges (barycentrics < 0): a texel on a
+    # patch border is differenced symmetrically around its own point.
+    d1 = surface_points(p, n, uv, b + step * e1, disp) - surface_points(p, n, uv, b - step * e1, disp)
+    d2 = surface_points(p, n, uv, b + step * e2, disp) - surface_points(p, n, uv, b - step * e2, disp)
     cross = np.cross(d1, d2) / (4 * step ** 2)
     area = np.linalg.norm(cross, axis=1)
     flat = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
@@ -112,7 +109,8 @@ def tessellation_level(p: np.ndarray, uv: np.ndarray, disp, pixel_size: float, m
         return 1.0, 0.0
     edges = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)
     world_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    uv_area = 0.5 * np.abs(np.cross(uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]))
+    e0, e1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    uv_area = 0.5 * np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])
     world_per_uv = np.sqrt(np.divide(world_area, uv_area, out=np.full_like(world_area, np.inf), where=uv_area > 0))
     slope = abs(disp.scale) * max_height_slope(disp.height_map) / world_per_uv  # |grad h| in world units
     longest = edges.max(axis=1) * np.sqrt(1.0 + slope ** 2)

@@ -333,7 +333,7 @@ def test_unsupported_nodes_and_inputs_warn_naming_the_input(tmp_path):
     assert mats["/A"].diffuse_color.value == (0.18, 0.18, 0.18)
     text = "\n".join(mats.warnings)
     assert "/Looks/M/Surface: inputs:diffuseColor: fed by /Looks/M/Vc (UsdPrimvarReader_float3)" in text
-    assert "/Looks/M/Surface: inputs:displacement: displacement is recorded but not applied" in text
+    assert "/Looks/M/Surface: inputs:displacement: a constant displacement is not applied" in text
     assert "/Looks/M/Surface: inputs:sheen: not a UsdPreviewSurface input" in text
     assert mats["/A"].displacement.value == pytest.approx(0.2)
 

@@ -32,6 +32,7 @@
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
+#define RENDER_BINDING_HEIGHT_MAP 1
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -121,6 +122,7 @@ struct RenderPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
+    vec4 tessellation;  // offset 80: displaced meshes: tessellation level, Phong alpha, displacement scale
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

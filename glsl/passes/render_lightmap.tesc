@@ -1,0 +1,36 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Uniform tessellation level of the render (the host chooses it so a displaced
+// micro-triangle is no larger than a pixel where the surface is nearest the camera).
+#include "generated/layouts.glsl"
+
+layout(push_constant) uniform RenderPushBlock { RenderPush r; } u_push;
+layout(vertices = 3) out;
+layout(location = 0) in vec3 v_position[];
+layout(location = 1) in vec2 v_lightmap_uv[];
+layout(location = 2) in vec3 v_albedo[];
+layout(location = 3) in vec3 v_emission[];
+layout(location = 4) in vec3 v_normal[];
+layout(location = 5) in vec2 v_height_uv[];
+layout(location = 0) out vec3 c_position[];
+layout(location = 1) out vec2 c_lightmap_uv[];
+layout(location = 2) out vec3 c_albedo[];
+layout(location = 3) out vec3 c_emission[];
+layout(location = 4) out vec3 c_normal[];
+layout(location = 5) out vec2 c_height_uv[];
+
+void main() {
+    c_position[gl_InvocationID] = v_position[gl_InvocationID];
+    c_lightmap_uv[gl_InvocationID] = v_lightmap_uv[gl_InvocationID];
+    c_albedo[gl_InvocationID] = v_albedo[gl_InvocationID];
+    c_emission[gl_InvocationID] = v_emission[gl_InvocationID];
+    c_normal[gl_InvocationID] = v_normal[gl_InvocationID];
+    c_height_uv[gl_InvocationID] = v_height_uv[gl_InvocationID];
+    if (gl_InvocationID == 0) {
+        float level = u_push.r.tessellation.x;
+        gl_TessLevelOuter[0] = level;
+        gl_TessLevelOuter[1] = level;
+        gl_TessLevelOuter[2] = level;
+        gl_TessLevelInner[0] = level;
+    }
+}

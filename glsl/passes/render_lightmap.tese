@@ -1,0 +1,36 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Phong tessellation and height-map displacement of the bake (tessellation.glsl, the
+// same functions as bundle.tese), then the camera's projection.
+#include "generated/layouts.glsl"
+#include "tessellation.glsl"
+
+layout(push_constant) uniform RenderPushBlock { RenderPush r; } u_push;
+layout(triangles, equal_spacing, ccw) in;
+layout(location = 0) in vec3 c_position[];
+layout(location = 1) in vec2 c_lightmap_uv[];
+layout(location = 2) in vec3 c_albedo[];
+layout(location = 3) in vec3 c_emission[];
+layout(location = 4) in vec3 c_normal[];
+layout(location = 5) in vec2 c_height_uv[];
+layout(location = 0) out vec2 v_uv;
+layout(location = 1) flat out vec3 v_albedo;
+layout(location = 2) flat out vec3 v_emission;
+
+layout(set = 0, binding = RENDER_BINDING_HEIGHT_MAP) uniform sampler2D u_height_map;
+
+void main() {
+    vec3 b = gl_TessCoord;
+    vec3 p = phong_tessellate(c_position[0], c_position[1], c_position[2],
+                              c_normal[0], c_normal[1], c_normal[2], b, u_push.r.tessellation.y);
+    vec3 n = normalize(b.x * c_normal[0] + b.y * c_normal[1] + b.z * c_normal[2]);
+    vec2 uv = b.x * c_height_uv[0] + b.y * c_height_uv[1] + b.z * c_height_uv[2];
+    if (u_push.r.tessellation.z != 0.0) {
+        p = displace(p, n, textureLod(u_height_map, uv, 0.0).r, u_push.r.tessellation.z);
+    }
+    vec4 q = vec4(p, 1.0);
+    gl_Position = vec4(dot(u_push.r.row0, q), dot(u_push.r.row1, q), dot(u_push.r.row2, q), dot(u_push.r.row3, q));
+    v_uv = b.x * c_lightmap_uv[0] + b.y * c_lightmap_uv[1] + b.z * c_lightmap_uv[2];
+    v_albedo = c_albedo[0];
+    v_emission = c_emission[0];
+}

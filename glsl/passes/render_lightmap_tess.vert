@@ -1,0 +1,25 @@
+#version 450
+// Offline view of a bake, displaced meshes: pass the patch corners to the tessellation
+// stages (render_lightmap.tesc/.tese), which refine and displace them exactly as the
+// bake's bundles do (tessellation.glsl).
+layout(location = 0) in vec3 in_position;
+layout(location = 1) in vec2 in_lightmap_uv;
+layout(location = 2) in vec3 in_albedo;
+layout(location = 3) in vec3 in_emission;
+layout(location = 4) in vec3 in_normal;
+layout(location = 5) in vec2 in_height_uv;
+layout(location = 0) out vec3 v_position;
+layout(location = 1) out vec2 v_lightmap_uv;
+layout(location = 2) out vec3 v_albedo;
+layout(location = 3) out vec3 v_emission;
+layout(location = 4) out vec3 v_normal;
+layout(location = 5) out vec2 v_height_uv;
+
+void main() {
+    v_position = in_position;
+    v_lightmap_uv = in_lightmap_uv;
+    v_albedo = in_albedo;
+    v_emission = in_emission;
+    v_normal = in_normal;
+    v_height_uv = in_height_uv;
+}

@@ -95,10 +95,10 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         color = keep(Image(device, width, height, COLOR, COLOR_ATTACHMENT | TRANSFER_SRC, "render/color"))
         depth = keep(Image(device, width, height, DEPTH, DEPTH_ATTACHMENT, "render/depth"))
         fb = keep(Framebuffer(render_pass, width, height, "render/fb", depth=depth, color=color))
-        height = displacement.height_map if mask.any() else np.zeros((1, 1))
-        hmap = keep(Image(device, height.shape[1], height.shape[0], vk.VK_FORMAT_R32_SFLOAT, SAMPLED | TRANSFER_DST,
+        heights = displacement.height_map if mask.any() else np.zeros((1, 1))
+        hmap = keep(Image(device, heights.shape[1], heights.shape[0], vk.VK_FORMAT_R32_SFLOAT, SAMPLED | TRANSFER_DST,
                           "render/height_map"))  # 1 x 1 stand-in without displacement (every binding is read)
-        hmap.upload(commands, np.asarray(height, np.float32))
+        hmap.upload(commands, np.asarray(heights, np.float32))
         dset.write("u_height_map", hmap, sampler)
         ranges = draw_ranges(mask)
         pipelines = {}
@@ -127,7 +127,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         push["exposure"][0] = view.exposure
         if mask.any():
             level = render_tess_level(view, height, tris, displacement, mask, device.limits)
-            push["tessellation"][0, :3] = level, displacement.phong_alpha, displacement.scale
+            push["tessellation"][:3] = level, displacement.phong_alpha, displacement.scale
         with commands.one_shot("render/draw") as cmd:
             fb.begin(cmd)
             layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)

@@ -1,5 +1,5 @@
 """A USD stage with a displaced floor: a grid mesh whose UsdPreviewSurface reads its
-`displacement` from a UsdUVTexture height map, lit by a DistantLight, seen by /Camera
+`displacement` from a UsdUVTexture height map, lit by a DistantLight, seen by /World/Camera
 (shared by the displaced-stage bake and render tests)."""
 from __future__ import annotations
 

@@ -54,13 +54,18 @@ def run_bake(device, commands, tris, atlas, disp, args, sun):
     from rbvk.vk.memory import Allocation
 
     seen = {}
-    original = RayBundleTracer.__init__
+    original_init, original_destroy = RayBundleTracer.__init__, RayBundleTracer.destroy
 
-    def spy(self, *a, **kw):  # the bake's own tracer: read its geometry and node buffer sizes
-        original(self, *a, **kw)
-        seen["tracer"] = self
+    def spy_init(self, *a, **kw):  # the bake's own tracer: its geometry and level
+        original_init(self, *a, **kw)
+        seen.update(geometry=geometry_bytes(self.geometry), level=float(self.tess_level))
 
-    RayBundleTracer.__init__ = spy
+    def spy_destroy(self):  # the node buffer as the bake left it (sized from counts)
+        if self.commands is not None:
+            seen["nodes"] = int(self.capacity * (BUNDLE_NODE.size + NODE_NEIGHBOURS.size))
+        original_destroy(self)
+
+    RayBundleTracer.__init__, RayBundleTracer.destroy = spy_init, spy_destroy
     try:
         Allocation.reset_peak()
         albedo = np.full((len(tris), 3), 0.5)
@@ -69,13 +74,12 @@ def run_bake(device, commands, tris, atlas, disp, args, sun):
                         target_error=None, displacement=disp)
         peak = Allocation.peak_bytes
     finally:
-        RayBundleTracer.__init__ = original
-    t = seen["tracer"]
+        RayBundleTracer.__init__, RayBundleTracer.destroy = original_init, original_destroy
     return r, {
-        "geometry_bytes": geometry_bytes(t.geometry),
-        "node_buffer_bytes": int(t.capacity * (BUNDLE_NODE.size + NODE_NEIGHBOURS.size)),
+        "geometry_bytes": seen["geometry"],
+        "node_buffer_bytes": seen["nodes"],
         "peak_gpu_bytes": int(peak),
-        "tess_level": float(t.tess_level),
+        "tess_level": seen["level"],
         "bake_s": r.seconds,
         "gpu_ms": {k: float(v) for k, v in sorted(r.gpu_ms.items())},
         "estimated_error": float(r.error),
@@ -123,7 +127,8 @@ def main(argv=None) -> int:
         cpu_r, cpu = run_bake(device, commands, micro, micro_atlas, None, args, sun)
     gpu.update(micro_triangles=len(tris) * per_cell_gpu, cpu_preprocess_s=atlas_s)
     cpu.update(micro_triangles=len(micro), grid_level=cpu_level, cpu_preprocess_s=pre_s)
-    both = atlas.covered & micro_atlas.covered
+    # texels wholly on the surface (chart borders are covered partly, differently by the two rasterizations)
+    both = atlas.covered & micro_atlas.covered & (atlas.texel_area > 0.99 * args.texel_size ** 2)
     a, b = gpu_r.irradiance[both].mean(axis=1), cpu_r.irradiance[both].mean(axis=1)
     diff = float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2)))
     result = {
@@ -141,13 +146,13 @@ def main(argv=None) -> int:
     print(f"{name}: {len(tris)} cells, level {level} ({per_cell_gpu} GPU triangles a cell) vs CPU grid "
           f"{cpu_level} ({cpu_level ** 2} a cell), {both.sum()} texels, bundles {args.resolution}^2, "
           f"{args.directions} directions")
-    print("| path | micro-triangles | geometry MiB | nodes MiB | peak GPU MiB | CPU prep s | bake s | "
+    print("| path | micro-triangles | geometry KiB | nodes KiB | peak GPU MiB | CPU prep s | bake s | "
           "GPU ms per pass | est. error |")
     print("|---|---|---|---|---|---|---|---|---|")
     for label, row in (("GPU tessellation", gpu), ("CPU pre-tessellated", cpu)):
         passes = ", ".join(f"{k} {v:.0f}" for k, v in row["gpu_ms"].items())
-        print(f"| {label} | {row['micro_triangles']:,} | {row['geometry_bytes'] * mib:.2f} | "
-              f"{row['node_buffer_bytes'] * mib:.1f} | {row['peak_gpu_bytes'] * mib:.1f} | "
+        print(f"| {label} | {row['micro_triangles']:,} | {row['geometry_bytes'] / 1024:.0f} | "
+              f"{row['node_buffer_bytes'] / 1024:.0f} | {row['peak_gpu_bytes'] * mib:.1f} | "
               f"{row['cpu_preprocess_s']:.2f} | {row['bake_s']:.1f} | {passes} | {row['estimated_error']:.3f} |")
     print(f"irradiance: relative RMS difference {diff:.4f}, mean ratio {a.mean() / b.mean():.4f}, "
           f"combined error estimate {np.hypot(gpu_r.error, cpu_r.error):.4f}; JSON: {args.output}")

@@ -327,7 +327,7 @@ SHADOW_BINDINGS = BindingTable(
 
 #: The offline render of a bake: the baked irradiance atlas, and the height map of displaced meshes.
 RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
-                                           Binding("u_height_map", 1, "combined_image_sampler")))
+                                           Binding("u_displacement_heights", 1, "combined_image_sampler")))
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(

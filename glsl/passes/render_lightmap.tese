@@ -17,7 +17,7 @@ layout(location = 0) out vec2 v_uv;
 layout(location = 1) flat out vec3 v_albedo;
 layout(location = 2) flat out vec3 v_emission;
 
-layout(set = 0, binding = RENDER_BINDING_HEIGHT_MAP) uniform sampler2D u_height_map;
+layout(set = 0, binding = RENDER_BINDING_DISPLACEMENT_HEIGHTS) uniform sampler2D u_displacement_heights;
 
 void main() {
     vec3 b = gl_TessCoord;
@@ -26,7 +26,7 @@ void main() {
     vec3 n = normalize(b.x * c_normal[0] + b.y * c_normal[1] + b.z * c_normal[2]);
     vec2 uv = b.x * c_height_uv[0] + b.y * c_height_uv[1] + b.z * c_height_uv[2];
     if (u_push.r.tessellation.z != 0.0) {
-        p = displace(p, n, textureLod(u_height_map, uv, 0.0).r, u_push.r.tessellation.z);
+        p = displace(p, n, textureLod(u_displacement_heights, uv, 0.0).r, u_push.r.tessellation.z);
     }
     vec4 q = vec4(p, 1.0);
     gl_Position = vec4(dot(u_push.r.row0, q), dot(u_push.r.row1, q), dot(u_push.r.row2, q), dot(u_push.r.row3, q));

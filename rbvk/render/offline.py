@@ -99,7 +99,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         hmap = keep(Image(device, heights.shape[1], heights.shape[0], vk.VK_FORMAT_R32_SFLOAT, SAMPLED | TRANSFER_DST,
                           "render/height_map"))  # 1 x 1 stand-in without displacement (every binding is read)
         hmap.upload(commands, np.asarray(heights, np.float32))
-        dset.write("u_height_map", hmap, sampler)
+        dset.write("u_displacement_heights", hmap, sampler)
         ranges = draw_ranges(mask)
         pipelines = {}
         if not mask.all():

@@ -9,19 +9,24 @@ from rbvk.bundle.geometry import Displacement
 from rbvk.bundle.tessellation import pretessellate
 
 
-def grid_plane(size: float = 2.0, quads: int = 8):
-    """(triangles (2 quads^2, 3, 3), height-map uvs) of the square [-size/2, size/2]^2
-    at z = 0, normal +z, in quads x quads cells; uv = (x, y) / size + 1/2."""
-    edges = np.linspace(-size / 2, size / 2, quads + 1)
+def grid_triangles(edges: np.ndarray) -> np.ndarray:
+    """Two counter-clockwise triangles (normal +z) per cell of the grid at z = 0 whose
+    cell edges are `edges` along both x and y."""
     tris = []
-    for j in range(quads):
-        for i in range(quads):
+    for j in range(len(edges) - 1):
+        for i in range(len(edges) - 1):
             a = [edges[i], edges[j], 0.0]
             b = [edges[i + 1], edges[j], 0.0]
             c = [edges[i + 1], edges[j + 1], 0.0]
             d = [edges[i], edges[j + 1], 0.0]
             tris += [[a, b, c], [a, c, d]]
-    tris = np.array(tris)
+    return np.array(tris)
+
+
+def grid_plane(size: float = 2.0, quads: int = 8):
+    """(triangles (2 quads^2, 3, 3), height-map uvs) of the square [-size/2, size/2]^2
+    at z = 0, normal +z, in quads x quads cells; uv = (x, y) / size + 1/2."""
+    tris = grid_triangles(np.linspace(-size / 2, size / 2, quads + 1))
     return tris, tris[..., :2] / size + 0.5
 
 

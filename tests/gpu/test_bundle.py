@@ -7,6 +7,7 @@ import pytest
 from rbvk.bundle.directions import bundle_directions
 from rbvk.bundle.frame import make_frame
 from tests.gpu.bundle_lists import compare, depth_tolerance, trace_gpu
+from tests.gpu.displaced_scenes import grid_triangles
 from tests.reference.raycast import closed_mesh_icosphere, random_scene, reference_bundle
 
 pytestmark = pytest.mark.gpu
@@ -99,15 +100,7 @@ def test_shared_edges_through_pixel_centres(device, commands):
     step = 2 * radius / R  # 0.125: pixel centres at -4 + (k + 0.5) * 0.125, exact in float32
     # d = +z gives u = (0,-1,0), v = (1,0,0); a plane z = 0 spanning pixel centres 8..56.
     coords = -radius + (np.arange(8, 57, 4) + 0.5) * step
-    tris = []
-    for i in range(len(coords) - 1):
-        for j in range(len(coords) - 1):
-            a = [coords[i], coords[j], 0.0]
-            b = [coords[i + 1], coords[j], 0.0]
-            c = [coords[i + 1], coords[j + 1], 0.0]
-            d = [coords[i], coords[j + 1], 0.0]
-            tris += [[a, b, c], [a, c, d]]
-    tris = np.array(tris)
+    tris = grid_triangles(coords)
     gpu = trace_gpu(device, commands, tris, unit([0, 0, 1]), R, bounds=(np.zeros(3), radius))
     counts = gpu.counts
     assert counts.max() == 1, "a pixel on a shared edge got two fragments"

@@ -12,12 +12,14 @@ layout(location = 2) in vec3 v_albedo[];
 layout(location = 3) in vec3 v_emission[];
 layout(location = 4) in vec3 v_normal[];
 layout(location = 5) in vec2 v_height_uv[];
+layout(location = 6) in vec4 v_normal_order[];
 layout(location = 0) out vec3 c_position[];
 layout(location = 1) out vec2 c_lightmap_uv[];
 layout(location = 2) out vec3 c_albedo[];
 layout(location = 3) out vec3 c_emission[];
 layout(location = 4) out vec3 c_normal[];
 layout(location = 5) out vec2 c_height_uv[];
+layout(location = 6) out vec4 c_normal_order[];
 
 void main() {
     c_position[gl_InvocationID] = v_position[gl_InvocationID];
@@ -26,6 +28,7 @@ void main() {
     c_emission[gl_InvocationID] = v_emission[gl_InvocationID];
     c_normal[gl_InvocationID] = v_normal[gl_InvocationID];
     c_height_uv[gl_InvocationID] = v_height_uv[gl_InvocationID];
+    c_normal_order[gl_InvocationID] = v_normal_order[gl_InvocationID];
     if (gl_InvocationID == 0) {
         float level = u_push.r.tessellation.x;
         gl_TessLevelOuter[0] = level;

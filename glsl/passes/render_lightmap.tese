@@ -13,9 +13,11 @@ layout(location = 2) in vec3 c_albedo[];
 layout(location = 3) in vec3 c_emission[];
 layout(location = 4) in vec3 c_normal[];
 layout(location = 5) in vec2 c_height_uv[];
+layout(location = 6) in vec4 c_normal_order[];
 layout(location = 0) out vec2 v_uv;
 layout(location = 1) flat out vec3 v_albedo;
 layout(location = 2) flat out vec3 v_emission;
+layout(location = 3) flat out vec4 v_normal_order;  // the face's normal for SH maps, as the plain path
 
 layout(set = 0, binding = RENDER_BINDING_DISPLACEMENT_HEIGHTS) uniform sampler2D u_displacement_heights;
 
@@ -33,4 +35,5 @@ void main() {
     v_uv = b.x * c_lightmap_uv[0] + b.y * c_lightmap_uv[1] + b.z * c_lightmap_uv[2];
     v_albedo = c_albedo[0];
     v_emission = c_emission[0];
+    v_normal_order = c_normal_order[0];
 }

@@ -11,7 +11,7 @@ surface, from the numpy mirror of the tessellation stages (rbvk.bundle.tessellat
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,9 @@ class Atlas:
     uvs: np.ndarray  # (T, 3, 2) in [0, 1]^2: u along atlas columns, v along rows
     texel_area: np.ndarray  # (H, W) world area (m^2) of surface inside each texel
     texel_triangle: np.ndarray  # (H, W) triangle covering most of the texel, -1 for none
+    # Point-instanced geometry laid out as copies of one unwrap per prototype:
+    # {instancer path: InstanceLayout}
+    instanced: dict = field(default_factory=dict)
 
     @property
     def covered(self) -> np.ndarray:
@@ -57,27 +60,40 @@ def xatlas_uvs(triangles: np.ndarray, groups: np.ndarray, texel_size: float, pad
 
 
 def rasterize_atlas(triangles: np.ndarray, uvs: np.ndarray, width: int, height: int, displacement=None) -> Atlas:
-    """Texel areas and owners by supersampled point-in-triangle tests in UV space; a
+    """Texel areas and owners by supersampled point-in-triangle tests in UV space. A
+    sub-sample inside several triangles (shared edges) belongs to the lowest index; a
     displaced triangle's sub-samples count the displaced surface's area."""
     s = SUPERSAMPLE
-    coverage = np.zeros((height * s, width * s), np.int64) - 1
-    px = uvs * np.array([width * s, height * s])
+    gw, gh = width * s, height * s
+    px = uvs * np.array([gw, gh])
     world_area = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]),
                                       axis=1)
     uv_area = 0.5 * np.abs((px[:, 1, 0] - px[:, 0, 0]) * (px[:, 2, 1] - px[:, 0, 1])
                            - (px[:, 2, 0] - px[:, 0, 0]) * (px[:, 1, 1] - px[:, 0, 1]))
     area_per_sample = np.divide(world_area, uv_area, out=np.zeros_like(world_area), where=uv_area > 0)
-    for t in np.nonzero(uv_area > 0)[0]:
-        p = px[t]
-        x0, y0 = np.floor(p.min(axis=0)).astype(int)
-        x1, y1 = np.ceil(p.max(axis=0)).astype(int)
-        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, width * s), min(y1, height * s)
-        if x0 >= x1 or y0 >= y1:
+    coverage = np.full(gh * gw, np.iinfo(np.int64).max)
+    # Every triangle's bounding box of sub-samples at once, in chunks of bounded size.
+    live = np.flatnonzero(uv_area > 0)
+    lo = np.clip(np.floor(px[live].min(axis=1)).astype(np.int64), 0, [gw, gh])
+    hi = np.clip(np.ceil(px[live].max(axis=1)).astype(np.int64), 0, [gw, gh])
+    size = np.maximum(hi - lo, 0)
+    count = size[:, 0] * size[:, 1]
+    bounds = np.searchsorted(np.cumsum(count), np.arange(1, int(count.sum()) // CHUNK + 2) * CHUNK)
+    start = 0
+    for stop in np.unique(np.append(bounds, len(live))):
+        part = slice(start, int(stop) + 1)
+        start = int(stop) + 1
+        n = count[part]
+        if not n.sum():
             continue
-        gx, gy = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(y0, y1) + 0.5)
-        inside = _inside(p, gx, gy)
-        region = coverage[y0:y1, x0:x1]
-        region[inside & (region < 0)] = t
+        tri = np.repeat(live[part], n)
+        k = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)  # index within each box
+        w = np.repeat(size[part, 0], n)
+        gx = np.repeat(lo[part, 0], n) + k % w
+        gy = np.repeat(lo[part, 1], n) + k // w
+        inside = _inside(px[tri].transpose(1, 2, 0), gx + 0.5, gy + 0.5)
+        np.minimum.at(coverage, gy[inside] * gw + gx[inside], tri[inside])
+    coverage = np.where(coverage == np.iinfo(np.int64).max, -1, coverage).reshape(gh, gw)
     sample_area = np.where(coverage >= 0, area_per_sample[np.maximum(coverage, 0)], 0.0)
     if displacement is not None:
         sample_area *= _displaced_stretch(coverage, triangles, uvs, displacement, width)
@@ -128,6 +144,9 @@ def texel_step(uv: np.ndarray, width: int) -> np.ndarray:
     return 0.5 / (width * np.maximum(edge, 1e-12))
 
 
+CHUNK = 1 << 22  # sub-sample candidates per vectorised step (~200 MB of temporaries)
+
+
 def _inside(p, gx, gy):
     def edge(a, b):
         return (b[0] - a[0]) * (gy - a[1]) - (b[1] - a[1]) * (gx - a[0])
@@ -137,22 +156,105 @@ def _inside(p, gx, gy):
 
 
 def _majority(owner: np.ndarray) -> np.ndarray:
-    """Most frequent non-negative owner per texel (-1 where none)."""
+    """Most frequent non-negative owner per texel (-1 where none; ties: the first
+    sub-sample's). Texels with one owner throughout (the interior of charts) are
+    settled at once; only the mixed ones are counted."""
     h, w, n = owner.shape
-    best = np.full((h, w), -1, np.int64)
-    best_count = np.zeros((h, w), np.int64)
+    flat = owner.reshape(-1, n)
+    best = flat[:, 0].copy()
+    mixed = np.flatnonzero((flat != flat[:, :1]).any(axis=1))
+    sub = flat[mixed]
+    sub_best = np.full(len(mixed), -1, np.int64)
+    best_count = np.zeros(len(mixed), np.int64)
     for k in range(n):
-        cand = owner[..., k]
-        count = (owner == cand[..., None]).sum(axis=2)
+        cand = sub[:, k]
+        count = (sub == cand[:, None]).sum(axis=1)
         better = (cand >= 0) & (count > best_count)
-        best[better], best_count[better] = cand[better], count[better]
-    return best
+        sub_best[better], best_count[better] = cand[better], count[better]
+    best[mixed] = sub_best
+    return best.reshape(h, w)
+
+
+@dataclass
+class InstanceLayout:
+    """A PointInstancer's instances in the atlas: every instance of a prototype holds a
+    copy of that prototype's one unwrap, scaled to the instance's size, so the prototype
+    meshes carry one st1 and each instance a scale and offset into the atlas."""
+    instances: np.ndarray  # (K,) instance ids
+    scale_offset: np.ndarray  # (K, 4): atlas uv = proto uv * (sx, sy) + (ox, oy), u right, v down
+    proto_uvs: dict[int, np.ndarray]  # prim index -> (n, 3, 2) its triangles' uvs in [0, 1] of its prototype
 
 
 def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2,
-                displacement=None) -> Atlas:
-    uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
-    return rasterize_atlas(triangles, uvs, width, height, displacement)
+                instancers: np.ndarray | None = None, instances: np.ndarray | None = None,
+                names: dict | None = None, displacement=None) -> Atlas:
+    """xatlas charts per group (mesh). With `instancers` (T,) (an index per triangle into
+    `names`, the PointInstancer paths, or -1) and `instances` (T,) instance ids,
+    point-instanced triangles are laid out per instance as copies of their prototype's
+    unwrap (see InstanceLayout), packed beside the other meshes' atlas. `displacement`:
+    displaced triangles' texel areas are the displaced surface's."""
+    if instancers is None or not (instancers >= 0).any():
+        uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
+        return rasterize_atlas(triangles, uvs, width, height, displacement)
+    blocks = []  # (width, height, triangle indices, uvs in [0, 1] of the block, instance key)
+    plain = np.flatnonzero(instancers < 0)
+    if len(plain):
+        uv, w, h = xatlas_uvs(triangles[plain], groups[plain], texel_size, padding)
+        blocks.append((w, h, plain, uv, None))
+    for p in np.unique(instancers[instancers >= 0]):
+        mine = np.flatnonzero(instancers == p)
+        by_instance = {int(k): mine[instances[mine] == k] for k in np.unique(instances[mine])}
+        prototypes: dict[tuple, list[int]] = {}
+        for k, tri in by_instance.items():
+            sig = tuple(np.unique(groups[tri], return_counts=True)[1].tolist() + groups[tri][:1].tolist())
+            prototypes.setdefault(sig, []).append(k)
+        for ks in prototypes.values():
+            areas = np.array([_areas(triangles[by_instance[k]]).sum() for k in ks])
+            base = by_instance[ks[int(np.argmin(areas))]]  # the smallest: others only grow its padding
+            uv, w0, h0 = xatlas_uvs(triangles[base], groups[base], texel_size, padding)
+            for k, a in zip(ks, areas):
+                s = float(np.sqrt(a / areas.min())) if areas.min() > 0 else 1.0
+                w, h = int(np.ceil(w0 * s)), int(np.ceil(h0 * s))
+                blocks.append((w, h, by_instance[k], uv * [w0 * s / w, h0 * s / h], (int(p), k, uv, w0 * s, h0 * s)))
+    offsets, width, height = _shelf_pack([(b[0], b[1]) for b in blocks], padding)
+    uvs = np.zeros(triangles.shape[:2] + (2,))
+    layouts: dict[int, dict] = {}
+    for (w, h, tri, uv, key), (x0, y0) in zip(blocks, offsets):
+        uvs[tri] = (uv * [w, h] + [x0, y0]) / [width, height]
+        if key is not None:
+            p, k, proto_uv, sw, sh = key
+            entry = layouts.setdefault(p, {"ids": [], "so": [], "proto": {}})
+            entry["ids"].append(k)
+            entry["so"].append([sw / width, sh / height, x0 / width, y0 / height])
+            for g in np.unique(groups[tri]):
+                entry["proto"].setdefault(int(g), proto_uv[groups[tri] == g])
+    atlas = rasterize_atlas(triangles, uvs, width, height, displacement)
+    for p, e in layouts.items():
+        order = np.argsort(e["ids"])
+        atlas.instanced[(names or {}).get(p, p)] = InstanceLayout(np.asarray(e["ids"])[order],
+                                                                  np.asarray(e["so"])[order], e["proto"])
+    return atlas
+
+
+def _areas(tris: np.ndarray) -> np.ndarray:
+    return 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+
+
+def _shelf_pack(sizes, gap: int) -> tuple[list[tuple[int, int]], int, int]:
+    """Rectangles (w, h) in rows, tallest first, `gap` texels apart: offsets, width, height."""
+    order = sorted(range(len(sizes)), key=lambda i: -sizes[i][1])
+    row_width = max(max(w for w, _ in sizes), int(np.ceil(np.sqrt(sum((w + gap) * (h + gap) for w, h in sizes)))))
+    offsets = [(0, 0)] * len(sizes)
+    x = y = row_h = 0
+    width = 0
+    for i in order:
+        w, h = sizes[i]
+        if x and x + w > row_width:
+            x, y, row_h = 0, y + row_h + gap, 0
+        offsets[i] = (x, y)
+        x += w + gap
+        width, row_h = max(width, x - gap), max(row_h, h)
+    return offsets, width, y + row_h
 
 
 def texel_points(atlas: Atlas, triangles: np.ndarray, displacement=None) -> np.ndarray:

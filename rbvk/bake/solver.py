@@ -44,7 +44,7 @@ class BakeResult:
     directions: int
     seconds: float
     gpu_ms: dict[str, float] = field(default_factory=dict)
-    sh: np.ndarray | None = None  # (H, W, 4, 3) SH L1 of incident radiance (Sloan order), when asked
+    sh: np.ndarray | None = None  # (H, W, (order + 1)^2, 3) SH of incident radiance (Sloan order), when asked
 
 
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
@@ -118,13 +118,13 @@ def light_uv(start: int, n: int, shift: np.ndarray) -> np.ndarray:
     return (uv + shift) % 1.0
 
 
-def _distant_light(tracer, target, sun, lights, area, pixel_area, target_error, trace, seed):
+def _distant_light(tracer, target, sun, lights, solved, target_error, trace, seed):
     """Direct irradiance of DistantLights: per light, batches of 64 bundles (shadow maps)
     along directions spread over its angular diameter, each with its own sub-pixel
     jitter, until the two-halves (even / odd bundles) error estimate is below half the
     target (penumbrae and shadow edges are what needs the samples). Returns (E, SH)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
-    covered = area.ravel() > 0
+    covered = solved.ravel()
     total, total_sh = 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
@@ -151,19 +151,19 @@ MAX_LIGHT_SAMPLES = 4096
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
-                rng, sh_order: int = 0, gpu: dict | None = None):
+                rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
     samples each until the two-halves error estimate of that light's irradiance is below
-    half the target (or 4096 samples). Returns (E, SH L1 of incident radiance or 0)."""
+    half the target (or 4096 samples). Returns (E, SH of incident radiance or 0)."""
     from ..passes.area_light import AreaLightPass
 
-    covered = atlas.covered.ravel()
+    covered = (atlas.covered if solved is None else solved).ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
-    total_sh = np.zeros((atlas.height * atlas.width, 4, 3))
+    total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
     with AreaLightPass(device, commands, geometry, points, sh_order=sh_order) as shadow:
         for light in lights:
             shadow.clear()
@@ -188,7 +188,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
-    return total.reshape(shape + (3,)), (total_sh.reshape(shape + (4, 3)) if sh_order else 0.0)
+    return total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0)
 
 
 @dataclass
@@ -205,7 +205,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-         sh_order: int = 0, displacement=None) -> BakeResult:
+         sh_order: int = 0, triangle_sh_order: np.ndarray | None = None,
+         focus: tuple[np.ndarray, float] | None = None,
+         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
+         displacement=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -213,22 +216,35 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     estimate is below `target_error`, or `time_limit` seconds have passed since the
     start, whichever comes first. `bounces=None` iterates until a bounce adds less than
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
-    after every batch. `sh_order=1` also returns the SH L1 projection of each texel's
-    incident radiance (Sloan order, world axes) after the last bounce. `displacement`
-    (rbvk.bundle.geometry.Displacement, tess_level None: from the bundle pixel) traces
-    its triangles through the tessellation stages; the atlas must have been rasterized
-    with it (displaced texel areas).
+    after every batch. `sh_order=1` or `2` also returns the SH L1 or L2 projection of each
+    texel's incident radiance (Sloan order, world axes) after the last bounce.
+
+    For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
+    the bundles at the sector, and the texels where `held` (H, W) is true keep the
+    outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
+    far field): they are sources only, left out of the error and energy estimates.
+    `displacement` (rbvk.bundle.geometry.Displacement, tess_level None: from the bundle
+    pixel) traces its triangles through the tessellation stages; the atlas must have
+    been rasterized with it (displaced texel areas).
     """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
     texel_emission = np.where(atlas.covered[..., None], np.asarray(emission)[np.maximum(atlas.texel_triangle, 0)], 0.0)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
+    held = np.zeros(atlas.covered.shape, bool) if held is None else np.asarray(held, bool)
+    solved = atlas.covered & ~held  # the texels this bake estimates
+
+    def hold(radiance):
+        return np.where(held[..., None], held_radiance, radiance) if held.any() else radiance
+
     gpu: dict[str, float] = {}
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
+        if focus is not None:
+            tracer.set_focus(*focus)
         from .atlas import texel_points
 
         if tracer.tess_level:
@@ -236,6 +252,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                      tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
         points = texel_points(atlas, triangles, displacement)
         points[:, 0, :3] -= geometry.center
+        # each texel's own SH order in its sample point's w (the passes project onto its
+        # (order + 1)^2 coefficients only): a mesh that needs less pays less
+        orders = np.full(len(triangles), sh_order) if triangle_sh_order is None else triangle_sh_order
+        points[:, 0, 3] = np.where(atlas.texel_triangle >= 0, np.asarray(orders)[np.maximum(atlas.texel_triangle, 0)],
+                                   0).ravel()
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
                                 points, dome_texture, dome_world_to_texture, sh_order)
         exchange, sun = radiance_exchange(target), distant_light(target)
@@ -246,18 +267,18 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     gpu[k] = gpu.get(k, 0.0) + v
 
         try:
-            pixel_area = (2 * geometry.radius / resolution) ** 2
+            pixel_area = (2 * tracer.plane_radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
-            direct_sh = np.zeros(texel_emission.shape[:2] + (4, 3))
+            direct_sh = np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3))
             if distant:
-                e, sh = _distant_light(tracer, target, sun, distant, area, pixel_area, target_error, trace, seed)
+                e, sh = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
                 direct, direct_sh = direct + e, direct_sh + sh
             if area_lights:
                 e, sh = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                    sh_order, gpu)
+                                    sh_order, gpu, solved)
                 direct, direct_sh = direct + e, direct_sh + sh
             sh_total = direct_sh
-            radiance = texel_emission + texel_albedo / np.pi * direct
+            radiance = hold(texel_emission + texel_albedo / np.pi * direct)
             irradiance, error, done, bounce = direct.copy(), 0.0, 0, 0
             tracer.set_consumers([exchange])
             for bounce in range(1, max_bounces + 1):
@@ -271,7 +292,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     done, batch = done + n, batch + 1
                     sums = target.read()[..., :3]
                     halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct
-                    error = relative_error(halves, atlas.covered)
+                    error = relative_error(halves, solved)
                     elapsed = time.perf_counter() - start
                     if progress is not None:
                         progress(BakeProgress(bounce, done, error, elapsed))
@@ -282,10 +303,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 if sh_order:
                     gathered = target.read_sh().sum(axis=0) / 2
                     sh_total = direct_sh + gathered * (2 * np.pi * pixel_area / (done / 2) / area)[..., None, None]
-                previous, radiance = radiance, texel_emission + texel_albedo / np.pi * irradiance
+                previous, radiance = radiance, hold(texel_emission + texel_albedo / np.pi * irradiance)
                 # Energy a bounce adds (area-weighted radiance sums), not per-texel change,
                 # which the gathering noise keeps above any small threshold.
-                weight = np.where(atlas.covered, atlas.texel_area, 0.0)[..., None]
+                weight = np.where(solved, atlas.texel_area, 0.0)[..., None]
                 change = abs(float((weight * (radiance - previous)).sum()))
                 total = abs(float((weight * radiance).sum()))
                 if time_limit is not None and time.perf_counter() - start >= time_limit:

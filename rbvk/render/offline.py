@@ -1,9 +1,11 @@
 """`rbvk render` of a baked stage: the USD camera's view lit by the light maps.
 
 Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
-`rbvk:lightmap:file`), **camera** (usd_io.camera), **raster** (depth-tested, one
-draw per run of plain or displaced triangles; each fragment is albedo / pi * E(st1) +
-emission, times the camera exposure) and **read back** the linear image.
+`rbvk:lightmap:file`, and any SH maps `rbvk:lightmap:sh:*`), **camera** (usd_io.camera),
+**raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
+the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
+maps, their cosine-lobe convolution at the fragment's normal) and **read back** the
+linear image.
 
 Displaced meshes (rbvk.bake.displacement, as the bake reads them) go through the
 tessellation stages with the bake's functions (glsl/include/tessellation.glsl), at a
@@ -11,6 +13,7 @@ level where a micro-triangle is no larger than a pixel where the surface is near
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,12 +33,15 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance texture path, Displacement or None) of a stage written
-    by `rbvk bake`."""
+    emission (T, 3), irradiance atlas (H, W, 3), SHMaps) of a stage written by `rbvk bake`.
+    A bake in sectors has one atlas per sector: they are placed side by side in one
+    image (and so are their SH maps) and each mesh's uvs moved to its own. Last, the
+    scene's Displacement (rbvk.bake.displacement) or None."""
     from pxr import UsdGeom
 
     from ..bake.displacement import load_displacement
     from ..bake.pipeline import surface_constants
+    from ..bake.textures import read_exr
     from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
     from ..usd_io.mesh import load_triangles
@@ -47,7 +53,9 @@ def baked_scene(path: Path, frame=None):
     albedo, emission, _ = surface_constants(scene, materials, warnings)
     displacement = load_displacement(stage, scene, materials, frame, warnings)
     uvs = np.zeros((len(scene.triangles), 3, 2))
-    textures = set()
+    texture_of = np.zeros(len(scene.triangles), np.int64)
+    textures: dict[str, int] = {}
+    sh = SHMaps(np.zeros(len(scene.triangles), np.int32))
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
         prim = stage.GetPrimAtPath(prim_path)
@@ -55,28 +63,102 @@ def baked_scene(path: Path, frame=None):
         attr = prim.GetAttribute("rbvk:lightmap:file")
         if not st1 or not attr or attr.Get() is None:
             raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake)")
+        resolved = attr.Get().resolvedPath
+        if not resolved:
+            raise RbvkError(f"{path}: {prim_path}: rbvk:lightmap:file: {attr.Get().path} does not resolve")
         values = np.asarray(st1.Get(), dtype=np.float64)
         corner = values[scene.tri_corners[sel]]
+        if i in scene.prim_instancer and scene.tri_instance is not None:
+            # point instances: the prototype's st1 scaled and offset per instance
+            so = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(scene.prim_instancer[i])).GetPrimvar(
+                "rbvk:lightmapScaleOffset")
+            if not so or so.Get() is None:
+                raise RbvkError(f"{path}: {scene.prim_instancer[i]}: primvars:rbvk:lightmapScaleOffset: not baked")
+            per = np.asarray(so.Get(), np.float64)[scene.tri_instance[sel]][:, None, :]
+            corner = corner * per[..., :2] + per[..., 2:]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
-        textures.add(attr.Get().resolvedPath)
-    if len(textures) != 1 or not next(iter(textures)):
-        raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
-    return scene.triangles, uvs, albedo, emission, next(iter(textures)), displacement
+        texture_of[sel] = textures.setdefault(resolved, len(textures))
+        sh.add(prim, sel, texture_of[sel][0] if sel.any() else 0)
+    images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]
+    width, height = sum(im.shape[1] for im in images), max(im.shape[0] for im in images)
+    atlas = np.zeros((height, width, 3))
+    x0 = 0
+    for k, im in enumerate(images):
+        atlas[:im.shape[0], x0:x0 + im.shape[1]] = im
+        sh.place(k, x0, im.shape[:2], atlas.shape[:2])
+        sel = texture_of == k
+        uvs[sel] = (uvs[sel] * [im.shape[1], im.shape[0]] + [x0, 0]) / [width, height]
+        x0 += im.shape[1]
+    return scene.triangles, uvs, albedo, emission, atlas, sh, displacement
+
+
+@dataclass
+class SHMaps:
+    """The SH light maps of a bake: per triangle the order of its mesh's maps (0: the
+    irradiance map), and per coefficient one map laid out as the irradiance atlas."""
+
+    tri_order: np.ndarray  # (T,) int
+    files: dict[int, list[str]] = field(default_factory=dict)  # per irradiance texture: its maps, in order
+    maps: list[np.ndarray] = field(default_factory=list)  # per coefficient (H, W, 3)
+
+    def add(self, prim, sel: np.ndarray, texture: int) -> None:
+        from ..bake.sh_maps import SH_NAMES, coefficients
+
+        attr = prim.GetAttribute("rbvk:lightmap:shOrder")
+        order = int(attr.Get()) if attr and attr.Get() is not None else 0
+        files = []
+        for name in SH_NAMES[:coefficients(order) if order else 0]:
+            a = prim.GetAttribute(f"rbvk:lightmap:sh:{name}")
+            if not a or a.Get() is None or not a.Get().resolvedPath:
+                raise RbvkError(f"{prim.GetStage().GetRootLayer().identifier}: {prim.GetPath()}: "
+                                f"rbvk:lightmap:sh:{name}: missing or unresolvable (shOrder {order})")
+            files.append(a.Get().resolvedPath)
+        known = self.files.get(texture, [])
+        if files[:len(known)] != known[:len(files)]:
+            raise RbvkError(f"{prim.GetPath()}: rbvk:lightmap:sh:*: not the SH maps of its atlas's other meshes")
+        self.files[texture] = max(known, files, key=len)
+        self.tri_order[sel] = order
+
+    def place(self, texture: int, x0: int, size: tuple[int, int], atlas_size: tuple[int, int]) -> None:
+        """Put irradiance texture `texture`'s SH maps at column x0 of the composed atlas."""
+        from ..bake.textures import read_exr
+
+        files = self.files.get(texture, [])
+        while len(self.maps) < len(files):
+            self.maps.append(np.zeros(atlas_size + (3,)))
+        for k, f in enumerate(files):
+            im = read_exr(Path(f))[..., :3]
+            if im.shape[:2] != tuple(size):
+                raise RbvkError(f"{f}: {im.shape[1]}x{im.shape[0]}: not the size of its irradiance map")
+            self.maps[k][:size[0], x0:x0 + size[1]] = im
+
+    def grid(self, commands, device):
+        """The coefficient maps side by side in one RGBA float image (3 columns), and
+        (columns, rows); (None, (1, 1)) when there are none."""
+        if not self.maps:
+            return None, (1, 1)
+        cols, rows = min(3, len(self.maps)), -(-len(self.maps) // 3)
+        h, w = self.maps[0].shape[:2]
+        pixels = np.zeros((rows * h, cols * w, 4), np.float32)
+        for k, m in enumerate(self.maps):
+            r, c = divmod(k, cols)
+            pixels[r * h:(r + 1) * h, c * w:(c + 1) * w, :3] = m
+        image = Image(device, pixels.shape[1], pixels.shape[0], COLOR, SAMPLED | TRANSFER_DST, "render/sh")
+        image.upload(commands, pixels)
+        return image, (cols, rows)
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
-    from ..bake.textures import read_exr
     from ..usd_io.camera import load_camera
 
     from ..bundle.geometry import draw_ranges
 
-    tris, uvs, albedo, emission, texture, displacement = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance, sh, displacement = baked_scene(path, frame)
     mask = displacement.mask(len(tris)) if displacement is not None else np.zeros(len(tris), bool)
     if mask.any() and not device.has_tessellation:
         raise RbvkError(f"{device.record.name}: the scene has displacement but the device lacks tessellationShader")
     view = load_camera(str(path), camera, width, height, frame)
-    irradiance = read_exr(Path(texture))
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
     owned = []
     try:
@@ -90,6 +172,8 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         set_layout = keep(DescriptorSetLayout(device, RENDER_BINDINGS))
         dset = keep(DescriptorSet(set_layout, "render/descriptors"))
         dset.write("u_irradiance", tex, sampler)
+        sh_image, sh_grid = sh.grid(commands, device)
+        dset.write("u_sh", tex if sh_image is None else keep(sh_image), sampler)  # L0: a stand-in, never read
         layout = keep(PipelineLayout(device, [set_layout], RENDER_PUSH.size, "render/layout"))
         render_pass = keep(RenderPass(device, "render/pass", depth_format=DEPTH, color_format=COLOR))
         color = keep(Image(device, width, height, COLOR, COLOR_ATTACHMENT | TRANSFER_SRC, "render/color"))
@@ -105,15 +189,19 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         if not mask.all():
             pipelines[False] = keep(GraphicsPipeline(device, layout, render_pass,
                                                      ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                                     [3, 2, 3, 3], "render/lightmap"))
+                                                     [3, 2, 3, 3, 4], "render/lightmap"))
         if mask.any():  # only a displaced scene builds the tessellation pipeline
             pipelines[True] = keep(GraphicsPipeline(
                 device, layout, render_pass, ["passes/render_lightmap_tess.vert", "passes/render_lightmap.tesc",
                                               "passes/render_lightmap.tese", "passes/render_lightmap.frag"],
-                [3, 2, 3, 3, 3, 2], "render/lightmap_tess", patch_vertices=3))
+                [3, 2, 3, 3, 4, 3, 2], "render/lightmap_tess", patch_vertices=3))
         streams = []
+        normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+        normal_order = np.concatenate([normal, sh.tri_order[:, None]], axis=1)  # the face's, as the bake's texels
         per_corner = [("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
-                      ("emission", np.repeat(emission[:, None], 3, 1))]
+                      ("emission", np.repeat(emission[:, None], 3, 1)),
+                      ("normal_order", np.repeat(normal_order[:, None], 3, 1))]
         if mask.any():
             per_corner += [("normals", displacement.normals[mask]), ("height_uvs", displacement.uvs[mask])]
         for name, data in per_corner:
@@ -125,6 +213,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         push = RENDER_PUSH.zeros()
         push["row0"], push["row1"], push["row2"], push["row3"] = view.world_to_clip
         push["exposure"][0] = view.exposure
+        push["sh_grid"] = [int(sh.tri_order.max(initial=0)), *sh_grid, 0]
         if mask.any():
             level = render_tess_level(view, height, tris, displacement, mask, device.limits)
             push["tessellation"][:3] = level, displacement.phong_alpha, displacement.scale
@@ -135,7 +224,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
             for run in ranges:
                 pipelines[run.displaced].bind(cmd)
                 # each run's rows: per-triangle streams at its start, displaced ones at its compact row
-                offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start]
+                offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start]
                 if run.displaced:
                     offsets += [36 * run.first_displaced, 24 * run.first_displaced]
                 vk.vkCmdBindVertexBuffers(cmd, 0, len(offsets), [s.handle for s in streams[:len(offsets)]], offsets)
@@ -164,21 +253,28 @@ def render_tess_level(view, height: int, triangles, displacement, mask, limits) 
     return level
 
 
-def write_image(path: Path, image: np.ndarray) -> None:
-    """Linear half EXR, or (for .png) the clamped sRGB encoding of the linear values."""
-    import os
-
-    import OpenImageIO as oiio
-
+def write_image(path: Path, image: np.ndarray, tonemap: str = "clamp") -> None:
+    """Linear half EXR, or (for .png) the sRGB encoding of the linear values through
+    the `tonemap` display transform (rbvk.render.tonemap)."""
     from ..bake.textures import write_exr
+    from .tonemap import srgb_encode
+    from .tonemap import tonemap as display
 
     path = Path(path)
     if path.suffix.lower() == ".exr":
         write_exr(path, image, {"rbvk:quantity": "outgoing radiance (UsdLux units) x camera exposure"})
         return
-    lin = np.clip(image[..., :3], 0.0, 1.0)
-    srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
-    pixels = np.ascontiguousarray(np.round(srgb * 255), np.uint8)
+    write_png(path, np.round(srgb_encode(display(image[..., :3], tonemap)) * 255))
+
+
+def write_png(path: Path, srgb8: np.ndarray) -> None:
+    """(H, W, 3+) sRGB-encoded 8-bit values as an RGB PNG, written atomically."""
+    import os
+
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    pixels = np.ascontiguousarray(srgb8[..., :3], np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     out = oiio.ImageOutput.create(str(tmp))

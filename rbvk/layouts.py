@@ -209,6 +209,7 @@ RENDER_PUSH = Struct(
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
         Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
+        Field("tessellation", "vec4", "displaced meshes: tessellation level, Phong alpha, displacement scale"),
     ),
     doc="Push constants of the offline render of a bake.",
 )
@@ -481,9 +482,11 @@ SHADOW_BINDINGS = BindingTable(
 )
 
 #: The offline render of a bake: the baked irradiance atlas, and its SH coefficient maps
-#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)).
+#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), and
+#: the height map of displaced meshes.
 RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
-                                          Binding("u_sh", 1, "combined_image_sampler")))
+                                          Binding("u_sh", 1, "combined_image_sampler"),
+                                          Binding("u_displacement_heights", 2, "combined_image_sampler")))
 
 #: One descriptor set for the dynamic renderer's per-pixel compute passes (direct light,
 #: compose, tone mapping; the GI passes may add theirs): the G-buffer, read as sampled

@@ -75,6 +75,7 @@ class Scene:
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
     stage: object = None  # the composed input stage (read-only)
     materials: object = None  # usd_io MaterialMap: bound material per mesh prim
+    displacement: object = None  # rbvk.bundle.geometry.Displacement of displaced meshes, or None
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -95,6 +96,9 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     lights = load_lights(stage, frame)
     warnings += lights.warnings
     albedo, emission, needs_direction = surface_constants(meshes, materials, warnings)
+    from .displacement import load_displacement
+
+    displacement = load_displacement(stage, meshes, materials, frame, warnings)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -121,8 +125,12 @@ def load_scene(path: Path, frame: float | None) -> Scene:
 
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
+    if displacement is not None and area:
+        warnings.append("area lights' shadow maps are cast by the undisplaced meshes (displaced shadows come only "
+                        "from DistantLights and the bounces yet)")
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials)
+                 warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials,
+                 displacement=displacement)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
@@ -202,17 +210,21 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     # atlas holds the highest order any mesh needs.
     sh_order = max(mesh_sh_orders(scene.meshes.prim_paths, scene.materials, options.sh).values(), default=0)
     log.info("light maps: %s", f"SH L{sh_order}" if sh_order else "L0 (irradiance)")
-    with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
+    # Tessellation only where a mesh is displaced (model only what the scene needs).
+    features = ("shaderBufferFloat32AtomicAdd",) + (("tessellationShader",) if scene.displacement else ())
+    with Device(options.device, features=features) as device:
         texel, res = scene_defaults(scene, options, 4096)
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
             if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
                 atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
-                                    **_instancing(scene.meshes))
+                                    displacement=scene.displacement, **_instancing(scene.meshes))
                 log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
                 parts = [BakedPart(atlas, _transport(device, commands, scene, atlas, res, options, sh_order,  # 3.
-                                                     progress))]
+                                                     progress, displacement=scene.displacement))]
             else:                                                             # 2.-3. sector by sector
+                if scene.displacement is not None:
+                    _warn(scene, "displacement is not applied in a sector-by-sector bake yet (meshes baked flat)")
                 parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name

@@ -207,7 +207,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
          sh_order: int = 0, triangle_sh_order: np.ndarray | None = None,
          focus: tuple[np.ndarray, float] | None = None,
-         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None) -> BakeResult:
+         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
+         displacement=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -222,6 +223,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
     outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
     far field): they are sources only, left out of the error and energy estimates.
+    `displacement` (rbvk.bundle.geometry.Displacement, tess_level None: from the bundle
+    pixel) traces its triangles through the tessellation stages; the atlas must have
+    been rasterized with it (displaced texel areas).
     """
     start = time.perf_counter()
     texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
@@ -237,13 +241,16 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
-    with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
+    with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         if focus is not None:
             tracer.set_focus(*focus)
         from .atlas import texel_points
 
-        points = texel_points(atlas, triangles)
+        if tracer.tess_level:
+            log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
+                     tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
+        points = texel_points(atlas, triangles, displacement)
         points[:, 0, :3] -= geometry.center
         # each texel's own SH order in its sample point's w (the passes project onto its
         # (order + 1)^2 coefficients only): a mesh that needs less pays less

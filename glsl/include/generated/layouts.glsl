@@ -43,6 +43,7 @@
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
+#define RENDER_BINDING_DISPLACEMENT_HEIGHTS 2
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -184,6 +185,7 @@ struct RenderPush {
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
     uvec4 sh_grid;  // offset 80: SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)
+    vec4 tessellation;  // offset 96: displaced meshes: tessellation level, Phong alpha, displacement scale
 };
 
 // Push constants of the G-buffer raster of the dynamic renderer.

@@ -73,6 +73,10 @@ void main() {
             vec2 f = (clip.xy / clip.w * 0.5 + 0.5) * vec2(size) - 0.5;  // texel-centre coordinates
             vec2 base = floor(f);
             vec2 frac = f - base;
+            // Offsets below 1/64 texel are the rasterizer's attribute-interpolation error
+            // (measured ~1e-3 texel on NVIDIA for a still camera), not motion: land on the
+            // texel, so a still view keeps its history unblurred frame after frame.
+            frac = mix(frac, round(frac), lessThan(abs(frac - round(frac)), vec2(1.0 / 64.0)));
             float tolerance = u_push.t.previous_eye.w * length(motion.xyz - u_push.t.previous_eye.xyz);
             for (int k = 0; k < 4; ++k) {
                 ivec2 offset = ivec2(k & 1, k >> 1);

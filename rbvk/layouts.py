@@ -140,6 +140,7 @@ BUNDLE_PARAMS = Struct(
         Field("phong_alpha", "float", "Phong tessellation shape factor (0 = flat, 0.75 usual)"),
         Field("displacement_scale", "float", "world units per unit of height map"),
         Field("jitter", "vec2", "sub-pixel shift of the image plane (world units along u, v)"),
+        Field("seed", "uint", "serial number of the direction: seeds the stochastic-transparency hash"),
     ),
     rule="std140",
     doc="Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.",
@@ -287,6 +288,7 @@ BUNDLE_BINDINGS = BindingTable(
         Binding("s_neighbours", 5, "storage_buffer", "NeighbourBuffer", NODE_NEIGHBOURS),
         Binding("u_height_map", 6, "combined_image_sampler"),
         Binding("s_planes", 7, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_opacity", 8, "storage_buffer", "OpacityBuffer"),
     ),
 )
 

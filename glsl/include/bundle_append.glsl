@@ -7,6 +7,11 @@
 // interpolation was measured 0.007 off (0.4 % of the scene radius) on steep triangles,
 // lavapipe's 4e-5. Tessellated triangles have no stored plane and use the interpolated
 // depth (define BUNDLE_INTERPOLATED_DEPTH).
+//
+// Stochastic transparency (Enderton et al. 2010; define BUNDLE_STOCHASTIC_OPACITY): a
+// fragment of a triangle with opacity a is kept with probability a, decided by a hash of
+// (direction seed, pixel, triangle), so over many directions light behind it is
+// transmitted by 1 - a on average, unbiased. A cutout is opacity 0 or 1 (set by the host).
 #ifndef RBVK_BUNDLE_APPEND_GLSL
 #define RBVK_BUNDLE_APPEND_GLSL
 
@@ -35,7 +40,24 @@ float fragment_depth() {
 }
 #endif
 
+#ifdef BUNDLE_STOCHASTIC_OPACITY
+#include "hash.glsl"
+layout(std430, set = 0, binding = BUNDLE_BINDING_OPACITY) readonly buffer OpacityBuffer {
+    float a[];  // probability that a ray meets each triangle
+} s_opacity;
+
+bool fragment_present() {
+    uvec2 pixel = uvec2(gl_FragCoord.xy) + uvec2(u_push.tile.x0, u_push.tile.y0);  // tile-independent
+    return hash_uniform(BUNDLE.seed, pixel, v_prim) < s_opacity.a[v_prim];
+}
+#endif
+
 void append_fragment() {
+#ifdef BUNDLE_STOCHASTIC_OPACITY
+    if (!fragment_present()) {
+        return;
+    }
+#endif
     uint index = atomicAdd(s_counters.c[u_push.tile.slot].appended, 1u);
     if (index >= BUNDLE.node_capacity) {
         return;

@@ -70,6 +70,10 @@ class Scene:
     dome_world_to_texture: np.ndarray | None = None
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
     stage: object = None  # the composed input stage (read-only)
+    materials: object = None  # usd_io MaterialMap
+    presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
+    texel_albedo: np.ndarray | None = None  # (H, W, 3) per light-map texel, once the atlas exists
+    texel_emission: np.ndarray | None = None
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -90,6 +94,7 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     lights = load_lights(stage, frame)
     warnings += lights.warnings
     albedo, emission, needs_direction = surface_constants(meshes, materials, warnings)
+    presence = surface_opacity(meshes, materials, warnings)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -117,39 +122,67 @@ def load_scene(path: Path, frame: float | None) -> Scene:
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction, stage)
+                 warnings, dome_texture, dome_rows, needs_direction, stage, materials, presence)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
     """Per-triangle albedo and emission (T, 3) from each mesh's bound material (the
-    spec's 0.18 grey where none is bound), and whether any material has a normal map."""
+    spec's 0.18 grey where none is bound; GeomSubset bindings per face), and whether any
+    material has a normal map. A textured input gets its texture's mean here; the bake
+    and the render then evaluate it per texel / pixel (rbvk.bake.texel_materials)."""
+    from .texel_materials import triangle_materials
+
     n = len(meshes.triangles)
     albedo, emission = np.full((n, 3), 0.18), np.zeros((n, 3))
     needs_direction = False
-    for i, prim in enumerate(meshes.prim_paths):
-        mat = materials.get(prim)
-        if mat is None:
-            continue
-        sel = meshes.tri_prim == i
+    for prim, mat, sel in triangle_materials(meshes, materials):
         albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings)
         emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings)
         needs_direction = needs_direction or mat.normal.is_textured
     return albedo, emission, needs_direction
 
 
+def surface_opacity(meshes, materials, warnings: list[str]) -> np.ndarray | None:
+    """(T,) probability that a ray meets each triangle (stochastic transparency): the
+    UsdPreviewSurface opacity, or for a cutout (opacityThreshold > 0) 1 where opacity >=
+    threshold and 0 below; None when every surface is opaque (the bake then models no
+    transparency at all). A textured opacity uses its texture's mean, with a warning."""
+    from .texel_materials import mean_texture_value, triangle_materials
+
+    presence = np.ones(len(meshes.triangles))
+    for prim, mat, sel in triangle_materials(meshes, materials):
+        if mat.opacity.is_textured:
+            a = float(mean_texture_value(mat.opacity.texture)[0])
+            warnings.append(f"{prim}: opacity texture ({mat.opacity.texture.shader}) baked as its mean {a:.3g} "
+                            "(per-texel opacity not yet used)")
+        else:
+            a = float(np.asarray(mat.opacity.value, float).reshape(-1)[0])
+        a = min(max(a, 0.0), 1.0)
+        presence[sel] = (1.0 if a >= mat.opacity_threshold else 0.0) if mat.cutout else a
+    return None if np.all(presence == 1.0) else presence
+
+
 def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
-    """A material input as a constant colour; textures are averaged, with a warning."""
+    """A material input as a constant colour; a texture gives its mean (decoded, scaled)."""
     if inp.is_textured:
-        from .textures import read_exr
+        from .texel_materials import mean_texture_value
 
         try:
-            pixels = read_exr(Path(inp.texture.file))
-            mean = pixels[..., :3].reshape(-1, pixels.shape[-1] if pixels.ndim == 3 else 1)[:, :3].mean(axis=0)
+            return mean_texture_value(inp.texture)
         except OSError:
-            mean = np.asarray(inp.value, float)
-        warnings.append(f"{prim}: {name} texture baked with its mean colour (per-texel albedo not yet used)")
-        return np.broadcast_to(np.asarray(mean, float)[:3], (3,))
+            warnings.append(f"{prim}: {name}: {inp.texture.file} cannot be read; the fallback is used")
+            return np.broadcast_to(np.asarray(inp.value, float), (3,))
     return np.broadcast_to(np.asarray(inp.value, float), (3,))
+
+
+def texel_materials(scene: Scene, atlas, frame=None):
+    """Per-texel albedo and emission (H, W, 3) of the atlas: textured inputs evaluated
+    through each mesh's st over every texel's footprint (rbvk.bake.texel_materials)."""
+    from .texel_materials import texel_material_maps
+
+    albedo, emission, _ = texel_material_maps(atlas, scene.meshes, scene.materials, scene.stage, scene.albedo,
+                                              scene.emission, scene.warnings, frame)
+    return albedo, emission
 
 
 def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> tuple[float, int]:
@@ -184,13 +217,15 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
         texel, res = scene_defaults(scene, options, 4096)
         atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
+        scene.texel_albedo, scene.texel_emission = texel_materials(scene, atlas, options.frame)
         log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
         with CommandPool(device, "bake/commands") as commands:
-            result = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas,  # 3. transport
+            result = bake(device, commands, scene.triangles, scene.texel_albedo, scene.texel_emission, atlas,  # 3.
                           options.directions, options.bounces, res, options.seed, scene.dome,
                           tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
                           progress=progress, dome_texture=scene.dome_texture,
-                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order)
+                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
+                          presence=scene.presence)
         peak = Allocation.peak_bytes
         device_name = device.record.name
     textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
@@ -213,9 +248,7 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
     stem = output.name.split(".")[0]
     tex_dir = output.parent / "textures"
     covered = atlas.covered
-    texel_albedo = np.where(covered[..., None], scene.albedo[np.maximum(atlas.texel_triangle, 0)], 0.0)
-    lit = texel_albedo * result.irradiance / np.pi + np.where(
-        covered[..., None], scene.emission[np.maximum(atlas.texel_triangle, 0)], 0.0)
+    lit = scene.texel_albedo * result.irradiance / np.pi + scene.texel_emission
     meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
             "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}

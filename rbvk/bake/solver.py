@@ -191,6 +191,14 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     return total.reshape(shape + (3,)), (total_sh.reshape(shape + (4, 3)) if sh_order else 0.0)
 
 
+def _per_texel(values, atlas: Atlas) -> np.ndarray:
+    """(H, W, 3) per-texel values from per-triangle (T, 3) or per-texel (H, W, 3) ones."""
+    values = np.asarray(values, float)
+    if values.ndim == 2:
+        values = values[np.maximum(atlas.texel_triangle, 0)]
+    return np.where(atlas.covered[..., None], values, 0.0)
+
+
 @dataclass
 class BakeProgress:
     bounce: int
@@ -205,7 +213,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-         sh_order: int = 0) -> BakeResult:
+         sh_order: int = 0, presence: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -215,16 +223,27 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
     after every batch. `sh_order=1` also returns the SH L1 projection of each texel's
     incident radiance (Sloan order, world axes) after the last bounce.
+    `albedo` and `emission` may also be per texel, (H, W, 3) (texel_materials).
+
+    `presence` (T,): the probability that a ray meets each triangle (opacity, stochastic
+    transparency in the bundles; None: all opaque). A surface of opacity a is modelled as
+    present with probability a: bundles keep its fragments with that probability, so light
+    behind it is attenuated by 1 - a on average, and it receives (and reflects or emits)
+    only where present. Its gathered sums are therefore divided by a, so a texel's
+    irradiance is that of the surface itself (what a renderer shades and then blends with
+    opacity a), and its outgoing radiance seen through the bundles is a times its L.
     """
     start = time.perf_counter()
-    texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
-    texel_emission = np.where(atlas.covered[..., None], np.asarray(emission)[np.maximum(atlas.texel_triangle, 0)], 0.0)
+    texel_albedo, texel_emission = _per_texel(albedo, atlas), _per_texel(emission, atlas)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
+    if presence is not None:  # hits arrive only where the surface is present (see above)
+        texel_presence = np.asarray(presence, float)[np.maximum(atlas.texel_triangle, 0)]
+        area = np.where(atlas.covered & (texel_presence > 0), area * texel_presence, np.inf)
     gpu: dict[str, float] = {}
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
-    with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
+    with BundleGeometry(device, commands, triangles, margin=2.0 / resolution, opacity=presence) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         from .atlas import texel_points
 

@@ -3,7 +3,8 @@
 Positions are made relative to the bounding-sphere centre in float64 before the cast to
 float32, so a scene 10 km from the origin keeps sub-millimetre precision (a float32 at
 1e4 m resolves only about 1 mm). Normals, UVs and a height map are uploaded only when
-the scene has displacement (the tessellation stages need them; nothing else does).
+the scene has displacement (the tessellation stages need them; nothing else does), and
+per-triangle opacity only when a surface is not opaque (stochastic transparency).
 """
 from __future__ import annotations
 
@@ -46,9 +47,12 @@ class BundleGeometry:
 
     def __init__(self, device, commands, triangles: np.ndarray, displacement: Displacement | None = None,
                  name: str = "scene", bounds: tuple[np.ndarray, float] | None = None,
-                 margin: float = 0.0):
+                 margin: float = 0.0, opacity: np.ndarray | None = None):
         """`bounds` = (centre, radius) overrides the triangles' own bounding sphere (a
-        bake shares one sphere across scene parts; tests align pixels to geometry)."""
+        bake shares one sphere across scene parts; tests align pixels to geometry).
+        `opacity` (T,): probability in [0, 1] that a ray meets each triangle; when given,
+        the bundles keep each fragment with that probability (stochastic transparency);
+        None: every triangle is opaque."""
         tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
         if not np.all(np.isfinite(tris)):
             raise ValueError("triangle positions must be finite")
@@ -67,6 +71,7 @@ class BundleGeometry:
         self.buffers: list[Buffer] = []
         self.planes: Buffer | None = None
         self.height_image = self.sampler = None
+        self.opacity: Buffer | None = None
         if not len(tris):
             return
         usage = buffer.VERTEX | buffer.TRANSFER_DST
@@ -77,6 +82,12 @@ class BundleGeometry:
                                          name + "/positions"))
         self.planes = self._upload(device, commands, triangle_planes(local64), buffer.STORAGE | buffer.TRANSFER_DST,
                                    name + "/planes")
+        if opacity is not None:
+            alpha = np.clip(np.asarray(opacity, dtype=np.float32).reshape(-1), 0.0, 1.0)
+            if alpha.shape != (len(tris),):
+                raise ValueError(f"opacity must have one value per triangle ({len(tris)}), not {alpha.shape}")
+            self.opacity = self._upload(device, commands, alpha, buffer.STORAGE | buffer.TRANSFER_DST,
+                                        name + "/opacity")
         if displacement is not None:
             self.buffers.append(self._upload(device, commands, displacement.normals.astype(np.float32), usage,
                                              name + "/normals"))
@@ -112,9 +123,9 @@ class BundleGeometry:
         return [3, 3, 2] if self.displacement is not None else [3]
 
     def destroy(self) -> None:
-        for b in self.buffers + ([self.planes] if self.planes is not None else []):
+        for b in self.buffers + [b for b in (self.planes, self.opacity) if b is not None]:
             b.destroy()
-        self.buffers, self.planes = [], None
+        self.buffers, self.planes, self.opacity = [], None, None
         for r in (self.sampler, self.height_image):
             if r is not None:
                 r.destroy()

@@ -109,7 +109,8 @@ class RayBundleTracer:
         self.layout = PipelineLayout(device, [self.set_layout], TILE_PUSH.size, "bundle/layout")
         self.render_pass = RenderPass(device, "bundle/render_pass")
         variants = ("append", "count", "counter_only") + (("empty",) if benchmark_variants else ())
-        self.raster = BundleRasterPass(device, self.layout, self.render_pass, tessellated, variants)
+        self.raster = BundleRasterPass(device, self.layout, self.render_pass, tessellated, variants,
+                                       stochastic=geometry.opacity is not None)
         self.walk = ListWalkPass(device, self.layout)
         self.descriptors = DescriptorSet(self.set_layout, "bundle/descriptors")
 
@@ -134,6 +135,12 @@ class RayBundleTracer:
             planes = Buffer(device, 16, buf.STORAGE, "bundle/no_planes")
             self._stand_ins.append(planes)
         self.descriptors.write("s_planes", planes)
+        opacity = geometry.opacity
+        if opacity is None:  # all opaque: the plain append variant never reads it
+            opacity = Buffer(device, 16, buf.STORAGE, "bundle/no_opacity")
+            self._stand_ins.append(opacity)
+        self.descriptors.write("s_opacity", opacity)
+        self.direction_serial = 0  # seeds the stochastic-transparency hash, one per direction
         if tessellated:
             self.descriptors.write("u_height_map", geometry.height_image, geometry.sampler)
         else:
@@ -190,6 +197,8 @@ class RayBundleTracer:
             p["jitter"] = np.asarray(jitter) * (2 * self.geometry.radius / self.resolution)
         p["axis_u"][:, :3], p["axis_v"][:, :3], p["axis_d"][:, :3] = u, v, directions
         p["radius"], p["resolution"] = self.geometry.radius, self.resolution
+        p["seed"] = self.direction_serial + np.arange(len(directions))
+        self.direction_serial += len(directions)
         p["node_capacity"] = self.capacity
         p["block_shift"], p["blocks_per_row"] = self.block_shift, self.blocks_per_row
         disp = self.geometry.displacement
@@ -273,7 +282,10 @@ class RayBundleTracer:
         cmd, timer = self._batch_command("build", k)
         cmd.submit()
         counters = self.slot_counters(k)
-        if not np.array_equal(counters["appended"], totals):
+        # The count sees every fragment; with stochastic transparency the build keeps a
+        # subset, so the count is an upper bound (the node buffer never overflows).
+        built = counters["appended"]
+        if not (np.all(built <= totals) if self.geometry.opacity is not None else np.array_equal(built, totals)):
             raise RuntimeError(f"rasterization is not deterministic: counted {totals}, built {counters['appended']}")
         per_slot = self._slot_intervals(timer)
         wall = (time.perf_counter() - start) * 1e3

@@ -6,6 +6,7 @@ fragment stage:
 | variant        | fragment stage               | used for                               |
 |----------------|------------------------------|----------------------------------------|
 | `append`       | linked-list append           | building the bundle (exact ray-plane depth; interpolated when tessellated) |
+| `append` (stochastic) | append with probability = opacity | the same, when a surface is not opaque (Enderton et al. 2010) |
 | `count`        | per-block atomic counters    | sizing the node buffer, planning tiles |
 | `counter_only` | one global atomic            | benchmark: the counter's cost           |
 | `empty`        | nothing                      | benchmark: the raster's cost            |
@@ -35,7 +36,10 @@ def tile_push_values(tile, slot: int = 0):
 class BundleRasterPass:
     """Pipelines for one geometry layout (flat triangles, or tessellated patches)."""
 
-    def __init__(self, device, layout, render_pass, tessellated: bool, variants=("append", "count")):
+    def __init__(self, device, layout, render_pass, tessellated: bool, variants=("append", "count"),
+                 stochastic: bool = False):
+        """`stochastic`: the append variant keeps each fragment with its triangle's
+        opacity as probability (the scene has non-opaque surfaces)."""
         self.layout = layout
         self.tessellated = tessellated
         front = (["passes/bundle_tess.vert", "passes/bundle.tesc", "passes/bundle.tese"]
@@ -44,6 +48,8 @@ class BundleRasterPass:
         sources = dict(FRAGMENT_SOURCES)
         if tessellated:  # generated triangles have no stored plane: interpolated depth
             sources["append"] = "passes/bundle_append_tess.frag"
+        if stochastic:
+            sources["append"] = sources["append"].replace(".frag", "_stochastic.frag")
         self.pipelines = {
             v: GraphicsPipeline(device, layout, render_pass, front + [sources[v]], streams,
                                 name=f"bundle/raster_{v}", patch_vertices=3 if tessellated else 0)

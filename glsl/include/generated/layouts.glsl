@@ -16,6 +16,7 @@
 #define BUNDLE_BINDING_NEIGHBOURS 5
 #define BUNDLE_BINDING_HEIGHT_MAP 6
 #define BUNDLE_BINDING_PLANES 7
+#define BUNDLE_BINDING_OPACITY 8
 #define BUNDLE_SET 0
 #define EXCHANGE_BINDING_EXCHANGE 0
 #define EXCHANGE_BINDING_POSITIONS 1
@@ -71,6 +72,7 @@ struct BundleParams {
     float phong_alpha;  // offset 72: Phong tessellation shape factor (0 = flat, 0.75 usual)
     float displacement_scale;  // offset 76: world units per unit of height map
     vec2 jitter;  // offset 80: sub-pixel shift of the image plane (world units along u, v)
+    uint seed;  // offset 88: serial number of the direction: seeds the stochastic-transparency hash
 };
 
 // Push constants: which sub-rectangle of the image plane, for which direction slot.

@@ -1,0 +1,253 @@
+"""Material inputs per light-map texel: UsdUVTexture lookups through each mesh's `st`.
+
+A textured ``diffuseColor`` (or ``emissiveColor``) is evaluated as a renderer would
+(UsdPreviewSurface / UsdUVTexture, docs/spec_usdpreviewsurface.rst):
+
+* **decode**: the image is read as float; ``sourceColorSpace`` sRGB (the loader's
+  effective space: ``auto`` is sRGB for 8-bit RGB(A) images) decodes the colour channels
+  with the sRGB transfer function, never alpha; raw keeps the values. A 1-channel image
+  is grey (r, r, r, 1), 2 channels grey and alpha;
+* **lookup**: ``st`` from the reader's primvar (any interpolation, indexed primvars
+  flattened), through the ``UsdTransform2d`` when there is one; image row
+  ``(1 - t) h`` (st (0, 0) is the image's lower left); bilinear between texel centres
+  with the ``wrapS``/``wrapT`` mode (repeat, mirror, clamp, black: outside is 0);
+* **value** ``= texel * scale + bias``, then the connected output (``rgb`` or one
+  channel, broadcast to a colour).
+
+Per texel, the value is the **mean over the texel's footprint**: a grid of sub-samples
+per light-map texel on the texel's triangle (barycentrics clamped into it, as
+`atlas.texel_points` does for the centre), with enough sub-samples per side that the
+texture is box-filtered rather than point-sampled (at least the atlas's 4, up to 16 when
+the texture has more texels than that across one light-map texel).
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from .atlas import SUPERSAMPLE
+
+#: The most sub-samples per side of a light-map texel (256 lookups a texel).
+MAX_SUBSAMPLES = 16
+_OUTPUTS = {"r": 0, "g": 1, "b": 2, "a": 3}
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """The sRGB transfer function, inverted (IEC 61966-2-1)."""
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+@lru_cache(maxsize=32)
+def _decoded(path: str, color_space: str) -> np.ndarray:
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(path)
+    if buf.has_error:
+        raise OSError(f"cannot read {path}: {buf.geterror()}")
+    pixels = np.asarray(buf.get_pixels(oiio.FLOAT), np.float64)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    c = pixels.shape[2]
+    if c == 1:
+        rgba = np.concatenate([np.repeat(pixels, 3, axis=2), np.ones_like(pixels)], axis=2)
+    elif c == 2:
+        rgba = np.concatenate([np.repeat(pixels[..., :1], 3, axis=2), pixels[..., 1:2]], axis=2)
+    elif c == 3:
+        rgba = np.concatenate([pixels, np.ones_like(pixels[..., :1])], axis=2)
+    else:
+        rgba = pixels[..., :4].copy()
+    if color_space == "sRGB":
+        rgba[..., :3] = srgb_to_linear(rgba[..., :3])
+    rgba.setflags(write=False)
+    return rgba
+
+
+def texture_pixels(texture) -> np.ndarray:
+    """(h, w, 4) linear RGBA of a `usd_io.materials.Texture` (decoded once, cached)."""
+    return _decoded(texture.file, texture.color_space)
+
+
+def _wrap(i: np.ndarray, n: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """(index into 0..n-1, inside mask) of integer texel coordinates `i`."""
+    if mode == "repeat":
+        return np.mod(i, n), np.ones(i.shape, bool)
+    if mode == "mirror":
+        j = np.mod(i, 2 * n)
+        return np.where(j >= n, 2 * n - 1 - j, j), np.ones(i.shape, bool)
+    inside = (i >= 0) & (i < n)
+    return np.clip(i, 0, n - 1), (inside if mode == "black" else np.ones(i.shape, bool))
+
+
+def sample_texture(texture, st: np.ndarray) -> np.ndarray:
+    """(n, 3) colour a UsdUVTexture output gives at `st` (n, 2) of its primvar: the
+    UsdTransform2d, bilinear lookup with the wrap modes, scale and bias, the output."""
+    st = np.asarray(st, np.float64).reshape(-1, 2)
+    if texture.uv_transform is not None:
+        st = texture.uv_transform.apply(st)
+    pixels = texture_pixels(texture)
+    h, w = pixels.shape[:2]
+    x = st[:, 0] * w - 0.5
+    y = (1.0 - st[:, 1]) * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    value = np.zeros((len(st), 4))
+    for dx, dy, wgt in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        xi, xin = _wrap(x0 + dx, w, texture.wrap_s)
+        yi, yin = _wrap(y0 + dy, h, texture.wrap_t)
+        value += wgt * np.where((xin & yin)[:, None], pixels[yi, xi], 0.0)
+    value = value * np.asarray(texture.scale) + np.asarray(texture.bias)
+    if texture.output == "rgb":
+        return value[:, :3]
+    return np.repeat(value[:, _OUTPUTS[texture.output]][:, None], 3, axis=1)
+
+
+def mean_texture_value(texture) -> np.ndarray:
+    """(3,) mean colour of a texture output over its image (texel centres): the
+    per-triangle constant where a per-pixel value cannot be used."""
+    pixels = texture_pixels(texture)
+    value = pixels.reshape(-1, 4).mean(axis=0) * np.asarray(texture.scale) + np.asarray(texture.bias)
+    return value[:3] if texture.output == "rgb" else np.full(3, value[_OUTPUTS[texture.output]])
+
+
+# --------------------------------------------------------------------------- primvars
+def corner_primvar(stage, prim_path: str, name: str, corners: np.ndarray, faces: np.ndarray, time=None):
+    """(n, 3, 2) values of the float2 primvar `name` at triangle corners (`corners`:
+    face-vertex indices, `faces`: face of each triangle), any interpolation, indexed or
+    not; None when the prim has no such primvar."""
+    from pxr import UsdGeom
+
+    from ..usd_io.common import resolve_time
+
+    time = resolve_time(time)
+    prim = stage.GetPrimAtPath(prim_path)
+    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
+    if not primvar or not primvar.HasValue():
+        return None
+    values = primvar.ComputeFlattened(time)
+    if values is None:
+        return None
+    values = np.asarray(values, np.float64).reshape(-1, 2)
+    interp = primvar.GetInterpolation()
+    if interp == UsdGeom.Tokens.faceVarying:
+        index = corners
+    elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        fvi = np.asarray(UsdGeom.Mesh(prim).GetFaceVertexIndicesAttr().Get(time), np.int64)
+        index = fvi[corners]
+    elif interp == UsdGeom.Tokens.uniform:
+        index = np.repeat(faces[:, None], 3, axis=1)
+    else:  # constant
+        index = np.zeros(corners.shape, np.int64)
+    if len(values) == 0 or index.max(initial=0) >= len(values):
+        return None
+    return values[index]
+
+
+# --------------------------------------------------------------------------- footprints
+def footprint_samples(atlas, texels: np.ndarray, per_side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Barycentrics (n, k, 3) of `per_side`^2 sub-sample points of each flat texel index in
+    `texels` on its owner triangle (clamped into the triangle), and the owners (n,)."""
+    w = atlas.width
+    tri = atlas.texel_triangle.ravel()[texels]
+    ys, xs = np.divmod(texels, w)
+    offsets = (np.arange(per_side) + 0.5) / per_side
+    ox, oy = np.meshgrid(offsets, offsets)
+    u = (xs[:, None] + ox.ravel()[None]) / w
+    v = (ys[:, None] + oy.ravel()[None]) / atlas.height
+    uv = atlas.uvs[tri]  # (n, 3, 2)
+    e0, e1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+    det = (e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])[:, None]
+    px, py = u - uv[:, 0, 0, None], v - uv[:, 0, 1, None]
+    w1 = (px * e1[:, 1, None] - py * e1[:, 0, None]) / det
+    w2 = (e0[:, 0, None] * py - e0[:, 1, None] * px) / det
+    bary = np.clip(np.stack([1 - w1 - w2, w1, w2], axis=2), 0.0, None)
+    bary /= bary.sum(axis=2, keepdims=True)
+    return bary, tri
+
+
+def subsamples_per_side(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray) -> int:
+    """Sub-samples per light-map texel side so each covers at most about one texture
+    texel: the ratio of the triangles' texture-texel area to their light-map area."""
+    def area2(p):
+        return np.abs((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+                      - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+
+    st = st_corners if texture.uv_transform is None else texture.uv_transform.apply(st_corners)
+    h, w = texture_pixels(texture).shape[:2]
+    tex_area = area2(st * np.array([w, h])).sum()
+    map_area = area2(atlas.uvs[triangles] * np.array([atlas.width, atlas.height])).sum()
+    ratio = np.sqrt(tex_area / map_area) if map_area > 0 else 1.0
+    return int(np.clip(np.ceil(ratio), SUPERSAMPLE, MAX_SUBSAMPLES))
+
+
+def texel_texture_mean(atlas, texture, st_corners: np.ndarray, texels: np.ndarray, triangle_row: np.ndarray,
+                       chunk: int = 1 << 20) -> np.ndarray:
+    """(n, 3) footprint means of `texture` at flat texel indices `texels`.
+    `st_corners` (m, 3, 2): st of the m triangles involved, `triangle_row` maps a scene
+    triangle id to its row there."""
+    per_side = subsamples_per_side(atlas, texture, st_corners, np.flatnonzero(triangle_row >= 0))
+    out = np.zeros((len(texels), 3))
+    step = max(1, chunk // per_side ** 2)
+    for i in range(0, len(texels), step):
+        part = texels[i:i + step]
+        bary, tri = footprint_samples(atlas, part, per_side)
+        st = np.einsum("nki,nij->nkj", bary, st_corners[triangle_row[tri]])
+        out[i:i + step] = sample_texture(texture, st.reshape(-1, 2)).reshape(len(part), -1, 3).mean(axis=1)
+    return out
+
+
+# --------------------------------------------------------------------------- the maps
+def triangle_materials(meshes, materials):
+    """[(path, Material, triangle ids)] for every bound material: a mesh's own, and its
+    materialBind GeomSubsets' for the triangles of their faces."""
+    out = []
+    for i, prim in enumerate(meshes.prim_paths):
+        mat = materials.get(prim)
+        sel = meshes.tri_prim == i
+        taken = np.zeros(len(meshes.triangles), bool)
+        for subset, faces in getattr(materials, "subsets", {}).get(prim, ()):
+            in_subset = sel & np.isin(meshes.tri_face, faces) & ~taken
+            if in_subset.any() and materials.get(subset) is not None:
+                out.append((subset, materials[subset], np.flatnonzero(in_subset)))
+                taken |= in_subset
+        rest = np.flatnonzero(sel & ~taken)
+        if mat is not None and len(rest):
+            out.append((prim, mat, rest))
+    return out
+
+
+def texel_material_maps(atlas, meshes, materials, stage, albedo: np.ndarray, emission: np.ndarray,
+                        warnings: list[str], time=None):
+    """Per-texel albedo and emission (H, W, 3): the per-triangle constants `albedo`,
+    `emission` (T, 3) where the input is constant, the footprint mean of the texture
+    where it is textured. Returns (albedo, emission, whether any input was textured)."""
+    covered = atlas.covered
+    owner = np.maximum(atlas.texel_triangle, 0)
+    maps = {"diffuse_color": np.where(covered[..., None], albedo[owner], 0.0),
+            "emissive_color": np.where(covered[..., None], emission[owner], 0.0)}
+    flat_owner = atlas.texel_triangle.ravel()
+    textured = False
+    for path, mat, tris in triangle_materials(meshes, materials):
+        for name, input_name in (("diffuse_color", "diffuseColor"), ("emissive_color", "emissiveColor")):
+            tex = getattr(mat, name).texture
+            if tex is None:
+                continue
+            if tex.udim_tiles:
+                warnings.append(f"{path}: {input_name}: UDIM textures are baked with their mean colour")
+                continue
+            prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
+            st = corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris], meshes.tri_face[tris], time)
+            if st is None:
+                warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so {input_name} "
+                                f"({tex.shader}) is baked with its mean colour")
+                continue
+            texels = np.flatnonzero(np.isin(flat_owner, tris))
+            if not len(texels):
+                continue
+            row = np.full(len(meshes.triangles), -1, np.int64)
+            row[tris] = np.arange(len(tris))
+            maps[name].reshape(-1, 3)[texels] = texel_texture_mean(atlas, tex, st, texels, row)
+            textured = True
+    return maps["diffuse_color"], maps["emissive_color"], textured

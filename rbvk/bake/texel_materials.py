@@ -14,11 +14,12 @@ A textured ``diffuseColor`` (or ``emissiveColor``) is evaluated as a renderer wo
 * **value** ``= texel * scale + bias``, then the connected output (``rgb`` or one
   channel, broadcast to a colour).
 
-Per texel, the value is the **mean over the texel's footprint**: a grid of sub-samples
-per light-map texel on the texel's triangle (barycentrics clamped into it, as
-`atlas.texel_points` does for the centre), with enough sub-samples per side that the
-texture is box-filtered rather than point-sampled (at least the atlas's 4, up to 16 when
-the texture has more texels than that across one light-map texel).
+Per texel, the value is the **mean over the texel's footprint**: the texel is divided
+into a grid of sub-samples (as the atlas does for texel areas), every sub-sample inside
+one of the material's triangles looks the texture up at its interpolated st, and the
+texel averages them, so a texture finer than a texel is box-filtered, not aliased: two
+sub-samples per texture texel across a light-map texel, at least the atlas's 4 a side,
+at most 16. A texel shared by two materials keeps its owner triangle's material.
 """
 from __future__ import annotations
 
@@ -43,7 +44,9 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
 def _decoded(path: str, color_space: str) -> np.ndarray:
     import OpenImageIO as oiio
 
-    buf = oiio.ImageBuf(path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)  # the file's values, as a renderer reads them
+    buf = oiio.ImageBuf(path, 0, 0, config)
     if buf.has_error:
         raise OSError(f"cannot read {path}: {buf.geterror()}")
     pixels = np.asarray(buf.get_pixels(oiio.FLOAT), np.float64)
@@ -146,30 +149,10 @@ def corner_primvar(stage, prim_path: str, name: str, corners: np.ndarray, faces:
 
 
 # --------------------------------------------------------------------------- footprints
-def footprint_samples(atlas, texels: np.ndarray, per_side: int) -> tuple[np.ndarray, np.ndarray]:
-    """Barycentrics (n, k, 3) of `per_side`^2 sub-sample points of each flat texel index in
-    `texels` on its owner triangle (clamped into the triangle), and the owners (n,)."""
-    w = atlas.width
-    tri = atlas.texel_triangle.ravel()[texels]
-    ys, xs = np.divmod(texels, w)
-    offsets = (np.arange(per_side) + 0.5) / per_side
-    ox, oy = np.meshgrid(offsets, offsets)
-    u = (xs[:, None] + ox.ravel()[None]) / w
-    v = (ys[:, None] + oy.ravel()[None]) / atlas.height
-    uv = atlas.uvs[tri]  # (n, 3, 2)
-    e0, e1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
-    det = (e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])[:, None]
-    px, py = u - uv[:, 0, 0, None], v - uv[:, 0, 1, None]
-    w1 = (px * e1[:, 1, None] - py * e1[:, 0, None]) / det
-    w2 = (e0[:, 0, None] * py - e0[:, 1, None] * px) / det
-    bary = np.clip(np.stack([1 - w1 - w2, w1, w2], axis=2), 0.0, None)
-    bary /= bary.sum(axis=2, keepdims=True)
-    return bary, tri
-
-
 def subsamples_per_side(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray) -> int:
-    """Sub-samples per light-map texel side so each covers at most about one texture
-    texel: the ratio of the triangles' texture-texel area to their light-map area."""
+    """Sub-samples per light-map texel side: two per texture texel across a light-map
+    texel (a grid at the texture's own spacing would alias with it), from the ratio of
+    the triangles' texture-texel area to their light-map area; 4 to 16."""
     def area2(p):
         return np.abs((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
                       - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
@@ -179,23 +162,64 @@ def subsamples_per_side(atlas, texture, st_corners: np.ndarray, triangles: np.nd
     tex_area = area2(st * np.array([w, h])).sum()
     map_area = area2(atlas.uvs[triangles] * np.array([atlas.width, atlas.height])).sum()
     ratio = np.sqrt(tex_area / map_area) if map_area > 0 else 1.0
-    return int(np.clip(np.ceil(ratio), SUPERSAMPLE, MAX_SUBSAMPLES))
+    return int(np.clip(np.ceil(2 * ratio), SUPERSAMPLE, MAX_SUBSAMPLES))
 
 
-def texel_texture_mean(atlas, texture, st_corners: np.ndarray, texels: np.ndarray, triangle_row: np.ndarray,
-                       chunk: int = 1 << 20) -> np.ndarray:
-    """(n, 3) footprint means of `texture` at flat texel indices `texels`.
-    `st_corners` (m, 3, 2): st of the m triangles involved, `triangle_row` maps a scene
-    triangle id to its row there."""
-    per_side = subsamples_per_side(atlas, texture, st_corners, np.flatnonzero(triangle_row >= 0))
-    out = np.zeros((len(texels), 3))
-    step = max(1, chunk // per_side ** 2)
-    for i in range(0, len(texels), step):
-        part = texels[i:i + step]
-        bary, tri = footprint_samples(atlas, part, per_side)
-        st = np.einsum("nki,nij->nkj", bary, st_corners[triangle_row[tri]])
-        out[i:i + step] = sample_texture(texture, st.reshape(-1, 2)).reshape(len(part), -1, 3).mean(axis=1)
-    return out
+def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray):
+    """Footprint means of `texture` over the light-map texels of `triangles` (scene
+    triangle ids; `st_corners` (n, 3, 2) their st): every sub-sample point (per_side^2 a
+    texel) inside one of the triangles looks the texture up at its interpolated st, and
+    each texel averages its sub-samples. Returns (flat texel indices, (m, 3) means);
+    a texel none of whose sub-samples falls inside (a sliver) gets its centre's value
+    on its owner triangle, clamped into it."""
+    s = subsamples_per_side(atlas, texture, st_corners, triangles)
+    w, h = atlas.width, atlas.height
+    total = np.zeros((h * w, 3))
+    count = np.zeros(h * w)
+    px = atlas.uvs[triangles] * np.array([w * s, h * s])
+    for k in range(len(triangles)):
+        p = px[k]
+        x0, y0 = np.maximum(np.floor(p.min(axis=0)).astype(int), 0)
+        x1, y1 = np.minimum(np.ceil(p.max(axis=0)).astype(int), (w * s, h * s))
+        if x0 >= x1 or y0 >= y1:
+            continue
+        gx, gy = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(y0, y1) + 0.5)
+        bary = _barycentrics(p, gx.ravel(), gy.ravel())
+        inside = np.all(bary >= 0, axis=1)
+        if not inside.any():
+            continue
+        value = sample_texture(texture, bary[inside] @ st_corners[k])
+        texel = (gy.ravel()[inside].astype(int) // s) * w + gx.ravel()[inside].astype(int) // s
+        np.add.at(total, texel, value)
+        np.add.at(count, texel, 1.0)
+    owner = atlas.texel_triangle.ravel()
+    row = np.full(max(int(owner.max(initial=0)), int(triangles.max(initial=0))) + 1, -1, np.int64)
+    row[triangles] = np.arange(len(triangles))
+    owned = np.flatnonzero((owner >= 0) & (row[np.maximum(owner, 0)] >= 0))
+    texels = np.union1d(np.flatnonzero(count > 0), owned)
+    means = np.zeros((len(texels), 3))
+    hit = count[texels] > 0
+    means[hit] = total[texels[hit]] / count[texels[hit]][:, None]
+    sliver = texels[~hit]  # owned texels without a sub-sample inside: the clamped centre
+    if len(sliver):
+        k = row[owner[sliver]]
+        ys, xs = np.divmod(sliver, w)
+        centre = np.stack([(xs + 0.5) * s, (ys + 0.5) * s], axis=1)
+        bary = np.stack([_barycentrics(px[j], c[:1], c[1:])[0] for j, c in zip(k, centre)])
+        bary = np.clip(bary, 0.0, None)
+        bary /= bary.sum(axis=1, keepdims=True)
+        means[~hit] = sample_texture(texture, np.einsum("ni,nij->nj", bary, st_corners[k]))
+    return texels, means
+
+
+def _barycentrics(p: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(n, 3) barycentrics of points (x, y) in the 2-D triangle p (3, 2)."""
+    e0, e1 = p[1] - p[0], p[2] - p[0]
+    det = e0[0] * e1[1] - e0[1] * e1[0]
+    qx, qy = x - p[0, 0], y - p[0, 1]
+    w1 = (qx * e1[1] - qy * e1[0]) / det
+    w2 = (e0[0] * qy - e0[1] * qx) / det
+    return np.stack([1 - w1 - w2, w1, w2], axis=1)
 
 
 # --------------------------------------------------------------------------- the maps
@@ -243,11 +267,9 @@ def texel_material_maps(atlas, meshes, materials, stage, albedo: np.ndarray, emi
                 warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so {input_name} "
                                 f"({tex.shader}) is baked with its mean colour")
                 continue
-            texels = np.flatnonzero(np.isin(flat_owner, tris))
-            if not len(texels):
-                continue
-            row = np.full(len(meshes.triangles), -1, np.int64)
-            row[tris] = np.arange(len(tris))
-            maps[name].reshape(-1, 3)[texels] = texel_texture_mean(atlas, tex, st, texels, row)
+            texels, means = texel_texture_mean(atlas, tex, st, tris)
+            # a texel shared with another material's triangle keeps its owner's material
+            mine = np.isin(flat_owner[texels], tris)
+            maps[name].reshape(-1, 3)[texels[mine]] = means[mine]
             textured = True
     return maps["diffuse_color"], maps["emissive_color"], textured

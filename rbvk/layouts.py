@@ -212,6 +212,23 @@ RENDER_PUSH = Struct(
     doc="Push constants of the offline render of a bake.",
 )
 
+MATERIAL_TEXTURE = Struct(
+    "MaterialTexture",
+    (
+        Field("offset", "uint", "first texel in the material texel buffer (row-major, row 0 at the top)"),
+        Field("width", "uint", "texels"),
+        Field("height", "uint", "texels"),
+        Field("channel", "int", "-1: the rgb output; 0..3: that channel, broadcast to a colour"),
+        Field("wrap_s", "uint", "TEXTURE_WRAP_* along s"),
+        Field("wrap_t", "uint", "TEXTURE_WRAP_* along t"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("scale", "vec4", "UsdUVTexture scale"),
+        Field("bias", "vec4", "UsdUVTexture bias"),
+    ),
+    doc="A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -234,6 +251,7 @@ STRUCTS: tuple[Struct, ...] = (
     EXCHANGE_PARAMS,
     SHADOW_PUSH,
     RENDER_PUSH,
+    MATERIAL_TEXTURE,
     LAYOUT_PROBE,
 )
 
@@ -246,6 +264,11 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # UsdUVTexture wrap modes (MaterialTexture.wrap_s / wrap_t).
+    "TEXTURE_WRAP_BLACK": 0,
+    "TEXTURE_WRAP_CLAMP": 1,
+    "TEXTURE_WRAP_REPEAT": 2,
+    "TEXTURE_WRAP_MIRROR": 3,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -326,8 +349,18 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
-#: The offline render of a bake: the baked irradiance atlas.
-RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
+#: The offline render of a bake: the baked irradiance atlas, and the material textures
+#: looked up per pixel (texels, their MaterialTexture records, two record indices a
+#: triangle: albedo and emission, -1 for a constant).
+RENDER_BINDINGS = BindingTable(
+    "RENDER",
+    (
+        Binding("u_irradiance", 0, "combined_image_sampler"),
+        Binding("s_material_texels", 8, "storage_buffer", "MaterialTexelBuffer"),
+        Binding("s_material_textures", 9, "storage_buffer", "MaterialTextureBuffer", MATERIAL_TEXTURE),
+        Binding("s_triangle_textures", 10, "storage_buffer", "TriangleTextureBuffer"),
+    ),
+)
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(

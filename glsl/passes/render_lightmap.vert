@@ -8,9 +8,14 @@ layout(location = 0) in vec3 in_position;
 layout(location = 1) in vec2 in_lightmap_uv;
 layout(location = 2) in vec3 in_albedo;
 layout(location = 3) in vec3 in_emission;
+layout(location = 4) in vec2 in_albedo_st;  // the albedo texture's st (its UsdTransform2d applied)
+layout(location = 5) in vec2 in_emission_st;
 layout(location = 0) out vec2 v_uv;
 layout(location = 1) flat out vec3 v_albedo;
 layout(location = 2) flat out vec3 v_emission;
+layout(location = 3) out vec2 v_albedo_st;
+layout(location = 4) out vec2 v_emission_st;
+layout(location = 5) flat out uint v_prim;
 
 void main() {
     vec4 p = vec4(in_position, 1.0);
@@ -18,4 +23,7 @@ void main() {
     v_uv = in_lightmap_uv;
     v_albedo = in_albedo;
     v_emission = in_emission;
+    v_albedo_st = in_albedo_st;
+    v_emission_st = in_emission_st;
+    v_prim = uint(gl_VertexIndex) / 3u;  // non-indexed triangle soup
 }

@@ -23,6 +23,7 @@ at most 16. A texel shared by two materials keeps its owner triangle's material.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -273,3 +274,79 @@ def texel_material_maps(atlas, meshes, materials, stage, albedo: np.ndarray, emi
             maps[name].reshape(-1, 3)[texels[mine]] = means[mine]
             textured = True
     return maps["diffuse_color"], maps["emissive_color"], textured
+
+
+# --------------------------------------------------------------------------- per-pixel lookups
+_WRAP_CODES = {"black": "TEXTURE_WRAP_BLACK", "clamp": "TEXTURE_WRAP_CLAMP", "repeat": "TEXTURE_WRAP_REPEAT",
+               "mirror": "TEXTURE_WRAP_MIRROR"}
+
+
+@dataclass
+class PackedTextures:
+    """Textured albedo and emission for per-pixel lookups on the GPU
+    (glsl/include/material_texture.glsl): every texture's linear RGBA texels in one
+    array, a MaterialTexture record each, and per triangle the record indices (T, 2)
+    (albedo, emission; -1 for a constant) and each corner's st for them, (T, 3, 2) each,
+    with the texture's UsdTransform2d applied (it is affine, so interpolation commutes)."""
+
+    texels: np.ndarray  # (N, 4) float32
+    records: np.ndarray  # MATERIAL_TEXTURE.dtype (K,)
+    triangle_textures: np.ndarray  # (T, 2) int32
+    albedo_st: np.ndarray  # (T, 3, 2) float32
+    emission_st: np.ndarray
+
+    @property
+    def any(self) -> bool:
+        return len(self.records) > 0
+
+
+def record_of(texture, offset: int) -> np.ndarray:
+    """The MaterialTexture record of `texture` whose texels start at `offset`."""
+    from ..layouts import CONSTANTS, MATERIAL_TEXTURE
+
+    h, w = texture_pixels(texture).shape[:2]
+    r = MATERIAL_TEXTURE.zeros()
+    r["offset"], r["width"], r["height"] = offset, w, h
+    r["channel"] = -1 if texture.output == "rgb" else _OUTPUTS[texture.output]
+    r["wrap_s"], r["wrap_t"] = CONSTANTS[_WRAP_CODES[texture.wrap_s]], CONSTANTS[_WRAP_CODES[texture.wrap_t]]
+    r["scale"], r["bias"] = texture.scale, texture.bias
+    return r
+
+
+def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> PackedTextures:
+    """PackedTextures of the scene's textured diffuseColor and emissiveColor inputs;
+    an input that cannot be looked up per pixel (UDIM, no st) keeps its constant, with a
+    warning."""
+    from ..layouts import MATERIAL_TEXTURE
+
+    n = len(meshes.triangles)
+    refs = np.full((n, 2), -1, np.int32)
+    sts = [np.zeros((n, 3, 2), np.float32), np.zeros((n, 3, 2), np.float32)]
+    texels, records, index = [], [], {}
+    offset = 0
+    for path, mat, tris in triangle_materials(meshes, materials):
+        for k, (name, input_name) in enumerate((("diffuse_color", "diffuseColor"), ("emissive_color", "emissiveColor"))):
+            tex = getattr(mat, name).texture
+            if tex is None:
+                continue
+            if tex.udim_tiles:
+                warnings.append(f"{path}: {input_name}: UDIM textures are rendered with their mean colour")
+                continue
+            prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
+            st = corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris], meshes.tri_face[tris], time)
+            if st is None:
+                warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so {input_name} "
+                                f"({tex.shader}) is rendered with its mean colour")
+                continue
+            key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
+            if key not in index:
+                pixels = texture_pixels(tex)
+                records.append(record_of(tex, offset))
+                texels.append(pixels.reshape(-1, 4))
+                offset += pixels.shape[0] * pixels.shape[1]
+                index[key] = len(records) - 1
+            refs[tris, k] = index[key]
+            sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
+    return PackedTextures(np.concatenate(texels).astype(np.float32) if texels else np.zeros((0, 4), np.float32),
+                          np.concatenate([r[None] for r in records]) if records else MATERIAL_TEXTURE.zeros(0),
+                          refs, sts[0], sts[1])

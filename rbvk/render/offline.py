@@ -2,8 +2,9 @@
 
 Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
 `rbvk:lightmap:file`), **camera** (usd_io.camera), **raster** (depth-tested, one
-draw; each fragment is albedo / pi * E(st1) + emission, times the camera exposure) and
-**read back** the linear image.
+draw; each fragment is albedo / pi * E(st1) + emission, times the camera exposure, with
+textured albedo and emission looked up per pixel at their st) and **read back** the
+linear image.
 """
 from __future__ import annotations
 
@@ -26,10 +27,12 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance texture path) of a stage written by `rbvk bake`."""
+    emission (T, 3), irradiance texture path, PackedTextures of the textured inputs) of
+    a stage written by `rbvk bake`."""
     from pxr import UsdGeom
 
     from ..bake.pipeline import surface_constants
+    from ..bake.texel_materials import pack_textures
     from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
     from ..usd_io.mesh import load_triangles
@@ -37,7 +40,9 @@ def baked_scene(path: Path, frame=None):
     stage, _ = open_stage(path)
     scene = load_triangles(stage, frame)
     warnings: list[str] = []
-    albedo, emission, _ = surface_constants(scene, load_materials(stage, scene.prim_paths, frame), warnings)
+    materials = load_materials(stage, scene.prim_paths, frame)
+    albedo, emission, _ = surface_constants(scene, materials, warnings)
+    packed = pack_textures(scene, materials, stage, warnings, frame)
     uvs = np.zeros((len(scene.triangles), 3, 2))
     textures = set()
     for i, prim_path in enumerate(scene.prim_paths):
@@ -53,7 +58,7 @@ def baked_scene(path: Path, frame=None):
         textures.add(attr.Get().resolvedPath)
     if len(textures) != 1 or not next(iter(textures)):
         raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
-    return scene.triangles, uvs, albedo, emission, next(iter(textures))
+    return scene.triangles, uvs, albedo, emission, next(iter(textures)), packed
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
@@ -61,7 +66,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
     from ..bake.textures import read_exr
     from ..usd_io.camera import load_camera
 
-    tris, uvs, albedo, emission, texture = baked_scene(path, frame)
+    tris, uvs, albedo, emission, texture, packed = baked_scene(path, frame)
     view = load_camera(str(path), camera, width, height, frame)
     irradiance = read_exr(Path(texture))
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
@@ -77,6 +82,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         set_layout = keep(DescriptorSetLayout(device, RENDER_BINDINGS))
         dset = keep(DescriptorSet(set_layout, "render/descriptors"))
         dset.write("u_irradiance", tex, sampler)
+        # material textures (stand-ins of one element where the scene has none: every
+        # binding must point at a live buffer)
+        for name, data in (("s_material_texels", packed.texels), ("s_material_textures", packed.records),
+                           ("s_triangle_textures", packed.triangle_textures)):
+            b = keep(Buffer(device, max(data.nbytes, 64), buf.STORAGE | buf.TRANSFER_DST, f"render/{name[2:]}"))
+            if data.nbytes:
+                b.upload(commands, np.ascontiguousarray(data))
+            dset.write(name, b)
         layout = keep(PipelineLayout(device, [set_layout], RENDER_PUSH.size, "render/layout"))
         render_pass = keep(RenderPass(device, "render/pass", depth_format=DEPTH, color_format=COLOR))
         color = keep(Image(device, width, height, COLOR, COLOR_ATTACHMENT | TRANSFER_SRC, "render/color"))
@@ -84,10 +97,11 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         fb = keep(Framebuffer(render_pass, width, height, "render/fb", depth=depth, color=color))
         pipeline = keep(GraphicsPipeline(device, layout, render_pass,
                                          ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                         [3, 2, 3, 3], "render/lightmap"))
+                                         [3, 2, 3, 3, 2, 2], "render/lightmap"))
         streams = []
         for name, data in (("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
-                           ("emission", np.repeat(emission[:, None], 3, 1))):
+                           ("emission", np.repeat(emission[:, None], 3, 1)), ("albedo_st", packed.albedo_st),
+                           ("emission_st", packed.emission_st)):
             data32 = np.ascontiguousarray(data, np.float32)
             b = keep(Buffer(device, max(data32.nbytes, 16), buf.VERTEX | buf.TRANSFER_DST, f"render/{name}"))
             if data32.size:
@@ -102,7 +116,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
             layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)
             layout.push(cmd, push)
             if len(tris):
-                vk.vkCmdBindVertexBuffers(cmd, 0, 4, [s.handle for s in streams], [0] * 4)
+                vk.vkCmdBindVertexBuffers(cmd, 0, len(streams), [s.handle for s in streams], [0] * len(streams))
                 vk.vkCmdDraw(cmd, 3 * len(tris), 1, 0, 0)
             fb.end(cmd)
         color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout

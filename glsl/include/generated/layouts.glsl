@@ -7,6 +7,10 @@
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
 #define BATCH_SLOTS 64
+#define TEXTURE_WRAP_BLACK 0
+#define TEXTURE_WRAP_CLAMP 1
+#define TEXTURE_WRAP_REPEAT 2
+#define TEXTURE_WRAP_MIRROR 3
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -33,6 +37,9 @@
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
+#define RENDER_BINDING_MATERIAL_TEXELS 8
+#define RENDER_BINDING_MATERIAL_TEXTURES 9
+#define RENDER_BINDING_TRIANGLE_TEXTURES 10
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -123,6 +130,20 @@ struct RenderPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
+};
+
+// A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).
+struct MaterialTexture {
+    uint offset;  // offset 0: first texel in the material texel buffer (row-major, row 0 at the top)
+    uint width;  // offset 4: texels
+    uint height;  // offset 8: texels
+    int channel;  // offset 12: -1: the rgb output; 0..3: that channel, broadcast to a colour
+    uint wrap_s;  // offset 16: TEXTURE_WRAP_* along s
+    uint wrap_t;  // offset 20: TEXTURE_WRAP_* along t
+    uint pad0;  // offset 24
+    uint pad1;  // offset 28
+    vec4 scale;  // offset 32: UsdUVTexture scale
+    vec4 bias;  // offset 48: UsdUVTexture bias
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

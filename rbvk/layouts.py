@@ -195,7 +195,8 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
-        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh"),
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh; "
+              "y: the sample's serial number (seeds stochastic transparency)"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
 )
@@ -346,6 +347,7 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_texel_points", 1, "storage_buffer", "TexelPointBuffer"),
         Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
         Binding("s_direct_sh", 3, "storage_buffer", "DirectShBuffer"),
+        Binding("s_shadow_opacity", 4, "storage_buffer", "ShadowOpacityBuffer"),
     ),
 )
 

@@ -6,6 +6,11 @@ image) and then, over every atlas texel's sample point x, adds
 L cos_x cos_y (A / N) / |x - y|^2 where the map sees x. All samples are recorded into
 one command buffer. Batches of samples alternate between two half accumulators, so the
 bake can estimate this estimator's error as it does the exchange's.
+
+Where the scene has non-opaque surfaces (the geometry carries opacity), the shadow map
+is drawn with stochastic transparency as the bundles are: a fragment is kept with its
+triangle's opacity as probability, hashed from (sample, pixel, triangle), so averaged
+over the samples a surface of opacity a transmits 1 - a of the light.
 """
 from __future__ import annotations
 
@@ -37,8 +42,12 @@ class AreaLightPass:
         self.render_pass = RenderPass(device, "area_light/shadow_pass", depth_format=DEPTH)
         self.depth = Image(device, 6 * self.face, self.face, DEPTH, DEPTH_ATTACHMENT | SAMPLED, "area_light/shadow_map")
         self.framebuffer = Framebuffer(self.render_pass, 6 * self.face, self.face, "area_light/shadow_fb", depth=self.depth)
-        self.raster = GraphicsPipeline(device, self.layout, self.render_pass, ["passes/shadow_cube.vert"], [3],
-                                       "area_light/shadow_raster")
+        stochastic = geometry.opacity is not None
+        raster = (["passes/shadow_cube_stochastic.vert", "passes/shadow_cube_stochastic.frag"] if stochastic
+                  else ["passes/shadow_cube.vert"])
+        self.raster = GraphicsPipeline(device, self.layout, self.render_pass, raster, [3], "area_light/shadow_raster")
+        self.samples_drawn = 0  # seeds the stochastic-transparency hash, one per light sample
+        self.no_opacity = None if stochastic else Buffer(device, 16, buf.STORAGE, "area_light/no_opacity")
         self.lookup = ComputePipeline(device, self.layout, "passes/area_light.comp")
         self.sampler = Sampler(device, "area_light/nearest", linear=False)
         self.points = Buffer(device, max(texel_points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "area_light/texels")
@@ -56,6 +65,7 @@ class AreaLightPass:
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct_sh)
+        self.descriptors.write("s_shadow_opacity", geometry.opacity if stochastic else self.no_opacity)
 
     def clear(self) -> None:
         with self.commands.one_shot("area_light/clear") as cmd:
@@ -85,7 +95,8 @@ class AreaLightPass:
                 push["normal_far"] = [*n, far]
                 push["radiance"] = [*radiance, bias]
                 push["face_size_count_half"] = [0, self.face, self.texels, half]
-                push["sh_order"] = [self.sh_order, 0, 0, 0]
+                push["sh_order"] = [self.sh_order, self.samples_drawn, 0, 0]
+                self.samples_drawn += 1
                 self._record_shadow_map(cmd, push)
                 self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
                 self.lookup.bind(cmd)
@@ -106,6 +117,8 @@ class AreaLightPass:
     def _record_shadow_map(self, cmd, push) -> None:
         self.framebuffer.begin(cmd)
         self.raster.bind(cmd)
+        if self.geometry.opacity is not None:  # the stochastic variant reads the opacities
+            self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS)
         if self.geometry.triangle_count:
             vk.vkCmdBindVertexBuffers(cmd, 0, 1, [self.geometry.positions.handle], [0])
         for face in range(6):
@@ -131,3 +144,5 @@ class AreaLightPass:
         for r in (self.timer, self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
             r.destroy()
+        if self.no_opacity is not None:
+            self.no_opacity.destroy()

@@ -190,3 +190,37 @@ def test_dome_through_a_semi_transparent_quad(bake_device):
     assert abs(got / (np.pi * L * (1 - F)) - 1) > 0.1  # distinguishable from an opaque quad
     top = atlas.covered & (atlas.texel_triangle >= 2)
     assert abs(r.irradiance[top][:, 0].mean() / (np.pi * L) - 1) < 0.03
+
+
+def test_rect_light_through_a_semi_transparent_quad(bake_device):
+    """A 1 x 1 m rect light 1.5 m above a floor and a 2 x 2 m quad of opacity 0.3 halfway
+    up: floor points within 0.5 m of the centre see the whole light through the quad,
+    so their irradiance is (1 - 0.3) times Lambert's polygon formula; the quad's top
+    side, facing the light, receives the full formula."""
+    from rbvk.bake.atlas import texel_points
+    from rbvk.bake.solver import AreaSource
+    from rbvk.usd_io.light_field import polygon_irradiance
+
+    device, commands = bake_device
+    floor = quad([-2, 0, -2], [0, 0, 4], [4, 0, 0])
+    sheet = quad([-1, 0.75, -1], [0, 0, 2], [2, 0, 0])  # normal +y, towards the light
+    tris = np.concatenate([floor, sheet])
+    atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
+    corners = np.array([[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]])
+
+    def draw(uv):
+        pts = corners[0] + uv[:, :1] * (corners[1] - corners[0]) + uv[:, 1:] * (corners[3] - corners[0])
+        return pts, np.broadcast_to([0.0, -1.0, 0.0], pts.shape).copy()
+
+    light = AreaSource(draw, np.full(3, 2.0))
+    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+             resolution=128, area_lights=(light,), target_error=0.01, presence=np.array([1, 1, 0.3, 0.3]))
+    pts = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)[..., 0, :3]
+    full = atlas.covered & (atlas.texel_area > 0.99 * 0.01)
+    under = full & (atlas.texel_triangle < 2) & (np.abs(pts[..., 0]) < 0.45) & (np.abs(pts[..., 2]) < 0.45)
+    top = full & (atlas.texel_triangle >= 2) & (np.abs(pts[..., 0]) < 0.9) & (np.abs(pts[..., 2]) < 0.9)
+    for sel, factor in ((under, 0.7), (top, 1.0)):
+        exact = np.array([polygon_irradiance(corners, p, [0, 1, 0], 2.0) for p in pts[sel]]).reshape(sel.sum(), -1)
+        ratio = r.irradiance[sel][:, 0] / exact[:, 0]
+        assert sel.sum() > 40
+        assert abs(ratio.mean() / factor - 1) < 0.02, (factor, ratio.mean())

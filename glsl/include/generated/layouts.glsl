@@ -35,6 +35,7 @@
 #define SHADOW_BINDING_TEXEL_POINTS 1
 #define SHADOW_BINDING_DIRECT 2
 #define SHADOW_BINDING_DIRECT_SH 3
+#define SHADOW_BINDING_SHADOW_OPACITY 4
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_MATERIAL_TEXELS 8
@@ -120,7 +121,7 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
-    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency)
 };
 
 // Push constants of the offline render of a bake.

@@ -224,3 +224,44 @@ def test_rect_light_through_a_semi_transparent_quad(bake_device):
         ratio = r.irradiance[sel][:, 0] / exact[:, 0]
         assert sel.sum() > 40
         assert abs(ratio.mean() / factor - 1) < 0.02, (factor, ratio.mean())
+
+
+def test_bake_of_a_stage_with_an_opacity_material(tmp_path):
+    """End to end through `rbvk bake`: UsdPreviewSurface opacity 0.3 on a quad over a floor
+    under a sun straight above; the irradiance map's texels under the quad are 0.7 times
+    the lit ones (within the stochastic noise); opacityThreshold 0.5 cuts the quad out."""
+    from click.testing import CliRunner
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.cli.main import main
+    from tests.materials.scenes import plain_mesh, stage
+
+    sun = '''def DistantLight "Sun"
+{
+    float inputs:intensity = 2
+    float inputs:angle = 0.5
+    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
+}
+'''
+    floor = [(-2, 0, -2), (-2, 0, 2), (2, 0, 2), (2, 0, -2)]
+    sheet = [(-1, 1, -1), (-1, 1, 1), (1, 1, 1), (1, 1, -1)]
+    ratios = {}
+    for name, surface in (("semi", "            float inputs:opacity = 0.3"),
+                          ("cut", "            float inputs:opacity = 0.3\n            float inputs:opacityThreshold = 0.5")):
+        src = stage(tmp_path / f"{name}.usda", plain_mesh("Floor", floor), plain_mesh("Sheet", sheet, surface), sun)
+        out = tmp_path / f"{name}.baked.usda"
+        result = CliRunner().invoke(main, ["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.125",
+                                           "--target-error", "0.01"], catch_exceptions=False)
+        assert result.exit_code == 0, result.output
+        irr = read_exr(tmp_path / "textures" / f"{name}.irradiance.exr")
+        covered = irr[..., 3] > 0.5
+        e = irr[..., 0][covered]
+        lit = np.median(e[e > 0.9 * e.max()])
+        shadowed = e[(e > 0.3 * lit) & (e < 0.85 * lit)]  # the sheet's shadow, not its border texels
+        ratios[name] = (lit, shadowed)
+    lit, shadowed = ratios["semi"]
+    assert len(shadowed) > 100
+    assert abs(np.median(shadowed) / lit - 0.7) < 0.03, np.median(shadowed) / lit
+    lit, shadowed = ratios["cut"]
+    assert len(shadowed) < 20  # cut out: no shadow

@@ -243,6 +243,32 @@ def triangle_materials(meshes, materials):
     return out
 
 
+#: The inputs evaluated per texel / pixel: (Material attribute, UsdPreviewSurface input).
+TEXTURED_INPUTS = (("diffuse_color", "diffuseColor"), ("emissive_color", "emissiveColor"))
+
+
+def textured_inputs(meshes, materials, stage, warnings: list[str], use: str, time=None):
+    """Yield (input index, Material attribute, Texture, triangle ids, their corners' st
+    (n, 3, 2)) for every textured diffuseColor / emissiveColor that can be evaluated per
+    point; the others (UDIM sets, no st primvar) keep their mean colour, with a warning
+    saying how they are `use`d ("baked", "rendered")."""
+    for path, mat, tris in triangle_materials(meshes, materials):
+        for k, (name, input_name) in enumerate(TEXTURED_INPUTS):
+            tex = getattr(mat, name).texture
+            if tex is None:
+                continue
+            if tex.udim_tiles:
+                warnings.append(f"{path}: {input_name}: UDIM textures are {use} with their mean colour")
+                continue
+            prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
+            st = corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris], meshes.tri_face[tris], time)
+            if st is None:
+                warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so {input_name} "
+                                f"({tex.shader}) is {use} with its mean colour")
+                continue
+            yield k, name, tex, tris, st
+
+
 def texel_material_maps(atlas, meshes, materials, stage, albedo: np.ndarray, emission: np.ndarray,
                         warnings: list[str], time=None):
     """Per-texel albedo and emission (H, W, 3): the per-triangle constants `albedo`,
@@ -254,25 +280,12 @@ def texel_material_maps(atlas, meshes, materials, stage, albedo: np.ndarray, emi
             "emissive_color": np.where(covered[..., None], emission[owner], 0.0)}
     flat_owner = atlas.texel_triangle.ravel()
     textured = False
-    for path, mat, tris in triangle_materials(meshes, materials):
-        for name, input_name in (("diffuse_color", "diffuseColor"), ("emissive_color", "emissiveColor")):
-            tex = getattr(mat, name).texture
-            if tex is None:
-                continue
-            if tex.udim_tiles:
-                warnings.append(f"{path}: {input_name}: UDIM textures are baked with their mean colour")
-                continue
-            prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
-            st = corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris], meshes.tri_face[tris], time)
-            if st is None:
-                warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so {input_name} "
-                                f"({tex.shader}) is baked with its mean colour")
-                continue
-            texels, means = texel_texture_mean(atlas, tex, st, tris)
-            # a texel shared with another material's triangle keeps its owner's material
-            mine = np.isin(flat_owner[texels], tris)
-            maps[name].reshape(-1, 3)[texels[mine]] = means[mine]
-            textured = True
+    for _, name, tex, tris, st in textured_inputs(meshes, materials, stage, warnings, "baked", time):
+        texels, means = texel_texture_mean(atlas, tex, st, tris)
+        # a texel shared with another material's triangle keeps its owner's material
+        mine = np.isin(flat_owner[texels], tris)
+        maps[name].reshape(-1, 3)[texels[mine]] = means[mine]
+        textured = True
     return maps["diffuse_color"], maps["emissive_color"], textured
 
 
@@ -324,29 +337,16 @@ def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> P
     sts = [np.zeros((n, 3, 2), np.float32), np.zeros((n, 3, 2), np.float32)]
     texels, records, index = [], [], {}
     offset = 0
-    for path, mat, tris in triangle_materials(meshes, materials):
-        for k, (name, input_name) in enumerate((("diffuse_color", "diffuseColor"), ("emissive_color", "emissiveColor"))):
-            tex = getattr(mat, name).texture
-            if tex is None:
-                continue
-            if tex.udim_tiles:
-                warnings.append(f"{path}: {input_name}: UDIM textures are rendered with their mean colour")
-                continue
-            prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
-            st = corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris], meshes.tri_face[tris], time)
-            if st is None:
-                warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so {input_name} "
-                                f"({tex.shader}) is rendered with its mean colour")
-                continue
-            key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
-            if key not in index:
-                pixels = texture_pixels(tex)
-                records.append(record_of(tex, offset))
-                texels.append(pixels.reshape(-1, 4))
-                offset += pixels.shape[0] * pixels.shape[1]
-                index[key] = len(records) - 1
-            refs[tris, k] = index[key]
-            sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
+    for k, _, tex, tris, st in textured_inputs(meshes, materials, stage, warnings, "rendered", time):
+        key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
+        if key not in index:
+            pixels = texture_pixels(tex)
+            records.append(record_of(tex, offset))
+            texels.append(pixels.reshape(-1, 4))
+            offset += pixels.shape[0] * pixels.shape[1]
+            index[key] = len(records) - 1
+        refs[tris, k] = index[key]
+        sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
     return PackedTextures(np.concatenate(texels).astype(np.float32) if texels else np.zeros((0, 4), np.float32),
                           np.concatenate([r[None] for r in records]) if records else MATERIAL_TEXTURE.zeros(0),
                           refs, sts[0], sts[1])

@@ -44,4 +44,23 @@ vec3 material_texture(uint index, vec2 st) {
     return m.channel < 0 ? value.rgb : vec3(value[m.channel]);
 }
 
+// The mean of the texture over a pixel's footprint, the parallelogram spanned by the st
+// derivatives `dx`, `dy` (dFdx, dFdy: taken by the caller in uniform control flow): a
+// grid of bilinear lookups at two per texture texel across the footprint (1 to 8 a side),
+// so a minified texture is box-filtered, as the bake filters it over a light-map texel.
+vec3 material_texture_filtered(uint index, vec2 st, vec2 dx, vec2 dy) {
+    MaterialTexture m = material_record(index);
+    vec2 size = vec2(float(m.width), float(m.height));
+    float texels = max(length(dx * size), length(dy * size));
+    int n = clamp(int(ceil(2.0 * texels)), 1, 8);
+    vec3 sum = vec3(0.0);
+    for (int j = 0; j < n; j++) {
+        for (int i = 0; i < n; i++) {
+            vec2 o = (vec2(float(i), float(j)) + 0.5) / float(n) - 0.5;
+            sum += material_texture(index, st + o.x * dx + o.y * dy);
+        }
+    }
+    return sum / float(n * n);
+}
+
 #endif

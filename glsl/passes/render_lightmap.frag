@@ -2,7 +2,8 @@
 #extension GL_GOOGLE_include_directive : require
 // Outgoing radiance of a diffuse surface lit by its baked irradiance (L0 light maps):
 // albedo / pi * E + emission, times the camera's linear exposure. A textured albedo or
-// emission is looked up per pixel at its own st (material_texture.glsl).
+// emission is looked up per pixel at its own st, filtered over the pixel's footprint
+// (material_texture.glsl).
 #include "generated/layouts.glsl"
 
 layout(push_constant) uniform RenderPushBlock { RenderPush r; } u_push;
@@ -31,8 +32,14 @@ layout(location = 0) out vec4 out_color;
 
 void main() {
     vec3 e = textureLod(u_irradiance, v_uv, 0.0).rgb;
+    // derivatives in uniform control flow, before the per-triangle branches
+    vec2 albedo_dx = dFdx(v_albedo_st), albedo_dy = dFdy(v_albedo_st);
+    vec2 emission_dx = dFdx(v_emission_st), emission_dy = dFdy(v_emission_st);
     int albedo_tex = s_triangle_textures.t[2u * v_prim], emission_tex = s_triangle_textures.t[2u * v_prim + 1u];
-    vec3 albedo = albedo_tex < 0 ? v_albedo : material_texture(uint(albedo_tex), v_albedo_st);
-    vec3 emission = emission_tex < 0 ? v_emission : material_texture(uint(emission_tex), v_emission_st);
+    vec3 albedo = albedo_tex < 0 ? v_albedo
+                                 : material_texture_filtered(uint(albedo_tex), v_albedo_st, albedo_dx, albedo_dy);
+    vec3 emission = emission_tex < 0 ? v_emission
+                                     : material_texture_filtered(uint(emission_tex), v_emission_st, emission_dx,
+                                                                 emission_dy);
     out_color = vec4((albedo / 3.14159265358979 * e + emission) * u_push.r.exposure.x, 1.0);
 }

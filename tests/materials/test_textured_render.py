@@ -79,41 +79,64 @@ def DomeLight "Sky"
 '''
 
 
-def test_render_shows_the_albedo_texture_per_pixel(tmp_path):
-    """A checker floor baked under a uniform dome (E = pi L), rendered from 1.25 m above
-    with a 90-degree view: every floor pixel is albedo(st of the pixel) L, the texture
-    looked up at the pixel's own st (a per-triangle mean would leave the checker's
-    factor-of-five contrast in the ratio)."""
+def bake_and_render(tmp_path, name, image_path, size=96, **texture_kw):
+    """Bake a floor textured with `image_path` under a uniform dome (E = pi L, L = 1.5)
+    and render it from 1.25 m above with a 90-degree view. Returns (image, the floor's
+    st at each pixel centre (size, size, 2), the texture)."""
     from click.testing import CliRunner
 
     from rbvk.bake.textures import read_exr
-    from rbvk.cli.main import main as cli
+    from rbvk.cli.main import main
     from rbvk.usd_io.materials import load_materials
 
-    i, j = np.meshgrid(np.arange(64) // 8, np.arange(64) // 8)
-    bytes_ = np.where(((i + j) % 2 == 0)[..., None], [40, 90, 200], [230, 200, 60])
-    write_image(tmp_path / "tex.png", bytes_, "uint8")
     floor = [(-1, 0, -1), (-1, 0, 1), (1, 0, 1), (1, 0, -1)]
-    src = stage(tmp_path / "floor.usda", textured_mesh("Floor", floor, [(0, 0), (0, 1), (1, 1), (1, 0)]), CAMERA)
-    out = tmp_path / "floor.baked.usda"
+    src = stage(tmp_path / f"{name}.usda",
+                textured_mesh("Floor", floor, [(0, 0), (0, 1), (1, 1), (1, 0)], file=image_path, **texture_kw), CAMERA)
+    out = tmp_path / f"{name}.baked.usda"
     runner = CliRunner()
-    result = runner.invoke(cli, ["bake", str(src), "-o", str(out), "--bounces", "1", "--texel-size", "0.1",
-                                 "--target-error", "0.01"])
+    result = runner.invoke(main, ["bake", str(src), "-o", str(out), "--bounces", "1", "--texel-size", "0.1",
+                                  "--target-error", "0.01"], catch_exceptions=False)
     assert result.exit_code == 0, result.output
     assert "mean colour" not in result.output
-    size = 96
-    result = runner.invoke(cli, ["render", str(out), "--camera", "/Cam", "--width", str(size), "--height", str(size),
-                                 "-o", str(tmp_path / "view.exr")])
+    result = runner.invoke(main, ["render", str(out), "--camera", "/Cam", "--width", str(size), "--height", str(size),
+                                  "-o", str(tmp_path / f"{name}.exr")], catch_exceptions=False)
     assert result.exit_code == 0, result.output
-    image = read_exr(tmp_path / "view.exr")
+    image = read_exr(tmp_path / f"{name}.exr")
     # pixel centre -> floor point: camera right = +x, image down = +z, half-width 1.25 m
     ndc = (np.arange(size) + 0.5) / size * 2 - 1
     X, Z = np.meshgrid(1.25 * ndc, 1.25 * ndc)
-    inside = (np.abs(X) < 0.95) & (np.abs(Z) < 0.95)
-    tex = load_materials(str(src), ["/Floor"])["/Floor"].diffuse_color.texture
-    albedo = sample_texture(tex, np.stack([(X + 1) / 2, (Z + 1) / 2], axis=-1)[inside])
+    st = np.stack([(X + 1) / 2, (Z + 1) / 2], axis=-1)
+    return image, st, load_materials(str(src), ["/Floor"])["/Floor"].diffuse_color.texture
+
+
+def test_render_shows_the_albedo_texture_per_pixel(tmp_path):
+    """An sRGB checker of 8 x 8 checks: every floor pixel whose footprint lies inside one
+    check is albedo(st of the pixel) L, the texture looked up at the pixel's own st (a
+    per-triangle mean would leave the checker's factor-of-five contrast in the ratio)."""
+    i, j = np.meshgrid(np.arange(64) // 8, np.arange(64) // 8)
+    bytes_ = np.where(((i + j) % 2 == 0)[..., None], [40, 90, 200], [230, 200, 60])
+    write_image(tmp_path / "tex.png", bytes_, "uint8")
+    image, st, tex = bake_and_render(tmp_path, "checker", "tex.png")
+    pixel_st = 1.25 * 2 / 96 / 2  # a pixel's width in st
+    to_edge = np.abs(st * 8 - np.round(st * 8)).min(axis=-1) / 8  # st distance to a check boundary
+    inside = (np.abs(st - 0.5) < 0.475).all(axis=-1) & (to_edge > 1.5 * pixel_st)
+    albedo = sample_texture(tex, st[inside])
     ratio = image[..., :3][inside] / albedo  # E / pi = L up to the bake's noise
     assert abs(ratio.mean() / 1.5 - 1) < 0.02, ratio.mean()
     np.testing.assert_allclose(ratio, 1.5, rtol=0.06)
     assert albedo[:, 0].max() / albedo[:, 0].min() > 5  # the ratio test would see a mean colour
-    assert image[2, 2, 3] == 0 and image[size // 2, size // 2, 3] == 1
+    assert image[2, 2, 3] == 0 and image[48, 48, 3] == 1
+
+
+def test_render_filters_a_minified_texture(tmp_path):
+    """A 256 x 256 checker of one-texel checks (0.2 / 0.8), about 3.3 texture texels a
+    pixel: each pixel shows the mean over its footprint, 0.5 L, where point sampling at
+    the pixel centres (numpy, bilinear) swings between about 0.37 and 0.63."""
+    i, j = np.meshgrid(np.arange(256), np.arange(256))
+    grey = np.where((i + j) % 2 == 0, 0.2, 0.8)
+    write_image(tmp_path / "fine.exr", np.repeat(grey[..., None], 3, axis=2))
+    image, st, tex = bake_and_render(tmp_path, "fine", "fine.exr")
+    inside = (np.abs(st - 0.5) < 0.475).all(axis=-1)
+    albedo = image[..., 0][inside] / 1.5
+    np.testing.assert_allclose(albedo, 0.5, atol=0.04)  # measured 0.013 on lavapipe
+    assert np.abs(sample_texture(tex, st[inside])[:, 0] - 0.5).max() > 0.12  # what no filtering would show

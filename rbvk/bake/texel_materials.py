@@ -178,7 +178,9 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
     total = np.zeros((h * w, 3))
     count = np.zeros(h * w)
     px = atlas.uvs[triangles] * np.array([w * s, h * s])
-    for k in range(len(triangles)):
+    e0, e1 = px[:, 1] - px[:, 0], px[:, 2] - px[:, 0]
+    laid_out = np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]) > 1e-12  # not in this atlas: zero uvs
+    for k in np.flatnonzero(laid_out):
         p = px[k]
         x0, y0 = np.maximum(np.floor(p.min(axis=0)).astype(int), 0)
         x1, y1 = np.minimum(np.ceil(p.max(axis=0)).astype(int), (w * s, h * s))
@@ -202,7 +204,7 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
     hit = count[texels] > 0
     means[hit] = total[texels[hit]] / count[texels[hit]][:, None]
     sliver = texels[~hit]  # owned texels without a sub-sample inside: the clamped centre
-    if len(sliver):
+    if len(sliver):  # (an owner is laid out: it covers a texel)
         k = row[owner[sliver]]
         ys, xs = np.divmod(sliver, w)
         centre = np.stack([(xs + 0.5) * s, (ys + 0.5) * s], axis=1)

@@ -35,6 +35,7 @@ class BakeOptions:
     device: str | None = None
     frame: float | None = None
     sh: str = "auto"  # "0", "1" or "auto" (L1 where a material has a normal map)
+    max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
 
 
 @dataclass
@@ -52,6 +53,7 @@ class BakeSummary:
     texel_size: float
     device: str = ""
     warnings: list[str] = field(default_factory=list)
+    sectors: int = 1
 
 
 @dataclass
@@ -72,8 +74,7 @@ class Scene:
     stage: object = None  # the composed input stage (read-only)
     materials: object = None  # usd_io MaterialMap
     presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
-    texel_albedo: np.ndarray | None = None  # (H, W, 3) per light-map texel, once the atlas exists
-    texel_emission: np.ndarray | None = None
+    texel_maps: dict = field(default_factory=dict)  # id(atlas) -> (atlas, albedo, emission) per texel
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -177,12 +178,16 @@ def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
 
 def texel_materials(scene: Scene, atlas, frame=None):
     """Per-texel albedo and emission (H, W, 3) of the atlas: textured inputs evaluated
-    through each mesh's st over every texel's footprint (rbvk.bake.texel_materials)."""
+    through each mesh's st over every texel's footprint (rbvk.bake.texel_materials);
+    computed once per atlas (transport and output both use them)."""
     from .texel_materials import texel_material_maps
 
-    albedo, emission, _ = texel_material_maps(atlas, scene.meshes, scene.materials, scene.stage, scene.albedo,
-                                              scene.emission, scene.warnings, frame)
-    return albedo, emission
+    cached = scene.texel_maps.get(id(atlas))
+    if cached is None or cached[0] is not atlas:
+        albedo, emission, _ = texel_material_maps(atlas, scene.meshes, scene.materials, scene.stage, scene.albedo,
+                                                  scene.emission, scene.warnings, frame)
+        cached = scene.texel_maps[id(atlas)] = (atlas, albedo, emission)
+    return cached[1], cached[2]
 
 
 def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> tuple[float, int]:
@@ -197,12 +202,27 @@ def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> t
     return texel, int(min(max(res, 16), max_resolution))
 
 
+# The largest atlas baked in one piece: 2048^2 texels keep every per-texel buffer (two
+# half accumulators of 16 B a texel, radiance, sample points) well inside the 128 MiB a
+# storage binding may span on lavapipe; larger scenes are baked in sectors.
+MAX_TEXELS = 2048 * 2048
+
+
+@dataclass
+class BakedPart:
+    """Light maps of some meshes: the whole scene, or one sector of a vast scene."""
+    atlas: object  # rbvk.bake.atlas.Atlas over the scene's triangles
+    result: object  # rbvk.bake.solver.BakeResult on that atlas
+    groups: np.ndarray | None = None  # the meshes (chart groups) it holds; None: all
+    name: str = ""  # texture file infix: "" for a whole-scene bake, "s0", "s1", ... for sectors
+
+
 def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from ..vk.memory import Allocation
     from .atlas import build_atlas
-    from .solver import bake
+    from .sectors import estimated_texels
 
     start = time.perf_counter()
     path = Path(path)
@@ -216,22 +236,90 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     log.info("light maps: %s", "SH L1" if sh_order else "L0 (irradiance)")
     with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
         texel, res = scene_defaults(scene, options, 4096)
-        atlas = build_atlas(scene.triangles, scene.groups, texel)             # 2. layout
-        scene.texel_albedo, scene.texel_emission = texel_materials(scene, atlas, options.frame)
-        log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+        budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
-            result = bake(device, commands, scene.triangles, scene.texel_albedo, scene.texel_emission, atlas,  # 3.
-                          options.directions, options.bounces, res, options.seed, scene.dome,
-                          tuple(scene.distant), tuple(scene.area), options.target_error, options.time_limit,
-                          progress=progress, dome_texture=scene.dome_texture,
-                          dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
-                          presence=scene.presence)
+            if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
+                atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
+                                    **_instancing(scene.meshes))
+                log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+                parts = [BakedPart(atlas, _transport(device, commands, scene, atlas, res, options, sh_order,  # 3.
+                                                     progress))]
+            else:                                                             # 2.-3. sector by sector
+                parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
-    textures = write_outputs(scene, atlas, result, output, options, texel, res)  # 4. output
-    return BakeSummary(output, textures, time.perf_counter() - start, result.directions, result.bounces,
-                       result.error, peak, int(atlas.covered.sum()), (atlas.width, atlas.height), res, texel,
-                       device_name, scene.warnings)
+    textures = write_outputs(scene, parts, output, options, texel, res)       # 4. output
+    worst = max(parts, key=lambda p: p.result.error).result
+    return BakeSummary(output, textures, time.perf_counter() - start, worst.directions, worst.bounces,
+                       worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
+                       max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
+                       texel, device_name, scene.warnings,
+                       len(parts) if parts[0].name else 1)
+
+
+def _instancing(meshes) -> dict:
+    """build_atlas's arguments laying point instances out as copies of their prototype."""
+    if meshes.tri_instance is None or not meshes.prim_instancer:
+        return {}
+    names = sorted(set(meshes.prim_instancer.values()))
+    of_prim = np.array([names.index(meshes.prim_instancer[i]) if i in meshes.prim_instancer else -1
+                        for i in range(len(meshes.prim_paths))], np.int64)
+    instancers = np.where(meshes.tri_instance >= 0, of_prim[meshes.tri_prim], -1)
+    return {"instancers": instancers, "instances": meshes.tri_instance, "names": dict(enumerate(names))}
+
+
+def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
+               **sector):
+    from .solver import bake
+
+    albedo, emission = texel_materials(scene, atlas, options.frame)
+    return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
+                options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
+                options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
+                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order, presence=scene.presence,
+                **sector)
+
+
+def _bundle_resolution(radius: float, texel: float) -> int:
+    """A bundle pixel half a texel across the sphere's diameter (see scene_defaults)."""
+    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), 4096))
+
+
+def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, options: BakeOptions, sh_order: int,
+                  progress) -> list[BakedPart]:
+    """The seed's adaptive solution for vast scenes (rbvk.bake.sectors): a coarse
+    whole-scene solution, then each sector at full resolution against it."""
+    from ..bundle.frame import bounding_sphere
+    from .atlas import build_atlas
+    from .sectors import beside, coarse_texel_size, crop, far_field, plan_sectors, subset_atlas
+
+    tris, groups = scene.triangles, scene.groups
+    coarse_texel = coarse_texel_size(tris, groups, texel, budget)
+    coarse_atlas = build_atlas(tris, groups, coarse_texel)
+    _, radius = bounding_sphere(tris.reshape(-1, 3))
+    sectors = plan_sectors(tris, groups, texel, budget)
+    log.info("vast scene: %d sectors; coarse atlas %dx%d at %.3g m a texel", len(sectors), coarse_atlas.width,
+             coarse_atlas.height, coarse_texel)
+    coarse = _transport(device, commands, scene, coarse_atlas, _bundle_resolution(radius, coarse_texel), options, 0,
+                        None)
+    parts = []
+    for k, sector in enumerate(sectors):
+        if len(sector.groups) == 1 and len(sectors) > 1:
+            _warn(scene, f"sector {k}: one mesh ({scene.meshes.prim_paths[int(sector.groups[0])]}) needs more "
+                         f"texels than --max-texels {budget}; it is baked as one sector anyway")
+        fine = subset_atlas(build_atlas(tris[sector.triangles], groups[sector.triangles], texel), sector.triangles,
+                            len(tris))
+        in_sector = np.zeros(len(tris), bool)
+        in_sector[sector.triangles] = True
+        atlas, held = beside(fine, coarse_atlas, in_sector)
+        res = _bundle_resolution(sector.radius, texel)
+        log.info("sector %d/%d: %d meshes, atlas %dx%d, bundles %d^2 over %.3g m", k + 1, len(sectors),
+                 len(sector.groups), fine.width, fine.height, res, 2 * sector.radius)
+        result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,
+                            focus=(sector.center, sector.radius * (1 + 2.0 / res)), held=held,
+                            held_radiance=far_field(coarse.radiance, fine, coarse_atlas, held.shape))
+        parts.append(BakedPart(fine, crop(result, fine), sector.groups, f"s{k}"))
+    return parts
 
 
 def _warn(scene: Scene, text: str) -> None:
@@ -239,45 +327,114 @@ def _warn(scene: Scene, text: str) -> None:
     log.warning("%s", text)
 
 
-def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOptions, texel: float,
+def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: BakeOptions, texel: float,
                   res: int) -> list[Path]:
     from .. import __version__
-    from ..usd_io.bake_layer import BakedMesh, write_bake_layer
-    from .textures import dilate, write_exr
+    from ..usd_io.bake_layer import write_bake_layer
 
     stem = output.name.split(".")[0]
     tex_dir = output.parent / "textures"
+    meshes, files, first = [], [], None
+    for part in parts:
+        textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""))
+        first = first or textures
+        files += [output.parent / f for f in textures.files()]
+        meshes += _baked_meshes(scene, part, textures, options)
+    from ..usd_io.bake_layer import instance_roots
+
+    roots = instance_roots(scene.stage, [m.prim_path for m in meshes])
+    if roots:
+        _warn(scene, f"{len(roots)} instanceable prims (first {roots[0]}) are made instanceable = false in the bake "
+                     "layer: each instance gets its own light map")
+    worst = max(parts, key=lambda p: p.result.error).result
+    custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
+              "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
+              "shBasis": SH_BASIS if first.sh else "L0 only (irradiance)",
+              "directions": worst.directions, "bounces": worst.bounces,
+              "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
+    if parts[0].name:
+        custom["sectors"] = len(parts)
+    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh,
+                     _instance_scale_offsets(scene, parts, options.frame))
+    return files
+
+
+def _instance_scale_offsets(scene: Scene, parts, frame) -> dict[str, np.ndarray]:
+    """{PointInstancer path: (instances, 4) st scale and offset of each instance's light
+    map: st = st1 * (sx, sy) + (ox, oy)}; zeros for instances not drawn."""
+    from pxr import Usd, UsdGeom
+
+    out = {}
+    for part in parts:
+        for path, layout in part.atlas.instanced.items():
+            n = len(UsdGeom.PointInstancer(scene.stage.GetPrimAtPath(path)).GetProtoIndicesAttr().Get(
+                Usd.TimeCode.Default() if frame is None else frame) or [])
+            so = np.zeros((max(n, int(layout.instances.max()) + 1), 4))
+            sx, sy, ox, oy = layout.scale_offset.T  # atlas uv (v down) -> st (v up)
+            so[layout.instances] = np.stack([sx, sy, ox, 1.0 - sy - oy], axis=1)
+            out[path] = so
+    return out
+
+
+@dataclass
+class _Textures:
+    irradiance: str  # paths relative to the layer's folder
+    lit: str
+    sh: dict[str, str]
+
+    def files(self) -> list[str]:
+        return [self.irradiance, self.lit] + list(self.sh.values())
+
+
+def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -> _Textures:
+    from .textures import dilate, write_exr
+
+    atlas, result = part.atlas, part.result
     covered = atlas.covered
-    lit = scene.texel_albedo * result.irradiance / np.pi + scene.texel_emission
+    albedo, emission = texel_materials(scene, atlas)
+    lit = albedo * result.irradiance / np.pi + emission
     meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
             "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
-    irr_path, lit_path = tex_dir / f"{stem}.irradiance.exr", tex_dir / f"{stem}.lit.exr"
+    irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
     write_exr(irr_path, np.concatenate([dilate(result.irradiance, covered), alpha], axis=2), meta)
     write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     sh_files = {}
     if result.sh is not None:
         for k, name in enumerate(SH_NAMES):
-            sh_path = tex_dir / f"{stem}.sh.{name}.exr"
+            sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
             write_exr(sh_path, dilate(result.sh[..., k, :], covered),
                       {**meta, "rbvk:quantity": f"SH {name} of incident radiance", "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
+    return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files)
 
+
+def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: BakeOptions) -> list:
+    """The layer's overs for the meshes of `part`: light-map UVs (st1) and textures."""
     from pxr import Usd, UsdGeom
 
-    meshes = []
-    sc = scene.meshes
-    source = scene.stage
+    from ..usd_io.bake_layer import BakedMesh
+
+    atlas, meshes, sc, source = part.atlas, [], scene.meshes, scene.stage
     for i, prim in enumerate(sc.prim_paths):
-        sel = np.flatnonzero(sc.tri_prim == i)
-        if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
-            _warn(scene, f"{prim}: point-instanced: its light map is not written back yet")
+        if part.groups is not None and i not in part.groups:
             continue
+        sel = np.flatnonzero(sc.tri_prim == i)
+        uvs = atlas.uvs[sel]
+        if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
+            layout = atlas.instanced.get(sc.prim_instancer.get(i))
+            if layout is None or i not in layout.proto_uvs:
+                _warn(scene, f"{prim}: point-instanced: its light map is not written back (nested instancers or "
+                             "a sector bake)")
+                continue
+            # one instance's triangles: the prototype's st1; each instance scales it
+            sel = sel[sc.tri_instance[sel] == sc.tri_instance[sel][0]]
+            uvs = layout.proto_uvs[i]
         n_fv = len(UsdGeom.Mesh(source.GetPrimAtPath(prim)).GetFaceVertexIndicesAttr().Get(options.frame or
                                                                                         Usd.TimeCode.Default()))
         st1 = np.zeros((n_fv, 2), np.float32)
-        uv = np.stack([atlas.uvs[sel][..., 0], 1.0 - atlas.uvs[sel][..., 1]], axis=-1)  # (n, 3, 2) in st
+        uv = np.stack([uvs[..., 0], 1.0 - uvs[..., 1]], axis=-1)  # (n, 3, 2) in st
         st1[sc.tri_corners[sel].ravel()] = uv.reshape(-1, 2)
         # A polygon whose triangles xatlas put in different charts has one face-vertex with
         # two UVs; face-varying st1 can hold only one, so those faces would sample wrongly.
@@ -285,15 +442,8 @@ def write_outputs(scene: Scene, atlas, result, output: Path, options: BakeOption
         if split.any():
             _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
                          "light-map charts; their light map is sampled from one chart")
-        meshes.append(BakedMesh(prim, st1))
-    custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
-              "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
-              "shBasis": SH_BASIS if sh_files else "L0 only (irradiance)",
-              "directions": result.directions, "bounces": result.bounces,
-              "estimatedRelativeRmsError": float(result.error), "texelSize": texel, "bundleResolution": res}
-    write_bake_layer(scene.path, output, meshes, f"textures/{irr_path.name}", f"textures/{lit_path.name}", custom,
-                     sh_files)
-    return [irr_path, lit_path] + [output.parent / f for f in sh_files.values()]
+        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh))
+    return meshes
 
 
 SH_NAMES = ("L00", "L1m1", "L10", "L11")

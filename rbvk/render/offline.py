@@ -27,12 +27,14 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance texture path, PackedTextures of the textured inputs) of
-    a stage written by `rbvk bake`."""
+    emission (T, 3), irradiance atlas (H, W, 3), PackedTextures of the textured inputs) of
+    a stage written by `rbvk bake`. A bake in sectors has one atlas per sector: they are
+    placed side by side in one image and each mesh's uvs moved to its own."""
     from pxr import UsdGeom
 
     from ..bake.pipeline import surface_constants
     from ..bake.texel_materials import pack_textures
+    from ..bake.textures import read_exr
     from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
     from ..usd_io.mesh import load_triangles
@@ -44,7 +46,8 @@ def baked_scene(path: Path, frame=None):
     albedo, emission, _ = surface_constants(scene, materials, warnings)
     packed = pack_textures(scene, materials, stage, warnings, frame)
     uvs = np.zeros((len(scene.triangles), 3, 2))
-    textures = set()
+    texture_of = np.zeros(len(scene.triangles), np.int64)
+    textures: dict[str, int] = {}
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
         prim = stage.GetPrimAtPath(prim_path)
@@ -52,23 +55,39 @@ def baked_scene(path: Path, frame=None):
         attr = prim.GetAttribute("rbvk:lightmap:file")
         if not st1 or not attr or attr.Get() is None:
             raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake)")
+        resolved = attr.Get().resolvedPath
+        if not resolved:
+            raise RbvkError(f"{path}: {prim_path}: rbvk:lightmap:file: {attr.Get().path} does not resolve")
         values = np.asarray(st1.Get(), dtype=np.float64)
         corner = values[scene.tri_corners[sel]]
+        if i in scene.prim_instancer and scene.tri_instance is not None:
+            # point instances: the prototype's st1 scaled and offset per instance
+            so = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(scene.prim_instancer[i])).GetPrimvar(
+                "rbvk:lightmapScaleOffset")
+            if not so or so.Get() is None:
+                raise RbvkError(f"{path}: {scene.prim_instancer[i]}: primvars:rbvk:lightmapScaleOffset: not baked")
+            per = np.asarray(so.Get(), np.float64)[scene.tri_instance[sel]][:, None, :]
+            corner = corner * per[..., :2] + per[..., 2:]
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
-        textures.add(attr.Get().resolvedPath)
-    if len(textures) != 1 or not next(iter(textures)):
-        raise RbvkError(f"{path}: rbvk:lightmap:file: expected one resolvable light-map atlas, found {textures}")
-    return scene.triangles, uvs, albedo, emission, next(iter(textures)), packed
+        texture_of[sel] = textures.setdefault(resolved, len(textures))
+    images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]
+    width, height = sum(im.shape[1] for im in images), max(im.shape[0] for im in images)
+    atlas = np.zeros((height, width, 3))
+    x0 = 0
+    for k, im in enumerate(images):
+        atlas[:im.shape[0], x0:x0 + im.shape[1]] = im
+        sel = texture_of == k
+        uvs[sel] = (uvs[sel] * [im.shape[1], im.shape[0]] + [x0, 0]) / [width, height]
+        x0 += im.shape[1]
+    return scene.triangles, uvs, albedo, emission, atlas, packed
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
-    from ..bake.textures import read_exr
     from ..usd_io.camera import load_camera
 
-    tris, uvs, albedo, emission, texture, packed = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance, packed = baked_scene(path, frame)
     view = load_camera(str(path), camera, width, height, frame)
-    irradiance = read_exr(Path(texture))
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
     owned = []
     try:
@@ -128,10 +147,6 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
 def write_image(path: Path, image: np.ndarray) -> None:
     """Linear half EXR, or (for .png) the clamped sRGB encoding of the linear values."""
-    import os
-
-    import OpenImageIO as oiio
-
     from ..bake.textures import write_exr
 
     path = Path(path)
@@ -140,7 +155,17 @@ def write_image(path: Path, image: np.ndarray) -> None:
         return
     lin = np.clip(image[..., :3], 0.0, 1.0)
     srgb = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * lin ** (1 / 2.4) - 0.055)
-    pixels = np.ascontiguousarray(np.round(srgb * 255), np.uint8)
+    write_png(path, np.round(srgb * 255))
+
+
+def write_png(path: Path, srgb8: np.ndarray) -> None:
+    """(H, W, 3+) sRGB-encoded 8-bit values as an RGB PNG, written atomically."""
+    import os
+
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    pixels = np.ascontiguousarray(srgb8[..., :3], np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
     out = oiio.ImageOutput.create(str(tmp))

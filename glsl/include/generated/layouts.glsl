@@ -11,6 +11,9 @@
 #define TEXTURE_WRAP_CLAMP 1
 #define TEXTURE_WRAP_REPEAT 2
 #define TEXTURE_WRAP_MIRROR 3
+#define DIRECT_KIND_POINT 0
+#define DIRECT_KIND_DISTANT 1
+#define FRAME_GROUP_SIZE 8
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -47,6 +50,17 @@
 #define KERNEL_TEST_BINDING_INPUT 0
 #define KERNEL_TEST_BINDING_OUTPUT 1
 #define KERNEL_TEST_SET 0
+#define FRAME_BINDING_GB_POSITION 0
+#define FRAME_BINDING_GB_NORMAL 1
+#define FRAME_BINDING_GB_ALBEDO 2
+#define FRAME_BINDING_GB_EMISSION 3
+#define FRAME_BINDING_CUBE_MAP 4
+#define FRAME_BINDING_ORTHO_MAP 5
+#define FRAME_BINDING_FRAME_IRRADIANCE 6
+#define FRAME_BINDING_FRAME_RADIANCE 7
+#define FRAME_BINDING_DISPLAY 8
+#define FRAME_BINDING_INDIRECT 9
+#define FRAME_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -71,7 +85,7 @@ struct BundleParams {
     vec4 axis_u;  // offset 0: image-plane x axis (xyz); w unused
     vec4 axis_v;  // offset 16: image-plane y axis (xyz); w unused
     vec4 axis_d;  // offset 32: bundle direction (xyz); w unused
-    float radius;  // offset 48: bounding-sphere radius: the plane spans [-radius, radius]
+    float radius;  // offset 48: half-width of the image plane: it spans [-radius, radius] around its centre
     uint resolution;  // offset 52: R: the full image plane is R x R pixels
     uint node_capacity;  // offset 56: nodes the node buffer holds; appends beyond are counted, not written
     uint block_shift;  // offset 60: log2 of the counting block edge in pixels
@@ -79,8 +93,9 @@ struct BundleParams {
     float tess_level;  // offset 68: tessellation level when the tessellation stages run
     float phong_alpha;  // offset 72: Phong tessellation shape factor (0 = flat, 0.75 usual)
     float displacement_scale;  // offset 76: world units per unit of height map
-    vec2 jitter;  // offset 80: sub-pixel shift of the image plane (world units along u, v)
-    uint seed;  // offset 88: serial number of the direction: seeds the stochastic-transparency hash
+    vec2 jitter;  // offset 80: shift of the image plane (world units along u, v): its focus centre plus sub-pixel jitter
+    float depth_radius;  // offset 88: the scene's bounding-sphere radius: depths along axis_d lie in [-it, it]
+    uint seed;  // offset 92: serial number of the direction: seeds the stochastic-transparency hash
 };
 
 // Push constants: which sub-rectangle of the image plane, for which direction slot.
@@ -145,6 +160,35 @@ struct MaterialTexture {
     uint pad1;  // offset 28
     vec4 scale;  // offset 32: UsdUVTexture scale
     vec4 bias;  // offset 48: UsdUVTexture bias
+};
+
+// Push constants of the G-buffer raster of the dynamic renderer.
+struct GBufferPush {
+    vec4 row0;  // offset 0: rows of the centre-relative world-to-clip matrix (column-vector convention)
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 eye;  // offset 64: camera position (centre-relative, xyz): normals are turned towards it
+};
+
+// Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).
+struct DirectPush {
+    vec4 row0;  // offset 0: distant: rows of the light's orthographic centre-relative world-to-clip matrix
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 origin_near;  // offset 64: point sample: position (centre-relative, xyz), near plane (w); distant: direction towards the light (xyz)
+    vec4 normal_far;  // offset 80: point sample: emitting normal (xyz; zero: emits all ways), far plane (w)
+    vec4 power_bias;  // offset 96: point: intensity weight L A / N or L pi r^2 (rgb); distant: irradiance facing the light (rgb); w: shadow bias floor (m)
+    uvec4 kind_face_size;  // offset 112: x: DIRECT_KIND_*, y: cube face drawn, z: shadow map edge (texels), w: 1 = shadows on
+};
+
+// Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.
+struct ComposePush {
+    vec4 ambient;  // offset 0: unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused
+    vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
+    vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
+    uvec4 flags;  // offset 48: x: 1 = add the GI stage's indirect radiance (u_indirect)
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

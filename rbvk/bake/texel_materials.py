@@ -32,6 +32,8 @@ from .atlas import SUPERSAMPLE
 
 #: The most sub-samples per side of a light-map texel (256 lookups a texel).
 MAX_SUBSAMPLES = 16
+#: Sub-samples evaluated at once (bounds the memory of a large triangle's footprint).
+SAMPLES_PER_CHUNK = 1 << 20
 _OUTPUTS = {"r": 0, "g": 1, "b": 2, "a": 3}
 
 
@@ -175,8 +177,8 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
     on its owner triangle, clamped into it."""
     s = subsamples_per_side(atlas, texture, st_corners, triangles)
     w, h = atlas.width, atlas.height
-    total = np.zeros((h * w, 3))
-    count = np.zeros(h * w)
+    total = np.zeros((h, w, 3))
+    count = np.zeros((h, w))
     px = atlas.uvs[triangles] * np.array([w * s, h * s])
     e0, e1 = px[:, 1] - px[:, 0], px[:, 2] - px[:, 0]
     laid_out = np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]) > 1e-12  # not in this atlas: zero uvs
@@ -184,17 +186,24 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
         p = px[k]
         x0, y0 = np.maximum(np.floor(p.min(axis=0)).astype(int), 0)
         x1, y1 = np.minimum(np.ceil(p.max(axis=0)).astype(int), (w * s, h * s))
-        if x0 >= x1 or y0 >= y1:
-            continue
-        gx, gy = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(y0, y1) + 0.5)
-        bary = _barycentrics(p, gx.ravel(), gy.ravel())
-        inside = np.all(bary >= 0, axis=1)
-        if not inside.any():
-            continue
-        value = sample_texture(texture, bary[inside] @ st_corners[k])
-        texel = (gy.ravel()[inside].astype(int) // s) * w + gx.ravel()[inside].astype(int) // s
-        np.add.at(total, texel, value)
-        np.add.at(count, texel, 1.0)
+        # whole texel rows per chunk, about SAMPLES_PER_CHUNK sub-samples each (memory)
+        rows = max(1, SAMPLES_PER_CHUNK // max(x1 - x0, 1) // s) * s
+        for ya in range(y0 - y0 % s, y1, rows):
+            yb = min(ya + rows, y1)
+            gx, gy = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(max(ya, y0), yb) + 0.5)
+            bary = _barycentrics(p, gx.ravel(), gy.ravel())
+            inside = np.all(bary >= 0, axis=1)
+            if not inside.any():
+                continue
+            value = sample_texture(texture, bary[inside] @ st_corners[k])
+            tx, ty = gx.ravel()[inside].astype(int) // s, gy.ravel()[inside].astype(int) // s
+            tx0, ty0 = tx.min(), ty.min()
+            bw, bh = tx.max() - tx0 + 1, ty.max() - ty0 + 1
+            local = (ty - ty0) * bw + (tx - tx0)  # bincount over the chunk's texels only
+            for c in range(3):
+                total[ty0:ty0 + bh, tx0:tx0 + bw, c] += np.bincount(local, value[:, c], bh * bw).reshape(bh, bw)
+            count[ty0:ty0 + bh, tx0:tx0 + bw] += np.bincount(local, minlength=bh * bw).reshape(bh, bw)
+    total, count = total.reshape(-1, 3), count.ravel()
     owner = atlas.texel_triangle.ravel()
     row = np.full(max(int(owner.max(initial=0)), int(triangles.max(initial=0))) + 1, -1, np.int64)
     row[triangles] = np.arange(len(triangles))

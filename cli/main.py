@@ -458,8 +458,8 @@ def _positive_float(ctx, param, value):
 @click.option("--bounces", default=None, type=click.IntRange(min=0),
               help="Bounces of indirect light (default: until a bounce adds < 1 % of the energy).")
 @click.option("--sh", type=click.Choice(["0", "1", "2", "auto"]), default="auto", show_default=True,
-              help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), auto "
-                   "is 1 where a material has a normal map, else 0 (L2 is not implemented yet).")
+              help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), 2 SH L2 "
+                   "(9); auto per material: 0 without a normal map, 1 for a rough normal-mapped one, else 2.")
 @click.option("--target-error", default=0.02, show_default=True, type=float, callback=_positive_float,
               help="Stop a bounce once its estimated relative RMS error is below this.")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
@@ -487,8 +487,6 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     """
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 
-    if sh == "2":
-        raise click.UsageError("--sh 2: L2 spherical-harmonics light maps are not implemented yet (use 0, 1 or auto)")
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
     _vk_modules()
@@ -535,13 +533,21 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                    "light every frame (ignore a bake).")
 @click.option("--estimator", type=click.Choice(["direct", "vpl", "bidir", "reference"]), default="direct",
               show_default=True, help="Dynamic lighting: direct (shadow-mapped direct light); vpl (plus "
-                                      "VPL indirect light, where the GI passes are in the build); bidir and "
-                                      "reference are not in yet (refused with a message).")
+                                      "VPL indirect light, where the GI passes are in the build); reference "
+                                      "(every frame re-randomised and accumulated while nothing moves); bidir "
+                                      "is not in yet (refused with a message).")
+@click.option("--temporal", type=click.Choice(["on", "off"]), default="off", show_default=True,
+              help="Dynamic lighting: temporal reprojection of the lighting (history blended with weight "
+                   "0.85, rejected at disocclusions, reset when a light changes); the estimator is then "
+                   "re-randomised every frame.")
 @click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
               help="Points (each with its shadow map) per rect, disk or cylinder light.")
+@click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
+              help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
+                   "filmic curve (highlights roll off); EXR stays linear.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, light_samples: int) -> None:
+           estimator: str, temporal: str, light_samples: int, tonemap: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -549,7 +555,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     exposure. Any other stage, or --gi dynamic, is lit anew every frame: a G-buffer,
     direct light from every UsdLux light with shadow maps, emission, tone mapping (the
     DomeLight only as unoccluded ambient, with a warning). EXR output is linear, PNG is
-    clamped sRGB.
+    sRGB through --tonemap.
 
     \b
     Keys in the --interactive window (the title shows per-pass GPU ms):
@@ -580,7 +586,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     baked = gi == "auto" and has_bake(stage)
     if not baked:
         check_estimator(estimator)
-    options = RenderOptions(width, height, camera, estimator, light_samples)
+    options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
+                            temporal=temporal == "on")
     if interactive:
         from rbvk.render.window import run_window
 
@@ -618,7 +625,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     with Device(wanted) as device, CommandPool(device, "render/commands") as commands:
         for i, t in enumerate(times):
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
-            write_image(path, render_baked(device, commands, stage, camera, width, height, t))
+            write_image(path, render_baked(device, commands, stage, camera, width, height, t), tonemap)
             click.echo(f"wrote {path} ({width}x{height})")
 
 

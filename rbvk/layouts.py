@@ -180,7 +180,7 @@ EXCHANGE_PARAMS = Struct(
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
-        Field("sh_order", "uint", "0: irradiance only; 1: also SH L1 of incident radiance into s_sh"),
+        Field("sh_order", "uint", "0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh"),
         Field("pad0", "uint", ""),
         Field("pad1", "uint", ""),
         Field("pad2", "uint", ""),
@@ -196,7 +196,7 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
-        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh; "
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; "
               "y: the sample's serial number (seeds stochastic transparency)"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
@@ -210,6 +210,7 @@ RENDER_PUSH = Struct(
         Field("row2", "vec4", ""),
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
+        Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
     ),
     doc="Push constants of the offline render of a bake.",
 )
@@ -271,6 +272,19 @@ COMPOSE_PUSH = Struct(
     doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
 )
 
+TEMPORAL_PUSH = Struct(
+    "TemporalPush",
+    (
+        *_matrix_rows("rows of the previous frame's centre-relative world-to-clip matrix"),
+        Field("previous_eye", "vec4", "previous frame's camera position (centre-relative, xyz); w: depth tolerance "
+              "as a fraction of the distance to it"),
+        Field("params", "vec4", "x: blend weight alpha of the current frame, y: cosine below which normals "
+              "disagree, z: least bilinear weight of agreeing history taps"),
+        Field("flags", "uvec4", "x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too"),
+    ),
+    doc="Push constants of the temporal reprojection / accumulation pass.",
+)
+
 LAYOUT_PROBE = Struct(
     "LayoutProbe",
     (
@@ -281,6 +295,82 @@ LAYOUT_PROBE = Struct(
         Field("u", "uint"),
     ),
     doc="Awkwardly aligned probe struct for the std430 round-trip test.",
+)
+
+# ---- GI passes (rbvk/passes/rsm.py, ism.py, vpl_gather.py): structs of the interactive renderer's indirect light
+
+VPL = Struct(
+    "Vpl",
+    (
+        Field("position", "vec4", "centre-relative position (xyz, metres); w unused"),
+        Field("normal", "vec4", "unit normal of the side the light reached (xyz); w: the rgb sum of the reflected "
+                                "exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)"),
+        Field("flux", "vec4", "reflected flux (rgb, W) the VPL re-emits diffusely; w unused"),
+    ),
+    doc="A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.",
+)
+
+RSM_PUSH = Struct(
+    "RsmPush",
+    (
+        Field("axis_x", "vec4", "light frame x axis (world xyz); distant: the image-plane u axis"),
+        Field("axis_y", "vec4", "light frame y axis; distant: the image-plane v axis"),
+        Field("axis_z", "vec4", "light frame z axis; distant: the direction light travels; rect/disk: emits to -z"),
+        Field("origin_radius", "vec4", "light origin (centre-relative xyz; distant: 0) and the scene radius (w)"),
+        Field("power", "vec4", "distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)"),
+        Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres"),
+        Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S"),
+    ),
+    doc="Push constants of the reflective shadow map raster and resolve.",
+)
+
+ISM_PUSH = Struct(
+    "IsmPush",
+    (
+        Field("vpl_count", "uint", "VPLs (one paraboloid map each)"),
+        Field("point_count", "uint", "scene points"),
+        Field("map_size", "uint", "edge S of one paraboloid map in texels (a power of two, at most 64)"),
+        Field("point_stride", "uint", "map v splats the points i with i % point_stride == v % point_stride"),
+        Field("query_count", "uint", "visibility queries (ism_query.comp)"),
+        Field("bias", "float", "relative depth bias of the visibility lookup"),
+        Field("slope_bias", "float", "slope-scaled part of the bias, in map texels (ism.glsl)"),
+        Field("point_radius", "float", "radius (m) of the surface disc one point stands for: its splat footprint"),
+    ),
+    doc="Push constants of the imperfect shadow map splat, pull-push and queries.",
+)
+
+VPL_SAMPLE_PUSH = Struct(
+    "VplSamplePush",
+    (
+        Field("texel_count", "uint", "texels of the reflective shadow map (width x height)"),
+        Field("width", "uint", "RSM width: texel i is (i % width, i / width)"),
+        Field("vpl_count", "uint", "VPLs to draw"),
+        Field("vpl_offset", "uint", "first VPL slot written"),
+        Field("seed", "uint", "random stream of this frame's draws"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("pad2", "uint", ""),
+    ),
+    doc="Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).",
+)
+
+GATHER_PUSH = Struct(
+    "GatherPush",
+    (
+        Field("width", "uint", "frame width in pixels"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("interleave", "uint", "interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)"),
+        Field("vpl_count", "uint", "VPLs in the buffer; subset k holds those with index % (n*n) == k"),
+        Field("normal_power", "float", "filter: weight = max(dot(n_p, n_q), 0)^normal_power ..."),
+        Field("plane_scale", "float", "... * exp(-(distance of q from p's tangent plane / plane_scale)^2)"),
+        Field("ism_bias", "float", "relative depth bias of the ISM visibility lookup"),
+        Field("ism_size", "uint", "edge of one paraboloid map in texels"),
+        Field("ism_slope_bias", "float", "slope-scaled part of the ISM bias, in map texels (ism.glsl)"),
+        Field("mis_eye_density", "float", "MIS: eye directions a frame x their solid-angle density; 0: no MIS"),
+        Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
+        Field("pad0", "float", ""),
+    ),
+    doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
 )
 
 STRUCTS: tuple[Struct, ...] = (
@@ -297,7 +387,13 @@ STRUCTS: tuple[Struct, ...] = (
     GBUFFER_PUSH,
     DIRECT_PUSH,
     COMPOSE_PUSH,
+    TEMPORAL_PUSH,
     LAYOUT_PROBE,
+    VPL,
+    RSM_PUSH,
+    ISM_PUSH,
+    GATHER_PUSH,
+    VPL_SAMPLE_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -319,6 +415,17 @@ CONSTANTS: dict[str, int] = {
     "DIRECT_KIND_DISTANT": 1,
     # Workgroup edge of the dynamic renderer's per-pixel compute passes.
     "FRAME_GROUP_SIZE": 8,
+    # Reflective shadow map projections (RsmPush.mode_face_size.x).
+    "RSM_DISTANT": 0,
+    "RSM_COSINE": 1,
+    "RSM_ISOTROPIC": 2,
+    # Coefficients of the highest SH order baked (L2: 9 per colour channel).
+    "SH_MAX_COEFFICIENTS": 9,
+    # What the temporal pass does with history: none (reset), reproject and blend, or
+    # accumulate the running mean in place (the reference estimator).
+    "TEMPORAL_MODE_RESET": 0,
+    "TEMPORAL_MODE_REPROJECT": 1,
+    "TEMPORAL_MODE_ACCUMULATE": 2,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -400,13 +507,15 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
-#: The offline render of a bake: the baked irradiance atlas, and the material textures
-#: looked up per pixel (texels, their MaterialTexture records, two record indices a
-#: triangle: albedo and emission, -1 for a constant).
+#: The offline render of a bake: the baked irradiance atlas, its SH coefficient maps
+#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), and
+#: the material textures looked up per pixel (texels, their MaterialTexture records, two
+#: record indices a triangle: albedo and emission, -1 for a constant).
 RENDER_BINDINGS = BindingTable(
     "RENDER",
     (
         Binding("u_irradiance", 0, "combined_image_sampler"),
+        Binding("u_sh", 1, "combined_image_sampler"),
         Binding("s_material_texels", 8, "storage_buffer", "MaterialTexelBuffer"),
         Binding("s_material_textures", 9, "storage_buffer", "MaterialTextureBuffer", MATERIAL_TEXTURE),
         Binding("s_triangle_textures", 10, "storage_buffer", "TriangleTextureBuffer"),
@@ -431,7 +540,29 @@ FRAME_BINDINGS = BindingTable(
         Binding("s_frame_radiance", 7, "storage_image"),
         Binding("s_display", 8, "storage_image"),
         Binding("u_indirect", 9, "combined_image_sampler"),
+        Binding("u_gb_motion", 10, "combined_image_sampler"),
     ),
+)
+
+#: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
+#: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
+#: history), the surfaces they were computed on (centre-relative position, w = object
+#: id; normal), and the filtered indirect radiance; the GI stage's current indirect
+#: radiance is read from u_current_indirect. All in GENERAL layout.
+TEMPORAL_BINDINGS = BindingTable(
+    "TEMPORAL",
+    (
+        Binding("s_history_irradiance", 0, "storage_image"),
+        Binding("s_next_irradiance", 1, "storage_image"),
+        Binding("s_history_geometry", 2, "storage_image"),
+        Binding("s_next_geometry", 3, "storage_image"),
+        Binding("s_history_normal", 4, "storage_image"),
+        Binding("s_next_normal", 5, "storage_image"),
+        Binding("s_history_indirect", 6, "storage_image"),
+        Binding("s_next_indirect", 7, "storage_image"),
+        Binding("u_current_indirect", 8, "combined_image_sampler"),
+    ),
+    set=1,
 )
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
@@ -443,8 +574,65 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
+#: Reflective shadow map resolve: the raster's triangle ids, the scene's planes and
+#: per-triangle albedo in, the RSM's position / normal / flux images out.
+RSM_BINDINGS = BindingTable(
+    "RSM",
+    (
+        Binding("u_rsm_ids", 0, "combined_image_sampler"),
+        Binding("s_rsm_planes", 1, "storage_buffer", "RsmPlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_rsm_albedo", 2, "storage_buffer", "RsmAlbedoBuffer"),
+        Binding("s_rsm_position", 3, "storage_image"),
+        Binding("s_rsm_normal", 4, "storage_image"),
+        Binding("s_rsm_flux", 5, "storage_image"),
+    ),
+)
+
+#: Imperfect shadow maps: scene points and VPLs in, an atlas of paraboloid depth maps
+#: (one per VPL) out; the gather binds this set too for its visibility lookups.
+ISM_BINDINGS = BindingTable(
+    "ISM",
+    (
+        Binding("s_ism_points", 0, "storage_buffer", "IsmPointBuffer"),
+        Binding("s_ism_vpls", 1, "storage_buffer", "IsmVplBuffer", VPL),
+        Binding("s_ism_splat", 2, "storage_buffer", "IsmSplatBuffer"),
+        Binding("s_ism_depth", 3, "storage_buffer", "IsmDepthBuffer"),
+        Binding("s_ism_queries", 4, "storage_buffer", "IsmQueryBuffer"),
+        Binding("s_ism_visible", 5, "storage_buffer", "IsmVisibleBuffer"),
+    ),
+)
+
+#: VPL sampling on the GPU: the RSM's images in, the flux prefix sum and the VPLs out.
+VPL_SAMPLE_BINDINGS = BindingTable(
+    "VPL_SAMPLE",
+    (
+        Binding("s_sample_position", 0, "storage_image"),
+        Binding("s_sample_normal", 1, "storage_image"),
+        Binding("s_sample_flux", 2, "storage_image"),
+        Binding("s_sample_cdf", 3, "storage_buffer", "SampleCdfBuffer"),
+        Binding("s_sample_vpls", 4, "storage_buffer", "SampleVplBuffer", VPL),
+    ),
+)
+
+#: G-buffer split, interleaved gather and geometry-aware filter (set 1, beside ISM_BINDINGS).
+GATHER_BINDINGS = BindingTable(
+    "GATHER",
+    (
+        Binding("u_gbuffer_position", 0, "combined_image_sampler"),
+        Binding("u_gbuffer_normal", 1, "combined_image_sampler"),
+        Binding("u_gbuffer_albedo", 2, "combined_image_sampler"),
+        Binding("s_split_position", 3, "storage_image"),
+        Binding("s_split_normal", 4, "storage_image"),
+        Binding("s_gathered", 5, "storage_image"),
+        Binding("s_indirect", 6, "storage_image"),
+    ),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
+                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
+                                             TEMPORAL_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -26,15 +26,18 @@ class BakedMesh:
     irradiance: str = ""
     lit: str = ""
     sh: dict[str, str] | None = None
+    sh_order: int | None = None  # SH order of this mesh's light maps (None: every map in sh_textures)
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
                      lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None,
                      instancers: dict[str, np.ndarray] | None = None) -> None:
     """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
-    path}) are paths relative to `output`'s folder. `instancers` {PointInstancer path:
-    (instances, 4)}: each instance's light-map st = prototype st1 * (sx, sy) + (ox, oy),
-    written as the per-instance primvar `primvars:rbvk:lightmapScaleOffset`."""
+    path}, in coefficient order) are paths relative to `output`'s folder; a mesh names the
+    first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`.
+    `instancers` {PointInstancer path: (instances, 4)}: each instance's light-map st =
+    prototype st1 * (sx, sy) + (ox, oy), written as the per-instance primvar
+    `primvars:rbvk:lightmapScaleOffset`."""
     from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
 
     source, output = Path(source).resolve(), Path(output).resolve()
@@ -76,8 +79,13 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
         prim.CreateAttribute("rbvk:lightmap:file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + irradiance))
         prim.CreateAttribute("rbvk:lightmap:uvSet", Sdf.ValueTypeNames.Token).Set("st1")
         prim.CreateAttribute("rbvk:lightmap:quantity", Sdf.ValueTypeNames.Token).Set("irradiance")
-        for name, texture in (mesh.sh if mesh.sh is not None else sh_textures or {}).items():
+        sh_maps = list((mesh.sh if mesh.sh is not None else sh_textures or {}).items())
+        if mesh.sh_order is not None:
+            sh_maps = sh_maps[:(mesh.sh_order + 1) ** 2] if mesh.sh_order > 0 else []
+        for name, texture in sh_maps:
             prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
+        if sh_maps:
+            prim.CreateAttribute("rbvk:lightmap:shOrder", Sdf.ValueTypeNames.Int).Set(int(np.sqrt(len(sh_maps))) - 1)
         binding = UsdShade.MaterialBindingAPI.Apply(prim)
         binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
     for path, scale_offset in (instancers or {}).items():

@@ -1,13 +1,18 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Outgoing radiance of a diffuse surface lit by its baked irradiance (L0 light maps):
-// albedo / pi * E + emission, times the camera's linear exposure. A textured albedo or
-// emission is looked up per pixel at its own st, filtered over the pixel's footprint
-// (material_texture.glsl).
+// Outgoing radiance of a diffuse surface lit by its bake: albedo / pi * E + emission,
+// times the camera's linear exposure. E is the baked irradiance map (L0), or, where the
+// mesh has SH light maps (order v_normal_order.w), the cosine-lobe convolution of the
+// incident radiance's SH coefficients at the pixel's normal (Ramamoorthi & Hanrahan 2001),
+// clamped at zero (an L2 reconstruction rings slightly negative below the horizon).
+// A textured albedo or emission is looked up per pixel at its own st, filtered over the
+// pixel's footprint (material_texture.glsl).
 #include "generated/layouts.glsl"
+#include "sh.glsl"
 
 layout(push_constant) uniform RenderPushBlock { RenderPush r; } u_push;
 layout(set = 0, binding = RENDER_BINDING_IRRADIANCE) uniform sampler2D u_irradiance;
+layout(set = 0, binding = RENDER_BINDING_SH) uniform sampler2D u_sh;
 layout(std430, set = 0, binding = RENDER_BINDING_MATERIAL_TEXELS) readonly buffer MaterialTexelBuffer {
     vec4 t[];
 } s_material_texels;
@@ -25,13 +30,32 @@ MaterialTexture material_record(uint i) { return s_material_textures.m[i]; }
 layout(location = 0) in vec2 v_uv;
 layout(location = 1) flat in vec3 v_albedo;
 layout(location = 2) flat in vec3 v_emission;
-layout(location = 3) in vec2 v_albedo_st;
-layout(location = 4) in vec2 v_emission_st;
-layout(location = 5) flat in uint v_prim;
+layout(location = 3) flat in vec4 v_normal_order;
+layout(location = 4) in vec2 v_albedo_st;
+layout(location = 5) in vec2 v_emission_st;
+layout(location = 6) flat in uint v_prim;
 layout(location = 0) out vec4 out_color;
 
+// Irradiance from the coefficient maps laid side by side in u_sh (grid of columns x rows
+// maps); each lookup is clamped half a texel inside its map so bilinear taps never reach
+// the neighbouring coefficient.
+vec3 sh_irradiance(vec2 uv, vec3 normal, uint order) {
+    float y[SH_MAX_COEFFICIENTS];
+    sh_l2(normalize(normal), y);
+    uvec2 grid = u_push.r.sh_grid.yz;
+    vec2 cell = vec2(textureSize(u_sh, 0)) / vec2(grid);
+    vec2 inside = clamp(uv * cell, vec2(0.5), cell - 0.5);
+    vec3 e = vec3(0.0);
+    for (uint k = 0u; k < sh_coefficients(order); k++) {
+        vec2 corner = vec2(float(k % grid.x), float(k / grid.x)) * cell;
+        e += sh_cosine_lobe(k) * y[k] * textureLod(u_sh, (corner + inside) / (cell * vec2(grid)), 0.0).rgb;
+    }
+    return max(e, vec3(0.0));
+}
+
 void main() {
-    vec3 e = textureLod(u_irradiance, v_uv, 0.0).rgb;
+    uint order = min(uint(v_normal_order.w + 0.5), u_push.r.sh_grid.x);
+    vec3 e = order == 0u ? textureLod(u_irradiance, v_uv, 0.0).rgb : sh_irradiance(v_uv, v_normal_order.xyz, order);
     // derivatives in uniform control flow, before the per-triangle branches
     vec2 albedo_dx = dFdx(v_albedo_st), albedo_dy = dFdy(v_albedo_st);
     vec2 emission_dx = dFdx(v_emission_st), emission_dy = dFdy(v_emission_st);

@@ -14,10 +14,16 @@ layout(location = 3) in vec3 c_emission[];
 layout(location = 4) in vec3 c_normal[];
 layout(location = 5) in vec2 c_height_uv[];
 layout(location = 6) in vec4 c_normal_order[];
+layout(location = 7) in vec2 c_albedo_st[];
+layout(location = 8) in vec2 c_emission_st[];
+layout(location = 9) in uint c_prim[];
 layout(location = 0) out vec2 v_uv;
 layout(location = 1) flat out vec3 v_albedo;
 layout(location = 2) flat out vec3 v_emission;
 layout(location = 3) flat out vec4 v_normal_order;  // the face's normal for SH maps, as the plain path
+layout(location = 4) out vec2 v_albedo_st;
+layout(location = 5) out vec2 v_emission_st;
+layout(location = 6) flat out uint v_prim;
 
 layout(set = 0, binding = RENDER_BINDING_DISPLACEMENT_HEIGHTS) uniform sampler2D u_displacement_heights;
 
@@ -36,4 +42,7 @@ void main() {
     v_albedo = c_albedo[0];
     v_emission = c_emission[0];
     v_normal_order = c_normal_order[0];
+    v_albedo_st = b.x * c_albedo_st[0] + b.y * c_albedo_st[1] + b.z * c_albedo_st[2];
+    v_emission_st = b.x * c_emission_st[0] + b.y * c_emission_st[1] + b.z * c_emission_st[2];
+    v_prim = c_prim[0];
 }

@@ -6,6 +6,7 @@ fragment stage:
 | variant        | fragment stage               | used for                               |
 |----------------|------------------------------|----------------------------------------|
 | `append`       | linked-list append           | building the bundle (exact ray-plane depth; interpolated when tessellated) |
+| `append` (stochastic) | append with probability = opacity | the same, when a surface is not opaque (Enderton et al. 2010) |
 | `count`        | per-block atomic counters    | sizing the node buffer, planning tiles |
 | `counter_only` | one global atomic            | benchmark: the counter's cost           |
 | `empty`        | nothing                      | benchmark: the raster's cost            |
@@ -37,6 +38,9 @@ class BundleRasterPass:
     are displaced, tessellated patches; each variant draws every triangle."""
 
     def __init__(self, device, layout, render_pass, geometry, variants=("append", "count")):
+        """Pipelines for the kinds of triangles `geometry` has (flat, displaced); where it
+        has non-opaque surfaces (geometry.opacity), the append variant keeps each fragment
+        with its triangle's opacity as probability (stochastic transparency)."""
         self.layout = layout
         self.pipelines: dict[tuple[str, bool], GraphicsPipeline] = {}
         kinds = ([False] if geometry.has_flat else []) + ([True] if geometry.has_tessellated else [])
@@ -46,6 +50,8 @@ class BundleRasterPass:
             sources = dict(FRAGMENT_SOURCES)
             if tessellated:  # generated triangles have no stored plane: interpolated depth
                 sources["append"] = "passes/bundle_append_tess.frag"
+            if geometry.opacity is not None:
+                sources["append"] = sources["append"].replace(".frag", "_stochastic.frag")
             for v in variants:
                 self.pipelines[v, tessellated] = GraphicsPipeline(
                     device, layout, render_pass, front + [sources[v]], [3, 3, 2] if tessellated else [3],

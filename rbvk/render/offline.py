@@ -4,7 +4,8 @@ Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
 `rbvk:lightmap:file`, and any SH maps `rbvk:lightmap:sh:*`), **camera** (usd_io.camera),
 **raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
 the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
-maps, their cosine-lobe convolution at the fragment's normal) and **read back** the
+maps, their cosine-lobe convolution at the fragment's normal, with textured albedo and
+emission looked up per pixel at their st) and **read back** the
 linear image.
 
 Displaced meshes (rbvk.bake.displacement, as the bake reads them) go through the
@@ -33,14 +34,15 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 
 def baked_scene(path: Path, frame=None):
     """(triangles, per-corner atlas uvs (T, 3, 2) in sampler coordinates, albedo (T, 3),
-    emission (T, 3), irradiance atlas (H, W, 3), SHMaps) of a stage written by `rbvk bake`.
-    A bake in sectors has one atlas per sector: they are placed side by side in one
-    image (and so are their SH maps) and each mesh's uvs moved to its own. Last, the
-    scene's Displacement (rbvk.bake.displacement) or None."""
+    emission (T, 3), irradiance atlas (H, W, 3), SHMaps, PackedTextures of the textured
+    inputs, Displacement or None) of a stage written by `rbvk bake`. A bake in sectors has
+    one atlas per sector: they are placed side by side in one image (and so are their SH
+    maps) and each mesh's uvs moved to its own."""
     from pxr import UsdGeom
 
     from ..bake.displacement import load_displacement
     from ..bake.pipeline import surface_constants
+    from ..bake.texel_materials import pack_textures
     from ..bake.textures import read_exr
     from ..usd_io.common import open_stage
     from ..usd_io.materials import load_materials
@@ -52,6 +54,7 @@ def baked_scene(path: Path, frame=None):
     materials = load_materials(stage, scene.prim_paths, frame)
     albedo, emission, _ = surface_constants(scene, materials, warnings)
     displacement = load_displacement(stage, scene, materials, frame, warnings)
+    packed = pack_textures(scene, materials, stage, warnings, frame)
     uvs = np.zeros((len(scene.triangles), 3, 2))
     texture_of = np.zeros(len(scene.triangles), np.int64)
     textures: dict[str, int] = {}
@@ -89,7 +92,7 @@ def baked_scene(path: Path, frame=None):
         sel = texture_of == k
         uvs[sel] = (uvs[sel] * [im.shape[1], im.shape[0]] + [x0, 0]) / [width, height]
         x0 += im.shape[1]
-    return scene.triangles, uvs, albedo, emission, atlas, sh, displacement
+    return scene.triangles, uvs, albedo, emission, atlas, sh, packed, displacement
 
 
 @dataclass
@@ -154,7 +157,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
     from ..bundle.geometry import draw_ranges
 
-    tris, uvs, albedo, emission, irradiance, sh, displacement = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance, sh, packed, displacement = baked_scene(path, frame)
     mask = displacement.mask(len(tris)) if displacement is not None else np.zeros(len(tris), bool)
     if mask.any() and not device.has_tessellation:
         raise RbvkError(f"{device.record.name}: the scene has displacement but the device lacks tessellationShader")
@@ -172,6 +175,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         set_layout = keep(DescriptorSetLayout(device, RENDER_BINDINGS))
         dset = keep(DescriptorSet(set_layout, "render/descriptors"))
         dset.write("u_irradiance", tex, sampler)
+        # material textures (stand-ins of one element where the scene has none: every
+        # binding must point at a live buffer)
+        for name, data in (("s_material_texels", packed.texels), ("s_material_textures", packed.records),
+                           ("s_triangle_textures", packed.triangle_textures)):
+            b = keep(Buffer(device, max(data.nbytes, 64), buf.STORAGE | buf.TRANSFER_DST, f"render/{name[2:]}"))
+            if data.nbytes:
+                b.upload(commands, np.ascontiguousarray(data))
+            dset.write(name, b)
         sh_image, sh_grid = sh.grid(commands, device)
         dset.write("u_sh", tex if sh_image is None else keep(sh_image), sampler)  # L0: a stand-in, never read
         layout = keep(PipelineLayout(device, [set_layout], RENDER_PUSH.size, "render/layout"))
@@ -189,19 +200,20 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         if not mask.all():
             pipelines[False] = keep(GraphicsPipeline(device, layout, render_pass,
                                                      ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                                     [3, 2, 3, 3, 4], "render/lightmap"))
+                                                     [3, 2, 3, 3, 4, 2, 2], "render/lightmap"))
         if mask.any():  # only a displaced scene builds the tessellation pipeline
             pipelines[True] = keep(GraphicsPipeline(
                 device, layout, render_pass, ["passes/render_lightmap_tess.vert", "passes/render_lightmap.tesc",
                                               "passes/render_lightmap.tese", "passes/render_lightmap.frag"],
-                [3, 2, 3, 3, 4, 3, 2], "render/lightmap_tess", patch_vertices=3))
+                [3, 2, 3, 3, 4, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
         streams = []
         normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
         normal_order = np.concatenate([normal, sh.tri_order[:, None]], axis=1)  # the face's, as the bake's texels
         per_corner = [("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
                       ("emission", np.repeat(emission[:, None], 3, 1)),
-                      ("normal_order", np.repeat(normal_order[:, None], 3, 1))]
+                      ("normal_order", np.repeat(normal_order[:, None], 3, 1)),
+                      ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st)]
         if mask.any():
             per_corner += [("normals", displacement.normals[mask]), ("height_uvs", displacement.uvs[mask])]
         for name, data in per_corner:
@@ -224,7 +236,8 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
             for run in ranges:
                 pipelines[run.displaced].bind(cmd)
                 # each run's rows: per-triangle streams at its start, displaced ones at its compact row
-                offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start]
+                offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start,
+                           24 * run.start, 24 * run.start]
                 if run.displaced:
                     offsets += [36 * run.first_displaced, 24 * run.first_displaced]
                 vk.vkCmdBindVertexBuffers(cmd, 0, len(offsets), [s.handle for s in streams[:len(offsets)]], offsets)

@@ -622,7 +622,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     from rbvk.vk.device import Device
 
     times = [frame] if not frames else [(frame or 0.0) + i * time_step for i in range(frames)]
-    with Device(wanted) as device, CommandPool(device, "render/commands") as commands:
+    with Device(wanted, features=("tessellationShader",)) as device, \
+            CommandPool(device, "render/commands") as commands:  # tessellation: displaced meshes
         for i, t in enumerate(times):
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
             write_image(path, render_baked(device, commands, stage, camera, width, height, t), tonemap)

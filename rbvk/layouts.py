@@ -141,6 +141,7 @@ BUNDLE_PARAMS = Struct(
         Field("displacement_scale", "float", "world units per unit of height map"),
         Field("jitter", "vec2", "shift of the image plane (world units along u, v): its focus centre plus sub-pixel jitter"),
         Field("depth_radius", "float", "the scene's bounding-sphere radius: depths along axis_d lie in [-it, it]"),
+        Field("seed", "uint", "serial number of the direction: seeds the stochastic-transparency hash"),
     ),
     rule="std140",
     doc="Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.",
@@ -195,7 +196,8 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
-        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh"),
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; "
+              "y: the sample's serial number (seeds stochastic transparency)"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
 )
@@ -209,8 +211,26 @@ RENDER_PUSH = Struct(
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
         Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
+        Field("tessellation", "vec4", "displaced meshes: tessellation level, Phong alpha, displacement scale"),
     ),
     doc="Push constants of the offline render of a bake.",
+)
+
+MATERIAL_TEXTURE = Struct(
+    "MaterialTexture",
+    (
+        Field("offset", "uint", "first texel in the material texel buffer (row-major, row 0 at the top)"),
+        Field("width", "uint", "texels"),
+        Field("height", "uint", "texels"),
+        Field("channel", "int", "-1: the rgb output; 0..3: that channel, broadcast to a colour"),
+        Field("wrap_s", "uint", "TEXTURE_WRAP_* along s"),
+        Field("wrap_t", "uint", "TEXTURE_WRAP_* along t"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("scale", "vec4", "UsdUVTexture scale"),
+        Field("bias", "vec4", "UsdUVTexture bias"),
+    ),
+    doc="A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).",
 )
 
 def _matrix_rows(doc: str) -> tuple[Field, ...]:
@@ -364,6 +384,7 @@ STRUCTS: tuple[Struct, ...] = (
     EXCHANGE_PARAMS,
     SHADOW_PUSH,
     RENDER_PUSH,
+    MATERIAL_TEXTURE,
     GBUFFER_PUSH,
     DIRECT_PUSH,
     COMPOSE_PUSH,
@@ -389,6 +410,11 @@ CONSTANTS: dict[str, int] = {
     "LIGHTMAP_SUPERSAMPLE": 4,
     # Light-leak test: a back face within this many bundle pixels counts as "near".
     "BACKFACE_NEAR_PIXELS": 4,
+    # UsdUVTexture wrap modes (MaterialTexture.wrap_s / wrap_t).
+    "TEXTURE_WRAP_BLACK": 0,
+    "TEXTURE_WRAP_CLAMP": 1,
+    "TEXTURE_WRAP_REPEAT": 2,
+    "TEXTURE_WRAP_MIRROR": 3,
     # Light-sample kinds of the dynamic renderer's direct-light pass.
     "DIRECT_KIND_POINT": 0,
     "DIRECT_KIND_DISTANT": 1,
@@ -447,6 +473,7 @@ BUNDLE_BINDINGS = BindingTable(
         Binding("s_neighbours", 5, "storage_buffer", "NeighbourBuffer", NODE_NEIGHBOURS),
         Binding("u_height_map", 6, "combined_image_sampler"),
         Binding("s_planes", 7, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_opacity", 8, "storage_buffer", "OpacityBuffer"),
     ),
 )
 
@@ -481,6 +508,7 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_texel_points", 1, "storage_buffer", "TexelPointBuffer"),
         Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
         Binding("s_direct_sh", 3, "storage_buffer", "DirectShBuffer"),
+        Binding("s_shadow_opacity", 4, "storage_buffer", "ShadowOpacityBuffer"),
     ),
 )
 
@@ -496,10 +524,22 @@ BACKFACE_BINDINGS = BindingTable(
     set=1,
 )
 
-#: The offline render of a bake: the baked irradiance atlas, and its SH coefficient maps
-#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)).
-RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
-                                          Binding("u_sh", 1, "combined_image_sampler")))
+#: The offline render of a bake: the baked irradiance atlas, its SH coefficient maps
+#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), the
+#: height map of displaced meshes, and the material textures looked up per pixel
+#: (texels, their MaterialTexture records, two record indices a triangle: albedo and
+#: emission, -1 for a constant).
+RENDER_BINDINGS = BindingTable(
+    "RENDER",
+    (
+        Binding("u_irradiance", 0, "combined_image_sampler"),
+        Binding("u_sh", 1, "combined_image_sampler"),
+        Binding("u_displacement_heights", 2, "combined_image_sampler"),
+        Binding("s_material_texels", 8, "storage_buffer", "MaterialTexelBuffer"),
+        Binding("s_material_textures", 9, "storage_buffer", "MaterialTextureBuffer", MATERIAL_TEXTURE),
+        Binding("s_triangle_textures", 10, "storage_buffer", "TriangleTextureBuffer"),
+    ),
+)
 
 #: One descriptor set for the dynamic renderer's per-pixel compute passes (direct light,
 #: compose, tone mapping; the GI passes may add theirs): the G-buffer, read as sampled

@@ -5,16 +5,35 @@
 // mesh has SH light maps (order v_normal_order.w), the cosine-lobe convolution of the
 // incident radiance's SH coefficients at the pixel's normal (Ramamoorthi & Hanrahan 2001),
 // clamped at zero (an L2 reconstruction rings slightly negative below the horizon).
+// A textured albedo or emission is looked up per pixel at its own st, filtered over the
+// pixel's footprint (material_texture.glsl).
 #include "generated/layouts.glsl"
 #include "sh.glsl"
 
 layout(push_constant) uniform RenderPushBlock { RenderPush r; } u_push;
 layout(set = 0, binding = RENDER_BINDING_IRRADIANCE) uniform sampler2D u_irradiance;
 layout(set = 0, binding = RENDER_BINDING_SH) uniform sampler2D u_sh;
+layout(std430, set = 0, binding = RENDER_BINDING_MATERIAL_TEXELS) readonly buffer MaterialTexelBuffer {
+    vec4 t[];
+} s_material_texels;
+layout(std430, set = 0, binding = RENDER_BINDING_MATERIAL_TEXTURES) readonly buffer MaterialTextureBuffer {
+    MaterialTexture m[];
+} s_material_textures;
+layout(std430, set = 0, binding = RENDER_BINDING_TRIANGLE_TEXTURES) readonly buffer TriangleTextureBuffer {
+    int t[];  // per triangle: albedo record, emission record (-1: the constant)
+} s_triangle_textures;
+
+vec4 material_texel(uint i) { return s_material_texels.t[i]; }
+MaterialTexture material_record(uint i) { return s_material_textures.m[i]; }
+#include "material_texture.glsl"
+
 layout(location = 0) in vec2 v_uv;
 layout(location = 1) flat in vec3 v_albedo;
 layout(location = 2) flat in vec3 v_emission;
 layout(location = 3) flat in vec4 v_normal_order;
+layout(location = 4) in vec2 v_albedo_st;
+layout(location = 5) in vec2 v_emission_st;
+layout(location = 6) flat in uint v_prim;
 layout(location = 0) out vec4 out_color;
 
 // Irradiance from the coefficient maps laid side by side in u_sh (grid of columns x rows
@@ -37,5 +56,14 @@ vec3 sh_irradiance(vec2 uv, vec3 normal, uint order) {
 void main() {
     uint order = min(uint(v_normal_order.w + 0.5), u_push.r.sh_grid.x);
     vec3 e = order == 0u ? textureLod(u_irradiance, v_uv, 0.0).rgb : sh_irradiance(v_uv, v_normal_order.xyz, order);
-    out_color = vec4((v_albedo / 3.14159265358979 * e + v_emission) * u_push.r.exposure.x, 1.0);
+    // derivatives in uniform control flow, before the per-triangle branches
+    vec2 albedo_dx = dFdx(v_albedo_st), albedo_dy = dFdy(v_albedo_st);
+    vec2 emission_dx = dFdx(v_emission_st), emission_dy = dFdy(v_emission_st);
+    int albedo_tex = s_triangle_textures.t[2u * v_prim], emission_tex = s_triangle_textures.t[2u * v_prim + 1u];
+    vec3 albedo = albedo_tex < 0 ? v_albedo
+                                 : material_texture_filtered(uint(albedo_tex), v_albedo_st, albedo_dx, albedo_dy);
+    vec3 emission = emission_tex < 0 ? v_emission
+                                     : material_texture_filtered(uint(emission_tex), v_emission_st, emission_dx,
+                                                                 emission_dy);
+    out_color = vec4((albedo / 3.14159265358979 * e + emission) * u_push.r.exposure.x, 1.0);
 }

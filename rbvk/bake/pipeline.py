@@ -75,6 +75,9 @@ class Scene:
     needs_direction: bool = False  # a material has a normal map: SH light maps pay off
     stage: object = None  # the composed input stage (read-only)
     materials: object = None  # usd_io MaterialMap: bound material per mesh prim
+    displacement: object = None  # rbvk.bundle.geometry.Displacement of displaced meshes, or None
+    presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
+    texel_maps: dict = field(default_factory=dict)  # id(atlas) -> (atlas, albedo, emission) per texel
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -95,6 +98,10 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     lights = load_lights(stage, frame)
     warnings += lights.warnings
     albedo, emission, needs_direction = surface_constants(meshes, materials, warnings)
+    from .displacement import load_displacement
+
+    displacement = load_displacement(stage, meshes, materials, frame, warnings)
+    presence = surface_opacity(meshes, materials, warnings)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -121,40 +128,76 @@ def load_scene(path: Path, frame: float | None) -> Scene:
 
         dome_texture = load_light_texture(dome_light.texture_file)
         dome_rows = np.linalg.inv(dome_texture_to_world(dome_light))
+    if displacement is not None and area:
+        warnings.append("area lights' shadow maps are cast by the undisplaced meshes (displaced shadows come only "
+                        "from DistantLights and the bounces yet)")
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
-                 warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials)
+                 warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials,
+                 displacement=displacement, presence=presence)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
     """Per-triangle albedo and emission (T, 3) from each mesh's bound material (the
-    spec's 0.18 grey where none is bound), and whether any material has a normal map."""
+    spec's 0.18 grey where none is bound; GeomSubset bindings per face), and whether any
+    material has a normal map. A textured input gets its texture's mean here; the bake
+    and the render then evaluate it per texel / pixel (rbvk.bake.texel_materials)."""
+    from .texel_materials import triangle_materials
+
     n = len(meshes.triangles)
     albedo, emission = np.full((n, 3), 0.18), np.zeros((n, 3))
     needs_direction = False
-    for i, prim in enumerate(meshes.prim_paths):
-        mat = materials.get(prim)
-        if mat is None:
-            continue
-        sel = meshes.tri_prim == i
+    for prim, mat, sel in triangle_materials(meshes, materials):
         albedo[sel] = _constant(mat.diffuse_color, prim, "diffuseColor", warnings)
         emission[sel] = _constant(mat.emissive_color, prim, "emissiveColor", warnings)
         needs_direction = needs_direction or mat.normal.is_textured
     return albedo, emission, needs_direction
 
 
+def surface_opacity(meshes, materials, warnings: list[str]) -> np.ndarray | None:
+    """(T,) probability that a ray meets each triangle (stochastic transparency): the
+    UsdPreviewSurface opacity, or for a cutout (opacityThreshold > 0) 1 where opacity >=
+    threshold and 0 below; None when every surface is opaque (the bake then models no
+    transparency at all). A textured opacity uses its texture's mean, with a warning."""
+    from .texel_materials import mean_texture_value, triangle_materials
+
+    presence = np.ones(len(meshes.triangles))
+    for prim, mat, sel in triangle_materials(meshes, materials):
+        if mat.opacity.is_textured:
+            a = float(mean_texture_value(mat.opacity.texture)[0])
+            warnings.append(f"{prim}: opacity texture ({mat.opacity.texture.shader}) baked as its mean {a:.3g} "
+                            "(per-texel opacity not yet used)")
+        else:
+            a = float(np.asarray(mat.opacity.value, float).reshape(-1)[0])
+        a = min(max(a, 0.0), 1.0)
+        presence[sel] = (1.0 if a >= mat.opacity_threshold else 0.0) if mat.cutout else a
+    return None if np.all(presence == 1.0) else presence
+
+
 def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
-    """A material input as a constant colour; textures are averaged, with a warning."""
+    """A material input as a constant colour; a texture gives its mean (decoded, scaled)."""
     if inp.is_textured:
-        from .textures import read_exr
+        from .texel_materials import mean_texture_value
 
         try:
-            pixels = read_exr(Path(inp.texture.file))
-            mean = pixels[..., :3].reshape(-1, pixels.shape[-1] if pixels.ndim == 3 else 1)[:, :3].mean(axis=0)
+            return mean_texture_value(inp.texture)
         except OSError:
-            mean = np.asarray(inp.value, float)
-        warnings.append(f"{prim}: {name} texture baked with its mean colour (per-texel albedo not yet used)")
-        return np.broadcast_to(np.asarray(mean, float)[:3], (3,))
+            warnings.append(f"{prim}: {name}: {inp.texture.file} cannot be read; the fallback is used")
+            return np.broadcast_to(np.asarray(inp.value, float), (3,))
     return np.broadcast_to(np.asarray(inp.value, float), (3,))
+
+
+def texel_materials(scene: Scene, atlas, frame=None):
+    """Per-texel albedo and emission (H, W, 3) of the atlas: textured inputs evaluated
+    through each mesh's st over every texel's footprint (rbvk.bake.texel_materials);
+    computed once per atlas (transport and output both use them)."""
+    from .texel_materials import texel_material_maps
+
+    cached = scene.texel_maps.get(id(atlas))
+    if cached is None or cached[0] is not atlas:
+        albedo, emission, _ = texel_material_maps(atlas, scene.meshes, scene.materials, scene.stage, scene.albedo,
+                                                  scene.emission, scene.warnings, frame)
+        cached = scene.texel_maps[id(atlas)] = (atlas, albedo, emission)
+    return cached[1], cached[2]
 
 
 def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> tuple[float, int]:
@@ -202,17 +245,21 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     # atlas holds the highest order any mesh needs.
     sh_order = max(mesh_sh_orders(scene.meshes.prim_paths, scene.materials, options.sh).values(), default=0)
     log.info("light maps: %s", f"SH L{sh_order}" if sh_order else "L0 (irradiance)")
-    with Device(options.device, features=("shaderBufferFloat32AtomicAdd",)) as device:
+    # Tessellation only where a mesh is displaced (model only what the scene needs).
+    features = ("shaderBufferFloat32AtomicAdd",) + (("tessellationShader",) if scene.displacement else ())
+    with Device(options.device, features=features) as device:
         texel, res = scene_defaults(scene, options, 4096)
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
             if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
                 atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
-                                    **_instancing(scene.meshes))
+                                    displacement=scene.displacement, **_instancing(scene.meshes))
                 log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
                 parts = [BakedPart(atlas, _transport(device, commands, scene, atlas, res, options, sh_order,  # 3.
-                                                     progress))]
+                                                     progress, displacement=scene.displacement))]
             else:                                                             # 2.-3. sector by sector
+                if scene.displacement is not None:
+                    _warn(scene, "displacement is not applied in a sector-by-sector bake yet (meshes baked flat)")
                 parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
@@ -240,11 +287,13 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
                **sector):
     from .solver import bake
 
-    return bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, options.directions,
+    albedo, emission = texel_materials(scene, atlas, options.frame)
+    return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
                 options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
                 dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
-                triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order), **sector)
+                triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
+                presence=scene.presence, **sector)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:
@@ -358,9 +407,8 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -
 
     atlas, result = part.atlas, part.result
     covered = atlas.covered
-    texel_albedo = np.where(covered[..., None], scene.albedo[np.maximum(atlas.texel_triangle, 0)], 0.0)
-    lit = texel_albedo * result.irradiance / np.pi + np.where(
-        covered[..., None], scene.emission[np.maximum(atlas.texel_triangle, 0)], 0.0)
+    albedo, emission = texel_materials(scene, atlas)
+    lit = albedo * result.irradiance / np.pi + emission
     meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
             "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}

@@ -191,6 +191,14 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     return total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0)
 
 
+def _per_texel(values, atlas: Atlas) -> np.ndarray:
+    """(H, W, 3) per-texel values from per-triangle (T, 3) or per-texel (H, W, 3) ones."""
+    values = np.asarray(values, float)
+    if values.ndim == 2:
+        values = values[np.maximum(atlas.texel_triangle, 0)]
+    return np.where(atlas.covered[..., None], values, 0.0)
+
+
 @dataclass
 class BakeProgress:
     bounce: int
@@ -207,7 +215,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
          sh_order: int = 0, triangle_sh_order: np.ndarray | None = None,
          focus: tuple[np.ndarray, float] | None = None,
-         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None) -> BakeResult:
+         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
+         displacement=None, presence: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -217,16 +226,30 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
     after every batch. `sh_order=1` or `2` also returns the SH L1 or L2 projection of each
     texel's incident radiance (Sloan order, world axes) after the last bounce.
+    `albedo` and `emission` may also be per texel, (H, W, 3) (texel_materials).
+
+    `presence` (T,): the probability that a ray meets each triangle (opacity, stochastic
+    transparency in the bundles; None: all opaque). A surface of opacity a is modelled as
+    present with probability a: bundles keep its fragments with that probability, so light
+    behind it is attenuated by 1 - a on average, and it receives (and reflects or emits)
+    only where present. Its gathered sums are therefore divided by a, so a texel's
+    irradiance is that of the surface itself (what a renderer shades and then blends with
+    opacity a), and its outgoing radiance seen through the bundles is a times its L.
 
     For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
     outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
     far field): they are sources only, left out of the error and energy estimates.
+    `displacement` (rbvk.bundle.geometry.Displacement, tess_level None: from the bundle
+    pixel) traces its triangles through the tessellation stages; the atlas must have
+    been rasterized with it (displaced texel areas).
     """
     start = time.perf_counter()
-    texel_albedo = np.where(atlas.covered[..., None], np.asarray(albedo)[np.maximum(atlas.texel_triangle, 0)], 0.0)
-    texel_emission = np.where(atlas.covered[..., None], np.asarray(emission)[np.maximum(atlas.texel_triangle, 0)], 0.0)
+    texel_albedo, texel_emission = _per_texel(albedo, atlas), _per_texel(emission, atlas)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
+    if presence is not None:  # hits arrive only where the surface is present (see above)
+        texel_presence = np.asarray(presence, float)[np.maximum(atlas.texel_triangle, 0)]
+        area = np.where(atlas.covered & (texel_presence > 0), area * texel_presence, np.inf)
     held = np.zeros(atlas.covered.shape, bool) if held is None else np.asarray(held, bool)
     solved = atlas.covered & ~held  # the texels this bake estimates
 
@@ -237,15 +260,21 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
-    with BundleGeometry(device, commands, triangles, margin=2.0 / resolution) as geometry, \
+    with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution,
+                        opacity=presence) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         if focus is not None:
             tracer.set_focus(*focus)
         from .texel_validity import bundle_backface_test, classify_texels, fill_invalid, log_counts
 
-        validity = classify_texels(atlas, triangles, bundle_backface_test(device, commands, tracer, seed))  # leaks
+        if tracer.tess_level:
+            log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
+                     tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
+        validity = classify_texels(atlas, triangles, bundle_backface_test(device, commands, tracer, seed),  # leaks
+                                   displacement)
         log_counts(validity, int(atlas.covered.sum()))
-        area = np.where(validity.valid, validity.visible_area, 1.0)
+        area = area * np.divide(validity.visible_area, atlas.texel_area, out=np.ones(area.shape),
+                                where=validity.valid & (atlas.texel_area > 0))  # visible part only
         points = validity.sample_points()
         points[:, 0, :3] -= geometry.center
         # each texel's own SH order in its sample point's w (the passes project onto its

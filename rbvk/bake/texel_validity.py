@@ -146,18 +146,20 @@ def _connected(open_cells: np.ndarray, seed: np.ndarray) -> np.ndarray:
     return reach.reshape(-1, s * s)
 
 
-def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions) -> TexelValidity:
+def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions, displacement=None) -> TexelValidity:
     """Test, move and mask the atlas's texels; `backface_fractions(points (n, 2, 4))`
     gives each world point's (n, 2) back-face fractions (the GPU pass or the numpy
-    reference)."""
+    reference). Texels of displaced triangles keep their (displaced) sample points
+    untested: their cells' points would lie on the undisplaced surface."""
     s2 = SUPERSAMPLE ** 2
     h, w = atlas.height, atlas.width
-    points = texel_points(atlas, triangles)
+    points = texel_points(atlas, triangles, displacement)
     # an atlas made without sub-cell owners: each covered texel's cells are its triangle's
     cells = atlas.subsample_triangle
     if cells is None:
         cells = np.repeat(atlas.texel_triangle[..., None], s2, axis=2)
     owner = cells.reshape(h * w, s2)
+    displaced = np.zeros(len(triangles), bool) if displacement is None else displacement.mask(len(triangles))
     covered = np.flatnonzero(atlas.texel_triangle.ravel() >= 0)
     cell_area = subsample_area(atlas, triangles).reshape(h * w, s2)
     mask = np.zeros(h * w, np.int64)
@@ -167,6 +169,7 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions) -> 
     valid[covered] = True
 
     # 1. probes: the centre and the four corner sub-cells that lie on a triangle
+    covered = covered[~displaced[atlas.texel_triangle.ravel()[covered]]]
     corner_texel = np.repeat(covered, len(CORNER_CELLS))
     corner_cell = np.tile(CORNER_CELLS, len(covered))
     on = owner[corner_texel, corner_cell] >= 0
@@ -188,10 +191,11 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions) -> 
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             near |= np.roll(np.roll(grid, dy, 0), dx, 1)
-    tested = np.flatnonzero(near.ravel() & (atlas.texel_triangle.ravel() >= 0))
+    owners = atlas.texel_triangle.ravel()
+    tested = np.flatnonzero(near.ravel() & (owners >= 0) & ~displaced[np.maximum(owners, 0)])
     cell_texel, cell = np.repeat(tested, s2), np.tile(np.arange(s2), len(tested))
     cell_owner = owner[cell_texel, cell]
-    on = cell_owner >= 0
+    on = (cell_owner >= 0) & ~displaced[np.maximum(cell_owner, 0)]
     shut = np.zeros(len(cell), bool)
     shut[on] = is_enclosed(backface_fractions(surface_points(atlas, triangles, cell_owner[on],
                                                              _cell_uv(atlas, cell_texel[on], cell[on]))))

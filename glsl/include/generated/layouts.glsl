@@ -9,6 +9,10 @@
 #define BATCH_SLOTS 64
 #define LIGHTMAP_SUPERSAMPLE 4
 #define BACKFACE_NEAR_PIXELS 4
+#define TEXTURE_WRAP_BLACK 0
+#define TEXTURE_WRAP_CLAMP 1
+#define TEXTURE_WRAP_REPEAT 2
+#define TEXTURE_WRAP_MIRROR 3
 #define DIRECT_KIND_POINT 0
 #define DIRECT_KIND_DISTANT 1
 #define FRAME_GROUP_SIZE 8
@@ -28,6 +32,7 @@
 #define BUNDLE_BINDING_NEIGHBOURS 5
 #define BUNDLE_BINDING_HEIGHT_MAP 6
 #define BUNDLE_BINDING_PLANES 7
+#define BUNDLE_BINDING_OPACITY 8
 #define BUNDLE_SET 0
 #define EXCHANGE_BINDING_EXCHANGE 0
 #define EXCHANGE_BINDING_POSITIONS 1
@@ -42,9 +47,14 @@
 #define SHADOW_BINDING_TEXEL_POINTS 1
 #define SHADOW_BINDING_DIRECT 2
 #define SHADOW_BINDING_DIRECT_SH 3
+#define SHADOW_BINDING_SHADOW_OPACITY 4
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
+#define RENDER_BINDING_DISPLACEMENT_HEIGHTS 2
+#define RENDER_BINDING_MATERIAL_TEXELS 8
+#define RENDER_BINDING_MATERIAL_TEXTURES 9
+#define RENDER_BINDING_TRIANGLE_TEXTURES 10
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -138,6 +148,7 @@ struct BundleParams {
     float displacement_scale;  // offset 76: world units per unit of height map
     vec2 jitter;  // offset 80: shift of the image plane (world units along u, v): its focus centre plus sub-pixel jitter
     float depth_radius;  // offset 88: the scene's bounding-sphere radius: depths along axis_d lie in [-it, it]
+    uint seed;  // offset 92: serial number of the direction: seeds the stochastic-transparency hash
 };
 
 // Push constants: which sub-rectangle of the image plane, for which direction slot.
@@ -178,7 +189,7 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
-    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency)
 };
 
 // Push constants of the offline render of a bake.
@@ -189,6 +200,21 @@ struct RenderPush {
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
     uvec4 sh_grid;  // offset 80: SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)
+    vec4 tessellation;  // offset 96: displaced meshes: tessellation level, Phong alpha, displacement scale
+};
+
+// A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).
+struct MaterialTexture {
+    uint offset;  // offset 0: first texel in the material texel buffer (row-major, row 0 at the top)
+    uint width;  // offset 4: texels
+    uint height;  // offset 8: texels
+    int channel;  // offset 12: -1: the rgb output; 0..3: that channel, broadcast to a colour
+    uint wrap_s;  // offset 16: TEXTURE_WRAP_* along s
+    uint wrap_t;  // offset 20: TEXTURE_WRAP_* along t
+    uint pad0;  // offset 24
+    uint pad1;  // offset 28
+    vec4 scale;  // offset 32: UsdUVTexture scale
+    vec4 bias;  // offset 48: UsdUVTexture bias
 };
 
 // Push constants of the G-buffer raster of the dynamic renderer.

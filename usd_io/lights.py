@@ -93,6 +93,12 @@ class Shaping:
     focus: float = 0.0
     focus_tint: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
+    def cone_radians(self) -> tuple[float, float] | None:
+        """(θ_cutoff, θ_soft) in radians, None when the cone cuts nothing (180 degrees);
+        the parameters of :meth:`factor`'s cone, shared with the bake's GPU evaluation."""
+        cutoff = math.radians(min(max(self.cone_angle, 0.0), 180.0))
+        return (cutoff, cutoff * (1.0 - self.cone_softness)) if cutoff < math.pi else None
+
     def factor(self, cos_off_axis) -> np.ndarray:
         """RGB factor, shape ``cos_off_axis.shape + (3,)``."""
         c = np.clip(np.asarray(cos_off_axis, dtype=np.float64), -1.0, 1.0)
@@ -101,10 +107,10 @@ class Shaping:
             ff = np.abs(c) ** self.focus
             tint = np.asarray(self.focus_tint, dtype=np.float64)
             out = out * (tint + ff[..., None] * (1.0 - tint))
-        cutoff = math.radians(min(max(self.cone_angle, 0.0), 180.0))
-        if cutoff < math.pi:
+        cone = self.cone_radians()
+        if cone is not None:
+            cutoff, start = cone
             theta = np.arccos(c)
-            start = cutoff * (1.0 - self.cone_softness)
             if cutoff > start:
                 t = np.clip((theta - start) / (cutoff - start), 0.0, 1.0)
                 cone = 1.0 - t * t * (3.0 - 2.0 * t)
@@ -181,12 +187,12 @@ class Light:
     def point_intensity(self, direction) -> np.ndarray:
         """RGB radiant intensity (W·sr⁻¹) of a ``treat_as_point`` SphereLight towards the
         unit world ``direction`` (...,3): ``radiance × projected area × shaping``. The
-        projected area of the (possibly scaled) sphere is exact: ``π |det A| ‖A⁻ᵀω‖``,
+        projected area of the (possibly scaled) sphere is exact: ``π |det A| ‖A⁻¹ω‖``,
         which is ``π r²`` for a round one, so a point facing the light receives exactly
         what the finite sphere gives it while the sphere is above its horizon."""
         w = np.asarray(direction, dtype=np.float64)
         a = self.linear.T * self.radius  # column-vector form: x = A u
-        proj = math.pi * abs(np.linalg.det(a)) * np.linalg.norm(np.linalg.solve(a.T, w.reshape(-1, 3).T).T, axis=1)
+        proj = math.pi * abs(np.linalg.det(a)) * np.linalg.norm(np.linalg.solve(a, w.reshape(-1, 3).T).T, axis=1)
         out = proj.reshape(w.shape[:-1])[..., None] * self.radiance
         if self.shaping is not None:
             out = out * self.shaping.factor(w @ self.axis)

@@ -525,6 +525,18 @@ def test_ellipsoid_sphere_light_area_and_far_field():
     np.testing.assert_allclose(light.point_intensity([0, 0, 1]), light.radiance * math.pi * 0.02, rtol=1e-12)
 
 
+@pytest.mark.parametrize("direction", [(1, 0, 0), (0, 1, 0), (1, 1, 0.5)])
+def test_point_intensity_of_a_rotated_ellipsoid_is_its_far_field(direction):
+    """Regression: the projected area used A^-T w, which ignores a rotation applied after a
+    non-uniform scale; it is pi |det A| |A^-1 w| (the far field of the finite ellipsoid)."""
+    m = np.diag([3.0, 1.0, 0.5, 1.0]) @ _rot(2, 40)
+    finite = mk("sphere", m, radius=0.01)
+    point = mk("sphere", m, radius=0.01, treat_as_point=True)
+    w = np.asarray(direction, float) / np.linalg.norm(direction)
+    far = 20.0 * w
+    np.testing.assert_allclose(lf.irradiance(point, far, -w), lf.irradiance(finite, far, -w, n=64), rtol=1e-4)
+
+
 def test_cylinder_long_limit_and_one_sidedness():
     # an infinitely long cylinder: E = π L r / d for a surface parallel to the axis facing it
     light = mk("cylinder", radius=0.1, length=200.0)

@@ -195,8 +195,12 @@ SHADOW_PUSH = Struct(
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
         Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh"),
+        Field("shaping_axis_focus", "vec4", "ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)"),
+        Field("shaping_tint", "vec4", "ShapingAPI: focusTint (rgb)"),
+        Field("shaping_cone", "vec4", "ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on"),
     ),
-    doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
+    doc="Push constants of the cube shadow map and the explicit area-light sampling pass (128 bytes: "
+        "the Vulkan minimum of maxPushConstantsSize).",
 )
 
 RENDER_PUSH = Struct(

@@ -382,6 +382,8 @@ def _dome_texture_to_world(light: Light) -> np.ndarray:
 
 #: Public name of the texture-frame map, for the bake's dome lookup.
 dome_texture_to_world = _dome_texture_to_world
+#: Public name of the uniform-scale test, for the bake's point lights.
+is_similarity = _is_similarity
 
 
 @lru_cache(maxsize=8)

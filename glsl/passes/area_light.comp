@@ -6,6 +6,7 @@
 #include "generated/layouts.glsl"
 #include "cube_shadow.glsl"
 #include "sh.glsl"
+#include "shaping.glsl"
 
 layout(local_size_x = 64) in;
 layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
@@ -29,6 +30,7 @@ void main() {
     vec3 x = s_texel_points.p[2u * texel].xyz;
     vec3 rel = x - u_push.s.origin_near.xyz;
     float d2 = dot(rel, rel);
+    if (!(d2 > 0.0)) return;  // a receiver on the sample point itself has no direction
     vec3 w = rel * inversesqrt(d2);  // from the light sample to the receiver
     float cos_x = dot(normal.xyz, -w);
     vec3 ln = u_push.s.normal_far.xyz;
@@ -49,7 +51,10 @@ void main() {
     float blocker = cube_linear_depth(textureLod(u_shadow_map, uv, 0.0).r, near, far);
     if (clip.w > blocker + bias) return;
     uint slot = info.w * info.z + texel;
-    vec3 solid = u_push.s.radiance.rgb * (cos_y / d2);  // radiance times the sample's solid angle
+    // radiance times the sample's solid angle, times the ShapingAPI factor of direction w
+    vec4 axis_focus = u_push.s.shaping_axis_focus;
+    vec3 shaped = shaping_factor(dot(w, axis_focus.xyz), axis_focus.w, u_push.s.shaping_tint.rgb, u_push.s.shaping_cone);
+    vec3 solid = u_push.s.radiance.rgb * shaped * (cos_y / d2);
     s_direct.e[slot].rgb += solid * cos_x;
     if (u_push.s.sh_order.x != 0u) {
         vec4 y = sh_l1(-w);  // towards the light

@@ -103,13 +103,9 @@ def load_scene(path: Path, frame: float | None) -> Scene:
             e = distant_irradiance_exact(light, -light.axis) * light.diffuse
             distant.append(DistantSource(-light.axis, e, light.angle))
         else:
-            source = area_light_source(light)
-            if source is None:
-                warnings.append(f"{light.path}: {light.type_name} not transported by the bake yet (ignored)")
-                continue
-            if light.texture_file:
-                warnings.append(f"{light.path}: light texture not used yet: its constant radiance is baked")
-            area.append(source)
+            source = area_light_source(light)  # None: a black light texture, nothing to transport
+            if source is not None:
+                area.append(source)
     dome_texture = dome_rows = None
     if dome_light is not None and dome_light.texture_file and dome_light.texture_format in ("latlong", "automatic", ""):
         from ..usd_io.light_field import dome_texture_to_world, load_light_texture

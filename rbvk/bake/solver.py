@@ -73,13 +73,27 @@ class DistantSource:
 @dataclass
 class AreaSource:
     """An area light for explicit sampling: `draw(uv)` maps (n, 2) points of the unit
-    square, area-preservingly, to points on its surface (world, (n, 3)) and their
-    emitting normals ((n, 3); zero rows emit all ways); `power` is radiance times area,
-    L A (rgb): each of N samples carries L A / N."""
+    square to points on its surface (world, (n, 3)) and their emitting normals ((n, 3);
+    zero rows emit all ways), optionally with a per-sample factor ((n,) or (n, 3)): the
+    ratio of the sample's radiance times its area density to the uniform L A (a
+    Jacobian, a texture over its pdf; 1 when omitted, for area-preserving draws);
+    `power` is radiance times area, L A (rgb): each of N samples carries factor L A / N.
+    `shaping` (usd_io Shaping) scales emission by the direction's angle to the unit
+    `axis`; `batch` is the samples per half and round (1 for a point light, whose
+    samples are all alike)."""
 
     draw: object
     power: np.ndarray
     name: str = ""
+    shaping: object = None
+    axis: np.ndarray | None = None
+    batch: int | None = None
+
+    def sample(self, uv: np.ndarray):
+        """(points, normals, per-sample weight factor x power (n, 3))."""
+        drawn = self.draw(uv)
+        factor = drawn[2] if len(drawn) > 2 else np.ones(len(uv))
+        return drawn[0], drawn[1], np.asarray(factor, float).reshape(len(uv), -1) * np.asarray(self.power, float)
 
 
 def cone_directions(axis: np.ndarray, angle_deg: float, n: int, seed: int) -> np.ndarray:
@@ -151,12 +165,13 @@ MAX_LIGHT_SAMPLES = 4096
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
-                rng, sh_order: int = 0, gpu: dict | None = None):
+                rng, sh_order: int = 0, gpu: dict | None = None, errors: list | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, two
     independently shifted Halton sequences (the two halves), extended in batches of 64
     samples each until the two-halves error estimate of that light's irradiance is below
-    half the target (or 4096 samples). Returns (E, SH L1 of incident radiance or 0)."""
+    half the target (or 4096 samples). Returns (E, SH L1 of incident radiance or 0);
+    `errors` receives (light name, samples, estimated relative RMS error) per light."""
     from ..passes.area_light import AreaLightPass
 
     covered = atlas.covered.ravel()
@@ -168,20 +183,22 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
         for light in lights:
             shadow.clear()
             shifts = rng.uniform(size=(2, 2))
-            n = 0  # samples per half
+            n, batch = 0, light.batch or LIGHT_BATCH  # samples per half
             while 2 * n < MAX_LIGHT_SAMPLES:
                 for half in (0, 1):
-                    y, normals = light.draw(light_uv(n, LIGHT_BATCH, shifts[half]))
+                    y, normals, weights = light.sample(light_uv(n, batch, shifts[half]))
                     y = y - geometry.center
                     far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
-                    sums = shadow.run(y, normals, light.power, bias=1e-4 * texel, near=1e-4 * geometry.radius,
-                                      far=far, half=half)
-                n += LIGHT_BATCH
+                    sums = shadow.run(y, normals, weights, bias=1e-4 * texel, near=1e-4 * geometry.radius,
+                                      far=far, half=half, shaping=(light.shaping, light.axis))
+                n += batch
                 halves = sums / n
                 if relative_error(halves, covered) <= goal:
                     break
             log.debug("area light %s: %d samples, estimated error %.3g", light.name, 2 * n,
                       relative_error(halves, covered))
+            if errors is not None:
+                errors.append((light.name, 2 * n, relative_error(halves, covered)))
             total += sums.sum(axis=0) / (2 * n)
             if sh_order:
                 total_sh += shadow.read_sh().sum(axis=0) / (2 * n)

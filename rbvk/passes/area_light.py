@@ -3,9 +3,10 @@
 For each of N light samples y (stratified over the light's surface) the pass renders a
 cube shadow map of the scene around y (six 90-degree faces side by side in one depth
 image) and then, over every atlas texel's sample point x, adds
-L cos_x cos_y (A / N) / |x - y|^2 where the map sees x. All samples are recorded into
-one command buffer. Batches of samples alternate between two half accumulators, so the
-bake can estimate this estimator's error as it does the exchange's.
+L cos_x cos_y (A / N) / |x - y|^2 (times the sample's weight factor and the ShapingAPI
+factor of its direction, glsl/include/shaping.glsl) where the map sees x. All samples
+are recorded into one command buffer. Batches of samples alternate between two half
+accumulators, so the bake can estimate this estimator's error as it does the exchange's.
 """
 from __future__ import annotations
 
@@ -23,6 +24,18 @@ from ..vk.query import TimestampPool
 
 FACE = 512  # shadow-map face edge in texels: the shadow bias is 4 / FACE of the distance
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
+
+
+def shaping_push(push, shaping, axis) -> None:
+    """Fill the ShapingAPI fields of a SHADOW_PUSH record from a usd_io Shaping (None:
+    no shaping, every factor 1): the parameters of Shaping.factor, which
+    glsl/include/shaping.glsl evaluates per receiver."""
+    if shaping is None:
+        return
+    cone = shaping.cone_radians()
+    push["shaping_axis_focus"] = [*np.asarray(axis, float), shaping.focus]
+    push["shaping_tint"] = [*shaping.focus_tint, 0.0]
+    push["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0]
 
 
 class AreaLightPass:
@@ -68,22 +81,25 @@ class AreaLightPass:
         return self.direct_sh.read(self.commands, np.float32).reshape(2, self.texels, 4, 4)[..., :3]
 
     def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
-            near: float, far: float, half: int) -> np.ndarray:
+            near: float, far: float, half: int, shaping=(None, None)) -> np.ndarray:
         """Add the light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
-        (zero rows: emits all ways) and a per-sample weight `radiance` (rgb) into
-        accumulator `half`; returns the (2, texels, 3) half sums since `clear()`. Whole
+        (zero rows: emits all ways) and a per-sample weight `radiance` (rgb, (3,) or
+        (n, 3)) into accumulator `half`; returns the (2, texels, 3) half sums since
+        `clear()`. `shaping`: (usd_io Shaping or None, the light's unit axis). Whole
         stratified batches go to one half: samples of one batch are too alike (they
         share its strata) for their difference to measure the error."""
+        weights = np.broadcast_to(np.asarray(radiance, float), (len(samples), 3))
         with self.commands.one_shot("area_light/samples") as cmd:
             sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
                                 sync.SHADER_RW)
             self.timer.reset(cmd)
             self.timer.mark(cmd, "area_light")
-            for y, n in zip(samples, normals):
+            for y, n, weight in zip(samples, normals, weights):
                 push = SHADOW_PUSH.zeros()
                 push["origin_near"] = [*y, near]
                 push["normal_far"] = [*n, far]
-                push["radiance"] = [*radiance, bias]
+                push["radiance"] = [*weight, bias]
+                shaping_push(push, *shaping)
                 push["face_size_count_half"] = [0, self.face, self.texels, half]
                 push["sh_order"] = [self.sh_order, 0, 0, 0]
                 self._record_shadow_map(cmd, push)

@@ -105,13 +105,16 @@ struct ExchangeParams {
     uint pad2;  // offset 108
 };
 
-// Push constants of the cube shadow map and the explicit area-light sampling pass.
+// Push constants of the cube shadow map and the explicit area-light sampling pass (128 bytes: the Vulkan minimum of maxPushConstantsSize).
 struct ShadowPush {
     vec4 origin_near;  // offset 0: light sample point (centre-relative, xyz) and the near plane (w)
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
     uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh
+    vec4 shaping_axis_focus;  // offset 80: ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)
+    vec4 shaping_tint;  // offset 96: ShapingAPI: focusTint (rgb)
+    vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on
 };
 
 // Push constants of the offline render of a bake.

@@ -45,6 +45,7 @@ class BakeResult:
     seconds: float
     gpu_ms: dict[str, float] = field(default_factory=dict)
     sh: np.ndarray | None = None  # (H, W, 4, 3) SH L1 of incident radiance (Sloan order), when asked
+    light_errors: list = field(default_factory=list)  # (area light, samples, estimated relative RMS error)
 
 
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
@@ -238,6 +239,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     texel_emission = np.where(atlas.covered[..., None], np.asarray(emission)[np.maximum(atlas.texel_triangle, 0)], 0.0)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
     gpu: dict[str, float] = {}
+    light_errors: list = []
     rng = np.random.default_rng(seed)
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
@@ -265,7 +267,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 direct, direct_sh = direct + e, direct_sh + sh
             if area_lights:
                 e, sh = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                    sh_order, gpu)
+                                    sh_order, gpu, light_errors)
                 direct, direct_sh = direct + e, direct_sh + sh
             sh_total = direct_sh
             radiance = texel_emission + texel_albedo / np.pi * direct
@@ -308,4 +310,4 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             for r in (sun, exchange, target):
                 r.destroy()
     return BakeResult(irradiance, radiance, error, bounce, done, time.perf_counter() - start, gpu,
-                      sh_total if sh_order else None)
+                      sh_total if sh_order else None, light_errors)

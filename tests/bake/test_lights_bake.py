@@ -107,21 +107,12 @@ def test_line_light_matches_quadrature_along_the_line(bake_device, tmp_path):
     np.testing.assert_allclose(got[sel], want[sel], rtol=0.01)
 
 
-def write_texture(path, image):
-    import OpenImageIO as oiio
-
-    spec = oiio.ImageSpec(image.shape[1], image.shape[0], 3, "float")
-    out = oiio.ImageOutput.create(str(path))
-    assert out.open(str(path), spec)
-    assert out.write_image(np.ascontiguousarray(image, np.float32))
-    out.close()
-
-
 def test_textured_rect_light_matches_the_polygon_formula_per_quadrant(bake_device, tmp_path):
     """A two-colour texture (colour A in the image's top-left quadrant, B elsewhere): by the
     schema the image's min corner is at local (+X, +Y), so the local quadrant x > 0, y > 0
     emits A; each quadrant is a uniform rect, exact by Lambert's formula."""
     from rbvk.usd_io.light_field import polygon_irradiance
+    from tests.unit.test_light_samples import write_texture
 
     a, b = np.array([3.0, 0.6, 0.1]), np.array([0.1, 0.4, 1.0])
     img = np.empty((4, 6, 3))
@@ -245,3 +236,24 @@ def test_blinding_small_light_close_to_a_surface_converges_with_an_honest_error(
     fine = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want ** 2))
     assert fine < 0.5 * true.mean(), (fine, true)
     assert fine < 2 * r.light_errors[0][2] + 1e-3
+
+
+def test_an_ies_profile_is_named_in_the_bake_warnings(tmp_path):
+    """IES profiles are not applied: the bake says so, naming the prim and the attribute
+    (the cone and focus of the same light are still honoured)."""
+    from rbvk.bake.pipeline import load_scene
+
+    path = tmp_path / "ies.usda"
+    path.write_text(FLOOR.format(h=1, light="""def SphereLight "spot" (
+    prepend apiSchemas = ["ShapingAPI"]
+)
+{
+    float inputs:radius = 0.1
+    float inputs:shaping:cone:angle = 40
+    asset inputs:shaping:ies:file = @./profile.ies@
+    double3 xformOp:translate = (0, 1, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}"""))
+    scene = load_scene(path, None)
+    assert any("/spot: inputs:shaping:ies:file: IES profiles are not supported" in w for w in scene.warnings)
+    assert len(scene.area) == 1 and scene.area[0].shaping.cone_angle == 40

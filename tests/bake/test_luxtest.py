@@ -36,12 +36,13 @@ def segments_blocked(p, q, tris) -> np.ndarray:
 
 
 def reference(light, point, normal):
-    """Closed forms where they exist (rect: Lambert's polygon formula; sphere: the cap
-    formula; distant), the spec's radiance integrated by quadrature otherwise (disk)."""
+    """Closed forms where they exist (unshaped rect: Lambert's polygon formula; unshaped
+    sphere: the cap formula; distant), the spec's radiance integrated by quadrature
+    otherwise (disk, cylinder, ShapingAPI through Shaping.factor)."""
     from rbvk.usd_io import light_field as lf
 
     exact = {"rect": lf.rect_irradiance_exact, "sphere": lf.sphere_irradiance_exact}
-    if light.kind in exact:
+    if light.kind in exact and light.shaping is None:
         return exact[light.kind](light, point, normal)
     if light.kind == "distant":
         return lf.distant_irradiance_exact(light, normal)
@@ -50,8 +51,10 @@ def reference(light, point, normal):
 
 
 
-@pytest.mark.parametrize("name", ["rect", "disk", "sphere", "distant"])
-def test_floor_irradiance_matches_the_spec_within_one_percent(bake_device, name):
+# frame 1 of each scene is unshaped; cylinder 38: ShapingAPI focus 2.5 (emission ~ |cos|^2.5 off its axis)
+@pytest.mark.parametrize("name, frame", [("rect", 1), ("disk", 1), ("sphere", 1), ("distant", 1), ("cylinder", 1),
+                                         ("cylinder", 38)])
+def test_floor_irradiance_matches_the_spec_within_one_percent(bake_device, name, frame):
     from rbvk.bake.atlas import build_atlas, texel_points
     from rbvk.bake.pipeline import load_scene
     from rbvk.bake.solver import bake
@@ -59,9 +62,9 @@ def test_floor_irradiance_matches_the_spec_within_one_percent(bake_device, name)
 
     device, commands = bake_device
     path = LUXTEST / f"{name}.usda"
-    scene = load_scene(path, 1.0)
-    lights = load_lights(str(path), 1.0)
-    assert len(lights) == 1 and lights[0].shaping is None, "frame 1 must be unshaped"
+    scene = load_scene(path, float(frame))
+    lights = load_lights(str(path), float(frame))
+    assert len(lights) == 1 and (lights[0].shaping is None) == (frame == 1), "frame 1 must be unshaped"
     atlas = build_atlas(scene.triangles, scene.groups, 0.1)
     r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 512, 0, scene.dome,
              tuple(scene.distant), tuple(scene.area), target_error=0.002)
@@ -72,15 +75,15 @@ def test_floor_irradiance_matches_the_spec_within_one_percent(bake_device, name)
     idx = idx[np.random.default_rng(0).choice(len(idx), 300, replace=False)]
     p = pts[idx[:, 0], idx[:, 1], 0, :3]
     light = lights[0]
-    if scene.area:
-        q, _ = scene.area[0].draw(np.random.default_rng(1).uniform(size=(64, 2)))
+    if scene.area:  # enough light samples that a texel the quad shades by 1 % is caught
+        q = scene.area[0].sample(np.random.default_rng(1).uniform(size=(1024, 2)))[0]
     else:  # distant: a far point towards the light
         q = p.mean(axis=0) + 1e3 * -light.axis[None]
     blockers = scene.triangles[scene.groups != 0]
     if name == "distant":
         clear = ~segments_blocked(p, q, blockers)[:, 0] & ~segments_blocked(p, p - 1e3 * light.axis, blockers).any(1)
     else:
-        clear = ~segments_blocked(p, q, blockers).any(axis=1)
+        clear = np.concatenate([~segments_blocked(p[i:i + 8], q, blockers).any(axis=1) for i in range(0, len(p), 8)])
     assert clear.sum() > 200
     got = r.irradiance[idx[clear, 0], idx[clear, 1]]
     want = np.array([reference(light, x, [0, 1, 0]) for x in p[clear]])

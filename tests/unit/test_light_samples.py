@@ -14,6 +14,7 @@ from rbvk.bake.light_samples import area_light_source
 from rbvk.bake.solver import light_uv
 from rbvk.usd_io import light_field as lf
 from rbvk.usd_io.lights import Light, Shaping, rect_texture_pixel
+from tests.usd.test_lights import _rot as rot
 
 
 def mk(kind, transform=None, radiance=(1.0, 2.0, 3.0), **kw) -> Light:
@@ -24,16 +25,6 @@ def mk(kind, transform=None, radiance=(1.0, 2.0, 3.0), **kw) -> Light:
     area = size_factor(kind, m[:3, :3], **sizes)
     return Light(kind=kind, path="/test", type_name="", transform=m, radiance=np.asarray(radiance, float),
                  world_area=area, **kw)
-
-
-def rot(axis, degrees):
-    a = math.radians(degrees)
-    c, s = math.cos(a), math.sin(a)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m = np.eye(4)
-    m[i, i] = m[j, j] = c
-    m[i, j], m[j, i] = s, -s
-    return m
 
 
 def at(m, position):

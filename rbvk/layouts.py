@@ -131,7 +131,7 @@ BUNDLE_PARAMS = Struct(
         Field("axis_u", "vec4", "image-plane x axis (xyz); w unused"),
         Field("axis_v", "vec4", "image-plane y axis (xyz); w unused"),
         Field("axis_d", "vec4", "bundle direction (xyz); w unused"),
-        Field("radius", "float", "bounding-sphere radius: the plane spans [-radius, radius]"),
+        Field("radius", "float", "half-width of the image plane: it spans [-radius, radius] around its centre"),
         Field("resolution", "uint", "R: the full image plane is R x R pixels"),
         Field("node_capacity", "uint", "nodes the node buffer holds; appends beyond are counted, not written"),
         Field("block_shift", "uint", "log2 of the counting block edge in pixels"),
@@ -139,7 +139,8 @@ BUNDLE_PARAMS = Struct(
         Field("tess_level", "float", "tessellation level when the tessellation stages run"),
         Field("phong_alpha", "float", "Phong tessellation shape factor (0 = flat, 0.75 usual)"),
         Field("displacement_scale", "float", "world units per unit of height map"),
-        Field("jitter", "vec2", "sub-pixel shift of the image plane (world units along u, v)"),
+        Field("jitter", "vec2", "shift of the image plane (world units along u, v): its focus centre plus sub-pixel jitter"),
+        Field("depth_radius", "float", "the scene's bounding-sphere radius: depths along axis_d lie in [-it, it]"),
     ),
     rule="std140",
     doc="Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.",
@@ -178,7 +179,7 @@ EXCHANGE_PARAMS = Struct(
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
-        Field("sh_order", "uint", "0: irradiance only; 1: also SH L1 of incident radiance into s_sh"),
+        Field("sh_order", "uint", "0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh"),
         Field("pad0", "uint", ""),
         Field("pad1", "uint", ""),
         Field("pad2", "uint", ""),
@@ -194,7 +195,7 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
-        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh"),
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh"),
         Field("shaping_axis_focus", "vec4", "ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)"),
         Field("shaping_tint", "vec4", "ShapingAPI: focusTint (rgb)"),
         Field("shaping_cone", "vec4", "ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on"),
@@ -211,8 +212,63 @@ RENDER_PUSH = Struct(
         Field("row2", "vec4", ""),
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
+        Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
+        Field("tessellation", "vec4", "displaced meshes: tessellation level, Phong alpha, displacement scale"),
     ),
     doc="Push constants of the offline render of a bake.",
+)
+
+def _matrix_rows(doc: str) -> tuple[Field, ...]:
+    """Fields row0..row3 of a 4x4 matrix (column-vector convention), `doc` on the first."""
+    return tuple(Field(f"row{i}", "vec4", doc if i == 0 else "") for i in range(4))
+
+
+GBUFFER_PUSH = Struct(
+    "GBufferPush",
+    (
+        *_matrix_rows("rows of the centre-relative world-to-clip matrix (column-vector convention)"),
+        Field("eye", "vec4", "camera position (centre-relative, xyz): normals are turned towards it"),
+    ),
+    doc="Push constants of the G-buffer raster of the dynamic renderer.",
+)
+
+DIRECT_PUSH = Struct(
+    "DirectPush",
+    (
+        *_matrix_rows("distant: rows of the light's orthographic centre-relative world-to-clip matrix"),
+        Field("origin_near", "vec4", "point sample: position (centre-relative, xyz), near plane (w); distant: "
+              "direction towards the light (xyz)"),
+        Field("normal_far", "vec4", "point sample: emitting normal (xyz; zero: emits all ways), far plane (w)"),
+        Field("power_bias", "vec4", "point: intensity weight L A / N or L pi r^2 (rgb); distant: irradiance "
+              "facing the light (rgb); w: shadow bias floor (m)"),
+        Field("kind_face_size", "uvec4", "x: DIRECT_KIND_*, y: cube face drawn, z: shadow map edge (texels), "
+              "w: 1 = shadows on"),
+    ),
+    doc="Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).",
+)
+
+COMPOSE_PUSH = Struct(
+    "ComposePush",
+    (
+        Field("ambient", "vec4", "unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused"),
+        Field("background", "vec4", "radiance (rgb) of pixels where no surface was hit"),
+        Field("exposure", "vec4", "x: linear exposure scale (camera exposure times the user's)"),
+        Field("flags", "uvec4", "x: 1 = add the GI stage's indirect radiance (u_indirect)"),
+    ),
+    doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
+)
+
+TEMPORAL_PUSH = Struct(
+    "TemporalPush",
+    (
+        *_matrix_rows("rows of the previous frame's centre-relative world-to-clip matrix"),
+        Field("previous_eye", "vec4", "previous frame's camera position (centre-relative, xyz); w: depth tolerance "
+              "as a fraction of the distance to it"),
+        Field("params", "vec4", "x: blend weight alpha of the current frame, y: cosine below which normals "
+              "disagree, z: least bilinear weight of agreeing history taps"),
+        Field("flags", "uvec4", "x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too"),
+    ),
+    doc="Push constants of the temporal reprojection / accumulation pass.",
 )
 
 LAYOUT_PROBE = Struct(
@@ -227,6 +283,82 @@ LAYOUT_PROBE = Struct(
     doc="Awkwardly aligned probe struct for the std430 round-trip test.",
 )
 
+# ---- GI passes (rbvk/passes/rsm.py, ism.py, vpl_gather.py): structs of the interactive renderer's indirect light
+
+VPL = Struct(
+    "Vpl",
+    (
+        Field("position", "vec4", "centre-relative position (xyz, metres); w unused"),
+        Field("normal", "vec4", "unit normal of the side the light reached (xyz); w: the rgb sum of the reflected "
+                                "exitance there (W/m^2), so w / (rgb sum of flux) = N x its area density (MIS)"),
+        Field("flux", "vec4", "reflected flux (rgb, W) the VPL re-emits diffusely; w unused"),
+    ),
+    doc="A virtual point light: a diffuse emitter of flux Phi, radiance Phi cos / pi towards a receiver.",
+)
+
+RSM_PUSH = Struct(
+    "RsmPush",
+    (
+        Field("axis_x", "vec4", "light frame x axis (world xyz); distant: the image-plane u axis"),
+        Field("axis_y", "vec4", "light frame y axis; distant: the image-plane v axis"),
+        Field("axis_z", "vec4", "light frame z axis; distant: the direction light travels; rect/disk: emits to -z"),
+        Field("origin_radius", "vec4", "light origin (centre-relative xyz; distant: 0) and the scene radius (w)"),
+        Field("power", "vec4", "distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)"),
+        Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres"),
+        Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S"),
+    ),
+    doc="Push constants of the reflective shadow map raster and resolve.",
+)
+
+ISM_PUSH = Struct(
+    "IsmPush",
+    (
+        Field("vpl_count", "uint", "VPLs (one paraboloid map each)"),
+        Field("point_count", "uint", "scene points"),
+        Field("map_size", "uint", "edge S of one paraboloid map in texels (a power of two, at most 64)"),
+        Field("point_stride", "uint", "map v splats the points i with i % point_stride == v % point_stride"),
+        Field("query_count", "uint", "visibility queries (ism_query.comp)"),
+        Field("bias", "float", "relative depth bias of the visibility lookup"),
+        Field("slope_bias", "float", "slope-scaled part of the bias, in map texels (ism.glsl)"),
+        Field("point_radius", "float", "radius (m) of the surface disc one point stands for: its splat footprint"),
+    ),
+    doc="Push constants of the imperfect shadow map splat, pull-push and queries.",
+)
+
+VPL_SAMPLE_PUSH = Struct(
+    "VplSamplePush",
+    (
+        Field("texel_count", "uint", "texels of the reflective shadow map (width x height)"),
+        Field("width", "uint", "RSM width: texel i is (i % width, i / width)"),
+        Field("vpl_count", "uint", "VPLs to draw"),
+        Field("vpl_offset", "uint", "first VPL slot written"),
+        Field("seed", "uint", "random stream of this frame's draws"),
+        Field("pad0", "uint", ""),
+        Field("pad1", "uint", ""),
+        Field("pad2", "uint", ""),
+    ),
+    doc="Push constants of the GPU VPL sampler (prefix sum over RSM flux, binary search per VPL).",
+)
+
+GATHER_PUSH = Struct(
+    "GatherPush",
+    (
+        Field("width", "uint", "frame width in pixels"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("interleave", "uint", "interleave block edge n: n x n VPL subsets (1: every pixel sees every VPL)"),
+        Field("vpl_count", "uint", "VPLs in the buffer; subset k holds those with index % (n*n) == k"),
+        Field("normal_power", "float", "filter: weight = max(dot(n_p, n_q), 0)^normal_power ..."),
+        Field("plane_scale", "float", "... * exp(-(distance of q from p's tangent plane / plane_scale)^2)"),
+        Field("ism_bias", "float", "relative depth bias of the ISM visibility lookup"),
+        Field("ism_size", "uint", "edge of one paraboloid map in texels"),
+        Field("ism_slope_bias", "float", "slope-scaled part of the ISM bias, in map texels (ism.glsl)"),
+        Field("mis_eye_density", "float", "MIS: eye directions a frame x their solid-angle density; 0: no MIS"),
+        Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
+        Field("pad0", "float", ""),
+    ),
+    doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
+)
+
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
@@ -237,7 +369,16 @@ STRUCTS: tuple[Struct, ...] = (
     EXCHANGE_PARAMS,
     SHADOW_PUSH,
     RENDER_PUSH,
+    GBUFFER_PUSH,
+    DIRECT_PUSH,
+    COMPOSE_PUSH,
+    TEMPORAL_PUSH,
     LAYOUT_PROBE,
+    VPL,
+    RSM_PUSH,
+    ISM_PUSH,
+    GATHER_PUSH,
+    VPL_SAMPLE_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -249,6 +390,22 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # Light-sample kinds of the dynamic renderer's direct-light pass.
+    "DIRECT_KIND_POINT": 0,
+    "DIRECT_KIND_DISTANT": 1,
+    # Workgroup edge of the dynamic renderer's per-pixel compute passes.
+    "FRAME_GROUP_SIZE": 8,
+    # Reflective shadow map projections (RsmPush.mode_face_size.x).
+    "RSM_DISTANT": 0,
+    "RSM_COSINE": 1,
+    "RSM_ISOTROPIC": 2,
+    # Coefficients of the highest SH order baked (L2: 9 per colour channel).
+    "SH_MAX_COEFFICIENTS": 9,
+    # What the temporal pass does with history: none (reset), reproject and blend, or
+    # accumulate the running mean in place (the reference estimator).
+    "TEMPORAL_MODE_RESET": 0,
+    "TEMPORAL_MODE_REPROJECT": 1,
+    "TEMPORAL_MODE_ACCUMULATE": 2,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -328,8 +485,55 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
-#: The offline render of a bake: the baked irradiance atlas.
-RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
+#: The offline render of a bake: the baked irradiance atlas, and its SH coefficient maps
+#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), and
+#: the height map of displaced meshes.
+RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
+                                          Binding("u_sh", 1, "combined_image_sampler"),
+                                          Binding("u_displacement_heights", 2, "combined_image_sampler")))
+
+#: One descriptor set for the dynamic renderer's per-pixel compute passes (direct light,
+#: compose, tone mapping; the GI passes may add theirs): the G-buffer, read as sampled
+#: images (rbvk/render/gbuffer.py), the current light sample's shadow maps, and the
+#: frame's irradiance, radiance and display images, and the GI stage's indirect radiance
+#: (RGBA32F, GENERAL layout). Each shader declares what it uses.
+FRAME_BINDINGS = BindingTable(
+    "FRAME",
+    (
+        Binding("u_gb_position", 0, "combined_image_sampler"),
+        Binding("u_gb_normal", 1, "combined_image_sampler"),
+        Binding("u_gb_albedo", 2, "combined_image_sampler"),
+        Binding("u_gb_emission", 3, "combined_image_sampler"),
+        Binding("u_cube_map", 4, "combined_image_sampler"),
+        Binding("u_ortho_map", 5, "combined_image_sampler"),
+        Binding("s_frame_irradiance", 6, "storage_image"),
+        Binding("s_frame_radiance", 7, "storage_image"),
+        Binding("s_display", 8, "storage_image"),
+        Binding("u_indirect", 9, "combined_image_sampler"),
+        Binding("u_gb_motion", 10, "combined_image_sampler"),
+    ),
+)
+
+#: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
+#: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
+#: history), the surfaces they were computed on (centre-relative position, w = object
+#: id; normal), and the filtered indirect radiance; the GI stage's current indirect
+#: radiance is read from u_current_indirect. All in GENERAL layout.
+TEMPORAL_BINDINGS = BindingTable(
+    "TEMPORAL",
+    (
+        Binding("s_history_irradiance", 0, "storage_image"),
+        Binding("s_next_irradiance", 1, "storage_image"),
+        Binding("s_history_geometry", 2, "storage_image"),
+        Binding("s_next_geometry", 3, "storage_image"),
+        Binding("s_history_normal", 4, "storage_image"),
+        Binding("s_next_normal", 5, "storage_image"),
+        Binding("s_history_indirect", 6, "storage_image"),
+        Binding("s_next_indirect", 7, "storage_image"),
+        Binding("u_current_indirect", 8, "combined_image_sampler"),
+    ),
+    set=1,
+)
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
 KERNEL_TEST_BINDINGS = BindingTable(
@@ -340,8 +544,65 @@ KERNEL_TEST_BINDINGS = BindingTable(
     ),
 )
 
+#: Reflective shadow map resolve: the raster's triangle ids, the scene's planes and
+#: per-triangle albedo in, the RSM's position / normal / flux images out.
+RSM_BINDINGS = BindingTable(
+    "RSM",
+    (
+        Binding("u_rsm_ids", 0, "combined_image_sampler"),
+        Binding("s_rsm_planes", 1, "storage_buffer", "RsmPlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_rsm_albedo", 2, "storage_buffer", "RsmAlbedoBuffer"),
+        Binding("s_rsm_position", 3, "storage_image"),
+        Binding("s_rsm_normal", 4, "storage_image"),
+        Binding("s_rsm_flux", 5, "storage_image"),
+    ),
+)
+
+#: Imperfect shadow maps: scene points and VPLs in, an atlas of paraboloid depth maps
+#: (one per VPL) out; the gather binds this set too for its visibility lookups.
+ISM_BINDINGS = BindingTable(
+    "ISM",
+    (
+        Binding("s_ism_points", 0, "storage_buffer", "IsmPointBuffer"),
+        Binding("s_ism_vpls", 1, "storage_buffer", "IsmVplBuffer", VPL),
+        Binding("s_ism_splat", 2, "storage_buffer", "IsmSplatBuffer"),
+        Binding("s_ism_depth", 3, "storage_buffer", "IsmDepthBuffer"),
+        Binding("s_ism_queries", 4, "storage_buffer", "IsmQueryBuffer"),
+        Binding("s_ism_visible", 5, "storage_buffer", "IsmVisibleBuffer"),
+    ),
+)
+
+#: VPL sampling on the GPU: the RSM's images in, the flux prefix sum and the VPLs out.
+VPL_SAMPLE_BINDINGS = BindingTable(
+    "VPL_SAMPLE",
+    (
+        Binding("s_sample_position", 0, "storage_image"),
+        Binding("s_sample_normal", 1, "storage_image"),
+        Binding("s_sample_flux", 2, "storage_image"),
+        Binding("s_sample_cdf", 3, "storage_buffer", "SampleCdfBuffer"),
+        Binding("s_sample_vpls", 4, "storage_buffer", "SampleVplBuffer", VPL),
+    ),
+)
+
+#: G-buffer split, interleaved gather and geometry-aware filter (set 1, beside ISM_BINDINGS).
+GATHER_BINDINGS = BindingTable(
+    "GATHER",
+    (
+        Binding("u_gbuffer_position", 0, "combined_image_sampler"),
+        Binding("u_gbuffer_normal", 1, "combined_image_sampler"),
+        Binding("u_gbuffer_albedo", 2, "combined_image_sampler"),
+        Binding("s_split_position", 3, "storage_image"),
+        Binding("s_split_normal", 4, "storage_image"),
+        Binding("s_gathered", 5, "storage_image"),
+        Binding("s_indirect", 6, "storage_image"),
+    ),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
-                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS)
+                                             PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
+                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
+                                             TEMPORAL_BINDINGS)
 
 
 def glsl_header() -> str:

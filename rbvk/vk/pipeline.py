@@ -215,7 +215,8 @@ class GraphicsPipeline(_Pipeline):
         try:
             bindings = [vk.VkVertexInputBindingDescription(binding=i, stride=4 * n, inputRate=vk.VK_VERTEX_INPUT_RATE_VERTEX)
                         for i, n in enumerate(vertex_streams)]
-            formats = {2: vk.VK_FORMAT_R32G32_SFLOAT, 3: vk.VK_FORMAT_R32G32B32_SFLOAT}
+            formats = {2: vk.VK_FORMAT_R32G32_SFLOAT, 3: vk.VK_FORMAT_R32G32B32_SFLOAT,
+                       4: vk.VK_FORMAT_R32G32B32A32_SFLOAT}
             attributes = [vk.VkVertexInputAttributeDescription(location=i, binding=i, format=formats[n], offset=0)
                           for i, n in enumerate(vertex_streams)]
             vertex_input = vk.VkPipelineVertexInputStateCreateInfo(
@@ -237,7 +238,9 @@ class GraphicsPipeline(_Pipeline):
                              | vk.VK_COLOR_COMPONENT_A_BIT)
                 blend_attachment = vk.VkPipelineColorBlendAttachmentState(blendEnable=vk.VK_FALSE,
                                                                           colorWriteMask=write_all)
-                blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=1, pAttachments=[blend_attachment])
+                targets = len(getattr(render_pass, "color_formats", (render_pass.color_format,)))  # G-buffers: several
+                blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=targets,
+                                                               pAttachments=[blend_attachment] * targets)
             else:
                 blend = vk.VkPipelineColorBlendStateCreateInfo(attachmentCount=0)
             depth = None

@@ -340,6 +340,25 @@ GATHER_PUSH = Struct(
     doc="Push constants of the G-buffer split, interleaved VPL gather and geometry-aware filter.",
 )
 
+EYE_SHADE_PUSH = Struct(
+    "EyeShadePush",
+    (
+        Field("width", "uint", "frame width in pixels"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("directions", "uint", "K: eye directions (bundles) this frame, one atlas tile each"),
+        Field("columns", "uint", "tiles per row of the eye atlas: direction k sits at (k % columns, k / columns)"),
+        Field("interleave", "uint", "the VPL gather's interleave n (its class sizes enter q_vpl)"),
+        Field("vpl_count", "uint", "VPLs of the frame (0: the eye strategy takes all the weight)"),
+        Field("mis", "uint", "1: weight each eye sample by its MIS weight against the VPLs; 0: weight 1"),
+        Field("add_to_gathered", "uint", "1: also add the eye irradiance into the gather's irradiance image"),
+        Field("direction_pdf", "float", "solid-angle density of one eye direction at x (1 / (2 pi): +-d hemisphere)"),
+        Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
+        Field("pad0", "float", ""),
+        Field("pad1", "float", ""),
+    ),
+    doc="Push constants of the eye-subpath shade: MIS-weighted one-bounce light from the eye atlas.",
+)
+
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
@@ -359,6 +378,7 @@ STRUCTS: tuple[Struct, ...] = (
     ISM_PUSH,
     GATHER_PUSH,
     VPL_SAMPLE_PUSH,
+    EYE_SHADE_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -546,9 +566,30 @@ GATHER_BINDINGS = BindingTable(
     set=1,
 )
 
+#: Eye subpaths of the bidirectional estimator (set 1; beside BUNDLE_BINDINGS for the
+#: bundle connection, beside ISM_BINDINGS for the shade): the frame's G-buffer, the eye
+#: atlas (one frame-sized tile per direction: bounce point y, its normal and albedo, and
+#: its direct irradiance), per-triangle albedo, and the eye irradiance out.
+EYE_BINDINGS = BindingTable(
+    "EYE",
+    (
+        Binding("u_eye_gb_position", 0, "combined_image_sampler"),
+        Binding("u_eye_gb_normal", 1, "combined_image_sampler"),
+        Binding("s_eye_position", 2, "storage_image"),
+        Binding("s_eye_normal", 3, "storage_image"),
+        Binding("s_eye_albedo", 4, "storage_image"),
+        Binding("s_eye_direct", 5, "storage_image"),
+        Binding("s_eye_triangle_albedo", 6, "storage_buffer", "EyeTriangleAlbedoBuffer"),
+        Binding("s_eye_irradiance", 7, "storage_image"),
+        Binding("s_eye_gathered", 8, "storage_image"),
+    ),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
-                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS)
+                                             RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
+                                             EYE_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -85,9 +85,11 @@ class VplGather:
         push["mis_eye_density"], push["mis_beta"] = self.mis_eye_density, self.mis_beta
         return push
 
-    def record(self, cmd, ism, timer=None) -> None:
+    def record(self, cmd, ism, timer=None, before_filter=None) -> None:
         """Record split, gather (VPLs and visibility from `ism`, an ImperfectShadowMaps
-        whose maps are built) and filter (`timer`, a TimestampPool, gets a mark before each)."""
+        whose maps are built) and filter (`timer`, a TimestampPool, gets a mark before each).
+        `before_filter(cmd, ism, timer)` records more work into `gathered` before the
+        filter (the bidirectional estimator's eye half)."""
         push = self.push(ism)
         bind = vk.VK_PIPELINE_BIND_POINT_COMPUTE
         sync.memory_barrier(cmd, sync.COMPUTE | sync.TRANSFER | vk.VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT,
@@ -104,6 +106,11 @@ class VplGather:
         self.gather.bind(cmd)
         vk.vkCmdDispatch(cmd, -(-self.split_position.width // 8), -(-self.split_position.height // 8), 1)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+        if before_filter is not None:
+            before_filter(cmd, ism, timer)
+            self.layout.bind(cmd, bind, ism.descriptors)
+            self.layout.bind(cmd, bind, self.descriptors)
+            self.layout.push(cmd, push)
         mark_if(timer, cmd, "gi_filter")
         self.filter.bind(cmd)
         vk.vkCmdDispatch(cmd, -(-self.width // 8), -(-self.height // 8), 1)

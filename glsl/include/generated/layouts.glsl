@@ -83,6 +83,16 @@
 #define VPL_SAMPLE_BINDING_SAMPLE_CDF 3
 #define VPL_SAMPLE_BINDING_SAMPLE_VPLS 4
 #define VPL_SAMPLE_SET 0
+#define EYE_BINDING_EYE_GB_POSITION 0
+#define EYE_BINDING_EYE_GB_NORMAL 1
+#define EYE_BINDING_EYE_POSITION 2
+#define EYE_BINDING_EYE_NORMAL 3
+#define EYE_BINDING_EYE_ALBEDO 4
+#define EYE_BINDING_EYE_DIRECT 5
+#define EYE_BINDING_EYE_TRIANGLE_ALBEDO 6
+#define EYE_BINDING_EYE_IRRADIANCE 7
+#define EYE_BINDING_EYE_GATHERED 8
+#define EYE_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -263,6 +273,22 @@ struct VplSamplePush {
     uint pad0;  // offset 20
     uint pad1;  // offset 24
     uint pad2;  // offset 28
+};
+
+// Push constants of the eye-subpath shade: MIS-weighted one-bounce light from the eye atlas.
+struct EyeShadePush {
+    uint width;  // offset 0: frame width in pixels
+    uint height;  // offset 4: frame height in pixels
+    uint directions;  // offset 8: K: eye directions (bundles) this frame, one atlas tile each
+    uint columns;  // offset 12: tiles per row of the eye atlas: direction k sits at (k % columns, k / columns)
+    uint interleave;  // offset 16: the VPL gather's interleave n (its class sizes enter q_vpl)
+    uint vpl_count;  // offset 20: VPLs of the frame (0: the eye strategy takes all the weight)
+    uint mis;  // offset 24: 1: weight each eye sample by its MIS weight against the VPLs; 0: weight 1
+    uint add_to_gathered;  // offset 28: 1: also add the eye irradiance into the gather's irradiance image
+    float direction_pdf;  // offset 32: solid-angle density of one eye direction at x (1 / (2 pi): +-d hemisphere)
+    float mis_beta;  // offset 36: MIS heuristic exponent (1 balance, 2 power)
+    float pad0;  // offset 40
+    float pad1;  // offset 44
 };
 
 #endif

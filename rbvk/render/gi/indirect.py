@@ -68,7 +68,9 @@ class IndirectLight:
             self._vpls = self.ism.read_vpls()
         return self._vpls
 
-    def frame(self, lights, position, normal, albedo, image_layout: int = READ_ONLY) -> None:
+    def frame(self, lights, position, normal, albedo, image_layout: int = READ_ONLY, before_filter=None) -> None:
+        """`before_filter(cmd, ism, timer)`: more irradiance recorded into the gather's
+        before its filter, once the frame's VPLs exist (VplGather.record)."""
         casting = []
         for light in lights:
             if light.kind in KINDS_WITH_RSM:
@@ -78,11 +80,11 @@ class IndirectLight:
                             light.type_name)
         self.gather.set_gbuffer(position, normal, albedo, image_layout)
         if len(casting) == 1 and self.sampler is not None:
-            self._gpu_frame(casting[0])
+            self._gpu_frame(casting[0], before_filter)
         else:
-            self._host_frame(casting)
+            self._host_frame(casting, before_filter)
 
-    def _gpu_frame(self, light) -> None:
+    def _gpu_frame(self, light, before_filter=None) -> None:
         """RSM, GPU VPL sampling, ISMs and gather in one submission."""
         with self.commands.one_shot("indirect/frame") as cmd:
             self.timer.reset(cmd)
@@ -90,12 +92,12 @@ class IndirectLight:
             self.sampler.record(cmd, self.vpl_count, int(self.rng.integers(2 ** 32)), timer=self.timer)
             self.ism.vpl_count = self.vpl_count  # drawn straight into the ISMs' VPL buffer
             self.ism.record(cmd, self.timer)
-            self.gather.record(cmd, self.ism, self.timer)
+            self.gather.record(cmd, self.ism, self.timer, before_filter)
             self.timer.mark(cmd, "end")
         self.gpu_ms = self.timer.intervals()
         self._vpls = None
 
-    def _host_frame(self, lights) -> None:
+    def _host_frame(self, lights, before_filter=None) -> None:
         maps, ms = [], {}
         for light in lights:
             with self.commands.one_shot("indirect/rsm") as cmd:
@@ -111,7 +113,7 @@ class IndirectLight:
         with self.commands.one_shot("indirect/gather") as cmd:
             self.timer.reset(cmd)
             self.ism.record(cmd, self.timer)
-            self.gather.record(cmd, self.ism, self.timer)
+            self.gather.record(cmd, self.ism, self.timer, before_filter)
             self.timer.mark(cmd, "end")
         _add(ms, self.timer.intervals())
         self.gpu_ms = ms

@@ -1,0 +1,143 @@
+"""Eye subpaths of the bidirectional estimator, one frame: what the GI stage plugs in.
+
+`EyePaths(device, commands, triangles, albedo, centre, radius, width, height)` owns:
+
+1. a ray-bundle tracer (its own BundleGeometry, centred where the G-buffer's positions
+   are, with a pixel of margin for the jitter) with the connection pass as its consumer
+   (rbvk/passes/eye_bundle.py): K directions a frame (spherical Fibonacci under a fresh
+   random rotation, so stratified and re-randomised every frame) at R x R, each bundle's
+   pixel grid jittered by a fresh sub-pixel offset, traced as one batch;
+2. the direct light at the bounce points y: the same DirectLightPass as the frame's
+   direct light (its own shadow maps, rendered again from the same light samples, since
+   the frame's are gone by then) run over the eye atlas as a G-buffer, with the lights
+   that cast VPLs (KINDS_WITH_RSM), so the eye and VPL strategies estimate the same
+   one-bounce integral;
+3. the shade (rbvk/passes/eye_shade.py), recorded by `record_shade` into the VPL frame's
+   submission between the gather and the filter (IndirectLight.frame's `before_filter`),
+   where the frame's VPLs exist.
+
+`trace(lights, position, normal)` runs 1 and 2; `gpu_ms` holds their GPU times
+(`eye_trace`: count, raster and walk of the K bundles; `eye_bundle`: the connection;
+`eye_direct`: shadow maps and lighting of the atlas) and, after the shade, `eye_shade`.
+"""
+from __future__ import annotations
+
+import numpy as np
+import vulkan as vk
+
+from ...bundle.directions import bundle_directions
+from ...bundle.geometry import BundleGeometry
+from ...bundle.tracer import RayBundleTracer
+from ...layouts import FRAME_BINDINGS
+from ...passes.direct_light import DirectLightPass
+from ...passes.eye_bundle import GENERAL, READ_ONLY, EyeAtlas, EyeBundlePass
+from ...passes.eye_shade import EyeShadePass
+from ...vk import sync
+from ...vk.descriptors import DescriptorSet, DescriptorSetLayout
+from ...vk.query import TimestampPool
+from ..light_samples import light_samples
+from ..scene_buffers import SceneBuffers
+from .rsm_light import KINDS_WITH_RSM
+
+
+class EyePaths:
+    def __init__(self, device, commands, triangles: np.ndarray, albedo: np.ndarray, centre, radius: float,
+                 width: int, height: int, *, directions: int = 16, resolution: int = 256, light_samples: int = 4,
+                 cube_face: int = 256, ortho_size: int = 1024, mis_beta: float = 2.0, seed: int = 0):
+        self.device, self.commands = device, commands
+        self.centre, self.radius = np.asarray(centre, np.float64), float(radius)
+        self.light_sample_count = int(light_samples)
+        self.rng = np.random.default_rng(seed)
+        tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+        self._owned = []
+        try:
+            own = self._owned.append
+            self.geometry = BundleGeometry(device, commands, tris, bounds=(self.centre, self.radius),
+                                           margin=2.0 / resolution)
+            own(self.geometry)
+            self.tracer = RayBundleTracer(device, self.geometry, resolution)
+            own(self.tracer)
+            self.atlas = EyeAtlas(device, commands, width, height, directions, albedo)
+            own(self.atlas)
+            self.connect = EyeBundlePass(device, self.tracer, self.atlas)
+            own(self.connect)
+            self.shade = EyeShadePass(device, self.atlas, mis_beta)
+            own(self.shade)
+            self.scene_buffers = SceneBuffers(device, commands)
+            own(self.scene_buffers)
+            self.scene_buffers.update(tris, self.centre, np.asarray(albedo, np.float64).reshape(-1, 3),
+                                      np.zeros((len(tris), 3)))
+            self.frame_layout = DescriptorSetLayout(device, FRAME_BINDINGS, "eye/frame_set_layout")
+            own(self.frame_layout)
+            self.frame_set = DescriptorSet(self.frame_layout, "eye/frame_set")
+            own(self.frame_set)
+            self.direct = DirectLightPass(device, commands, self.frame_layout, cube_face, ortho_size)
+            own(self.direct)
+            self.timer = TimestampPool(device, 8, "eye/timer")
+            own(self.timer)
+        except BaseException:
+            self.destroy()
+            raise
+        a = self.atlas
+        # The atlas as the direct pass's G-buffer; bindings it never reads name atlas images.
+        for name, image in (("u_gb_position", a.position), ("u_gb_normal", a.normal), ("u_gb_albedo", a.albedo),
+                            ("u_gb_emission", a.albedo), ("u_indirect", a.direct)):
+            self.frame_set.write(name, image, a.sampler, image_layout=GENERAL)
+        for name in ("s_frame_irradiance", "s_frame_radiance", "s_display"):
+            self.frame_set.write(name, a.direct)
+        self.direct.bind_maps(self.frame_set, a.sampler)
+        self.tracer.set_consumers([self.connect])
+        self.gpu_ms: dict[str, float] = {}
+        self.directions: np.ndarray | None = None
+
+    @property
+    def eye_density(self) -> float:
+        return self.shade.eye_density
+
+    def trace(self, lights, position, normal, image_layout: int = READ_ONLY) -> None:
+        """Bundles and their connection, then the direct light at every bounce point."""
+        if self.atlas.set_gbuffer(position, normal, image_layout):
+            self.tracer.set_consumers([self.connect])  # the set changed: record again
+        k = self.atlas.directions
+        self.directions = bundle_directions(k, int(self.rng.integers(2 ** 31)))
+        jitter = self.rng.uniform(-0.5, 0.5, (k, 2))
+        ms = {"eye_trace": 0.0, "eye_bundle": 0.0}
+        if self.geometry.triangle_count:
+            for stat in self.tracer.trace_batch(self.directions, jitter):
+                for name, v in stat.gpu_ms.items():
+                    key = "eye_bundle" if name == self.connect.name else "eye_trace"
+                    ms[key] += v
+        else:
+            with self.commands.one_shot("eye/no_geometry") as cmd:
+                self.atlas.position.clear_float(cmd, 0.0)
+        casting = [light for light in lights if light.kind in KINDS_WITH_RSM]
+        samples = light_samples(casting, self.centre, self.radius, self.light_sample_count).samples
+        aw, ah = self.atlas.atlas_size
+        with self.commands.one_shot("eye/direct") as cmd:
+            self.timer.reset(cmd)
+            self.timer.mark(cmd, "eye_direct")
+            sync.memory_barrier(cmd, vk.VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, sync.TRANSFER,
+                                vk.VK_ACCESS_MEMORY_WRITE_BIT | vk.VK_ACCESS_MEMORY_READ_BIT, sync.TRANSFER_RW)
+            self.atlas.direct.clear_float(cmd, 0.0)
+            sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+            self.direct.record(cmd, self.scene_buffers, samples, self.frame_set, aw, ah, self.radius)
+            self.timer.mark(cmd, "end")
+        self.gpu_ms = ms | self.timer.intervals()
+
+    def record_shade(self, cmd, ism, interleave: int, mis: bool = True, add_to_gathered: bool = True,
+                     timer=None) -> None:
+        self.shade.record(cmd, ism, interleave, mis, add_to_gathered, timer)
+
+    def read(self) -> dict[str, np.ndarray]:
+        return self.atlas.read()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.destroy()
+
+    def destroy(self) -> None:
+        for r in reversed(self._owned):
+            r.destroy()
+        self._owned = []

@@ -533,10 +533,15 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 @click.option("--gi", type=click.Choice(["auto", "dynamic"]), default="auto", show_default=True,
               help="auto: a baked stage is shown with its bake, any other lit every frame; dynamic: always "
                    "light every frame (ignore a bake).")
-@click.option("--estimator", type=click.Choice(["direct", "vpl", "bidir", "reference"]), default="direct",
+@click.option("--estimator", type=click.Choice(["direct", "vpl", "bidir", "reference"]), default="bidir",
               show_default=True, help="Dynamic lighting: direct (shadow-mapped direct light); vpl (plus "
-                                      "VPL indirect light, where the GI passes are in the build); bidir and "
-                                      "reference are not in yet (refused with a message).")
+                                      "VPL indirect light, where the GI passes are in the build); bidir (VPLs "
+                                      "and eye subpaths along ray-bundles, combined by MIS); reference is not "
+                                      "in yet (refused with a message).")
+@click.option("--eye-directions", default=16, show_default=True, type=click.IntRange(1, 64),
+              help="bidir: ray-bundle directions (eye subpaths) a frame.")
+@click.option("--eye-bundle-res", default=256, show_default=True, type=click.IntRange(min=1),
+              help="bidir: resolution R of those bundles (R x R parallel rays).")
 @click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
               help="Points (each with its shadow map) per rect, disk or cylinder light.")
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
@@ -544,7 +549,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                    "filmic curve (highlights roll off); EXR stays linear.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, light_samples: int, tonemap: str) -> None:
+           estimator: str, eye_directions: int, eye_bundle_res: int, light_samples: int, tonemap: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -583,7 +588,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     baked = gi == "auto" and has_bake(stage)
     if not baked:
         check_estimator(estimator)
-    options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap)
+    options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
+                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res)
     if interactive:
         from rbvk.render.window import run_window
 

@@ -10,7 +10,8 @@ window's loop):
 4. **G-buffer** (`passes/gbuffer.py`, interface in `render/gbuffer.py`);
 5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
 6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
-   they are in the build (`available_estimators()`); its GPU ms are `gi/<pass>`;
+   they are in the build (`available_estimators()`); with `bidir` (the default) also the
+   eye subpaths along ray-bundles, MIS-combined with the VPLs; its GPU ms are `gi/<pass>`;
 7. **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
    the exposure (`passes/compose.py`);
 8. **tone map** to the sRGB display image (`passes/tonemap.py`).
@@ -42,8 +43,8 @@ from .scene_buffers import SceneBuffers
 
 log = logging.getLogger("rbvk.render")
 
-#: Estimators of issue 4: direct only; VPLs (when the GI passes are in the build);
-#: the bidirectional and accumulated-reference ones are not yet.
+#: Estimators of issue 4: direct only; VPLs and bidirectional (when the GI passes are in
+#: the build); the accumulated reference is not yet.
 ESTIMATORS = ("direct", "vpl", "bidir", "reference")
 PASSES = ("gbuffer", "direct", "compose", "tonemap")
 RADIANCE = vk.VK_FORMAT_R32G32B32A32_SFLOAT
@@ -53,13 +54,13 @@ DISPLAY = vk.VK_FORMAT_R8G8B8A8_UNORM
 def available_estimators() -> tuple[str, ...]:
     from .gi_stage import gi_available
 
-    return ("direct", "vpl") if gi_available() else ("direct",)
+    return ("direct", "vpl", "bidir") if gi_available() else ("direct",)
 
 
 def check_estimator(estimator: str) -> None:
     available = available_estimators()
     if estimator not in available:
-        what = ("the bidirectional estimator and the accumulated reference are" if "vpl" in available else
+        what = ("the accumulated reference is" if "vpl" in available else
                 "the GI passes (VPLs from reflective shadow maps, imperfect shadow maps, interleaved sampling, "
                 "the bidirectional estimator) are")
         raise RbvkError(f"--estimator {estimator}: {what} not in this build yet; available: {', '.join(available)}")
@@ -70,7 +71,7 @@ class RenderOptions:
     width: int = 640
     height: int = 480
     camera: str = "/Camera"
-    estimator: str = "direct"
+    estimator: str = "bidir"
     light_samples: int = 4  # points a rect, disk or cylinder light is sampled with
     cube_face: int = 256
     ortho_size: int = 1024
@@ -78,6 +79,8 @@ class RenderOptions:
     direct: bool = True
     exposure_scale: float = 1.0  # the user's factor on the camera's exposure
     tonemap: str = "clamp"  # display transform (rbvk.render.tonemap.TONEMAPS)
+    eye_directions: int = 16  # bidir: ray-bundle directions a frame (eye subpaths)
+    eye_bundle_res: int = 256  # bidir: their resolution R (R x R rays each)
 
 
 class DynamicRenderer:
@@ -137,14 +140,15 @@ class DynamicRenderer:
 
         check_estimator(estimator)
         self.options.estimator = estimator
-        wants_gi = estimator == "vpl" and len(self.scene.triangles) > 0
-        if wants_gi and self.gi is None:
-            self.gi = self._own(GiStage(self.device, self.commands, self.scene, self.options.width,
-                                        self.options.height))
-        elif not wants_gi and self.gi is not None:
+        wants_gi = estimator in ("vpl", "bidir") and len(self.scene.triangles) > 0
+        if self.gi is not None and (not wants_gi or self.gi.estimator != estimator):
             self.gi.destroy()
             self._owned.remove(self.gi)
             self.gi = None
+        if wants_gi and self.gi is None:
+            o = self.options
+            self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, estimator,
+                                        o.eye_directions, o.eye_bundle_res))
         self._bind_indirect()
 
     def _own(self, resource):

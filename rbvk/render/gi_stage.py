@@ -9,6 +9,10 @@ positions are, so both use the same centre-relative coordinates), rebuilds it wh
 time sample moves the geometry, runs it on the frame's G-buffer, and hands its indirect
 radiance image (RGBA32F, GENERAL) to the compose pass. Where `IndirectLight` is not
 importable, `gi_available()` is False and the estimators that need it are refused.
+With `estimator="bidir"` it also runs the eye subpaths (`rbvk.render.gi.eye_paths`): K
+ray-bundles a frame traced before the VPL frame, whose MIS-weighted irradiance the shade
+adds into the gather before its filter, and the gather weights its VPL connections
+against them (the seed's bidirectional estimator).
 The window's light moves act on direct light only: the GI stage sees the USD lights.
 """
 from __future__ import annotations
@@ -31,11 +35,13 @@ def gi_available() -> bool:
 
 
 class GiStage:
-    def __init__(self, device, commands, scene, width: int, height: int):
+    def __init__(self, device, commands, scene, width: int, height: int, estimator: str = "vpl",
+                 eye_directions: int = 16, eye_bundle_res: int = 256):
         self.device, self.commands, self.scene = device, commands, scene
         self.width, self.height = int(width), int(height)
+        self.estimator, self.eye_directions, self.eye_bundle_res = estimator, int(eye_directions), int(eye_bundle_res)
         self.cls = _indirect_light_class()
-        self.geometry = self.light = None
+        self.geometry = self.light = self.eye = None
         self._build()
 
     def _build(self) -> None:
@@ -43,8 +49,15 @@ class GiStage:
 
         s = self.scene
         self.geometry = BundleGeometry(self.device, self.commands, s.triangles, bounds=(s.centre, s.radius))
+        density = 0.0
+        if self.estimator == "bidir":
+            from .gi.eye_paths import EyePaths
+
+            self.eye = EyePaths(self.device, self.commands, s.triangles, s.albedo, s.centre, s.radius, self.width,
+                                self.height, directions=self.eye_directions, resolution=self.eye_bundle_res)
+            density = self.eye.eye_density
         self.light = self.cls(self.device, self.commands, self.geometry, s.triangles, s.albedo, self.width,
-                              self.height)
+                              self.height, mis_eye_density=density)
 
     @property
     def image(self):
@@ -58,14 +71,22 @@ class GiStage:
     def run(self, gbuffer) -> dict[str, float]:
         """One frame's indirect light from the G-buffer (its colour images in
         SHADER_READ_ONLY layout); returns {"gi/<pass>": GPU ms}."""
-        self.light.frame(self.scene.lights, gbuffer.position, gbuffer.normal, gbuffer.albedo)
-        return {f"gi/{k}": v for k, v in self.light.gpu_ms.items()}
+        hook, eye_ms = None, {}
+        if self.eye is not None:
+            self.eye.trace(self.scene.lights, gbuffer.position, gbuffer.normal)
+            eye_ms = dict(self.eye.gpu_ms)
+            interleave = self.light.gather.interleave
+
+            def hook(cmd, ism, timer):
+                self.eye.record_shade(cmd, ism, interleave, timer=timer)
+        self.light.frame(self.scene.lights, gbuffer.position, gbuffer.normal, gbuffer.albedo, before_filter=hook)
+        return {f"gi/{k}": v for k, v in (eye_ms | self.light.gpu_ms).items()}
 
     def _release(self) -> None:
-        for r in (self.light, self.geometry):
+        for r in (self.light, self.eye, self.geometry):
             if r is not None:
                 r.destroy()
-        self.light = self.geometry = None
+        self.light = self.eye = self.geometry = None
 
     def destroy(self) -> None:
         self._release()

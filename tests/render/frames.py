@@ -23,6 +23,7 @@ def render(device, commands, path, width=64, height=64, times=(None,), **options
     from rbvk.render.dynamic_scene import load_dynamic_scene
     from rbvk.render.light_samples import light_samples
 
+    options.setdefault("estimator", "direct")  # these tests check direct light; GI has tests/gi and its own
     opts = RenderOptions(width, height, **options)
     scene = load_dynamic_scene(path, times[0])
     warnings = list(scene.new_warnings())

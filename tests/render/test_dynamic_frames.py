@@ -209,7 +209,7 @@ def test_cli_writes_numbered_frames(tmp_path):
     pixels = oiio.ImageBuf(str(tmp_path / "png" / "frame_0000.png")).get_pixels(oiio.UINT8)
     lin = ALBEDO / math.pi * 3.0
     assert abs(int(pixels[12, 16, 0]) - round((1.055 * lin ** (1 / 2.4) - 0.055) * 255)) <= 1
-    bad = CliRunner().invoke(main, ["render", str(path), "--frames", "1", "-o", str(out), "--estimator", "bidir"])
+    bad = CliRunner().invoke(main, ["render", str(path), "--frames", "1", "-o", str(out), "--estimator", "reference"])
     assert bad.exit_code == 1 and "not in this build yet" in bad.output and "Traceback" not in bad.output
 
 

@@ -1,6 +1,6 @@
-"""The GI stage's plumbing (rbvk/render/gi_stage.py): with --estimator vpl the frame's
-radiance is the direct-only frame's plus the GI passes' indirect radiance image, pixel
-for pixel, and it lights what direct light cannot (the Cornell box's ceiling). The GI
+"""The GI stage's plumbing (rbvk/render/gi_stage.py): with --estimator vpl or bidir the
+frame's radiance is the direct-only frame's plus the GI passes' indirect radiance image,
+pixel for pixel, and it lights what direct light cannot (the Cornell box's ceiling). The GI
 passes themselves are tested in tests/gi/. Skipped where they are not in the build."""
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ pytestmark = pytest.mark.gpu
 CORNELL = Path(__file__).resolve().parents[2] / "examples" / "cornell_box.usda"
 
 
-def test_vpl_frame_is_direct_plus_indirect(device, commands):
+@pytest.mark.parametrize("estimator", ["vpl", "bidir"])
+def test_gi_frame_is_direct_plus_indirect(device, commands, estimator):
     from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
     from rbvk.render.gi_stage import gi_available
@@ -21,7 +22,7 @@ def test_vpl_frame_is_direct_plus_indirect(device, commands):
 
     if not gi_available():
         pytest.skip("the GI passes (rbvk.render.gi.indirect) are not in this build")
-    opts = RenderOptions(48, 36)
+    opts = RenderOptions(48, 36, estimator="direct", eye_bundle_res=128)
     scene = load_dynamic_scene(CORNELL)
     renderer = DynamicRenderer(device, commands, scene, opts)
     try:
@@ -29,7 +30,7 @@ def test_vpl_frame_is_direct_plus_indirect(device, commands):
         lights = light_samples(scene.lights, scene.centre, scene.radius, opts.light_samples)
         renderer.render(view, lights)
         direct = renderer.read_radiance()
-        renderer.set_estimator("vpl")
+        renderer.set_estimator(estimator)
         ms = renderer.render(view, lights)
         both = renderer.read_radiance()
         indirect = renderer.gi.image.read(commands)
@@ -43,3 +44,5 @@ def test_vpl_frame_is_direct_plus_indirect(device, commands):
     ceiling = hit & (position[..., 1] + scene.centre[1] > 1.99)
     assert ceiling.any() and np.all(direct[ceiling][:, :3] == 0) and both[ceiling][:, :3].mean() > 0
     assert any(k.startswith("gi/") for k in ms)
+    if estimator == "bidir":
+        assert {"gi/eye_trace", "gi/eye_bundle", "gi/eye_direct", "gi/eye_shade"} <= set(ms)

@@ -76,8 +76,8 @@ def test_keys_change_the_state():
     state, options = WindowState(1.0, (1.0, 3.0)), RenderOptions()
     handle_key("right", state, options, 2.0, view)
     np.testing.assert_allclose(state.light_offset, [0.1, 0.0, 0.0])
-    handle_key("3", state, options, 2.0, view)
-    assert options.estimator == "direct" and "not in this build" in state.message
+    handle_key("4", state, options, 2.0, view)
+    assert options.estimator == "bidir" and "not in this build" in state.message
     handle_key("period", state, options, 2.0, view)
     handle_key("period", state, options, 2.0, view)
     handle_key("period", state, options, 2.0, view)

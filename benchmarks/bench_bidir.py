@@ -1,0 +1,156 @@
+"""VPL-only against bidirectional (VPLs + eye subpaths along ray-bundles, MIS) on the
+Cornell box: the seed's comparison (issue 4, section 3).
+
+Fixed camera (/Camera) and light (the ceiling RectLight). Each estimator renders
+`--frames` frames after a warm-up, every frame with fresh VPLs and fresh bundle
+directions. Reported per estimator:
+
+- frame time: median GPU ms of all passes (timestamps) and the host wall time per frame;
+- error of one frame against the reference: relative RMS over the surface pixels of the
+  exposed radiance (direct + indirect: the direct part is the same in every frame), and
+  the 99.9th percentile of the per-pixel relative error (the spikes);
+- error at equal frame time: each estimator's frames averaged over the same time budget
+  (`--budget-frames` bidirectional frame times; VPL-only fits more frames in it);
+- temporal flicker: sqrt of the mean per-pixel variance between consecutive frames
+  (mean of (f_i+1 - f_i)^2 / 2) over the reference's mean, on the static scene.
+
+The reference is the mean of `--reference-frames` bidirectional frames (re-randomised VPLs
+and directions, as the accumulated-reference mode will): it converges to what bidir
+converges to, so the errors above are each estimator's noise and spikes; the bias
+between the two estimators' converged means is reported separately (VPL-only's
+reference is the mean of its own frames). Images (`--out`, default benchmarks/out/):
+one frame of each estimator and the reference side by side, `bidir_compare.png`.
+
+    python benchmarks/bench_bidir.py                          # lavapipe, 160 x 120
+    python benchmarks/bench_bidir.py --width 1920 --height 1080 --device nvidia
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
+
+import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
+
+
+def run_frames(device, commands, scene, options, frames: int):
+    """(frames, H, W, 3) exposed radiance, per-frame GPU ms dicts and wall ms, and the hit mask."""
+    from rbvk.render.dynamic import DynamicRenderer, frame_view
+    from rbvk.render.light_samples import light_samples
+
+    renderer = DynamicRenderer(device, commands, scene, options)
+    try:
+        view = frame_view(scene, options, None, set())
+        lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples)
+        renderer.render(view, lights)  # warm-up (pipelines, bundle plan)
+        images, gpu, wall = [], [], []
+        for _ in range(frames):
+            t0 = time.perf_counter()
+            gpu.append(dict(renderer.render(view, lights)))
+            wall.append((time.perf_counter() - t0) * 1e3)
+            images.append(renderer.read_radiance()[..., :3].astype(np.float64))
+        hit = renderer.gbuffer.position.read(commands)[..., 3] > 0
+    finally:
+        renderer.destroy()
+    return np.array(images), gpu, np.array(wall), hit
+
+
+def rel_rms(a, ref, hit):
+    return float(np.sqrt(np.mean((a[hit] - ref[hit]) ** 2)) / np.sqrt(np.mean(ref[hit] ** 2)))
+
+
+def spike(a, ref, hit):
+    """99.9th percentile of |a - ref| / ref over surface pixels (rgb mean)."""
+    r = ref[hit].mean(-1)
+    ok = r > 1e-3 * r.mean()
+    return float(np.percentile(np.abs(a[hit].mean(-1) - r)[ok] / r[ok], 99.9))
+
+
+def flicker(images, ref, hit):
+    diff = np.diff(images, axis=0)[:, hit]
+    return float(np.sqrt(np.mean(diff ** 2) / 2.0) / np.mean(ref[hit]))
+
+
+def main(argv=None) -> int:
+    from rbvk.render.dynamic import RenderOptions
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+    from rbvk.render.offline import write_image
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
+    ap.add_argument("--width", type=int, default=160)
+    ap.add_argument("--height", type=int, default=120)
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--reference-frames", type=int, default=64)
+    ap.add_argument("--budget-frames", type=int, default=4, help="equal-time budget, in bidir frame times")
+    ap.add_argument("--eye-directions", type=int, default=16)
+    ap.add_argument("--eye-bundle-res", type=int, default=256)
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out")
+    args = ap.parse_args(argv)
+    scene = load_dynamic_scene(args.stage)
+
+    def options(estimator):
+        return RenderOptions(args.width, args.height, estimator=estimator, eye_directions=args.eye_directions,
+                             eye_bundle_res=args.eye_bundle_res)
+
+    with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
+        name = device.record.name
+        runs = {e: run_frames(device, commands, scene, options(e), args.frames) for e in ("vpl", "bidir")}
+        t_bidir = np.median(runs["bidir"][2])
+        t_vpl = np.median(runs["vpl"][2])
+        n_vpl = max(1, int(round(args.budget_frames * t_bidir / t_vpl)))
+        extra = max(0, n_vpl - args.frames)
+        if extra:  # VPL-only fits more frames in the budget
+            more = run_frames(device, commands, scene, options("vpl"), extra)[0]
+            vpl_pool = np.concatenate([runs["vpl"][0], more])
+        else:
+            vpl_pool = runs["vpl"][0]
+        ref_frames = run_frames(device, commands, scene, options("bidir"), args.reference_frames)[0]
+        vpl_ref_frames = run_frames(device, commands, scene, options("vpl"), args.reference_frames)[0]
+    reference, vpl_reference = ref_frames.mean(0), vpl_ref_frames.mean(0)
+    hit = runs["bidir"][3]
+    print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, 256 VPLs (8x8 "
+          f"interleave), ISMs 64x64 of 16384 points, bundles {args.eye_bundle_res}^2 x {args.eye_directions}; "
+          f"{args.frames} frames after a warm-up; reference: mean of {args.reference_frames} bidir frames")
+    print("| estimator | GPU ms (median) | wall ms (median) | 1-frame rel. RMS | 1-frame 99.9 % rel. error | "
+          f"rel. RMS at equal time ({args.budget_frames} bidir frames) | flicker |")
+    print("|---|---|---|---|---|---|---|")
+    budget = {"vpl": vpl_pool[:n_vpl], "bidir": runs["bidir"][0][: args.budget_frames]}
+    for e in ("vpl", "bidir"):
+        images, gpu, wall, _ = runs[e]
+        gpu_total = np.median([sum(g.values()) for g in gpu])
+        one = np.median([rel_rms(im, reference, hit) for im in images])
+        sp = np.median([spike(im, reference, hit) for im in images])
+        eq = rel_rms(budget[e].mean(0), reference, hit)
+        print(f"| {e} | {gpu_total:.1f} | {np.median(wall):.1f} | {one:.4f} | {sp:.3f} | {eq:.4f} "
+              f"({len(budget[e])} frames) | {flicker(images, reference, hit):.4f} |")
+    print(f"bidir / vpl frame time: GPU {np.median([sum(g.values()) for g in runs['bidir'][1]]) / np.median([sum(g.values()) for g in runs['vpl'][1]]):.2f}x, "
+          f"wall {t_bidir / t_vpl:.2f}x (the seed: 44 / 32 ms = 1.38x on a Radeon HD 6990)")
+    print(f"converged VPL-only mean vs converged bidir mean ({args.reference_frames} frames each): relative RMS "
+          f"{rel_rms(vpl_reference, reference, hit):.4f}, mean ratio "
+          f"{vpl_reference[hit].mean() / reference[hit].mean():.4f}")
+    passes = list(dict.fromkeys(k for g in runs["bidir"][1] for k in g))
+    print("bidir per-pass GPU ms (median): " + ", ".join(
+        f"{p} {np.median([g.get(p, 0.0) for g in runs['bidir'][1]]):.2f}" for p in passes))
+    args.out.mkdir(parents=True, exist_ok=True)
+    side = np.concatenate([runs["vpl"][0][0], runs["bidir"][0][0], reference], axis=1)
+    rgba = np.concatenate([side, np.ones(side.shape[:2] + (1,))], -1).astype(np.float32)
+    path = args.out / "bidir_compare.png"
+    write_image(path, rgba)
+    print(f"wrote {path}: one VPL-only frame | one bidir frame | reference")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -7,14 +7,14 @@
 //
 // x maps to exactly one bundle pixel: the one its projection onto the bundle plane falls
 // in. That pixel's ray passes up to half a pixel diagonal (0.71 pixel) beside x (the
-// seed's approximation, measured against the reference in BENCHMARKS.md). In the pixel's
-// sorted list, x's own fragment is the node nearest x's depth, if within what that
-// offset allows on x's plane (0.75 pixel x tan(theta_x), plus half a pixel); y is its
-// neighbour on the side x's normal faces (+d when n_x . d > 0, else -d). When x's
-// fragment is missing from the list (a triangle smaller than a bundle pixel), y is the
-// first node beyond x's depth on that side. Surfaces are two-sided, as in the rest of the
-// dynamic renderer (the G-buffer turns normals to the eye, the RSM to the light): y's
-// normal is turned towards x. No neighbour: the ray leaves the scene (no bounce).
+// seed's approximation). Its sorted list holds every surface that ray crosses; x's own
+// fragment is the node whose plane holds x, and y is the nearest node beyond it on the
+// side x's normal faces (+d when n_x . d > 0, else -d). "Nearest" is measured along x's
+// own ray: the distance at which it meets each node's plane, which removes the offset
+// for flat surfaces, and keeps y when the pixel's ray misses x's surface near a concave
+// corner (it then crosses the neighbour wall before x's depth). Surfaces are two-sided,
+// as in the rest of the dynamic renderer (the G-buffer turns normals to the eye, the RSM
+// to the light): y's normal is turned towards x. No node beyond: the ray leaves the scene.
 //
 // Atlas texel of (x, direction): position = (y, cos_x), normal = (n_y, cos_y / |x y|^2),
 // albedo = (albedo(y), 1); position.w = 0 where there is no bounce point. The direct
@@ -58,44 +58,36 @@ void main() {
     float cos_d = dot(nx, d);
     float cos_x = abs(cos_d);
     if (cos_x == 0.0) return;
-    bool ahead = cos_d > 0.0;  // x looks along +d: y lies behind x's fragment (larger depth)
+    bool ahead = cos_d > 0.0;  // x looks along +d (larger depths), else along -d
     float depth_x = dot(x.xyz, d);
-    float tan_x = sqrt(max(1.0 - cos_x * cos_x, 0.0)) / cos_x;
-    float tolerance = pixel_size * (0.75 * tan_x + 0.5) + 1e-5 * BUNDLE.depth_radius;
+    vec3 w = ahead ? d : -d;
 
-    // one walk: x's fragment (nearest depth within the tolerance), its list neighbours,
-    // and the nearest nodes beyond x's depth on either side (when x's fragment is missing)
-    uint node = imageLoad(s_heads, pixel).x, prev = NODE_NONE;
-    uint anchor = NODE_NONE, anchor_prev = NODE_NONE, anchor_next = NODE_NONE;
-    uint last_before = NODE_NONE, first_after = NODE_NONE;
-    float best = tolerance;
-    bool take_next = false;
+    // Every node of the list is a surface the pixel's ray crosses within 0.71 pixel of
+    // x's ray; the distance at which x's own ray meets that node's plane corrects the
+    // offset (exact for flat surfaces). x's fragment is the node whose plane holds x
+    // (t ~ 0); y is the nearest node beyond it. Planes that x's ray grazes keep the
+    // depth difference along the pixel's ray.
+    float self_eps = 1e-4 * BUNDLE.depth_radius;
+    uint node = imageLoad(s_heads, pixel).x, y_node = NODE_NONE;
+    float t_y = 1.0 / 0.0;
     while (node != NODE_NONE) {
         BundleNode n = s_nodes.nodes[node];
-        if (take_next) { anchor_next = node; take_next = false; }
-        float err = n.depth - depth_x;
-        if (abs(err) <= best) {
-            best = abs(err);
-            anchor = node;
-            anchor_prev = prev;
-            anchor_next = NODE_NONE;
-            take_next = true;
+        vec4 plane = s_planes.planes[n.prim_facing & PRIM_MASK].plane;
+        float along = ahead ? n.depth - depth_x : depth_x - n.depth;
+        float facing = dot(plane.xyz, w);
+        float t = abs(facing) > 1e-3 ? (plane.w - dot(plane.xyz, x.xyz)) / facing : along;
+        if (t > self_eps && t < t_y) {
+            t_y = t;
+            y_node = node;
         }
-        if (err < 0.0) last_before = node;
-        else if (first_after == NODE_NONE) first_after = node;
-        prev = node;
         node = n.next;
     }
-    uint y_node = anchor != NODE_NONE ? (ahead ? anchor_next : anchor_prev) : (ahead ? first_after : last_before);
     if (y_node == NODE_NONE) return;  // the ray leaves the scene
-    BundleNode y = s_nodes.nodes[y_node];
-    uint prim = y.prim_facing & PRIM_MASK;
+    uint prim = s_nodes.nodes[y_node].prim_facing & PRIM_MASK;
     vec3 ny = s_planes.planes[prim].plane.xyz;
-    if ((dot(ny, d) > 0.0) == ahead) ny = -ny;  // the side x sees
-    float distance = abs(y.depth - depth_x);
-    if (!(distance > 0.0)) return;
-    vec2 plane_point = pixel_plane_point(vec2(pixel));
-    vec3 y_pos = plane_point.x * BUNDLE.axis_u.xyz + plane_point.y * BUNDLE.axis_v.xyz + y.depth * d;
+    if (dot(ny, w) > 0.0) ny = -ny;  // the side x sees
+    vec3 y_pos = x.xyz + t_y * w;
+    float distance = t_y;
     float cos_y = abs(dot(ny, d));
     imageStore(s_eye_position, out_p, vec4(y_pos, cos_x));
     imageStore(s_eye_normal, out_p, vec4(ny, cos_y / (distance * distance)));

@@ -20,6 +20,7 @@ import vulkan as vk
 
 from ..layouts import EYE_BINDINGS, TILE_PUSH
 from ..vk import buffer as buf
+from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import SAMPLED, STORAGE, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
@@ -52,8 +53,8 @@ class EyeAtlas:
         self.normal = Image(device, aw, ah, FLOAT4, atlas, "eye/normal")
         self.albedo = Image(device, aw, ah, FLOAT4, atlas, "eye/albedo")
         self.direct = Image(device, aw, ah, FLOAT4, atlas, "eye/direct")
-        self.irradiance = Image(device, self.width, self.height, FLOAT4, STORAGE | SAMPLED | TRANSFER_SRC,
-                                "eye/irradiance")
+        self.irradiance = Image(device, self.width, self.height, FLOAT4,
+                                STORAGE | SAMPLED | TRANSFER_SRC | TRANSFER_DST, "eye/irradiance")
         rgba = np.zeros((max(len(triangle_albedo), 1), 4), np.float32)
         rgba[: len(triangle_albedo), :3] = triangle_albedo
         self.triangle_albedo = Buffer(device, rgba.nbytes, buf.STORAGE | buf.TRANSFER_DST, "eye/triangle_albedo")
@@ -62,6 +63,10 @@ class EyeAtlas:
         with commands.one_shot("eye/layouts") as cmd:
             for image in self.images:
                 image.transition(cmd, GENERAL)
+            for image in self.images:  # no bounce point, no light until the first frame
+                image.clear_float(cmd, 0.0)
+            sync.memory_barrier(cmd, sync.TRANSFER, vk.VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, sync.TRANSFER_W,
+                                vk.VK_ACCESS_MEMORY_READ_BIT | vk.VK_ACCESS_MEMORY_WRITE_BIT)
         for name, image in (("s_eye_position", self.position), ("s_eye_normal", self.normal),
                             ("s_eye_albedo", self.albedo), ("s_eye_direct", self.direct),
                             ("s_eye_irradiance", self.irradiance)):
@@ -78,6 +83,7 @@ class EyeAtlas:
         """The gather's irradiance image the shade adds into (None: nothing to add into;
         the binding then names the eye irradiance, never written through it)."""
         self.descriptors.write("s_eye_gathered", self.irradiance if image is None else image)
+        self.adds_into_gather = image is not None
 
     def set_gbuffer(self, position, normal, image_layout: int = READ_ONLY) -> bool:
         """Point the connection at the frame's G-buffer; True when that changed the set

@@ -58,6 +58,8 @@ class GiStage:
             density = self.eye.eye_density
         self.light = self.cls(self.device, self.commands, self.geometry, s.triangles, s.albedo, self.width,
                               self.height, mis_eye_density=density)
+        if self.eye is not None:
+            self.eye.add_into(self.light.gather.gathered)
 
     @property
     def image(self):

@@ -38,6 +38,7 @@ def _frames(device, commands, frames, *, mis, vpl_only=False, directions=16, res
                 IndirectLight(device, commands, geometry, tris, albedo, SIZE, SIZE, rsm_size=128, interleave=1,
                               seed=seed, mis_eye_density=eye.eye_density if mis and not vpl_only else 0.0) as gi:
             images = gb.images
+            eye.add_into(gi.gather.gathered)
             for _ in range(frames):
                 eye.trace([_sun(3.0)], images["position"], images["normal"])
                 hook = None
@@ -46,7 +47,8 @@ def _frames(device, commands, frames, *, mis, vpl_only=False, directions=16, res
                         eye.record_shade(cmd, ism, 1, mis=mis, add_to_gathered=mis, timer=timer)
                 gi.frame([_sun(3.0)], images["position"], images["normal"], images["albedo"], before_filter=hook)
                 out["gathered"].append(gi.gather.gathered.read(commands)[..., :3].mean(-1))
-                out["eye"].append(eye.atlas.irradiance.read(commands)[..., :3].mean(-1))
+                if not vpl_only:
+                    out["eye"].append(eye.atlas.irradiance.read(commands)[..., :3].mean(-1))
             assert set(eye.gpu_ms) >= {"eye_trace", "eye_bundle", "eye_direct"}
     return world, {k: np.array(v) for k, v in out.items()}
 

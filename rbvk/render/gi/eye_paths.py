@@ -124,8 +124,17 @@ class EyePaths:
             self.timer.mark(cmd, "end")
         self.gpu_ms = ms | self.timer.intervals()
 
+    def add_into(self, gathered) -> None:
+        """The VPL gather's irradiance image (VplGather.gathered) the shade adds into, when
+        `record_shade(add_to_gathered=True)`. Set once: the connection pass binds the same
+        set, so its recorded command buffers are recorded again."""
+        self.atlas.set_gathered(gathered)
+        self.tracer.set_consumers([self.connect])
+
     def record_shade(self, cmd, ism, interleave: int, mis: bool = True, add_to_gathered: bool = True,
                      timer=None) -> None:
+        if add_to_gathered and not self.atlas.adds_into_gather:
+            raise RuntimeError("EyePaths.record_shade(add_to_gathered=True) before add_into(gathered)")
         self.shade.record(cmd, ism, interleave, mis, add_to_gathered, timer)
 
     def read(self) -> dict[str, np.ndarray]:

@@ -14,12 +14,18 @@ directions. Reported per estimator:
 - temporal flicker: sqrt of the mean per-pixel variance between consecutive frames
   (mean of (f_i+1 - f_i)^2 / 2) over the reference's mean, on the static scene.
 
-The reference is the mean of `--reference-frames` bidirectional frames (re-randomised VPLs
-and directions, as the accumulated-reference mode will): it converges to what bidir
-converges to, so the errors above are each estimator's noise and spikes; the bias
-between the two estimators' converged means is reported separately (VPL-only's
-reference is the mean of its own frames). Images (`--out`, default benchmarks/out/):
-one frame of each estimator and the reference side by side, `bidir_compare.png`.
+Two references, both reported:
+- **bake** (independent): `rbvk bake --bounces 1` minus `--bounces 0` of the same stage
+  (radiance exchange along 4096 ray-bundle directions, target error 0.5 %), rendered from
+  the same camera (`rbvk render` of the baked stages): one bounce of indirect light, the
+  same integral both dynamic estimators estimate. Errors against it are of the indirect
+  part (frame minus the direct-only frame), so they hold noise, spikes and bias. The
+  bakes are written once under `--out` and reused (about 4 minutes on lavapipe).
+- **accumulated**: the mean of `--reference-frames` bidirectional frames (re-randomised
+  VPLs and directions, what the accumulated-reference mode will do); against it the
+  errors are each estimator's noise and spikes only.
+Images (`--out`, default benchmarks/out/): one frame of each estimator, the
+accumulated reference and the bake's direct + indirect, side by side, `bidir_compare.png`.
 
     python benchmarks/bench_bidir.py                          # lavapipe, 160 x 120
     python benchmarks/bench_bidir.py --width 1920 --height 1080 --device nvidia
@@ -79,6 +85,24 @@ def flicker(images, ref, hit):
     return float(np.sqrt(np.mean(diff ** 2) / 2.0) / np.mean(ref[hit]))
 
 
+def baked_indirect(args, scene_direct_shape) -> np.ndarray | None:
+    """Exposed one-bounce indirect radiance (H, W, 3) of the bake reference: renders of the
+    stage baked with 1 and with 0 bounces, subtracted (bakes reused from --out)."""
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+    from rbvk.render.offline import render_baked
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    renders = []
+    for bounces in (0, 1):
+        baked = args.out / f"bidir_reference_{bounces}.baked.usda"
+        if not baked.exists():
+            bake_stage(args.stage, BakeOptions(output=baked, bounces=bounces, target_error=0.005, device=args.device))
+        with Device(args.device) as device, CommandPool(device, "bench/baked") as commands:
+            renders.append(render_baked(device, commands, baked, "/Camera", args.width, args.height)[..., :3])
+    return renders[1].astype(np.float64) - renders[0].astype(np.float64), renders[1].astype(np.float64)
+
+
 def main(argv=None) -> int:
     from rbvk.render.dynamic import RenderOptions
     from rbvk.render.dynamic_scene import load_dynamic_scene
@@ -97,6 +121,7 @@ def main(argv=None) -> int:
     ap.add_argument("--eye-bundle-res", type=int, default=256)
     ap.add_argument("--device", default=None)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out")
+    ap.add_argument("--no-bake", action="store_true", help="skip the bake reference")
     args = ap.parse_args(argv)
     scene = load_dynamic_scene(args.stage)
 
@@ -107,6 +132,7 @@ def main(argv=None) -> int:
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
         name = device.record.name
         runs = {e: run_frames(device, commands, scene, options(e), args.frames) for e in ("vpl", "bidir")}
+        direct = run_frames(device, commands, scene, options("direct"), 1)[0][0]
         t_bidir = np.median(runs["bidir"][2])
         t_vpl = np.median(runs["vpl"][2])
         n_vpl = max(1, int(round(args.budget_frames * t_bidir / t_vpl)))
@@ -120,9 +146,12 @@ def main(argv=None) -> int:
         vpl_ref_frames = run_frames(device, commands, scene, options("vpl"), args.reference_frames)[0]
     reference, vpl_reference = ref_frames.mean(0), vpl_ref_frames.mean(0)
     hit = runs["bidir"][3]
+    args.out.mkdir(parents=True, exist_ok=True)
+    bake = None if args.no_bake else baked_indirect(args, direct.shape)
     print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, 256 VPLs (8x8 "
           f"interleave), ISMs 64x64 of 16384 points, bundles {args.eye_bundle_res}^2 x {args.eye_directions}; "
           f"{args.frames} frames after a warm-up; reference: mean of {args.reference_frames} bidir frames")
+    print("Against the accumulated reference (noise and spikes):")
     print("| estimator | GPU ms (median) | wall ms (median) | 1-frame rel. RMS | 1-frame 99.9 % rel. error | "
           f"rel. RMS at equal time ({args.budget_frames} bidir frames) | flicker |")
     print("|---|---|---|---|---|---|---|")
@@ -140,15 +169,32 @@ def main(argv=None) -> int:
     print(f"converged VPL-only mean vs converged bidir mean ({args.reference_frames} frames each): relative RMS "
           f"{rel_rms(vpl_reference, reference, hit):.4f}, mean ratio "
           f"{vpl_reference[hit].mean() / reference[hit].mean():.4f}")
+    if bake is not None:
+        ind_ref = bake[0]
+        print("Against the bake (one bounce, independent), indirect part only (frame - direct-only frame):")
+        print("| estimator | 1-frame rel. RMS | 1-frame 99.9 % rel. error | rel. RMS at equal time | "
+              f"mean of {args.reference_frames} frames / bake (mean) | rel. RMS of that mean |")
+        print("|---|---|---|---|---|---|")
+        for e, converged in (("vpl", vpl_ref_frames), ("bidir", ref_frames)):
+            ind = runs[e][0] - direct
+            one = np.median([rel_rms(im, ind_ref, hit) for im in ind])
+            sp = np.median([spike(im, ind_ref, hit) for im in ind])
+            eq = rel_rms(budget[e].mean(0) - direct, ind_ref, hit)
+            mean = converged.mean(0) - direct
+            print(f"| {e} | {one:.4f} | {sp:.3f} | {eq:.4f} ({len(budget[e])} frames) | "
+                  f"{mean[hit].mean() / ind_ref[hit].mean():.4f} | {rel_rms(mean, ind_ref, hit):.4f} |")
+        print(f"direct-only frame / bake with 0 bounces (mean): "
+              f"{direct[hit].mean() / (bake[1] - bake[0])[hit].mean():.4f}")
     passes = list(dict.fromkeys(k for g in runs["bidir"][1] for k in g))
     print("bidir per-pass GPU ms (median): " + ", ".join(
         f"{p} {np.median([g.get(p, 0.0) for g in runs['bidir'][1]]):.2f}" for p in passes))
-    args.out.mkdir(parents=True, exist_ok=True)
-    side = np.concatenate([runs["vpl"][0][0], runs["bidir"][0][0], reference], axis=1)
+    panels = [runs["vpl"][0][0], runs["bidir"][0][0], reference] + ([direct + bake[0]] if bake is not None else [])
+    side = np.concatenate(panels, axis=1)
     rgba = np.concatenate([side, np.ones(side.shape[:2] + (1,))], -1).astype(np.float32)
     path = args.out / "bidir_compare.png"
     write_image(path, rgba)
-    print(f"wrote {path}: one VPL-only frame | one bidir frame | reference")
+    print(f"wrote {path}: one VPL-only frame | one bidir frame | accumulated reference"
+          + (" | direct + the bake's indirect" if bake is not None else ""))
     return 0
 
 

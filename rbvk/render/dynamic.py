@@ -148,7 +148,7 @@ class DynamicRenderer:
         if wants_gi and self.gi is None:
             o = self.options
             self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, estimator,
-                                        o.eye_directions, o.eye_bundle_res))
+                                        o.eye_directions, o.eye_bundle_res, o.light_samples))
         self._bind_indirect()
 
     def _own(self, resource):

@@ -89,3 +89,29 @@ def test_mis_combination_is_unbiased_and_removes_the_spike_next_to_vpls(device, 
     assert np.median(spike["vpl"]) > 4.0  # VPL-only spikes there
     assert spike["bidir"].max() < 0.5 * np.median(spike["vpl"])
     assert np.median(spike["bidir"]) < 3.0
+
+
+def test_no_lights_and_lights_without_vpls_give_no_eye_light(device, commands):
+    """A stage with no lights, and one whose only light casts no VPLs (a DomeLight: the
+    eye strategy lights its bounce points with the VPL lights only, so both estimate the
+    same integral): the eye half is zero, not stale or NaN."""
+    from rbvk.usd_io.lights import Light
+
+    tris, albedo = _scene()
+    with BundleGeometry(device, commands, tris, bounds=(CENTRE, RADIUS)) as geometry:
+        world, position, normal, gb_albedo = _wall_gbuffer(geometry.center)
+        with GBuffer(device, commands, position, normal, gb_albedo) as gb, \
+                EyePaths(device, commands, tris, albedo, geometry.center, geometry.radius, SIZE, SIZE,
+                         directions=4, resolution=64) as eye, \
+                IndirectLight(device, commands, geometry, tris, albedo, SIZE, SIZE, rsm_size=32, interleave=1,
+                              mis_eye_density=eye.eye_density) as gi:
+            eye.add_into(gi.gather.gathered)
+            dome = Light("dome", "/World/Dome", "DomeLight", np.eye(4), np.ones(3), file="scene.usda")
+            for lights in ([], [dome]):
+                eye.trace(lights, gb.images["position"], gb.images["normal"])
+                gi.frame(lights, gb.images["position"], gb.images["normal"], gb.images["albedo"],
+                         before_filter=lambda cmd, ism, timer: eye.record_shade(cmd, ism, 1, timer=timer))
+                atlas = eye.read()
+                assert (atlas["position"][..., 3] > 0).any()  # bounce points found, just unlit
+                assert not atlas["direct"].any() and not atlas["irradiance"][..., :3].any()
+                assert not gi.gather.gathered.read(commands)[..., :3].any()

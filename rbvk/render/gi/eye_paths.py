@@ -34,6 +34,7 @@ from ...passes.eye_bundle import GENERAL, READ_ONLY, EyeAtlas, EyeBundlePass
 from ...passes.eye_shade import EyeShadePass
 from ...vk import sync
 from ...vk.descriptors import DescriptorSet, DescriptorSetLayout
+from ...vk.errors import RbvkError
 from ...vk.query import TimestampPool
 from ..light_samples import light_samples
 from ..scene_buffers import SceneBuffers
@@ -104,6 +105,11 @@ class EyePaths:
         ms = {"eye_trace": 0.0, "eye_bundle": 0.0}
         if self.geometry.triangle_count:
             for stat in self.tracer.trace_batch(self.directions, jitter):
+                if stat.tiles > 1:
+                    # tiles are traced one direction at a time, all in parameter slot 0,
+                    # so every direction would land in the atlas' first tile
+                    raise RbvkError(f"eye subpaths: bundles of {self.tracer.resolution}^2 need "
+                                    f"{stat.tiles} tiles on this device; use a smaller --eye-bundle-res")
                 for name, v in stat.gpu_ms.items():
                     key = "eye_bundle" if name == self.connect.name else "eye_trace"
                     ms[key] += v

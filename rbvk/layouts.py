@@ -179,7 +179,7 @@ EXCHANGE_PARAMS = Struct(
         Field("atlas_height", "uint", "light-map atlas height in texels"),
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
-        Field("sh_order", "uint", "0: irradiance only; 1: also SH L1 of incident radiance into s_sh"),
+        Field("sh_order", "uint", "0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh"),
         Field("pad0", "uint", ""),
         Field("pad1", "uint", ""),
         Field("pad2", "uint", ""),
@@ -195,7 +195,7 @@ SHADOW_PUSH = Struct(
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
-        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh"),
+        Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass.",
 )
@@ -208,6 +208,8 @@ RENDER_PUSH = Struct(
         Field("row2", "vec4", ""),
         Field("row3", "vec4", ""),
         Field("exposure", "vec4", "linear exposure scale (x)"),
+        Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
+        Field("tessellation", "vec4", "displaced meshes: tessellation level, Phong alpha, displacement scale"),
     ),
     doc="Push constants of the offline render of a bake.",
 )
@@ -250,6 +252,19 @@ COMPOSE_PUSH = Struct(
         Field("flags", "uvec4", "x: 1 = add the GI stage's indirect radiance (u_indirect)"),
     ),
     doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
+)
+
+TEMPORAL_PUSH = Struct(
+    "TemporalPush",
+    (
+        *_matrix_rows("rows of the previous frame's centre-relative world-to-clip matrix"),
+        Field("previous_eye", "vec4", "previous frame's camera position (centre-relative, xyz); w: depth tolerance "
+              "as a fraction of the distance to it"),
+        Field("params", "vec4", "x: blend weight alpha of the current frame, y: cosine below which normals "
+              "disagree, z: least bilinear weight of agreeing history taps"),
+        Field("flags", "uvec4", "x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too"),
+    ),
+    doc="Push constants of the temporal reprojection / accumulation pass.",
 )
 
 LAYOUT_PROBE = Struct(
@@ -372,6 +387,7 @@ STRUCTS: tuple[Struct, ...] = (
     GBUFFER_PUSH,
     DIRECT_PUSH,
     COMPOSE_PUSH,
+    TEMPORAL_PUSH,
     LAYOUT_PROBE,
     VPL,
     RSM_PUSH,
@@ -399,6 +415,13 @@ CONSTANTS: dict[str, int] = {
     "RSM_DISTANT": 0,
     "RSM_COSINE": 1,
     "RSM_ISOTROPIC": 2,
+    # Coefficients of the highest SH order baked (L2: 9 per colour channel).
+    "SH_MAX_COEFFICIENTS": 9,
+    # What the temporal pass does with history: none (reset), reproject and blend, or
+    # accumulate the running mean in place (the reference estimator).
+    "TEMPORAL_MODE_RESET": 0,
+    "TEMPORAL_MODE_REPROJECT": 1,
+    "TEMPORAL_MODE_ACCUMULATE": 2,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -478,8 +501,12 @@ SHADOW_BINDINGS = BindingTable(
     ),
 )
 
-#: The offline render of a bake: the baked irradiance atlas.
-RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),))
+#: The offline render of a bake: the baked irradiance atlas, and its SH coefficient maps
+#: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), and
+#: the height map of displaced meshes.
+RENDER_BINDINGS = BindingTable("RENDER", (Binding("u_irradiance", 0, "combined_image_sampler"),
+                                          Binding("u_sh", 1, "combined_image_sampler"),
+                                          Binding("u_displacement_heights", 2, "combined_image_sampler")))
 
 #: One descriptor set for the dynamic renderer's per-pixel compute passes (direct light,
 #: compose, tone mapping; the GI passes may add theirs): the G-buffer, read as sampled
@@ -499,7 +526,29 @@ FRAME_BINDINGS = BindingTable(
         Binding("s_frame_radiance", 7, "storage_image"),
         Binding("s_display", 8, "storage_image"),
         Binding("u_indirect", 9, "combined_image_sampler"),
+        Binding("u_gb_motion", 10, "combined_image_sampler"),
     ),
+)
+
+#: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
+#: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
+#: history), the surfaces they were computed on (centre-relative position, w = object
+#: id; normal), and the filtered indirect radiance; the GI stage's current indirect
+#: radiance is read from u_current_indirect. All in GENERAL layout.
+TEMPORAL_BINDINGS = BindingTable(
+    "TEMPORAL",
+    (
+        Binding("s_history_irradiance", 0, "storage_image"),
+        Binding("s_next_irradiance", 1, "storage_image"),
+        Binding("s_history_geometry", 2, "storage_image"),
+        Binding("s_next_geometry", 3, "storage_image"),
+        Binding("s_history_normal", 4, "storage_image"),
+        Binding("s_next_normal", 5, "storage_image"),
+        Binding("s_history_indirect", 6, "storage_image"),
+        Binding("s_next_indirect", 7, "storage_image"),
+        Binding("u_current_indirect", 8, "combined_image_sampler"),
+    ),
+    set=1,
 )
 
 #: Generic in/out buffers of the GLSL module test kernels (glsl/tests/*.comp).
@@ -589,7 +638,7 @@ EYE_BINDINGS = BindingTable(
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS)
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -14,9 +14,17 @@ ray-bundles a frame traced before the VPL frame, whose MIS-weighted irradiance t
 adds into the gather before its filter, and the gather weights its VPL connections
 against them (the seed's bidirectional estimator).
 The window's light moves act on direct light only: the GI stage sees the USD lights.
+
+`run(gbuffer, seed)`: a frame that re-randomises its estimator (temporal filtering, the
+accumulated reference) passes its frame index as `seed`, so each frame draws a new VPL
+set: to `IndirectLight.frame(..., seed=)` where it takes one, else as a fresh generator
+for its host-side sampling. Without a seed the passes keep their own sequence.
 """
 from __future__ import annotations
 
+import inspect
+
+import numpy as np
 import vulkan as vk
 
 GENERAL = vk.VK_IMAGE_LAYOUT_GENERAL
@@ -72,18 +80,27 @@ class GiStage:
         self._release()
         self._build()
 
-    def run(self, gbuffer) -> dict[str, float]:
+    def run(self, gbuffer, seed: int | None = None) -> dict[str, float]:
         """One frame's indirect light from the G-buffer (its colour images in
         SHADER_READ_ONLY layout); returns {"gi/<pass>": GPU ms}."""
+        extra = {}
+        if seed is not None:
+            if "seed" in inspect.signature(self.light.frame).parameters:
+                extra["seed"] = int(seed)
+            else:
+                self.light.rng = np.random.default_rng(seed)
         hook, eye_ms = None, {}
         if self.eye is not None:
+            if seed is not None:  # new bundle directions and jitter too
+                self.eye.rng = np.random.default_rng([int(seed), 1])
             self.eye.trace(self.scene.lights, gbuffer.position, gbuffer.normal)
             eye_ms = dict(self.eye.gpu_ms)
             interleave = self.light.gather.interleave
 
             def hook(cmd, ism, timer):
                 self.eye.record_shade(cmd, ism, interleave, timer=timer)
-        self.light.frame(self.scene.lights, gbuffer.position, gbuffer.normal, gbuffer.albedo, before_filter=hook)
+        self.light.frame(self.scene.lights, gbuffer.position, gbuffer.normal, gbuffer.albedo, before_filter=hook,
+                         **extra)
         return {f"gi/{k}": v for k, v in (eye_ms | self.light.gpu_ms).items()}
 
     def _release(self) -> None:

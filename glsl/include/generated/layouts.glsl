@@ -13,6 +13,10 @@
 #define RSM_DISTANT 0
 #define RSM_COSINE 1
 #define RSM_ISOTROPIC 2
+#define SH_MAX_COEFFICIENTS 9
+#define TEMPORAL_MODE_RESET 0
+#define TEMPORAL_MODE_REPROJECT 1
+#define TEMPORAL_MODE_ACCUMULATE 2
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -38,6 +42,8 @@
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
+#define RENDER_BINDING_SH 1
+#define RENDER_BINDING_DISPLACEMENT_HEIGHTS 2
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -54,6 +60,7 @@
 #define FRAME_BINDING_FRAME_RADIANCE 7
 #define FRAME_BINDING_DISPLAY 8
 #define FRAME_BINDING_INDIRECT 9
+#define FRAME_BINDING_GB_MOTION 10
 #define FRAME_SET 0
 #define RSM_BINDING_RSM_IDS 0
 #define RSM_BINDING_RSM_PLANES 1
@@ -93,6 +100,16 @@
 #define EYE_BINDING_EYE_IRRADIANCE 7
 #define EYE_BINDING_EYE_GATHERED 8
 #define EYE_SET 1
+#define TEMPORAL_BINDING_HISTORY_IRRADIANCE 0
+#define TEMPORAL_BINDING_NEXT_IRRADIANCE 1
+#define TEMPORAL_BINDING_HISTORY_GEOMETRY 2
+#define TEMPORAL_BINDING_NEXT_GEOMETRY 3
+#define TEMPORAL_BINDING_HISTORY_NORMAL 4
+#define TEMPORAL_BINDING_NEXT_NORMAL 5
+#define TEMPORAL_BINDING_HISTORY_INDIRECT 6
+#define TEMPORAL_BINDING_NEXT_INDIRECT 7
+#define TEMPORAL_BINDING_CURRENT_INDIRECT 8
+#define TEMPORAL_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -155,7 +172,7 @@ struct ExchangeParams {
     uint atlas_height;  // offset 84: light-map atlas height in texels
     uint texel_count;  // offset 88: atlas_width * atlas_height: stride between the two half accumulators
     uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
-    uint sh_order;  // offset 96: 0: irradiance only; 1: also SH L1 of incident radiance into s_sh
+    uint sh_order;  // offset 96: 0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh
     uint pad0;  // offset 100
     uint pad1;  // offset 104
     uint pad2;  // offset 108
@@ -167,7 +184,7 @@ struct ShadowPush {
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
-    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 also SH L1 of incident radiance into s_direct_sh
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh
 };
 
 // Push constants of the offline render of a bake.
@@ -177,6 +194,8 @@ struct RenderPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 exposure;  // offset 64: linear exposure scale (x)
+    uvec4 sh_grid;  // offset 80: SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)
+    vec4 tessellation;  // offset 96: displaced meshes: tessellation level, Phong alpha, displacement scale
 };
 
 // Push constants of the G-buffer raster of the dynamic renderer.
@@ -206,6 +225,17 @@ struct ComposePush {
     vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
     vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
     uvec4 flags;  // offset 48: x: 1 = add the GI stage's indirect radiance (u_indirect)
+};
+
+// Push constants of the temporal reprojection / accumulation pass.
+struct TemporalPush {
+    vec4 row0;  // offset 0: rows of the previous frame's centre-relative world-to-clip matrix
+    vec4 row1;  // offset 16
+    vec4 row2;  // offset 32
+    vec4 row3;  // offset 48
+    vec4 previous_eye;  // offset 64: previous frame's camera position (centre-relative, xyz); w: depth tolerance as a fraction of the distance to it
+    vec4 params;  // offset 80: x: blend weight alpha of the current frame, y: cosine below which normals disagree, z: least bilinear weight of agreeing history taps
+    uvec4 flags;  // offset 96: x: TEMPORAL_MODE_*, y: 1 = the indirect signal is filtered too
 };
 
 // Awkwardly aligned probe struct for the std430 round-trip test.

@@ -82,7 +82,8 @@ class EyePaths:
         a = self.atlas
         # The atlas as the direct pass's G-buffer; bindings it never reads name atlas images.
         for name, image in (("u_gb_position", a.position), ("u_gb_normal", a.normal), ("u_gb_albedo", a.albedo),
-                            ("u_gb_emission", a.albedo), ("u_indirect", a.direct)):
+                            ("u_gb_emission", a.albedo), ("u_indirect", a.direct),
+                            ("u_gb_motion", a.position)):
             self.frame_set.write(name, image, a.sampler, image_layout=GENERAL)
         for name in ("s_frame_irradiance", "s_frame_radiance", "s_display"):
             self.frame_set.write(name, a.direct)
@@ -117,7 +118,9 @@ class EyePaths:
             with self.commands.one_shot("eye/no_geometry") as cmd:
                 self.atlas.position.clear_float(cmd, 0.0)
         casting = [light for light in lights if light.kind in KINDS_WITH_RSM]
-        samples = light_samples(casting, self.centre, self.radius, self.light_sample_count).samples
+        # area-light points jittered anew each frame, like the renderer's when it resamples
+        samples = light_samples(casting, self.centre, self.radius, self.light_sample_count,
+                                seed=int(self.rng.integers(2 ** 31))).samples
         aw, ah = self.atlas.atlas_size
         with self.commands.one_shot("eye/direct") as cmd:
             self.timer.reset(cmd)

@@ -10,7 +10,8 @@ window's loop):
 4. **G-buffer** (`passes/gbuffer.py`, interface in `render/gbuffer.py`);
 5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
 6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
-   they are in the build (`available_estimators()`); its GPU ms are `gi/<pass>`;
+   they are in the build (`available_estimators()`); with `bidir` (the default) also the
+   eye subpaths along ray-bundles, MIS-combined with the VPLs; its GPU ms are `gi/<pass>`;
 7. **temporal** (with `--temporal on` or `--estimator reference`): the direct irradiance
    and indirect radiance blended with their reprojected history, or accumulated into
    the reference's running mean (`passes/temporal.py`; when history is kept or reset:
@@ -49,9 +50,9 @@ from .scene_buffers import SceneBuffers
 
 log = logging.getLogger("rbvk.render")
 
-#: Estimators of issue 4: direct only; VPLs (when the GI passes are in the build); the
-#: accumulated reference (direct light, plus the GI passes where they are in the build);
-#: the bidirectional one is not yet.
+#: Estimators of issue 4: direct only; VPLs and bidirectional (VPLs and ray-bundle eye
+#: subpaths by MIS) when the GI passes are in the build; the accumulated reference
+#: (direct light, plus the VPL GI passes where they are in the build).
 ESTIMATORS = ("direct", "vpl", "bidir", "reference")
 PASSES = ("gbuffer", "direct", "temporal", "compose", "tonemap")
 RADIANCE = vk.VK_FORMAT_R32G32B32A32_SFLOAT
@@ -61,13 +62,13 @@ DISPLAY = vk.VK_FORMAT_R8G8B8A8_UNORM
 def available_estimators() -> tuple[str, ...]:
     from .gi_stage import gi_available
 
-    return ("direct", "vpl", "reference") if gi_available() else ("direct", "reference")
+    return ("direct", "vpl", "bidir", "reference") if gi_available() else ("direct", "reference")
 
 
 def check_estimator(estimator: str) -> None:
     available = available_estimators()
     if estimator not in available:
-        what = ("the bidirectional estimator is" if "vpl" in available else
+        what = ("this estimator is" if "vpl" in available else
                 "the GI passes (VPLs from reflective shadow maps, imperfect shadow maps, interleaved sampling, "
                 "the bidirectional estimator) are")
         raise RbvkError(f"--estimator {estimator}: {what} not in this build yet; available: {', '.join(available)}")
@@ -78,7 +79,7 @@ class RenderOptions:
     width: int = 640
     height: int = 480
     camera: str = "/Camera"
-    estimator: str = "direct"
+    estimator: str = "bidir"
     light_samples: int = 4  # points a rect, disk or cylinder light is sampled with
     cube_face: int = 256
     ortho_size: int = 1024
@@ -86,6 +87,8 @@ class RenderOptions:
     direct: bool = True
     exposure_scale: float = 1.0  # the user's factor on the camera's exposure
     tonemap: str = "clamp"  # display transform (rbvk.render.tonemap.TONEMAPS)
+    eye_directions: int = 16  # bidir: ray-bundle directions a frame (eye subpaths)
+    eye_bundle_res: int = 256  # bidir: their resolution R (R x R rays each)
     temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
@@ -160,14 +163,17 @@ class DynamicRenderer:
 
         check_estimator(estimator)
         self.options.estimator = estimator
-        wants_gi = (estimator == "vpl" or estimator == "reference" and gi_available()) and len(self.scene.triangles) > 0
-        if wants_gi and self.gi is None:
-            self.gi = self._own(GiStage(self.device, self.commands, self.scene, self.options.width,
-                                        self.options.height))
-        elif not wants_gi and self.gi is not None:
+        wants_gi = (estimator in ("vpl", "bidir") or estimator == "reference" and gi_available()) \
+            and len(self.scene.triangles) > 0
+        gi_kind = "bidir" if estimator == "bidir" else "vpl"  # the reference accumulates VPL frames
+        if self.gi is not None and (not wants_gi or self.gi.estimator != gi_kind):
             self.gi.destroy()
             self._owned.remove(self.gi)
             self.gi = None
+        if wants_gi and self.gi is None:
+            o = self.options
+            self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, gi_kind,
+                                        o.eye_directions, o.eye_bundle_res, o.light_samples))
         self._bind_indirect()
         self._sync_temporal()
 

@@ -37,6 +37,7 @@ def run(device, commands, path, width, height, steps, read=("radiance",), **opti
     from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
+    options.setdefault("estimator", "direct")  # the temporal rules on direct light (the GI stage: its own tests)
     opts = RenderOptions(width, height, **options)
     scene = load_dynamic_scene(path, steps[0][0])
     renderer = DynamicRenderer(device, commands, scene, opts)
@@ -351,7 +352,7 @@ def test_window_keys_toggle_temporal_and_pick_the_reference():
     from rbvk.render.window import WindowState, handle_key, title
 
     view = View(look_at(np.array([0.0, 0.0, 5.0]), np.zeros(3), np.array([0.0, 1.0, 0.0])), np.eye(4), 1.0)
-    state, options = WindowState(None, None), RenderOptions()
+    state, options = WindowState(None, None), RenderOptions(estimator="direct")
     assert not options.resamples
     handle_key("t", state, options, 2.0, view)
     assert options.temporal and options.resamples

@@ -73,11 +73,11 @@ def test_keys_change_the_state():
     from rbvk.render.window import WindowState, handle_key
 
     view = View(look_at(np.array([0.0, 0.0, 5.0]), np.zeros(3), np.array([0.0, 1.0, 0.0])), np.eye(4), 1.0)
-    state, options = WindowState(1.0, (1.0, 3.0)), RenderOptions()
+    state, options = WindowState(1.0, (1.0, 3.0)), RenderOptions(estimator="direct")
     handle_key("right", state, options, 2.0, view)
     np.testing.assert_allclose(state.light_offset, [0.1, 0.0, 0.0])
     handle_key("3", state, options, 2.0, view)
-    assert options.estimator == "direct" and "not in this build" in state.message
+    assert options.estimator == "bidir" and state.message == ""
     handle_key("period", state, options, 2.0, view)
     handle_key("period", state, options, 2.0, view)
     handle_key("period", state, options, 2.0, view)

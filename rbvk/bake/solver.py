@@ -16,7 +16,9 @@ Then per bounce (Jacobi iteration: bounce k gathers the radiance of bounce k - 1
 
 The error estimate is the relative RMS difference of the two halves' irradiance over
 covered texels, halved (the mean of two independent estimates has half the variance of
-their difference: see `relative_error`).
+their difference: see `relative_error`). The direct light's passes keep their own two
+independent halves, which are added half to half, so the estimate carries their noise
+too (with --bounces 0 it is the direct light's alone).
 """
 from __future__ import annotations
 
@@ -140,7 +142,7 @@ def _distant_light(tracer, target, sun, lights, solved, target_error, trace, see
     target (penumbrae and shadow edges are what needs the samples). Returns (E, SH)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     covered = solved.ravel()
-    total, total_sh = 0.0, 0.0
+    total, total_sh, total_halves = 0.0, 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
         target.clear()
@@ -156,9 +158,10 @@ def _distant_light(tracer, target, sun, lights, solved, target_error, trace, see
                 break
         log.debug("distant light %d: %d bundles", i, n)
         total = total + 0.5 * (halves[0] + halves[1])
+        total_halves = total_halves + halves
         if target.sh_order:
             total_sh = total_sh + target.read_sh().sum(axis=0) / n
-    return total, total_sh
+    return total, total_sh, total_halves
 
 
 LIGHT_BATCH = 64
@@ -180,6 +183,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
+    total_halves = np.zeros((2, atlas.height * atlas.width, 3))
     total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
     with AreaLightPass(device, commands, geometry, points, sh_order=sh_order) as shadow:
         for light in lights:
@@ -202,12 +206,14 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
             if errors is not None:
                 errors.append((light.name, 2 * n, relative_error(halves, covered)))
             total += sums.sum(axis=0) / (2 * n)
+            total_halves += halves
             if sh_order:
                 total_sh += shadow.read_sh().sum(axis=0) / (2 * n)
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
-    return total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0)
+    return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
+            total_halves.reshape((2,) + shape + (3,)))
 
 
 def _per_texel(values, atlas: Atlas) -> np.ndarray:
@@ -315,15 +321,19 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             pixel_area = (2 * tracer.plane_radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
             direct_sh = np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3))
+            direct_halves = np.zeros((2,) + texel_emission.shape)
             if distant:
-                e, sh = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
-                direct, direct_sh = direct + e, direct_sh + sh
+                e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
+                direct, direct_sh, direct_halves = direct + e, direct_sh + sh, direct_halves + h
             if area_lights:
-                e, sh = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                    sh_order, gpu, solved, light_errors)
-                direct, direct_sh = direct + e, direct_sh + sh
+                e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
+                                       sh_order, gpu, solved, light_errors)
+                direct, direct_sh, direct_halves = direct + e, direct_sh + sh, direct_halves + h
             sh_total = direct_sh
-            irradiance, error, done, bounce = fill_invalid(direct, validity, atlas.covered), 0.0, 0, 0
+            # The direct passes' own halves carry their noise into every error estimate
+            # (with --bounces 0 it is the whole estimate).
+            error = relative_error(direct_halves, solved) if (distant or area_lights) else 0.0
+            irradiance, done, bounce = fill_invalid(direct, validity, atlas.covered), 0, 0
             radiance = hold(texel_emission + texel_albedo / np.pi * irradiance)
             tracer.set_consumers([exchange])
             for bounce in range(1, max_bounces + 1):
@@ -336,7 +346,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     trace(bundle_directions(n, seed * 1_000_003 + bounce * 10_007 + batch))
                     done, batch = done + n, batch + 1
                     sums = target.read()[..., :3]
-                    halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct
+                    halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct_halves
                     error = relative_error(halves, solved)
                     elapsed = time.perf_counter() - start
                     if progress is not None:

@@ -228,3 +228,31 @@ def test_sh_l1_of_a_sun_points_at_the_sun(bake_device):
     c = r.sh[atlas.covered][..., 0].mean(axis=0)
     np.testing.assert_allclose(c, 2.0 * np.array([SH_Y00, SH_Y1 * to_light[1], SH_Y1 * to_light[2],
                                                    SH_Y1 * to_light[0]]), rtol=0.02, atol=1e-3)
+
+
+def test_error_estimate_includes_the_direct_light_noise(bake_device):
+    """With no bounce the estimate is the direct light's own (it was 0 before), and it
+    is of the size of the true error against a converged bake of the same light."""
+    from rbvk.bake.atlas import build_atlas
+    from rbvk.bake.solver import bake, relative_error
+
+    device, commands = bake_device
+    floor = quad(np.array([-1.0, 0, -1]), np.array([0, 0, 2.0]), np.array([2.0, 0, 0]))
+    atlas = build_atlas(floor, np.zeros(2, int), texel_size=0.1)
+    light = rect_samples(np.array([-0.25, 0.5, -0.25]), [0.5, 0, 0], [0, 0, 0.5], [0, -1, 0], [10.0] * 3)
+
+    def run(target, seed):
+        return bake(device, commands, floor, np.full((2, 3), 0.5), np.zeros((2, 3)), atlas, directions=64,
+                    bounces=0, resolution=64, area_lights=(light,), target_error=target, seed=seed)
+
+    converged = run(0.001, 99).irradiance
+    estimated, true = [], []
+    for seed in range(4):
+        r = run(0.05, seed)
+        estimated.append(r.error)
+        true.append(relative_error(np.stack([r.irradiance, converged]), atlas.covered) * 2)
+    assert min(estimated) > 0
+    # pooled over seeds: estimate and truth agree within a factor of 3 (one light's
+    # samples are shared by all texels, so single readings scatter)
+    ratio = np.sqrt(np.mean(np.square(true)) / np.mean(np.square(estimated)))
+    assert 1 / 3 < ratio < 3, (estimated, true)

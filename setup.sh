@@ -11,7 +11,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 ROOT=$(pwd)
 VENV="$ROOT/.venv"
-PACKAGES=(mesa-vulkan-drivers glslang-tools vulkan-validationlayers libvulkan1)
+PACKAGES=(mesa-vulkan-drivers glslang-tools vulkan-validationlayers libvulkan1 xvfb)  # xvfb: the window test
 
 say() { printf '==> %s\n' "$*" >&2; }
 die() { printf 'setup.sh: error: %s\n' "$*" >&2; exit 1; }

@@ -21,7 +21,7 @@ import vulkan as vk
 from ..layouts import SHADOW_BINDINGS, SHADOW_PUSH
 from ..vk import buffer as buf
 from ..vk import sync
-from ..vk.buffer import Buffer
+from ..vk.buffer import Buffer, zero_for_compute
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
 from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
@@ -86,11 +86,7 @@ class AreaLightPass:
         self.descriptors.write("s_shadow_opacity", geometry.opacity if stochastic else self.no_opacity)
 
     def clear(self) -> None:
-        with self.commands.one_shot("area_light/clear") as cmd:
-            vk.vkCmdFillBuffer(cmd, self.direct.handle, 0, self.direct.size, 0)
-            if self.direct_sh is not None:
-                vk.vkCmdFillBuffer(cmd, self.direct_sh.handle, 0, self.direct_sh.size, 0)
-            sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+        zero_for_compute(self.commands, "area_light/clear", self.direct, self.direct_sh)
 
     def read_sh(self) -> np.ndarray:
         """(2, texels, (order + 1)^2, 3) half sums of the SH of incident radiance since `clear()`."""

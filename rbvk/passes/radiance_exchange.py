@@ -16,7 +16,7 @@ import vulkan as vk
 from ..layouts import CONSTANTS, EXCHANGE_BINDINGS, EXCHANGE_PARAMS, TILE_PUSH
 from ..vk import buffer as buf
 from ..vk import sync
-from ..vk.buffer import Buffer
+from ..vk.buffer import Buffer, zero_for_compute
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.pipeline import ComputePipeline, PipelineLayout
 from .bundle_raster import tile_push_values
@@ -107,11 +107,7 @@ class LightmapTarget:
         self.radiance.upload(self.commands, data)
 
     def clear(self) -> None:
-        with self.commands.one_shot("exchange/clear") as cmd:
-            vk.vkCmdFillBuffer(cmd, self.irradiance.handle, 0, self.irradiance.size, 0)
-            if self.sh is not None:
-                vk.vkCmdFillBuffer(cmd, self.sh.handle, 0, self.sh.size, 0)
-            sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+        zero_for_compute(self.commands, "exchange/clear", self.irradiance, self.sh)
 
     def read_sh(self) -> np.ndarray:
         """(2, height, width, (order + 1)^2, 3): per half, summed SH of received radiance."""

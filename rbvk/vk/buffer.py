@@ -80,3 +80,15 @@ class Buffer(Resource):
                 region = vk.VkBufferCopy(srcOffset=offset, dstOffset=0, size=nbytes)
                 vk.vkCmdCopyBuffer(cmd, self.handle, staging.handle, 1, [region])
             return staging.view(dtype, count).copy()
+
+
+def zero_for_compute(commands, name: str, *buffers) -> None:
+    """Fill every given buffer (None skipped) with zeros in one submission, made visible
+    to the compute shaders that accumulate into them next."""
+    from . import sync
+
+    with commands.one_shot(name) as cmd:
+        for b in buffers:
+            if b is not None:
+                vk.vkCmdFillBuffer(cmd, b.handle, 0, b.size, 0)
+        sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)

@@ -15,7 +15,6 @@ import vulkan as vk
 
 from ..layouts import CONSTANTS, EXCHANGE_BINDINGS, EXCHANGE_PARAMS, TILE_PUSH
 from ..vk import buffer as buf
-from ..vk import sync
 from ..vk.buffer import Buffer, zero_for_compute
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.pipeline import ComputePipeline, PipelineLayout

@@ -141,9 +141,9 @@ def test_textured_rect_light_matches_the_polygon_formula_per_quadrant(bake_devic
             want += np.array([polygon_irradiance(world, x, [0, 1, 0], colour) for x in p])
     want[(p - light.position) @ light.axis <= 0] = 0  # one-sided: nothing behind the light's plane
     sel = lit(want)
-    # 1.5 %: against the formula the bake is 0.5 % RMS off (0.4 % with the former two
-    # halves at a quarter of the samples), more than its sampling error estimate (0.23 %)
-    # claims: a systematic part not yet explained; texels reach 1.3 %
+    # 1.5 %: seed 0 is a high draw of the sampling error (0.49 % RMS against the formula,
+    # its estimate 0.23 %; texels reach 1.3 %); seeds 2-7 at the same 4096 samples are
+    # 0.10-0.20 % off with estimates of 0.17-0.26 %
     np.testing.assert_allclose(got[sel], want[sel], rtol=0.015)
     # the quadrants differ in colour: a mirrored texture would fail the check above
     bright = want[:, 0] / want[:, 2]

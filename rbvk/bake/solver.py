@@ -271,6 +271,16 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
             total_variance.reshape(shape + (3,)))
 
 
+def _filled_error(mean, variance, validity, covered, solved) -> float:
+    """`relative_rms` of the irradiance as it is written: invalid texels take their darkest
+    valid neighbour's value (texel_validity.fill_invalid), and with it that texel's
+    variance (as sampled they have neither)."""
+    from .texel_validity import fill_invalid
+
+    both = fill_invalid(np.concatenate([mean, variance], axis=-1), validity, covered)
+    return relative_rms(both[..., 3:], both[..., :3], solved)
+
+
 def _per_texel(values, atlas: Atlas) -> np.ndarray:
     """(H, W, 3) per-texel values from per-triangle (T, 3) or per-texel (H, W, 3) ones."""
     values = np.asarray(values, float)
@@ -387,7 +397,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             sh_total = direct_sh
             # The direct passes' own variance carries their noise into every error
             # estimate (with --bounces 0 it is the whole estimate).
-            error = relative_rms(direct_variance, direct, solved)
+            error = _filled_error(direct, direct_variance, validity, atlas.covered, solved)
             irradiance, done, bounce = fill_invalid(direct, validity, atlas.covered), 0, 0
             radiance = hold(texel_emission + texel_albedo / np.pi * irradiance)
             tracer.set_consumers([exchange])
@@ -404,7 +414,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     gathered, variance = halves_mean_variance(
                         sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None])
                     # the gathering is independent of the direct light's sampling: variances add
-                    error = relative_rms(direct_variance + variance, direct + gathered, solved)
+                    error = _filled_error(direct + gathered, direct_variance + variance, validity, atlas.covered,
+                                          solved)
                     elapsed = time.perf_counter() - start
                     if progress is not None:
                         progress(BakeProgress(bounce, done, error, elapsed))

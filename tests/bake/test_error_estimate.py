@@ -33,12 +33,18 @@ def test_rect_light_estimate_matches_lamberts_formula(bake_device, target):
 
 
 def test_disk_light_in_a_box_with_a_shadow(bake_device):
-    """A closed box lit by a DiskLight, a block casting a soft shadow, no bounce: the true
-    error is against a converged bake (its own error ~0.0006, a fifth of the runs')."""
+    """A closed box lit by a DiskLight, a block casting a soft shadow (and standing on
+    floor texels that take their neighbours' values), no bounce: the true error is
+    against a converged bake, less that bake's own estimated error (~0.0006, a quarter of
+    the runs'), which the difference also holds. Measured 0.86; before the replicas 0.74,
+    inside the band too (the plane above is the case that tells them apart), so this
+    test guards the fill's share of the estimate and a harder light, not the fix."""
     scene = BoxWithDisk(bounces=0)
-    scene.converge(bake_device)
-    runs = [scene.bake(bake_device, 0.005, seed) for seed in range(8)]
-    ratio = pooled([(r.error, scene.true_error(r)) for r in runs])
+    reference = scene.converge(bake_device)
+    runs = [scene.bake(bake_device, 0.005, seed) for seed in range(12)]
+    est = np.array([r.error for r in runs])
+    true2 = np.array([scene.true_error(r) ** 2 for r in runs]) - reference.error ** 2
+    ratio = float(np.sqrt(np.mean(est ** 2) / np.mean(true2)))
     assert 0.7 < ratio < 1.4, ratio
 
 

@@ -540,6 +540,9 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
               help="bidir: ray-bundle directions (eye subpaths) a frame.")
 @click.option("--eye-bundle-res", default=256, show_default=True, type=click.IntRange(min=1),
               help="bidir: resolution R of those bundles (R x R parallel rays).")
+@click.option("--eye-bounces", default=1, show_default=True, type=click.IntRange(1, 16),
+              help="bidir: bounces of each eye subpath; beyond the first, each continues in a random one of "
+                   "the frame's bundles, all kept in memory (more needs --eye-directions >= 2).")
 @click.option("--temporal", type=click.Choice(["on", "off"]), default="off", show_default=True,
               help="Dynamic lighting: temporal reprojection of the lighting (history blended with weight "
                    "0.85, rejected at disocclusions, reset when a light changes); the estimator is then "
@@ -551,8 +554,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                    "filmic curve (highlights roll off); EXR stays linear.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, eye_directions: int, eye_bundle_res: int, temporal: str, light_samples: int,
-           tonemap: str) -> None:
+           estimator: str, eye_directions: int, eye_bundle_res: int, eye_bounces: int, temporal: str,
+           light_samples: int, tonemap: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -592,7 +595,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     if not baked:
         check_estimator(estimator)
     options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
-                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, temporal=temporal == "on")
+                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, eye_bounces=eye_bounces,
+                            temporal=temporal == "on")
     if interactive:
         from rbvk.render.window import run_window
 

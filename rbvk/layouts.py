@@ -391,10 +391,25 @@ EYE_SHADE_PUSH = Struct(
         Field("add_to_gathered", "uint", "1: also add the eye irradiance into the gather's irradiance image"),
         Field("direction_pdf", "float", "solid-angle density of one eye direction at x (1 / (2 pi): +-d hemisphere)"),
         Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
-        Field("pad0", "float", ""),
+        Field("bounce_light", "uint", "1: also add the atlas' light of eye bounces 2..K (MIS weight 1)"),
         Field("pad1", "float", ""),
     ),
     doc="Push constants of the eye-subpath shade: MIS-weighted one-bounce light from the eye atlas.",
+)
+
+EYE_BOUNCE_PUSH = Struct(
+    "EyeBouncePush",
+    (
+        Field("width", "uint", "frame width in pixels (one atlas tile)"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("directions", "uint", "K: the frame's bundles, all kept (one archive slot each)"),
+        Field("columns", "uint", "tiles per row of the eye atlas"),
+        Field("bounce", "uint", "the eye vertex this step finds (2: from the first bounce point)"),
+        Field("accumulate_only", "uint", "1: only add the last vertex's light to the bounce radiance"),
+        Field("seed", "uint", "frame seed of the bundle choice"),
+        Field("node_stride", "uint", "nodes per archive slot (the tracer's counted capacity)"),
+    ),
+    doc="Push constants of the multi-bounce eye step: continue every eye path in a random kept bundle.",
 )
 
 STRUCTS: tuple[Struct, ...] = (
@@ -419,6 +434,7 @@ STRUCTS: tuple[Struct, ...] = (
     GATHER_PUSH,
     VPL_SAMPLE_PUSH,
     EYE_SHADE_PUSH,
+    EYE_BOUNCE_PUSH,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -688,6 +704,32 @@ EYE_BINDINGS = BindingTable(
         Binding("s_eye_triangle_albedo", 6, "storage_buffer", "EyeTriangleAlbedoBuffer"),
         Binding("s_eye_irradiance", 7, "storage_image"),
         Binding("s_eye_gathered", 8, "storage_image"),
+        Binding("s_eye_bounce_radiance", 9, "storage_image"),
+    ),
+    set=1,
+)
+
+#: Multi-bounce eye paths (set 1, beside BUNDLE_BINDINGS for the bundles' parameters and
+#: planes): every bundle of the frame kept (heads and nodes, one slot each, in the
+#: linked-list format of BUNDLE_BINDINGS), the first bounce's atlas, the path atlas of
+#: the current vertex (lit by the direct pass as a G-buffer), throughput and the
+#: accumulated light of bounces 2..K.
+EYE_BOUNCE_BINDINGS = BindingTable(
+    "EYE_BOUNCE",
+    (
+        Binding("s_bounce_heads", 0, "storage_buffer", "BounceHeadBuffer"),
+        Binding("s_bounce_nodes", 1, "storage_buffer", "BounceNodeBuffer", BUNDLE_NODE),
+        Binding("s_bounce_first_position", 2, "storage_image"),
+        Binding("s_bounce_first_normal", 3, "storage_image"),
+        Binding("s_bounce_first_albedo", 4, "storage_image"),
+        Binding("s_bounce_position", 5, "storage_image"),
+        Binding("s_bounce_normal", 6, "storage_image"),
+        Binding("s_bounce_albedo", 7, "storage_image"),
+        Binding("s_bounce_direct", 8, "storage_image"),
+        Binding("s_bounce_throughput", 9, "storage_image"),
+        Binding("s_bounce_radiance", 10, "storage_image"),
+        Binding("s_bounce_triangle_albedo", 11, "storage_buffer", "BounceTriangleAlbedoBuffer"),
+        Binding("s_bounce_triangles", 12, "storage_buffer", "BounceTriangleBuffer"),
     ),
     set=1,
 )
@@ -695,7 +737,8 @@ EYE_BINDINGS = BindingTable(
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS)
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
+                                             EYE_BOUNCE_BINDINGS)
 
 
 def glsl_header() -> str:

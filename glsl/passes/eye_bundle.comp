@@ -17,7 +17,7 @@
 // to the light): y's normal is turned towards x. No node beyond: the ray leaves the scene.
 //
 // Atlas texel of (x, direction): position = (y, cos_x), normal = (n_y, cos_y / |x y|^2),
-// albedo = (albedo(y), 1); position.w = 0 where there is no bounce point. The direct
+// albedo = (albedo(y), triangle of y); position.w = 0 where there is no bounce point. The direct
 // light pass then lights the atlas as a G-buffer (rbvk/render/gi/eye_paths.py).
 #include "bundle.glsl"
 #include "bundle_lists.glsl"
@@ -26,6 +26,8 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(std430, set = 0, binding = BUNDLE_BINDING_PLANES) readonly buffer TrianglePlaneBuffer {
     TrianglePlane planes[];
 } s_planes;
+#define EYE_HIT_NODE(i) s_nodes.nodes[i]
+#include "eye_hit.glsl"
 layout(set = EYE_SET, binding = EYE_BINDING_EYE_GB_POSITION) uniform sampler2D u_eye_gb_position;
 layout(set = EYE_SET, binding = EYE_BINDING_EYE_GB_NORMAL) uniform sampler2D u_eye_gb_normal;
 layout(set = EYE_SET, binding = EYE_BINDING_EYE_POSITION, rgba32f) uniform writeonly image2D s_eye_position;
@@ -45,9 +47,7 @@ void main() {
     vec4 x = texelFetch(u_eye_gb_position, p, 0);
     // x's bundle pixel, tile-local (a tiled bundle: only the tile holding it writes)
     vec3 d = BUNDLE.axis_d.xyz;
-    float pixel_size = 2.0 * BUNDLE.radius / float(BUNDLE.resolution);
-    vec2 st = vec2(dot(x.xyz, BUNDLE.axis_u.xyz), dot(x.xyz, BUNDLE.axis_v.xyz)) - BUNDLE.jitter;
-    ivec2 pixel = ivec2(floor((st + BUNDLE.radius) / pixel_size)) - ivec2(u_push.tile.x0, u_push.tile.y0);
+    ivec2 pixel = eye_hit_pixel(BUNDLE, x.xyz) - ivec2(u_push.tile.x0, u_push.tile.y0);
     bool inside = all(greaterThanEqual(pixel, ivec2(0))) && pixel.x < int(u_push.tile.width)
                   && pixel.y < int(u_push.tile.height);
     bool tiled = u_push.tile.width < BUNDLE.resolution || u_push.tile.height < BUNDLE.resolution;
@@ -63,25 +63,10 @@ void main() {
     vec3 w = ahead ? d : -d;
 
     // Every node of the list is a surface the pixel's ray crosses within 0.71 pixel of
-    // x's ray; the distance at which x's own ray meets that node's plane corrects the
-    // offset (exact for flat surfaces). x's fragment is the node whose plane holds x
-    // (t ~ 0); y is the nearest node beyond it. Planes that x's ray grazes keep the
-    // depth difference along the pixel's ray.
+    // x's ray (eye_hit.glsl says how y is chosen among them).
     float self_eps = 1e-4 * BUNDLE.depth_radius;
-    uint node = imageLoad(s_heads, pixel).x, y_node = NODE_NONE;
-    float t_y = 1.0 / 0.0;
-    while (node != NODE_NONE) {
-        BundleNode n = s_nodes.nodes[node];
-        vec4 plane = s_planes.planes[n.prim_facing & PRIM_MASK].plane;
-        float along = ahead ? n.depth - depth_x : depth_x - n.depth;
-        float facing = dot(plane.xyz, w);
-        float t = abs(facing) > 1e-3 ? (plane.w - dot(plane.xyz, x.xyz)) / facing : along;
-        if (t > self_eps && t < t_y) {
-            t_y = t;
-            y_node = node;
-        }
-        node = n.next;
-    }
+    float t_y;
+    uint y_node = eye_next_hit(imageLoad(s_heads, pixel).x, x.xyz, depth_x, ahead, w, self_eps, t_y);
     if (y_node == NODE_NONE) return;  // the ray leaves the scene
     uint prim = s_nodes.nodes[y_node].prim_facing & PRIM_MASK;
     vec3 ny = s_planes.planes[prim].plane.xyz;
@@ -91,5 +76,5 @@ void main() {
     float cos_y = abs(dot(ny, d));
     imageStore(s_eye_position, out_p, vec4(y_pos, cos_x));
     imageStore(s_eye_normal, out_p, vec4(ny, cos_y / (distance * distance)));
-    imageStore(s_eye_albedo, out_p, vec4(s_eye_triangle_albedo.albedo[prim].rgb, 1.0));
+    imageStore(s_eye_albedo, out_p, vec4(s_eye_triangle_albedo.albedo[prim].rgb, float(prim)));
 }

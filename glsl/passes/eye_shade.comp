@@ -11,6 +11,9 @@
 //           VPLs' total flux, N x the rgb sum of any VPL's, as the sampler makes them equal)
 // exactly the two densities the gather weighs its VPL connections with, so the weights of
 // a path sum to one. Where there are no VPLs (W = 0) the eye strategy takes all.
+// With multi-bounce eye paths (`bounce_light`), each path's light of bounces 2..K
+// (glsl/passes/eye_bounce.comp, in exitance units like albedo x E_direct) is added with
+// weight 1: no other strategy samples those paths.
 #include "generated/layouts.glsl"
 #include "mis.glsl"
 
@@ -23,6 +26,7 @@ layout(set = EYE_SET, binding = EYE_BINDING_EYE_ALBEDO, rgba32f) uniform readonl
 layout(set = EYE_SET, binding = EYE_BINDING_EYE_DIRECT, rgba32f) uniform readonly image2D s_eye_direct;
 layout(set = EYE_SET, binding = EYE_BINDING_EYE_IRRADIANCE, rgba32f) uniform writeonly image2D s_eye_irradiance;
 layout(set = EYE_SET, binding = EYE_BINDING_EYE_GATHERED, rgba32f) uniform image2D s_eye_gathered;
+layout(set = EYE_SET, binding = EYE_BINDING_EYE_BOUNCE_RADIANCE, rgba32f) uniform readonly image2D s_eye_bounce_radiance;
 
 const float PI = 3.14159265358979;
 
@@ -51,7 +55,8 @@ void main() {
             float q_vpl = flux_total > 0.0 ? float(members) * (exitance.r + exitance.g + exitance.b) / flux_total : 0.0;
             weight = mis_weight(q_eye_scale * imageLoad(s_eye_normal, q).w, q_vpl, u_push.s.mis_beta);
         }
-        e += exitance * (weight * y.w / PI);
+        vec3 longer = u_push.s.bounce_light != 0u ? imageLoad(s_eye_bounce_radiance, q).rgb : vec3(0.0);
+        e += (exitance * weight + longer) * (y.w / PI);
     }
     e *= per_sample;
     imageStore(s_eye_irradiance, p, vec4(e, 1.0));

@@ -73,6 +73,7 @@ class EyeAtlas:
             self.descriptors.write(name, image)
         self.descriptors.write("s_eye_triangle_albedo", self.triangle_albedo)
         self.set_gathered(None)
+        self.set_bounce_radiance(None)
         self._gbuffer = None
 
     @property
@@ -84,6 +85,13 @@ class EyeAtlas:
         the binding then names the eye irradiance, never written through it)."""
         self.descriptors.write("s_eye_gathered", self.irradiance if image is None else image)
         self.adds_into_gather = image is not None
+
+    def set_bounce_radiance(self, image) -> None:
+        """The light of eye bounces 2..K per atlas texel (rbvk/passes/eye_bounce.py) the
+        shade adds; None: one-bounce paths (the binding then names the direct image,
+        never read through it)."""
+        self.descriptors.write("s_eye_bounce_radiance", self.direct if image is None else image)
+        self.bounce_radiance = image
 
     def set_gbuffer(self, position, normal, image_layout: int = READ_ONLY) -> bool:
         """Point the connection at the frame's G-buffer; True when that changed the set

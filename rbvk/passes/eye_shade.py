@@ -42,6 +42,7 @@ class EyeShadePass:
         push["interleave"], push["vpl_count"] = max(int(interleave), 1), ism.vpl_count
         push["mis"], push["add_to_gathered"] = int(mis), int(add_to_gathered)
         push["direction_pdf"], push["mis_beta"] = EYE_DIRECTION_PDF, self.mis_beta
+        push["bounce_light"] = int(a.bounce_radiance is not None)
         bind = vk.VK_PIPELINE_BIND_POINT_COMPUTE
         sync.memory_barrier(cmd, sync.COMPUTE | sync.TRANSFER, sync.COMPUTE, sync.SHADER_RW | sync.TRANSFER_RW,
                             sync.SHADER_RW)

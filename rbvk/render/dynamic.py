@@ -11,7 +11,8 @@ window's loop):
 5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
 6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
    they are in the build (`available_estimators()`); with `bidir` (the default) also the
-   eye subpaths along ray-bundles, MIS-combined with the VPLs; its GPU ms are `gi/<pass>`;
+   eye subpaths along ray-bundles, MIS-combined with the VPLs (`eye_bounces` of them
+   through the frame's kept bundles); its GPU ms are `gi/<pass>`;
 7. **temporal** (with `--temporal on` or `--estimator reference`): the direct irradiance
    and indirect radiance blended with their reprojected history, or accumulated into
    the reference's running mean (`passes/temporal.py`; when history is kept or reset:
@@ -89,6 +90,7 @@ class RenderOptions:
     tonemap: str = "clamp"  # display transform (rbvk.render.tonemap.TONEMAPS)
     eye_directions: int = 16  # bidir: ray-bundle directions a frame (eye subpaths)
     eye_bundle_res: int = 256  # bidir: their resolution R (R x R rays each)
+    eye_bounces: int = 1  # bidir: eye-path bounces through the frame's kept bundles
     temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
@@ -166,14 +168,15 @@ class DynamicRenderer:
         wants_gi = (estimator in ("vpl", "bidir") or estimator == "reference" and gi_available()) \
             and len(self.scene.triangles) > 0
         gi_kind = "bidir" if estimator == "bidir" else "vpl"  # the reference accumulates VPL frames
-        if self.gi is not None and (not wants_gi or self.gi.estimator != gi_kind):
+        if self.gi is not None and (not wants_gi or self.gi.estimator != gi_kind or gi_kind == "bidir"
+                                    and self.gi.eye_bounces != self.options.eye_bounces):
             self.gi.destroy()
             self._owned.remove(self.gi)
             self.gi = None
         if wants_gi and self.gi is None:
             o = self.options
             self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, gi_kind,
-                                        o.eye_directions, o.eye_bundle_res, o.light_samples))
+                                        o.eye_directions, o.eye_bundle_res, o.light_samples, o.eye_bounces))
         self._bind_indirect()
         self._sync_temporal()
 

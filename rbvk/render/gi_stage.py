@@ -12,7 +12,8 @@ importable, `gi_available()` is False and the estimators that need it are refuse
 With `estimator="bidir"` it also runs the eye subpaths (`rbvk.render.gi.eye_paths`): K
 ray-bundles a frame traced before the VPL frame, whose MIS-weighted irradiance the shade
 adds into the gather before its filter, and the gather weights its VPL connections
-against them (the seed's bidirectional estimator).
+against them (the seed's bidirectional estimator); `eye_bounces` > 1 continues the eye
+subpaths through the frame's kept bundles (the seed's multi-bounce rendering).
 The window's light moves act on direct light only: the GI stage sees the USD lights.
 
 `run(gbuffer, seed)`: a frame that re-randomises its estimator (temporal filtering, the
@@ -44,11 +45,11 @@ def gi_available() -> bool:
 
 class GiStage:
     def __init__(self, device, commands, scene, width: int, height: int, estimator: str = "vpl",
-                 eye_directions: int = 16, eye_bundle_res: int = 256, light_samples: int = 4):
+                 eye_directions: int = 16, eye_bundle_res: int = 256, light_samples: int = 4, eye_bounces: int = 1):
         self.device, self.commands, self.scene = device, commands, scene
         self.width, self.height = int(width), int(height)
         self.estimator, self.eye_directions, self.eye_bundle_res = estimator, int(eye_directions), int(eye_bundle_res)
-        self.light_samples = int(light_samples)
+        self.light_samples, self.eye_bounces = int(light_samples), int(eye_bounces)
         self.cls = _indirect_light_class()
         self.geometry = self.light = self.eye = None
         self._build()
@@ -64,7 +65,7 @@ class GiStage:
 
             self.eye = EyePaths(self.device, self.commands, s.triangles, s.albedo, s.centre, s.radius, self.width,
                                 self.height, directions=self.eye_directions, resolution=self.eye_bundle_res,
-                                light_samples=self.light_samples)
+                                light_samples=self.light_samples, bounces=self.eye_bounces)
             density = self.eye.eye_density
         self.light = self.cls(self.device, self.commands, self.geometry, s.triangles, s.albedo, self.width,
                               self.height, mis_eye_density=density)

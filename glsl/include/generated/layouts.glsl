@@ -110,6 +110,7 @@
 #define EYE_BINDING_EYE_TRIANGLE_ALBEDO 6
 #define EYE_BINDING_EYE_IRRADIANCE 7
 #define EYE_BINDING_EYE_GATHERED 8
+#define EYE_BINDING_EYE_BOUNCE_RADIANCE 9
 #define EYE_SET 1
 #define TEMPORAL_BINDING_HISTORY_IRRADIANCE 0
 #define TEMPORAL_BINDING_NEXT_IRRADIANCE 1
@@ -124,6 +125,20 @@
 #define BACKFACE_BINDING_PROBE_POINTS 0
 #define BACKFACE_BINDING_BACKFACE_COUNTS 1
 #define BACKFACE_SET 1
+#define EYE_BOUNCE_BINDING_BOUNCE_HEADS 0
+#define EYE_BOUNCE_BINDING_BOUNCE_NODES 1
+#define EYE_BOUNCE_BINDING_BOUNCE_FIRST_POSITION 2
+#define EYE_BOUNCE_BINDING_BOUNCE_FIRST_NORMAL 3
+#define EYE_BOUNCE_BINDING_BOUNCE_FIRST_ALBEDO 4
+#define EYE_BOUNCE_BINDING_BOUNCE_POSITION 5
+#define EYE_BOUNCE_BINDING_BOUNCE_NORMAL 6
+#define EYE_BOUNCE_BINDING_BOUNCE_ALBEDO 7
+#define EYE_BOUNCE_BINDING_BOUNCE_DIRECT 8
+#define EYE_BOUNCE_BINDING_BOUNCE_THROUGHPUT 9
+#define EYE_BOUNCE_BINDING_BOUNCE_RADIANCE 10
+#define EYE_BOUNCE_BINDING_BOUNCE_TRIANGLE_ALBEDO 11
+#define EYE_BOUNCE_BINDING_BOUNCE_TRIANGLES 12
+#define EYE_BOUNCE_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -349,8 +364,20 @@ struct EyeShadePush {
     uint add_to_gathered;  // offset 28: 1: also add the eye irradiance into the gather's irradiance image
     float direction_pdf;  // offset 32: solid-angle density of one eye direction at x (1 / (2 pi): +-d hemisphere)
     float mis_beta;  // offset 36: MIS heuristic exponent (1 balance, 2 power)
-    float pad0;  // offset 40
+    uint bounce_light;  // offset 40: 1: also add the atlas' light of eye bounces 2..K (MIS weight 1)
     float pad1;  // offset 44
+};
+
+// Push constants of the multi-bounce eye step: continue every eye path in a random kept bundle.
+struct EyeBouncePush {
+    uint width;  // offset 0: frame width in pixels (one atlas tile)
+    uint height;  // offset 4: frame height in pixels
+    uint directions;  // offset 8: K: the frame's bundles, all kept (one archive slot each)
+    uint columns;  // offset 12: tiles per row of the eye atlas
+    uint bounce;  // offset 16: the eye vertex this step finds (2: from the first bounce point)
+    uint accumulate_only;  // offset 20: 1: only add the last vertex's light to the bounce radiance
+    uint seed;  // offset 24: frame seed of the bundle choice
+    uint node_stride;  // offset 28: nodes per archive slot (the tracer's counted capacity)
 };
 
 #endif

@@ -12,13 +12,19 @@
    the frame's are gone by then) run over the eye atlas as a G-buffer, with the lights
    that cast VPLs (KINDS_WITH_RSM), so the eye and VPL strategies estimate the same
    one-bounce integral;
-3. the shade (rbvk/passes/eye_shade.py), recorded by `record_shade` into the VPL frame's
+3. with `bounces` K > 1 (the seed's multi-bounce rendering), every bundle of the frame
+   kept (rbvk/passes/eye_bounce.py's BundleArchive, a second tracer consumer) and, per
+   further bounce, each path continued in a randomly chosen kept bundle, its new vertex
+   lit by the same direct pass (over the path atlas); the light of bounces 2..K joins the
+   shade with MIS weight 1 (no VPL strategy reaches those paths). K = 1 builds none of it;
+4. the shade (rbvk/passes/eye_shade.py), recorded by `record_shade` into the VPL frame's
    submission between the gather and the filter (IndirectLight.frame's `before_filter`),
    where the frame's VPLs exist.
 
 `trace(lights, position, normal)` runs 1 and 2; `gpu_ms` holds their GPU times
 (`eye_trace`: count, raster and walk of the K bundles; `eye_bundle`: the connection;
-`eye_direct`: shadow maps and lighting of the atlas) and, after the shade, `eye_shade`.
+`eye_direct`: shadow maps and lighting of the atlas; `eye_bounce`: the further bounces,
+their shadow maps and lighting included) and, after the shade, `eye_shade`.
 """
 from __future__ import annotations
 
@@ -30,6 +36,7 @@ from ...bundle.geometry import BundleGeometry
 from ...bundle.tracer import RayBundleTracer
 from ...layouts import FRAME_BINDINGS
 from ...passes.direct_light import DirectLightPass
+from ...passes.eye_bounce import BundleArchive, EyeBouncePass
 from ...passes.eye_bundle import GENERAL, READ_ONLY, EyeAtlas, EyeBundlePass
 from ...passes.eye_shade import EyeShadePass
 from ...vk import sync
@@ -44,8 +51,13 @@ from .rsm_light import KINDS_WITH_RSM
 class EyePaths:
     def __init__(self, device, commands, triangles: np.ndarray, albedo: np.ndarray, centre, radius: float,
                  width: int, height: int, *, directions: int = 16, resolution: int = 256, light_samples: int = 4,
-                 cube_face: int = 256, ortho_size: int = 1024, mis_beta: float = 2.0, seed: int = 0):
+                 cube_face: int = 256, ortho_size: int = 1024, mis_beta: float = 2.0, seed: int = 0,
+                 bounces: int = 1):
         self.device, self.commands = device, commands
+        self.bounces = int(bounces)
+        if self.bounces < 1 or self.bounces > 1 and directions < 2:
+            raise RbvkError(f"eye subpaths of {bounces} bounces need at least one bounce, and more than one "
+                            f"need at least 2 directions a frame (got {directions})")
         self.centre, self.radius = np.asarray(centre, np.float64), float(radius)
         self.light_sample_count = int(light_samples)
         self.rng = np.random.default_rng(seed)
@@ -76,6 +88,17 @@ class EyePaths:
             own(self.direct)
             self.timer = TimestampPool(device, 8, "eye/timer")
             own(self.timer)
+            self.archive = self.bounce = self.bounce_set = None
+            if self.bounces > 1:
+                self.archive = BundleArchive(device, self.tracer, directions,
+                                             on_resize=lambda archive: self.bounce and self.bounce.bind_archive(archive))
+                own(self.archive)
+                self.bounce = EyeBouncePass(device, self.tracer, self.atlas, self.archive, tris - self.centre)
+                own(self.bounce)
+                self.bounce_set = DescriptorSet(self.frame_layout, "eye/bounce_frame_set")
+                own(self.bounce_set)
+                self.bounce_timer = TimestampPool(device, 4, "eye/bounce_timer")
+                own(self.bounce_timer)
         except BaseException:
             self.destroy()
             raise
@@ -88,7 +111,17 @@ class EyePaths:
         for name in ("s_frame_irradiance", "s_frame_radiance", "s_display"):
             self.frame_set.write(name, a.direct)
         self.direct.bind_maps(self.frame_set, a.sampler)
-        self.tracer.set_consumers([self.connect])
+        if self.bounce is not None:  # the path atlas as the direct pass's G-buffer, likewise
+            b = self.bounce.images
+            for name, image in (("u_gb_position", b["position"]), ("u_gb_normal", b["normal"]),
+                                ("u_gb_albedo", b["albedo"]), ("u_gb_emission", b["albedo"]),
+                                ("u_indirect", b["direct"]), ("u_gb_motion", b["position"])):
+                self.bounce_set.write(name, image, a.sampler, image_layout=GENERAL)
+            for name in ("s_frame_irradiance", "s_frame_radiance", "s_display"):
+                self.bounce_set.write(name, b["direct"])
+            self.direct.bind_maps(self.bounce_set, a.sampler)
+        self.consumers = [self.connect] + ([self.archive] if self.archive is not None else [])
+        self.tracer.set_consumers(self.consumers)
         self.gpu_ms: dict[str, float] = {}
         self.directions: np.ndarray | None = None
 
@@ -99,7 +132,7 @@ class EyePaths:
     def trace(self, lights, position, normal, image_layout: int = READ_ONLY) -> None:
         """Bundles and their connection, then the direct light at every bounce point."""
         if self.atlas.set_gbuffer(position, normal, image_layout):
-            self.tracer.set_consumers([self.connect])  # the set changed: record again
+            self.tracer.set_consumers(self.consumers)  # the set changed: record again
         k = self.atlas.directions
         self.directions = bundle_directions(k, int(self.rng.integers(2 ** 31)))
         jitter = self.rng.uniform(-0.5, 0.5, (k, 2))
@@ -112,8 +145,8 @@ class EyePaths:
                     raise RbvkError(f"eye subpaths: bundles of {self.tracer.resolution}^2 need "
                                     f"{stat.tiles} tiles on this device; use a smaller --eye-bundle-res")
                 for name, v in stat.gpu_ms.items():
-                    key = "eye_bundle" if name == self.connect.name else "eye_trace"
-                    ms[key] += v
+                    key = {self.connect.name: "eye_bundle", BundleArchive.name: "eye_bounce"}.get(name, "eye_trace")
+                    ms[key] = ms.get(key, 0.0) + v
         else:
             with self.commands.one_shot("eye/no_geometry") as cmd:
                 self.atlas.position.clear_float(cmd, 0.0)
@@ -132,13 +165,31 @@ class EyePaths:
             self.direct.record(cmd, self.scene_buffers, samples, self.frame_set, aw, ah, self.radius)
             self.timer.mark(cmd, "end")
         self.gpu_ms = ms | self.timer.intervals()
+        if self.bounce is not None:
+            self._trace_bounces(samples, int(self.rng.integers(2 ** 32)))
+
+    def _trace_bounces(self, samples, seed: int) -> None:
+        """Eye vertices 2..K: each a step through a kept bundle, then the direct light at it."""
+        aw, ah = self.atlas.atlas_size
+        direct = self.bounce.images["direct"]
+        with self.commands.one_shot("eye/bounces") as cmd:
+            self.bounce_timer.reset(cmd)
+            self.bounce_timer.mark(cmd, "eye_bounce")
+            for b in range(2, self.bounces + 1):
+                self.bounce.record_step(cmd, b, seed)
+                direct.clear_float(cmd, 0.0)
+                sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
+                self.direct.record(cmd, self.scene_buffers, samples, self.bounce_set, aw, ah, self.radius)
+            self.bounce.record_step(cmd, self.bounces, seed, accumulate_only=True)
+            self.bounce_timer.mark(cmd, "end")
+        self.gpu_ms["eye_bounce"] = self.gpu_ms.get("eye_bounce", 0.0) + self.bounce_timer.intervals()["eye_bounce"]
 
     def add_into(self, gathered) -> None:
         """The VPL gather's irradiance image (VplGather.gathered) the shade adds into, when
         `record_shade(add_to_gathered=True)`. Set once: the connection pass binds the same
         set, so its recorded command buffers are recorded again."""
         self.atlas.set_gathered(gathered)
-        self.tracer.set_consumers([self.connect])
+        self.tracer.set_consumers(self.consumers)
 
     def record_shade(self, cmd, ism, interleave: int, mis: bool = True, add_to_gathered: bool = True,
                      timer=None) -> None:

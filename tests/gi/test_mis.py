@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from rbvk.render.gi.mis import UNIFORM_SPHERE_PDF, eye_area_pdf, mis_weights, vpl_area_pdf
+from rbvk.bundle.directions import bundle_directions
+from rbvk.render.gi.mis import UNIFORM_SPHERE_PDF, eye_area_pdf, mis_weights, path_strategy_pdfs, vpl_area_pdf
 from tests.gpu.kernels import run_kernel
 
 
@@ -45,6 +46,43 @@ def test_weights_sum_to_one_over_strategies_for_random_paths(beta):
     pdfs3 = rng.exponential(1.0, (1000, 3)) ** rng.uniform(-8, 8, (1000, 1))
     np.testing.assert_allclose(mis_weights(rng.integers(1, 300, 3), pdfs3, beta).sum(axis=1), 1.0, rtol=1e-12)
     assert not mis_weights(counts, np.zeros((1, 2)), beta).any()  # no strategy reaches the path
+
+
+@pytest.mark.parametrize("beta", [1.0, 2.0])
+def test_weights_sum_to_one_for_multi_bounce_eye_paths(beta):
+    """Paths of 1..4 eye bounces: one bounce is shared with the VPLs as before; longer
+    ones only the eye strategy samples, so it takes weight exactly 1 there."""
+    rng = np.random.default_rng(3)
+    pdfs = _random_paths(rng, 40000)
+    bounces = rng.integers(1, 5, len(pdfs))
+    w = mis_weights([256.0, 16.0], path_strategy_pdfs(bounces, pdfs[:, 0], pdfs[:, 1]), beta)
+    reachable = (bounces > 1) | (pdfs.sum(1) > 0)
+    np.testing.assert_allclose(w[reachable].sum(axis=1), 1.0, rtol=1e-12)
+    np.testing.assert_array_equal(w[bounces > 1], [[0.0, 1.0]] * int((bounces > 1).sum()))
+    one = bounces == 1
+    np.testing.assert_array_equal(w[one], mis_weights([256.0, 16.0], pdfs[one], beta))  # unchanged
+
+
+def test_cosine_selection_among_the_frame_directions_is_unbiased():
+    """The continuation weight of glsl/passes/eye_bounce.comp: among the frame's K bundle
+    directions (randomly rotated spherical Fibonacci), one chosen with P(j) ~ |n . d_j|,
+    used towards n's side, estimates the hemisphere integral of L cos by
+    (2 pi / K) L(d_j) sum_i |n . d_i|; for L(w) = 1 + 2 (w . t) + 3 (w . n)^2 (t tangent)
+    that is pi + 3 pi / 2."""
+    rng = np.random.default_rng(4)
+    n, t = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    exact = np.pi + 3.0 * np.pi / 2.0
+    for k in (4, 16):
+        est = []
+        for trial in range(4000):
+            d = bundle_directions(k, int(rng.integers(2 ** 31)))
+            c = np.abs(d @ n)
+            j = rng.choice(k, p=c / c.sum())
+            w = d[j] * np.sign(d[j] @ n)
+            est.append(2 * np.pi / k * (1 + 2 * (w @ t) + 3 * (w @ n) ** 2) * c.sum())
+        est = np.array(est)
+        stderr = est.std(ddof=1) / np.sqrt(len(est))
+        assert abs(est.mean() - exact) < 4 * stderr, (k, est.mean(), exact, stderr)
 
 
 def test_mis_combined_estimator_is_unbiased():

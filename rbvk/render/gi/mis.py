@@ -16,6 +16,12 @@ With n_s samples of strategy s, the weight of a sample taken by s is
 (n_s p_s)^beta / sum_t (n_t p_t)^beta: beta = 1 balance, beta = 2 power heuristic. Near a
 VPL (|x - y| -> 0) p_eye grows as 1 / d^2, so the eye strategy takes over and the VPL
 spike vanishes without a clamp. `glsl/include/mis.glsl` is the same for two strategies.
+
+Multi-bounce eye paths (`--eye-bounces` K > 1) also sample paths x <- y_1 <- ... <- y_b
+<- light with b >= 2 eye vertices (continued through the frame's kept bundles, each y_b
+lit by the direct pass). The VPLs are only the light's first bounce, connected to x, so
+they never sample those paths: their density there is 0 and the eye strategy's weight
+is 1 (`path_strategy_pdfs`), and the weights of every path length still sum to one.
 """
 from __future__ import annotations
 
@@ -52,3 +58,10 @@ def mis_weights(counts, pdfs, beta: float = 2.0) -> np.ndarray:
         r = r ** beta
         total = r.sum(axis=-1, keepdims=True)
         return np.divide(r, total, out=np.zeros_like(r), where=total > 0)
+
+
+def path_strategy_pdfs(eye_bounces, vpl_pdf, eye_pdf) -> np.ndarray:
+    """(..., 2) densities [VPL, eye] of paths whose eye subpath has `eye_bounces` (...)
+    vertices before the light: the VPL strategy's only for one bounce, 0 beyond."""
+    one = np.asarray(eye_bounces) == 1
+    return np.stack(np.broadcast_arrays(np.where(one, vpl_pdf, 0.0), np.asarray(eye_pdf, np.float64)), axis=-1)

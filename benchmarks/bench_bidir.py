@@ -47,8 +47,10 @@ os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validati
 import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
 
 
-def run_frames(device, commands, scene, options, frames: int):
-    """(frames, H, W, 3) exposed radiance, per-frame GPU ms dicts and wall ms, and the hit mask."""
+def run_frames(device, commands, scene, options, frames: int, first_seed: int | None = None, after=None):
+    """(frames, H, W, 3) exposed radiance, per-frame GPU ms dicts and wall ms, and the hit mask.
+    `first_seed`: the measured frames' seeds start there (with options.resample);
+    `after(renderer)` runs once they are rendered."""
     from rbvk.render.dynamic import DynamicRenderer, frame_view
     from rbvk.render.light_samples import light_samples
 
@@ -58,12 +60,16 @@ def run_frames(device, commands, scene, options, frames: int):
         lights = light_samples(scene.lights, scene.centre, scene.radius, options.light_samples)
         renderer.render(view, lights)  # warm-up (pipelines, bundle plan)
         images, gpu, wall = [], [], []
+        if first_seed is not None:
+            renderer.frame_index = first_seed
         for _ in range(frames):
             t0 = time.perf_counter()
             gpu.append(dict(renderer.render(view, lights)))
             wall.append((time.perf_counter() - t0) * 1e3)
             images.append(renderer.read_radiance()[..., :3].astype(np.float64))
         hit = renderer.gbuffer.position.read(commands)[..., 3] > 0
+        if after is not None:
+            after(renderer)
     finally:
         renderer.destroy()
     return np.array(images), gpu, np.array(wall), hit

@@ -6,8 +6,9 @@ fixed camera and light, every frame with fresh VPLs and fresh bundle directions 
 accumulated reference re-randomises). Reported per K:
 
 - frame time: median host wall ms per frame, and the median GPU ms of the eye half's
-  passes (`gi/eye_trace`: the K bundles' count, raster and walk; `gi/eye_bounce`: keeping
-  the bundles plus the further bounces with their direct light);
+  passes (`gi/eye_trace`: the bundles' count, raster and walk; `gi/eye_bounce`: keeping
+  the bundles plus the further bounces' steps; `gi/eye_bounce_direct`: their shadow maps
+  and direct light);
 - memory the multi-bounce paths add: the kept lists (K_dirs x (R^2 heads of 4 B +
   C nodes of 12 B), C the counted fragments of the fullest bundle) and the path atlas
   (six RGBA32F images of K_dirs frame-sized tiles);
@@ -86,17 +87,19 @@ def main(argv=None) -> int:
     print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, bidir: 256 VPLs, "
           f"bundles {args.eye_bundle_res}^2 x {args.eye_directions}; {args.frames} frames after a warm-up; "
           f"references: means of {args.reference_frames} frames (own K, and K={args.reference_bounces})")
-    print(f"| K | wall ms (median) | GPU ms eye_trace | GPU ms eye_bounce | GPU ms all passes | kept lists MiB "
+    print(f"| K | wall ms (median) | GPU ms eye_trace | GPU ms eye_bounce (keep + steps) | GPU ms eye_bounce_direct "
+          f"| GPU ms all passes | kept lists MiB "
           f"(C fragments) | path atlas MiB | 1-frame rel. RMS vs own mean | 1-frame rel. RMS vs K={args.reference_bounces} "
           f"mean | own mean / K={args.reference_bounces} mean |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k in args.bounces:
         images, gpu, wall, _, mem = runs[k]
-        med = {p: np.median([g.get(p, 0.0) for g in gpu]) for p in ("gi/eye_trace", "gi/eye_bounce")}
+        med = {p: np.median([g.get(p, 0.0) for g in gpu])
+               for p in ("gi/eye_trace", "gi/eye_bounce", "gi/eye_bounce_direct")}
         total = np.median([sum(g.values()) for g in gpu])
         noise = np.median([rel_rms(im, own_ref[k], hit) for im in images])
         err = np.median([rel_rms(im, full, hit) for im in images])
-        print(f"| {k} | {np.median(wall):.1f} | {med['gi/eye_trace']:.2f} | {med['gi/eye_bounce']:.2f} | {total:.1f} | "
+        print(f"| {k} | {np.median(wall):.1f} | {med['gi/eye_trace']:.2f} | {med['gi/eye_bounce']:.2f} | {med['gi/eye_bounce_direct']:.2f} | {total:.1f} | "
               f"{mem['lists'] / 2 ** 20:.1f} ({mem['fragments']}) | {mem['path atlas'] / 2 ** 20:.1f} | {noise:.4f} | "
               f"{err:.4f} | {own_ref[k][hit].mean() / full[hit].mean():.4f} |")
     return 0

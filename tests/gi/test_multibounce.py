@@ -3,7 +3,8 @@ against numpy and closed-form furnaces: inside a closed sphere of albedo a the K
 eye estimate converges to the numpy (Nystrom) K-bounce irradiance, a geometric series
 in a; each further bounce adds a times the one before; and in a closed box with a
 zero-thickness plate 5 mm above its floor (eye vertices far closer to another surface
-than a bundle pixel) the area means still follow the furnace law a^b 4 pi I / A.
+than a bundle pixel) the area means still follow the furnace law a^b 4 pi I / A, and the
+paths from beneath the plate stay in the gap.
 Tolerances are 4 standard errors of the per-frame means, plus the stated systematic part."""
 from __future__ import annotations
 
@@ -133,3 +134,48 @@ def test_plate_millimetres_above_the_floor_keeps_the_furnace_law(device, command
         got = np.average(e[b] - (e[b - 1] if b > 1 else 0.0), weights=weight, axis=1)  # the area mean
         # 3 %: the seed's half-pixel approximation at the box's twelve concave edges
         _check(f"box + plate, bounce {b}", got, ALBEDO ** b * flux_mean, 0.03)
+
+
+def test_paths_from_under_the_plate_stay_in_the_5_mm_gap(device, commands):
+    """The hard case itself, vertex by vertex: from the floor beneath the plate (more than
+    10 cm inside its edges; a bundle pixel is 2.7 cm, the gap 5 mm) every first bounce
+    lands on the plate's underside or leaves through the slit (below 5 mm / 10 cm of
+    elevation: it then meets a wall outside the plate's footprint, below -0.85 m), and every
+    second bounce from the underside, through a kept bundle, on the floor beneath or out
+    through the slit likewise: none passes through the plate or the floor, and only
+    grazing first directions lose paths. (The light there is not checked: the direct
+    pass's shadow-map bias, two cube texels, exceeds the gap, so the floor beneath is lit.)"""
+    tris = box_with_plate(1.0, 0.005)
+    position, normal, _ = surface_points(tris, 96, np.random.default_rng(1), np.zeros(3))
+    rel = np.abs(position[:, [0, 2]] - [0.2, 0.1])
+    under = (np.abs(position[:, 1] + 1.0) < 1e-9) & (normal[:, 1] > 0) & np.all(rel < 0.3, axis=1)
+    position, normal = position[under], normal[under]
+    gpos, gnrm, _ = _gbuffer_images(position, normal, 8)
+    light, _ = point_light([-0.3, 0.5, 0.2], 2.0)
+    h, w = gpos.shape[:2]
+    escaped, lost = [], []
+    with BundleGeometry(device, commands, tris, bounds=(np.zeros(3), np.sqrt(3.0))) as geometry, \
+            GBuffer(device, commands, gpos, gnrm, gpos) as gb, \
+            EyePaths(device, commands, tris, np.full((len(tris), 3), ALBEDO), geometry.center, geometry.radius, w, h,
+                     directions=16, resolution=128, seed=7, bounces=2) as eye:
+        valid = np.tile(np.arange(h * w).reshape(h, w) < len(position), (eye.atlas.rows, eye.atlas.columns))
+        rows, cols = np.indices(valid.shape)
+        tile_of = ((rows // h) * eye.atlas.columns + cols // w)[valid]  # each path's first direction
+        for _ in range(3):
+            eye.trace([light], gb.images["position"], gb.images["normal"])
+            first, second = eye.read()["position"][valid], eye.bounce.read()["position"][valid]
+            # first vertices lost: only along grazing directions (the bundle pixel's ray,
+            # up to 0.71 pixel beside x, then runs outside the box), which carry no light
+            assert np.all(np.abs(eye.directions[tile_of, 1])[first[:, 3] == 0] < 0.05)
+            in_gap = np.all(np.abs(first[:, [0, 2]] - [0.2, 0.1]) <= 0.4 + 1e-4, axis=1) & (first[:, 3] != 0)
+            for name, v, height in (("first", first, -0.995), ("second", second[in_gap], -1.0)):
+                found = v[:, 3] != 0
+                lost.append(1.0 - found.mean())
+                v = v[found]
+                inside = np.all(np.abs(v[:, [0, 2]] - [0.2, 0.1]) <= 0.4 + 1e-4, axis=1)
+                np.testing.assert_allclose(v[inside, 1], height, atol=2e-4, err_msg=f"{name} vertex through a surface")
+                assert np.all(v[~inside, 1] < -0.85), f"{name} vertex outside the slit's reach"
+                escaped.append((~inside).mean())
+    print(f"paths out through the slit per bounce: {np.round(escaped, 3)}, lost: {np.round(lost, 4)}")
+    assert max(escaped) < 0.1
+    assert max(lost[1::2]) < 0.02  # second vertices: cosine-selected, hardly ever grazing

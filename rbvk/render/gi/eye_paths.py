@@ -23,8 +23,9 @@
 
 `trace(lights, position, normal)` runs 1 and 2; `gpu_ms` holds their GPU times
 (`eye_trace`: count, raster and walk of the K bundles; `eye_bundle`: the connection;
-`eye_direct`: shadow maps and lighting of the atlas; `eye_bounce`: the further bounces,
-their shadow maps and lighting included) and, after the shade, `eye_shade`.
+`eye_direct`: shadow maps and lighting of the atlas; `eye_bounce`: keeping the bundles
+and the further bounces' steps; `eye_bounce_direct`: their shadow maps and lighting) and,
+after the shade, `eye_shade`.
 """
 from __future__ import annotations
 
@@ -97,7 +98,7 @@ class EyePaths:
                 own(self.bounce)
                 self.bounce_set = DescriptorSet(self.frame_layout, "eye/bounce_frame_set")
                 own(self.bounce_set)
-                self.bounce_timer = TimestampPool(device, 4, "eye/bounce_timer")
+                self.bounce_timer = TimestampPool(device, 2 * self.bounces + 1, "eye/bounce_timer")
                 own(self.bounce_timer)
         except BaseException:
             self.destroy()
@@ -172,17 +173,22 @@ class EyePaths:
         """Eye vertices 2..K: each a step through a kept bundle, then the direct light at it."""
         aw, ah = self.atlas.atlas_size
         direct = self.bounce.images["direct"]
+        timer = self.bounce_timer
         with self.commands.one_shot("eye/bounces") as cmd:
-            self.bounce_timer.reset(cmd)
-            self.bounce_timer.mark(cmd, "eye_bounce")
+            timer.reset(cmd)
             for b in range(2, self.bounces + 1):
+                timer.mark(cmd, "eye_bounce")
                 self.bounce.record_step(cmd, b, seed)
+                timer.mark(cmd, "eye_bounce_direct")
                 direct.clear_float(cmd, 0.0)
                 sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
                 self.direct.record(cmd, self.scene_buffers, samples, self.bounce_set, aw, ah, self.radius)
+            timer.mark(cmd, "eye_bounce")
             self.bounce.record_step(cmd, self.bounces, seed, accumulate_only=True)
-            self.bounce_timer.mark(cmd, "end")
-        self.gpu_ms["eye_bounce"] = self.gpu_ms.get("eye_bounce", 0.0) + self.bounce_timer.intervals()["eye_bounce"]
+            timer.mark(cmd, "end")
+        ms = timer.intervals()
+        self.gpu_ms["eye_bounce"] = self.gpu_ms.get("eye_bounce", 0.0) + ms["eye_bounce"]
+        self.gpu_ms["eye_bounce_direct"] = ms["eye_bounce_direct"]
 
     def add_into(self, gathered) -> None:
         """The VPL gather's irradiance image (VplGather.gathered) the shade adds into, when

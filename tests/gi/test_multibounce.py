@@ -179,3 +179,22 @@ def test_paths_from_under_the_plate_stay_in_the_5_mm_gap(device, commands):
     print(f"paths out through the slit per bounce: {np.round(escaped, 3)}, lost: {np.round(lost, 4)}")
     assert max(escaped) < 0.1
     assert max(lost[1::2]) < 0.02  # second vertices: cosine-selected, hardly ever grazing
+
+
+def test_multi_bounce_paths_release_everything(device, commands, sphere):
+    """The kept lists (grown by the count during the trace), the path atlas and its sets go
+    back with EyePaths.destroy(): every live-object count and allocated byte returns."""
+    from tests.mem.test_leaks import snapshot
+
+    tris, position, normal, light, _, _ = sphere
+    gpos, gnrm, _ = _gbuffer_images(position[:64], normal[:64], 8)
+    with GBuffer(device, commands, gpos, gnrm, gpos) as gb:
+        device.wait_idle()
+        before = snapshot()
+        eye = EyePaths(device, commands, tris, np.full((len(tris), 3), ALBEDO), np.zeros(3), 1.0, 8, 8,
+                       directions=4, resolution=64, bounces=3)
+        eye.trace([light], gb.images["position"], gb.images["normal"])
+        assert eye.archive.node_stride == eye.tracer.capacity > 1  # grown from the count
+        eye.destroy()
+        device.wait_idle()
+        assert snapshot() == before

@@ -89,8 +89,8 @@ def main(argv=None) -> int:
           f"references: means of {args.reference_frames} frames (own K, and K={args.reference_bounces})")
     print(f"| K | wall ms (median) | GPU ms eye_trace | GPU ms eye_bounce (keep + steps) | GPU ms eye_bounce_direct "
           f"| GPU ms all passes | kept lists MiB "
-          f"(C fragments) | path atlas MiB | 1-frame rel. RMS vs own mean | 1-frame rel. RMS vs K={args.reference_bounces} "
-          f"mean | own mean / K={args.reference_bounces} mean |")
+          f"(C fragments) | path atlas MiB | 1-frame rel. RMS vs own mean | 1-frame rel. RMS vs "
+          f"K={args.reference_bounces} mean | own mean / K={args.reference_bounces} mean |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k in args.bounces:
         images, gpu, wall, _, mem = runs[k]
@@ -99,7 +99,8 @@ def main(argv=None) -> int:
         total = np.median([sum(g.values()) for g in gpu])
         noise = np.median([rel_rms(im, own_ref[k], hit) for im in images])
         err = np.median([rel_rms(im, full, hit) for im in images])
-        print(f"| {k} | {np.median(wall):.1f} | {med['gi/eye_trace']:.2f} | {med['gi/eye_bounce']:.2f} | {med['gi/eye_bounce_direct']:.2f} | {total:.1f} | "
+        print(f"| {k} | {np.median(wall):.1f} | {med['gi/eye_trace']:.2f} | {med['gi/eye_bounce']:.2f} | "
+              f"{med['gi/eye_bounce_direct']:.2f} | {total:.1f} | "
               f"{mem['lists'] / 2 ** 20:.1f} ({mem['fragments']}) | {mem['path atlas'] / 2 ** 20:.1f} | {noise:.4f} | "
               f"{err:.4f} | {own_ref[k][hit].mean() / full[hit].mean():.4f} |")
     return 0

@@ -9,9 +9,10 @@ visibility test for any number of interreflections).
   rasterizer producing them feeds this. Sized from the fragment count: K x the tracer's
   node capacity (the counted fragments of the fullest bundle) nodes and K x R^2 heads,
   grown only when the count grows.
-- `EyeBouncePass`: the scene's triangles (each vertex is moved onto its own), the path atlas (the current vertex y_b of every eye path, laid out
-  like the first bounce's eye atlas so the direct pass lights it as a G-buffer), the
-  throughput and the light of bounces 2..K, and the step of glsl/passes/eye_bounce.comp.
+- `EyeBouncePass`: the scene's triangles (each vertex is moved onto its own), the path
+  atlas (the current vertex y_b of every eye path, laid out like the first bounce's eye
+  atlas so the direct pass lights it as a G-buffer), the throughput and the light of
+  bounces 2..K, and the step of glsl/passes/eye_bounce.comp.
 
 Built only for `--eye-bounces` > 1: one-bounce paths allocate none of this.
 """

@@ -90,7 +90,8 @@ def test_sphere_furnace_converges_to_the_k_bounce_series(device, commands, spher
         got = _eye_frames(device, commands, tris, np.zeros(3), 1.0, position, normal, light, k, 6)
         expected = reference[1:k + 1].sum(0)
         # closed form of the smooth sphere, for the record: the tessellation moves it 0.5 %
-        print(f"K={k}: numpy {expected.mean():.4f}, smooth sphere {intensity * sum(ALBEDO ** b for b in range(1, k + 1)):.4f}")
+        smooth = intensity * sum(ALBEDO ** b for b in range(1, k + 1))
+        print(f"K={k}: numpy {expected.mean():.4f}, smooth sphere {smooth:.4f}")
         _check(f"sphere K={k}", got.mean(1), expected.mean(), 0.02)  # 2 %: the seed's half-pixel offset
         # uniform over the sphere, as the reference is: the half towards the light and the far half agree
         near = (position @ light.position) > 0

@@ -91,8 +91,10 @@ class EyePaths:
             own(self.timer)
             self.archive = self.bounce = self.bounce_set = None
             if self.bounces > 1:
-                self.archive = BundleArchive(device, self.tracer, directions,
-                                             on_resize=lambda archive: self.bounce and self.bounce.bind_archive(archive))
+                def rebind(archive):  # the kept lists grew: point the bounce step at them
+                    if self.bounce is not None:
+                        self.bounce.bind_archive(archive)
+                self.archive = BundleArchive(device, self.tracer, directions, on_resize=rebind)
                 own(self.archive)
                 self.bounce = EyeBouncePass(device, self.tracer, self.atlas, self.archive, tris - self.centre)
                 own(self.bounce)

@@ -12,15 +12,14 @@ as in the G-buffer. What each light becomes:
   the spec's intensity `L x projected area` (`Light.point_intensity`, `L pi r^2` for a
   round sphere), which gives the finite sphere's exact irradiance wherever it is above
   the receiver's horizon; one cube shadow map from the centre (hard shadow).
-- **RectLight, DiskLight**: `samples` stratified points on the emitting surface (the
-  bake's `area_light_source`), each `L A / N` with its `cos` at the light, each with a
-  cube shadow map of which only the faces in front of the light are drawn: the soft
-  shadow is the average of N hard ones. The points are the strata's centres, or with a
-  `seed` (a frame re-randomising its estimator: temporal filtering, the reference) one
-  uniform point in each stratum, which makes the frame an unbiased estimate.
-- **CylinderLight** (and `treatAsLine`): `samples` stratified points on its side,
-  emitting outward; a line is approximated by its cylinder, whose projected area
-  `2 r l sin(theta)` is the line's.
+- **RectLight, DiskLight, CylinderLight** (and `treatAsLine`): `samples` stratified
+  points from the bake's sampler (`bake.light_samples.area_light_source`: a textured
+  rect importance-samples its texels, a line draws its points on the axis), each
+  `L A / N` times the sampler's factor with its `cos` at the light, each with a cube
+  shadow map of which only the faces in front of the light are drawn: the soft shadow
+  is the average of N hard ones. The points are the strata's centres, or with a `seed`
+  (a frame re-randomising its estimator: temporal filtering, the reference) one uniform
+  point in each stratum, which makes the frame an unbiased estimate.
 - **DomeLight**: NOT shadowed: its radiance (a texture's mean times it) is added as
   unoccluded ambient (`albedo x L`) and shown as the background, with a warning, until
   the GI passes light the scene from it.
@@ -64,6 +63,7 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
     light"): a translation for local lights, a rotation of a DistantLight's direction
     by the offset seen as a displacement of a point one radius away; `seed`: jitter the
     area lights' points within their strata (None: strata centres)."""
+    from ..bake.light_samples import area_light_source
     from ..usd_io.light_field import distant_irradiance_exact
 
     out = FrameLights()
@@ -103,15 +103,14 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
             origin = light.position - centre + (offset if offset is not None else 0.0)
             out.samples.append(LightSample(KIND_POINT, origin, np.zeros(3), intensity, light.path))
         else:
-            draw, area = _surface_sampler(light)
-            if light.texture_file:
-                out.warnings.append(f"{light.path}: light texture not used yet: its constant radiance is used")
-            uv = stratified_unit_square(samples, rng)
-            points, normals = draw(uv)
-            weight = light.radiance * diffuse * area / len(uv)
-            for p, n in zip(points, normals):
+            source = area_light_source(light)
+            if source is None:  # a textured rect whose texture is black emits nothing
+                continue
+            points, normals, weights = source.sample(stratified_unit_square(samples, rng))
+            weights = weights / len(points)  # the source's power L A already holds `diffuse`
+            for p, n, w in zip(points, normals, weights):
                 origin = p - centre + (offset if offset is not None else 0.0)
-                out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), weight, light.path))
+                out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), w, light.path))
     out.signature = np.concatenate([np.asarray(x, float).ravel() for x in signature]) if signature else np.zeros(0)
     return out
 
@@ -155,29 +154,6 @@ def cube_faces_in_front(normal: np.ndarray) -> list[int]:
         if forward @ n + abs(right @ n) + abs(up @ n) > 1e-9:
             faces.append(face)
     return faces
-
-
-def _surface_sampler(light):
-    """(draw(uv) -> (points, normals), world area) of a rect, disk or cylinder light."""
-    from ..bake.light_samples import disk_area, rect_area
-
-    if light.kind == "cylinder":
-        return _cylinder_side(light)
-    return (rect_area if light.kind == "rect" else disk_area)(light)
-
-
-def _cylinder_side(light):
-    """Area-uniform points on a cylinder's side (local X axis, no caps) and outward normals."""
-    inv_t = np.linalg.inv(light.linear).T
-
-    def draw(uv):
-        x, phi = (uv[:, 0] - 0.5) * light.length, 2 * np.pi * uv[:, 1]
-        radial = np.stack([np.zeros_like(x), np.cos(phi), np.sin(phi)], axis=1)
-        local = radial * light.radius + np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
-        normals = radial @ inv_t
-        return local @ light.linear + light.position, normals / np.linalg.norm(normals, axis=1, keepdims=True)
-
-    return draw, light.world_area
 
 
 def _texture_mean(light, warnings: list[str]) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""The dynamic renderer's textured RectLight, CylinderLight and treatAsLine light against
+numpy quadrature of the emitting surface (each light cut into thousands of small patches,
+E = sum L cos_x cos_y dA / d^2): the renderer draws its points with the bake's sampler,
+and these check the whole path (sampler, factors, cube shadow maps, direct pass)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.render import scenes
+from tests.render.frames import render
+from tests.unit.test_light_samples import quadrant_texture, write_texture
+
+pytestmark = pytest.mark.gpu
+ALBEDO = 0.5
+UP = np.array([0.0, 1.0, 0.0])
+
+
+def _ground_irradiance(frame):
+    """World points of the ground seen by the frame and their irradiance (radiance x pi / albedo)."""
+    hit = frame.position[..., 3] > 0
+    world = frame.position[..., :3].astype(np.float64)[hit] + frame.centre
+    return world, frame.radiance[hit][:, :3] * math.pi / ALBEDO
+
+
+def _quadrature(receivers, patch_points, patch_normals, patch_power):
+    """Irradiance at ground receivers (normal +Y) from small patches (power = L dA, rgb)."""
+    out = np.zeros((len(receivers), 3))
+    for i, x in enumerate(receivers):
+        v = patch_points - x
+        d2 = np.einsum("ni,ni->n", v, v)
+        w = v / np.sqrt(d2)[:, None]
+        cos_x = np.maximum(w @ UP, 0.0)
+        cos_y = np.maximum(-np.einsum("ni,ni->n", w, patch_normals), 0.0)
+        out[i] = (patch_power * (cos_x * cos_y / d2)[:, None]).sum(axis=0)
+    return out
+
+
+def _compare(frame, exact, tolerance):
+    world, got = _ground_irradiance(frame)
+    lit = exact[:, 0] > 0.05 * exact.max()
+    err = np.abs(got[lit] - exact[lit]).max() / exact.max()
+    assert err < tolerance, err
+
+
+def test_textured_rect_light_matches_quadrature_of_its_texels(device, commands, tmp_path):
+    """A 0.8 x 0.6 m RectLight facing down with a red top-left quadrant on blue: the lit
+    ground's colour and brightness follow the texels (mirrored the spec's way)."""
+    from rbvk.usd_io.lights import load_lights, rect_texture_pixel
+
+    image = quadrant_texture((4.0, 0.2, 0.1), (0.1, 0.3, 2.0))
+    write_texture(tmp_path / "panel.exr", image)
+    rect = scenes.rect_light(6.0, 0.8, 0.6, (0.1, 0.7, 0.0), (-90.0, 0.0, 0.0)).replace(
+        "float inputs:width", 'asset inputs:texture:file = @panel.exr@\n    float inputs:width')
+    path = scenes.write_stage(tmp_path / "t.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(), rect,
+                              scenes.camera_down())
+    [light] = load_lights(str(path))
+    [frame] = render(device, commands, path, 20, 20, light_samples=256)
+
+    n = 96  # patches per side: a texel is 12 x 16 of them
+    x, y = np.meshgrid((np.arange(n) + 0.5) / n - 0.5, (np.arange(n) + 0.5) / n - 0.5, indexing="ij")
+    local_x, local_y = x.ravel() * light.width, y.ravel() * light.height
+    col, row = rect_texture_pixel(local_x, local_y, light.width, light.height)
+    texel = image[np.minimum((row * image.shape[0]).astype(int), image.shape[0] - 1),
+                  np.minimum((col * image.shape[1]).astype(int), image.shape[1] - 1)]
+    points = np.outer(local_x, light.linear[0]) + np.outer(local_y, light.linear[1]) + light.position
+    d_area = np.linalg.norm(np.cross(light.linear[0] * light.width, light.linear[1] * light.height)) / n ** 2
+    power = light.radiance * light.diffuse * texel * d_area
+    world, _ = _ground_irradiance(frame)
+    exact = _quadrature(world, points, np.broadcast_to(light.axis, points.shape), power)
+    assert exact[:, 0].max() > 2 * exact[:, 2].min()  # the red quadrant shows on the ground
+    # 256 strata centres through the texel CDF straddle the quadrant's edge: 4.3 % at the
+    # worst pixel (the same points in numpy give the same value); a mirrored texture is 41 % off
+    _compare(frame, exact, 0.06)
+
+
+@pytest.mark.parametrize("as_line", [False, True])
+def test_cylinder_and_line_lights_match_quadrature_of_their_side(device, commands, tmp_path, as_line):
+    """A CylinderLight 0.6 m above the ground along X (r = 0.1 m, l = 1 m), emitting from its
+    side only; as treatAsLine its points lie on the axis and it emits L dA max(0, n.w)."""
+    from rbvk.usd_io.lights import load_lights
+
+    line = "\n    bool treatAsLine = 1" if as_line else ""
+    cylinder = f"""
+def CylinderLight "Tube"
+{{
+    float inputs:intensity = 5
+    float inputs:radius = 0.1
+    float inputs:length = 1{line}
+    double3 xformOp:translate = (0, 0.6, 0.2)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+"""
+    path = scenes.write_stage(tmp_path / "c.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              cylinder, scenes.camera_down())
+    [light] = load_lights(str(path))
+    assert light.treat_as_line == as_line
+    [frame] = render(device, commands, path, 20, 20, light_samples=256)
+
+    n_x, n_phi = 200, 120
+    x = ((np.arange(n_x) + 0.5) / n_x - 0.5) * light.length
+    phi = (np.arange(n_phi) + 0.5) / n_phi * 2 * np.pi
+    xx, pp = (a.ravel() for a in np.meshgrid(x, phi, indexing="ij"))
+    normals = np.stack([np.zeros_like(pp), np.cos(pp), np.sin(pp)], axis=1)
+    radial = 0.0 if as_line else light.radius
+    points = np.stack([xx, radial * normals[:, 1], radial * normals[:, 2]], axis=1) + light.position
+    d_area = light.length * 2 * np.pi * light.radius / (n_x * n_phi)
+    power = np.broadcast_to(light.radiance * light.diffuse * d_area, (len(points), 3))
+    world, _ = _ground_irradiance(frame)
+    exact = _quadrature(world, points, normals, power)
+    _compare(frame, exact, 0.03)

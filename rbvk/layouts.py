@@ -247,6 +247,7 @@ GBUFFER_PUSH = Struct(
     (
         *_matrix_rows("rows of the centre-relative world-to-clip matrix (column-vector convention)"),
         Field("eye", "vec4", "camera position (centre-relative, xyz): normals are turned towards it"),
+        Field("tessellation", "vec4", "tessellated meshes (Phong, displaced): tessellation level (x)"),
     ),
     doc="Push constants of the G-buffer raster of the dynamic renderer.",
 )
@@ -587,6 +588,13 @@ FRAME_BINDINGS = BindingTable(
     ),
 )
 
+#: The G-buffer's tessellation pipeline (rbvk/passes/gbuffer.py; only a scene with
+#: Phong-tessellated or displaced meshes builds it): the height map of displaced meshes.
+GBUFFER_BINDINGS = BindingTable(
+    "GBUFFER",
+    (Binding("u_surface_heights", 0, "combined_image_sampler"),),
+)
+
 #: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
 #: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
 #: history), the surfaces they were computed on (centre-relative position, w = object
@@ -695,7 +703,8 @@ EYE_BINDINGS = BindingTable(
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS)
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
+                                             GBUFFER_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -17,13 +17,9 @@ layout(set = 0, binding = BUNDLE_BINDING_HEIGHT_MAP) uniform sampler2D u_height_
 
 void main() {
     vec3 b = gl_TessCoord;
-    vec3 p = phong_tessellate(c_position[0], c_position[1], c_position[2],
-                              c_normal[0], c_normal[1], c_normal[2], b, BUNDLE.phong_alpha);
-    vec3 n = normalize(b.x * c_normal[0] + b.y * c_normal[1] + b.z * c_normal[2]);
-    vec2 uv = b.x * c_uv[0] + b.y * c_uv[1] + b.z * c_uv[2];
-    if (BUNDLE.displacement_scale != 0.0) {
-        p = displace(p, n, textureLod(u_height_map, uv, 0.0).r, BUNDLE.displacement_scale);
-    }
+    vec3 p = surface_point(c_position[0], c_position[1], c_position[2], c_normal[0], c_normal[1], c_normal[2],
+                           c_uv[0], c_uv[1], c_uv[2], b, BUNDLE.phong_alpha, BUNDLE.displacement_scale,
+                           u_height_map);
     gl_Position = bundle_clip_position(p, v_depth);
     v_prim = c_triangle;  // the patch's input triangle
 }

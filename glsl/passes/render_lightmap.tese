@@ -29,13 +29,9 @@ layout(set = 0, binding = RENDER_BINDING_DISPLACEMENT_HEIGHTS) uniform sampler2D
 
 void main() {
     vec3 b = gl_TessCoord;
-    vec3 p = phong_tessellate(c_position[0], c_position[1], c_position[2],
-                              c_normal[0], c_normal[1], c_normal[2], b, u_push.r.tessellation.y);
-    vec3 n = normalize(b.x * c_normal[0] + b.y * c_normal[1] + b.z * c_normal[2]);
-    vec2 uv = b.x * c_height_uv[0] + b.y * c_height_uv[1] + b.z * c_height_uv[2];
-    if (u_push.r.tessellation.z != 0.0) {
-        p = displace(p, n, textureLod(u_displacement_heights, uv, 0.0).r, u_push.r.tessellation.z);
-    }
+    vec3 p = surface_point(c_position[0], c_position[1], c_position[2], c_normal[0], c_normal[1], c_normal[2],
+                           c_height_uv[0], c_height_uv[1], c_height_uv[2], b, u_push.r.tessellation.y,
+                           u_push.r.tessellation.z, u_displacement_heights);
     vec4 q = vec4(p, 1.0);
     gl_Position = vec4(dot(u_push.r.row0, q), dot(u_push.r.row1, q), dot(u_push.r.row2, q), dot(u_push.r.row3, q));
     v_uv = b.x * c_lightmap_uv[0] + b.y * c_lightmap_uv[1] + b.z * c_lightmap_uv[2];

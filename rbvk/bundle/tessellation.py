@@ -153,3 +153,31 @@ def pretessellate(p: np.ndarray, n: np.ndarray, uv: np.ndarray, disp, level: int
     parent = np.repeat(np.arange(k), len(tris))
     corner_bary = np.broadcast_to(bary[tris], (k,) + tris.shape + (3,)).reshape(-1, 3, 3)
     return micro, parent, corner_bary
+
+
+def phong_level(p: np.ndarray, n: np.ndarray, alpha: np.ndarray, pixel_size: float, max_level: float) -> float:
+    """The smallest uniform level at which the flat micro-triangles of Phong patches p
+    (k, 3, 3) with unit corner normals n and shape factors alpha (k,) stay within
+    `pixel_size` of the curved surface: a Phong patch is quadratic in the barycentrics,
+    so its deviation from linear interpolation over micro-triangles of 1/level the size
+    is its deviation d from the flat patch over level^2 (d sampled at the edge
+    midpoints and the centre, where the quadratic is largest)."""
+    if not len(p):
+        return 1.0
+    probes = np.array([[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5], [1 / 3, 1 / 3, 1 / 3]])
+    k = len(p)
+    b = np.tile(probes, (k, 1))
+    rep = np.repeat(np.arange(k), len(probes))
+    flat = np.einsum("ki,kij->kj", b, p[rep])
+    curved = phong_tessellate(p[rep], n[rep], b, np.asarray(alpha, np.float64)[rep][:, None])
+    deviation = float(np.linalg.norm(curved - flat, axis=1).max())
+    return float(np.clip(np.ceil(np.sqrt(deviation / pixel_size)), 1.0, max_level))
+
+
+def camera_pixel_size(corners: np.ndarray, eye: np.ndarray, world_to_clip: np.ndarray, height: int) -> float:
+    """World size of one pixel of a perspective camera at the corner of `corners`
+    (k, 3, 3) nearest its `eye`: the clip matrix's y row is P11 times the camera's unit
+    up axis, P11 = 2 / (window height at unit distance), so a pixel at distance z spans
+    2 z / (P11 height)."""
+    distance = max(float(np.linalg.norm(corners - np.asarray(eye), axis=2).min()), 1e-6)
+    return 2 * distance / (float(np.linalg.norm(world_to_clip[1, :3])) * height)

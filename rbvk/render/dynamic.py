@@ -92,6 +92,7 @@ class RenderOptions:
     temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
+    tessellation: str = "auto"  # G-buffer tessellation: auto (the scene's), off, phong (every mesh too)
 
     @property
     def resamples(self) -> bool:
@@ -117,7 +118,9 @@ class DynamicRenderer:
             self.set_layout = self._own(DescriptorSetLayout(device, FRAME_BINDINGS))
             self.frame_set = self._own(DescriptorSet(self.set_layout, "frame/descriptors"))
             self.scene_buffers = self._own(SceneBuffers(device, commands))
-            self.gbuffer_pass = self._own(GBufferPass(device, self.gbuffer))
+            self.tess_buffers = None  # the tessellated meshes' streams, only when the scene has some
+            self.gbuffer_pass = None
+            self._sync_tessellation()
             self.direct_pass = self._own(DirectLightPass(device, commands, self.set_layout, options.cube_face,
                                                          options.ortho_size))
             self.compose_pass = self._own(ComposePass(device, self.set_layout))
@@ -150,6 +153,27 @@ class DynamicRenderer:
         self.frame_index = 0  # frames rendered: the seed of re-randomised estimators
         self.gpu_ms: dict[str, float] = {}
         self.set_estimator(options.estimator)
+
+    def _sync_tessellation(self) -> None:
+        """(Re)build the G-buffer pass, with the tessellated meshes' buffers when the
+        scene has Phong-tessellated or displaced meshes (their count may change with the
+        topology at a time sample)."""
+        from .tessellation_buffers import TessellationBuffers
+
+        tess = self.scene.tessellation
+        if self.gbuffer_pass is not None:
+            have = self.tess_buffers.tessellation.mask if self.tess_buffers is not None else None
+            if (tess is None and have is None) or (tess is not None and have is not None
+                                                   and np.array_equal(tess.mask, have)):
+                return
+            for r in (self.gbuffer_pass, self.tess_buffers):
+                if r is not None:
+                    r.destroy()
+                    self._owned.remove(r)
+            self.tess_buffers = None
+        if tess is not None:
+            self.tess_buffers = self._own(TessellationBuffers(self.device, self.commands, tess))
+        self.gbuffer_pass = self._own(GBufferPass(self.device, self.gbuffer, self.tess_buffers))
 
     def _bind_indirect(self) -> None:
         # Without a GI stage compose never reads u_indirect (flags.x = 0), but a bound
@@ -209,6 +233,11 @@ class DynamicRenderer:
         s = self.scene
         previous = self._uploaded if self._uploaded.shape == s.triangles.shape else None
         self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission, s.objects, previous)
+        before = self.tess_buffers.tessellation if self.tess_buffers is not None and previous is not None else None
+        self._sync_tessellation()
+        if self.tess_buffers is not None:
+            same = before is not None and np.array_equal(before.mask, s.tessellation.mask)
+            self.tess_buffers.update(s.tessellation, before if same else None)
         self._uploaded, self._moved, self._fresh_motion = s.triangles, previous is not None, True
         if self.gi is not None:
             self.gi.update_scene()
@@ -224,6 +253,8 @@ class DynamicRenderer:
         samples = lights.samples if o.direct else []
         if self._moved and not self._fresh_motion:  # nothing moved since: the previous positions are the current
             self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission, s.objects)
+            if self.tess_buffers is not None:
+                self.tess_buffers.update(s.tessellation)
             self._moved = False
         self._fresh_motion = False
         self._sync_temporal()
@@ -243,7 +274,9 @@ class DynamicRenderer:
         with self.frame_cmd.record() as cmd:
             self.timer.reset(cmd)
             self.timer.mark(cmd, "gbuffer")                                                   # 4. G-buffer
-            self.gbuffer_pass.record(cmd, self.scene_buffers, view.world_to_clip(s.centre), view.eye - s.centre)
+            level = 1.0 if self.tess_buffers is None else self.tess_buffers.level(
+                s.triangles, view.eye, view.world_to_clip(np.zeros(3)), h)
+            self.gbuffer_pass.record(cmd, self.scene_buffers, view.world_to_clip(s.centre), view.eye - s.centre, level)
             self.timer.mark(cmd, "direct")                                                    # 5. direct light
             sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_W)
             self.irradiance.clear_float(cmd, 0.0)
@@ -303,6 +336,12 @@ class DynamicRenderer:
         self._owned = []
 
 
+def device_features(scene) -> tuple[str, ...]:
+    """Device features the scene needs: the tessellation stages only for Phong-tessellated
+    or displaced meshes."""
+    return ("tessellationShader",) if scene.tessellation is not None else ()
+
+
 def frame_times(scene, frames: int, start: float | None, step: float) -> list[float | None]:
     """Time codes of `frames` frames: from `start` (default: the stage's start time
     code) by `step`; a stage without time samples renders its default time."""
@@ -352,11 +391,12 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
     from .offline import write_image, write_png
 
     check_estimator(options.estimator)
-    scene = load_dynamic_scene(stage, start)                                                  # 1. scene
+    scene = load_dynamic_scene(stage, start, options.tessellation)                            # 1. scene
     times = frame_times(scene, frames, start, step)
     seen: set = set()
     written = []
-    with Device(device_name) as device, CommandPool(device, "render/commands") as commands:
+    with Device(device_name, features=device_features(scene)) as device, \
+            CommandPool(device, "render/commands") as commands:
         renderer = DynamicRenderer(device, commands, scene, options)
         try:
             for i, t in enumerate(times):

@@ -32,6 +32,9 @@ class DynamicScene:
     animated: bool  # the stage authors a time-code range: re-read at each time
     warnings: list[str] = field(default_factory=list)
     objects: np.ndarray | None = None  # (T,) object id of each triangle: its mesh prim index + 1
+    # Phong-tessellated and displaced meshes (rbvk.bake.displacement.SurfaceTessellation), None: none
+    tessellation: object = None
+    tessellation_mode: str = "auto"  # rbvk.bake.displacement.TESSELLATION_MODES
 
     @property
     def time_range(self) -> tuple[float, float] | None:
@@ -46,7 +49,11 @@ class DynamicScene:
             return False
         meshes, lights = _load_geometry(self.stage, time, self.warnings)
         if len(meshes.triangles) != len(self.triangles):  # topology changed: materials follow the triangles
-            self.albedo, self.emission = _surfaces(self.stage, meshes, time, self.warnings)
+            self.albedo, self.emission, materials = _surfaces(self.stage, meshes, time, self.warnings)
+            self.tessellation = _tessellation(self.stage, meshes, materials, time, self.warnings,
+                                              self.tessellation_mode)
+        elif self.tessellation is not None:
+            self.tessellation = self.tessellation.moved(meshes.triangles)
         self.triangles, self.lights, self.time = meshes.triangles, lights, time
         self.objects = np.asarray(meshes.tri_prim) + 1
         self.radius = max(self.radius, _radius_about(self.triangles, self.centre))
@@ -58,14 +65,17 @@ class DynamicScene:
         return out
 
 
-def load_dynamic_scene(path: Path, time: float | None = None) -> DynamicScene:
+def load_dynamic_scene(path: Path, time: float | None = None, tessellation: str = "auto") -> DynamicScene:
+    """`tessellation`: "auto" (the scene's Phong and displaced meshes), "off" (flat) or
+    "phong" (every mesh Phong-tessellated too; rbvk.bake.displacement)."""
     from ..bundle.frame import bounding_sphere
     from ..usd_io.common import open_stage, stage_units
 
     stage, file = open_stage(path)
     warnings: list[str] = []
     meshes, lights = _load_geometry(stage, time, warnings)
-    albedo, emission = _surfaces(stage, meshes, time, warnings)
+    albedo, emission, materials = _surfaces(stage, meshes, time, warnings)
+    tess = _tessellation(stage, meshes, materials, time, warnings, tessellation)
     mpu, up = stage_units(stage, file)
     if len(meshes.triangles):
         centre, radius = bounding_sphere(meshes.triangles)
@@ -75,7 +85,8 @@ def load_dynamic_scene(path: Path, time: float | None = None) -> DynamicScene:
     if not len(lights):
         warnings.append(f"{file}: no UsdLux lights: only emissive surfaces are visible")
     return DynamicScene(Path(path), stage, mpu, up, meshes.triangles, albedo, emission, lights, centre, float(radius),
-                        time, bool(stage.HasAuthoredTimeCodeRange()), warnings, np.asarray(meshes.tri_prim) + 1)
+                        time, bool(stage.HasAuthoredTimeCodeRange()), warnings, np.asarray(meshes.tri_prim) + 1,
+                        tess, tessellation)
 
 
 def _load_geometry(stage, time, warnings):
@@ -97,7 +108,16 @@ def _surfaces(stage, meshes, time, warnings):
     materials = load_materials(stage, meshes.prim_paths, time)
     warnings += [w for w in materials.warnings if w not in warnings]
     albedo, emission, _ = surface_constants(meshes, materials, warnings)
-    return albedo, emission
+    return albedo, emission, materials
+
+
+def _tessellation(stage, meshes, materials, time, warnings, mode):
+    from ..bake.displacement import load_tessellation
+
+    new: list[str] = []
+    tess = load_tessellation(stage, meshes, materials, time, new, mode)
+    warnings += [w for w in new if w not in warnings]
+    return tess
 
 
 def _radius_about(triangles: np.ndarray, centre: np.ndarray) -> float:

@@ -254,14 +254,11 @@ def render_tess_level(view, height: int, triangles, displacement, mask, limits) 
     """The level at which a displaced micro-triangle is at most one pixel where the
     displaced triangles come nearest the camera (the bake's rule, with the render's
     pixel in place of the bundle's)."""
-    from ..bundle.tessellation import tessellation_level
+    from ..bundle.tessellation import camera_pixel_size, tessellation_level
 
     corners = triangles[mask]
-    distance = max(float(np.linalg.norm(corners - np.asarray(view.position), axis=2).min()), 1e-6)
-    # the clip matrix's y row is P11 times the camera's unit up axis: P11 = 2 / (window
-    # height at unit distance), so a pixel at `distance` spans 2 distance / (P11 height)
-    p11 = float(np.linalg.norm(view.world_to_clip[1, :3]))
-    level, _ = tessellation_level(corners, displacement.uvs[mask], displacement, 2 * distance / (p11 * height),
+    pixel = camera_pixel_size(corners, view.position, view.world_to_clip, height)
+    level, _ = tessellation_level(corners, displacement.uvs[mask], displacement, pixel,
                                   float(limits["maxTessellationGenerationLevel"]))
     return level
 

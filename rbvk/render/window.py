@@ -109,12 +109,13 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
     from ..vk.surface import Surface
     from ..vk.swapchain import Swapchain
     from .camera import OrbitControls
-    from .dynamic import DynamicRenderer, check_estimator, frame_lights, frame_view, log_new_warnings
+    from .dynamic import (DynamicRenderer, check_estimator, device_features, frame_lights, frame_view,
+                          log_new_warnings)
     from .dynamic_scene import load_dynamic_scene
 
     check_estimator(options.estimator)
     stage = Path(stage)
-    scene = load_dynamic_scene(stage, frame)                                                   # 1. scene
+    scene = load_dynamic_scene(stage, frame, options.tessellation)                             # 1. scene
     if not glfw.init():
         raise RbvkError("cannot open a window: GLFW could not initialise (no X display? set DISPLAY)")
     window = None
@@ -126,7 +127,8 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
         if not window:
             raise RbvkError("glfw.create_window failed")
         extensions = tuple(glfw.get_required_instance_extensions())
-        with Device(device_name, instance_extensions=extensions, device_extensions=("VK_KHR_swapchain",)) as device, \
+        with Device(device_name, instance_extensions=extensions, device_extensions=("VK_KHR_swapchain",),
+                    features=device_features(scene)) as device, \
                 CommandPool(device, "window/commands") as commands:
             surface = Surface(device, window)
             swapchain = Swapchain(device, surface, options.width, options.height)

@@ -16,6 +16,7 @@ class Frame:
     world_to_clip: np.ndarray  # world (metres) to clip of the frame's view
     gpu_ms: dict
     warnings: list
+    tess_level: float | None = None  # the G-buffer's tessellation level, None: no tessellation pipeline
 
 
 def render(device, commands, path, width=64, height=64, times=(None,), **options) -> list[Frame]:
@@ -24,7 +25,7 @@ def render(device, commands, path, width=64, height=64, times=(None,), **options
 
     options.setdefault("estimator", "direct")  # these tests check direct light; GI has tests/gi and its own
     opts = RenderOptions(width, height, **options)
-    scene = load_dynamic_scene(path, times[0])
+    scene = load_dynamic_scene(path, times[0], options.pop("tessellation", "auto"))
     warnings = list(scene.new_warnings())
     renderer = DynamicRenderer(device, commands, scene, opts)
     out = []
@@ -38,7 +39,8 @@ def render(device, commands, path, width=64, height=64, times=(None,), **options
             ms = renderer.render(view, lights)
             out.append(Frame(renderer.read_radiance(), renderer.read_display(), renderer.gbuffer.position.read(commands),
                              renderer.gbuffer.normal.read(commands), scene.centre.copy(),
-                             view.world_to_clip(np.zeros(3)), dict(ms), list(warnings)))
+                             view.world_to_clip(np.zeros(3)), dict(ms), list(warnings),
+                             renderer.gbuffer_pass.tess_level if renderer.gbuffer_pass.tess_pipeline else None))
     finally:
         renderer.destroy()
     return out

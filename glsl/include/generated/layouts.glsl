@@ -124,6 +124,8 @@
 #define BACKFACE_BINDING_PROBE_POINTS 0
 #define BACKFACE_BINDING_BACKFACE_COUNTS 1
 #define BACKFACE_SET 1
+#define GBUFFER_BINDING_SURFACE_HEIGHTS 0
+#define GBUFFER_SET 0
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -237,6 +239,7 @@ struct GBufferPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 eye;  // offset 64: camera position (centre-relative, xyz): normals are turned towards it
+    vec4 tessellation;  // offset 80: tessellated meshes (Phong, displaced): tessellation level (x)
 };
 
 // Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).

@@ -549,10 +549,14 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
               help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
                    "filmic curve (highlights roll off); EXR stays linear.")
+@click.option("--tessellation", type=click.Choice(["auto", "off", "phong"]), default="auto", show_default=True,
+              help="Dynamic lighting: the G-buffer's tessellation stages for meshes with rbvk:tessellation = "
+                   "\"phong\" (Phong tessellation) or a displacement texture (auto); none (off); or Phong "
+                   "tessellation of every mesh besides (phong).")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
            estimator: str, eye_directions: int, eye_bundle_res: int, temporal: str, light_samples: int,
-           tonemap: str) -> None:
+           tonemap: str, tessellation: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -592,7 +596,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     if not baked:
         check_estimator(estimator)
     options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
-                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, temporal=temporal == "on")
+                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, temporal=temporal == "on",
+                            tessellation=tessellation)
     if interactive:
         from rbvk.render.window import run_window
 

@@ -252,6 +252,13 @@ GBUFFER_PUSH = Struct(
     doc="Push constants of the G-buffer raster of the dynamic renderer.",
 )
 
+TESSELLATION_LEVEL = Struct(
+    "TessellationLevel",
+    (Field("level", "vec4", "x: this frame's uniform tessellation level of Phong-tessellated and displaced meshes"),),
+    doc="The G-buffer's tessellation level, shared with the shadow maps (whose push block is full) so "
+        "shadows are cast by the surface that is shaded.",
+)
+
 DIRECT_PUSH = Struct(
     "DirectPush",
     (
@@ -410,6 +417,7 @@ STRUCTS: tuple[Struct, ...] = (
     RENDER_PUSH,
     MATERIAL_TEXTURE,
     GBUFFER_PUSH,
+    TESSELLATION_LEVEL,
     DIRECT_PUSH,
     COMPOSE_PUSH,
     TEMPORAL_PUSH,
@@ -595,6 +603,18 @@ GBUFFER_BINDINGS = BindingTable(
     (Binding("u_surface_heights", 0, "combined_image_sampler"),),
 )
 
+#: The direct-light shadow maps' tessellation pipelines (set 1 beside FRAME_BINDINGS;
+#: rbvk/passes/direct_light.py, only with tessellated meshes): the height map and the
+#: frame's level.
+CASTER_BINDINGS = BindingTable(
+    "CASTER",
+    (
+        Binding("u_caster_heights", 0, "combined_image_sampler"),
+        Binding("u_caster_level", 1, "uniform_buffer", "CasterLevelBlock", TESSELLATION_LEVEL),
+    ),
+    set=1,
+)
+
 #: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
 #: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
 #: history), the surfaces they were computed on (centre-relative position, w = object
@@ -704,7 +724,7 @@ BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, 
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
                                              EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
-                                             GBUFFER_BINDINGS)
+                                             GBUFFER_BINDINGS, CASTER_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -119,10 +119,11 @@ class DynamicRenderer:
             self.frame_set = self._own(DescriptorSet(self.set_layout, "frame/descriptors"))
             self.scene_buffers = self._own(SceneBuffers(device, commands))
             self.tess_buffers = None  # the tessellated meshes' streams, only when the scene has some
-            self.gbuffer_pass = None
+            self.gbuffer_pass = self.direct_pass = None
             self._sync_tessellation()
             self.direct_pass = self._own(DirectLightPass(device, commands, self.set_layout, options.cube_face,
                                                          options.ortho_size))
+            self.direct_pass.set_tessellation(self.tess_buffers)
             self.compose_pass = self._own(ComposePass(device, self.set_layout))
             self.tonemap_pass = self._own(TonemapPass(device, self.set_layout, options.tonemap))
             self.timer = self._own(TimestampPool(device, len(PASSES) + 2, "frame/timestamps"))
@@ -166,6 +167,7 @@ class DynamicRenderer:
             if (tess is None and have is None) or (tess is not None and have is not None
                                                    and np.array_equal(tess.mask, have)):
                 return
+            self.direct_pass.set_tessellation(None)
             for r in (self.gbuffer_pass, self.tess_buffers):
                 if r is not None:
                     r.destroy()
@@ -174,6 +176,8 @@ class DynamicRenderer:
         if tess is not None:
             self.tess_buffers = self._own(TessellationBuffers(self.device, self.commands, tess))
         self.gbuffer_pass = self._own(GBufferPass(self.device, self.gbuffer, self.tess_buffers))
+        if self.direct_pass is not None:  # built after the first G-buffer pass
+            self.direct_pass.set_tessellation(self.tess_buffers)
 
     def _bind_indirect(self) -> None:
         # Without a GI stage compose never reads u_indirect (flags.x = 0), but a bound
@@ -274,8 +278,10 @@ class DynamicRenderer:
         with self.frame_cmd.record() as cmd:
             self.timer.reset(cmd)
             self.timer.mark(cmd, "gbuffer")                                                   # 4. G-buffer
-            level = 1.0 if self.tess_buffers is None else self.tess_buffers.level(
-                s.triangles, view.eye, view.world_to_clip(np.zeros(3)), h)
+            level = 1.0
+            if self.tess_buffers is not None:  # one level for the G-buffer and the shadow maps
+                level = self.tess_buffers.level(s.triangles, view.eye, view.world_to_clip(np.zeros(3)), h)
+                self.tess_buffers.set_level(level)
             self.gbuffer_pass.record(cmd, self.scene_buffers, view.world_to_clip(s.centre), view.eye - s.centre, level)
             self.timer.mark(cmd, "direct")                                                    # 5. direct light
             sync.memory_barrier(cmd, sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_W)

@@ -8,7 +8,10 @@ smooth corner normals, the same at the previous frame (for the motion target), a
 (height-map uv, Phong alpha, height scale) per corner. The level is chosen each frame
 from the camera (`level`): the larger of the Phong rule (flat micro-triangles within a
 pixel of the curved patch, rbvk.bundle.tessellation.phong_level) and the displacement
-rule of the bake (a displaced micro-triangle no larger than a pixel).
+rule of the bake (a displaced micro-triangle no larger than a pixel). The G-buffer
+takes it as a push constant; the shadow maps read it from `level_buffer` (a host-visible
+uniform written before each frame's submission), so shadows are cast by the surface that
+is shaded.
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ import numpy as np
 import vulkan as vk
 
 from ..bundle.geometry import draw_ranges
+from ..layouts import TESSELLATION_LEVEL
 from ..vk import buffer as buf
 from ..vk.buffer import Buffer
 from ..vk.image import SAMPLED, TRANSFER_DST, Image
@@ -31,8 +35,9 @@ class TessellationBuffers:
         self.ranges = draw_ranges(tessellation.mask)
         self.count = int(tessellation.mask.sum())
         self.streams: list[Buffer] = []
-        self.height_map = None
+        self.height_map = self.level_buffer = None
         try:
+            self.level_buffer = Buffer(device, TESSELLATION_LEVEL.size, buf.UNIFORM, "gbuffer/tess_level", host=True)
             for name, floats in STREAMS:
                 self.streams.append(Buffer(device, 12 * floats * self.count, buf.VERTEX | buf.TRANSFER_DST,
                                            f"gbuffer/tess_{name}"))
@@ -56,6 +61,12 @@ class TessellationBuffers:
             b.upload(self.commands, np.ascontiguousarray(data, np.float32))
         self.tessellation = tessellation
 
+    def set_level(self, level: float) -> None:
+        """The level the shadow maps of the next submission use."""
+        values = TESSELLATION_LEVEL.zeros()
+        values["level"][0] = level
+        self.level_buffer.write(values)
+
     def level(self, triangles: np.ndarray, eye: np.ndarray, world_to_clip: np.ndarray, height: int) -> float:
         """The frame's uniform level for the camera at `eye` (world_to_clip and eye in the
         same coordinates as `triangles`)."""
@@ -74,9 +85,11 @@ class TessellationBuffers:
         return level
 
     def destroy(self) -> None:
-        if self.height_map is not None:
-            self.height_map.destroy()
-            self.height_map = None
+        for name in ("level_buffer", "height_map"):
+            r = getattr(self, name)
+            if r is not None:
+                r.destroy()
+                setattr(self, name, None)
         for b in reversed(self.streams):
             b.destroy()
         self.streams = []

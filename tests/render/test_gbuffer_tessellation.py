@@ -11,7 +11,7 @@ from tests.bake.displaced_stage import displaced_stage
 from tests.gpu.displaced_scenes import sinusoid_map
 from tests.render import scenes
 from tests.render.frames import render
-from tests.render.rays import pixel_rays
+from tests.render.rays import first_hit, pixel_rays
 from tests.render.tessellated_scenes import (CENTRE, FACES, OCTAHEDRON, facing, floor_distances, floor_slope,
                                              gbuffer_distances, octahedron, phong_mesh, ray_distances)
 
@@ -95,3 +95,60 @@ def test_only_scenes_with_tessellated_meshes_build_the_tessellation_pipeline(dev
     assert render(device, commands, ball, 16, 16, tessellation="off")[0].tess_level is None
     assert render(device, commands, ball, 16, 16)[0].tess_level is not None
     assert render(device, commands, flat, 16, 16, tessellation="phong")[0].tess_level is not None
+
+
+@pytest.mark.parametrize("light", ["distant", "sphere"])
+def test_tessellated_meshes_cast_the_shadow_of_their_shaded_surface(device, commands, tmp_path, light):
+    """The Phong octahedron over the ground: ground pixels are dark exactly where a numpy
+    ray towards the light meets the numpy Phong surface (shadow-map texel edges left out),
+    which differs from the flat octahedron's shadow; the ball's own pixels facing the light
+    are lit where numpy finds nothing in the way (no self-shadowing from a shadow-casting
+    surface unlike the shaded one)."""
+    from rbvk.usd_io.lights import load_lights
+
+    w = h = 128
+    piece = (scenes.distant_light(2.0, (-90.0 + 50.0, 30.0, 0)) if light == "distant"
+             else scenes.sphere_light(40.0, 0.01, (1.2, 2.6, 0.9)))
+    path = scenes.write_stage(tmp_path / "s.usda", scenes.material("Grey"), scenes.ground(), octahedron("phong"),
+                              piece, scenes.camera_down(3.5))
+    [f] = render(device, commands, path, w, h)
+    assert f.tess_level is not None
+    world = f.position[..., :3].reshape(-1, 3).astype(np.float64) + f.centre
+    hit = f.position[..., 3].reshape(-1) > 0
+    if light == "distant":
+        [sun] = load_lights(str(path))
+        towards = np.broadcast_to(-sun.axis, world.shape)
+        t_max = np.inf
+    else:
+        towards, t_max = np.array([1.2, 2.6, 0.9]) - world, 1.0
+    ground = hit & (np.abs(world[:, 1]) < 1e-4)
+    p = world[ground] + [0.0, 1e-6, 0.0]
+
+    def shadowed(triangles):
+        out = np.zeros(len(world), bool)
+        t = np.concatenate([first_hit(p[k:k + 256], towards[ground][k:k + 256], triangles, t_max=t_max)
+                            for k in range(0, len(p), 256)])
+        out[ground] = np.isfinite(t)
+        return out
+
+    shadow = shadowed(phong_mesh(0.75, 16)[0])
+    flat = shadowed(np.array([OCTAHEDRON[list(t)] for t in FACES]) + CENTRE)
+    keep = ~scenes.near_edge(shadow.reshape(h, w)).reshape(-1)
+    lit = ground & ~shadow
+    assert shadow[keep].sum() > 50 and lit[keep].sum() > 100, "the scene must show both"
+    assert (shadow != flat)[keep].sum() > 10, "the Phong and flat shadows must differ here"
+    dark = f.radiance[..., 0].reshape(-1) <= 1e-6
+    assert not dark[lit & keep].any(), f"{(dark & lit & keep).sum()} lit ground pixels shadowed"
+    assert dark[shadow & keep].all(), f"{(~dark & shadow & keep).sum()} shadowed ground pixels lit"
+    # The ball's own pixels facing the light: lit wherever a numpy ray from 3 cm towards
+    # the light (beyond the micro-triangles' 2 cm chord error) misses the Phong surface (the
+    # Phong octahedron is not convex: it does shadow parts of itself, and those may be dark)
+    ball = hit & ~ground & (np.einsum("ni,ni->n", f.normal[..., :3].reshape(-1, 3),
+                                      towards / np.linalg.norm(towards, axis=1, keepdims=True)) > 0.2)
+    start = world[ball] + 0.03 * towards[ball] / np.linalg.norm(towards[ball], axis=1, keepdims=True)
+    fine = phong_mesh(0.75, 32)[0]
+    blocked = np.concatenate([first_hit(start[k:k + 128], towards[ball][k:k + 128], fine, t_max=t_max)
+                              for k in range(0, len(start), 128)])
+    free = np.zeros(len(world), bool)
+    free[ball] = ~np.isfinite(blocked)
+    assert free.sum() > 1000 and not dark[free].any(), f"{(dark & free).sum()} ball pixels wrongly self-shadowed"

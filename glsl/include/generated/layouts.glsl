@@ -126,6 +126,9 @@
 #define BACKFACE_SET 1
 #define GBUFFER_BINDING_SURFACE_HEIGHTS 0
 #define GBUFFER_SET 0
+#define CASTER_BINDING_CASTER_HEIGHTS 0
+#define CASTER_BINDING_CASTER_LEVEL 1
+#define CASTER_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -240,6 +243,11 @@ struct GBufferPush {
     vec4 row3;  // offset 48
     vec4 eye;  // offset 64: camera position (centre-relative, xyz): normals are turned towards it
     vec4 tessellation;  // offset 80: tessellated meshes (Phong, displaced): tessellation level (x)
+};
+
+// The G-buffer's tessellation level, shared with the shadow maps (whose push block is full) so shadows are cast by the surface that is shaded.
+struct TessellationLevel {
+    vec4 level;  // offset 0: x: this frame's uniform tessellation level of Phong-tessellated and displaced meshes
 };
 
 // Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).

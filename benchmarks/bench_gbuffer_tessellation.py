@@ -1,0 +1,142 @@
+"""The dynamic renderer's frame without and with tessellation (issue 4, section 4: the
+seed's 29 ms without vs 31 ms with Phong tessellation on a Radeon HD 6990).
+
+Two scenes, each rendered with `--tessellation off` (the flat cage) and `auto` (the
+scene's own tessellation), `--frames` frames after one warm-up:
+- **phong**: the 4 m ground and a 2 m octahedron marked `rbvk:tessellation = "phong"`
+  (tests/render/tessellated_scenes.py), under a DistantLight;
+- **displaced**: the 2 m floor of tests/bake/displaced_stage.py (8 x 8 quads, a 256^2
+  sinusoid height map, 0.1 m) under a DistantLight.
+Per pass (timestamps: gbuffer, direct = shadow maps + lookups, gi/* with --estimator
+vpl/bidir, compose, tonemap) the median GPU ms and half the interquartile range; the
+level the G-buffer chose; and, measured beside the time, the geometric error of the
+G-buffer: the distance along each pixel ray (every `--error-stride`-th pixel, rays more
+than 60 degrees from the surface left out) between the G-buffer point and the exact
+surface (numpy: the Phong octahedron ray cast at level 32, or the analytic height field),
+median and 99th percentile. The GI passes (RSMs, ISM points, eye bundles) see the flat
+cage in both rows (README).
+
+    python benchmarks/bench_gbuffer_tessellation.py --width 320 --height 240
+    python benchmarks/bench_gbuffer_tessellation.py --width 1920 --height 1080 --estimator bidir --device nvidia
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
+
+import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
+from tests.bake.displaced_stage import displaced_stage  # noqa: E402
+from tests.gpu.displaced_scenes import sinusoid_map  # noqa: E402
+from tests.render import scenes  # noqa: E402
+from tests.render.rays import pixel_rays  # noqa: E402
+from tests.render.tessellated_scenes import (facing, floor_distances, gbuffer_distances, octahedron,  # noqa: E402
+                                             phong_mesh, ray_distances)
+
+SCALE = 0.1  # the displaced floor's height (m)
+
+
+def stages(folder: Path) -> dict[str, tuple[Path, str]]:
+    sun = scenes.distant_light(2.0, (-90.0 + 50.0, 30.0, 0))
+    phong = scenes.write_stage(folder / "phong.usda", scenes.material("Grey"), scenes.ground(), octahedron("phong"),
+                               sun, scenes.camera_down(3.5))
+    return {"phong": (phong, "/Camera"), "displaced": (displaced_stage(folder, sinusoid_map(256, 2), SCALE),
+                                                       "/World/Camera")}
+
+
+def run(device, commands, stage: Path, options, frames: int):
+    from rbvk.render.dynamic import DynamicRenderer, frame_lights, frame_view
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    scene = load_dynamic_scene(stage, None, options.tessellation)
+    renderer = DynamicRenderer(device, commands, scene, options)
+    try:
+        view = frame_view(scene, options, None, set())
+        lights = frame_lights(scene, options, renderer)
+        renderer.render(view, lights)  # warm-up
+        runs = [dict(renderer.render(view, lights)) for _ in range(frames)]
+        position = renderer.gbuffer.position.read(commands)
+        level = renderer.gbuffer_pass.tess_level if renderer.gbuffer_pass.tess_pipeline else None
+        world_to_clip = view.world_to_clip(np.zeros(3))
+    finally:
+        renderer.destroy()
+    return runs, position, scene.centre, world_to_clip, level
+
+
+def geometric_error(name: str, position, centre, world_to_clip, width: int, height: int, stride: int):
+    """(median, 99th percentile) of |G-buffer distance - exact distance| along the rays
+    of every stride-th pixel, in metres."""
+    origins, dirs = pixel_rays(world_to_clip, width, height)
+    grid = (np.arange(height)[::stride, None] * width + np.arange(width)[None, ::stride])
+    h, w = grid.shape
+    origins, dirs = origins[grid.ravel()], dirs[grid.ravel()]
+    got, hit = gbuffer_distances(position[::stride, ::stride], centre, origins, dirs)
+    if name == "phong":  # the Phong octahedron and scenes.ground()'s 4 m quad
+        ground = np.array([[(-2, 0, 2), (2, 0, 2), (2, 0, -2)], [(-2, 0, 2), (2, 0, -2), (-2, 0, -2)]], float)
+        expected = ray_distances(origins, dirs, np.concatenate([phong_mesh(0.75, 32)[0], ground]))
+    else:
+        expected = floor_distances(origins, dirs, SCALE)
+        point = origins + expected[:, None] * dirs
+        expected[(np.abs(point[:, 0]) > 0.97) | (np.abs(point[:, 2]) > 0.97)] = np.inf
+    ref = np.isfinite(expected)
+    keep = ref & hit & ~scenes.near_edge(ref.reshape(h, w), 1).reshape(-1)
+    keep &= facing(origins, dirs, expected, ref, w, h) > 0.5
+    error = np.abs(got - expected)[keep]
+    return float(np.median(error)), float(np.percentile(error, 99)), int(keep.sum())
+
+
+def main(argv=None) -> int:
+    from rbvk.render.dynamic import RenderOptions
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--width", type=int, default=320)
+    ap.add_argument("--height", type=int, default=240)
+    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--estimator", default="direct", help="direct, vpl or bidir (the seed's figure is bidir)")
+    ap.add_argument("--error-stride", type=int, default=4, help="every n-th pixel (both axes) in the error")
+    ap.add_argument("--device", default=None)
+    args = ap.parse_args(argv)
+    base = RenderOptions(args.width, args.height, estimator=args.estimator)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, \
+            Device(args.device, features=("tessellationShader",)) as device, \
+            CommandPool(device, "bench/commands") as commands:
+        name = device.record.name
+        for scene, (stage, camera) in stages(Path(tmp)).items():
+            for mode in ("off", "auto"):
+                options = replace(base, camera=camera, tessellation=mode)
+                runs, position, centre, w2c, level = run(device, commands, stage, options, args.frames)
+                error = geometric_error(scene, position, centre, w2c, args.width, args.height, args.error_stride)
+                rows.append((scene, mode, runs, level, error))
+    print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.width}x{args.height}, --estimator {args.estimator}, "
+          f"{args.frames} frames after 1 warm-up; GPU ms median +- half IQR")
+    passes = list(dict.fromkeys(k for r in rows for k in r[2][0]))
+    print("| scene | --tessellation | level | " + " | ".join(passes) + " | total | G-buffer error median / "
+          "99 % (mm, pixels) |")
+    print("|---" * (len(passes) + 5) + "|")
+    for scene, mode, runs, level, (med, p99, n) in rows:
+        cells = []
+        for p in passes + ["total"]:
+            v = np.array([sum(r.values()) if p == "total" else r.get(p, 0.0) for r in runs])
+            q1, m, q3 = np.percentile(v, [25, 50, 75])
+            cells.append(f"{m:.2f} +- {(q3 - q1) / 2:.2f}")
+        label = {"off": "off (flat cage)", "auto": "auto (Phong)" if scene == "phong" else "auto (displaced)"}[mode]
+        print(f"| {scene} | {label} | {level if level is not None else '-'} | " + " | ".join(cells)
+              + f" | {med * 1e3:.2f} / {p99 * 1e3:.2f} ({n}) |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

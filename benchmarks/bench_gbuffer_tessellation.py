@@ -13,7 +13,7 @@ level the G-buffer chose; and, measured beside the time, the geometric error of 
 G-buffer: the distance along each pixel ray (every `--error-stride`-th pixel, rays more
 than 60 degrees from the surface left out) between the G-buffer point and the exact
 surface (numpy: the Phong octahedron ray cast at level 32, or the analytic height field),
-median and 99th percentile. The GI passes (RSMs, ISM points, eye bundles) see the flat
+median and 99th percentile over the pixels of the tessellated mesh. The GI passes (RSMs, ISM points, eye bundles) see the flat
 cage in both rows (README).
 
     python benchmarks/bench_gbuffer_tessellation.py --width 320 --height 240
@@ -74,8 +74,8 @@ def run(device, commands, stage: Path, options, frames: int):
 
 
 def geometric_error(name: str, position, centre, world_to_clip, width: int, height: int, stride: int):
-    """(median, 99th percentile) of |G-buffer distance - exact distance| along the rays
-    of every stride-th pixel, in metres."""
+    """(median, 99th percentile, pixels) of |G-buffer distance - exact distance| along the
+    rays of every stride-th pixel that meet the tessellated mesh, in metres."""
     origins, dirs = pixel_rays(world_to_clip, width, height)
     grid = (np.arange(height)[::stride, None] * width + np.arange(width)[None, ::stride])
     h, w = grid.shape
@@ -89,7 +89,10 @@ def geometric_error(name: str, position, centre, world_to_clip, width: int, heig
         point = origins + expected[:, None] * dirs
         expected[(np.abs(point[:, 0]) > 0.97) | (np.abs(point[:, 2]) > 0.97)] = np.inf
     ref = np.isfinite(expected)
-    keep = ref & hit & ~scenes.near_edge(ref.reshape(h, w), 1).reshape(-1)
+    on_mesh = ref.copy()
+    if name == "phong":  # the ball's pixels only (the ground is flat either way)
+        on_mesh &= (origins + np.where(ref, expected, 0.0)[:, None] * dirs)[:, 1] > 1e-3
+    keep = on_mesh & hit & ~scenes.near_edge(ref.reshape(h, w), 1).reshape(-1)
     keep &= facing(origins, dirs, expected, ref, w, h) > 0.5
     error = np.abs(got - expected)[keep]
     return float(np.median(error)), float(np.percentile(error, 99)), int(keep.sum())
@@ -123,8 +126,8 @@ def main(argv=None) -> int:
     print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.width}x{args.height}, --estimator {args.estimator}, "
           f"{args.frames} frames after 1 warm-up; GPU ms median +- half IQR")
     passes = list(dict.fromkeys(k for r in rows for k in r[2][0]))
-    print("| scene | --tessellation | level | " + " | ".join(passes) + " | total | G-buffer error median / "
-          "99 % (mm, pixels) |")
+    print("| scene | --tessellation | level | " + " | ".join(passes) + " | total | G-buffer error on the mesh: "
+          "median / 99 % (mm; pixels) |")
     print("|---" * (len(passes) + 5) + "|")
     for scene, mode, runs, level, (med, p99, n) in rows:
         cells = []

@@ -152,3 +152,41 @@ def test_tessellated_meshes_cast_the_shadow_of_their_shaded_surface(device, comm
     free = np.zeros(len(world), bool)
     free[ball] = ~np.isfinite(blocked)
     assert free.sum() > 1000 and not dark[free].any(), f"{(dark & free).sum()} ball pixels wrongly self-shadowed"
+
+
+def test_a_moving_tessellated_mesh_has_the_motion_of_its_surface_points(device, commands, tmp_path):
+    """The Phong octahedron translated by 0.3 m (and turned 30 degrees about y) between
+    two time samples: each of its G-buffer pixels' previous position (motion target) is
+    the same point of the previous frame's Phong surface, the current one moved back by
+    the inverse motion (the previous frame's patch is tessellated with its own normals)."""
+    from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    ball = octahedron("phong").replace(
+        "double3 xformOp:translate = (0, 1, 0)",
+        "double3 xformOp:translate.timeSamples = { 0: (0, 1, 0), 1: (0.3, 1, 0) }\n"
+        "    float xformOp:rotateY.timeSamples = { 0: 0, 1: 30 }").replace(
+        'xformOpOrder = ["xformOp:translate"]', 'xformOpOrder = ["xformOp:translate", "xformOp:rotateY"]')
+    path = scenes.write_stage(tmp_path / "m.usda", scenes.material("Grey"), ball, scenes.distant_light(3.0),
+                              scenes.camera_down(), time_range=(0, 1))
+    opts = RenderOptions(48, 48, estimator="direct")
+    scene = load_dynamic_scene(path, 0.0)
+    renderer = DynamicRenderer(device, commands, scene, opts)
+    try:
+        for t in (0.0, 1.0):
+            if scene.set_time(t):
+                renderer.update_scene()
+            renderer.render(frame_view(scene, opts, t, set()), frame_lights(scene, opts, renderer))
+        position = renderer.gbuffer.position.read(commands).reshape(-1, 4).astype(np.float64)
+        motion = renderer.gbuffer.motion.read(commands).reshape(-1, 4).astype(np.float64)
+        assert renderer.gbuffer_pass.tess_level is not None
+    finally:
+        renderer.destroy()
+    hit = position[:, 3] > 0
+    assert hit.sum() > 300
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # rotateY(30) for column vectors
+    now = position[hit, :3] + scene.centre - [0.3, 1.0, 0.0]  # in the ball's frame at t = 1
+    before = now @ rot + [0.0, 1.0, 0.0]  # rot^T applied: the same local point at t = 0
+    np.testing.assert_allclose(motion[hit, :3] + scene.centre, before, atol=2e-5)
+    assert np.abs(motion[hit, :3] - position[hit, :3]).max() > 0.3

@@ -12,7 +12,8 @@ vpl/bidir, compose, tonemap) the median GPU ms and half the interquartile range;
 level the G-buffer chose; and, measured beside the time, the geometric error of the
 G-buffer: the distance along each pixel ray (every `--error-stride`-th pixel, rays more
 than 60 degrees from the surface left out) between the G-buffer point and the exact
-surface (numpy: the Phong octahedron ray cast at level 32, or the analytic height field),
+surface (where the flat cage misses the curved ball, the ray's G-buffer point is on the
+ground behind it) (numpy: the Phong octahedron ray cast at level 32, or the analytic height field),
 median and 99th percentile over the pixels of the tessellated mesh. The GI passes (RSMs, ISM points, eye bundles) see the flat
 cage in both rows (README).
 
@@ -108,9 +109,11 @@ def main(argv=None) -> int:
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--estimator", default="direct", help="direct, vpl or bidir (the seed's figure is bidir)")
-    ap.add_argument("--error-stride", type=int, default=4, help="every n-th pixel (both axes) in the error")
+    ap.add_argument("--error-stride", type=int, default=None,
+                    help="every n-th pixel (both axes) in the error (default: width / 80, 80 columns)")
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
+    stride = args.error_stride or max(1, args.width // 80)
     base = RenderOptions(args.width, args.height, estimator=args.estimator)
     rows = []
     with tempfile.TemporaryDirectory() as tmp, \
@@ -121,19 +124,22 @@ def main(argv=None) -> int:
             for mode in ("off", "auto"):
                 options = replace(base, camera=camera, tessellation=mode)
                 runs, position, centre, w2c, level = run(device, commands, stage, options, args.frames)
-                error = geometric_error(scene, position, centre, w2c, args.width, args.height, args.error_stride)
+                error = geometric_error(scene, position, centre, w2c, args.width, args.height, stride)
                 rows.append((scene, mode, runs, level, error))
     print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.width}x{args.height}, --estimator {args.estimator}, "
           f"{args.frames} frames after 1 warm-up; GPU ms median +- half IQR")
-    passes = list(dict.fromkeys(k for r in rows for k in r[2][0]))
-    print("| scene | --tessellation | level | " + " | ".join(passes) + " | total | G-buffer error on the mesh: "
+    # the passes tessellation changes, the GI passes summed (on lavapipe a dispatch's
+    # timestamp may land in a later interval), compose + tone map, and the frame
+    groups = {"gbuffer": lambda r: r["gbuffer"], "direct": lambda r: r["direct"],
+              "gi/* (sum)": lambda r: sum(v for k, v in r.items() if k.startswith("gi/")),
+              "compose + tonemap": lambda r: r["compose"] + r["tonemap"], "frame": lambda r: sum(r.values())}
+    print("| scene | --tessellation | level | " + " | ".join(groups) + " | G-buffer error on the mesh: "
           "median / 99 % (mm; pixels) |")
-    print("|---" * (len(passes) + 5) + "|")
+    print("|---" * (len(groups) + 4) + "|")
     for scene, mode, runs, level, (med, p99, n) in rows:
         cells = []
-        for p in passes + ["total"]:
-            v = np.array([sum(r.values()) if p == "total" else r.get(p, 0.0) for r in runs])
-            q1, m, q3 = np.percentile(v, [25, 50, 75])
+        for pick in groups.values():
+            q1, m, q3 = np.percentile([pick(r) for r in runs], [25, 50, 75])
             cells.append(f"{m:.2f} +- {(q3 - q1) / 2:.2f}")
         label = {"off": "off (flat cage)", "auto": "auto (Phong)" if scene == "phong" else "auto (displaced)"}[mode]
         print(f"| {scene} | {label} | {level if level is not None else '-'} | " + " | ".join(cells)

@@ -107,15 +107,21 @@ def tessellation_level(p: np.ndarray, uv: np.ndarray, disp, pixel_size: float, m
     only when capped)."""
     if not len(p):
         return 1.0, 0.0
+    longest = displaced_edge(p, uv, disp)
+    level = float(np.clip(np.ceil(longest / pixel_size), 1.0, max_level))
+    return level, float(longest / level)
+
+
+def displaced_edge(p: np.ndarray, uv: np.ndarray, disp) -> float:
+    """The longest edge of patches p (k, 3, 3) once displaced: its length times the
+    stretch sqrt(1 + (scale |grad h|)^2) of the height map at its uv scale."""
     edges = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)
     world_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     e0, e1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
     uv_area = 0.5 * np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])
     world_per_uv = np.sqrt(np.divide(world_area, uv_area, out=np.full_like(world_area, np.inf), where=uv_area > 0))
     slope = abs(disp.scale) * max_height_slope(disp.height_map) / world_per_uv  # |grad h| in world units
-    longest = edges.max(axis=1) * np.sqrt(1.0 + slope ** 2)
-    level = float(np.clip(np.ceil(longest.max() / pixel_size), 1.0, max_level))
-    return level, float(longest.max() / level)
+    return float((edges.max(axis=1) * np.sqrt(1.0 + slope ** 2)).max())
 
 
 def gpu_triangle_count(level: int) -> int:
@@ -155,22 +161,25 @@ def pretessellate(p: np.ndarray, n: np.ndarray, uv: np.ndarray, disp, level: int
     return micro, parent, corner_bary
 
 
-def phong_level(p: np.ndarray, n: np.ndarray, alpha: np.ndarray, pixel_size: float, max_level: float) -> float:
-    """The smallest uniform level at which the flat micro-triangles of Phong patches p
-    (k, 3, 3) with unit corner normals n and shape factors alpha (k,) stay within
-    `pixel_size` of the curved surface: a Phong patch is quadratic in the barycentrics,
-    so its deviation from linear interpolation over micro-triangles of 1/level the size
-    is its deviation d from the flat patch over level^2 (d sampled at the edge
-    midpoints and the centre, where the quadratic is largest)."""
+def phong_deviation(p: np.ndarray, n: np.ndarray, alpha: np.ndarray) -> float:
+    """The largest distance between Phong patches p (k, 3, 3) (unit corner normals n,
+    shape factors alpha (k,)) and their flat triangles, sampled at the edge midpoints and
+    the centre, where the quadratic patch is largest."""
     if not len(p):
-        return 1.0
+        return 0.0
     probes = np.array([[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5], [1 / 3, 1 / 3, 1 / 3]])
-    k = len(p)
-    b = np.tile(probes, (k, 1))
-    rep = np.repeat(np.arange(k), len(probes))
+    b = np.tile(probes, (len(p), 1))
+    rep = np.repeat(np.arange(len(p)), len(probes))
     flat = np.einsum("ki,kij->kj", b, p[rep])
     curved = phong_tessellate(p[rep], n[rep], b, np.asarray(alpha, np.float64)[rep][:, None])
-    deviation = float(np.linalg.norm(curved - flat, axis=1).max())
+    return float(np.linalg.norm(curved - flat, axis=1).max())
+
+
+def phong_level(deviation: float, pixel_size: float, max_level: float) -> float:
+    """The smallest uniform level at which flat micro-triangles stay within `pixel_size`
+    of Phong patches that deviate up to `deviation` (phong_deviation) from their flat
+    triangles: a Phong patch is quadratic in the barycentrics, so its distance from
+    its linear interpolation over micro-triangles 1/level the size is deviation / level^2."""
     return float(np.clip(np.ceil(np.sqrt(deviation / pixel_size)), 1.0, max_level))
 
 

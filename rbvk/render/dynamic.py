@@ -174,7 +174,7 @@ class DynamicRenderer:
                     self._owned.remove(r)
             self.tess_buffers = None
         if tess is not None:
-            self.tess_buffers = self._own(TessellationBuffers(self.device, self.commands, tess))
+            self.tess_buffers = self._own(TessellationBuffers(self.device, self.commands, tess, self.scene.triangles))
         self.gbuffer_pass = self._own(GBufferPass(self.device, self.gbuffer, self.tess_buffers))
         if self.direct_pass is not None:  # built after the first G-buffer pass
             self.direct_pass.set_tessellation(self.tess_buffers)
@@ -241,7 +241,7 @@ class DynamicRenderer:
         self._sync_tessellation()
         if self.tess_buffers is not None:
             same = before is not None and np.array_equal(before.mask, s.tessellation.mask)
-            self.tess_buffers.update(s.tessellation, before if same else None)
+            self.tess_buffers.update(s.tessellation, s.triangles, before if same else None)
         self._uploaded, self._moved, self._fresh_motion = s.triangles, previous is not None, True
         if self.gi is not None:
             self.gi.update_scene()
@@ -258,7 +258,7 @@ class DynamicRenderer:
         if self._moved and not self._fresh_motion:  # nothing moved since: the previous positions are the current
             self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission, s.objects)
             if self.tess_buffers is not None:
-                self.tess_buffers.update(s.tessellation)
+                self.tess_buffers.update(s.tessellation, s.triangles)
             self._moved = False
         self._fresh_motion = False
         self._sync_temporal()

@@ -29,7 +29,7 @@ STREAMS = (("normal", 3), ("previous_normal", 3), ("surface", 4))
 
 
 class TessellationBuffers:
-    def __init__(self, device, commands, tessellation):
+    def __init__(self, device, commands, tessellation, triangles: np.ndarray):
         self.device, self.commands = device, commands
         self.tessellation = tessellation
         self.ranges = draw_ranges(tessellation.mask)
@@ -48,11 +48,11 @@ class TessellationBuffers:
         except BaseException:
             self.destroy()
             raise
-        self.update(tessellation)
+        self.update(tessellation, triangles)
 
-    def update(self, tessellation, previous=None) -> None:
-        """Upload `tessellation` (the current frame's); `previous` the one the geometry
-        had at the previous frame (default: the same)."""
+    def update(self, tessellation, triangles: np.ndarray, previous=None) -> None:
+        """Upload `tessellation` of `triangles` (T, 3, 3), the current frame's; `previous`
+        the tessellation the geometry had at the previous frame (default: the same)."""
         before = tessellation if previous is None else previous
         t, m = tessellation, tessellation.mask
         surface = np.concatenate([t.uvs[m], np.repeat(np.stack([t.alpha[m], t.scale[m]], axis=1)[:, None], 3, 1)],
@@ -60,6 +60,7 @@ class TessellationBuffers:
         for b, data in zip(self.streams, (t.normals[m], before.normals[m], surface)):
             b.upload(self.commands, np.ascontiguousarray(data, np.float32))
         self.tessellation = tessellation
+        self._shape(triangles)
 
     def set_level(self, level: float) -> None:
         """The level the shadow maps of the next submission use."""
@@ -69,20 +70,25 @@ class TessellationBuffers:
 
     def level(self, triangles: np.ndarray, eye: np.ndarray, world_to_clip: np.ndarray, height: int) -> float:
         """The frame's uniform level for the camera at `eye` (world_to_clip and eye in the
-        same coordinates as `triangles`)."""
-        from ..bundle.tessellation import camera_pixel_size, phong_level, tessellation_level
+        same coordinates as `triangles`, the geometry of the last `update`)."""
+        from ..bundle.tessellation import camera_pixel_size, phong_level
+
+        limit = float(self.device.limits["maxTessellationGenerationLevel"])
+        pixel = camera_pixel_size(triangles[self.tessellation.mask], eye, world_to_clip, height)
+        return max(phong_level(self._deviation, pixel, limit),
+                   float(np.clip(np.ceil(self._displaced_edge / pixel), 1.0, limit)))
+
+    def _shape(self, triangles: np.ndarray) -> None:
+        """What the level needs of the geometry (it changes only when the geometry does):
+        the Phong patches' deviation from flat and the longest displaced edge."""
+        from ..bundle.tessellation import displaced_edge, phong_deviation
 
         t, m = self.tessellation, self.tessellation.mask
-        limit = float(self.device.limits["maxTessellationGenerationLevel"])
-        pixel = camera_pixel_size(triangles[m], eye, world_to_clip, height)
         curved = m & (t.alpha > 0)
-        level = phong_level(triangles[curved], t.normals[curved], t.alpha[curved], pixel, limit)
+        self._deviation = phong_deviation(triangles[curved], t.normals[curved], t.alpha[curved])
         heighted = m & (t.scale != 0)
-        if heighted.any():
-            displaced, _ = tessellation_level(triangles[heighted], t.uvs[heighted],
-                                              t.displacement(heighted, 1.0), pixel, limit)
-            level = max(level, displaced)
-        return level
+        self._displaced_edge = (displaced_edge(triangles[heighted], t.uvs[heighted], t.displacement(heighted, 1.0))
+                                if heighted.any() else 0.0)
 
     def destroy(self) -> None:
         for name in ("level_buffer", "height_map"):

@@ -2,14 +2,15 @@
 seed's 29 ms without vs 31 ms with Phong tessellation on a Radeon HD 6990).
 
 Two scenes, each rendered with `--tessellation off` (the flat cage) and `auto` (the
-scene's own tessellation), `--frames` frames after one warm-up:
+scene's own tessellation), `--frames` frames after one warm-up, the two renderers taking
+turns frame by frame (a shared machine's load drifts):
 - **phong**: the 4 m ground and a 2 m octahedron marked `rbvk:tessellation = "phong"`
   (tests/render/tessellated_scenes.py), under a DistantLight;
 - **displaced**: the 2 m floor of tests/bake/displaced_stage.py (8 x 8 quads, a 256^2
   sinusoid height map, 0.1 m) under a DistantLight.
 Per pass (timestamps: gbuffer, direct = shadow maps + lookups, gi/* with --estimator
 vpl/bidir, compose, tonemap) the median GPU ms and half the interquartile range; the
-level the G-buffer chose; and, measured beside the time, the geometric error of the
+level the G-buffer chose and the triangles the G-buffer (and each shadow map) draws; and, measured beside the time, the geometric error of the
 G-buffer: the distance along each pixel ray (every `--error-stride`-th pixel, rays more
 than 60 degrees from the surface left out) between the G-buffer point and the exact
 surface (where the flat cage misses the curved ball, the ray's G-buffer point is on the
@@ -55,23 +56,40 @@ def stages(folder: Path) -> dict[str, tuple[Path, str]]:
                                                        "/World/Camera")}
 
 
-def run(device, commands, stage: Path, options, frames: int):
+def run(device, commands, stage: Path, variants: list, frames: int) -> list:
+    """Frames of one stage under each of `variants` (RenderOptions), one renderer each,
+    taking turns frame by frame so a shared machine's changing load falls on all alike.
+    Per variant: (per-frame GPU ms, G-buffer position, centre, world-to-clip, level)."""
+    from rbvk.bundle.tessellation import gpu_triangle_count
     from rbvk.render.dynamic import DynamicRenderer, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
-    scene = load_dynamic_scene(stage, None, options.tessellation)
-    renderer = DynamicRenderer(device, commands, scene, options)
+    made = []
     try:
-        view = frame_view(scene, options, None, set())
-        lights = frame_lights(scene, options, renderer)
-        renderer.render(view, lights)  # warm-up
-        runs = [dict(renderer.render(view, lights)) for _ in range(frames)]
-        position = renderer.gbuffer.position.read(commands)
-        level = renderer.gbuffer_pass.tess_level if renderer.gbuffer_pass.tess_pipeline else None
-        world_to_clip = view.world_to_clip(np.zeros(3))
+        for options in variants:
+            scene = load_dynamic_scene(stage, None, options.tessellation)
+            renderer = DynamicRenderer(device, commands, scene, options)
+            made.append(renderer)
+            view = frame_view(scene, options, None, set())
+            renderer.bench = (view, frame_lights(scene, options, renderer), [])
+            renderer.render(*renderer.bench[:2])  # warm-up
+        for _ in range(frames):
+            for renderer in made:
+                view, lights, runs = renderer.bench
+                runs.append(dict(renderer.render(view, lights)))
+        out = []
+        for renderer in made:
+            view, _, runs = renderer.bench
+            level = renderer.gbuffer_pass.tess_level if renderer.gbuffer_pass.tess_pipeline else None
+            tess = renderer.scene.tessellation
+            patches = int(tess.mask.sum()) if level is not None else 0
+            drawn = len(renderer.scene.triangles) - patches + patches * gpu_triangle_count(int(level or 1))
+            out.append((runs, renderer.gbuffer.position.read(commands), renderer.scene.centre,
+                        view.world_to_clip(np.zeros(3)), (level, drawn)))
+        return out
     finally:
-        renderer.destroy()
-    return runs, position, scene.centre, world_to_clip, level
+        for renderer in made:
+            renderer.destroy()
 
 
 def geometric_error(name: str, position, centre, world_to_clip, width: int, height: int, stride: int):
@@ -121,9 +139,10 @@ def main(argv=None) -> int:
             CommandPool(device, "bench/commands") as commands:
         name = device.record.name
         for scene, (stage, camera) in stages(Path(tmp)).items():
-            for mode in ("off", "auto"):
-                options = replace(base, camera=camera, tessellation=mode)
-                runs, position, centre, w2c, level = run(device, commands, stage, options, args.frames)
+            modes = ("off", "auto")
+            results = run(device, commands, stage, [replace(base, camera=camera, tessellation=m) for m in modes],
+                          args.frames)
+            for mode, (runs, position, centre, w2c, level) in zip(modes, results):
                 error = geometric_error(scene, position, centre, w2c, args.width, args.height, stride)
                 rows.append((scene, mode, runs, level, error))
     print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.width}x{args.height}, --estimator {args.estimator}, "
@@ -133,16 +152,16 @@ def main(argv=None) -> int:
     groups = {"gbuffer": lambda r: r["gbuffer"], "direct": lambda r: r["direct"],
               "gi/* (sum)": lambda r: sum(v for k, v in r.items() if k.startswith("gi/")),
               "compose + tonemap": lambda r: r["compose"] + r["tonemap"], "frame": lambda r: sum(r.values())}
-    print("| scene | --tessellation | level | " + " | ".join(groups) + " | G-buffer error on the mesh: "
+    print("| scene | --tessellation | level | triangles drawn | " + " | ".join(groups) + " | G-buffer error on the mesh: "
           "median / 99 % (mm; pixels) |")
-    print("|---" * (len(groups) + 4) + "|")
-    for scene, mode, runs, level, (med, p99, n) in rows:
+    print("|---" * (len(groups) + 5) + "|")
+    for scene, mode, runs, (level, drawn), (med, p99, n) in rows:
         cells = []
         for pick in groups.values():
             q1, m, q3 = np.percentile([pick(r) for r in runs], [25, 50, 75])
             cells.append(f"{m:.2f} +- {(q3 - q1) / 2:.2f}")
         label = {"off": "off (flat cage)", "auto": "auto (Phong)" if scene == "phong" else "auto (displaced)"}[mode]
-        print(f"| {scene} | {label} | {level if level is not None else '-'} | " + " | ".join(cells)
+        print(f"| {scene} | {label} | {level if level is not None else '-'} | {drawn} | " + " | ".join(cells)
               + f" | {med * 1e3:.2f} / {p99 * 1e3:.2f} ({n}) |")
     return 0
 

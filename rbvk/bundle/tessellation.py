@@ -112,6 +112,23 @@ def tessellation_level(p: np.ndarray, uv: np.ndarray, disp, pixel_size: float, m
     return level, float(longest / level)
 
 
+def surface_level(p: np.ndarray, n: np.ndarray, uv: np.ndarray, disp, pixel_size: float,
+                  max_level: float) -> tuple[float, float]:
+    """(level, micro-edge) of a Displacement's patches p (k, 3, 3) (unit corner normals
+    n, uvs uv) for a `pixel_size`: the displacement rule (tessellation_level) where the
+    height map moves them, and at least the Phong rule (phong_level: flat micro-triangles
+    within a pixel of the curved patch) where disp.phong_alpha curves them. The bake's
+    bundles, `rbvk render` of a bake and the dynamic G-buffer all choose their level so."""
+    if not len(p):
+        return 1.0, 0.0
+    edge = displaced_edge(p, uv, disp)
+    level = float(np.clip(np.ceil(edge / pixel_size), 1.0, max_level)) if disp.scale != 0 else 1.0
+    if disp.phong_alpha > 0:
+        deviation = phong_deviation(p, n, np.full(len(p), disp.phong_alpha))
+        level = max(level, phong_level(deviation, pixel_size, max_level))
+    return level, edge / level
+
+
 def displaced_edge(p: np.ndarray, uv: np.ndarray, disp) -> float:
     """The longest edge of patches p (k, 3, 3) once displaced: its length times the
     stretch sqrt(1 + (scale |grad h|)^2) of the height map at its uv scale."""

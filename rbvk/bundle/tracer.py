@@ -177,15 +177,16 @@ class RayBundleTracer:
 
     def _tess_level(self, limits) -> float:
         """The displacement's own level, or (None) the smallest at which a displaced
-        micro-triangle is no larger than a bundle pixel (rbvk.bundle.tessellation)."""
-        from .tessellation import tessellation_level
+        micro-triangle is no larger than a bundle pixel and a Phong patch's flat
+        micro-triangles stay within one (rbvk.bundle.tessellation.surface_level)."""
+        from .tessellation import surface_level
 
         disp = self.geometry.displacement
         if disp.tess_level is not None:
             return float(disp.tess_level)
         pixel = 2 * self.geometry.radius / self.resolution
-        p, _, uv = self.geometry.displaced_patches
-        level, self.micro_edge = tessellation_level(p, uv, disp, pixel, float(limits["maxTessellationGenerationLevel"]))
+        p, n, uv = self.geometry.displaced_patches
+        level, self.micro_edge = surface_level(p, n, uv, disp, pixel, float(limits["maxTessellationGenerationLevel"]))
         return level
 
     def set_consumers(self, consumers) -> None:

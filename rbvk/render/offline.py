@@ -251,15 +251,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
 
 def render_tess_level(view, height: int, triangles, displacement, mask, limits) -> float:
-    """The level at which a displaced micro-triangle is at most one pixel where the
-    displaced triangles come nearest the camera (the bake's rule, with the render's
-    pixel in place of the bundle's)."""
-    from ..bundle.tessellation import camera_pixel_size, tessellation_level
+    """The bake's level (rbvk.bundle.tessellation.surface_level) with the render's pixel
+    where the tessellated triangles come nearest the camera in place of the bundle's."""
+    from ..bundle.tessellation import camera_pixel_size, surface_level
 
     corners = triangles[mask]
     pixel = camera_pixel_size(corners, view.position, view.world_to_clip, height)
-    level, _ = tessellation_level(corners, displacement.uvs[mask], displacement, pixel,
-                                  float(limits["maxTessellationGenerationLevel"]))
+    level, _ = surface_level(corners, np.asarray(displacement.normals)[mask], displacement.uvs[mask], displacement,
+                             pixel, float(limits["maxTessellationGenerationLevel"]))
     return level
 
 

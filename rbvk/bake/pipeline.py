@@ -255,7 +255,8 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                                                      progress, displacement=scene.displacement))]
             else:                                                             # 2.-3. sector by sector
                 if scene.displacement is not None:
-                    _warn(scene, "displacement is not applied in a sector-by-sector bake yet (meshes baked flat)")
+                    _warn(scene, "displacement and Phong tessellation are not applied in a sector-by-sector bake yet "
+                                 "(meshes baked flat)")
                 parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name

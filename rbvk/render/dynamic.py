@@ -7,7 +7,8 @@ window's loop):
    when the stage is animated) and its vertex streams (`scene_buffers`);
 2. **camera** (`camera.usd_view`, or the window's controls);
 3. **lights** as shadow-mapped samples (`light_samples`);
-4. **G-buffer** (`passes/gbuffer.py`, interface in `render/gbuffer.py`);
+4. **G-buffer** (`passes/gbuffer.py`, interface in `render/gbuffer.py`; Phong-tessellated and
+   displaced meshes through the tessellation stages, `render/tessellation_buffers.py`);
 5. **direct light**: each sample's shadow map and irradiance (`passes/direct_light.py`);
 6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
    they are in the build (`available_estimators()`); with `bidir` (the default) also the

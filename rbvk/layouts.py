@@ -247,8 +247,16 @@ GBUFFER_PUSH = Struct(
     (
         *_matrix_rows("rows of the centre-relative world-to-clip matrix (column-vector convention)"),
         Field("eye", "vec4", "camera position (centre-relative, xyz): normals are turned towards it"),
+        Field("tessellation", "vec4", "tessellated meshes (Phong, displaced): tessellation level (x)"),
     ),
     doc="Push constants of the G-buffer raster of the dynamic renderer.",
+)
+
+TESSELLATION_LEVEL = Struct(
+    "TessellationLevel",
+    (Field("level", "vec4", "x: this frame's uniform tessellation level of Phong-tessellated and displaced meshes"),),
+    doc="The G-buffer's tessellation level, shared with the shadow maps (whose push block is full) so "
+        "shadows are cast by the surface that is shaded.",
 )
 
 DIRECT_PUSH = Struct(
@@ -409,6 +417,7 @@ STRUCTS: tuple[Struct, ...] = (
     RENDER_PUSH,
     MATERIAL_TEXTURE,
     GBUFFER_PUSH,
+    TESSELLATION_LEVEL,
     DIRECT_PUSH,
     COMPOSE_PUSH,
     TEMPORAL_PUSH,
@@ -587,6 +596,25 @@ FRAME_BINDINGS = BindingTable(
     ),
 )
 
+#: The G-buffer's tessellation pipeline (rbvk/passes/gbuffer.py; only a scene with
+#: Phong-tessellated or displaced meshes builds it): the height map of displaced meshes.
+GBUFFER_BINDINGS = BindingTable(
+    "GBUFFER",
+    (Binding("u_surface_heights", 0, "combined_image_sampler"),),
+)
+
+#: The direct-light shadow maps' tessellation pipelines (set 1 beside FRAME_BINDINGS;
+#: rbvk/passes/direct_light.py, only with tessellated meshes): the height map and the
+#: frame's level.
+CASTER_BINDINGS = BindingTable(
+    "CASTER",
+    (
+        Binding("u_caster_heights", 0, "combined_image_sampler"),
+        Binding("u_caster_level", 1, "uniform_buffer", "CasterLevelBlock", TESSELLATION_LEVEL),
+    ),
+    set=1,
+)
+
 #: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
 #: frame's, read; this frame's, written) of the filtered irradiance (rgb, w = frames of
 #: history), the surfaces they were computed on (centre-relative position, w = object
@@ -695,7 +723,8 @@ EYE_BINDINGS = BindingTable(
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS)
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
+                                             GBUFFER_BINDINGS, CASTER_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -107,15 +107,38 @@ def tessellation_level(p: np.ndarray, uv: np.ndarray, disp, pixel_size: float, m
     only when capped)."""
     if not len(p):
         return 1.0, 0.0
+    longest = displaced_edge(p, uv, disp)
+    level = float(np.clip(np.ceil(longest / pixel_size), 1.0, max_level))
+    return level, float(longest / level)
+
+
+def surface_level(p: np.ndarray, n: np.ndarray, uv: np.ndarray, disp, pixel_size: float,
+                  max_level: float) -> tuple[float, float]:
+    """(level, micro-edge) of a Displacement's patches p (k, 3, 3) (unit corner normals
+    n, uvs uv) for a `pixel_size`: the displacement rule (tessellation_level) where the
+    height map moves them, and at least the Phong rule (phong_level: flat micro-triangles
+    within a pixel of the curved patch) where disp.phong_alpha curves them. The bake's
+    bundles, `rbvk render` of a bake and the dynamic G-buffer all choose their level so."""
+    if not len(p):
+        return 1.0, 0.0
+    edge = displaced_edge(p, uv, disp)
+    level = float(np.clip(np.ceil(edge / pixel_size), 1.0, max_level)) if disp.scale != 0 else 1.0
+    if disp.phong_alpha > 0:
+        deviation = phong_deviation(p, n, np.full(len(p), disp.phong_alpha))
+        level = max(level, phong_level(deviation, pixel_size, max_level))
+    return level, edge / level
+
+
+def displaced_edge(p: np.ndarray, uv: np.ndarray, disp) -> float:
+    """The longest edge of patches p (k, 3, 3) once displaced: its length times the
+    stretch sqrt(1 + (scale |grad h|)^2) of the height map at its uv scale."""
     edges = np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)
     world_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     e0, e1 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
     uv_area = 0.5 * np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])
     world_per_uv = np.sqrt(np.divide(world_area, uv_area, out=np.full_like(world_area, np.inf), where=uv_area > 0))
     slope = abs(disp.scale) * max_height_slope(disp.height_map) / world_per_uv  # |grad h| in world units
-    longest = edges.max(axis=1) * np.sqrt(1.0 + slope ** 2)
-    level = float(np.clip(np.ceil(longest.max() / pixel_size), 1.0, max_level))
-    return level, float(longest.max() / level)
+    return float((edges.max(axis=1) * np.sqrt(1.0 + slope ** 2)).max())
 
 
 def gpu_triangle_count(level: int) -> int:
@@ -153,3 +176,34 @@ def pretessellate(p: np.ndarray, n: np.ndarray, uv: np.ndarray, disp, level: int
     parent = np.repeat(np.arange(k), len(tris))
     corner_bary = np.broadcast_to(bary[tris], (k,) + tris.shape + (3,)).reshape(-1, 3, 3)
     return micro, parent, corner_bary
+
+
+def phong_deviation(p: np.ndarray, n: np.ndarray, alpha: np.ndarray) -> float:
+    """The largest distance between Phong patches p (k, 3, 3) (unit corner normals n,
+    shape factors alpha (k,)) and their flat triangles, sampled at the edge midpoints and
+    the centre, where the quadratic patch is largest."""
+    if not len(p):
+        return 0.0
+    probes = np.array([[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5], [1 / 3, 1 / 3, 1 / 3]])
+    b = np.tile(probes, (len(p), 1))
+    rep = np.repeat(np.arange(len(p)), len(probes))
+    flat = np.einsum("ki,kij->kj", b, p[rep])
+    curved = phong_tessellate(p[rep], n[rep], b, np.asarray(alpha, np.float64)[rep][:, None])
+    return float(np.linalg.norm(curved - flat, axis=1).max())
+
+
+def phong_level(deviation: float, pixel_size: float, max_level: float) -> float:
+    """The smallest uniform level at which flat micro-triangles stay within `pixel_size`
+    of Phong patches that deviate up to `deviation` (phong_deviation) from their flat
+    triangles: a Phong patch is quadratic in the barycentrics, so its distance from
+    its linear interpolation over micro-triangles 1/level the size is deviation / level^2."""
+    return float(np.clip(np.ceil(np.sqrt(deviation / pixel_size)), 1.0, max_level))
+
+
+def camera_pixel_size(corners: np.ndarray, eye: np.ndarray, world_to_clip: np.ndarray, height: int) -> float:
+    """World size of one pixel of a perspective camera at the corner of `corners`
+    (k, 3, 3) nearest its `eye`: the clip matrix's y row is P11 times the camera's unit
+    up axis, P11 = 2 / (window height at unit distance), so a pixel at distance z spans
+    2 z / (P11 height)."""
+    distance = max(float(np.linalg.norm(corners - np.asarray(eye), axis=2).min()), 1e-6)
+    return 2 * distance / (float(np.linalg.norm(world_to_clip[1, :3])) * height)

@@ -397,6 +397,15 @@ EYE_SHADE_PUSH = Struct(
     doc="Push constants of the eye-subpath shade: MIS-weighted one-bounce light from the eye atlas.",
 )
 
+SPLAT_POINT = Struct(
+    "SplatPoint",
+    (
+        Field("position", "vec4", "centre-relative point on its triangle (xyz, metres); w: radius of its disc (m)"),
+        Field("prim", "uvec4", "x: the triangle it lies on (its plane and albedo); yzw unused"),
+    ),
+    doc="A scene point of imperfect ray-bundle tracing: a disc in its triangle's plane (rbvk/passes/bundle_splat.py).",
+)
+
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
@@ -419,6 +428,7 @@ STRUCTS: tuple[Struct, ...] = (
     GATHER_PUSH,
     VPL_SAMPLE_PUSH,
     EYE_SHADE_PUSH,
+    SPLAT_POINT,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -455,6 +465,9 @@ CONSTANTS: dict[str, int] = {
     "TEMPORAL_MODE_RESET": 0,
     "TEMPORAL_MODE_REPROJECT": 1,
     "TEMPORAL_MODE_ACCUMULATE": 2,
+    # Imperfect ray-bundle tracing: a point's splat reaches at most this many bundle
+    # pixels from its centre (the host raises the point count until its discs fit).
+    "SPLAT_MAX_REACH": 8,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -692,10 +705,18 @@ EYE_BINDINGS = BindingTable(
     set=1,
 )
 
+#: Imperfect ray-bundle tracing (set 1, beside BUNDLE_BINDINGS): the scene points splatted
+#: into the bundle's lists instead of its triangles.
+SPLAT_BINDINGS = BindingTable(
+    "SPLAT",
+    (Binding("s_splat_points", 0, "storage_buffer", "SplatPointBuffer", SPLAT_POINT),),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS)
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS, SPLAT_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -84,11 +84,13 @@ class RayBundleTracer:
     max_nodes caps the nodes of one tile (default: what one storage-buffer binding and
     one allocation can hold); lowering it forces tiling. recount="always" runs the
     counting pass for every direction; the default reuses the last plan while it fits
-    (overflow is detected and repaired by counting then).
+    (overflow is detected and repaired by counting then). `raster(tracer, variants)`
+    builds another fill of the same lists in place of the triangle raster: the point
+    splats of imperfect ray-bundle tracing (rbvk.passes.bundle_splat.splat_raster).
     """
 
     def __init__(self, device, geometry: BundleGeometry, resolution: int, max_nodes: int | None = None,
-                 recount: str = "on_overflow", benchmark_variants: bool = False):
+                 recount: str = "on_overflow", benchmark_variants: bool = False, raster=None):
         self.device, self.geometry, self.resolution = device, geometry, int(resolution)
         limits = device.limits
         binding_bytes = min(limits["maxStorageBufferRange"], limits["maxMemoryAllocationSize"])
@@ -109,7 +111,8 @@ class RayBundleTracer:
         self.layout = PipelineLayout(device, [self.set_layout], TILE_PUSH.size, "bundle/layout")
         self.render_pass = RenderPass(device, "bundle/render_pass")
         variants = ("append", "count", "counter_only") + (("empty",) if benchmark_variants else ())
-        self.raster = BundleRasterPass(device, self.layout, self.render_pass, geometry, variants)
+        self.raster = (BundleRasterPass(device, self.layout, self.render_pass, geometry, variants) if raster is None
+                       else raster(self, variants))
         self.micro_edge: float | None = None  # longest displaced micro-triangle edge, when chosen here
         self.tess_level = self._tess_level(limits) if tessellated else 0.0
         self.walk = ListWalkPass(device, self.layout)

@@ -23,6 +23,7 @@
 #define TEMPORAL_MODE_RESET 0
 #define TEMPORAL_MODE_REPROJECT 1
 #define TEMPORAL_MODE_ACCUMULATE 2
+#define SPLAT_MAX_REACH 8
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -124,6 +125,8 @@
 #define BACKFACE_BINDING_PROBE_POINTS 0
 #define BACKFACE_BINDING_BACKFACE_COUNTS 1
 #define BACKFACE_SET 1
+#define SPLAT_BINDING_SPLAT_POINTS 0
+#define SPLAT_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -351,6 +354,12 @@ struct EyeShadePush {
     float mis_beta;  // offset 36: MIS heuristic exponent (1 balance, 2 power)
     float pad0;  // offset 40
     float pad1;  // offset 44
+};
+
+// A scene point of imperfect ray-bundle tracing: a disc in its triangle's plane (rbvk/passes/bundle_splat.py).
+struct SplatPoint {
+    vec4 position;  // offset 0: centre-relative point on its triangle (xyz, metres); w: radius of its disc (m)
+    uvec4 prim;  // offset 16: x: the triangle it lies on (its plane and albedo); yzw unused
 };
 
 #endif

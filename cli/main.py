@@ -540,6 +540,13 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
               help="bidir: ray-bundle directions (eye subpaths) a frame.")
 @click.option("--eye-bundle-res", default=256, show_default=True, type=click.IntRange(min=1),
               help="bidir: resolution R of those bundles (R x R parallel rays).")
+@click.option("--bundle-geometry", type=click.Choice(["triangles", "points"]), default="triangles",
+              show_default=True, help="bidir: fill those bundles by rasterizing the triangles, or by splatting "
+                                      "scene points (the seed's imperfect ray-bundle tracing: discs of 3x the "
+                                      "area each point stands for, ~5 % holes).")
+@click.option("--splat-points", default=16384, show_default=True, type=click.IntRange(min=1),
+              help="bidir with points: scene points, raised where needed so that no disc is wider than 8 bundle "
+                   "pixels.")
 @click.option("--temporal", type=click.Choice(["on", "off"]), default="off", show_default=True,
               help="Dynamic lighting: temporal reprojection of the lighting (history blended with weight "
                    "0.85, rejected at disocclusions, reset when a light changes); the estimator is then "
@@ -551,8 +558,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                    "filmic curve (highlights roll off); EXR stays linear.")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, eye_directions: int, eye_bundle_res: int, temporal: str, light_samples: int,
-           tonemap: str) -> None:
+           estimator: str, eye_directions: int, eye_bundle_res: int, bundle_geometry: str, splat_points: int,
+           temporal: str, light_samples: int, tonemap: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -592,7 +599,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     if not baked:
         check_estimator(estimator)
     options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
-                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, temporal=temporal == "on")
+                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, temporal=temporal == "on",
+                            bundle_geometry=bundle_geometry, splat_points=splat_points)
     if interactive:
         from rbvk.render.window import run_window
 

@@ -89,6 +89,8 @@ class RenderOptions:
     tonemap: str = "clamp"  # display transform (rbvk.render.tonemap.TONEMAPS)
     eye_directions: int = 16  # bidir: ray-bundle directions a frame (eye subpaths)
     eye_bundle_res: int = 256  # bidir: their resolution R (R x R rays each)
+    bundle_geometry: str = "triangles"  # bidir: bundles from the triangles, or from point splats (imperfect)
+    splat_points: int = 16384  # bidir with points: scene points (raised until their discs fit; bundle_splat.py)
     temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
@@ -166,14 +168,17 @@ class DynamicRenderer:
         wants_gi = (estimator in ("vpl", "bidir") or estimator == "reference" and gi_available()) \
             and len(self.scene.triangles) > 0
         gi_kind = "bidir" if estimator == "bidir" else "vpl"  # the reference accumulates VPL frames
-        if self.gi is not None and (not wants_gi or self.gi.estimator != gi_kind):
+        stale = self.gi is not None and (self.gi.estimator != gi_kind or gi_kind == "bidir" and (
+            self.gi.bundle_geometry, self.gi.splat_points) != (self.options.bundle_geometry, self.options.splat_points))
+        if self.gi is not None and (not wants_gi or stale):
             self.gi.destroy()
             self._owned.remove(self.gi)
             self.gi = None
         if wants_gi and self.gi is None:
             o = self.options
             self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, gi_kind,
-                                        o.eye_directions, o.eye_bundle_res, o.light_samples))
+                                        o.eye_directions, o.eye_bundle_res, o.light_samples,
+                                        bundle_geometry=o.bundle_geometry, splat_points=o.splat_points))
         self._bind_indirect()
         self._sync_temporal()
 

@@ -44,11 +44,13 @@ def gi_available() -> bool:
 
 class GiStage:
     def __init__(self, device, commands, scene, width: int, height: int, estimator: str = "vpl",
-                 eye_directions: int = 16, eye_bundle_res: int = 256, light_samples: int = 4):
+                 eye_directions: int = 16, eye_bundle_res: int = 256, light_samples: int = 4,
+                 bundle_geometry: str = "triangles", splat_points: int = 16384):
         self.device, self.commands, self.scene = device, commands, scene
         self.width, self.height = int(width), int(height)
         self.estimator, self.eye_directions, self.eye_bundle_res = estimator, int(eye_directions), int(eye_bundle_res)
         self.light_samples = int(light_samples)
+        self.bundle_geometry, self.splat_points = bundle_geometry, int(splat_points)  # bidir: imperfect bundles
         self.cls = _indirect_light_class()
         self.geometry = self.light = self.eye = None
         self._build()
@@ -64,7 +66,8 @@ class GiStage:
 
             self.eye = EyePaths(self.device, self.commands, s.triangles, s.albedo, s.centre, s.radius, self.width,
                                 self.height, directions=self.eye_directions, resolution=self.eye_bundle_res,
-                                light_samples=self.light_samples)
+                                light_samples=self.light_samples, bundle_geometry=self.bundle_geometry,
+                                splat_points=self.splat_points)
             density = self.eye.eye_density
         self.light = self.cls(self.device, self.commands, self.geometry, s.triangles, s.albedo, self.width,
                               self.height, mis_eye_density=density)

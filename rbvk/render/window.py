@@ -26,6 +26,7 @@ arrows move the main light in the view plane, PageUp/PageDown along the view
 space play/pause time samples, , . step back/forward one time code
 1 2 3 4 estimator direct / vpl / bidir / reference (unavailable ones say so)
 T toggle temporal reprojection, L toggle direct light, H toggle shadows, - = exposure down/up
+G bidir's ray-bundles from triangles / point splats (imperfect ray-bundle tracing)
 R reset the camera, P print per-pass GPU ms, Esc quit"""
 
 
@@ -60,6 +61,8 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
             state.message = f"{wanted}: GI passes not in this build yet"
     elif name == "t":
         options.temporal = not options.temporal
+    elif name == "g":
+        options.bundle_geometry = "points" if options.bundle_geometry == "triangles" else "triangles"
     elif name == "l":
         options.direct = not options.direct
     elif name == "h":
@@ -83,7 +86,7 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
 _KEY_NAMES = {"SPACE": "space", "COMMA": "comma", "PERIOD": "period", "MINUS": "minus", "EQUAL": "equal",
               "LEFT": "left", "RIGHT": "right", "UP": "up", "DOWN": "down", "PAGE_UP": "page_up",
               "PAGE_DOWN": "page_down", "ESCAPE": "escape", "1": "1", "2": "2", "3": "3", "4": "4", "L": "l",
-              "H": "h", "R": "r", "P": "p", "T": "t"}
+              "H": "h", "R": "r", "P": "p", "T": "t", "G": "g"}
 
 
 def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
@@ -92,6 +95,7 @@ def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
     t = "" if state.time is None else f" t={state.time:g}{' >' if state.playing else ''}"
     extra = f" | {state.message}" if state.message else ""
     filtered = "+temporal" if options.temporal and options.estimator != "reference" else ""
+    filtered += "+points" if options.estimator == "bidir" and options.bundle_geometry == "points" else ""
     return f"rbvk {stage.name} [{options.estimator}{filtered}]{t} | GPU ms: {ms} = {total:.1f}{extra}"
 
 
@@ -200,7 +204,7 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
                 glfw.KEY_Q: (0, -1, 0), glfw.KEY_E: (0, 1, 0)}
     tcps = float(scene.stage.GetTimeCodesPerSecond() or 24.0)
     last, last_title, i = clock.perf_counter(), 0.0, 0
-    active = options.estimator
+    active = (options.estimator, options.bundle_geometry)
     while not glfw.window_should_close(window) and not state.quit and (max_frames is None or i < max_frames):
         glfw.poll_events()
         now = clock.perf_counter()
@@ -216,9 +220,9 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
         if state.playing and state.time_range is not None:
             lo, hi = state.time_range
             state.time = lo + ((state.time - lo + dt * tcps) % max(hi - lo, 1e-9))
-        if options.estimator != active:  # a key asked for another estimator
+        if (options.estimator, options.bundle_geometry) != active:  # a key asked for another estimator
             renderer.set_estimator(options.estimator)
-            active = options.estimator
+            active = (options.estimator, options.bundle_geometry)
         if scene.set_time(state.time):                                                         # 1. scene at t
             renderer.update_scene()
         if not user_moved:                                                                     # 2. camera

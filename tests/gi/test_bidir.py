@@ -26,15 +26,16 @@ def _scene():
     return tris, albedo
 
 
-def _frames(device, commands, frames, *, mis, vpl_only=False, directions=16, resolution=256, seed=3):
-    """Per frame the gather's raw irradiance (rgb mean) and the eye half's, on the wall."""
+def _frames(device, commands, frames, *, mis, vpl_only=False, directions=16, resolution=256, seed=3, **eye_kw):
+    """Per frame the gather's raw irradiance (rgb mean) and the eye half's, on the wall
+    (`eye_kw`: more EyePaths options)."""
     tris, albedo = _scene()
     out = {"gathered": [], "eye": []}
     with BundleGeometry(device, commands, tris, bounds=(CENTRE, RADIUS)) as geometry:
         world, position, normal, gb_albedo = _wall_gbuffer(geometry.center)
         with GBuffer(device, commands, position, normal, gb_albedo) as gb, \
                 EyePaths(device, commands, tris, albedo, geometry.center, geometry.radius, SIZE, SIZE,
-                         directions=directions, resolution=resolution, seed=seed) as eye, \
+                         directions=directions, resolution=resolution, seed=seed, **eye_kw) as eye, \
                 IndirectLight(device, commands, geometry, tris, albedo, SIZE, SIZE, rsm_size=128, interleave=1,
                               seed=seed, mis_eye_density=eye.eye_density if mis and not vpl_only else 0.0) as gi:
             images = gb.images

@@ -6,7 +6,11 @@
    are, with a pixel of margin for the jitter) with the connection pass as its consumer
    (rbvk/passes/eye_bundle.py): K directions a frame (spherical Fibonacci under a fresh
    random rotation, so stratified and re-randomised every frame) at R x R, each bundle's
-   pixel grid jittered by a fresh sub-pixel offset, traced as one batch;
+   pixel grid jittered by a fresh sub-pixel offset, traced as one batch; with
+   `bundle_geometry="points"` the bundles are filled from point splats instead of the
+   triangles (the seed's imperfect ray-bundle tracing, rbvk/passes/bundle_splat.py:
+   `splat_points` points, drawn once per scene with their own random stream, so the
+   directions are those the triangles would get);
 2. the direct light at the bounce points y: the same DirectLightPass as the frame's
    direct light (its own shadow maps, rendered again from the same light samples, since
    the frame's are gone by then) run over the eye atlas as a G-buffer, with the lights
@@ -29,6 +33,7 @@ from ...bundle.directions import bundle_directions
 from ...bundle.geometry import BundleGeometry
 from ...bundle.tracer import RayBundleTracer
 from ...layouts import FRAME_BINDINGS
+from ...passes.bundle_splat import SplatPoints, splat_raster
 from ...passes.direct_light import DirectLightPass
 from ...passes.eye_bundle import GENERAL, READ_ONLY, EyeAtlas, EyeBundlePass
 from ...passes.eye_shade import EyeShadePass
@@ -44,7 +49,8 @@ from .rsm_light import KINDS_WITH_RSM
 class EyePaths:
     def __init__(self, device, commands, triangles: np.ndarray, albedo: np.ndarray, centre, radius: float,
                  width: int, height: int, *, directions: int = 16, resolution: int = 256, light_samples: int = 4,
-                 cube_face: int = 256, ortho_size: int = 1024, mis_beta: float = 2.0, seed: int = 0):
+                 cube_face: int = 256, ortho_size: int = 1024, mis_beta: float = 2.0, seed: int = 0,
+                 bundle_geometry: str = "triangles", splat_points: int = 16384, splat_coverage: float = 3.0):
         self.device, self.commands = device, commands
         self.centre, self.radius = np.asarray(centre, np.float64), float(radius)
         self.light_sample_count = int(light_samples)
@@ -56,7 +62,15 @@ class EyePaths:
             self.geometry = BundleGeometry(device, commands, tris, bounds=(self.centre, self.radius),
                                            margin=2.0 / resolution)
             own(self.geometry)
-            self.tracer = RayBundleTracer(device, self.geometry, resolution)
+            self.splats = None
+            if bundle_geometry == "points":
+                self.splats = SplatPoints.sample(tris - self.geometry.center, splat_points,
+                                                 2.0 * self.geometry.radius / resolution,
+                                                 np.random.default_rng([seed, 2]), splat_coverage)
+            elif bundle_geometry != "triangles":
+                raise ValueError(f"bundle geometry must be triangles or points, got {bundle_geometry!r}")
+            self.tracer = RayBundleTracer(device, self.geometry, resolution,
+                                          raster=None if self.splats is None else splat_raster(self.splats))
             own(self.tracer)
             self.atlas = EyeAtlas(device, commands, width, height, directions, albedo)
             own(self.atlas)

@@ -706,10 +706,12 @@ EYE_BINDINGS = BindingTable(
 )
 
 #: Imperfect ray-bundle tracing (set 1, beside BUNDLE_BINDINGS): the scene points splatted
-#: into the bundle's lists instead of its triangles.
+#: into the bundle's lists instead of its triangles, and per pixel the triangle of the
+#: last fragment appended there (r32ui, tile-sized: repeats of it are skipped).
 SPLAT_BINDINGS = BindingTable(
     "SPLAT",
-    (Binding("s_splat_points", 0, "storage_buffer", "SplatPointBuffer", SPLAT_POINT),),
+    (Binding("s_splat_points", 0, "storage_buffer", "SplatPointBuffer", SPLAT_POINT),
+     Binding("s_splat_last", 1, "storage_image")),
     set=1,
 )
 

@@ -7,12 +7,12 @@
 // rasterized triangle gives it (bundle_append.glsl): the exact depth where the pixel's
 // ray meets the triangle's plane, the triangle id and the facing bit, so the list walk
 // and every consumer read the lists unchanged. Discs of one surface overlap: a pixel may
-// hold several fragments of one triangle at one depth (the walk orders them by
-// (depth, id); consumers skip a plane they stand on).
+// hold several fragments of one triangle at one depth (the append skips most repeats;
+// the walk orders what remains side by side; consumers skip a plane they stand on).
 //
 // The variants (per-block count, total count, append) run this same loop and differ only
 // in splat_emit; `precise` keeps the coverage bit-identical between them, so the count
-// sizes the node buffer exactly. One invocation per point; the tile's push constants
+// bounds the append from above. One invocation per point; the tile's push constants
 // restrict it to the tile's pixels.
 #ifndef RBVK_BUNDLE_SPLAT_GLSL
 #define RBVK_BUNDLE_SPLAT_GLSL

@@ -331,7 +331,9 @@ class RayBundleTracer:
         # The count sees every fragment; with stochastic transparency the build keeps a
         # subset, so the count is an upper bound (the node buffer never overflows).
         built = counters["appended"]
-        if not (np.all(built <= totals) if self.geometry.opacity is not None else np.array_equal(built, totals)):
+        # So does a raster whose count is an upper bound (count_bounds: the point splats).
+        bound = self.geometry.opacity is not None or getattr(self.raster, "count_bounds", False)
+        if not (np.all(built <= totals) if bound else np.array_equal(built, totals)):
             raise RuntimeError(f"rasterization is not deterministic: counted {totals}, built {counters['appended']}")
         per_slot = self._slot_intervals(timer)
         wall = (time.perf_counter() - start) * 1e3

@@ -23,6 +23,10 @@ total count, append) as compute dispatches, one invocation per point
 (glsl/include/bundle_splat.glsl says what each covered pixel gets: the triangle path's
 exact plane depth, triangle id and facing bit). The lists' format is unchanged, so the
 walk and every consumer (the eye connection) read them as they read the triangles'.
+Overlapping discs of one triangle would put the same fragment into a pixel about
+`coverage` times, and the walk costs O(k^2) in a list's length k: the append skips a
+fragment whose triangle was the last appended at its pixel (the points are sorted by
+triangle), so the count is an upper bound of the lists (`count_bounds`).
 Not supported: displaced (tessellated) and non-opaque geometry.
 """
 from __future__ import annotations
@@ -40,10 +44,12 @@ from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.errors import RbvkError
+from ..vk.image import STORAGE, TRANSFER_DST, Image
 from ..vk.pipeline import ComputePipeline, PipelineLayout
 from .bundle_raster import tile_push_values
 
 MAX_REACH = CONSTANTS["SPLAT_MAX_REACH"]
+NODE_NONE = CONSTANTS["NODE_NONE"]
 GROUP = 64  # bundle_splat.glsl's local_size_x
 SOURCES = {
     "append": "passes/bundle_splat_append.comp",
@@ -85,7 +91,8 @@ class SplatPoints:
             return cls(np.zeros((0, 3)), np.zeros(0, np.int64), 0.0, int(requested))
         n = cls.count_for(requested, area, pixel_size, coverage)
         positions, which = sample_surface_points(tris, n, rng, return_triangles=True)
-        return cls(positions, which, math.sqrt(coverage * area / (math.pi * n)), int(requested))
+        order = np.argsort(which, kind="stable")  # by triangle: the append skips repeats that follow each other
+        return cls(positions[order], which[order], math.sqrt(coverage * area / (math.pi * n)), int(requested))
 
     def __len__(self) -> int:
         return len(self.positions)
@@ -102,6 +109,7 @@ class BundleSplatPass:
     """The tracer's raster stage from point splats (`RayBundleTracer(raster=splat_raster(points))`)."""
 
     tessellated = False
+    count_bounds = True  # the append skips repeated fragments the count includes
 
     def __init__(self, tracer, points: SplatPoints, variants):
         geometry, device = tracer.geometry, tracer.device
@@ -128,6 +136,12 @@ class BundleSplatPass:
             self.descriptors = DescriptorSet(self.set_layout, "splat/descriptors")
             self._owned.append(self.descriptors)
             self.descriptors.write("s_splat_points", self.buffer)
+            edge = min(tracer.resolution, tracer.max_edge)  # no tile is larger
+            self.last = Image(device, edge, edge, vk.VK_FORMAT_R32_UINT, STORAGE | TRANSFER_DST, "splat/last")
+            self._owned.append(self.last)
+            with tracer.commands.one_shot("splat/last_layout") as cmd:
+                self.last.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
+            self.descriptors.write("s_splat_last", self.last)
             for v in variants:
                 self.pipelines[v] = ComputePipeline(device, self.layout, SOURCES[v])
         except BaseException:
@@ -139,8 +153,11 @@ class BundleSplatPass:
         """Splat every point into `tile` (BundleRasterPass.record's signature; the
         framebuffer is not used: this is compute)."""
         # The tracer's barriers name the fragment stage around its raster: widen them to compute.
-        sync.memory_barrier(cmd, sync.TRANSFER | sync.FRAGMENT | sync.COMPUTE, sync.COMPUTE,
-                            sync.TRANSFER_W | sync.SHADER_RW, sync.SHADER_RW)
+        sync.memory_barrier(cmd, sync.TRANSFER | sync.FRAGMENT | sync.COMPUTE, sync.COMPUTE | sync.TRANSFER,
+                            sync.TRANSFER_W | sync.SHADER_RW, sync.SHADER_RW | sync.TRANSFER_W)
+        if variant == "append":
+            self.last.clear_uint(cmd, NODE_NONE)
+            sync.memory_barrier(cmd, sync.TRANSFER, sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
         if self.count:
             bind = vk.VK_PIPELINE_BIND_POINT_COMPUTE
             self.pipelines[variant].bind(cmd)

@@ -56,9 +56,15 @@ def check_direction(tracer, local, points, direction, jitter):
 
     tiles = list(tracer.trace(direction, jitter))
     assert len(tiles) == 1
-    assert lo.sum() <= tiles[0].fragments <= hi.sum()
-    raw = np.bincount(ref.y[sure] * RES + ref.x[sure], minlength=RES * RES)
-    assert tiles[0].max_list >= raw.max()
+    # the append skips repeats of the last triangle at a pixel: between one fragment per
+    # covered (pixel, triangle) and the count
+    pairs = np.unique(np.stack([ref.y[sure], ref.x[sure], ref.prim[sure]]), axis=1)
+    assert pairs.shape[1] <= tiles[0].fragments <= hi.sum()
+    print(f"fragments: counted {lo.sum()}, appended {tiles[0].fragments}, (pixel, triangle) pairs {pairs.shape[1]}")
+    # lavapipe keeps exactly one a pair; a GPU running two triangles' points at once may
+    # interleave them at their shared edge's pixels
+    assert tiles[0].fragments <= 1.5 * pairs.shape[1] < 0.75 * lo.sum()
+    assert tiles[0].max_list >= np.bincount(pairs[0] * RES + pairs[1], minlength=RES * RES).max()
 
     # The walked lists: one node per (pixel, triangle) (the walk drops the exact
     # duplicates overlapping discs of one triangle leave), front to back.
@@ -145,7 +151,7 @@ def test_tiled_splats_give_the_untiled_lists(device, commands):
     direction = unit([0.2, 0.9, -0.4])
     with geometry, tracer:
         whole = collect(tracer, direction)
-        with RayBundleTracer(device, geometry, RES, max_nodes=tracer.stats[-1].fragments // 2,
+        with RayBundleTracer(device, geometry, RES, max_nodes=int(tracer.count_blocks().sum()) // 2,
                              raster=splat_raster(points)) as tiled_tracer:
             tiled = collect(tiled_tracer, direction)
     assert whole.tiles == 1 and tiled.tiles > 1

@@ -126,6 +126,7 @@
 #define BACKFACE_BINDING_BACKFACE_COUNTS 1
 #define BACKFACE_SET 1
 #define SPLAT_BINDING_SPLAT_POINTS 0
+#define SPLAT_BINDING_SPLAT_LAST 1
 #define SPLAT_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).

@@ -1,0 +1,134 @@
+"""Imperfect ray-bundle tracing (point splats, `--bundle-geometry points`) against the
+triangles' bundles for the bidirectional estimator's eye subpaths, on the Cornell box.
+
+Two parts:
+
+1. **the frame** (`rbvk render`'s DynamicRenderer, bidir, fixed camera and light): per
+   bundle geometry, median host wall ms and GPU ms a frame (and the eye trace's GPU ms:
+   count, fill and walk of the K bundles), the error of one frame against the
+   accumulated reference (the mean of `--reference-frames` triangle frames, every frame
+   with fresh VPLs and bundle directions), and the bias of the points: the mean of as
+   many point frames against that reference (mean ratio and relative RMS);
+2. **the tracer alone** on the box's triangles split into 4^S smaller ones (same surface,
+   S = 0 .. `--max-split`): GPU ms to count, fill and walk `--eye-directions` bundles,
+   triangles against points. The splats' cost follows the point count, the raster's the
+   triangle count.
+
+    python benchmarks/bench_splats.py                       # lavapipe, 160 x 120
+    python benchmarks/bench_splats.py --width 1920 --height 1080 --eye-bundle-res 256 --eye-directions 64 --device nvidia
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
+
+import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
+from benchmarks.bench_bidir import rel_rms, run_frames, spike  # noqa: E402
+
+
+def split4(tris: np.ndarray) -> np.ndarray:
+    """Each triangle into four by its edge midpoints (the same surface)."""
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+    return np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+
+
+def tracer_ms(device, commands, tris, directions, resolution, points: int | None, repeats: int = 3):
+    """Median over `repeats` batches of the summed GPU ms of one batch, and the fragments a direction."""
+    from rbvk.bundle.directions import bundle_directions
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+    from rbvk.passes.bundle_splat import SplatPoints, splat_raster
+
+    with BundleGeometry(device, commands, tris, margin=2.0 / resolution) as geometry:
+        raster, n = None, len(tris)
+        if points is not None:
+            splats = SplatPoints.sample(tris - geometry.center, points, 2 * geometry.radius / resolution,
+                                        np.random.default_rng(0))
+            raster, n = splat_raster(splats), len(splats)
+        with RayBundleTracer(device, geometry, resolution, raster=raster) as tracer:
+            times, frags = [], []
+            for k in range(repeats + 1):
+                stats = tracer.trace_batch(bundle_directions(directions, k), np.zeros((directions, 2)))
+                if k:  # the first batch plans and records
+                    times.append(sum(sum(s.gpu_ms.values()) for s in stats))
+                    frags.append(np.mean([s.fragments for s in stats]))
+    return float(np.median(times)), float(np.mean(frags)), n
+
+
+def main(argv=None) -> int:
+    from rbvk.render.dynamic import RenderOptions
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+    from rbvk.usd_io import load_triangles
+    from rbvk.vk.commands import CommandPool
+    from rbvk.vk.device import Device
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
+    ap.add_argument("--width", type=int, default=160)
+    ap.add_argument("--height", type=int, default=120)
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--reference-frames", type=int, default=32)
+    ap.add_argument("--eye-directions", type=int, default=16)
+    ap.add_argument("--eye-bundle-res", type=int, default=256)
+    ap.add_argument("--splat-points", type=int, default=16384)
+    ap.add_argument("--max-split", type=int, default=4, help="tracer part: up to 4^S x the triangles")
+    ap.add_argument("--device", default=None)
+    args = ap.parse_args(argv)
+    scene = load_dynamic_scene(args.stage)
+
+    def options(geometry):
+        return RenderOptions(args.width, args.height, estimator="bidir", eye_directions=args.eye_directions,
+                             eye_bundle_res=args.eye_bundle_res, bundle_geometry=geometry,
+                             splat_points=args.splat_points)
+
+    with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
+        name = device.record.name
+        runs = {g: run_frames(device, commands, scene, options(g), args.frames) for g in ("triangles", "points")}
+        reference = run_frames(device, commands, scene, options("triangles"), args.reference_frames)[0].mean(0)
+        points_mean = run_frames(device, commands, scene, options("points"), args.reference_frames)[0].mean(0)
+        tris = load_triangles(args.stage).triangles
+        tracer_rows = []
+        for s in range(args.max_split + 1):
+            row = [len(tris)]
+            for points in (None, args.splat_points):
+                ms, frags, n = tracer_ms(device, commands, tris, args.eye_directions, args.eye_bundle_res, points)
+                row += [ms, frags, n]
+            tracer_rows.append(row)
+            tris = split4(tris)
+    hit = runs["triangles"][3]
+    print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, bidir: 256 VPLs, "
+          f"bundles {args.eye_bundle_res}^2 x {args.eye_directions} a frame, {args.splat_points} splat points "
+          f"(coverage 3); {args.frames} frames after a warm-up; reference: mean of {args.reference_frames} "
+          "triangle frames")
+    print("| bundle geometry | wall ms / frame | GPU ms / frame | eye trace GPU ms | 1-frame rel. RMS vs reference "
+          "| 1-frame 99.9 % rel. error |")
+    print("|---|---|---|---|---|---|")
+    for g, (images, gpu, wall, _) in runs.items():
+        total = np.median([sum(v.values()) for v in gpu])
+        trace = np.median([v.get("gi/eye_trace", 0.0) for v in gpu])
+        one = np.median([rel_rms(im, reference, hit) for im in images])
+        sp = np.median([spike(im, reference, hit) for im in images])
+        print(f"| {g} | {np.median(wall):.0f} | {total:.1f} | {trace:.1f} | {one:.4f} | {sp:.3f} |")
+    print(f"bias of the points: mean of {args.reference_frames} point frames / reference (mean radiance) "
+          f"{points_mean[hit].mean() / reference[hit].mean():.4f}, relative RMS {rel_rms(points_mean, reference, hit):.4f}")
+    print(f"Tracer alone, {args.eye_directions} bundles of {args.eye_bundle_res}^2 (one batch: count, fill, walk), "
+          "GPU ms (median of 3 batches):")
+    print("| triangles | triangles: GPU ms | fragments / bundle | points | points: GPU ms | fragments / bundle |")
+    print("|---|---|---|---|---|---|")
+    for t, ms_t, f_t, _, ms_p, f_p, n_p in tracer_rows:
+        print(f"| {t} | {ms_t:.1f} | {f_t:.0f} | {n_p} | {ms_p:.1f} | {f_p:.0f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -303,8 +303,17 @@ def _summary_lines(s: dict) -> list[str]:
               help="Cap on the nodes of one tile (forces tiling when lower than a direction needs).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the summary (and per-direction numbers) as JSON, atomically.")
+@click.option("--geometry", "bundle_geometry", type=click.Choice(["triangles", "points"]), default="triangles",
+              show_default=True, help="Fill the lists from the triangles or from point splats (imperfect ray-bundle "
+                                      "tracing, as `rbvk render --bundle-geometry points`).")
+@click.option("--splat-points", default=16384, show_default=True, type=click.IntRange(min=1),
+              help="With --geometry points: scene points (raised until their discs fit 8 pixels).")
+@click.option("--view", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write what the first direction's bundle sees (.png or .exr): each pixel's first surface, "
+                   "|n.d| tinted by triangle, black where the ray meets nothing (with points: the splats).")
 def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: float | None, wanted: str | None,
-           max_nodes: int | None, output: Path | None) -> None:
+           max_nodes: int | None, output: Path | None, bundle_geometry: str, splat_points: int,
+           view: Path | None) -> None:
     """Trace ray-bundles through STAGE and report fragment and timing statistics.
 
     Builds per-pixel fragment lists of the whole scene along each of N stratified
@@ -315,10 +324,13 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
       rbvk bundle examples/cornell_box.usda --directions 16
       rbvk bundle scene.usd -n 256 -r 1024 --device 1 -o bundle.json
       rbvk bundle scene.usd --max-nodes 100000     # force tiling
+      rbvk bundle scene.usd -n 1 --geometry points --view splats.png
     """
     from rbvk.bundle.directions import bundle_directions
     from rbvk.usd_io import load_triangles
 
+    if view is not None and view.suffix.lower() not in (".png", ".exr"):
+        raise click.UsageError(f"--view {view}: use .png or .exr")
     start = time.perf_counter()
     scene = load_triangles(stage, frame)
     for w in scene.warnings[:MAX_WARNINGS]:
@@ -352,8 +364,17 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
         stack.callback(pool.destroy)
         geometry = BundleGeometry(device, pool, scene.triangles)
         stack.callback(geometry.destroy)
-        tracer = RayBundleTracer(device, geometry, resolution, max_nodes=max_nodes)
+        raster = None
+        if bundle_geometry == "points":
+            from rbvk.passes.bundle_splat import SplatPoints, splat_raster
+
+            splats = SplatPoints.sample(scene.triangles - geometry.center, splat_points,
+                                        2 * geometry.radius / resolution, np.random.default_rng(seed))
+            raster = splat_raster(splats)
+            log.info("%d splat points, disc radius %.3g m", len(splats), splats.radius)
+        tracer = RayBundleTracer(device, geometry, resolution, max_nodes=max_nodes, raster=raster)
         stack.callback(tracer.destroy)
+        images = []
 
         t0 = time.perf_counter()
         fragments_so_far = 0
@@ -361,6 +382,10 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
             covered = max_list = 0
             readback_ms = 0.0
             for tile in tracer.trace(direction):
+                if view is not None and k == 1:
+                    from rbvk.bundle.view import first_hit_view
+
+                    images.append((tile.tile, first_hit_view(tile, scene.triangles)))
                 r0 = time.perf_counter()
                 heads = tracer.heads.read(tracer.commands)[: tile.tile.height, : tile.tile.width]
                 covered += int(np.count_nonzero(heads != NODE_NONE))
@@ -406,6 +431,7 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
         "stage": str(stage),
         "triangles": int(len(scene)),
         "meshes": len(scene.prim_paths),
+        "bundle_geometry": bundle_geometry,
         "device": device_name,
         "directions": n,
         "resolution": resolution,
@@ -433,6 +459,14 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
     if output is not None:
         _write_json_atomic(output, summary)
         log.info("wrote %s", output)
+    if view is not None:
+        from rbvk.render.offline import write_image
+
+        picture = np.zeros((resolution, resolution, 4), np.float32)
+        for t, part in images:
+            picture[t.y0:t.y0 + t.height, t.x0:t.x0 + t.width] = part
+        write_image(view, picture)
+        click.echo(f"wrote {view}")
 
 
 if __name__ == "__main__":  # pragma: no cover

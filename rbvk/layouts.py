@@ -468,6 +468,9 @@ CONSTANTS: dict[str, int] = {
     # Imperfect ray-bundle tracing: a point's splat reaches at most this many bundle
     # pixels from its centre (the host raises the point count until its discs fit).
     "SPLAT_MAX_REACH": 8,
+    # ... and the append merges a splat into its pixel's last one (same facing) when their
+    # planes meet the pixel's ray within this many pixels: one node per surface.
+    "SPLAT_MERGE_PIXELS": 1,
 }
 
 # --------------------------------------------------------------------------- bindings

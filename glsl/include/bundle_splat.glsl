@@ -7,7 +7,7 @@
 // rasterized triangle gives it (bundle_append.glsl): the exact depth where the pixel's
 // ray meets the triangle's plane, the triangle id and the facing bit, so the list walk
 // and every consumer read the lists unchanged. Discs of one surface overlap: a pixel may
-// hold several fragments of one triangle at one depth (the append skips most repeats;
+// hold several fragments of one surface at one depth (the append skips most repeats;
 // the walk orders what remains side by side; consumers skip a plane they stand on).
 //
 // The variants (per-block count, total count, append) run this same loop and differ only
@@ -30,8 +30,17 @@ layout(std430, set = SPLAT_SET, binding = SPLAT_BINDING_SPLAT_POINTS) readonly b
     SplatPoint points[];
 } s_splat_points;
 
-// One fragment: `local` is the tile-local pixel, `pixel` the image-plane one.
-void splat_emit(ivec2 local, ivec2 pixel, float depth, uint prim_facing);
+// One fragment: `local` is the tile-local pixel, `pixel` the image-plane one, `st` its
+// ray's plane coordinates.
+void splat_emit(ivec2 local, ivec2 pixel, vec2 st, float depth, uint prim_facing);
+
+// The depth at which the ray through plane point `st` meets triangle `prim`'s plane, as
+// the triangle path computes it (bundle_append.glsl's fragment_depth).
+float plane_depth(uint prim, vec2 st) {
+    vec4 plane = s_planes.planes[prim].plane;
+    float along = plane.w - st.x * dot(plane.xyz, BUNDLE.axis_u.xyz) - st.y * dot(plane.xyz, BUNDLE.axis_v.xyz);
+    return clamp(along / dot(plane.xyz, BUNDLE.axis_d.xyz), -BUNDLE.depth_radius, BUNDLE.depth_radius);
+}
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
@@ -74,10 +83,7 @@ void main() {
             precise float dl = -(du * nu + dv * nv) / nd;
             precise float q = du * du + dv * dv + dl * dl;
             if (q > r2) continue;
-            // The depth exactly as the triangle path (bundle_append.glsl's fragment_depth).
-            float along = plane.w - st.x * nu - st.y * nv;
-            float depth = clamp(along / nd, -BUNDLE.depth_radius, BUNDLE.depth_radius);
-            splat_emit(ivec2(x, y) - tile0, ivec2(x, y), depth, (prim & PRIM_MASK) | facing);
+            splat_emit(ivec2(x, y) - tile0, ivec2(x, y), st, plane_depth(prim, st), (prim & PRIM_MASK) | facing);
         }
     }
 }

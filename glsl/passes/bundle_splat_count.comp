@@ -7,7 +7,7 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_BLOCK_COUNTS) buffer BlockCount
     uint counts[];
 } s_block_counts;
 
-void splat_emit(ivec2 local, ivec2 pixel, float depth, uint prim_facing) {
+void splat_emit(ivec2 local, ivec2 pixel, vec2 st, float depth, uint prim_facing) {
     uvec2 block = uvec2(pixel) >> BUNDLE.block_shift;
     atomicAdd(s_block_counts.counts[block.y * BUNDLE.blocks_per_row + block.x], 1u);
 }

@@ -9,6 +9,7 @@ import pytest
 
 from rbvk.bundle.geometry import BundleGeometry
 from rbvk.bundle.tracer import RayBundleTracer
+from rbvk.layouts import CONSTANTS
 from rbvk.passes.bundle_splat import SplatPoints, splat_raster
 from tests.gpu.bundle_lists import EPS32, read_tile
 from tests.gi.scenes import quad
@@ -56,39 +57,52 @@ def check_direction(tracer, local, points, direction, jitter):
 
     tiles = list(tracer.trace(direction, jitter))
     assert len(tiles) == 1
-    # the append skips repeats of the last triangle at a pixel: between one fragment per
-    # covered (pixel, triangle) and the count
+    # The append merges a splat into its pixel's last one when their planes meet the ray
+    # within SPLAT_MERGE_PIXELS pixels with the same facing: at most the count, and about
+    # one node per covered (pixel, surface).
     pairs = np.unique(np.stack([ref.y[sure], ref.x[sure], ref.prim[sure]]), axis=1)
-    assert pairs.shape[1] <= tiles[0].fragments <= hi.sum()
+    assert tiles[0].fragments <= hi.sum()
     print(f"fragments: counted {lo.sum()}, appended {tiles[0].fragments}, (pixel, triangle) pairs {pairs.shape[1]}")
-    # lavapipe keeps exactly one a pair; a GPU running two triangles' points at once may
-    # interleave them at their shared edge's pixels
     assert tiles[0].fragments <= 1.5 * pairs.shape[1] < 0.75 * lo.sum()
-    assert tiles[0].max_list >= np.bincount(pairs[0] * RES + pairs[1], minlength=RES * RES).max()
 
-    # The walked lists: one node per (pixel, triangle) (the walk drops the exact
-    # duplicates overlapping discs of one triangle leave), front to back.
+    # The walked lists, pixels within float32 rounding of a rim aside.
     chunks, _ = read_tile(tiles[0])
     gx, gy, gdepth, gprim, gface = (np.concatenate(a) for a in zip(*chunks))
     ambiguous = np.zeros((RES, RES), bool)
     ambiguous[ref.y[unsure], ref.x[unsure]] = True
     keep = ~ambiguous[gy, gx]
-    g = np.stack([gy[keep], gx[keep], gprim[keep]], 1)
-    order = np.lexsort(g.T[::-1])
-    g, gdepth, gface = g[order], gdepth[keep][order], gface[keep][order]
+    gx, gy, gdepth, gprim, gface = gx[keep], gy[keep], gdepth[keep], gprim[keep], gface[keep]
     rk = sure & ~ambiguous[ref.y, ref.x]
     rkeys, first = np.unique(np.stack([ref.y[rk], ref.x[rk], ref.prim[rk]], 1), axis=0, return_index=True)
-    assert len(np.unique(g, axis=0)) == len(g), "a pixel lists one triangle twice after the walk"
-    assert np.array_equal(g, rkeys), "covered (pixel, triangle) pairs differ from numpy"
     rdepth, rface = ref.depth[rk][first], ref.facing[rk][first]
-    assert np.array_equal(gface, rface)
-    n, _ = np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0]), None
+    n = np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0])
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     d = unit(direction)
-    slope = np.abs(n[rkeys[:, 2]]).sum(1) / np.abs(n[rkeys[:, 2]] @ d)  # ray-plane depth's condition
-    tol = 16 * EPS32 * r * (1.0 + slope)
-    assert np.all(np.abs(gdepth - rdepth) <= tol), float(np.max(np.abs(gdepth - rdepth) / tol))
-    return len(rkeys), int(unsure.sum()), ambiguous.sum()
+    # float32 ray-plane depth: a few ulps of the radius times the plane's condition
+    depth_tol = 16 * EPS32 * r * (1.0 + np.abs(n).sum(1) / np.abs(n @ d))
+
+    # every node is a fragment numpy finds, with its depth and facing
+    g = np.stack([gy, gx, gprim], 1)
+    at = np.searchsorted(rkeys.view([("", rkeys.dtype)] * 3).ravel(), g.view([("", g.dtype)] * 3).ravel())
+    at = np.minimum(at, len(rkeys) - 1)
+    assert np.array_equal(rkeys[at], g), "a node numpy's discs do not put there"
+    assert np.array_equal(gface, rface[at])
+    assert np.all(np.abs(gdepth - rdepth[at]) <= depth_tol[gprim]), "node depth differs from numpy"
+    # every fragment numpy finds is a node, or merged into one of its pixel's nodes
+    merge = CONSTANTS["SPLAT_MERGE_PIXELS"] * 2 * r / RES
+    pixel_of_node = gy * RES + gx
+    order = np.argsort(pixel_of_node, kind="stable")
+    starts = np.searchsorted(pixel_of_node[order], rkeys[:, 0] * RES + rkeys[:, 1], side="left")
+    ends = np.searchsorted(pixel_of_node[order], rkeys[:, 0] * RES + rkeys[:, 1], side="right")
+    merged = 0
+    for k in range(len(rkeys)):
+        nodes = order[starts[k]:ends[k]]
+        if np.any(gprim[nodes] == rkeys[k, 2]):
+            continue
+        near = (gface[nodes] == rface[k]) & (np.abs(gdepth[nodes] - rdepth[k]) <= merge + depth_tol[rkeys[k, 2]])
+        assert near.any(), f"numpy's fragment {rkeys[k]} is neither a node nor merged into one"
+        merged += 1
+    return len(rkeys), merged, int(ambiguous.sum())
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -102,9 +116,9 @@ def test_splat_lists_match_numpy(device, commands, seed):
         grazing = unit(np.array([1.0, 0.3, 0.0]) + 0.035 * wall)  # 2 degrees off the thin wall's plane
         for direction, jitter in ((unit([0.3, -0.5, 0.8]), (0.25, -0.4)), (grazing, (0.0, 0.0)),
                                   (-wall, (-0.3, 0.1))):
-            matched, unsure, skipped = check_direction(tracer, local, points, direction, jitter)
-            print(f"direction {np.round(direction, 3)}: {matched} (pixel, triangle) pairs match, "
-                  f"{unsure} fragments within float32 rounding of a rim, {skipped} pixels skipped")
+            matched, merged, skipped = check_direction(tracer, local, points, direction, jitter)
+            print(f"direction {np.round(direction, 3)}: {matched} (pixel, triangle) pairs match, {merged} of "
+                  f"them merged into another surface's node, {skipped} pixels within rounding of a rim skipped")
             assert matched > 300 and skipped < 0.01 * RES * RES
 
 

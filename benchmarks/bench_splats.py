@@ -42,8 +42,11 @@ def split4(tris: np.ndarray) -> np.ndarray:
     return np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
 
 
-def tracer_ms(device, commands, tris, directions, resolution, points: int | None, repeats: int = 3):
-    """Median over `repeats` batches of the summed GPU ms of one batch, and the fragments a direction."""
+def tracer_ms(device, commands, tris, directions, resolution, points: int | None, repeats: int = 5):
+    """Minimum over `repeats` batches (the least disturbed by other jobs) of the summed GPU
+    ms of one batch of `directions` bundles, its per-pass sums (on lavapipe a dispatch's
+    timestamp may land in a later pass's interval: only the sum is sound), and the nodes a
+    bundle holds after the fill (built, not counted)."""
     from rbvk.bundle.directions import bundle_directions
     from rbvk.bundle.geometry import BundleGeometry
     from rbvk.bundle.tracer import RayBundleTracer
@@ -56,13 +59,18 @@ def tracer_ms(device, commands, tris, directions, resolution, points: int | None
                                         np.random.default_rng(0))
             raster, n = splat_raster(splats), len(splats)
         with RayBundleTracer(device, geometry, resolution, raster=raster) as tracer:
-            times, frags = [], []
+            best, passes, built = np.inf, {}, []
             for k in range(repeats + 1):
                 stats = tracer.trace_batch(bundle_directions(directions, k), np.zeros((directions, 2)))
-                if k:  # the first batch plans and records
-                    times.append(sum(sum(s.gpu_ms.values()) for s in stats))
-                    frags.append(np.mean([s.fragments for s in stats]))
-    return float(np.median(times)), float(np.mean(frags)), n
+                built.append(tracer.slot_counters(directions)["appended"].mean())
+                total = sum(sum(s.gpu_ms.values()) for s in stats)
+                if k and total < best:  # the first batch plans and records
+                    best = total
+                    passes = {}
+                    for s in stats:
+                        for name, ms in s.gpu_ms.items():
+                            passes[name] = passes.get(name, 0.0) + ms
+    return float(best), passes, float(np.mean(built[1:])), n
 
 
 def main(argv=None) -> int:
@@ -101,8 +109,7 @@ def main(argv=None) -> int:
         for s in range(args.max_split + 1):
             row = [len(tris)]
             for points in (None, args.splat_points):
-                ms, frags, n = tracer_ms(device, commands, tris, args.eye_directions, args.eye_bundle_res, points)
-                row += [ms, frags, n]
+                row += tracer_ms(device, commands, tris, args.eye_directions, args.eye_bundle_res, points)
             tracer_rows.append(row)
             tris = split4(tris)
     hit = runs["triangles"][3]
@@ -122,11 +129,12 @@ def main(argv=None) -> int:
     print(f"bias of the points: mean of {args.reference_frames} point frames / reference (mean radiance) "
           f"{points_mean[hit].mean() / reference[hit].mean():.4f}, relative RMS {rel_rms(points_mean, reference, hit):.4f}")
     print(f"Tracer alone, {args.eye_directions} bundles of {args.eye_bundle_res}^2 (one batch: count, fill, walk), "
-          "GPU ms (median of 3 batches):")
-    print("| triangles | triangles: GPU ms | fragments / bundle | points | points: GPU ms | fragments / bundle |")
-    print("|---|---|---|---|---|---|")
-    for t, ms_t, f_t, _, ms_p, f_p, n_p in tracer_rows:
-        print(f"| {t} | {ms_t:.1f} | {f_t:.0f} | {n_p} | {ms_p:.1f} | {f_p:.0f} |")
+          "GPU ms (minimum of 5 batches), nodes a bundle after the fill:")
+    print("| triangles | triangles: GPU ms | nodes / bundle | points | points: GPU ms | nodes / bundle | "
+          "points: count pass GPU ms |")
+    print("|---|---|---|---|---|---|---|")
+    for t, ms_t, _, f_t, _, ms_p, p_p, f_p, n_p in tracer_rows:
+        print(f"| {t} | {ms_t:.1f} | {f_t:.0f} | {n_p} | {ms_p:.1f} | {f_p:.0f} | {p_p.get('count', 0.0):.1f} |")
     return 0
 
 

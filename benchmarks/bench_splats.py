@@ -4,7 +4,7 @@ triangles' bundles for the bidirectional estimator's eye subpaths, on the Cornel
 Two parts:
 
 1. **the frame** (`rbvk render`'s DynamicRenderer, bidir, fixed camera and light): per
-   bundle geometry, median host wall ms and GPU ms a frame (and the eye trace's GPU ms:
+   bundle geometry (their frames alternating), median host wall ms and GPU ms a frame (and the eye trace's GPU ms:
    count, fill and walk of the K bundles), the error of one frame against the
    accumulated reference (the mean of `--reference-frames` triangle frames, every frame
    with fresh VPLs and bundle directions), and the bias of the points: the mean of as
@@ -40,6 +40,36 @@ def split4(tris: np.ndarray) -> np.ndarray:
     a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
     ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
     return np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+
+
+def alternate_frames(device, commands, scene, options: dict, frames: int):
+    """bench_bidir.run_frames for several option sets at once, their frames alternating so
+    the load of other jobs on the device falls on each alike: {name: (images, GPU ms dicts,
+    wall ms, hit mask)}."""
+    from rbvk.render.dynamic import DynamicRenderer, frame_view
+    from rbvk.render.light_samples import light_samples
+
+    renderers = {}
+    try:
+        for name, o in options.items():
+            renderers[name] = DynamicRenderer(device, commands, scene, o)
+        first = next(iter(options.values()))
+        view = frame_view(scene, first, None, set())
+        lights = light_samples(scene.lights, scene.centre, scene.radius, first.light_samples)
+        out = {name: ([], [], []) for name in options}
+        for r in renderers.values():
+            r.render(view, lights)  # warm-up (pipelines, bundle plan)
+        for _ in range(frames):
+            for name, r in renderers.items():
+                t0 = time.perf_counter()
+                out[name][1].append(dict(r.render(view, lights)))
+                out[name][2].append((time.perf_counter() - t0) * 1e3)
+                out[name][0].append(r.read_radiance()[..., :3].astype(np.float64))
+        hit = next(iter(renderers.values())).gbuffer.position.read(commands)[..., 3] > 0
+    finally:
+        for r in renderers.values():
+            r.destroy()
+    return {name: (np.array(a), b, np.array(c), hit) for name, (a, b, c) in out.items()}
 
 
 def tracer_ms(device, commands, tris, directions, resolution, points: int | None, repeats: int = 5):
@@ -101,9 +131,13 @@ def main(argv=None) -> int:
 
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
         name = device.record.name
-        runs = {g: run_frames(device, commands, scene, options(g), args.frames) for g in ("triangles", "points")}
-        reference = run_frames(device, commands, scene, options("triangles"), args.reference_frames)[0].mean(0)
-        points_mean = run_frames(device, commands, scene, options("points"), args.reference_frames)[0].mean(0)
+        runs = alternate_frames(device, commands, scene, {g: options(g) for g in ("triangles", "points")},
+                                args.frames)
+        means = alternate_frames(device, commands, scene, {g: options(g) for g in ("triangles", "points")},
+                                 args.reference_frames)
+        tri_frames, pts_frames = means["triangles"][0], means["points"][0]
+        direct = run_frames(device, commands, scene, RenderOptions(args.width, args.height, estimator="direct"), 1)[0][0]
+        reference, points_mean = tri_frames.mean(0), pts_frames.mean(0)
         tris = load_triangles(args.stage).triangles
         tracer_rows = []
         for s in range(args.max_split + 1):
@@ -128,6 +162,12 @@ def main(argv=None) -> int:
         print(f"| {g} | {np.median(wall):.0f} | {total:.1f} | {trace:.1f} | {one:.4f} | {sp:.3f} |")
     print(f"bias of the points: mean of {args.reference_frames} point frames / reference (mean radiance) "
           f"{points_mean[hit].mean() / reference[hit].mean():.4f}, relative RMS {rel_rms(points_mean, reference, hit):.4f}")
+    ind_t = np.array([(f - direct)[hit].mean() for f in tri_frames])
+    ind_p = np.array([(f - direct)[hit].mean() for f in pts_frames])
+    ratio = ind_p.mean() / ind_t.mean()
+    sigma = ratio * np.hypot(ind_p.std(ddof=1) / ind_p.mean(), ind_t.std(ddof=1) / ind_t.mean()) / np.sqrt(len(ind_p))
+    print(f"indirect part (frame - direct-only frame), mean over the image: points / triangles {ratio:.4f} "
+          f"+- {sigma:.4f} (1 sigma of the frame means)")
     print(f"Tracer alone, {args.eye_directions} bundles of {args.eye_bundle_res}^2 (one batch: count, fill, walk), "
           "GPU ms (minimum of 5 batches), nodes a bundle after the fill:")
     print("| triangles | triangles: GPU ms | nodes / bundle | points | points: GPU ms | nodes / bundle | "

@@ -235,7 +235,7 @@ class DynamicRenderer:
         mode = None
         if self.temporal is not None:
             key = HistoryKey(lights.signature.tobytes(), (o.estimator, o.direct, o.shadows, o.light_samples,
-                                                          self.gi is not None), len(s.triangles),
+                                                          self.gi is not None, o.bundle_geometry), len(s.triangles),
                              view.camera_to_world.tobytes() + view.projection.tobytes(), s.time)
             mode = history_mode(self._history_key, key, o.estimator == "reference")
             self._history_key = key

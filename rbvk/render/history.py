@@ -26,7 +26,7 @@ from ..passes.temporal import ACCUMULATE, REPROJECT, RESET
 @dataclass(frozen=True)
 class HistoryKey:
     lights: bytes  # FrameLights.signature: every light's un-jittered parameters
-    switches: tuple  # estimator, direct on, shadows on, light samples, GI stage present
+    switches: tuple  # estimator, direct on, shadows on, light samples, GI stage present, bundle geometry
     triangles: int
     camera: bytes  # camera-to-world and projection
     time: float | None

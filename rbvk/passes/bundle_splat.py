@@ -58,6 +58,17 @@ SOURCES = {
 }
 
 
+def morton_codes(positions: np.ndarray, bits: int = 10) -> np.ndarray:
+    """Z-order codes of points quantized to 2^bits cells a side of their bounding box."""
+    lo, hi = positions.min(0), positions.max(0)
+    cells = np.clip(((positions - lo) / np.maximum(hi - lo, 1e-30) * (1 << bits)).astype(np.int64), 0, (1 << bits) - 1)
+    code = np.zeros(len(positions), np.int64)
+    for bit in range(bits):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return code
+
+
 def triangle_areas(local: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(local[:, 1] - local[:, 0], local[:, 2] - local[:, 0]), axis=1)
 
@@ -91,7 +102,7 @@ class SplatPoints:
             return cls(np.zeros((0, 3)), np.zeros(0, np.int64), 0.0, int(requested))
         n = cls.count_for(requested, area, pixel_size, coverage)
         positions, which = sample_surface_points(tris, n, rng, return_triangles=True)
-        order = np.argsort(which, kind="stable")  # by triangle: the append skips repeats that follow each other
+        order = np.lexsort((morton_codes(positions), which))  # by triangle, nearby points one after another
         return cls(positions[order], which[order], math.sqrt(coverage * area / (math.pi * n)), int(requested))
 
     def __len__(self) -> int:

@@ -23,10 +23,13 @@ total count, append) as compute dispatches, one invocation per point
 (glsl/include/bundle_splat.glsl says what each covered pixel gets: the triangle path's
 exact plane depth, triangle id and facing bit). The lists' format is unchanged, so the
 walk and every consumer (the eye connection) read them as they read the triangles'.
-Overlapping discs of one triangle would put the same fragment into a pixel about
-`coverage` times, and the walk costs O(k^2) in a list's length k: the append skips a
-fragment whose triangle was the last appended at its pixel (the points are sorted by
-triangle), so the count is an upper bound of the lists (`count_bounds`).
+Overlapping discs of one surface would put it into a pixel about `coverage` times, and
+the walk costs O(k^2) in a list's length k: the append merges a splat into the last one
+splatted at its pixel when both face the ray alike and their planes meet it within
+SPLAT_MERGE_PIXELS pixels (one node per surface; the points are sorted by triangle,
+then in Z-order, so a surface's splats follow each other), so the count is an upper
+bound of the lists (`count_bounds`). Which of two merged triangles keeps the node may
+differ from run to run (the order of atomics); a pixel's lists are otherwise the same.
 Not supported: displaced (tessellated) and non-opaque geometry.
 """
 from __future__ import annotations

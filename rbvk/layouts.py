@@ -420,6 +420,15 @@ EYE_BOUNCE_PUSH = Struct(
     doc="Push constants of the multi-bounce eye step: continue every eye path in a random kept bundle.",
 )
 
+SPLAT_POINT = Struct(
+    "SplatPoint",
+    (
+        Field("position", "vec4", "centre-relative point on its triangle (xyz, metres); w: radius of its disc (m)"),
+        Field("prim", "uvec4", "x: the triangle it lies on (its plane and albedo); yzw unused"),
+    ),
+    doc="A scene point of imperfect ray-bundle tracing: a disc in its triangle's plane (rbvk/passes/bundle_splat.py).",
+)
+
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
@@ -444,6 +453,7 @@ STRUCTS: tuple[Struct, ...] = (
     VPL_SAMPLE_PUSH,
     EYE_SHADE_PUSH,
     EYE_BOUNCE_PUSH,
+    SPLAT_POINT,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -480,6 +490,12 @@ CONSTANTS: dict[str, int] = {
     "TEMPORAL_MODE_RESET": 0,
     "TEMPORAL_MODE_REPROJECT": 1,
     "TEMPORAL_MODE_ACCUMULATE": 2,
+    # Imperfect ray-bundle tracing: a point's splat reaches at most this many bundle
+    # pixels from its centre (the host raises the point count until its discs fit).
+    "SPLAT_MAX_REACH": 8,
+    # ... and the append merges a splat into its pixel's last one (same facing) when their
+    # planes meet the pixel's ray within this many pixels: one node per surface.
+    "SPLAT_MERGE_PIXELS": 1,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -762,11 +778,21 @@ EYE_BOUNCE_BINDINGS = BindingTable(
     set=1,
 )
 
+#: Imperfect ray-bundle tracing (set 1, beside BUNDLE_BINDINGS): the scene points splatted
+#: into the bundle's lists instead of its triangles, and per pixel the triangle of the
+#: last fragment appended there (r32ui, tile-sized: repeats of it are skipped).
+SPLAT_BINDINGS = BindingTable(
+    "SPLAT",
+    (Binding("s_splat_points", 0, "storage_buffer", "SplatPointBuffer", SPLAT_POINT),
+     Binding("s_splat_last", 1, "storage_image")),
+    set=1,
+)
+
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
                                              EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
-                                             GBUFFER_BINDINGS, CASTER_BINDINGS, EYE_BOUNCE_BINDINGS)
+                                             GBUFFER_BINDINGS, CASTER_BINDINGS, EYE_BOUNCE_BINDINGS, SPLAT_BINDINGS)
 
 
 def glsl_header() -> str:

@@ -92,6 +92,8 @@ class RenderOptions:
     eye_directions: int = 16  # bidir: ray-bundle directions a frame (eye subpaths)
     eye_bundle_res: int = 256  # bidir: their resolution R (R x R rays each)
     eye_bounces: int = 1  # bidir: eye-path bounces through the frame's kept bundles
+    bundle_geometry: str = "triangles"  # bidir: bundles from the triangles, or from point splats (imperfect)
+    splat_points: int = 16384  # bidir with points: scene points (raised until their discs fit; bundle_splat.py)
     temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
@@ -197,15 +199,18 @@ class DynamicRenderer:
         wants_gi = (estimator in ("vpl", "bidir") or estimator == "reference" and gi_available()) \
             and len(self.scene.triangles) > 0
         gi_kind = "bidir" if estimator == "bidir" else "vpl"  # the reference accumulates VPL frames
-        if self.gi is not None and (not wants_gi or self.gi.estimator != gi_kind or gi_kind == "bidir"
-                                    and self.gi.eye_bounces != self.options.eye_bounces):
+        stale = self.gi is not None and (self.gi.estimator != gi_kind or gi_kind == "bidir" and (
+            self.gi.bundle_geometry, self.gi.splat_points, self.gi.eye_bounces) != (
+            self.options.bundle_geometry, self.options.splat_points, self.options.eye_bounces))
+        if self.gi is not None and (not wants_gi or stale):
             self.gi.destroy()
             self._owned.remove(self.gi)
             self.gi = None
         if wants_gi and self.gi is None:
             o = self.options
             self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, gi_kind,
-                                        o.eye_directions, o.eye_bundle_res, o.light_samples, o.eye_bounces))
+                                        o.eye_directions, o.eye_bundle_res, o.light_samples, o.eye_bounces,
+                                        bundle_geometry=o.bundle_geometry, splat_points=o.splat_points))
         self._bind_indirect()
         self._sync_temporal()
 
@@ -269,7 +274,8 @@ class DynamicRenderer:
         mode = None
         if self.temporal is not None:
             key = HistoryKey(lights.signature.tobytes(), (o.estimator, o.direct, o.shadows, o.light_samples,
-                                                          self.gi is not None, o.eye_bounces), len(s.triangles),
+                                                          self.gi is not None, o.eye_bounces, o.bundle_geometry),
+                             len(s.triangles),
                              view.camera_to_world.tobytes() + view.projection.tobytes(), s.time)
             mode = history_mode(self._history_key, key, o.estimator == "reference")
             self._history_key = key

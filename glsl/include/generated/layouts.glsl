@@ -23,6 +23,8 @@
 #define TEMPORAL_MODE_RESET 0
 #define TEMPORAL_MODE_REPROJECT 1
 #define TEMPORAL_MODE_ACCUMULATE 2
+#define SPLAT_MAX_REACH 8
+#define SPLAT_MERGE_PIXELS 1
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -144,6 +146,9 @@
 #define EYE_BOUNCE_BINDING_BOUNCE_TRIANGLE_ALBEDO 11
 #define EYE_BOUNCE_BINDING_BOUNCE_TRIANGLES 12
 #define EYE_BOUNCE_SET 1
+#define SPLAT_BINDING_SPLAT_POINTS 0
+#define SPLAT_BINDING_SPLAT_LAST 1
+#define SPLAT_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -389,6 +394,12 @@ struct EyeBouncePush {
     uint accumulate_only;  // offset 20: 1: only add the last vertex's light to the bounce radiance
     uint seed;  // offset 24: frame seed of the bundle choice
     uint node_stride;  // offset 28: nodes per archive slot (the tracer's counted capacity)
+};
+
+// A scene point of imperfect ray-bundle tracing: a disc in its triangle's plane (rbvk/passes/bundle_splat.py).
+struct SplatPoint {
+    vec4 position;  // offset 0: centre-relative point on its triangle (xyz, metres); w: radius of its disc (m)
+    uvec4 prim;  // offset 16: x: the triangle it lies on (its plane and albedo); yzw unused
 };
 
 #endif

@@ -237,6 +237,20 @@ MATERIAL_TEXTURE = Struct(
     doc="A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).",
 )
 
+OPACITY_TRIANGLE = Struct(
+    "OpacityTriangle",
+    (
+        Field("texture", "int", "MaterialTexture record of the opacity texture; -1: the triangle's constant opacity"),
+        Field("threshold", "float", "opacityThreshold: > 0 keeps the fragment where opacity >= it (a cutout), "
+              "0 keeps it with probability = opacity"),
+        Field("st0", "vec2", "the texture's st at corner 0 (its UsdTransform2d applied)"),
+        Field("st1", "vec2", "at corner 1"),
+        Field("st2", "vec2", "at corner 2"),
+    ),
+    doc="Textured opacity of one triangle, for the bundles' and shadow maps' per-fragment presence "
+        "(uploaded only when a material has an opacity texture).",
+)
+
 def _matrix_rows(doc: str) -> tuple[Field, ...]:
     """Fields row0..row3 of a 4x4 matrix (column-vector convention), `doc` on the first."""
     return tuple(Field(f"row{i}", "vec4", doc if i == 0 else "") for i in range(4))
@@ -408,6 +422,7 @@ STRUCTS: tuple[Struct, ...] = (
     SHADOW_PUSH,
     RENDER_PUSH,
     MATERIAL_TEXTURE,
+    OPACITY_TRIANGLE,
     GBUFFER_PUSH,
     DIRECT_PUSH,
     COMPOSE_PUSH,
@@ -498,6 +513,9 @@ BUNDLE_BINDINGS = BindingTable(
         Binding("u_height_map", 6, "combined_image_sampler"),
         Binding("s_planes", 7, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
         Binding("s_opacity", 8, "storage_buffer", "OpacityBuffer"),
+        Binding("s_opacity_triangles", 9, "storage_buffer", "OpacityTriangleBuffer", OPACITY_TRIANGLE),
+        Binding("s_opacity_texels", 10, "storage_buffer", "OpacityTexelBuffer"),
+        Binding("s_opacity_textures", 11, "storage_buffer", "OpacityTextureBuffer", MATERIAL_TEXTURE),
     ),
 )
 
@@ -533,6 +551,9 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
         Binding("s_direct_sh", 3, "storage_buffer", "DirectShBuffer"),
         Binding("s_shadow_opacity", 4, "storage_buffer", "ShadowOpacityBuffer"),
+        Binding("s_shadow_opacity_triangles", 5, "storage_buffer", "ShadowOpacityTriangleBuffer", OPACITY_TRIANGLE),
+        Binding("s_shadow_opacity_texels", 6, "storage_buffer", "ShadowOpacityTexelBuffer"),
+        Binding("s_shadow_opacity_textures", 7, "storage_buffer", "ShadowOpacityTextureBuffer", MATERIAL_TEXTURE),
     ),
 )
 

@@ -12,6 +12,10 @@
 // fragment of a triangle with opacity a is kept with probability a, decided by a hash of
 // (direction seed, pixel, triangle), so over many directions light behind it is
 // transmitted by 1 - a on average, unbiased. A cutout is opacity 0 or 1 (set by the host).
+// With BUNDLE_OPACITY_TEXTURE too (only when a material's opacity is a texture), a
+// triangle with an opacity texture looks it up at the fragment's st (v_st, from the
+// textured vertex / tessellation stage) instead: a cutout where opacityThreshold > 0,
+// else the same stochastic decision with the texture's opacity.
 #ifndef RBVK_BUNDLE_APPEND_GLSL
 #define RBVK_BUNDLE_APPEND_GLSL
 
@@ -46,9 +50,19 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_OPACITY) readonly buffer Opacit
     float a[];  // probability that a ray meets each triangle
 } s_opacity;
 
+#ifdef BUNDLE_OPACITY_TEXTURE
+#include "bundle_opacity.glsl"
+layout(location = 2) noperspective in vec2 v_st;
+#endif
+
 bool fragment_present() {
     uvec2 pixel = uvec2(gl_FragCoord.xy) + uvec2(u_push.tile.x0, u_push.tile.y0);  // tile-independent
-    return hash_uniform(BUNDLE.seed, pixel, v_prim) < s_opacity.a[v_prim];
+    float u = hash_uniform(BUNDLE.seed, pixel, v_prim);
+#ifdef BUNDLE_OPACITY_TEXTURE
+    return opacity_present(v_prim, v_st, s_opacity.a[v_prim], u);
+#else
+    return u < s_opacity.a[v_prim];
+#endif
 }
 #endif
 

@@ -78,6 +78,7 @@ class Scene:
     displacement: object = None  # rbvk.bundle.geometry.Displacement of displaced meshes, or None
     presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
     texel_maps: dict = field(default_factory=dict)  # id(atlas) -> (atlas, albedo, emission) per texel
+    opacity_textures: list = field(default_factory=list)  # rbvk.bake.opacity.TexturedOpacity, per point
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -101,7 +102,9 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     from .displacement import load_displacement
 
     displacement = load_displacement(stage, meshes, materials, frame, warnings)
-    presence = surface_opacity(meshes, materials, warnings)
+    from .opacity import surface_presence
+
+    presence, opacity_textures = surface_presence(meshes, materials, stage, warnings, frame)
     dome, distant, area, dome_light = np.zeros(3), [], [], None
     for light in lights:
         if light.kind == "dome":
@@ -129,7 +132,7 @@ def load_scene(path: Path, frame: float | None) -> Scene:
                         "from DistantLights and the bounces yet)")
     return Scene(Path(path), meshes.triangles, meshes.tri_prim, albedo, emission, meshes, dome, distant, area,
                  warnings, dome_texture, dome_rows, needs_direction, stage, materials=materials,
-                 displacement=displacement, presence=presence)
+                 displacement=displacement, presence=presence, opacity_textures=opacity_textures)
 
 
 def surface_constants(meshes, materials, warnings: list[str]):
@@ -149,24 +152,14 @@ def surface_constants(meshes, materials, warnings: list[str]):
     return albedo, emission, needs_direction
 
 
-def surface_opacity(meshes, materials, warnings: list[str]) -> np.ndarray | None:
-    """(T,) probability that a ray meets each triangle (stochastic transparency): the
-    UsdPreviewSurface opacity, or for a cutout (opacityThreshold > 0) 1 where opacity >=
-    threshold and 0 below; None when every surface is opaque (the bake then models no
-    transparency at all). A textured opacity uses its texture's mean, with a warning."""
-    from .texel_materials import mean_texture_value, triangle_materials
+def surface_opacity(meshes, materials, warnings: list[str], stage=None, time=None) -> np.ndarray | None:
+    """(T,) probability that a ray meets each triangle (stochastic transparency;
+    rbvk.bake.opacity.surface_presence): the opacity, or for a cutout 1 where opacity >=
+    threshold and 0 below; an opacity texture's mean presence (the bake evaluates it per
+    fragment and texel); None when every surface is opaque."""
+    from .opacity import surface_presence
 
-    presence = np.ones(len(meshes.triangles))
-    for prim, mat, sel in triangle_materials(meshes, materials):
-        if mat.opacity.is_textured:
-            a = float(mean_texture_value(mat.opacity.texture)[0])
-            warnings.append(f"{prim}: opacity texture ({mat.opacity.texture.shader}) baked as its mean {a:.3g} "
-                            "(per-texel opacity not yet used)")
-        else:
-            a = float(np.asarray(mat.opacity.value, float).reshape(-1)[0])
-        a = min(max(a, 0.0), 1.0)
-        presence[sel] = (1.0 if a >= mat.opacity_threshold else 0.0) if mat.cutout else a
-    return None if np.all(presence == 1.0) else presence
+    return surface_presence(meshes, materials, stage, warnings, time)[0]
 
 
 def _constant(inp, prim: str, name: str, warnings: list[str]) -> np.ndarray:
@@ -281,15 +274,18 @@ def _instancing(meshes) -> dict:
 
 def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
                **sector):
+    from .opacity import pack_opacity, texel_presence
     from .solver import bake
 
     albedo, emission = texel_materials(scene, atlas, options.frame)
+    textured = scene.opacity_textures
     return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
                 options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
                 dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
                 triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
-                presence=scene.presence, **sector)
+                presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
+                texel_presence=texel_presence(atlas, scene.presence, textured), **sector)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:

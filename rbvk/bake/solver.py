@@ -241,7 +241,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          sh_order: int = 0, triangle_sh_order: np.ndarray | None = None,
          focus: tuple[np.ndarray, float] | None = None,
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
-         displacement=None, presence: np.ndarray | None = None) -> BakeResult:
+         displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
+         texel_presence: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`.
 
     `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
@@ -260,6 +261,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     only where present. Its gathered sums are therefore divided by a, so a texel's
     irradiance is that of the surface itself (what a renderer shades and then blends with
     opacity a), and its outgoing radiance seen through the bundles is a times its L.
+    `opacity_textures` (rbvk.bake.opacity.OpacityTextures): triangles whose opacity is a
+    texture, looked up per fragment (a cutout or stochastic); `texel_presence` (H, W) the
+    present fraction of each texel's footprint (rbvk.bake.opacity.texel_presence; default
+    its triangle's presence). A texel with nothing present (under a cutout's cut-away
+    part) is invalid: no deposits or direct light, filled from its valid neighbours.
 
     For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
@@ -272,11 +278,14 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     start = time.perf_counter()
     texel_albedo, texel_emission = _per_texel(albedo, atlas), _per_texel(emission, atlas)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
+    absent = np.zeros(atlas.covered.shape, bool)
     if presence is not None:  # hits arrive only where the surface is present (see above)
-        texel_presence = np.asarray(presence, float)[np.maximum(atlas.texel_triangle, 0)]
-        area = np.where(atlas.covered & (texel_presence > 0), area * texel_presence, np.inf)
+        if texel_presence is None:
+            texel_presence = np.asarray(presence, float)[np.maximum(atlas.texel_triangle, 0)]
+        absent = atlas.covered & (texel_presence <= 0)
+        area = np.where(atlas.covered & ~absent, area * texel_presence, np.inf)
     held = np.zeros(atlas.covered.shape, bool) if held is None else np.asarray(held, bool)
-    solved = atlas.covered & ~held  # the texels this bake estimates
+    solved = atlas.covered & ~held & ~absent  # the texels this bake estimates
 
     def hold(radiance):
         return np.where(held[..., None], held_radiance, radiance) if held.any() else radiance
@@ -287,7 +296,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution,
-                        opacity=presence) as geometry, \
+                        opacity=presence, opacity_textures=opacity_textures) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         if focus is not None:
             tracer.set_focus(*focus)
@@ -297,7 +306,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
                      tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
         validity = classify_texels(atlas, triangles, bundle_backface_test(device, commands, tracer, seed),  # leaks
-                                   displacement)
+                                   displacement).without(absent)  # and cut-away texels
         log_counts(validity, int(atlas.covered.sum()))
         area = area * np.divide(validity.visible_area, atlas.texel_area, out=np.ones(area.shape),
                                 where=validity.valid & (atlas.texel_area > 0))  # visible part only

@@ -168,13 +168,18 @@ def subsamples_per_side(atlas, texture, st_corners: np.ndarray, triangles: np.nd
     return int(np.clip(np.ceil(2 * ratio), SUPERSAMPLE, MAX_SUBSAMPLES))
 
 
-def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray):
+def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray, transform=None):
     """Footprint means of `texture` over the light-map texels of `triangles` (scene
     triangle ids; `st_corners` (n, 3, 2) their st): every sub-sample point (per_side^2 a
     texel) inside one of the triangles looks the texture up at its interpolated st, and
-    each texel averages its sub-samples. Returns (flat texel indices, (m, 3) means);
+    each texel averages its sub-samples (of `transform(value)` when given: a function of
+    the (n, 3) looked-up values, e.g. a cutout's threshold test). Returns (flat texel indices, (m, 3) means);
     a texel none of whose sub-samples falls inside (a sliver) gets its centre's value
     on its owner triangle, clamped into it."""
+    def lookup(st):
+        value = sample_texture(texture, st)
+        return value if transform is None else transform(value)
+
     s = subsamples_per_side(atlas, texture, st_corners, triangles)
     w, h = atlas.width, atlas.height
     total = np.zeros((h, w, 3))
@@ -195,7 +200,7 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
             inside = np.all(bary >= 0, axis=1)
             if not inside.any():
                 continue
-            value = sample_texture(texture, bary[inside] @ st_corners[k])
+            value = lookup(bary[inside] @ st_corners[k])
             tx, ty = gx.ravel()[inside].astype(int) // s, gy.ravel()[inside].astype(int) // s
             tx0, ty0 = tx.min(), ty.min()
             bw, bh = tx.max() - tx0 + 1, ty.max() - ty0 + 1
@@ -220,7 +225,7 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
         bary = np.stack([_barycentrics(px[j], c[:1], c[1:])[0] for j, c in zip(k, centre)])
         bary = np.clip(bary, 0.0, None)
         bary /= bary.sum(axis=1, keepdims=True)
-        means[~hit] = sample_texture(texture, np.einsum("ni,nij->nj", bary, st_corners[k]))
+        means[~hit] = lookup(np.einsum("ni,nij->nj", bary, st_corners[k]))
     return texels, means
 
 

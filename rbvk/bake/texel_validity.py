@@ -53,6 +53,17 @@ class TexelValidity:
     trimmed: int = 0  # texels that keep only part of their sub-cells
     invalid: int = 0  # covered texels filled from their neighbours
 
+    def without(self, texels: np.ndarray) -> "TexelValidity":
+        """These covered texels (H, W) made invalid too (a cutout's cut-away part: nothing
+        there receives or is seen), so `fill_invalid` fills them from their neighbours."""
+        drop = texels & self.valid
+        if not drop.any():
+            return self
+        points = self.points.copy()
+        points[drop.ravel(), 1, 3] = 0.0
+        return TexelValidity(points, self.valid & ~drop, np.where(drop, 0, self.mask), np.where(drop, 0.0,
+                             self.visible_area), self.moved, self.trimmed, self.invalid + int(drop.sum()))
+
     def sample_points(self) -> np.ndarray:
         """`points` with the normal's w = 1 + the bits of the cut-off sub-cells where
         covered (0 stays uncovered or invalid), as the exchange pass reads them

@@ -4,7 +4,8 @@ Positions are made relative to the bounding-sphere centre in float64 before the 
 float32, so a scene 10 km from the origin keeps sub-millimetre precision (a float32 at
 1e4 m resolves only about 1 mm). Normals, UVs and a height map are uploaded only for
 the displaced triangles (the tessellation stages need them; nothing else does), and
-per-triangle opacity only when a surface is not opaque (stochastic transparency). The
+per-triangle opacity only when a surface is not opaque (stochastic transparency), and
+the opacity textures' buffers only when a material's opacity is a texture. The
 triangles are drawn in runs (`ranges`): displaced runs through the tessellation
 pipeline, the others through the plain one, each keeping its input triangle id.
 """
@@ -77,12 +78,13 @@ class BundleGeometry:
 
     def __init__(self, device, commands, triangles: np.ndarray, displacement: Displacement | None = None,
                  name: str = "scene", bounds: tuple[np.ndarray, float] | None = None,
-                 margin: float = 0.0, opacity: np.ndarray | None = None):
+                 margin: float = 0.0, opacity: np.ndarray | None = None, opacity_textures=None):
         """`bounds` = (centre, radius) overrides the triangles' own bounding sphere (a
         bake shares one sphere across scene parts; tests align pixels to geometry).
         `opacity` (T,): probability in [0, 1] that a ray meets each triangle; when given,
         the bundles keep each fragment with that probability (stochastic transparency);
-        None: every triangle is opaque."""
+        None: every triangle is opaque. `opacity_textures` (rbvk.bake.opacity.OpacityTextures,
+        with `opacity`): triangles whose opacity is a texture looked up per fragment."""
         tris = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
         if not np.all(np.isfinite(tris)):
             raise ValueError("triangle positions must be finite")
@@ -105,6 +107,8 @@ class BundleGeometry:
         self.planes: Buffer | None = None
         self.height_image = self.sampler = None
         self.opacity: Buffer | None = None
+        # per-fragment opacity textures: {"triangles", "texels", "textures"} buffers, or None
+        self.opacity_textures: dict[str, Buffer] | None = None
         if not len(tris):
             return
         usage = buffer.VERTEX | buffer.TRANSFER_DST
@@ -121,6 +125,11 @@ class BundleGeometry:
                 raise ValueError(f"opacity must have one value per triangle ({len(tris)}), not {alpha.shape}")
             self.opacity = self._upload(device, commands, alpha, buffer.STORAGE | buffer.TRANSFER_DST,
                                         name + "/opacity")
+            if opacity_textures is not None:
+                self.opacity_textures = {
+                    key: self._upload(device, commands, np.ascontiguousarray(getattr(opacity_textures, key)),
+                                      buffer.STORAGE | buffer.TRANSFER_DST, f"{name}/opacity_{key}")
+                    for key in ("triangles", "texels", "textures")}
         if mask.any():
             self.buffers.append(self._upload(device, commands, np.asarray(displacement.normals)[mask].astype(np.float32),
                                              usage, name + "/normals"))
@@ -151,6 +160,18 @@ class BundleGeometry:
         """Centre-relative float32 corners, 9 floats a triangle (vertex and storage buffer)."""
         return self.buffers[0] if self.buffers else None
 
+    def opacity_texture_bindings(self, device, stand_ins: list, name: str) -> dict[str, Buffer]:
+        """{"triangles", "texels", "textures"}: the opacity textures' buffers, or where the
+        scene has none 64-byte stand-ins (every binding must point at a live buffer;
+        appended to `stand_ins`, which the caller destroys)."""
+        if self.opacity_textures is not None:
+            return dict(self.opacity_textures)
+        out = {}
+        for key in ("triangles", "texels", "textures"):
+            out[key] = Buffer(device, 64, buffer.STORAGE, f"{name}/no_opacity_{key}")
+            stand_ins.append(out[key])
+        return out
+
     @property
     def has_flat(self) -> bool:
         """Some triangles are drawn without tessellation."""
@@ -169,9 +190,10 @@ class BundleGeometry:
         return self.world_triangles[mask], np.asarray(d.normals)[mask], np.asarray(d.uvs)[mask]
 
     def destroy(self) -> None:
-        for b in self.buffers + [b for b in (self.planes, self.opacity) if b is not None]:
+        for b in self.buffers + [b for b in (self.planes, self.opacity) if b is not None] + list(
+                (self.opacity_textures or {}).values()):
             b.destroy()
-        self.buffers, self.planes, self.opacity = [], None, None
+        self.buffers, self.planes, self.opacity, self.opacity_textures = [], None, None, None
         for r in (self.sampler, self.height_image):
             if r is not None:
                 r.destroy()

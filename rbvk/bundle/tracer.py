@@ -141,6 +141,8 @@ class RayBundleTracer:
             opacity = Buffer(device, 16, buf.STORAGE, "bundle/no_opacity")
             self._stand_ins.append(opacity)
         self.descriptors.write("s_opacity", opacity)
+        for key, b in geometry.opacity_texture_bindings(device, self._stand_ins, "bundle").items():
+            self.descriptors.write(f"s_opacity_{key}", b)
         self.direction_serial = 0  # seeds the stochastic-transparency hash, one per direction
         if tessellated:
             self.descriptors.write("u_height_map", geometry.height_image, geometry.sampler)

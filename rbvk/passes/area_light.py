@@ -11,7 +11,10 @@ accumulators, so the bake can estimate this estimator's error as it does the exc
 Where the scene has non-opaque surfaces (the geometry carries opacity), the shadow map
 is drawn with stochastic transparency as the bundles are: a fragment is kept with its
 triangle's opacity as probability, hashed from (sample, pixel, triangle), so averaged
-over the samples a surface of opacity a transmits 1 - a of the light.
+over the samples a surface of opacity a transmits 1 - a of the light. Where a material's
+opacity is a texture (geometry.opacity_textures), the textured variant looks it up at
+each fragment's st: a cutout casts no shadow where cut away, a partial opacity casts one
+with that probability.
 """
 from __future__ import annotations
 
@@ -57,7 +60,8 @@ class AreaLightPass:
         self.depth = Image(device, 6 * self.face, self.face, DEPTH, DEPTH_ATTACHMENT | SAMPLED, "area_light/shadow_map")
         self.framebuffer = Framebuffer(self.render_pass, 6 * self.face, self.face, "area_light/shadow_fb", depth=self.depth)
         stochastic = geometry.opacity is not None
-        raster = (["passes/shadow_cube_stochastic.vert", "passes/shadow_cube_stochastic.frag"] if stochastic
+        kind = "textured" if geometry.opacity_textures is not None else "stochastic"
+        raster = ([f"passes/shadow_cube_{kind}.vert", f"passes/shadow_cube_{kind}.frag"] if stochastic
                   else ["passes/shadow_cube.vert"])
         self.raster = GraphicsPipeline(device, self.layout, self.render_pass, raster, [3], "area_light/shadow_raster")
         self.samples_drawn = 0  # seeds the stochastic-transparency hash, one per light sample
@@ -84,6 +88,9 @@ class AreaLightPass:
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
         self.descriptors.write("s_shadow_opacity", geometry.opacity if stochastic else self.no_opacity)
+        self.stand_ins: list = []
+        for key, b in geometry.opacity_texture_bindings(device, self.stand_ins, "area_light").items():
+            self.descriptors.write(f"s_shadow_opacity_{key}", b)
 
     def clear(self) -> None:
         zero_for_compute(self.commands, "area_light/clear", self.direct, self.direct_sh)
@@ -156,3 +163,6 @@ class AreaLightPass:
                 r.destroy()
         if self.no_opacity is not None:
             self.no_opacity.destroy()
+        for b in reversed(self.stand_ins):
+            b.destroy()
+        self.stand_ins = []

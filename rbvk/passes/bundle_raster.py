@@ -7,6 +7,7 @@ fragment stage:
 |----------------|------------------------------|----------------------------------------|
 | `append`       | linked-list append           | building the bundle (exact ray-plane depth; interpolated when tessellated) |
 | `append` (stochastic) | append with probability = opacity | the same, when a surface is not opaque (Enderton et al. 2010) |
+| `append` (textured) | append where an opacity texture keeps it | the same, when a material's opacity is a texture: the vertex or tessellation-evaluation stage passes its st |
 | `count`        | per-block atomic counters    | sizing the node buffer, planning tiles |
 | `counter_only` | one global atomic            | benchmark: the counter's cost           |
 | `empty`        | nothing                      | benchmark: the raster's cost            |
@@ -40,7 +41,10 @@ class BundleRasterPass:
     def __init__(self, device, layout, render_pass, geometry, variants=("append", "count")):
         """Pipelines for the kinds of triangles `geometry` has (flat, displaced); where it
         has non-opaque surfaces (geometry.opacity), the append variant keeps each fragment
-        with its triangle's opacity as probability (stochastic transparency)."""
+        with its triangle's opacity as probability (stochastic transparency), and where
+        some opacity is a texture (geometry.opacity_textures) it looks the texture up at
+        the fragment's st, with a front end that passes st (only for this variant: the
+        others consume no st)."""
         self.layout = layout
         self.pipelines: dict[tuple[str, bool], GraphicsPipeline] = {}
         kinds = ([False] if geometry.has_flat else []) + ([True] if geometry.has_tessellated else [])
@@ -50,11 +54,17 @@ class BundleRasterPass:
             sources = dict(FRAGMENT_SOURCES)
             if tessellated:  # generated triangles have no stored plane: interpolated depth
                 sources["append"] = "passes/bundle_append_tess.frag"
+            textured = geometry.opacity_textures is not None
             if geometry.opacity is not None:
-                sources["append"] = sources["append"].replace(".frag", "_stochastic.frag")
+                sources["append"] = sources["append"].replace(".frag", "_textured.frag" if textured
+                                                              else "_stochastic.frag")
             for v in variants:
+                stages = front
+                if textured and v == "append":
+                    stages = [s.replace("bundle.vert", "bundle_textured.vert").replace("bundle.tese", "bundle_textured.tese")
+                              for s in front]
                 self.pipelines[v, tessellated] = GraphicsPipeline(
-                    device, layout, render_pass, front + [sources[v]], [3, 3, 2] if tessellated else [3],
+                    device, layout, render_pass, stages + [sources[v]], [3, 3, 2] if tessellated else [3],
                     name=f"bundle/raster_{v}" + ("_tess" if tessellated else ""),
                     patch_vertices=3 if tessellated else 0)
 

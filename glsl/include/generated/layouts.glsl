@@ -33,6 +33,9 @@
 #define BUNDLE_BINDING_HEIGHT_MAP 6
 #define BUNDLE_BINDING_PLANES 7
 #define BUNDLE_BINDING_OPACITY 8
+#define BUNDLE_BINDING_OPACITY_TRIANGLES 9
+#define BUNDLE_BINDING_OPACITY_TEXELS 10
+#define BUNDLE_BINDING_OPACITY_TEXTURES 11
 #define BUNDLE_SET 0
 #define EXCHANGE_BINDING_EXCHANGE 0
 #define EXCHANGE_BINDING_POSITIONS 1
@@ -48,6 +51,9 @@
 #define SHADOW_BINDING_DIRECT 2
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_BINDING_SHADOW_OPACITY 4
+#define SHADOW_BINDING_SHADOW_OPACITY_TRIANGLES 5
+#define SHADOW_BINDING_SHADOW_OPACITY_TEXELS 6
+#define SHADOW_BINDING_SHADOW_OPACITY_TEXTURES 7
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
@@ -228,6 +234,15 @@ struct MaterialTexture {
     uint pad1;  // offset 28
     vec4 scale;  // offset 32: UsdUVTexture scale
     vec4 bias;  // offset 48: UsdUVTexture bias
+};
+
+// Textured opacity of one triangle, for the bundles' and shadow maps' per-fragment presence (uploaded only when a material has an opacity texture).
+struct OpacityTriangle {
+    int texture;  // offset 0: MaterialTexture record of the opacity texture; -1: the triangle's constant opacity
+    float threshold;  // offset 4: opacityThreshold: > 0 keeps the fragment where opacity >= it (a cutout), 0 keeps it with probability = opacity
+    vec2 st0;  // offset 8: the texture's st at corner 0 (its UsdTransform2d applied)
+    vec2 st1;  // offset 16: at corner 1
+    vec2 st2;  // offset 24: at corner 2
 };
 
 // Push constants of the G-buffer raster of the dynamic renderer.

@@ -1,0 +1,248 @@
+"""Textured opacity (a UsdUVTexture feeding UsdPreviewSurface `opacity`) in the bake:
+per fragment in the bundles and the area lights' shadow maps, per texel on the card
+itself; against numpy ray casting through the alpha texture (the host's sampler,
+rbvk.bake.texel_materials.sample_texture) and binomial statistics."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pxr")
+pytest.importorskip("OpenImageIO")
+
+from tests.materials.scenes import _material, _mesh, plain_mesh, stage, write_image
+
+pytestmark = pytest.mark.gpu
+
+CARD_HEIGHT = 1.0
+# the card's corners and st: s = x + 0.5, t = z + 0.5 (an affine map, any triangulation)
+CARD = [(-0.5, CARD_HEIGHT, -0.5), (-0.5, CARD_HEIGHT, 0.5), (0.5, CARD_HEIGHT, 0.5), (0.5, CARD_HEIGHT, -0.5)]
+CARD_ST = [(0, 0), (0, 1), (1, 1), (1, 0)]
+FLOOR = [(-1.5, 0, -1.5), (-1.5, 0, 1.5), (1.5, 0, 1.5), (1.5, 0, -1.5)]
+
+
+def checker_alpha() -> np.ndarray:
+    """(8, 8) alpha, row 0 at the top (t = 1): a 4 x 4 checkerboard of 2 x 2 texel cells,
+    with one more cell (s, t in [0.75, 1] x [0, 0.25]) cut away, so neither a flip of s
+    or t nor a rotation maps it onto itself."""
+    cells = (np.add.outer(np.arange(4), np.arange(4)) % 2 == 0).astype(float)  # [row, column]
+    cells[3, 3] = 0.0  # bottom row (t < 0.25), last column (s > 0.75)
+    return np.kron(cells, np.ones((2, 2)))
+
+
+def card_mesh(name: str, file: str, output: str, surface: str = "", wrap: str = "clamp") -> str:
+    """The card quad with primvars:st and a material whose opacity is channel `output`
+    of the UsdUVTexture `file`."""
+    sts = ", ".join(f"({s:g}, {t:g})" for s, t in CARD_ST)
+    body = f'    texCoord2f[] primvars:st = [{sts}] (interpolation = "vertex")\n'
+    nodes = f'''        def Shader "Tex"
+        {{
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @{file}@
+            float2 inputs:st.connect = </Looks_{name}/M/Reader.outputs:result>
+            token inputs:wrapS = "{wrap}"
+            token inputs:wrapT = "{wrap}"
+            float outputs:{output}
+        }}
+        def Shader "Reader"
+        {{
+            uniform token info:id = "UsdPrimvarReader_float2"
+            string inputs:varname = "st"
+            float2 outputs:result
+        }}
+'''
+    connect = f"            float inputs:opacity.connect = </Looks_{name}/M/Tex.outputs:{output}>\n"
+    return _mesh(name, CARD, body, True) + _material(name, connect + surface, nodes)
+
+
+def rgba_alpha(alpha: np.ndarray) -> np.ndarray:
+    """An RGBA image (foliage: green colour, the alpha channel the cutout)."""
+    rgba = np.zeros(alpha.shape + (4,))
+    rgba[..., 1] = 0.6
+    rgba[..., 3] = alpha
+    return rgba
+
+
+def load_card_scene(path):
+    """(meshes, materials, presence, textured) of a stage, as rbvk bake loads them."""
+    from rbvk.bake.opacity import surface_presence
+    from rbvk.usd_io.common import open_stage
+    from rbvk.usd_io.materials import load_materials
+    from rbvk.usd_io.mesh import load_triangles
+
+    st, _ = open_stage(path)
+    meshes = load_triangles(st)
+    materials = load_materials(st, meshes.prim_paths)
+    warnings: list[str] = []
+    presence, textured = surface_presence(meshes, materials, st, warnings)
+    assert not [w for w in warnings if "mean" in w], warnings
+    return meshes, materials, presence, textured
+
+
+def bake_card(device, commands, meshes, presence, textured, texel=0.05, **kw):
+    from rbvk.bake.atlas import build_atlas
+    from rbvk.bake.opacity import pack_opacity, texel_presence
+    from rbvk.bake.solver import bake
+
+    tris = meshes.triangles
+    atlas = build_atlas(tris, meshes.tri_prim, texel_size=texel)
+    n = len(tris)
+    kw.setdefault("directions", 2)
+    kw.setdefault("bounces", 0)
+    r = bake(device, commands, tris, np.zeros((n, 3)), np.zeros((n, 3)), atlas,
+             presence=presence, opacity_textures=pack_opacity(textured, n),
+             texel_presence=texel_presence(atlas, presence, textured), **kw)
+    return atlas, r
+
+
+def card_st(points: np.ndarray, to_light: np.ndarray):
+    """(st (n, 2), on the card (n,)) where rays from `points` towards the light meet the
+    card's plane: numpy ray casting."""
+    t = (CARD_HEIGHT - points[:, 1]) / to_light[1]
+    q = points + t[:, None] * to_light
+    st = np.stack([q[:, 0] + 0.5, q[:, 2] + 0.5], axis=1)
+    return st, np.all((st >= 0) & (st <= 1), axis=1) & (t > 0)
+
+
+def floor_points(atlas, tris):
+    from rbvk.bake.atlas import texel_points
+
+    p = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)[..., 0, :3]
+    floor = atlas.covered & (atlas.texel_triangle < 2) & (atlas.texel_area > 0.99 * atlas.texel_area.max())
+    return p, floor
+
+
+def blocked_fraction(tex, st, threshold, radius, rings=3, spokes=12):
+    """Per ray, the fraction of hit points on a disc of `radius` (st units) around its
+    hit whose opacity blocks it (cutout): 0 or 1 where the decision is certain near the
+    ray, in between where an alpha edge passes within `radius` of it."""
+    from rbvk.bake.texel_materials import sample_texture
+
+    offsets = [(0.0, 0.0)] + [(radius * (i + 1) / rings * np.cos(a), radius * (i + 1) / rings * np.sin(a))
+                              for i in range(rings) for a in np.linspace(0, 2 * np.pi, spokes, endpoint=False)]
+    votes = []
+    for dx, dy in offsets:
+        q = st + np.array([dx, dy])
+        on = np.all((q >= 0) & (q <= 1), axis=1)
+        alpha = sample_texture(tex, q)[:, 0]
+        votes.append(on & (alpha >= threshold))
+    votes = np.array(votes, float)
+    return votes.mean(axis=0), votes[0] > 0
+
+
+def test_leaf_card_shadow_matches_ray_casting_through_its_alpha(tmp_path, bake_device):
+    """(1) A 1 x 1 m leaf card 1 m above a floor, its RGBA texture's alpha a
+    checkerboard (one extra cell cut), opacityThreshold 0.5, a sun 30 degrees off the
+    vertical: the floor's baked irradiance is E cos where numpy's ray from the texel's
+    point to the sun passes the card where alpha < 0.5, else 0. Exact where the
+    decision is the same within 3 bundle pixels of the ray's hit (the shadow-map lookup
+    is the pixel holding the point, lifted 1.5 pixels off the floor, and every bundle is
+    jittered by up to half a pixel: 2.2 pixels at most); in between near edges."""
+    from rbvk.bundle.frame import bounding_sphere
+    from rbvk.bake.solver import DistantSource
+
+    device, commands = bake_device
+    write_image(tmp_path / "leaf.exr", rgba_alpha(checker_alpha()))
+    src = stage(tmp_path / "leaf.usda", plain_mesh("Floor", FLOOR),
+                card_mesh("Card", "leaf.exr", "a", "            float inputs:opacityThreshold = 0.5\n"))
+    meshes, _, presence, textured = load_card_scene(src)
+    assert len(textured) == 1 and textured[0].threshold == 0.5
+    assert abs(presence[2] - 7 / 16) < 1e-9  # the card's mean presence: 7 of 16 cells kept
+    theta = np.radians(30)
+    to_light = np.array([np.sin(theta), np.cos(theta), 0.0])
+    e0, res = 3.0, 512
+    atlas, r = bake_card(device, commands, meshes, presence, textured,
+                         resolution=res, distant=(DistantSource(to_light, np.full(3, e0), angle_deg=0.0),),
+                         target_error=0.05)
+    p, floor = floor_points(atlas, meshes.triangles)
+    pts = p[floor]
+    st, _ = card_st(pts, to_light)
+    _, radius = bounding_sphere(meshes.triangles.reshape(-1, 3))
+    pixel = 2 * radius * (1 + 2.0 / res) / res
+    # 3 pixels across the ray, stretched along x by the slant of the card's plane
+    fraction, blocked = blocked_fraction(textured[0].texture, st, 0.5, 3 * pixel / np.cos(theta))
+    full = e0 * np.cos(theta)
+    got = r.irradiance[floor][:, 0]
+    certain = (fraction == 0) | (fraction == 1)
+    assert certain.sum() > 0.8 * len(got) and (blocked & certain).sum() > 60
+    np.testing.assert_allclose(got[certain], np.where(blocked[certain], 0.0, full), atol=1e-3 * full)
+    assert np.all((got[~certain] >= -1e-6) & (got[~certain] <= full * (1 + 1e-3)))
+    # over the whole shadow (edges included) the light passes where numpy says, and
+    # that is the pattern's 9/16, not a mean opacity's all or nothing
+    under = np.abs(st - 0.5).max(axis=1) < 0.5
+    assert abs(blocked[under].mean() - 7 / 16) < 0.03
+    assert abs((got[under] / full).mean() - (1 - blocked[under].mean())) < 0.01
+
+
+def test_partial_opacity_texture_transmits_one_minus_alpha(tmp_path, bake_device):
+    """(2) A card whose 1-channel opacity texture (output r, no threshold) is four
+    stripes of 0.2, 0.4, 0.6, 0.8 under a sun straight above: the floor under stripe k
+    gets E (1 - alpha_k) on average over its texels (each texel the mean of n >= 64
+    Bernoulli(1 - alpha) bundles: 4 sigma of the binomial), and the whole shadow
+    transmits 1 - mean alpha = 0.5."""
+    from rbvk.bake.solver import DistantSource
+
+    device, commands = bake_device
+    stripes = np.array([0.2, 0.4, 0.6, 0.8])
+    write_image(tmp_path / "stripes.exr", np.repeat(stripes, 4)[None, :, None].repeat(4, axis=0))
+    src = stage(tmp_path / "stripes.usda", plain_mesh("Floor", FLOOR), card_mesh("Card", "stripes.exr", "r"))
+    meshes, _, presence, textured = load_card_scene(src)
+    assert textured[0].threshold == 0 and abs(presence[2] - 0.5) < 1e-6
+    e0 = 2.0
+    atlas, r = bake_card(device, commands, meshes, presence, textured, resolution=256,
+                         distant=(DistantSource(np.array([0.0, 1.0, 0.0]), np.full(3, e0), angle_deg=0.0),),
+                         target_error=0.05)
+    p, floor = floor_points(atlas, meshes.triangles)
+    pts = p[floor]
+    st, on_card = card_st(pts, np.array([0.0, 1.0, 0.0]))
+    got = r.irradiance[floor][:, 0] / e0
+    margin = 0.05  # st from a stripe edge (2 bundle pixels and a half texel)
+    means = []
+    for k, a in enumerate(stripes):
+        sel = on_card & (st[:, 0] > k / 4 + margin) & (st[:, 0] < (k + 1) / 4 - margin) & \
+            (st[:, 1] > margin) & (st[:, 1] < 1 - margin)
+        assert sel.sum() > 40
+        sigma = np.sqrt(a * (1 - a) / 64 / sel.sum())
+        assert abs(got[sel].mean() - (1 - a)) < 4 * sigma, (a, got[sel].mean(), sigma)
+        assert got[sel].std() > 0  # stochastic per texel, not a constant factor
+        means.append(got[sel].mean())
+    assert abs(np.mean(means) - (1 - stripes.mean())) < 0.02
+    off = ~on_card & (np.abs(st - 0.5).max(axis=1) > 0.5 + margin)
+    np.testing.assert_allclose(got[off], 1.0, atol=1e-3)
+
+
+def test_cut_away_texels_of_the_card_are_invalid_not_the_mean(tmp_path, bake_device):
+    """(3) The cutout card alone under a uniform dome L (one bounce): the card's present
+    texels receive pi L, each normalised by its own present fraction (not the card's
+    mean presence 7/16, which would give 16/7 pi L); texels under cut-away cells have
+    presence 0, are invalid and take a valid neighbour's value (not 0)."""
+    from rbvk.bake.opacity import texel_presence
+    from rbvk.bake.atlas import texel_points
+
+    device, commands = bake_device
+    write_image(tmp_path / "leaf.exr", rgba_alpha(checker_alpha()))
+    src = stage(tmp_path / "card.usda", card_mesh("Card", "leaf.exr", "a",
+                                                  "            float inputs:opacityThreshold = 0.5\n"))
+    meshes, _, presence, textured = load_card_scene(src)
+    L = 1.0
+    atlas, r = bake_card(device, commands, meshes, presence, textured, resolution=256, directions=1024, bounces=1,
+                         dome_radiance=np.full(3, L), target_error=None)
+    present = texel_presence(atlas, presence, textured)
+    p = texel_points(atlas, meshes.triangles).reshape(atlas.height, atlas.width, 2, 4)[..., 0, :3]
+    s, t = p[..., 0] + 0.5, p[..., 2] + 0.5
+    half = 0.5 * 0.05 + 1e-6  # half a texel in st (the card is 1 m)
+    # which cell each texel's whole footprint lies in (texels straddling a cell edge excluded)
+    cell_s, cell_t = np.floor(s * 4), np.floor(t * 4)
+    inside = atlas.covered & (np.floor((s - half) * 4) == cell_s) & (np.floor((s + half) * 4) == cell_s) & \
+        (np.floor((t - half) * 4) == cell_t) & (np.floor((t + half) * 4) == cell_t)
+    alpha = checker_alpha()
+    kept_cell = alpha[(7 - np.clip(np.floor(t * 8), 0, 7)).astype(int), np.clip(np.floor(s * 8), 0, 7).astype(int)] > 0.5
+    kept, cut = inside & kept_cell, inside & ~kept_cell
+    assert kept.sum() > 50 and cut.sum() > 50
+    np.testing.assert_array_equal(present[kept], 1.0)
+    np.testing.assert_array_equal(present[cut], 0.0)
+    e = r.irradiance[..., 0]
+    assert abs(e[kept].mean() / (np.pi * L) - 1) < 0.03, e[kept].mean()
+    edge = atlas.covered & (present > 0) & (present < 1)
+    assert edge.sum() > 20 and abs(e[edge].mean() / (np.pi * L) - 1) < 0.06, e[edge].mean()
+    assert np.all(e[cut] > 0.8 * np.pi * L)  # filled from valid neighbours, not left black

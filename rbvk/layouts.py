@@ -572,8 +572,9 @@ BACKFACE_BINDINGS = BindingTable(
 #: The offline render of a bake: the baked irradiance atlas, its SH coefficient maps
 #: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), the
 #: height map of displaced meshes, and the material textures looked up per pixel
-#: (texels, their MaterialTexture records, two record indices a triangle: albedo and
-#: emission, -1 for a constant).
+#: (texels, their MaterialTexture records, three record indices a triangle: albedo,
+#: emission and opacity, -1 for a constant), and per triangle its constant opacity and
+#: opacityThreshold (vec2).
 RENDER_BINDINGS = BindingTable(
     "RENDER",
     (
@@ -583,6 +584,7 @@ RENDER_BINDINGS = BindingTable(
         Binding("s_material_texels", 8, "storage_buffer", "MaterialTexelBuffer"),
         Binding("s_material_textures", 9, "storage_buffer", "MaterialTextureBuffer", MATERIAL_TEXTURE),
         Binding("s_triangle_textures", 10, "storage_buffer", "TriangleTextureBuffer"),
+        Binding("s_triangle_opacity", 11, "storage_buffer", "TriangleOpacityBuffer"),
     ),
 )
 

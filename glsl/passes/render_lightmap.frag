@@ -7,8 +7,14 @@
 // clamped at zero (an L2 reconstruction rings slightly negative below the horizon).
 // A textured albedo or emission is looked up per pixel at its own st, filtered over the
 // pixel's footprint (material_texture.glsl).
+// Opacity (UsdPreviewSurface opacity / opacityThreshold, constant or a texture looked up
+// at the pixel's st): a cutout discards the fragment where opacity < threshold; a partial
+// opacity a is hashed alpha (stochastic transparency, as the bake's bundles): the
+// fragment is kept with probability a, decided per (pixel, triangle), so the surface
+// behind shows through in 1 - a of the pixels and a region's mean is the blend.
 #include "generated/layouts.glsl"
 #include "sh.glsl"
+#include "hash.glsl"
 
 layout(push_constant) uniform RenderPushBlock { RenderPush r; } u_push;
 layout(set = 0, binding = RENDER_BINDING_IRRADIANCE) uniform sampler2D u_irradiance;
@@ -20,8 +26,11 @@ layout(std430, set = 0, binding = RENDER_BINDING_MATERIAL_TEXTURES) readonly buf
     MaterialTexture m[];
 } s_material_textures;
 layout(std430, set = 0, binding = RENDER_BINDING_TRIANGLE_TEXTURES) readonly buffer TriangleTextureBuffer {
-    int t[];  // per triangle: albedo record, emission record (-1: the constant)
+    int t[];  // per triangle: albedo, emission and opacity records (-1: the constant)
 } s_triangle_textures;
+layout(std430, set = 0, binding = RENDER_BINDING_TRIANGLE_OPACITY) readonly buffer TriangleOpacityBuffer {
+    vec2 t[];  // per triangle: constant opacity (a cutout's 0 or 1), opacityThreshold of its texture
+} s_triangle_opacity;
 
 vec4 material_texel(uint i) { return s_material_texels.t[i]; }
 MaterialTexture material_record(uint i) { return s_material_textures.m[i]; }
@@ -34,6 +43,7 @@ layout(location = 3) flat in vec4 v_normal_order;
 layout(location = 4) in vec2 v_albedo_st;
 layout(location = 5) in vec2 v_emission_st;
 layout(location = 6) flat in uint v_prim;
+layout(location = 7) in vec2 v_opacity_st;
 layout(location = 0) out vec4 out_color;
 
 // Irradiance from the coefficient maps laid side by side in u_sh (grid of columns x rows
@@ -53,13 +63,31 @@ vec3 sh_irradiance(vec2 uv, vec3 normal, uint order) {
     return max(e, vec3(0.0));
 }
 
+// Whether this fragment is drawn (see the header).
+bool present() {
+    vec2 constant_threshold = s_triangle_opacity.t[v_prim];
+    float a = constant_threshold.x;
+    int opacity_tex = s_triangle_textures.t[3u * v_prim + 2u];
+    if (opacity_tex >= 0) {
+        float alpha = material_texture(uint(opacity_tex), v_opacity_st).x;
+        if (constant_threshold.y > 0.0) {
+            return alpha >= constant_threshold.y;
+        }
+        a = clamp(alpha, 0.0, 1.0);
+    }
+    return a >= 1.0 || hash_uniform(0u, uvec2(gl_FragCoord.xy), v_prim) < a;
+}
+
 void main() {
     uint order = min(uint(v_normal_order.w + 0.5), u_push.r.sh_grid.x);
     vec3 e = order == 0u ? textureLod(u_irradiance, v_uv, 0.0).rgb : sh_irradiance(v_uv, v_normal_order.xyz, order);
     // derivatives in uniform control flow, before the per-triangle branches
     vec2 albedo_dx = dFdx(v_albedo_st), albedo_dy = dFdy(v_albedo_st);
     vec2 emission_dx = dFdx(v_emission_st), emission_dy = dFdy(v_emission_st);
-    int albedo_tex = s_triangle_textures.t[2u * v_prim], emission_tex = s_triangle_textures.t[2u * v_prim + 1u];
+    if (!present()) {
+        discard;
+    }
+    int albedo_tex = s_triangle_textures.t[3u * v_prim], emission_tex = s_triangle_textures.t[3u * v_prim + 1u];
     vec3 albedo = albedo_tex < 0 ? v_albedo
                                  : material_texture_filtered(uint(albedo_tex), v_albedo_st, albedo_dx, albedo_dy);
     vec3 emission = emission_tex < 0 ? v_emission

@@ -312,17 +312,21 @@ _WRAP_CODES = {"black": "TEXTURE_WRAP_BLACK", "clamp": "TEXTURE_WRAP_CLAMP", "re
 
 @dataclass
 class PackedTextures:
-    """Textured albedo and emission for per-pixel lookups on the GPU
+    """Textured albedo, emission and opacity for per-pixel lookups on the GPU
     (glsl/include/material_texture.glsl): every texture's linear RGBA texels in one
-    array, a MaterialTexture record each, and per triangle the record indices (T, 2)
-    (albedo, emission; -1 for a constant) and each corner's st for them, (T, 3, 2) each,
-    with the texture's UsdTransform2d applied (it is affine, so interpolation commutes)."""
+    array, a MaterialTexture record each, and per triangle the record indices (T, 3)
+    (albedo, emission, opacity; -1 for a constant) and each corner's st for them,
+    (T, 3, 2) each, with the texture's UsdTransform2d applied (it is affine, so
+    interpolation commutes); `opacity` (T, 2) the constant opacity (rbvk.bake.opacity
+    presence: a cutout's 0 or 1) and the opacity texture's opacityThreshold."""
 
     texels: np.ndarray  # (N, 4) float32
     records: np.ndarray  # MATERIAL_TEXTURE.dtype (K,)
-    triangle_textures: np.ndarray  # (T, 2) int32
+    triangle_textures: np.ndarray  # (T, 3) int32
     albedo_st: np.ndarray  # (T, 3, 2) float32
     emission_st: np.ndarray
+    opacity_st: np.ndarray
+    opacity: np.ndarray  # (T, 2) float32
 
     @property
     def any(self) -> bool:
@@ -343,17 +347,24 @@ def record_of(texture, offset: int) -> np.ndarray:
 
 
 def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> PackedTextures:
-    """PackedTextures of the scene's textured diffuseColor and emissiveColor inputs;
-    an input that cannot be looked up per pixel (UDIM, no st) keeps its constant, with a
-    warning."""
+    """PackedTextures of the scene's textured diffuseColor, emissiveColor and opacity
+    inputs; an input that cannot be looked up per pixel (UDIM, no st) keeps its
+    constant (opacity its mean), with a warning."""
     from ..layouts import MATERIAL_TEXTURE
+    from .opacity import surface_presence
 
     n = len(meshes.triangles)
-    refs = np.full((n, 2), -1, np.int32)
-    sts = [np.zeros((n, 3, 2), np.float32), np.zeros((n, 3, 2), np.float32)]
+    refs = np.full((n, 3), -1, np.int32)
+    sts = [np.zeros((n, 3, 2), np.float32) for _ in range(3)]
     texels, records, index = [], [], {}
     offset = 0
-    for k, _, tex, tris, st in textured_inputs(meshes, materials, stage, warnings, "rendered", time):
+    presence, textured = surface_presence(meshes, materials, stage, warnings, time)
+    opacity = np.zeros((n, 2), np.float32)
+    opacity[:, 0] = 1.0 if presence is None else presence
+    for t in textured:
+        opacity[t.triangles, 1] = t.threshold
+    found = list(textured_inputs(meshes, materials, stage, warnings, "rendered", time))
+    for k, _, tex, tris, st in found + [(2, "opacity", t.texture, t.triangles, t.st) for t in textured]:
         key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
         if key not in index:
             pixels = texture_pixels(tex)
@@ -365,4 +376,4 @@ def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> P
         sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
     return PackedTextures(np.concatenate(texels).astype(np.float32) if texels else np.zeros((0, 4), np.float32),
                           np.concatenate([r[None] for r in records]) if records else MATERIAL_TEXTURE.zeros(0),
-                          refs, sts[0], sts[1])
+                          refs, sts[0], sts[1], sts[2], opacity)

@@ -5,8 +5,9 @@ Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
 **raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
 the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
 maps, their cosine-lobe convolution at the fragment's normal, with textured albedo and
-emission looked up per pixel at their st) and **read back** the
-linear image.
+emission looked up per pixel at their st; opacity: a cutout discards fragments below
+opacityThreshold, a partial opacity is hashed alpha, glsl/passes/render_lightmap.frag)
+and **read back** the linear image.
 
 Displaced meshes (rbvk.bake.displacement, as the bake reads them) go through the
 tessellation stages with the bake's functions (glsl/include/tessellation.glsl), at a
@@ -178,7 +179,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         # material textures (stand-ins of one element where the scene has none: every
         # binding must point at a live buffer)
         for name, data in (("s_material_texels", packed.texels), ("s_material_textures", packed.records),
-                           ("s_triangle_textures", packed.triangle_textures)):
+                           ("s_triangle_textures", packed.triangle_textures), ("s_triangle_opacity", packed.opacity)):
             b = keep(Buffer(device, max(data.nbytes, 64), buf.STORAGE | buf.TRANSFER_DST, f"render/{name[2:]}"))
             if data.nbytes:
                 b.upload(commands, np.ascontiguousarray(data))
@@ -200,12 +201,12 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         if not mask.all():
             pipelines[False] = keep(GraphicsPipeline(device, layout, render_pass,
                                                      ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                                     [3, 2, 3, 3, 4, 2, 2], "render/lightmap"))
+                                                     [3, 2, 3, 3, 4, 2, 2, 2], "render/lightmap"))
         if mask.any():  # only a displaced scene builds the tessellation pipeline
             pipelines[True] = keep(GraphicsPipeline(
                 device, layout, render_pass, ["passes/render_lightmap_tess.vert", "passes/render_lightmap.tesc",
                                               "passes/render_lightmap.tese", "passes/render_lightmap.frag"],
-                [3, 2, 3, 3, 4, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
+                [3, 2, 3, 3, 4, 2, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
         streams = []
         normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
@@ -213,7 +214,8 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         per_corner = [("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
                       ("emission", np.repeat(emission[:, None], 3, 1)),
                       ("normal_order", np.repeat(normal_order[:, None], 3, 1)),
-                      ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st)]
+                      ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st),
+                      ("opacity_st", packed.opacity_st)]
         if mask.any():
             per_corner += [("normals", displacement.normals[mask]), ("height_uvs", displacement.uvs[mask])]
         for name, data in per_corner:
@@ -237,7 +239,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
                 pipelines[run.displaced].bind(cmd)
                 # each run's rows: per-triangle streams at its start, displaced ones at its compact row
                 offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start,
-                           24 * run.start, 24 * run.start]
+                           24 * run.start, 24 * run.start, 24 * run.start]
                 if run.displaced:
                     offsets += [36 * run.first_displaced, 24 * run.first_displaced]
                 vk.vkCmdBindVertexBuffers(cmd, 0, len(offsets), [s.handle for s in streams[:len(offsets)]], offsets)

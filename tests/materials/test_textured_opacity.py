@@ -98,7 +98,8 @@ def bake_card(device, commands, meshes, presence, textured, texel=0.05, **kw):
 def card_st(points: np.ndarray, to_light: np.ndarray):
     """(st (n, 2), on the card (n,)) where rays from `points` towards the light meet the
     card's plane: numpy ray casting."""
-    t = (CARD_HEIGHT - points[:, 1]) / to_light[1]
+    to_light = np.broadcast_to(to_light, points.shape)
+    t = (CARD_HEIGHT - points[:, 1]) / to_light[:, 1]
     q = points + t[:, None] * to_light
     st = np.stack([q[:, 0] + 0.5, q[:, 2] + 0.5], axis=1)
     return st, np.all((st >= 0) & (st <= 1), axis=1) & (t > 0)
@@ -246,3 +247,138 @@ def test_cut_away_texels_of_the_card_are_invalid_not_the_mean(tmp_path, bake_dev
     edge = atlas.covered & (present > 0) & (present < 1)
     assert edge.sum() > 20 and abs(e[edge].mean() / (np.pi * L) - 1) < 0.06, e[edge].mean()
     assert np.all(e[cut] > 0.8 * np.pi * L)  # filled from valid neighbours, not left black
+
+
+def test_rect_light_shadow_through_the_cutout(tmp_path, bake_device):
+    """(1, area lights) The leaf card under a 0.3 x 0.3 m rect light 1.5 m above it: the
+    floor's irradiance against numpy quadrature of the light (32 x 32 points), each
+    point's visibility by a ray through the card's alpha texture. The cube shadow map
+    (512 texels a face, about 6 mm on the card) and the bake's own sampling error
+    (target 1 %) bound the difference: 1 % of the peak on average, 8 % at worst in
+    the penumbrae (measured on lavapipe: 0.45 % and 5.4 %)."""
+    from rbvk.bake.solver import AreaSource
+    from rbvk.bake.texel_materials import sample_texture
+
+    device, commands = bake_device
+    write_image(tmp_path / "leaf.exr", rgba_alpha(checker_alpha()))
+    src = stage(tmp_path / "leaf.usda", plain_mesh("Floor", FLOOR),
+                card_mesh("Card", "leaf.exr", "a", "            float inputs:opacityThreshold = 0.5\n"))
+    meshes, _, presence, textured = load_card_scene(src)
+    size, height, radiance = 0.3, 2.5, 10.0
+    corner = np.array([-size / 2, height, -size / 2])
+
+    def draw(uv):
+        pts = corner + np.stack([uv[:, 0] * size, np.zeros(len(uv)), uv[:, 1] * size], axis=1)
+        return pts, np.broadcast_to([0.0, -1.0, 0.0], pts.shape).copy()
+
+    light = AreaSource(draw, np.full(3, radiance * size * size))
+    atlas, r = bake_card(device, commands, meshes, presence, textured, resolution=128, area_lights=(light,),
+                         target_error=0.01)
+    p, floor = floor_points(atlas, meshes.triangles)
+    x = p[floor]
+    g = (np.arange(32) + 0.5) / 32
+    y = draw(np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2))[0]
+    want = np.zeros(len(x))
+    for yj in y:
+        d = yj - x
+        dist = np.linalg.norm(d, axis=1)
+        w = d / dist[:, None]
+        st, on = card_st(x, w)
+        blocked = on & (sample_texture(textured[0].texture, st)[:, 0] >= 0.5)
+        want += np.where(blocked, 0.0, radiance * w[:, 1] * w[:, 1] / dist ** 2) * size * size / len(y)
+    got = r.irradiance[floor][:, 0]
+    peak = want.max()
+    diff = np.abs(got - want) / peak
+    assert diff.mean() < 0.01 and diff.max() < 0.08, (diff.mean(), diff.max())
+    dark = want < 0.02 * peak  # umbrae of kept cells: the pattern is there
+    assert dark.sum() > 30 and np.all(got[dark] < 0.05 * peak)
+
+
+TOP_CAMERA = '''def Camera "Cam"
+{
+    float focalLength = 10
+    float horizontalAperture = 20
+    float verticalAperture = 20
+    float2 clippingRange = (0.1, 100)
+    double3 xformOp:translate = (0, 2.5, 0)
+    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+'''
+FLOOR_EMISSION, CARD_EMISSION = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+
+
+def bake_and_render_card(tmp_path, name, file, output, threshold_line, size=128):
+    """Bake and `rbvk render` (from 2.5 m above, 90 degrees) a black emissive card over
+    a black emissive floor, so each pixel is the emission of the surface it shows: the
+    floor's red or the card's green. Returns (image, the card's st at each pixel
+    centre (size, size, 2): numpy ray casting, and the texture)."""
+    from click.testing import CliRunner
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.cli.main import main
+
+    black = "            color3f inputs:diffuseColor = (0, 0, 0)\n"
+    floor = plain_mesh("Floor", FLOOR, black + f"            color3f inputs:emissiveColor = {FLOOR_EMISSION}\n")
+    card = card_mesh("Card", file, output, black + f"            color3f inputs:emissiveColor = {CARD_EMISSION}\n"
+                     + threshold_line)
+    src = stage(tmp_path / f"{name}.usda", floor, card, TOP_CAMERA)
+    out = tmp_path / f"{name}.baked.usda"
+    runner = CliRunner()
+    result = runner.invoke(main, ["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.1"],
+                           catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert "mean" not in result.output, result.output  # the opacity texture is evaluated per point
+    result = runner.invoke(main, ["render", str(out), "--camera", "/Cam", "--width", str(size), "--height", str(size),
+                                  "-o", str(tmp_path / f"{name}.exr")], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    image = read_exr(tmp_path / f"{name}.exr")
+    # pixel centre -> the card's plane 1.5 m below the camera: right = +x, image down = +z
+    ndc = (np.arange(size) + 0.5) / size * 2 - 1
+    X, Z = np.meshgrid(1.5 * ndc, 1.5 * ndc)
+    st = np.stack([X + 0.5, Z + 0.5], axis=-1)
+    _, _, _, textured = load_card_scene(src)
+    return image, st, textured[0].texture
+
+
+def test_render_shows_the_floor_through_the_cutout(tmp_path):
+    """(4) `rbvk render` of the leaf card: every pixel whose ray meets the card more
+    than 1.5 pixels from an alpha edge shows the card's emission where numpy finds
+    alpha >= 0.5 there, and the floor's behind it where the cell is cut away (not a
+    semi-transparent or opaque card)."""
+    from rbvk.bake.texel_materials import sample_texture
+
+    write_image(tmp_path / "leaf.exr", rgba_alpha(checker_alpha()))
+    size = 128
+    image, st, tex = bake_and_render_card(tmp_path, "leaf", "leaf.exr", "a",
+                                          "            float inputs:opacityThreshold = 0.5\n", size)
+    pixel_st = 1.5 * 2 / size
+    fraction, kept = blocked_fraction(tex, st.reshape(-1, 2), 0.5, 1.5 * pixel_st)
+    on_card = (np.abs(st - 0.5) < 0.5 - 1.5 * pixel_st).all(axis=-1).ravel()
+    certain = on_card & ((fraction == 0) | (fraction == 1))
+    rgb = image[..., :3].reshape(-1, 3)
+    assert certain.sum() > 0.5 * on_card.sum()
+    want = np.where(kept[certain][:, None], CARD_EMISSION, FLOOR_EMISSION)
+    np.testing.assert_allclose(rgb[certain], want, atol=1e-5)
+    assert 0.3 < kept[certain].mean() < 0.6  # both kinds of cells are in the test
+
+
+def test_render_of_partial_opacity_is_hashed_alpha(tmp_path):
+    """Partial opacity in `rbvk render` (no threshold): each pixel shows the card with
+    probability alpha (stochastic transparency), else the floor; per stripe the card's
+    share of the pixels is alpha within 4 binomial sigma, every pixel one or the other."""
+    stripes = np.array([0.2, 0.4, 0.6, 0.8])
+    write_image(tmp_path / "stripes.exr", np.repeat(stripes, 4)[None, :, None].repeat(4, axis=0))
+    size = 128
+    image, st, _ = bake_and_render_card(tmp_path, "stripes", "stripes.exr", "r", "", size)
+    pixel_st = 1.5 * 2 / size
+    rgb = image[..., :3]
+    for k, a in enumerate(stripes):
+        sel = (st[..., 0] > k / 4 + 1.5 * pixel_st) & (st[..., 0] < (k + 1) / 4 - 1.5 * pixel_st) & \
+            (np.abs(st[..., 1] - 0.5) < 0.5 - 1.5 * pixel_st)
+        shown = rgb[sel]
+        card = np.all(np.abs(shown - CARD_EMISSION) < 1e-5, axis=1)
+        floor = np.all(np.abs(shown - FLOOR_EMISSION) < 1e-5, axis=1)
+        assert np.all(card | floor)
+        n = sel.sum()
+        assert n > 200 and abs(card.mean() - a) < 4 * np.sqrt(a * (1 - a) / n), (a, card.mean(), n)

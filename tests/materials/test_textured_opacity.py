@@ -79,27 +79,27 @@ def load_card_scene(path):
     return meshes, materials, presence, textured
 
 
-def bake_card(device, commands, meshes, presence, textured, texel=0.05, **kw):
+def bake_card(device, commands, meshes, presence, textured, texel=0.05, displacement=None, **kw):
     from rbvk.bake.atlas import build_atlas
     from rbvk.bake.opacity import pack_opacity, texel_presence
     from rbvk.bake.solver import bake
 
     tris = meshes.triangles
-    atlas = build_atlas(tris, meshes.tri_prim, texel_size=texel)
+    atlas = build_atlas(tris, meshes.tri_prim, texel_size=texel, displacement=displacement)
     n = len(tris)
     kw.setdefault("directions", 2)
     kw.setdefault("bounces", 0)
     r = bake(device, commands, tris, np.zeros((n, 3)), np.zeros((n, 3)), atlas,
              presence=presence, opacity_textures=pack_opacity(textured, n),
-             texel_presence=texel_presence(atlas, presence, textured), **kw)
+             texel_presence=texel_presence(atlas, presence, textured), displacement=displacement, **kw)
     return atlas, r
 
 
-def card_st(points: np.ndarray, to_light: np.ndarray):
+def card_st(points: np.ndarray, to_light: np.ndarray, height: float = CARD_HEIGHT):
     """(st (n, 2), on the card (n,)) where rays from `points` towards the light meet the
-    card's plane: numpy ray casting."""
+    card's plane (at `height`): numpy ray casting."""
     to_light = np.broadcast_to(to_light, points.shape)
-    t = (CARD_HEIGHT - points[:, 1]) / to_light[:, 1]
+    t = (height - points[:, 1]) / to_light[:, 1]
     q = points + t[:, None] * to_light
     st = np.stack([q[:, 0] + 0.5, q[:, 2] + 0.5], axis=1)
     return st, np.all((st >= 0) & (st <= 1), axis=1) & (t > 0)
@@ -131,14 +131,18 @@ def blocked_fraction(tex, st, threshold, radius, rings=3, spokes=12):
     return votes.mean(axis=0), votes[0] > 0
 
 
-def test_leaf_card_shadow_matches_ray_casting_through_its_alpha(tmp_path, bake_device):
+@pytest.mark.parametrize("lift", [0.0, 0.1], ids=["flat", "tessellated"])
+def test_leaf_card_shadow_matches_ray_casting_through_its_alpha(tmp_path, bake_device, lift):
     """(1) A 1 x 1 m leaf card 1 m above a floor, its RGBA texture's alpha a
     checkerboard (one extra cell cut), opacityThreshold 0.5, a sun 30 degrees off the
     vertical: the floor's baked irradiance is E cos where numpy's ray from the texel's
     point to the sun passes the card where alpha < 0.5, else 0. Exact where the
     decision is the same within 3 bundle pixels of the ray's hit (the shadow-map lookup
     is the pixel holding the point, lifted 1.5 pixels off the floor, and every bundle is
-    jittered by up to half a pixel: 2.2 pixels at most); in between near edges."""
+    jittered by up to half a pixel: 2.2 pixels at most); in between near edges.
+    `tessellated`: the card is displaced by a uniform height map `lift` m up, so its
+    fragments come from the tessellation stages (opacity st from the evaluation stage)."""
+    from rbvk.bundle.geometry import Displacement
     from rbvk.bundle.frame import bounding_sphere
     from rbvk.bake.solver import DistantSource
 
@@ -152,12 +156,18 @@ def test_leaf_card_shadow_matches_ray_casting_through_its_alpha(tmp_path, bake_d
     theta = np.radians(30)
     to_light = np.array([np.sin(theta), np.cos(theta), 0.0])
     e0, res = 3.0, 512
-    atlas, r = bake_card(device, commands, meshes, presence, textured,
+    displacement = None
+    if lift:
+        n = len(meshes.triangles)
+        displacement = Displacement(np.broadcast_to([0.0, 1.0, 0.0], (n, 3, 3)).copy(), np.zeros((n, 3, 2)),
+                                    np.full((2, 2), 0.5), scale=2 * lift, tess_level=4.0,
+                                    displaced=meshes.tri_prim == 1)
+    atlas, r = bake_card(device, commands, meshes, presence, textured, displacement=displacement,
                          resolution=res, distant=(DistantSource(to_light, np.full(3, e0), angle_deg=0.0),),
                          target_error=0.05)
     p, floor = floor_points(atlas, meshes.triangles)
     pts = p[floor]
-    st, _ = card_st(pts, to_light)
+    st, _ = card_st(pts, to_light, CARD_HEIGHT + lift)
     _, radius = bounding_sphere(meshes.triangles.reshape(-1, 3))
     pixel = 2 * radius * (1 + 2.0 / res) / res
     # 3 pixels across the ray, stretched along x by the slant of the card's plane
@@ -172,7 +182,8 @@ def test_leaf_card_shadow_matches_ray_casting_through_its_alpha(tmp_path, bake_d
     # that is the pattern's 9/16, not a mean opacity's all or nothing
     under = np.abs(st - 0.5).max(axis=1) < 0.5
     assert abs(blocked[under].mean() - 7 / 16) < 0.03
-    assert abs((got[under] / full).mean() - (1 - blocked[under].mean())) < 0.01
+    # (edge texels, a third of these, see the pattern shifted by up to a pixel: 2 %)
+    assert abs((got[under] / full).mean() - (1 - blocked[under].mean())) < 0.02
 
 
 def test_partial_opacity_texture_transmits_one_minus_alpha(tmp_path, bake_device):

@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .texel_materials import (corner_primvar, record_of, texel_texture_mean, texture_pixels,
+from .texel_materials import (TexturePack, corner_primvar, texel_texture_mean, texture_pixels,
                               triangle_materials, _OUTPUTS)
 
 
@@ -80,14 +80,20 @@ def surface_presence(meshes, materials, stage, warnings: list[str], time=None):
         st = None
         prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
         if tex.udim_tiles:
-            warnings.append(f"{path}: opacity: a UDIM texture ({tex.shader}) is baked with its mean")
+            warnings.append(f"{path}: opacity: a UDIM texture ({tex.shader}) is baked with its mean over its tiles")
         else:
             st = corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris], meshes.tri_face[tris], time)
             if st is None:
                 warnings.append(f"{prim}: primvars:{tex.uv_primvar}: missing or unusable, so opacity "
                                 f"({tex.shader}) is baked with its texture's mean")
         found = TexturedOpacity(path, tex, float(mat.opacity_threshold), tris, st)
-        presence[tris] = float(found.presence(texel_opacities(tex)).mean())
+        try:
+            tiles = [replace(tex, file=f) for f in tex.udim_tiles] or [tex]
+            presence[tris] = float(np.mean([found.presence(texel_opacities(tile)).mean() for tile in tiles]))
+        except OSError:  # unreadable: the UsdPreviewSurface fallback
+            warnings.append(f"{path}: opacity: {tex.file} cannot be read; the fallback opacity is used")
+            presence[tris] = float(found.presence(np.asarray([float(mat.opacity.value)])).mean())
+            continue
         if st is not None:
             textured.append(found)
     if np.all(presence == 1.0) and not textured:
@@ -115,22 +121,15 @@ def pack_opacity(textured: list[TexturedOpacity], triangle_count: int) -> Opacit
         return None
     rows = OPACITY_TRIANGLE.zeros(triangle_count)
     rows["texture"] = -1
-    texels, records, index, offset = [], [], {}, 0
+    pack = TexturePack()
     for t in textured:
         tex = t.texture
-        key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
-        if key not in index:
-            pixels = texture_pixels(tex)
-            records.append(record_of(tex, offset))
-            texels.append(pixels.reshape(-1, 4))
-            offset += pixels.shape[0] * pixels.shape[1]
-            index[key] = len(records) - 1
         st = t.st if tex.uv_transform is None else tex.uv_transform.apply(t.st)
-        rows["texture"][t.triangles] = index[key]
+        rows["texture"][t.triangles] = pack.add(tex)
         rows["threshold"][t.triangles] = t.threshold
         for k in range(3):
             rows[f"st{k}"][t.triangles] = st[:, k]
-    return OpacityTextures(rows, np.concatenate(texels).astype(np.float32), np.concatenate([r[None] for r in records]))
+    return OpacityTextures(rows, pack.texels(), pack.records())
 
 
 def texel_presence(atlas, presence: np.ndarray | None, textured: list[TexturedOpacity]) -> np.ndarray | None:

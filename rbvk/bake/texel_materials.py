@@ -346,18 +346,47 @@ def record_of(texture, offset: int) -> np.ndarray:
     return r
 
 
+class TexturePack:
+    """Textures for per-pixel lookups (glsl/include/material_texture.glsl): their linear
+    RGBA texels in one array and a MaterialTexture record each, one per distinct
+    texture output."""
+
+    def __init__(self):
+        self._texels, self._records, self._index, self._offset = [], [], {}, 0
+
+    def add(self, texture) -> int:
+        """The record index of `texture` (added the first time)."""
+        key = (texture.file, texture.color_space, texture.output, texture.wrap_s, texture.wrap_t, texture.scale,
+               texture.bias)
+        if key not in self._index:
+            pixels = texture_pixels(texture)
+            self._records.append(record_of(texture, self._offset))
+            self._texels.append(pixels.reshape(-1, 4))
+            self._offset += pixels.shape[0] * pixels.shape[1]
+            self._index[key] = len(self._records) - 1
+        return self._index[key]
+
+    def texels(self) -> np.ndarray:
+        """(N, 4) float32."""
+        return np.concatenate(self._texels).astype(np.float32) if self._texels else np.zeros((0, 4), np.float32)
+
+    def records(self) -> np.ndarray:
+        """MATERIAL_TEXTURE (K,)."""
+        from ..layouts import MATERIAL_TEXTURE
+
+        return np.concatenate([r[None] for r in self._records]) if self._records else MATERIAL_TEXTURE.zeros(0)
+
+
 def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> PackedTextures:
     """PackedTextures of the scene's textured diffuseColor, emissiveColor and opacity
     inputs; an input that cannot be looked up per pixel (UDIM, no st) keeps its
     constant (opacity its mean), with a warning."""
-    from ..layouts import MATERIAL_TEXTURE
     from .opacity import surface_presence
 
     n = len(meshes.triangles)
     refs = np.full((n, 3), -1, np.int32)
     sts = [np.zeros((n, 3, 2), np.float32) for _ in range(3)]
-    texels, records, index = [], [], {}
-    offset = 0
+    pack = TexturePack()
     presence, textured = surface_presence(meshes, materials, stage, warnings, time)
     opacity = np.zeros((n, 2), np.float32)
     opacity[:, 0] = 1.0 if presence is None else presence
@@ -365,15 +394,6 @@ def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> P
         opacity[t.triangles, 1] = t.threshold
     found = list(textured_inputs(meshes, materials, stage, warnings, "rendered", time))
     for k, _, tex, tris, st in found + [(2, "opacity", t.texture, t.triangles, t.st) for t in textured]:
-        key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
-        if key not in index:
-            pixels = texture_pixels(tex)
-            records.append(record_of(tex, offset))
-            texels.append(pixels.reshape(-1, 4))
-            offset += pixels.shape[0] * pixels.shape[1]
-            index[key] = len(records) - 1
-        refs[tris, k] = index[key]
+        refs[tris, k] = pack.add(tex)
         sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
-    return PackedTextures(np.concatenate(texels).astype(np.float32) if texels else np.zeros((0, 4), np.float32),
-                          np.concatenate([r[None] for r in records]) if records else MATERIAL_TEXTURE.zeros(0),
-                          refs, sts[0], sts[1], sts[2], opacity)
+    return PackedTextures(pack.texels(), pack.records(), refs, sts[0], sts[1], sts[2], opacity)

@@ -168,13 +168,18 @@ def subsamples_per_side(atlas, texture, st_corners: np.ndarray, triangles: np.nd
     return int(np.clip(np.ceil(2 * ratio), SUPERSAMPLE, MAX_SUBSAMPLES))
 
 
-def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray):
+def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.ndarray, transform=None):
     """Footprint means of `texture` over the light-map texels of `triangles` (scene
     triangle ids; `st_corners` (n, 3, 2) their st): every sub-sample point (per_side^2 a
     texel) inside one of the triangles looks the texture up at its interpolated st, and
-    each texel averages its sub-samples. Returns (flat texel indices, (m, 3) means);
+    each texel averages its sub-samples (of `transform(value)` when given: a function of
+    the (n, 3) looked-up values, e.g. a cutout's threshold test). Returns (flat texel indices, (m, 3) means);
     a texel none of whose sub-samples falls inside (a sliver) gets its centre's value
     on its owner triangle, clamped into it."""
+    def lookup(st):
+        value = sample_texture(texture, st)
+        return value if transform is None else transform(value)
+
     s = subsamples_per_side(atlas, texture, st_corners, triangles)
     w, h = atlas.width, atlas.height
     total = np.zeros((h, w, 3))
@@ -195,7 +200,7 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
             inside = np.all(bary >= 0, axis=1)
             if not inside.any():
                 continue
-            value = sample_texture(texture, bary[inside] @ st_corners[k])
+            value = lookup(bary[inside] @ st_corners[k])
             tx, ty = gx.ravel()[inside].astype(int) // s, gy.ravel()[inside].astype(int) // s
             tx0, ty0 = tx.min(), ty.min()
             bw, bh = tx.max() - tx0 + 1, ty.max() - ty0 + 1
@@ -220,7 +225,7 @@ def texel_texture_mean(atlas, texture, st_corners: np.ndarray, triangles: np.nda
         bary = np.stack([_barycentrics(px[j], c[:1], c[1:])[0] for j, c in zip(k, centre)])
         bary = np.clip(bary, 0.0, None)
         bary /= bary.sum(axis=1, keepdims=True)
-        means[~hit] = sample_texture(texture, np.einsum("ni,nij->nj", bary, st_corners[k]))
+        means[~hit] = lookup(np.einsum("ni,nij->nj", bary, st_corners[k]))
     return texels, means
 
 
@@ -307,17 +312,21 @@ _WRAP_CODES = {"black": "TEXTURE_WRAP_BLACK", "clamp": "TEXTURE_WRAP_CLAMP", "re
 
 @dataclass
 class PackedTextures:
-    """Textured albedo and emission for per-pixel lookups on the GPU
+    """Textured albedo, emission and opacity for per-pixel lookups on the GPU
     (glsl/include/material_texture.glsl): every texture's linear RGBA texels in one
-    array, a MaterialTexture record each, and per triangle the record indices (T, 2)
-    (albedo, emission; -1 for a constant) and each corner's st for them, (T, 3, 2) each,
-    with the texture's UsdTransform2d applied (it is affine, so interpolation commutes)."""
+    array, a MaterialTexture record each, and per triangle the record indices (T, 3)
+    (albedo, emission, opacity; -1 for a constant) and each corner's st for them,
+    (T, 3, 2) each, with the texture's UsdTransform2d applied (it is affine, so
+    interpolation commutes); `opacity` (T, 2) the constant opacity (rbvk.bake.opacity
+    presence: a cutout's 0 or 1) and the opacity texture's opacityThreshold."""
 
     texels: np.ndarray  # (N, 4) float32
     records: np.ndarray  # MATERIAL_TEXTURE.dtype (K,)
-    triangle_textures: np.ndarray  # (T, 2) int32
+    triangle_textures: np.ndarray  # (T, 3) int32
     albedo_st: np.ndarray  # (T, 3, 2) float32
     emission_st: np.ndarray
+    opacity_st: np.ndarray
+    opacity: np.ndarray  # (T, 2) float32
 
     @property
     def any(self) -> bool:
@@ -337,27 +346,54 @@ def record_of(texture, offset: int) -> np.ndarray:
     return r
 
 
+class TexturePack:
+    """Textures for per-pixel lookups (glsl/include/material_texture.glsl): their linear
+    RGBA texels in one array and a MaterialTexture record each, one per distinct
+    texture output."""
+
+    def __init__(self):
+        self._texels, self._records, self._index, self._offset = [], [], {}, 0
+
+    def add(self, texture) -> int:
+        """The record index of `texture` (added the first time)."""
+        key = (texture.file, texture.color_space, texture.output, texture.wrap_s, texture.wrap_t, texture.scale,
+               texture.bias)
+        if key not in self._index:
+            pixels = texture_pixels(texture)
+            self._records.append(record_of(texture, self._offset))
+            self._texels.append(pixels.reshape(-1, 4))
+            self._offset += pixels.shape[0] * pixels.shape[1]
+            self._index[key] = len(self._records) - 1
+        return self._index[key]
+
+    def texels(self) -> np.ndarray:
+        """(N, 4) float32."""
+        return np.concatenate(self._texels).astype(np.float32) if self._texels else np.zeros((0, 4), np.float32)
+
+    def records(self) -> np.ndarray:
+        """MATERIAL_TEXTURE (K,)."""
+        from ..layouts import MATERIAL_TEXTURE
+
+        return np.concatenate([r[None] for r in self._records]) if self._records else MATERIAL_TEXTURE.zeros(0)
+
+
 def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> PackedTextures:
-    """PackedTextures of the scene's textured diffuseColor and emissiveColor inputs;
-    an input that cannot be looked up per pixel (UDIM, no st) keeps its constant, with a
-    warning."""
-    from ..layouts import MATERIAL_TEXTURE
+    """PackedTextures of the scene's textured diffuseColor, emissiveColor and opacity
+    inputs; an input that cannot be looked up per pixel (UDIM, no st) keeps its
+    constant (opacity its mean), with a warning."""
+    from .opacity import surface_presence
 
     n = len(meshes.triangles)
-    refs = np.full((n, 2), -1, np.int32)
-    sts = [np.zeros((n, 3, 2), np.float32), np.zeros((n, 3, 2), np.float32)]
-    texels, records, index = [], [], {}
-    offset = 0
-    for k, _, tex, tris, st in textured_inputs(meshes, materials, stage, warnings, "rendered", time):
-        key = (tex.file, tex.color_space, tex.output, tex.wrap_s, tex.wrap_t, tex.scale, tex.bias)
-        if key not in index:
-            pixels = texture_pixels(tex)
-            records.append(record_of(tex, offset))
-            texels.append(pixels.reshape(-1, 4))
-            offset += pixels.shape[0] * pixels.shape[1]
-            index[key] = len(records) - 1
-        refs[tris, k] = index[key]
+    refs = np.full((n, 3), -1, np.int32)
+    sts = [np.zeros((n, 3, 2), np.float32) for _ in range(3)]
+    pack = TexturePack()
+    presence, textured = surface_presence(meshes, materials, stage, warnings, time)
+    opacity = np.zeros((n, 2), np.float32)
+    opacity[:, 0] = 1.0 if presence is None else presence
+    for t in textured:
+        opacity[t.triangles, 1] = t.threshold
+    found = list(textured_inputs(meshes, materials, stage, warnings, "rendered", time))
+    for k, _, tex, tris, st in found + [(2, "opacity", t.texture, t.triangles, t.st) for t in textured]:
+        refs[tris, k] = pack.add(tex)
         sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
-    return PackedTextures(np.concatenate(texels).astype(np.float32) if texels else np.zeros((0, 4), np.float32),
-                          np.concatenate([r[None] for r in records]) if records else MATERIAL_TEXTURE.zeros(0),
-                          refs, sts[0], sts[1])
+    return PackedTextures(pack.texels(), pack.records(), refs, sts[0], sts[1], sts[2], opacity)

@@ -67,13 +67,16 @@ def main(argv=None) -> int:
     ap.add_argument("--bounces", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--eye-directions", type=int, default=16)
     ap.add_argument("--eye-bundle-res", type=int, default=256)
+    ap.add_argument("--bundle-geometry", choices=["triangles", "points"], default="triangles",
+                    help="points: the seed's imperfect ray-bundle tracing (its 89 ms figure: points, 3 bounces)")
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
     scene = load_dynamic_scene(args.stage)
 
     def options(k):
         return RenderOptions(args.width, args.height, estimator="bidir", eye_directions=args.eye_directions,
-                             eye_bundle_res=args.eye_bundle_res, eye_bounces=k, resample=True)
+                             eye_bundle_res=args.eye_bundle_res, eye_bounces=k, resample=True,
+                             bundle_geometry=args.bundle_geometry)
 
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
         name = device.record.name
@@ -85,7 +88,7 @@ def main(argv=None) -> int:
                           2000)[0].mean(0)
     hit = runs[args.bounces[0]][3]
     print(f"{name}, {time.strftime('%Y-%m-%d')}, {args.stage.name} {args.width}x{args.height}, bidir: 256 VPLs, "
-          f"bundles {args.eye_bundle_res}^2 x {args.eye_directions}; {args.frames} frames after a warm-up; "
+          f"bundles {args.eye_bundle_res}^2 x {args.eye_directions} from {args.bundle_geometry}; {args.frames} frames after a warm-up; "
           f"references: means of {args.reference_frames} frames (own K, and K={args.reference_bounces})")
     print(f"| K | wall ms (median) | GPU ms eye_trace | GPU ms eye_bounce (keep + steps) | GPU ms eye_bounce_direct "
           f"| GPU ms all passes | kept lists MiB "

@@ -200,10 +200,24 @@ SHADOW_PUSH = Struct(
               "y: the sample's serial number (seeds stochastic transparency)"),
         Field("shaping_axis_focus", "vec4", "ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)"),
         Field("shaping_tint", "vec4", "ShapingAPI: focusTint (rgb)"),
-        Field("shaping_cone", "vec4", "ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on"),
+        Field("shaping_cone", "vec4", "ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; "
+              "w 1 if the light's IES profile (s_ies_profile) applies"),
     ),
     doc="Push constants of the cube shadow map and the explicit area-light sampling pass (128 bytes: "
         "the Vulkan minimum of maxPushConstantsSize).",
+)
+
+IES_PROFILE_HEADER = Struct(
+    "IesProfileHeader",
+    (
+        Field("frame_x_scale", "vec4", "the light's local X in world space, orthogonal to its axis (xyz); "
+              "w: ShapingAPI ies:angleScale"),
+        Field("frame_y_normalize", "vec4", "the light's local Y in world space, orthogonal to X and the axis (xyz); "
+              "w: the factor the candela values are multiplied by (1 / mean intensity when ies:normalize, else 1)"),
+        Field("counts", "uvec4", "x: vertical angles V, y: horizontal angles H"),
+    ),
+    doc="Head of an IES profile table (glsl/include/ies.glsl), followed by V vertical angles (radians, "
+        "ascending), H horizontal angles (radians, 0 .. 2 pi) and the H x V candela values, row h at h V.",
 )
 
 RENDER_PUSH = Struct(
@@ -406,6 +420,7 @@ STRUCTS: tuple[Struct, ...] = (
     BUNDLE_COUNTERS,
     EXCHANGE_PARAMS,
     SHADOW_PUSH,
+    IES_PROFILE_HEADER,
     RENDER_PUSH,
     MATERIAL_TEXTURE,
     GBUFFER_PUSH,
@@ -524,7 +539,7 @@ EXCHANGE_BINDINGS = BindingTable(
 )
 
 #: Explicit light sampling: a cube shadow map seen from one light sample, and the atlas
-#: texels' sample points it lights.
+#: texels' sample points it lights (and the light's IES profile, when it has one).
 SHADOW_BINDINGS = BindingTable(
     "SHADOW",
     (
@@ -533,6 +548,7 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
         Binding("s_direct_sh", 3, "storage_buffer", "DirectShBuffer"),
         Binding("s_shadow_opacity", 4, "storage_buffer", "ShadowOpacityBuffer"),
+        Binding("s_ies_profile", 5, "storage_buffer", "IesProfileBuffer"),
     ),
 )
 

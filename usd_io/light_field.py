@@ -116,7 +116,7 @@ def _surface_sum(light: Light, pts, nrms, weights, point, normal, tex=None) -> n
         g = np.where(r2 > 0, g, 0.0)
         rgb = g[:, None] * light.radiance
         if light.shaping is not None:
-            rgb = rgb * light.shaping.factor(w @ light.axis)
+            rgb = rgb * light.shaping_factor(np.where(r2[:, None] > 0, w, 0.0))
         if tex is not None:
             rgb = rgb * tex[sl]
         total += rgb.sum(axis=0)
@@ -297,7 +297,7 @@ def _line(light: Light, p, nrm, n):
     g = 2.0 * half_width * sin_t * np.maximum(-(w @ nrm), 0.0) / r2 * wz
     rgb = g[:, None] * light.radiance
     if light.shaping is not None:
-        rgb = rgb * light.shaping.factor(w @ light.axis)
+        rgb = rgb * light.shaping_factor(w)
     return rgb.sum(axis=0)
 
 

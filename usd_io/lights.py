@@ -4,8 +4,8 @@
 subtrees, inactive prims and ``guide``/``proxy`` purposes left out) and returns one
 :class:`Light` for every ``RectLight``, ``DiskLight``, ``SphereLight``, ``CylinderLight``,
 ``DistantLight``, ``DomeLight`` and ``DomeLight_1``. Other light kinds (PortalLight,
-GeometryLight, PluginLight, MeshLightAPI, VolumeLightAPI), light filters, light linking,
-IES profiles and everything else that is read but not honoured become ``warnings`` naming
+GeometryLight, PluginLight, MeshLightAPI, VolumeLightAPI), light filters, light linking
+and everything else that is read but not honoured become ``warnings`` naming
 the prim and the attribute; nothing is ignored silently. Bad values (negative or
 non-finite intensity, colour or exposure, zero or negative sizes, singular transforms,
 unreadable light textures, ...) are collected over the whole stage and raised together as
@@ -17,7 +17,7 @@ Emitted radiance (docs/usd-conventions.md §3.2, the UsdLux clarification propos
     L_scalar = L_scalar / sizeFactor          if normalize   (§3.3, per light type)
     L_color  = L_scalar · color
     L_color *= blackbody(colorTemperature)    if enableColorTemperature
-    L_color *= shaping(ω)                     ShapingAPI cone and focus: Light.shaping
+    L_color *= shaping(ω)                     ShapingAPI cone, focus, IES: Light.shaping_factor
     L_color *= texture(x)                     RectLight / DomeLight texture:file
 
 :attr:`Light.radiance` is ``L_color`` (every factor but the last two, which depend on the
@@ -60,7 +60,7 @@ import numpy as np
 
 from .common import Problems, SceneError, asset_path, gf_matrix, open_stage, resolve_time, stage_units
 
-__all__ = ["SceneError", "Light", "LightList", "Shaping", "load_lights", "blackbody_rgb", "size_factor",
+__all__ = ["SceneError", "Light", "LightList", "Shaping", "IesShaping", "load_lights", "blackbody_rgb", "size_factor",
            "distant_size_factor", "rect_texture_pixel", "dome_direction_to_pixel", "KINDS"]
 
 KINDS = ("rect", "disk", "sphere", "cylinder", "distant", "dome")
@@ -76,22 +76,80 @@ _OLD_NAMES = ("intensity", "exposure", "color", "normalize", "enableColorTempera
 
 # --------------------------------------------------------------------------- data
 @dataclass(frozen=True, eq=False)
-class Shaping:
-    """UsdLux ShapingAPI cone and focus (the proposal's formulas; IES is not applied).
+class IesShaping:
+    """ShapingAPI's IES profile (``inputs:shaping:ies:*``), in the light's frame.
 
-    ``factor(cos_off_axis)`` multiplies the emitted radiance for an emission direction at
-    ``acos(cos_off_axis)`` from the light's axis (its local -Z):
+    **Angles.** An emission direction at ``θ_light`` from the light's axis (local -Z) and
+    azimuth ``φ`` samples the profile at vertical angle ``θ_ies`` (0 = nadir = the axis)
+    and horizontal angle ``φ``. ``φ`` is hdEmbree's (the spec's reference renderer):
+    the polar angle of the *reversed* emission direction in the light's local XY plane,
+    ``atan2(-e·Y, -e·X)``, so horizontal 0 degrees points along local -X and 90 along
+    local -Y, counterclockwise seen from +Z (from behind the light, "from above" for a
+    downlight), as LM-63 type C turns. (The schema's ``toPolarCoordinates(emission
+    direction)`` read literally would put vertical 0 behind the light, along +Z; the
+    reference renderer instead uses the direction towards the light for both angles,
+    which is what aims a downlight's beam down the emission axis.)
+
+    **angleScale** (the UsdLux 26.x schema text, pmolodo's bimodal "option A"):
+    ``θ_ies = θ_light / s`` for s > 0, ``θ_light`` for s = 0,
+    ``(θ_light − π) / (−s) + π`` for s < 0, then clamped to [0, π] as hdEmbree clamps it.
+
+    **normalize** divides by the profile's mean intensity (``IesProfile.mean_intensity``,
+    the file's, whatever the angleScale), so a light with a uniform unshaped intensity
+    keeps its total power; an all-black profile then gives 0.
+    """
+
+    profile: object  # usd_io.ies.IesProfile
+    angle_scale: float = 0.0
+    normalize: bool = False
+    file: str = ""
+
+    @property
+    def scale(self) -> float:
+        """The factor the candela values are multiplied by (1 / mean intensity when
+        normalized, else 1)."""
+        if not self.normalize:
+            return 1.0
+        mean = self.profile.mean_intensity()
+        return 1.0 / mean if mean > 0 else 0.0
+
+    def profile_angle(self, theta_light) -> np.ndarray:
+        """θ_ies (radians) of θ_light (radians) by the schema's angleScale formula."""
+        t = np.asarray(theta_light, dtype=np.float64)
+        s = self.angle_scale
+        if s > 0:
+            t = t / s
+        elif s < 0:
+            t = (t - math.pi) / -s + math.pi
+        return np.clip(t, 0.0, math.pi)
+
+    def factor(self, theta_light, azimuth) -> np.ndarray:
+        """Candela (times :attr:`scale`) towards θ_light and azimuth φ (radians)."""
+        theta = np.degrees(self.profile_angle(theta_light))
+        return self.profile.candela_at(theta, np.degrees(azimuth)) * self.scale
+
+
+@dataclass(frozen=True, eq=False)
+class Shaping:
+    """UsdLux ShapingAPI cone, focus and IES profile (the proposal's formulas).
+
+    ``factor(cos_off_axis, azimuth)`` multiplies the emitted radiance for an emission
+    direction at ``acos(cos_off_axis)`` from the light's axis (its local -Z):
 
     * focus: ``ff = |cos|^focus``; ``tint = lerp(ff, focusTint, 1) = focusTint + ff·(1 - focusTint)``
       (applied only when focus > 0);
     * cone: ``θ_soft = θ_cutoff·(1 - softness)``; ``× (1 - smoothstep(θ_soft, θ_cutoff, θ_off))``
-      (a hard cut at θ_cutoff when softness = 0).
+      (a hard cut at θ_cutoff when softness = 0);
+    * IES (``ies``, see :class:`IesShaping`): × the profile's candela towards the
+      direction, which also needs its azimuth in the light's frame
+      (:meth:`Light.shaping_factor` computes both from a world direction).
     """
 
     cone_angle: float = 180.0  # degrees
     cone_softness: float = 0.0  # in [0, 1]
     focus: float = 0.0
     focus_tint: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    ies: IesShaping | None = None
 
     def cone_radians(self) -> tuple[float, float] | None:
         """(θ_cutoff, θ_soft) in radians, None when the cone cuts nothing (180 degrees);
@@ -99,8 +157,9 @@ class Shaping:
         cutoff = math.radians(min(max(self.cone_angle, 0.0), 180.0))
         return (cutoff, cutoff * (1.0 - self.cone_softness)) if cutoff < math.pi else None
 
-    def factor(self, cos_off_axis) -> np.ndarray:
-        """RGB factor, shape ``cos_off_axis.shape + (3,)``."""
+    def factor(self, cos_off_axis, azimuth=None) -> np.ndarray:
+        """RGB factor, shape ``cos_off_axis.shape + (3,)``; ``azimuth`` (radians, the
+        :class:`IesShaping` convention) is needed only with an IES profile."""
         c = np.clip(np.asarray(cos_off_axis, dtype=np.float64), -1.0, 1.0)
         out = np.ones(c.shape + (3,))
         if self.focus > 0:
@@ -117,6 +176,10 @@ class Shaping:
             else:  # hard cut; exactly at the cutoff counts as inside (hdEmbree's choice)
                 cone = (theta <= cutoff).astype(np.float64)
             out = out * cone[..., None]
+        if self.ies is not None:
+            if azimuth is None:
+                raise ValueError("an IES profile needs the emission direction's azimuth (Light.shaping_factor)")
+            out = out * self.ies.factor(np.arccos(c), azimuth)[..., None]
         return out
 
 
@@ -184,6 +247,29 @@ class Light:
         z = -self.transform[2, :3]
         return z / np.linalg.norm(z)
 
+    @property
+    def frame(self) -> np.ndarray:
+        """(3, 3) orthonormal world frame of the light, rows: its local X and Y (made
+        orthogonal to the axis, Gram-Schmidt) and :attr:`axis` (local -Z): the frame the
+        ShapingAPI's angles are measured in (exact for rotations and uniform scales; a
+        mirrored transform mirrors the azimuth, as its local frame does)."""
+        axis = self.axis
+        x = self.transform[0, :3] - (self.transform[0, :3] @ axis) * axis
+        x = x / np.linalg.norm(x)
+        y = self.transform[1, :3] - (self.transform[1, :3] @ axis) * axis - (self.transform[1, :3] @ x) * x
+        return np.stack([x, y / np.linalg.norm(y), axis])
+
+    def shaping_factor(self, direction) -> np.ndarray:
+        """RGB ShapingAPI factor (...,3) towards unit world emission directions (...,3);
+        1 without shaping."""
+        w = np.asarray(direction, dtype=np.float64)
+        if self.shaping is None:
+            return np.ones(w.shape)
+        f = self.frame
+        if self.shaping.ies is None:
+            return self.shaping.factor(w @ f[2])
+        return self.shaping.factor(w @ f[2], np.arctan2(-(w @ f[1]), -(w @ f[0])))
+
     def point_intensity(self, direction) -> np.ndarray:
         """RGB radiant intensity (W·sr⁻¹) of a ``treat_as_point`` SphereLight towards the
         unit world ``direction`` (...,3): ``radiance × projected area × shaping``. The
@@ -194,9 +280,7 @@ class Light:
         a = self.linear.T * self.radius  # column-vector form: x = A u
         proj = math.pi * abs(np.linalg.det(a)) * np.linalg.norm(np.linalg.solve(a, w.reshape(-1, 3).T).T, axis=1)
         out = proj.reshape(w.shape[:-1])[..., None] * self.radiance
-        if self.shaping is not None:
-            out = out * self.shaping.factor(w @ self.axis)
-        return out
+        return out * self.shaping_factor(w)
 
 
 class LightList(list):
@@ -649,7 +733,8 @@ class _LightLoader:
         focus = float(val(sh.GetShapingFocusAttr(), "inputs:shaping:focus", 0.0))
         tint = tuple(float(x) for x in val(sh.GetShapingFocusTintAttr(), "inputs:shaping:focusTint", (0.0, 0.0, 0.0)))
         ies_attr = sh.GetShapingIesFileAttr() or prim.GetAttribute("inputs:shaping:ies:file")
-        ies = asset_path(ies_attr, self.time)[0] if ies_attr else ""
+        ies = self._ies(prim, ies_attr, val(sh.GetShapingIesAngleScaleAttr(), "inputs:shaping:ies:angleScale", 0.0),
+                        bool(val(sh.GetShapingIesNormalizeAttr(), "inputs:shaping:ies:normalize", False)))
         bad = False
         for name, v in (("cone:angle", angle), ("cone:softness", soft), ("focus", focus)):
             if not math.isfinite(v):
@@ -658,13 +743,11 @@ class _LightLoader:
         if not all(math.isfinite(x) for x in tint) or len(tint) != 3:
             self.p.error(prim, "inputs:shaping:focusTint", f"{tint} is not a finite RGB colour")
             bad = True
-        if bad:
+        if bad or ies is False:
             return None
         if angle < 0:
             self.p.error(prim, "inputs:shaping:cone:angle", f"{angle:g} is negative")
             return None
-        if ies:
-            self.p.warn(prim, f"IES profiles are not supported; @{ies}@ is ignored", "inputs:shaping:ies:file")
         if not 0.0 <= soft <= 1.0:
             self.p.warn(prim, f"{soft:g} is outside [0, 1]; clamped", "inputs:shaping:cone:softness")
             soft = min(max(soft, 0.0), 1.0)
@@ -679,15 +762,38 @@ class _LightLoader:
         # into their -Z hemisphere only, so nothing from 90 degrees on changes them.
         active_cone = min(angle, 180.0) * (1.0 - soft) < (90.0 if kind in ("rect", "disk") else 180.0)
         if kind in ("distant", "dome"):
-            if active_focus or active_cone:
+            if active_focus or active_cone or ies:
                 self.p.warn(prim, f"ShapingAPI has no effect on a {prim.GetTypeName()}; ignored", "inputs:shaping")
             return None
-        if not (active_focus or active_cone):
+        if not (active_focus or active_cone or ies):
             return None
         if applied and kind in ("sphere", "cylinder") and not sh.GetShapingConeAngleAttr().HasAuthoredValue():
             self.p.warn(prim, "not authored: ShapingAPI's fallback of 90 degrees limits emission to the local "
                         "-Z hemisphere", "inputs:shaping:cone:angle")
-        return Shaping(min(angle, 180.0), soft, focus if active_focus else 0.0, tint)
+        return Shaping(min(angle, 180.0), soft, focus if active_focus else 0.0, tint, ies or None)
+
+    def _ies(self, prim, attr, angle_scale, normalize):
+        """The light's IES profile: None when no file is authored, False (with an error
+        naming the prim, the attribute and the file) when it cannot be used."""
+        from .ies import IesError, load_ies
+
+        authored, resolved, expected = asset_path(attr, self.time) if attr else ("", "", "")
+        if not authored:
+            return None
+        name = "inputs:shaping:ies:file"
+        if not resolved:
+            self.p.error(prim, name, f"@{authored}@ cannot be resolved (no file at {expected})")
+            return False
+        scale = float(angle_scale)
+        if not math.isfinite(scale):
+            self.p.error(prim, "inputs:shaping:ies:angleScale", f"{scale} is not finite")
+            return False
+        try:
+            profile = load_ies(resolved)
+        except IesError as exc:
+            self.p.error(prim, name, f"{resolved}: {exc}")
+            return False
+        return IesShaping(profile, scale, normalize, resolved)
 
 
 # --------------------------------------------------------------------------- textures

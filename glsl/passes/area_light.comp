@@ -20,6 +20,15 @@ layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT) buffer DirectBuffer {
 layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT_SH) buffer DirectShBuffer {
     vec4 c[];  // [half][texel][coefficient 0 .. (order + 1)^2 - 1] SH of incident radiance (rgb)
 } s_direct_sh;
+layout(std430, set = 0, binding = SHADOW_BINDING_IES_PROFILE) readonly buffer IesProfileBuffer {
+    IesProfileHeader header;
+    float data[];  // angles and candela (rbvk/layouts.py IES_PROFILE_HEADER); read only when shaping_cone.w is 1
+} s_ies_profile;
+
+IesProfileHeader ies_header() { return s_ies_profile.header; }
+float ies_data(uint i) { return s_ies_profile.data[i]; }
+
+#include "ies.glsl"
 
 void main() {
     uint texel = gl_GlobalInvocationID.x;
@@ -51,9 +60,11 @@ void main() {
     float blocker = cube_linear_depth(textureLod(u_shadow_map, uv, 0.0).r, near, far);
     if (clip.w > blocker + bias) return;
     uint slot = info.w * info.z + texel;
-    // radiance times the sample's solid angle, times the ShapingAPI factor of direction w
+    // radiance times the sample's solid angle, times the ShapingAPI factor (cone, focus,
+    // IES profile) of direction w
     vec4 axis_focus = u_push.s.shaping_axis_focus;
     vec3 shaped = shaping_factor(dot(w, axis_focus.xyz), axis_focus.w, u_push.s.shaping_tint.rgb, u_push.s.shaping_cone);
+    if (u_push.s.shaping_cone.w != 0.0) shaped *= ies_factor(w, axis_focus.xyz);
     vec3 solid = u_push.s.radiance.rgb * shaped * (cos_y / d2);
     s_direct.e[slot].rgb += solid * cos_x;
     if (u_push.s.sh_order.x != 0u) {

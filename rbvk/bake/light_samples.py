@@ -7,8 +7,9 @@ usd_io.light_field does) with their emitting normals and, where the draw is not
 area-uniform or the radiance varies over the light, a per-sample factor (see
 `AreaSource`); its `power` is L A. Rect and disk lights emit from their -Z side
 (`Light.axis`), spheres outward, cylinders outward from their side only (the schema:
-"does not emit light from the flat end-caps"). The light's ShapingAPI goes with the
-source and is evaluated per receiver on the GPU.
+"does not emit light from the flat end-caps"). The light's ShapingAPI (cone, focus and
+IES profile, with the light's frame) goes with the source and is evaluated per
+receiver on the GPU.
 
 Point-like lights are the limits of their shapes: a `treatAsPoint` sphere and a
 `treatAsLine` cylinder draw their surface samples (normals and weights) as usual but
@@ -183,4 +184,4 @@ def area_light_source(light) -> AreaSource | None:
     else:
         return None
     return AreaSource(draw, np.asarray(light.radiance * light.diffuse, float) * area, light.path,
-                      light.shaping, light.axis, batch)
+                      light.shaping, light.axis, batch, light.frame)

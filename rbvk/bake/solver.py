@@ -82,7 +82,8 @@ class AreaSource:
     Jacobian, a texture over its pdf; 1 when omitted, for area-preserving draws);
     `power` is radiance times area, L A (rgb): each of N samples carries factor L A / N.
     `shaping` (usd_io Shaping) scales emission by the direction's angle to the unit
-    `axis`; `batch` is the samples per half and round (1 for a point light, whose
+    `axis` (and its IES profile by the direction in the light's world `frame`, usd_io
+    Light.frame); `batch` is the samples per half and round (1 for a point light, whose
     samples are all alike)."""
 
     draw: object
@@ -91,6 +92,7 @@ class AreaSource:
     shaping: object = None
     axis: np.ndarray | None = None
     batch: int | None = None
+    frame: np.ndarray | None = None
 
     def sample(self, uv: np.ndarray):
         """(points, normals, per-sample weight factor x power (n, 3))."""
@@ -196,7 +198,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
                     y = y - geometry.center
                     far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
                     sums = shadow.run(y, normals, weights, bias=1e-4 * texel, near=1e-4 * geometry.radius,
-                                      far=far, half=half, shaping=(light.shaping, light.axis))
+                                      far=far, half=half, shaping=(light.shaping, light.axis), frame=light.frame)
                 n += batch
                 halves = sums / n
                 if relative_error(halves, covered) <= goal:

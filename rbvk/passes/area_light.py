@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import vulkan as vk
 
-from ..layouts import SHADOW_BINDINGS, SHADOW_PUSH
+from ..layouts import IES_PROFILE_HEADER, SHADOW_BINDINGS, SHADOW_PUSH
 from ..vk import buffer as buf
 from ..vk import sync
 from ..vk.buffer import Buffer, zero_for_compute
@@ -35,13 +35,27 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 def shaping_push(push, shaping, axis) -> None:
     """Fill the ShapingAPI fields of a SHADOW_PUSH record from a usd_io Shaping (None:
     no shaping, every factor 1): the parameters of Shaping.factor, which
-    glsl/include/shaping.glsl evaluates per receiver."""
+    glsl/include/shaping.glsl evaluates per receiver (and glsl/include/ies.glsl the
+    profile of s_ies_profile, when the shaping has one)."""
     if shaping is None:
         return
     cone = shaping.cone_radians()
     push["shaping_axis_focus"] = [*np.asarray(axis, float), shaping.focus]
     push["shaping_tint"] = [*shaping.focus_tint, 0.0]
-    push["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0]
+    push["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0 if shaping.ies is None else 1.0]
+
+
+def ies_table(ies, frame: np.ndarray) -> np.ndarray:
+    """The float32 contents of s_ies_profile for a usd_io IesShaping and the light's
+    world frame (usd_io Light.frame: rows local X, local Y, axis): IES_PROFILE_HEADER,
+    then the vertical and horizontal angles (radians) and the candela table."""
+    head = IES_PROFILE_HEADER.zeros()
+    head["frame_x_scale"] = [*frame[0], ies.angle_scale]
+    head["frame_y_normalize"] = [*frame[1], ies.scale]
+    vertical, horizontal = ies.profile.packed_angles()
+    head["counts"] = [len(vertical), len(horizontal), 0, 0]
+    body = np.concatenate([vertical, horizontal, ies.profile.candela.ravel()]).astype(np.float32)
+    return np.concatenate([np.frombuffer(head.tobytes(), np.float32), body])
 
 
 class AreaLightPass:
@@ -84,6 +98,10 @@ class AreaLightPass:
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
         self.descriptors.write("s_shadow_opacity", geometry.opacity if stochastic else self.no_opacity)
+        # a light's IES table is uploaded when a light with one runs (run()); until then the
+        # texel points stand in for the binding (never read: shaping_cone.w is 0)
+        self.ies_profile, self._ies_contents = None, None
+        self.descriptors.write("s_ies_profile", self.points)
 
     def clear(self) -> None:
         zero_for_compute(self.commands, "area_light/clear", self.direct, self.direct_sh)
@@ -93,14 +111,17 @@ class AreaLightPass:
         return self.direct_sh.read(self.commands, np.float32).reshape(2, self.texels, self.coefficients, 4)[..., :3]
 
     def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
-            near: float, far: float, half: int, shaping=(None, None)) -> np.ndarray:
+            near: float, far: float, half: int, shaping=(None, None), frame: np.ndarray | None = None) -> np.ndarray:
         """Add the light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
         (zero rows: emits all ways) and a per-sample weight `radiance` (rgb, (3,) or
         (n, 3)) into accumulator `half`; returns the (2, texels, 3) half sums since
-        `clear()`. `shaping`: (usd_io Shaping or None, the light's unit axis). Whole
+        `clear()`. `shaping`: (usd_io Shaping or None, the light's unit axis); `frame`:
+        the light's world frame (usd_io Light.frame), needed for an IES profile. Whole
         stratified batches go to one half: samples of one batch are too alike (they
         share its strata) for their difference to measure the error."""
         weights = np.broadcast_to(np.asarray(radiance, float), (len(samples), 3))
+        if shaping[0] is not None and shaping[0].ies is not None:
+            self._use_ies(ies_table(shaping[0].ies, frame))
         with self.commands.one_shot("area_light/samples") as cmd:
             sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
                                 sync.SHADER_RW)
@@ -129,6 +150,19 @@ class AreaLightPass:
         self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
         return self.direct.read(self.commands, np.float32).reshape(2, self.texels, 4)[..., :3]
 
+    def _use_ies(self, contents: np.ndarray) -> None:
+        """Point s_ies_profile at a buffer holding `contents` (uploaded once per light)."""
+        if self._ies_contents is not None and np.array_equal(self._ies_contents, contents):
+            return
+        if self.ies_profile is None or self.ies_profile.size < contents.nbytes:
+            if self.ies_profile is not None:
+                self.ies_profile.destroy()
+            self.ies_profile = Buffer(self.device, contents.nbytes, buf.STORAGE | buf.TRANSFER_DST,
+                                      "area_light/ies_profile")
+        self.ies_profile.upload(self.commands, contents)
+        self.descriptors.write("s_ies_profile", self.ies_profile)
+        self._ies_contents = contents
+
     def descriptors_bind(self, cmd, point) -> None:
         self.layout.bind(cmd, point, self.descriptors)
 
@@ -150,7 +184,7 @@ class AreaLightPass:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.timer, self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
+        for r in (self.timer, self.descriptors, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
             if r is not None:
                 r.destroy()

@@ -279,9 +279,6 @@ def test_unsupported_features_warn_naming_prim_and_attribute(tmp_path):
                 rel collection:lightLink:includes = </Other>
                 float inputs:specular = 0.5""",
                  meta='prepend apiSchemas = ["CollectionAPI:lightLink"]')
-            + prim("SphereLight", "Ies", """
-                float inputs:shaping:cone:angle = 180
-                asset inputs:shaping:ies:file = @./x.ies@""", meta='prepend apiSchemas = ["ShapingAPI"]')
             + prim("SphereLight", "Filtered", "rel light:filters = </Filter>")
             + prim("LightFilter", "Filter")
             + prim("PortalLight", "Portal")
@@ -289,16 +286,14 @@ def test_unsupported_features_warn_naming_prim_and_attribute(tmp_path):
             + prim("SphereLight", "Old", "float intensity = 4")
             + prim("Xform", "Other"))
     lights = load_lights(write(tmp_path, body))
-    assert sorted(l.path for l in lights) == ["/Filtered", "/Ies", "/Linked", "/Old"]
+    assert sorted(l.path for l in lights) == ["/Filtered", "/Linked", "/Old"]
     text = "\n".join(lights.warnings)
     for needle in ["/Linked: collection:lightLink: light linking (includes) is not supported",
                    "/Linked: inputs:specular: 0.5: the specular multiplier",
-                   "/Ies: inputs:shaping:ies:file: IES profiles are not supported",
                    "/Filtered: light:filters: light filters are not supported",
                    "/Portal: PortalLight", "/Glow: MeshLightAPI",
                    "/Old: intensity: unprefixed"]:
         assert needle in text, (needle, text)
-    assert lights[[l.path for l in lights].index("/Ies")].shaping is None  # cone 180: no effect
 
 
 def test_time_sampled_lights_at_default_time_warn(tmp_path):
@@ -357,6 +352,12 @@ def test_luxtest_lights_match_light_descriptions(name):
     stage = Usd.Stage.Open(str(LUXTEST / desc["usd_path"]))
     first, last = desc["frames"]
     for frame in range(first, last + 1):
+        ies = _expected(name, frame).get("inputs:shaping:ies:file") if name not in ("dome", "visibleRect") else None
+        if ies and not (LUXTEST / "usd" / ies).exists():  # the luxtest profiles are not in the shared copy
+            with pytest.raises(SceneError) as info:
+                load_lights(stage, frame)
+            assert any(": inputs:shaping:ies:file: @" in p and "cannot be resolved" in p for p in info.value.problems)
+            continue
         lights = load_lights(stage, frame)
         assert len(lights) == 1, (name, frame)
         light = lights[0]
@@ -410,8 +411,6 @@ def test_luxtest_lights_match_light_descriptions(name):
             np.testing.assert_allclose(light.shaping.focus_tint, exp["inputs:shaping:focusTint"])
         else:
             assert light.shaping is None, frame
-        if "inputs:shaping:ies:file" in exp:
-            assert any("IES profiles are not supported" in w for w in lights.warnings)
 
 
 @pytest.mark.skipif(not LUXTEST.exists(), reason="shared luxtest scenes not present")

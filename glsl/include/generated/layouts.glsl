@@ -48,6 +48,7 @@
 #define SHADOW_BINDING_DIRECT 2
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_BINDING_SHADOW_OPACITY 4
+#define SHADOW_BINDING_IES_PROFILE 5
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
@@ -202,7 +203,14 @@ struct ShadowPush {
     uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency)
     vec4 shaping_axis_focus;  // offset 80: ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)
     vec4 shaping_tint;  // offset 96: ShapingAPI: focusTint (rgb)
-    vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on
+    vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; w 1 if the light's IES profile (s_ies_profile) applies
+};
+
+// Head of an IES profile table (glsl/include/ies.glsl), followed by V vertical angles (radians, ascending), H horizontal angles (radians, 0 .. 2 pi) and the H x V candela values, row h at h V.
+struct IesProfileHeader {
+    vec4 frame_x_scale;  // offset 0: the light's local X in world space, orthogonal to its axis (xyz); w: ShapingAPI ies:angleScale
+    vec4 frame_y_normalize;  // offset 16: the light's local Y in world space, orthogonal to X and the axis (xyz); w: the factor the candela values are multiplied by (1 / mean intensity when ies:normalize, else 1)
+    uvec4 counts;  // offset 32: x: vertical angles V, y: horizontal angles H
 };
 
 // Push constants of the offline render of a bake.

@@ -238,22 +238,48 @@ def test_blinding_small_light_close_to_a_surface_converges_with_an_honest_error(
     assert fine < 2 * r.light_errors[0][2] + 1e-3
 
 
-def test_an_ies_profile_is_named_in_the_bake_warnings(tmp_path):
-    """IES profiles are not applied: the bake says so, naming the prim and the attribute
-    (the cone and focus of the same light are still honoured)."""
-    from rbvk.bake.pipeline import load_scene
+def test_point_light_with_an_ies_profile_gives_candela_cos_over_d2(bake_device, tmp_path):
+    """A treatAsPoint SphereLight aimed down (then turned about its axis) with a
+    bilaterally symmetric downlight profile, angleScale 0.8 and normalize: each texel
+    against E = I(theta, phi) cos / d^2, I = pi r^2 L x the profile's candela / its mean
+    intensity, the profile read at theta / 0.8 and the azimuth in the light's frame.
+    The point is one exact sample and nothing occludes the floor (no Monte Carlo noise,
+    no shadow edge): what is left is float32 arithmetic (measured: 1.3e-5 relative at
+    worst), so 1e-3."""
+    from rbvk.usd_io.ies import parse_ies
+    from tests.usd.ies_files import downlight, ies_text, write_ies
 
-    path = tmp_path / "ies.usda"
-    path.write_text(FLOOR.format(h=1, light="""def SphereLight "spot" (
+    profile = downlight(n_h=5, top=90)
+    write_ies(tmp_path / "downlight.ies", *profile)
+    light = """def SphereLight "light" (
     prepend apiSchemas = ["ShapingAPI"]
 )
 {
-    float inputs:radius = 0.1
-    float inputs:shaping:cone:angle = 40
-    asset inputs:shaping:ies:file = @./profile.ies@
-    double3 xformOp:translate = (0, 1, 0)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}"""))
-    scene = load_scene(path, None)
-    assert any("/spot: inputs:shaping:ies:file: IES profiles are not supported" in w for w in scene.warnings)
-    assert len(scene.area) == 1 and scene.area[0].shaping.cone_angle == 40
+    float inputs:intensity = 40
+    float inputs:radius = 0.05
+    bool treatAsPoint = 1
+    float inputs:shaping:cone:angle = 180
+    asset inputs:shaping:ies:file = @downlight.ies@
+    float inputs:shaping:ies:angleScale = 0.8
+    bool inputs:shaping:ies:normalize = 1
+    float3 xformOp:rotateZXY = (-90, 0, 35)
+    double3 xformOp:translate = (0.1, 0.6, -0.05)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateZXY"]
+}"""
+    r, p, got, light, warnings = bake_floor(bake_device, tmp_path, light)
+    assert not [w for w in warnings if "ies" in w.lower()], warnings
+    frame = light.frame
+    np.testing.assert_allclose(frame[2], [0, -1, 0], atol=1e-12)  # aimed down
+    v = p - np.array([0.1, 0.6, -0.05])  # from the light to the texel
+    d2 = np.einsum("ij,ij->i", v, v)
+    w = v / np.sqrt(d2)[:, None]
+    theta = np.degrees(np.arccos(w @ frame[2])) / 0.8
+    phi = np.degrees(np.arctan2(-(w @ frame[1]), -(w @ frame[0])))
+    table = parse_ies(ies_text(*profile))
+    candela = table.candela_at(theta, phi) / table.mean_intensity()
+    want = (math.pi * 0.05 ** 2 * 40 * candela * -w[:, 1] / d2)[:, None] * np.ones(3)
+    assert theta.max() < 90 and np.ptp(phi) > 300  # the floor sees the whole profile's inside, all azimuths
+    np.testing.assert_allclose(got, want, rtol=1e-3)
+    # the azimuth matters here: the profile read 90 degrees round would be far off
+    turned = table.candela_at(theta, phi + 90) / table.mean_intensity()
+    assert np.max(np.abs(turned / candela - 1)) > 0.2

@@ -40,5 +40,6 @@ def downlight(n_h: int = 5, top: float = 90.0):
     vertical = vertical[vertical <= top]
     horizontal = np.linspace(0, 180, n_h)
     v, h = np.meshgrid(vertical, horizontal)
-    candela = 400 * np.cos(np.radians(v)) ** 2 * (1 + 0.6 * np.cos(np.radians(2 * h))) + 20
+    # one value at the nadir, whatever the horizontal angle (the pole is one direction)
+    candela = 400 * np.cos(np.radians(v)) ** 2 * (1 + 0.9 * np.sin(np.radians(v)) * np.cos(np.radians(2 * h))) + 20
     return vertical, horizontal, candela

@@ -42,7 +42,6 @@ import numpy as np
 
 __all__ = ["IesError", "IesProfile", "parse_ies", "load_ies"]
 
-_HEADERS = ("IESNA:LM-63-1995", "IESNA:LM-63-2002", "IESNA91", "IESNA:LM-63-1991")
 _ANGLE_TOLERANCE = 1e-3  # degrees: how close a range end must be to 0, 90, 180, 360
 
 

@@ -247,3 +247,10 @@ def DistantLight "Sun" (
     lights = load_lights(path)
     assert lights[0].shaping is None
     assert any("/Sun: inputs:shaping: ShapingAPI has no effect on a DistantLight" in w for w in lights.warnings)
+
+
+def test_a_black_profile_normalized_emits_nothing_rather_than_nan(tmp_path):
+    light = load_lights(light_with(tmp_path, ([0, 90, 180], [0], [[0, 0, 0]]), normalize=1))[0]
+    assert light.shaping.ies.scale == 0.0
+    f = light.shaping_factor(np.array([[0, -1.0, 0], [0.6, 0.8, 0]]))
+    assert np.isfinite(f).all() and not f.any()

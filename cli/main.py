@@ -303,8 +303,17 @@ def _summary_lines(s: dict) -> list[str]:
               help="Cap on the nodes of one tile (forces tiling when lower than a direction needs).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the summary (and per-direction numbers) as JSON, atomically.")
+@click.option("--geometry", "bundle_geometry", type=click.Choice(["triangles", "points"]), default="triangles",
+              show_default=True, help="Fill the lists from the triangles or from point splats (imperfect ray-bundle "
+                                      "tracing, as `rbvk render --bundle-geometry points`).")
+@click.option("--splat-points", default=16384, show_default=True, type=click.IntRange(min=1),
+              help="With --geometry points: scene points (raised until their discs fit 8 pixels).")
+@click.option("--view", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write what the first direction's bundle sees (.png or .exr): each pixel's first surface, "
+                   "|n.d| tinted by triangle, black where the ray meets nothing (with points: the splats).")
 def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: float | None, wanted: str | None,
-           max_nodes: int | None, output: Path | None) -> None:
+           max_nodes: int | None, output: Path | None, bundle_geometry: str, splat_points: int,
+           view: Path | None) -> None:
     """Trace ray-bundles through STAGE and report fragment and timing statistics.
 
     Builds per-pixel fragment lists of the whole scene along each of N stratified
@@ -315,10 +324,13 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
       rbvk bundle examples/cornell_box.usda --directions 16
       rbvk bundle scene.usd -n 256 -r 1024 --device 1 -o bundle.json
       rbvk bundle scene.usd --max-nodes 100000     # force tiling
+      rbvk bundle scene.usd -n 1 --geometry points --view splats.png
     """
     from rbvk.bundle.directions import bundle_directions
     from rbvk.usd_io import load_triangles
 
+    if view is not None and view.suffix.lower() not in (".png", ".exr"):
+        raise click.UsageError(f"--view {view}: use .png or .exr")
     start = time.perf_counter()
     scene = load_triangles(stage, frame)
     for w in scene.warnings[:MAX_WARNINGS]:
@@ -352,8 +364,17 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
         stack.callback(pool.destroy)
         geometry = BundleGeometry(device, pool, scene.triangles)
         stack.callback(geometry.destroy)
-        tracer = RayBundleTracer(device, geometry, resolution, max_nodes=max_nodes)
+        raster = None
+        if bundle_geometry == "points":
+            from rbvk.passes.bundle_splat import SplatPoints, splat_raster
+
+            splats = SplatPoints.sample(scene.triangles - geometry.center, splat_points,
+                                        2 * geometry.radius / resolution, np.random.default_rng(seed))
+            raster = splat_raster(splats)
+            log.info("%d splat points, disc radius %.3g m", len(splats), splats.radius)
+        tracer = RayBundleTracer(device, geometry, resolution, max_nodes=max_nodes, raster=raster)
         stack.callback(tracer.destroy)
+        images = []
 
         t0 = time.perf_counter()
         fragments_so_far = 0
@@ -361,6 +382,10 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
             covered = max_list = 0
             readback_ms = 0.0
             for tile in tracer.trace(direction):
+                if view is not None and k == 1:
+                    from rbvk.bundle.view import first_hit_view
+
+                    images.append((tile.tile, first_hit_view(tile, scene.triangles)))
                 r0 = time.perf_counter()
                 heads = tracer.heads.read(tracer.commands)[: tile.tile.height, : tile.tile.width]
                 covered += int(np.count_nonzero(heads != NODE_NONE))
@@ -406,6 +431,7 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
         "stage": str(stage),
         "triangles": int(len(scene)),
         "meshes": len(scene.prim_paths),
+        "bundle_geometry": bundle_geometry,
         "device": device_name,
         "directions": n,
         "resolution": resolution,
@@ -433,6 +459,14 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
     if output is not None:
         _write_json_atomic(output, summary)
         log.info("wrote %s", output)
+    if view is not None:
+        from rbvk.render.offline import write_image
+
+        picture = np.zeros((resolution, resolution, 4), np.float32)
+        for t, part in images:
+            picture[t.y0:t.y0 + t.height, t.x0:t.x0 + t.width] = part
+        write_image(view, picture)
+        click.echo(f"wrote {view}")
 
 
 if __name__ == "__main__":  # pragma: no cover
@@ -540,6 +574,16 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
               help="bidir: ray-bundle directions (eye subpaths) a frame.")
 @click.option("--eye-bundle-res", default=256, show_default=True, type=click.IntRange(min=1),
               help="bidir: resolution R of those bundles (R x R parallel rays).")
+@click.option("--eye-bounces", default=1, show_default=True, type=click.IntRange(1, 16),
+              help="bidir: bounces of each eye subpath; beyond the first, each continues in a random one of "
+                   "the frame's bundles, all kept in memory (more needs --eye-directions >= 2).")
+@click.option("--bundle-geometry", type=click.Choice(["triangles", "points"]), default="triangles",
+              show_default=True, help="bidir: fill those bundles by rasterizing the triangles, or by splatting "
+                                      "scene points (the seed's imperfect ray-bundle tracing: discs of 3x the "
+                                      "area each point stands for, ~5 % holes).")
+@click.option("--splat-points", default=16384, show_default=True, type=click.IntRange(min=1),
+              help="bidir with points: scene points, raised where needed so that no disc is wider than 8 bundle "
+                   "pixels.")
 @click.option("--temporal", type=click.Choice(["on", "off"]), default="off", show_default=True,
               help="Dynamic lighting: temporal reprojection of the lighting (history blended with weight "
                    "0.85, rejected at disocclusions, reset when a light changes); the estimator is then "
@@ -549,10 +593,14 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
               help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
                    "filmic curve (highlights roll off); EXR stays linear.")
+@click.option("--tessellation", type=click.Choice(["auto", "off", "phong"]), default="auto", show_default=True,
+              help="Dynamic lighting: the G-buffer's tessellation stages for meshes with rbvk:tessellation = "
+                   "\"phong\" (Phong tessellation) or a displacement texture (auto); none (off); or Phong "
+                   "tessellation of every mesh besides (phong).")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, eye_directions: int, eye_bundle_res: int, temporal: str, light_samples: int,
-           tonemap: str) -> None:
+           estimator: str, eye_directions: int, eye_bundle_res: int, eye_bounces: int, bundle_geometry: str,
+           splat_points: int, temporal: str, light_samples: int, tonemap: str, tessellation: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -592,7 +640,9 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     if not baked:
         check_estimator(estimator)
     options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
-                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, temporal=temporal == "on")
+                            eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, eye_bounces=eye_bounces,
+                            temporal=temporal == "on", tessellation=tessellation, bundle_geometry=bundle_geometry,
+                            splat_points=splat_points)
     if interactive:
         from rbvk.render.window import run_window
 

@@ -251,6 +251,20 @@ MATERIAL_TEXTURE = Struct(
     doc="A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).",
 )
 
+OPACITY_TRIANGLE = Struct(
+    "OpacityTriangle",
+    (
+        Field("texture", "int", "MaterialTexture record of the opacity texture; -1: the triangle's constant opacity"),
+        Field("threshold", "float", "opacityThreshold: > 0 keeps the fragment where opacity >= it (a cutout), "
+              "0 keeps it with probability = opacity"),
+        Field("st0", "vec2", "the texture's st at corner 0 (its UsdTransform2d applied)"),
+        Field("st1", "vec2", "at corner 1"),
+        Field("st2", "vec2", "at corner 2"),
+    ),
+    doc="Textured opacity of one triangle, for the bundles' and shadow maps' per-fragment presence "
+        "(uploaded only when a material has an opacity texture).",
+)
+
 def _matrix_rows(doc: str) -> tuple[Field, ...]:
     """Fields row0..row3 of a 4x4 matrix (column-vector convention), `doc` on the first."""
     return tuple(Field(f"row{i}", "vec4", doc if i == 0 else "") for i in range(4))
@@ -261,8 +275,16 @@ GBUFFER_PUSH = Struct(
     (
         *_matrix_rows("rows of the centre-relative world-to-clip matrix (column-vector convention)"),
         Field("eye", "vec4", "camera position (centre-relative, xyz): normals are turned towards it"),
+        Field("tessellation", "vec4", "tessellated meshes (Phong, displaced): tessellation level (x)"),
     ),
     doc="Push constants of the G-buffer raster of the dynamic renderer.",
+)
+
+TESSELLATION_LEVEL = Struct(
+    "TessellationLevel",
+    (Field("level", "vec4", "x: this frame's uniform tessellation level of Phong-tessellated and displaced meshes"),),
+    doc="The G-buffer's tessellation level, shared with the shadow maps (whose push block is full) so "
+        "shadows are cast by the surface that is shaded.",
 )
 
 DIRECT_PUSH = Struct(
@@ -405,10 +427,34 @@ EYE_SHADE_PUSH = Struct(
         Field("add_to_gathered", "uint", "1: also add the eye irradiance into the gather's irradiance image"),
         Field("direction_pdf", "float", "solid-angle density of one eye direction at x (1 / (2 pi): +-d hemisphere)"),
         Field("mis_beta", "float", "MIS heuristic exponent (1 balance, 2 power)"),
-        Field("pad0", "float", ""),
+        Field("bounce_light", "uint", "1: also add the atlas' light of eye bounces 2..K (MIS weight 1)"),
         Field("pad1", "float", ""),
     ),
     doc="Push constants of the eye-subpath shade: MIS-weighted one-bounce light from the eye atlas.",
+)
+
+EYE_BOUNCE_PUSH = Struct(
+    "EyeBouncePush",
+    (
+        Field("width", "uint", "frame width in pixels (one atlas tile)"),
+        Field("height", "uint", "frame height in pixels"),
+        Field("directions", "uint", "K: the frame's bundles, all kept (one archive slot each)"),
+        Field("columns", "uint", "tiles per row of the eye atlas"),
+        Field("bounce", "uint", "the eye vertex this step finds (2: from the first bounce point)"),
+        Field("accumulate_only", "uint", "1: only add the last vertex's light to the bounce radiance"),
+        Field("seed", "uint", "frame seed of the bundle choice"),
+        Field("node_stride", "uint", "nodes per archive slot (the tracer's counted capacity)"),
+    ),
+    doc="Push constants of the multi-bounce eye step: continue every eye path in a random kept bundle.",
+)
+
+SPLAT_POINT = Struct(
+    "SplatPoint",
+    (
+        Field("position", "vec4", "centre-relative point on its triangle (xyz, metres); w: radius of its disc (m)"),
+        Field("prim", "uvec4", "x: the triangle it lies on (its plane and albedo); yzw unused"),
+    ),
+    doc="A scene point of imperfect ray-bundle tracing: a disc in its triangle's plane (rbvk/passes/bundle_splat.py).",
 )
 
 STRUCTS: tuple[Struct, ...] = (
@@ -423,7 +469,9 @@ STRUCTS: tuple[Struct, ...] = (
     IES_PROFILE_HEADER,
     RENDER_PUSH,
     MATERIAL_TEXTURE,
+    OPACITY_TRIANGLE,
     GBUFFER_PUSH,
+    TESSELLATION_LEVEL,
     DIRECT_PUSH,
     COMPOSE_PUSH,
     TEMPORAL_PUSH,
@@ -434,6 +482,8 @@ STRUCTS: tuple[Struct, ...] = (
     GATHER_PUSH,
     VPL_SAMPLE_PUSH,
     EYE_SHADE_PUSH,
+    EYE_BOUNCE_PUSH,
+    SPLAT_POINT,
 )
 
 # --------------------------------------------------------------------------- constants
@@ -470,6 +520,12 @@ CONSTANTS: dict[str, int] = {
     "TEMPORAL_MODE_RESET": 0,
     "TEMPORAL_MODE_REPROJECT": 1,
     "TEMPORAL_MODE_ACCUMULATE": 2,
+    # Imperfect ray-bundle tracing: a point's splat reaches at most this many bundle
+    # pixels from its centre (the host raises the point count until its discs fit).
+    "SPLAT_MAX_REACH": 8,
+    # ... and the append merges a splat into its pixel's last one (same facing) when their
+    # planes meet the pixel's ray within this many pixels: one node per surface.
+    "SPLAT_MERGE_PIXELS": 1,
 }
 
 # --------------------------------------------------------------------------- bindings
@@ -513,6 +569,9 @@ BUNDLE_BINDINGS = BindingTable(
         Binding("u_height_map", 6, "combined_image_sampler"),
         Binding("s_planes", 7, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
         Binding("s_opacity", 8, "storage_buffer", "OpacityBuffer"),
+        Binding("s_opacity_triangles", 9, "storage_buffer", "OpacityTriangleBuffer", OPACITY_TRIANGLE),
+        Binding("s_opacity_texels", 10, "storage_buffer", "OpacityTexelBuffer"),
+        Binding("s_opacity_textures", 11, "storage_buffer", "OpacityTextureBuffer", MATERIAL_TEXTURE),
     ),
 )
 
@@ -548,7 +607,10 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_direct", 2, "storage_buffer", "DirectBuffer"),
         Binding("s_direct_sh", 3, "storage_buffer", "DirectShBuffer"),
         Binding("s_shadow_opacity", 4, "storage_buffer", "ShadowOpacityBuffer"),
-        Binding("s_ies_profile", 5, "storage_buffer", "IesProfileBuffer"),
+        Binding("s_shadow_opacity_triangles", 5, "storage_buffer", "ShadowOpacityTriangleBuffer", OPACITY_TRIANGLE),
+        Binding("s_shadow_opacity_texels", 6, "storage_buffer", "ShadowOpacityTexelBuffer"),
+        Binding("s_shadow_opacity_textures", 7, "storage_buffer", "ShadowOpacityTextureBuffer", MATERIAL_TEXTURE),
+        Binding("s_ies_profile", 8, "storage_buffer", "IesProfileBuffer"),
     ),
 )
 
@@ -567,8 +629,9 @@ BACKFACE_BINDINGS = BindingTable(
 #: The offline render of a bake: the baked irradiance atlas, its SH coefficient maps
 #: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), the
 #: height map of displaced meshes, and the material textures looked up per pixel
-#: (texels, their MaterialTexture records, two record indices a triangle: albedo and
-#: emission, -1 for a constant).
+#: (texels, their MaterialTexture records, three record indices a triangle: albedo,
+#: emission and opacity, -1 for a constant), and per triangle its constant opacity and
+#: opacityThreshold (vec2).
 RENDER_BINDINGS = BindingTable(
     "RENDER",
     (
@@ -578,6 +641,7 @@ RENDER_BINDINGS = BindingTable(
         Binding("s_material_texels", 8, "storage_buffer", "MaterialTexelBuffer"),
         Binding("s_material_textures", 9, "storage_buffer", "MaterialTextureBuffer", MATERIAL_TEXTURE),
         Binding("s_triangle_textures", 10, "storage_buffer", "TriangleTextureBuffer"),
+        Binding("s_triangle_opacity", 11, "storage_buffer", "TriangleOpacityBuffer"),
     ),
 )
 
@@ -601,6 +665,25 @@ FRAME_BINDINGS = BindingTable(
         Binding("u_indirect", 9, "combined_image_sampler"),
         Binding("u_gb_motion", 10, "combined_image_sampler"),
     ),
+)
+
+#: The G-buffer's tessellation pipeline (rbvk/passes/gbuffer.py; only a scene with
+#: Phong-tessellated or displaced meshes builds it): the height map of displaced meshes.
+GBUFFER_BINDINGS = BindingTable(
+    "GBUFFER",
+    (Binding("u_surface_heights", 0, "combined_image_sampler"),),
+)
+
+#: The direct-light shadow maps' tessellation pipelines (set 1 beside FRAME_BINDINGS;
+#: rbvk/passes/direct_light.py, only with tessellated meshes): the height map and the
+#: frame's level.
+CASTER_BINDINGS = BindingTable(
+    "CASTER",
+    (
+        Binding("u_caster_heights", 0, "combined_image_sampler"),
+        Binding("u_caster_level", 1, "uniform_buffer", "CasterLevelBlock", TESSELLATION_LEVEL),
+    ),
+    set=1,
 )
 
 #: The temporal pass's history (set 1 beside FRAME_BINDINGS): ping-pong pairs (last
@@ -704,14 +787,51 @@ EYE_BINDINGS = BindingTable(
         Binding("s_eye_triangle_albedo", 6, "storage_buffer", "EyeTriangleAlbedoBuffer"),
         Binding("s_eye_irradiance", 7, "storage_image"),
         Binding("s_eye_gathered", 8, "storage_image"),
+        Binding("s_eye_bounce_radiance", 9, "storage_image"),
     ),
+    set=1,
+)
+
+#: Multi-bounce eye paths (set 1, beside BUNDLE_BINDINGS for the bundles' parameters and
+#: planes): every bundle of the frame kept (heads and nodes, one slot each, in the
+#: linked-list format of BUNDLE_BINDINGS), the first bounce's atlas, the path atlas of
+#: the current vertex (lit by the direct pass as a G-buffer), throughput and the
+#: accumulated light of bounces 2..K.
+EYE_BOUNCE_BINDINGS = BindingTable(
+    "EYE_BOUNCE",
+    (
+        Binding("s_bounce_heads", 0, "storage_buffer", "BounceHeadBuffer"),
+        Binding("s_bounce_nodes", 1, "storage_buffer", "BounceNodeBuffer", BUNDLE_NODE),
+        Binding("s_bounce_first_position", 2, "storage_image"),
+        Binding("s_bounce_first_normal", 3, "storage_image"),
+        Binding("s_bounce_first_albedo", 4, "storage_image"),
+        Binding("s_bounce_position", 5, "storage_image"),
+        Binding("s_bounce_normal", 6, "storage_image"),
+        Binding("s_bounce_albedo", 7, "storage_image"),
+        Binding("s_bounce_direct", 8, "storage_image"),
+        Binding("s_bounce_throughput", 9, "storage_image"),
+        Binding("s_bounce_radiance", 10, "storage_image"),
+        Binding("s_bounce_triangle_albedo", 11, "storage_buffer", "BounceTriangleAlbedoBuffer"),
+        Binding("s_bounce_triangles", 12, "storage_buffer", "BounceTriangleBuffer"),
+    ),
+    set=1,
+)
+
+#: Imperfect ray-bundle tracing (set 1, beside BUNDLE_BINDINGS): the scene points splatted
+#: into the bundle's lists instead of its triangles, and per pixel the triangle of the
+#: last fragment appended there (r32ui, tile-sized: repeats of it are skipped).
+SPLAT_BINDINGS = BindingTable(
+    "SPLAT",
+    (Binding("s_splat_points", 0, "storage_buffer", "SplatPointBuffer", SPLAT_POINT),
+     Binding("s_splat_last", 1, "storage_image")),
     set=1,
 )
 
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS)
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
+                                             GBUFFER_BINDINGS, CASTER_BINDINGS, EYE_BOUNCE_BINDINGS, SPLAT_BINDINGS)
 
 
 def glsl_header() -> str:

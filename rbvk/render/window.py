@@ -26,6 +26,8 @@ arrows move the main light in the view plane, PageUp/PageDown along the view
 space play/pause time samples, , . step back/forward one time code
 1 2 3 4 estimator direct / vpl / bidir / reference (unavailable ones say so)
 T toggle temporal reprojection, L toggle direct light, H toggle shadows, - = exposure down/up
+B eye-path bounces of bidir: 1, 2, 3, 1, ...
+G bidir's ray-bundles from triangles / point splats (imperfect ray-bundle tracing)
 R reset the camera, P print per-pass GPU ms, Esc quit"""
 
 
@@ -60,6 +62,10 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
             state.message = f"{wanted}: GI passes not in this build yet"
     elif name == "t":
         options.temporal = not options.temporal
+    elif name == "b":
+        options.eye_bounces = options.eye_bounces % 3 + 1
+    elif name == "g":
+        options.bundle_geometry = "points" if options.bundle_geometry == "triangles" else "triangles"
     elif name == "l":
         options.direct = not options.direct
     elif name == "h":
@@ -83,7 +89,7 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
 _KEY_NAMES = {"SPACE": "space", "COMMA": "comma", "PERIOD": "period", "MINUS": "minus", "EQUAL": "equal",
               "LEFT": "left", "RIGHT": "right", "UP": "up", "DOWN": "down", "PAGE_UP": "page_up",
               "PAGE_DOWN": "page_down", "ESCAPE": "escape", "1": "1", "2": "2", "3": "3", "4": "4", "L": "l",
-              "H": "h", "R": "r", "P": "p", "T": "t"}
+              "H": "h", "B": "b", "R": "r", "P": "p", "T": "t", "G": "g"}
 
 
 def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
@@ -92,7 +98,9 @@ def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
     t = "" if state.time is None else f" t={state.time:g}{' >' if state.playing else ''}"
     extra = f" | {state.message}" if state.message else ""
     filtered = "+temporal" if options.temporal and options.estimator != "reference" else ""
-    return f"rbvk {stage.name} [{options.estimator}{filtered}]{t} | GPU ms: {ms} = {total:.1f}{extra}"
+    bounces = f" x{options.eye_bounces}" if options.estimator == "bidir" and options.eye_bounces > 1 else ""
+    filtered += "+points" if options.estimator == "bidir" and options.bundle_geometry == "points" else ""
+    return f"rbvk {stage.name} [{options.estimator}{bounces}{filtered}]{t} | GPU ms: {ms} = {total:.1f}{extra}"
 
 
 def run_window(stage: Path, options, frame: float | None, device_name: str | None = None,
@@ -109,12 +117,13 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
     from ..vk.surface import Surface
     from ..vk.swapchain import Swapchain
     from .camera import OrbitControls
-    from .dynamic import DynamicRenderer, check_estimator, frame_lights, frame_view, log_new_warnings
+    from .dynamic import (DynamicRenderer, check_estimator, device_features, frame_lights, frame_view,
+                          log_new_warnings)
     from .dynamic_scene import load_dynamic_scene
 
     check_estimator(options.estimator)
     stage = Path(stage)
-    scene = load_dynamic_scene(stage, frame)                                                   # 1. scene
+    scene = load_dynamic_scene(stage, frame, options.tessellation)                             # 1. scene
     if not glfw.init():
         raise RbvkError("cannot open a window: GLFW could not initialise (no X display? set DISPLAY)")
     window = None
@@ -126,7 +135,8 @@ def run_window(stage: Path, options, frame: float | None, device_name: str | Non
         if not window:
             raise RbvkError("glfw.create_window failed")
         extensions = tuple(glfw.get_required_instance_extensions())
-        with Device(device_name, instance_extensions=extensions, device_extensions=("VK_KHR_swapchain",)) as device, \
+        with Device(device_name, instance_extensions=extensions, device_extensions=("VK_KHR_swapchain",),
+                    features=device_features(scene)) as device, \
                 CommandPool(device, "window/commands") as commands:
             surface = Surface(device, window)
             swapchain = Swapchain(device, surface, options.width, options.height)
@@ -200,7 +210,7 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
                 glfw.KEY_Q: (0, -1, 0), glfw.KEY_E: (0, 1, 0)}
     tcps = float(scene.stage.GetTimeCodesPerSecond() or 24.0)
     last, last_title, i = clock.perf_counter(), 0.0, 0
-    active = options.estimator
+    active = options.estimator, options.eye_bounces, options.bundle_geometry
     while not glfw.window_should_close(window) and not state.quit and (max_frames is None or i < max_frames):
         glfw.poll_events()
         now = clock.perf_counter()
@@ -216,9 +226,9 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
         if state.playing and state.time_range is not None:
             lo, hi = state.time_range
             state.time = lo + ((state.time - lo + dt * tcps) % max(hi - lo, 1e-9))
-        if options.estimator != active:  # a key asked for another estimator
+        if (options.estimator, options.eye_bounces, options.bundle_geometry) != active:  # a key changed the estimator
             renderer.set_estimator(options.estimator)
-            active = options.estimator
+            active = options.estimator, options.eye_bounces, options.bundle_geometry
         if scene.set_time(state.time):                                                         # 1. scene at t
             renderer.update_scene()
         if not user_moved:                                                                     # 2. camera

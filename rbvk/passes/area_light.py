@@ -13,14 +13,17 @@ error estimate), so the GPU holds one texel-sized accumulator whatever their num
 Where the scene has non-opaque surfaces (the geometry carries opacity), the shadow map
 is drawn with stochastic transparency as the bundles are: a fragment is kept with its
 triangle's opacity as probability, hashed from (sample, pixel, triangle), so averaged
-over the samples a surface of opacity a transmits 1 - a of the light.
+over the samples a surface of opacity a transmits 1 - a of the light. Where a material's
+opacity is a texture (geometry.opacity_textures), the textured variant looks it up at
+each fragment's st: a cutout casts no shadow where cut away, a partial opacity casts one
+with that probability.
 """
 from __future__ import annotations
 
 import numpy as np
 import vulkan as vk
 
-from ..layouts import SHADOW_BINDINGS, SHADOW_PUSH
+from ..layouts import IES_PROFILE_HEADER, SHADOW_BINDINGS, SHADOW_PUSH
 from ..vk import buffer as buf
 from ..vk import sync
 from ..vk.buffer import Buffer, zero_for_compute
@@ -37,13 +40,27 @@ DEPTH = vk.VK_FORMAT_D32_SFLOAT
 def shaping_push(push, shaping, axis) -> None:
     """Fill the ShapingAPI fields of a SHADOW_PUSH record from a usd_io Shaping (None:
     no shaping, every factor 1): the parameters of Shaping.factor, which
-    glsl/include/shaping.glsl evaluates per receiver."""
+    glsl/include/shaping.glsl evaluates per receiver (and glsl/include/ies.glsl the
+    profile of s_ies_profile, when the shaping has one)."""
     if shaping is None:
         return
     cone = shaping.cone_radians()
     push["shaping_axis_focus"] = [*np.asarray(axis, float), shaping.focus]
     push["shaping_tint"] = [*shaping.focus_tint, 0.0]
-    push["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0]
+    push["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0 if shaping.ies is None else 1.0]
+
+
+def ies_table(ies, frame: np.ndarray) -> np.ndarray:
+    """The float32 contents of s_ies_profile for a usd_io IesShaping and the light's
+    world frame (usd_io Light.frame: rows local X, local Y, axis): IES_PROFILE_HEADER,
+    then the vertical and horizontal angles (radians) and the candela table."""
+    head = IES_PROFILE_HEADER.zeros()
+    head["frame_x_scale"] = [*frame[0], ies.angle_scale]
+    head["frame_y_normalize"] = [*frame[1], ies.scale]
+    vertical, horizontal = ies.profile.packed_angles()
+    head["counts"] = [len(vertical), len(horizontal), 0, 0]
+    body = np.concatenate([vertical, horizontal, ies.profile.candela.ravel()]).astype(np.float32)
+    return np.concatenate([np.frombuffer(head.tobytes(), np.float32), body])
 
 
 class AreaLightPass:
@@ -59,7 +76,8 @@ class AreaLightPass:
         self.depth = Image(device, 6 * self.face, self.face, DEPTH, DEPTH_ATTACHMENT | SAMPLED, "area_light/shadow_map")
         self.framebuffer = Framebuffer(self.render_pass, 6 * self.face, self.face, "area_light/shadow_fb", depth=self.depth)
         stochastic = geometry.opacity is not None
-        raster = (["passes/shadow_cube_stochastic.vert", "passes/shadow_cube_stochastic.frag"] if stochastic
+        kind = "textured" if geometry.opacity_textures is not None else "stochastic"
+        raster = ([f"passes/shadow_cube_{kind}.vert", f"passes/shadow_cube_{kind}.frag"] if stochastic
                   else ["passes/shadow_cube.vert"])
         self.raster = GraphicsPipeline(device, self.layout, self.render_pass, raster, [3], "area_light/shadow_raster")
         self.samples_drawn = 0  # seeds the stochastic-transparency hash, one per light sample
@@ -87,6 +105,13 @@ class AreaLightPass:
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
         self.descriptors.write("s_shadow_opacity", geometry.opacity if stochastic else self.no_opacity)
+        self.stand_ins: list = []
+        for key, b in geometry.opacity_texture_bindings(device, self.stand_ins, "area_light").items():
+            self.descriptors.write(f"s_shadow_opacity_{key}", b)
+        # a light's IES table is uploaded when a light with one runs (run()); until then the
+        # texel points stand in for the binding (never read: shaping_cone.w is 0)
+        self.ies_profile, self._ies_contents = None, None
+        self.descriptors.write("s_ies_profile", self.points)
 
     def clear(self) -> None:
         zero_for_compute(self.commands, "area_light/clear", self.direct, self.direct_sh)
@@ -96,13 +121,16 @@ class AreaLightPass:
         return self.direct_sh.read(self.commands, np.float32).reshape(self.texels, self.coefficients, 4)[..., :3]
 
     def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
-            near: float, far: float, shaping=(None, None)) -> np.ndarray:
+            near: float, far: float, shaping=(None, None), frame: np.ndarray | None = None) -> np.ndarray:
         """The light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
         (zero rows: emits all ways) and a per-sample weight `radiance` (rgb, (3,) or
         (n, 3)): returns its (texels, 3) sums over these samples (the SH accumulator
         keeps adding since `clear()`). `shaping`: (usd_io Shaping or None, the light's
-        unit axis)."""
+        unit axis); `frame`: the light's world frame (usd_io Light.frame), needed for an
+        IES profile."""
         weights = np.broadcast_to(np.asarray(radiance, float), (len(samples), 3))
+        if shaping[0] is not None and shaping[0].ies is not None:
+            self._use_ies(ies_table(shaping[0].ies, frame))
         with self.commands.one_shot("area_light/samples") as cmd:
             # the previous run's lookups wrote (and its read copied) the accumulator this fill clears
             sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.TRANSFER, sync.TRANSFER_RW | sync.SHADER_RW,
@@ -135,6 +163,19 @@ class AreaLightPass:
         self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
         return self.direct.read(self.commands, np.float32).reshape(self.texels, 4)[..., :3]
 
+    def _use_ies(self, contents: np.ndarray) -> None:
+        """Point s_ies_profile at a buffer holding `contents` (uploaded once per light)."""
+        if self._ies_contents is not None and np.array_equal(self._ies_contents, contents):
+            return
+        if self.ies_profile is None or self.ies_profile.size < contents.nbytes:
+            if self.ies_profile is not None:
+                self.ies_profile.destroy()
+            self.ies_profile = Buffer(self.device, contents.nbytes, buf.STORAGE | buf.TRANSFER_DST,
+                                      "area_light/ies_profile")
+        self.ies_profile.upload(self.commands, contents)
+        self.descriptors.write("s_ies_profile", self.ies_profile)
+        self._ies_contents = contents
+
     def descriptors_bind(self, cmd, point) -> None:
         self.layout.bind(cmd, point, self.descriptors)
 
@@ -156,9 +197,12 @@ class AreaLightPass:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.timer, self.descriptors, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
+        for r in (self.timer, self.descriptors, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
             if r is not None:
                 r.destroy()
         if self.no_opacity is not None:
             self.no_opacity.destroy()
+        for b in reversed(self.stand_ins):
+            b.destroy()
+        self.stand_ins = []

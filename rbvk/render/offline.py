@@ -5,8 +5,9 @@ Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
 **raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
 the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
 maps, their cosine-lobe convolution at the fragment's normal, with textured albedo and
-emission looked up per pixel at their st) and **read back** the
-linear image.
+emission looked up per pixel at their st; opacity: a cutout discards fragments below
+opacityThreshold, a partial opacity is hashed alpha, glsl/passes/render_lightmap.frag)
+and **read back** the linear image.
 
 Displaced meshes (rbvk.bake.displacement, as the bake reads them) go through the
 tessellation stages with the bake's functions (glsl/include/tessellation.glsl), at a
@@ -178,7 +179,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         # material textures (stand-ins of one element where the scene has none: every
         # binding must point at a live buffer)
         for name, data in (("s_material_texels", packed.texels), ("s_material_textures", packed.records),
-                           ("s_triangle_textures", packed.triangle_textures)):
+                           ("s_triangle_textures", packed.triangle_textures), ("s_triangle_opacity", packed.opacity)):
             b = keep(Buffer(device, max(data.nbytes, 64), buf.STORAGE | buf.TRANSFER_DST, f"render/{name[2:]}"))
             if data.nbytes:
                 b.upload(commands, np.ascontiguousarray(data))
@@ -200,12 +201,12 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         if not mask.all():
             pipelines[False] = keep(GraphicsPipeline(device, layout, render_pass,
                                                      ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                                     [3, 2, 3, 3, 4, 2, 2], "render/lightmap"))
+                                                     [3, 2, 3, 3, 4, 2, 2, 2], "render/lightmap"))
         if mask.any():  # only a displaced scene builds the tessellation pipeline
             pipelines[True] = keep(GraphicsPipeline(
                 device, layout, render_pass, ["passes/render_lightmap_tess.vert", "passes/render_lightmap.tesc",
                                               "passes/render_lightmap.tese", "passes/render_lightmap.frag"],
-                [3, 2, 3, 3, 4, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
+                [3, 2, 3, 3, 4, 2, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
         streams = []
         normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
@@ -213,7 +214,8 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         per_corner = [("positions", tris), ("uvs", uvs), ("albedo", np.repeat(albedo[:, None], 3, 1)),
                       ("emission", np.repeat(emission[:, None], 3, 1)),
                       ("normal_order", np.repeat(normal_order[:, None], 3, 1)),
-                      ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st)]
+                      ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st),
+                      ("opacity_st", packed.opacity_st)]
         if mask.any():
             per_corner += [("normals", displacement.normals[mask]), ("height_uvs", displacement.uvs[mask])]
         for name, data in per_corner:
@@ -237,7 +239,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
                 pipelines[run.displaced].bind(cmd)
                 # each run's rows: per-triangle streams at its start, displaced ones at its compact row
                 offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start,
-                           24 * run.start, 24 * run.start]
+                           24 * run.start, 24 * run.start, 24 * run.start]
                 if run.displaced:
                     offsets += [36 * run.first_displaced, 24 * run.first_displaced]
                 vk.vkCmdBindVertexBuffers(cmd, 0, len(offsets), [s.handle for s in streams[:len(offsets)]], offsets)
@@ -251,18 +253,14 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
 
 def render_tess_level(view, height: int, triangles, displacement, mask, limits) -> float:
-    """The level at which a displaced micro-triangle is at most one pixel where the
-    displaced triangles come nearest the camera (the bake's rule, with the render's
-    pixel in place of the bundle's)."""
-    from ..bundle.tessellation import tessellation_level
+    """The bake's level (rbvk.bundle.tessellation.surface_level) with the render's pixel
+    where the tessellated triangles come nearest the camera in place of the bundle's."""
+    from ..bundle.tessellation import camera_pixel_size, surface_level
 
     corners = triangles[mask]
-    distance = max(float(np.linalg.norm(corners - np.asarray(view.position), axis=2).min()), 1e-6)
-    # the clip matrix's y row is P11 times the camera's unit up axis: P11 = 2 / (window
-    # height at unit distance), so a pixel at `distance` spans 2 distance / (P11 height)
-    p11 = float(np.linalg.norm(view.world_to_clip[1, :3]))
-    level, _ = tessellation_level(corners, displacement.uvs[mask], displacement, 2 * distance / (p11 * height),
-                                  float(limits["maxTessellationGenerationLevel"]))
+    pixel = camera_pixel_size(corners, view.position, view.world_to_clip, height)
+    level, _ = surface_level(corners, np.asarray(displacement.normals)[mask], displacement.uvs[mask], displacement,
+                             pixel, float(limits["maxTessellationGenerationLevel"]))
     return level
 
 

@@ -81,12 +81,14 @@ def replicas_mean_variance(sums: np.ndarray, n: int) -> tuple[np.ndarray, np.nda
     """Mean of K independent replica estimates (sums (K, ...) of n samples each) and the
     per-texel variance of that mean, s^2 / K with the unbiased s^2 (K - 1 degrees of
     freedom; zero for K = 1)."""
-    replicas = sums / n
-    k = len(replicas)
-    mean = replicas.mean(axis=0)
+    k = len(sums)
+    mean = sums.sum(axis=0, dtype=np.float64) / (k * n)
+    spread = np.zeros_like(mean)
     if k == 1:
-        return mean, np.zeros_like(mean)
-    return mean, np.square(replicas - mean).sum(axis=0) / ((k - 1) * k)
+        return mean, spread
+    for replica in sums:  # one replica at a time: temporaries of one map, not K
+        spread += np.square(replica / n - mean)
+    return mean, spread / ((k - 1) * k)
 
 
 @dataclass

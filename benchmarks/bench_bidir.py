@@ -109,6 +109,20 @@ def baked_indirect(args, scene_direct_shape) -> np.ndarray | None:
     return renders[1].astype(np.float64) - renders[0].astype(np.float64), renders[1].astype(np.float64)
 
 
+def frame_arguments(description: str, reference_frames: int) -> argparse.ArgumentParser:
+    """The options every frame benchmark of the bidirectional estimator shares."""
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
+    ap.add_argument("--width", type=int, default=160)
+    ap.add_argument("--height", type=int, default=120)
+    ap.add_argument("--frames", type=int, default=8)
+    ap.add_argument("--reference-frames", type=int, default=reference_frames)
+    ap.add_argument("--eye-directions", type=int, default=16)
+    ap.add_argument("--eye-bundle-res", type=int, default=256)
+    ap.add_argument("--device", default=None)
+    return ap
+
+
 def main(argv=None) -> int:
     from rbvk.render.dynamic import RenderOptions
     from rbvk.render.dynamic_scene import load_dynamic_scene
@@ -116,16 +130,8 @@ def main(argv=None) -> int:
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
-    ap.add_argument("--width", type=int, default=160)
-    ap.add_argument("--height", type=int, default=120)
-    ap.add_argument("--frames", type=int, default=8)
-    ap.add_argument("--reference-frames", type=int, default=64)
+    ap = frame_arguments(__doc__.split("\n\n")[0], reference_frames=64)
     ap.add_argument("--budget-frames", type=int, default=4, help="equal-time budget, in bidir frame times")
-    ap.add_argument("--eye-directions", type=int, default=16)
-    ap.add_argument("--eye-bundle-res", type=int, default=256)
-    ap.add_argument("--device", default=None)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out")
     ap.add_argument("--no-bake", action="store_true", help="skip the bake reference")
     args = ap.parse_args(argv)

@@ -23,7 +23,6 @@ accumulated reference re-randomises). Reported per K:
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
@@ -36,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
 
 import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
-from benchmarks.bench_bidir import rel_rms, run_frames as bidir_frames  # noqa: E402
+from benchmarks.bench_bidir import frame_arguments, rel_rms, run_frames as bidir_frames  # noqa: E402
 
 
 def run_frames(device, commands, scene, options, frames: int, first_seed: int = 1):
@@ -57,19 +56,11 @@ def main(argv=None) -> int:
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
-    ap.add_argument("--width", type=int, default=160)
-    ap.add_argument("--height", type=int, default=120)
-    ap.add_argument("--frames", type=int, default=8)
-    ap.add_argument("--reference-frames", type=int, default=32)
+    ap = frame_arguments(__doc__.split("\n\n")[0], reference_frames=32)
     ap.add_argument("--reference-bounces", type=int, default=6)
     ap.add_argument("--bounces", type=int, nargs="+", default=[1, 2, 3])
-    ap.add_argument("--eye-directions", type=int, default=16)
-    ap.add_argument("--eye-bundle-res", type=int, default=256)
     ap.add_argument("--bundle-geometry", choices=["triangles", "points"], default="triangles",
                     help="points: the seed's imperfect ray-bundle tracing (its 89 ms figure: points, 3 bounces)")
-    ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
     scene = load_dynamic_scene(args.stage)
 

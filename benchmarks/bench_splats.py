@@ -19,7 +19,6 @@ Two parts:
 """
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
@@ -32,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
 
 import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
-from benchmarks.bench_bidir import rel_rms, run_frames, spike  # noqa: E402
+from benchmarks.bench_bidir import frame_arguments, rel_rms, run_frames, spike  # noqa: E402
 
 
 def split4(tris: np.ndarray) -> np.ndarray:
@@ -110,17 +109,9 @@ def main(argv=None) -> int:
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--stage", type=Path, default=ROOT / "examples" / "cornell_box.usda")
-    ap.add_argument("--width", type=int, default=160)
-    ap.add_argument("--height", type=int, default=120)
-    ap.add_argument("--frames", type=int, default=8)
-    ap.add_argument("--reference-frames", type=int, default=32)
-    ap.add_argument("--eye-directions", type=int, default=16)
-    ap.add_argument("--eye-bundle-res", type=int, default=256)
+    ap = frame_arguments(__doc__.split("\n\n")[0], reference_frames=32)
     ap.add_argument("--splat-points", type=int, default=16384)
     ap.add_argument("--max-split", type=int, default=4, help="tracer part: up to 4^S x the triangles")
-    ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
     scene = load_dynamic_scene(args.stage)
 

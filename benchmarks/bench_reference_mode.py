@@ -40,6 +40,7 @@ frame each: vpl | bidir | vpl + temporal | bidir + temporal), tone-mapped (clamp
     python3.11 -m venv .venv-mitsuba && .venv-mitsuba/bin/pip install mitsuba numpy
     python benchmarks/bench_reference_mode.py                       # lavapipe, 128 x 128
     python benchmarks/bench_reference_mode.py --device nvidia --skip-mitsuba   # references copied into --out
+    python benchmarks/bench_reference_mode.py --width 64 --height 64 --test-data tests/data/cornell_box_mitsuba_64.npz
 """
 from __future__ import annotations
 

@@ -53,10 +53,7 @@ sys.path.insert(0, str(HERE))
 
 
 # --------------------------------------------------------------------------- metrics
-def relative_rmse(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:
-    """RMS(image - reference) / RMS(reference) over the masked pixels, RGB."""
-    d = image[..., :3][mask] - reference[..., :3][mask]
-    return float(np.sqrt(np.mean(d * d)) / np.sqrt(np.mean(reference[..., :3][mask] ** 2)))
+from tests.render.reference_images import relative_rmse  # noqa: E402  (shared with bench_reference_mode)
 
 
 def mean_ratio(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:

@@ -90,9 +90,10 @@ def mitsuba_image(args, desc_path: Path, exposure: float, depth: int) -> dict:
 # --------------------------------------------------------------------------- rbvk
 def render_run(device, commands, scene, options, frames: int, *, burn_in: int = 0, first_index: int = 0,
                keep: bool = True):
-    """Frames of one renderer as `rbvk render --frames` makes them: (images (N, H, W, 3)
-    or the last image only when not `keep`, GPU ms dicts, wall ms, G-buffer position and
-    normal)."""
+    """Frames of one renderer as `rbvk render --frames` makes them: (images (N, H, W, 3),
+    or when not `keep` (1, H, W, 3) their mean: the last frame of the reference, which is
+    its running mean, a host mean for the other estimators; GPU ms dicts, wall ms,
+    G-buffer position and normal)."""
     from rbvk.render.dynamic import DynamicRenderer, frame_lights, frame_view
 
     renderer = DynamicRenderer(device, commands, scene, options)
@@ -103,16 +104,21 @@ def render_run(device, commands, scene, options, frames: int, *, burn_in: int = 
             renderer.render(view, frame_lights(scene, options, renderer))
         if options.estimator == "reference" or options.resamples and burn_in == 0:
             renderer.frame_index, renderer._history_key = first_index, None  # restart the running mean
-        images, gpu, wall = [], [], []
+        images, gpu, wall, total = [], [], [], 0.0
         for _ in range(frames):
             t0 = time.perf_counter()
             lights = frame_lights(scene, options, renderer)
             gpu.append(dict(renderer.render(view, lights)))
             wall.append((time.perf_counter() - t0) * 1e3)
-            if keep:
-                images.append(renderer.read_radiance()[..., :3].astype(np.float64))
+            if keep or options.estimator != "reference":
+                image = renderer.read_radiance()[..., :3].astype(np.float64)
+                if keep:
+                    images.append(image)
+                else:
+                    total = total + image
         if not keep:
-            images.append(renderer.read_radiance()[..., :3].astype(np.float64))
+            images.append(renderer.read_radiance()[..., :3].astype(np.float64) if options.estimator == "reference"
+                          else total / frames)
         position = renderer.gbuffer.position.read(commands)
         normal = renderer.gbuffer.normal.read(commands)
     finally:
@@ -213,13 +219,14 @@ def main(argv=None) -> int:
         ref_runs = [render_run(device, commands, scene, options("reference"), n, first_index=i, keep=False)
                     for i in (0, SECOND_RUN)]
         ref_seconds = time.perf_counter() - t0
-        direct_runs = [render_run(device, commands, scene, options("direct", resample=True), n, first_index=i)
-                       for i in (0, SECOND_RUN)]
+        direct_runs = [render_run(device, commands, scene, options("direct", resample=True), n, first_index=i,
+                                  keep=False) for i in (0, SECOND_RUN)]
         position, normal = ref_runs[0][3], ref_runs[0][4]
-        bidir_mean = None
-        if args.bidir_mean_frames:
-            bidir_mean = render_run(device, commands, scene, options("bidir", resample=True), args.bidir_mean_frames,
-                                    keep=False, first_index=2 * SECOND_RUN)[0][0]
+        bidir_halves = None
+        if args.bidir_mean_frames:  # two independent halves, for the mean's own noise
+            bidir_halves = [render_run(device, commands, scene, options("bidir", resample=True),
+                                       args.bidir_mean_frames // 2, keep=False, first_index=i * SECOND_RUN)[0][0]
+                            for i in (2, 3)]
         runs = {}
         for estimator, temporal in ESTIMATORS:
             runs[(estimator, temporal)] = render_run(device, commands, scene, options(estimator, temporal),
@@ -233,9 +240,18 @@ def main(argv=None) -> int:
 
     ref_a, ref_b = ref_runs[0][0][0], ref_runs[1][0][0]
     rbvk_ref = (ref_a + ref_b) / 2
-    direct_mean = (direct_runs[0][0].mean(0) + direct_runs[1][0].mean(0)) / 2
-    direct_noise = relative_rmse(direct_runs[0][0].mean(0), direct_runs[1][0].mean(0), mask) / 2
-    results["rbvk_reference"] = {"seconds": ref_seconds, "noise": relative_rmse(ref_a, ref_b, mask) / 2}
+    direct_a, direct_b = direct_runs[0][0][0], direct_runs[1][0][0]
+    direct_mean = (direct_a + direct_b) / 2
+    direct_noise = relative_rmse(direct_a, direct_b, mask) / 2
+    bidir_mean = None
+    if bidir_halves is not None:
+        bidir_mean = (bidir_halves[0] + bidir_halves[1]) / 2
+        results["bidir_mean"] = {"frames": 2 * (args.bidir_mean_frames // 2),
+                                 "noise": relative_rmse(*bidir_halves, mask) / 2,
+                                 "indirect_noise": relative_rmse(bidir_halves[0] - direct_a, bidir_halves[1] - direct_b,
+                                                                 mask) / 2}
+    results["rbvk_reference"] = {"seconds": ref_seconds, "noise": relative_rmse(ref_a, ref_b, mask) / 2,
+                                 "indirect_noise": relative_rmse(ref_a - direct_a, ref_b - direct_b, mask) / 2}
     for k, m in mitsuba.items():
         results[f"mitsuba_{k}"] = {"spp": m["spp"], "seconds": m["seconds"], "depth": DEPTHS[k],
                                    "noise": relative_rmse(m["halves"][0], m["halves"][1], mask) / 2}
@@ -293,8 +309,12 @@ def report(args, r: dict) -> None:
           f"{args.camera}, {args.light_samples} light samples; compared pixels {r['compared_pixels']} of "
           f"{r['surface_pixels']} surface pixels")
     ref = r["rbvk_reference"]
-    print(f"rbvk reference: 2 x {args.reference_frames} frames in {ref['seconds']:.0f} s, own noise {ref['noise']:.4f}; "
-          f"direct-only mean noise {r['direct_mean_noise']:.4f}")
+    print(f"rbvk reference: 2 x {args.reference_frames} frames in {ref['seconds']:.0f} s, own noise {ref['noise']:.4f} "
+          f"(of its indirect part {ref['indirect_noise']:.4f}); direct-only mean noise {r['direct_mean_noise']:.4f}")
+    if "bidir_mean" in r:
+        b = r["bidir_mean"]
+        print(f"bidir mean: 2 x {b['frames'] // 2} frames, own noise {b['noise']:.4f} (of its indirect part "
+              f"{b['indirect_noise']:.4f})")
     for k in DEPTHS:
         m = r[f"mitsuba_{k}"]
         print(f"Mitsuba depth {m['depth']}: {m['spp']} spp in {m['seconds']:.0f} s, own noise {m['noise']:.4f}")

@@ -11,7 +11,7 @@ plane (tests/render/reference_images.py). What the checks catch: a camera off by
 fraction of a pixel or with another field of view (relative RMSE: at 128 x 128 a
 quarter-pixel shift raises the direct light's from 2.3 % to 3.7-5.9 %), any radiometric
 factor or colour slip (per-channel mean ratios: the direct-only mean is within 0.2 % and
-the reference within 1.2 % of Mitsuba's; BENCHMARKS.md section 12);
+the reference within 1.2 % of Mitsuba's; BENCHMARKS.md section 17);
 `test_the_check_fails_on_a_shifted_camera_or_a_radiometric_slip` shows they would.
 
 Each quantity is rendered as two independent runs (frame indices from 0 and from 10^6,

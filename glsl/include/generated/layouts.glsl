@@ -23,6 +23,8 @@
 #define TEMPORAL_MODE_RESET 0
 #define TEMPORAL_MODE_REPROJECT 1
 #define TEMPORAL_MODE_ACCUMULATE 2
+#define SPLAT_MAX_REACH 8
+#define SPLAT_MERGE_PIXELS 1
 
 #define BUNDLE_BINDING_PARAMS 0
 #define BUNDLE_BINDING_HEADS 1
@@ -33,6 +35,9 @@
 #define BUNDLE_BINDING_HEIGHT_MAP 6
 #define BUNDLE_BINDING_PLANES 7
 #define BUNDLE_BINDING_OPACITY 8
+#define BUNDLE_BINDING_OPACITY_TRIANGLES 9
+#define BUNDLE_BINDING_OPACITY_TEXELS 10
+#define BUNDLE_BINDING_OPACITY_TEXTURES 11
 #define BUNDLE_SET 0
 #define EXCHANGE_BINDING_EXCHANGE 0
 #define EXCHANGE_BINDING_POSITIONS 1
@@ -48,6 +53,10 @@
 #define SHADOW_BINDING_DIRECT 2
 #define SHADOW_BINDING_DIRECT_SH 3
 #define SHADOW_BINDING_SHADOW_OPACITY 4
+#define SHADOW_BINDING_SHADOW_OPACITY_TRIANGLES 5
+#define SHADOW_BINDING_SHADOW_OPACITY_TEXELS 6
+#define SHADOW_BINDING_SHADOW_OPACITY_TEXTURES 7
+#define SHADOW_BINDING_IES_PROFILE 8
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
@@ -55,6 +64,7 @@
 #define RENDER_BINDING_MATERIAL_TEXELS 8
 #define RENDER_BINDING_MATERIAL_TEXTURES 9
 #define RENDER_BINDING_TRIANGLE_TEXTURES 10
+#define RENDER_BINDING_TRIANGLE_OPACITY 11
 #define RENDER_SET 0
 #define PROBE_BINDING_PROBE 0
 #define PROBE_SET 0
@@ -110,6 +120,7 @@
 #define EYE_BINDING_EYE_TRIANGLE_ALBEDO 6
 #define EYE_BINDING_EYE_IRRADIANCE 7
 #define EYE_BINDING_EYE_GATHERED 8
+#define EYE_BINDING_EYE_BOUNCE_RADIANCE 9
 #define EYE_SET 1
 #define TEMPORAL_BINDING_HISTORY_IRRADIANCE 0
 #define TEMPORAL_BINDING_NEXT_IRRADIANCE 1
@@ -124,6 +135,28 @@
 #define BACKFACE_BINDING_PROBE_POINTS 0
 #define BACKFACE_BINDING_BACKFACE_COUNTS 1
 #define BACKFACE_SET 1
+#define GBUFFER_BINDING_SURFACE_HEIGHTS 0
+#define GBUFFER_SET 0
+#define CASTER_BINDING_CASTER_HEIGHTS 0
+#define CASTER_BINDING_CASTER_LEVEL 1
+#define CASTER_SET 1
+#define EYE_BOUNCE_BINDING_BOUNCE_HEADS 0
+#define EYE_BOUNCE_BINDING_BOUNCE_NODES 1
+#define EYE_BOUNCE_BINDING_BOUNCE_FIRST_POSITION 2
+#define EYE_BOUNCE_BINDING_BOUNCE_FIRST_NORMAL 3
+#define EYE_BOUNCE_BINDING_BOUNCE_FIRST_ALBEDO 4
+#define EYE_BOUNCE_BINDING_BOUNCE_POSITION 5
+#define EYE_BOUNCE_BINDING_BOUNCE_NORMAL 6
+#define EYE_BOUNCE_BINDING_BOUNCE_ALBEDO 7
+#define EYE_BOUNCE_BINDING_BOUNCE_DIRECT 8
+#define EYE_BOUNCE_BINDING_BOUNCE_THROUGHPUT 9
+#define EYE_BOUNCE_BINDING_BOUNCE_RADIANCE 10
+#define EYE_BOUNCE_BINDING_BOUNCE_TRIANGLE_ALBEDO 11
+#define EYE_BOUNCE_BINDING_BOUNCE_TRIANGLES 12
+#define EYE_BOUNCE_SET 1
+#define SPLAT_BINDING_SPLAT_POINTS 0
+#define SPLAT_BINDING_SPLAT_LAST 1
+#define SPLAT_SET 1
 
 // One fragment of a per-pixel linked list (12 bytes, as in the measured probe).
 struct BundleNode {
@@ -202,7 +235,14 @@ struct ShadowPush {
     uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency)
     vec4 shaping_axis_focus;  // offset 80: ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)
     vec4 shaping_tint;  // offset 96: ShapingAPI: focusTint (rgb)
-    vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on
+    vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; w 1 if the light's IES profile (s_ies_profile) applies
+};
+
+// Head of an IES profile table (glsl/include/ies.glsl), followed by V vertical angles (radians, ascending), H horizontal angles (radians, 0 .. 2 pi) and the H x V candela values, row h at h V.
+struct IesProfileHeader {
+    vec4 frame_x_scale;  // offset 0: the light's local X in world space, orthogonal to its axis (xyz); w: ShapingAPI ies:angleScale
+    vec4 frame_y_normalize;  // offset 16: the light's local Y in world space, orthogonal to X and the axis (xyz); w: the factor the candela values are multiplied by (1 / mean intensity when ies:normalize, else 1)
+    uvec4 counts;  // offset 32: x: vertical angles V, y: horizontal angles H
 };
 
 // Push constants of the offline render of a bake.
@@ -230,6 +270,15 @@ struct MaterialTexture {
     vec4 bias;  // offset 48: UsdUVTexture bias
 };
 
+// Textured opacity of one triangle, for the bundles' and shadow maps' per-fragment presence (uploaded only when a material has an opacity texture).
+struct OpacityTriangle {
+    int texture;  // offset 0: MaterialTexture record of the opacity texture; -1: the triangle's constant opacity
+    float threshold;  // offset 4: opacityThreshold: > 0 keeps the fragment where opacity >= it (a cutout), 0 keeps it with probability = opacity
+    vec2 st0;  // offset 8: the texture's st at corner 0 (its UsdTransform2d applied)
+    vec2 st1;  // offset 16: at corner 1
+    vec2 st2;  // offset 24: at corner 2
+};
+
 // Push constants of the G-buffer raster of the dynamic renderer.
 struct GBufferPush {
     vec4 row0;  // offset 0: rows of the centre-relative world-to-clip matrix (column-vector convention)
@@ -237,6 +286,12 @@ struct GBufferPush {
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48
     vec4 eye;  // offset 64: camera position (centre-relative, xyz): normals are turned towards it
+    vec4 tessellation;  // offset 80: tessellated meshes (Phong, displaced): tessellation level (x)
+};
+
+// The G-buffer's tessellation level, shared with the shadow maps (whose push block is full) so shadows are cast by the surface that is shaded.
+struct TessellationLevel {
+    vec4 level;  // offset 0: x: this frame's uniform tessellation level of Phong-tessellated and displaced meshes
 };
 
 // Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).
@@ -349,8 +404,26 @@ struct EyeShadePush {
     uint add_to_gathered;  // offset 28: 1: also add the eye irradiance into the gather's irradiance image
     float direction_pdf;  // offset 32: solid-angle density of one eye direction at x (1 / (2 pi): +-d hemisphere)
     float mis_beta;  // offset 36: MIS heuristic exponent (1 balance, 2 power)
-    float pad0;  // offset 40
+    uint bounce_light;  // offset 40: 1: also add the atlas' light of eye bounces 2..K (MIS weight 1)
     float pad1;  // offset 44
+};
+
+// Push constants of the multi-bounce eye step: continue every eye path in a random kept bundle.
+struct EyeBouncePush {
+    uint width;  // offset 0: frame width in pixels (one atlas tile)
+    uint height;  // offset 4: frame height in pixels
+    uint directions;  // offset 8: K: the frame's bundles, all kept (one archive slot each)
+    uint columns;  // offset 12: tiles per row of the eye atlas
+    uint bounce;  // offset 16: the eye vertex this step finds (2: from the first bounce point)
+    uint accumulate_only;  // offset 20: 1: only add the last vertex's light to the bounce radiance
+    uint seed;  // offset 24: frame seed of the bundle choice
+    uint node_stride;  // offset 28: nodes per archive slot (the tracer's counted capacity)
+};
+
+// A scene point of imperfect ray-bundle tracing: a disc in its triangle's plane (rbvk/passes/bundle_splat.py).
+struct SplatPoint {
+    vec4 position;  // offset 0: centre-relative point on its triangle (xyz, metres); w: radius of its disc (m)
+    uvec4 prim;  // offset 16: x: the triangle it lies on (its plane and albedo); yzw unused
 };
 
 #endif

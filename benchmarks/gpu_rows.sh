@@ -40,7 +40,3 @@ row 15-textured-opacity python3 benchmarks/bench_textured_opacity.py --direction
 row 16-ies python3 benchmarks/bench_ies.py --repeats 5 "${d[@]}"
 row 17-reference-mode python3 benchmarks/bench_reference_mode.py --skip-mitsuba --reference-frames 256 \
     --bidir-mean-frames 256 "${d[@]}"
-row 18-area-error-plane python3 benchmarks/bench_area_error.py --scene plane --targets 0.04 0.02 0.01 0.005 0.0025 \
-    --seeds 8 "${d[@]}"
-row 18-area-error-box python3 benchmarks/bench_area_error.py --scene box --bounces 0 --targets 0.02 0.01 0.005 \
-    --seeds 8 "${d[@]}"

@@ -15,10 +15,10 @@ layout(std430, set = 0, binding = SHADOW_BINDING_TEXEL_POINTS) readonly buffer T
     vec4 p[];  // [texel]: position (xyz, centre-relative; w = its SH order), then normal (xyz; w = 1 if covered)
 } s_texel_points;
 layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT) buffer DirectBuffer {
-    vec4 e[];  // [texel] irradiance (rgb) of this run's samples (slot 0: the pass keeps one)
+    vec4 e[];  // [half][texel] irradiance (rgb)
 } s_direct;
 layout(std430, set = 0, binding = SHADOW_BINDING_DIRECT_SH) buffer DirectShBuffer {
-    vec4 c[];  // [texel][coefficient 0 .. (order + 1)^2 - 1] SH of incident radiance (rgb)
+    vec4 c[];  // [half][texel][coefficient 0 .. (order + 1)^2 - 1] SH of incident radiance (rgb)
 } s_direct_sh;
 layout(std430, set = 0, binding = SHADOW_BINDING_IES_PROFILE) readonly buffer IesProfileBuffer {
     IesProfileHeader header;

@@ -14,18 +14,11 @@ Then per bounce (Jacobi iteration: bounce k gathers the radiance of bounce k - 1
    bundle directions sample 2N directions of the sphere: the weight is 4 pi / 2N;
 4. **update** L_k = L_e + albedo / pi * E.
 
-The error estimate is the relative RMS over covered texels of the estimated standard
-error of each texel's irradiance: sqrt(mean of its variance) over the RMS irradiance
-(`relative_rms`). Each estimator brings its own per-texel variance, and independent
-estimators' variances add: the gathering's from its two independent halves (the mean of
-two independent estimates has a quarter of the variance of their difference:
-`relative_error`), a DistantLight's likewise from its even and odd bundles, and an area
-light's from REPLICAS independently shifted sample sequences (the variance of their
-mean, REPLICAS - 1 degrees of freedom a texel). Two halves do not do for an area light:
-every texel sees the same few samples, so its errors are alike across texels and the
-RMS over texels of a two-halves difference is one random draw (one degree of freedom,
-whatever the texel count), which, taken as soon as it dips below the target, read the
-error 1.5-2x low. With --bounces 0 the estimate is the direct light's alone.
+The error estimate is the relative RMS difference of the two halves' irradiance over
+covered texels, halved (the mean of two independent estimates has half the variance of
+their difference: see `relative_error`). The direct light's passes keep their own two
+independent halves, which are added half to half, so the estimate carries their noise
+too (with --bounces 0 it is the direct light's alone).
 """
 from __future__ import annotations
 
@@ -57,38 +50,16 @@ class BakeResult:
     light_errors: list = field(default_factory=list)  # (area light, samples, estimated relative RMS error)
 
 
-def relative_rms(variance: np.ndarray, mean: np.ndarray, covered: np.ndarray) -> float:
-    """sqrt(mean over covered texels of the estimate's variance) / RMS of the estimate:
-    the relative RMS error over texels that the per-texel variances predict."""
-    scale = np.sqrt(np.mean(mean[covered] ** 2))
-    return float(np.sqrt(np.mean(variance[covered])) / scale) if scale > 0 else 0.0
-
-
-def halves_mean_variance(halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean E = (E0 + E1) / 2 of two independent half estimates and its per-texel
-    variance estimate: Var(E) = Var(E0 - E1) / 4, estimated by ((E0 - E1) / 2)^2."""
-    return 0.5 * (halves[0] + halves[1]), (0.5 * (halves[0] - halves[1])) ** 2
-
-
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
-    """Relative RMS error of the mean of two independent half estimates: RMS(E0 - E1) / 2
-    over RMS(E) on covered texels."""
-    mean, variance = halves_mean_variance(halves)
-    return relative_rms(variance, mean, covered)
+    """Relative RMS error of the mean of two independent half estimates.
 
-
-def replicas_mean_variance(sums: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Mean of K independent replica estimates (sums (K, ...) of n samples each) and the
-    per-texel variance of that mean, s^2 / K with the unbiased s^2 (K - 1 degrees of
-    freedom; zero for K = 1)."""
-    k = len(sums)
-    mean = sums.sum(axis=0, dtype=np.float64) / (k * n)
-    spread = np.zeros_like(mean)
-    if k == 1:
-        return mean, spread
-    for replica in sums:  # one replica at a time: temporaries of one map, not K
-        spread += np.square(replica / n - mean)
-    return mean, spread / ((k - 1) * k)
+    With E = (E0 + E1) / 2 and independent halves, Var(E) = Var(E0 - E1) / 4, so the RMS
+    error of E is RMS(E0 - E1) / 2; relative to RMS(E) over covered texels.
+    """
+    diff = (halves[0] - halves[1])[covered]
+    mean = 0.5 * (halves[0] + halves[1])[covered]
+    scale = np.sqrt(np.mean(mean ** 2))
+    return float(np.sqrt(np.mean(diff ** 2)) / 2 / scale) if scale > 0 else 0.0
 
 
 @dataclass
@@ -112,8 +83,8 @@ class AreaSource:
     `power` is radiance times area, L A (rgb): each of N samples carries factor L A / N.
     `shaping` (usd_io Shaping) scales emission by the direction's angle to the unit
     `axis` (and its IES profile by the direction in the light's world `frame`, usd_io
-    Light.frame); `batch` is the samples per replica and round; 1 marks a light whose
-    samples are all alike (a round point light): one sample is exact."""
+    Light.frame); `batch` is the samples per half and round (1 for a point light, whose
+    samples are all alike)."""
 
     draw: object
     power: np.ndarray
@@ -170,11 +141,10 @@ def _distant_light(tracer, target, sun, lights, solved, target_error, trace, see
     """Direct irradiance of DistantLights: per light, batches of 64 bundles (shadow maps)
     along directions spread over its angular diameter, each with its own sub-pixel
     jitter, until the two-halves (even / odd bundles) error estimate is below half the
-    target (penumbrae and shadow edges are what needs the samples). Returns (E, SH,
-    per-texel variance of E)."""
+    target (penumbrae and shadow edges are what needs the samples). Returns (E, SH)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     covered = solved.ravel()
-    total, total_sh, total_variance = 0.0, 0.0, 0.0
+    total, total_sh, total_halves = 0.0, 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
         target.clear()
@@ -189,100 +159,63 @@ def _distant_light(tracer, target, sun, lights, solved, target_error, trace, see
             if relative_error(halves.reshape(2, -1, 3), covered) <= goal:
                 break
         log.debug("distant light %d: %d bundles", i, n)
-        mean, variance = halves_mean_variance(halves)
-        total, total_variance = total + mean, total_variance + variance
+        total = total + 0.5 * (halves[0] + halves[1])
+        total_halves = total_halves + halves
         if target.sh_order:
             total_sh = total_sh + target.read_sh().sum(axis=0) / n
-    return total, total_sh, total_variance
+    return total, total_sh, total_halves
 
 
 LIGHT_BATCH = 64
 MAX_LIGHT_SAMPLES = 4096
-# Independently Cranley-Patterson-shifted Halton sequences per area light, each extended
-# by REPLICA_BATCH samples a round (128 samples a round in all): 7 degrees of freedom a
-# texel for the variance, against some loss of each sequence's stratification (its
-# points fill the square more thinly than one sequence of all the samples would).
-REPLICAS = 8
-REPLICA_BATCH = 16
-
-
-def sample_replicas(run, replicas: int, batch: int, goal: float, covered: np.ndarray, rng,
-                    max_samples: int = MAX_LIGHT_SAMPLES):
-    """Progressive explicit sampling with an error estimate: `replicas` independently
-    shifted Halton sequences (`light_uv`), each extended by `batch` points a round;
-    `run(uv)` returns the (texels, 3) sums of one replica's new points. Stops once the
-    relative RMS over `covered` texels of the replicas' standard error is at most `goal`
-    (or at `max_samples` in all; at once for one replica, whose samples are all alike).
-    Returns (mean (texels, 3), its per-texel variance, samples in all, estimated error)."""
-    shifts = rng.uniform(size=(replicas, 2))
-    sums, n = None, 0  # n: samples per replica
-    while replicas * n < max_samples:
-        for k in range(replicas):
-            part = run(light_uv(n, batch, shifts[k]))
-            if sums is None:
-                sums = np.zeros((replicas,) + part.shape, np.float32)  # float32: the GPU's own precision
-            sums[k] += part
-        n += batch
-        mean, variance = replicas_mean_variance(sums, n)
-        error = relative_rms(variance, mean, covered)
-        if replicas == 1 or error <= goal:
-            break
-    return mean, variance, replicas * n, error
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
                 rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None,
                 errors: list | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
-    centre-relative sample `points` (atlas.texel_points): per light, REPLICAS
-    independently shifted Halton sequences, each extended by its batch a round until the
-    light's error estimate (the spread of the replicas' means: `replicas_mean_variance`)
-    is below half the target (or 4096 samples in all). Returns (E, SH of incident
-    radiance or 0, per-texel variance of E); `errors` receives (light name, samples,
-    estimated relative RMS error) per light."""
+    centre-relative sample `points` (atlas.texel_points): per light, two
+    independently shifted Halton sequences (the two halves), extended in batches of 64
+    samples each until the two-halves error estimate of that light's irradiance is below
+    half the target (or 4096 samples). Returns (E, SH of incident radiance or 0);
+    `errors` receives (light name, samples, estimated relative RMS error) per light."""
     from ..passes.area_light import AreaLightPass
 
     covered = (atlas.covered if solved is None else solved).ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
-    texels = atlas.height * atlas.width
-    total, total_variance = np.zeros((texels, 3)), np.zeros((texels, 3))
-    total_sh = np.zeros((texels, (sh_order + 1) ** 2, 3))
+    total = np.zeros((atlas.height * atlas.width, 3))
+    total_halves = np.zeros((2, atlas.height * atlas.width, 3))
+    total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
     with AreaLightPass(device, commands, geometry, points, sh_order=sh_order) as shadow:
         for light in lights:
             shadow.clear()
-
-            def run(uv, light=light):
-                y, normals, weights = light.sample(uv)
-                y = y - geometry.center
-                far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
-                return shadow.run(y, normals, weights, bias=1e-4 * texel, near=1e-4 * geometry.radius, far=far,
-                                  shaping=(light.shaping, light.axis), frame=light.frame)
-
-            replicas, batch = (1, 1) if light.batch == 1 else (REPLICAS, light.batch or REPLICA_BATCH)
-            mean, variance, samples, error = sample_replicas(run, replicas, batch, goal, covered, rng)
-            log.debug("area light %s: %d samples, estimated error %.3g", light.name, samples, error)
+            shifts = rng.uniform(size=(2, 2))
+            n, batch = 0, light.batch or LIGHT_BATCH  # samples per half
+            while 2 * n < MAX_LIGHT_SAMPLES:
+                for half in (0, 1):
+                    y, normals, weights = light.sample(light_uv(n, batch, shifts[half]))
+                    y = y - geometry.center
+                    far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
+                    sums = shadow.run(y, normals, weights, bias=1e-4 * texel, near=1e-4 * geometry.radius,
+                                      far=far, half=half, shaping=(light.shaping, light.axis), frame=light.frame)
+                n += batch
+                halves = sums / n
+                if relative_error(halves, covered) <= goal:
+                    break
+            log.debug("area light %s: %d samples, estimated error %.3g", light.name, 2 * n,
+                      relative_error(halves, covered))
             if errors is not None:
-                errors.append((light.name, samples, error))
-            total += mean
-            total_variance += variance
+                errors.append((light.name, 2 * n, relative_error(halves, covered)))
+            total += sums.sum(axis=0) / (2 * n)
+            total_halves += halves
             if sh_order:
-                total_sh += shadow.read_sh() / samples
+                total_sh += shadow.read_sh().sum(axis=0) / (2 * n)
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
     return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
-            total_variance.reshape(shape + (3,)))
-
-
-def _filled_error(mean, variance, validity, covered, solved) -> float:
-    """`relative_rms` of the irradiance as it is written: invalid texels take their darkest
-    valid neighbour's value (texel_validity.fill_invalid), and with it that texel's
-    variance (as sampled they have neither)."""
-    from .texel_validity import fill_invalid
-
-    both = fill_invalid(np.concatenate([mean, variance], axis=-1), validity, covered)
-    return relative_rms(both[..., 3:], both[..., :3], solved)
+            total_halves.reshape((2,) + shape + (3,)))
 
 
 def _per_texel(values, atlas: Atlas) -> np.ndarray:
@@ -399,18 +332,18 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             pixel_area = (2 * tracer.plane_radius / resolution) ** 2
             direct = np.zeros(texel_emission.shape)
             direct_sh = np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3))
-            direct_variance = np.zeros(texel_emission.shape)  # per texel, of `direct`
+            direct_halves = np.zeros((2,) + texel_emission.shape)
             if distant:
-                e, sh, v = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
-                direct, direct_sh, direct_variance = direct + e, direct_sh + sh, direct_variance + v
+                e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
+                direct, direct_sh, direct_halves = direct + e, direct_sh + sh, direct_halves + h
             if area_lights:
-                e, sh, v = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
+                e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
                                        sh_order, gpu, solved, light_errors)
-                direct, direct_sh, direct_variance = direct + e, direct_sh + sh, direct_variance + v
+                direct, direct_sh, direct_halves = direct + e, direct_sh + sh, direct_halves + h
             sh_total = direct_sh
-            # The direct passes' own variance carries their noise into every error
-            # estimate (with --bounces 0 it is the whole estimate).
-            error = _filled_error(direct, direct_variance, validity, atlas.covered, solved)
+            # The direct passes' own halves carry their noise into every error estimate
+            # (with --bounces 0 it is the whole estimate).
+            error = relative_error(direct_halves, solved) if (distant or area_lights) else 0.0
             irradiance, done, bounce = fill_invalid(direct, validity, atlas.covered), 0, 0
             radiance = hold(texel_emission + texel_albedo / np.pi * irradiance)
             tracer.set_consumers([exchange])
@@ -424,18 +357,15 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     trace(bundle_directions(n, seed * 1_000_003 + bounce * 10_007 + batch))
                     done, batch = done + n, batch + 1
                     sums = target.read()[..., :3]
-                    gathered, variance = halves_mean_variance(
-                        sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None])
-                    # the gathering is independent of the direct light's sampling: variances add
-                    error = _filled_error(direct + gathered, direct_variance + variance, validity, atlas.covered,
-                                          solved)
+                    halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct_halves
+                    error = relative_error(halves, solved)
                     elapsed = time.perf_counter() - start
                     if progress is not None:
                         progress(BakeProgress(bounce, done, error, elapsed))
                     if (target_error is not None and error <= target_error) or \
                             (time_limit is not None and elapsed >= time_limit):
                         break
-                irradiance = fill_invalid(direct + gathered, validity, atlas.covered)
+                irradiance = fill_invalid(0.5 * (halves[0] + halves[1]), validity, atlas.covered)
                 if sh_order:
                     gathered = target.read_sh().sum(axis=0) / 2
                     sh_total = direct_sh + gathered * (2 * np.pi * pixel_area / (done / 2) / area)[..., None, None]

@@ -5,10 +5,8 @@ cube shadow map of the scene around y (six 90-degree faces side by side in one d
 image) and then, over every atlas texel's sample point x, adds
 L cos_x cos_y (A / N) / |x - y|^2 (times the sample's weight factor and the ShapingAPI
 factor of its direction, glsl/include/shaping.glsl) where the map sees x. All samples
-of one `run()` are recorded into one command buffer and summed into one accumulator,
-which each run clears first: the bake keeps each independently shifted sample
-sequence's sums apart itself (rbvk.bake.solver: the spread of those replicas is the
-error estimate), so the GPU holds one texel-sized accumulator whatever their number.
+are recorded into one command buffer. Batches of samples alternate between two half
+accumulators, so the bake can estimate this estimator's error as it does the exchange's.
 
 Where the scene has non-opaque surfaces (the geometry carries opacity), the shadow map
 is drawn with stochastic transparency as the bundles are: a fragment is kept with its
@@ -86,14 +84,13 @@ class AreaLightPass:
         self.sampler = Sampler(device, "area_light/nearest", linear=False)
         self.points = Buffer(device, max(texel_points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "area_light/texels")
         self.points.upload(commands, np.ascontiguousarray(texel_points, np.float32))
-        self.direct = Buffer(device, 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+        self.direct = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                              "area_light/direct")
         self.sh_order = int(sh_order)
-        # (order + 1)^2 vec4 coefficients a texel, summed over all samples since `clear()`,
-        # only for SH light maps; at L0 the irradiance accumulator stands in for the
-        # binding (never written then).
+        # (order + 1)^2 vec4 coefficients a texel and half, only for SH light maps; at L0
+        # the irradiance accumulator stands in for the binding (never written then).
         self.coefficients = (self.sh_order + 1) ** 2
-        self.direct_sh = None if not sh_order else Buffer(device, 16 * self.coefficients * self.texels,
+        self.direct_sh = None if not sh_order else Buffer(device, 2 * 16 * self.coefficients * self.texels,
                                                           buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                                                           "area_light/direct_sh")
         self.descriptors = DescriptorSet(self.set_layout, "area_light/descriptors")
@@ -117,25 +114,22 @@ class AreaLightPass:
         zero_for_compute(self.commands, "area_light/clear", self.direct, self.direct_sh)
 
     def read_sh(self) -> np.ndarray:
-        """(texels, (order + 1)^2, 3) sums of the SH of incident radiance since `clear()`."""
-        return self.direct_sh.read(self.commands, np.float32).reshape(self.texels, self.coefficients, 4)[..., :3]
+        """(2, texels, (order + 1)^2, 3) half sums of the SH of incident radiance since `clear()`."""
+        return self.direct_sh.read(self.commands, np.float32).reshape(2, self.texels, self.coefficients, 4)[..., :3]
 
     def run(self, samples: np.ndarray, normals: np.ndarray, radiance: np.ndarray, bias: float,
-            near: float, far: float, shaping=(None, None), frame: np.ndarray | None = None) -> np.ndarray:
-        """The light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
+            near: float, far: float, half: int, shaping=(None, None), frame: np.ndarray | None = None) -> np.ndarray:
+        """Add the light of samples (n, 3) (centre-relative) with emitting normals (n, 3)
         (zero rows: emits all ways) and a per-sample weight `radiance` (rgb, (3,) or
-        (n, 3)): returns its (texels, 3) sums over these samples (the SH accumulator
-        keeps adding since `clear()`). `shaping`: (usd_io Shaping or None, the light's
-        unit axis); `frame`: the light's world frame (usd_io Light.frame), needed for an
-        IES profile."""
+        (n, 3)) into accumulator `half`; returns the (2, texels, 3) half sums since
+        `clear()`. `shaping`: (usd_io Shaping or None, the light's unit axis); `frame`:
+        the light's world frame (usd_io Light.frame), needed for an IES profile. Whole
+        stratified batches go to one half: samples of one batch are too alike (they
+        share its strata) for their difference to measure the error."""
         weights = np.broadcast_to(np.asarray(radiance, float), (len(samples), 3))
         if shaping[0] is not None and shaping[0].ies is not None:
             self._use_ies(ies_table(shaping[0].ies, frame))
         with self.commands.one_shot("area_light/samples") as cmd:
-            # the previous run's lookups wrote (and its read copied) the accumulator this fill clears
-            sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.TRANSFER, sync.TRANSFER_RW | sync.SHADER_RW,
-                                sync.TRANSFER_W)
-            vk.vkCmdFillBuffer(cmd, self.direct.handle, 0, self.direct.size, 0)
             sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
                                 sync.SHADER_RW)
             self.timer.reset(cmd)
@@ -146,7 +140,7 @@ class AreaLightPass:
                 push["normal_far"] = [*n, far]
                 push["radiance"] = [*weight, bias]
                 shaping_push(push, *shaping)
-                push["face_size_count_half"] = [0, self.face, self.texels, 0]  # one accumulator
+                push["face_size_count_half"] = [0, self.face, self.texels, half]
                 push["sh_order"] = [self.sh_order, self.samples_drawn, 0, 0]
                 self.samples_drawn += 1
                 self._record_shadow_map(cmd, push)
@@ -161,7 +155,7 @@ class AreaLightPass:
             barrier_to_transfer = (sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
             sync.memory_barrier(cmd, *barrier_to_transfer)
         self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
-        return self.direct.read(self.commands, np.float32).reshape(self.texels, 4)[..., :3]
+        return self.direct.read(self.commands, np.float32).reshape(2, self.texels, 4)[..., :3]
 
     def _use_ies(self, contents: np.ndarray) -> None:
         """Point s_ies_profile at a buffer holding `contents` (uploaded once per light)."""

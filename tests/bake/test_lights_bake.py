@@ -71,7 +71,7 @@ def test_point_light_gives_intensity_cos_over_d2(bake_device, tmp_path):
     uniform token[] xformOpOrder = ["xformOp:translate"]
 }"""
     r, p, got, light, _ = bake_floor(bake_device, tmp_path, light)
-    assert r.light_errors and r.light_errors[0][1:] == (1, 0.0)  # all samples alike: one is exact
+    assert r.light_errors and r.light_errors[0][1] == 2  # one sample per half: nothing to average
     intensity = math.pi * 0.05 ** 2 * 40 * np.array([1, 0.5, 0.25])
     v = np.array([0.2, 0.5, -0.1]) - p
     d2 = np.einsum("ij,ij->i", v, v)
@@ -141,10 +141,7 @@ def test_textured_rect_light_matches_the_polygon_formula_per_quadrant(bake_devic
             want += np.array([polygon_irradiance(world, x, [0, 1, 0], colour) for x in p])
     want[(p - light.position) @ light.axis <= 0] = 0  # one-sided: nothing behind the light's plane
     sel = lit(want)
-    # 1.5 %: seed 0 is a high draw of the sampling error (0.49 % RMS against the formula,
-    # its estimate 0.23 %; texels reach 1.3 %); seeds 2-7 at the same 4096 samples are
-    # 0.10-0.20 % off with estimates of 0.17-0.26 %
-    np.testing.assert_allclose(got[sel], want[sel], rtol=0.015)
+    np.testing.assert_allclose(got[sel], want[sel], rtol=0.01)
     # the quadrants differ in colour: a mirrored texture would fail the check above
     bright = want[:, 0] / want[:, 2]
     assert bright.max() > 3 * bright.min()

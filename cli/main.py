@@ -483,19 +483,25 @@ def _positive_float(ctx, param, value):
 @click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Output layer (default: STAGE's name with .baked.usda); textures go to textures/ beside it.")
-@click.option("--directions", "-n", default=4096, show_default=True, type=click.IntRange(min=2),
-              help="Most directions per bounce.")
+@click.option("--directions", "-n", default=None, type=click.IntRange(min=2),
+              help="Most bundle directions: in all with --solver iteration (default 16384), per bounce with "
+                   "jacobi (default 4096).")
 @click.option("--bundle-res", default=None, type=click.IntRange(min=1),
               help="Bundle resolution R (default: a bundle pixel no larger than a texel).")
 @click.option("--texel-size", default=None, type=float, callback=_positive_float,
               help="Light-map texel size in metres (default: 1/128 of the scene's bounding-sphere radius).")
 @click.option("--bounces", default=None, type=click.IntRange(min=0),
-              help="Bounces of indirect light (default: until a bounce adds < 1 % of the energy).")
+              help="Bounces of indirect light, exactly (the Jacobi solver); 0: direct light only. Default: every "
+                   "bounce (stochastic iteration).")
+@click.option("--solver", type=click.Choice(["iteration", "jacobi"]), default=None,
+              help="Exchange loop: iteration (stochastic iteration, every bounce in one sweep of directions; the "
+                   "default) or jacobi (bounce by bounce; the default with --bounces; without it, until a bounce "
+                   "adds < 1 % of the energy).")
 @click.option("--sh", type=click.Choice(["0", "1", "2", "auto"]), default="auto", show_default=True,
               help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), 2 SH L2 "
                    "(9); auto per material: 0 without a normal map, 1 for a rough normal-mapped one, else 2.")
 @click.option("--target-error", default=0.02, show_default=True, type=float, callback=_positive_float,
-              help="Stop a bounce once its estimated relative RMS error is below this.")
+              help="Stop once the estimated relative RMS error is below this (jacobi: each bounce's).")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the directions' random rotations.")
 @click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
@@ -505,7 +511,7 @@ def _positive_float(ctx, param, value):
                    "baked in sectors against a coarse whole-scene solution, one texture set each.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
-         wanted: str | None, frame: float | None, max_texels: int | None) -> None:
+         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -523,28 +529,51 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
+    if solver == "iteration" and bounces:
+        raise click.UsageError("--bounces K counts Jacobi bounces: use it with --solver jacobi (stochastic "
+                               "iteration carries every bounce)")
     _vk_modules()
-    tty = sys.stderr.isatty()
-
-    def progress(p):
-        if tty:
-            sys.stderr.write(f"\rbounce {p.bounce}: directions {p.directions}, elapsed {p.elapsed:.1f} s, "
-                             f"estimated error {p.error:.2%}\x1b[K")
-            sys.stderr.flush()
-
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh, max_texels)
+                          wanted, frame, sh, max_texels, solver)
+    progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
-    if tty:
-        sys.stderr.write("\n")
+    progress.finish()
     click.echo(f"wrote {summary.output}")
     for t in summary.textures:
         click.echo(f"wrote {t}")
-    click.echo(f"baked in {summary.seconds:.1f} s: {summary.bounces} bounces, {summary.directions} directions in the "
-               f"last, estimated error {summary.error:.2%}, atlas {summary.atlas[0]}x{summary.atlas[1]} "
-               f"({summary.texels} texels of {summary.texel_size:.3g} m), bundles {summary.bundle_res}^2, "
+    loop = (f"stochastic iteration, {summary.bounces} rounds ({summary.burn_in} burn-in), {summary.directions} "
+            f"directions" if summary.solver == "iteration" else
+            f"{summary.bounces} bounces, {summary.directions} directions in the last")
+    click.echo(f"baked in {summary.seconds:.1f} s: {loop}, estimated error {summary.error:.2%}, atlas "
+               f"{summary.atlas[0]}x{summary.atlas[1]} ({summary.texels} texels of {summary.texel_size:.3g} m), "
+               f"bundles {summary.bundle_res}^2, "
                + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")
                + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+
+
+class _BakeProgressLine:
+    """The bake's progress on stderr: one rewritten line on a terminal, and in a pipe a
+    plain log line every LOG_EVERY seconds (directions done, elapsed, error estimate)."""
+
+    LOG_EVERY = 30.0
+
+    def __init__(self, stream):
+        self.stream, self.tty, self.logged = stream, stream.isatty(), 0.0
+
+    def __call__(self, p) -> None:
+        what = "burn-in" if p.stage == "burn-in" else f"estimated error {p.error:.2%}"
+        text = f"round/bounce {p.bounce}: directions {p.directions}, elapsed {p.elapsed:.1f} s, {what}"
+        if self.tty:
+            self.stream.write(f"\r{text}\x1b[K")
+            self.stream.flush()
+        elif p.elapsed - self.logged >= self.LOG_EVERY:
+            self.logged = p.elapsed
+            self.stream.write(f"rbvk bake: {text}\n")
+            self.stream.flush()
+
+    def finish(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
 
 
 @main.command()

@@ -27,7 +27,7 @@ log = logging.getLogger("rbvk.bake")
 @dataclass
 class BakeOptions:
     output: Path | None = None
-    directions: int = 4096
+    directions: int | None = None  # most directions: in all (iteration) or per bounce (jacobi); None: the solver's
     bundle_res: int | None = None
     texel_size: float | None = None
     bounces: int | None = None
@@ -38,6 +38,7 @@ class BakeOptions:
     frame: float | None = None
     sh: str = "auto"  # "0", "1", "2" or "auto" (per material: rbvk.bake.sh_maps.SH_ORDER_RULE)
     max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
+    solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.solver.bake); None: jacobi only with --bounces
 
 
 @dataclass
@@ -56,6 +57,8 @@ class BakeSummary:
     device: str = ""
     warnings: list[str] = field(default_factory=list)
     sectors: int = 1
+    solver: str = "jacobi"
+    burn_in: int = 0  # stochastic iteration: rounds of the burn-in (in `bounces`, the rounds)
 
 
 @dataclass
@@ -259,7 +262,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
-                       len(parts) if parts[0].name else 1)
+                       len(parts) if parts[0].name else 1, worst.solver, worst.burn_in)
 
 
 def _instancing(meshes) -> dict:
@@ -286,7 +289,7 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
                 dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
                 triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
                 presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
-                texel_presence=texel_presence(atlas, scene.presence, textured), **sector)
+                texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver, **sector)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:
@@ -359,7 +362,7 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
     custom = {"version": __version__, "date": time.strftime("%Y-%m-%d"), "source": str(scene.path.name),
               "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
               **layer_data(int(np.sqrt(len(first.sh))) - 1 if first.sh else 0, options.sh),
-              "directions": worst.directions, "bounces": worst.bounces,
+              "directions": worst.directions, "bounces": worst.bounces, "solver": worst.solver,
               "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)

@@ -1,28 +1,26 @@
 """Diffuse light transport into a light-map atlas by radiance exchange on ray-bundles.
 
-First the **direct** light of each DistantLight: bundles along its direction of travel
-(spread over its angular diameter), whose first hits receive its irradiance.
+The stages of `bake`, in order, over one `Transport` (atlas, materials, receiving
+areas, the light-map target and the tracer, built once):
 
-Then per bounce (Jacobi iteration: bounce k gathers the radiance of bounce k - 1):
+1. **direct light**: each DistantLight by bundles along its direction of travel (spread
+   over its angular diameter), whose first hits receive its irradiance; area lights by
+   explicit sampling with shadow maps; each with two independent halves (its noise);
+2. **exchange**: consecutive fragments of ray-bundles exchange radiance
+   (rbvk.passes.radiance_exchange): E = 2 pi a_pixel / (N A_texel) * sum of received
+   radiance over N directions (a bundle line serves both +d and -d: each surface
+   receives from the side its front faces, so N directions sample 2N of the sphere).
+   The loop is stochastic iteration (rbvk.bake.iteration, every bounce at once, the
+   default) or Jacobi (`_jacobi`: bounce k gathers the radiance of bounce k - 1);
+3. **the maps**: invalid texels filled, outgoing radiance L = L_e + albedo / pi E.
 
-1. **upload** the texels' outgoing radiance L_{k-1} (bounce 0: emission only);
-2. **gather**: for N stratified directions, trace bundles and exchange radiance between
-   consecutive fragments (rbvk.passes.radiance_exchange), in batches;
-3. **estimate** irradiance: E = 2 pi a_pixel / (N A_texel) * sum of received radiance,
-   separately for the even and odd directions (two independent halves). A bundle line
-   serves both +d and -d (each surface receives from the side its front faces), so N
-   bundle directions sample 2N directions of the sphere: the weight is 4 pi / 2N;
-4. **update** L_k = L_e + albedo / pi * E.
-
-The error estimate is the relative RMS difference of the two halves' irradiance over
-covered texels, halved (the mean of two independent estimates has half the variance of
-their difference: see `relative_error`). The direct light's passes keep their own two
-independent halves, which are added half to half, so the estimate carries their noise
-too (with --bounces 0 it is the direct light's alone).
+The error estimate (`lookup_error`) is the RMS error of a bilinear lookup of reflected
+radiance over the mean outgoing radiance, from independent estimates' covariance.
 """
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -48,6 +46,9 @@ class BakeResult:
     gpu_ms: dict[str, float] = field(default_factory=dict)
     sh: np.ndarray | None = None  # (H, W, (order + 1)^2, 3) SH of incident radiance (Sloan order), when asked
     light_errors: list = field(default_factory=list)  # (area light, samples, estimated relative RMS error)
+    solver: str = "jacobi"  # the exchange loop: "iteration" or "jacobi"
+    burn_in: int = 0  # iteration: rounds left out of the estimate
+    details: dict = field(default_factory=dict)  # iteration: bounce ratio, noise and bias parts of the estimate
 
 
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
@@ -228,14 +229,106 @@ def _per_texel(values, atlas: Atlas) -> np.ndarray:
 
 @dataclass
 class BakeProgress:
-    bounce: int
+    bounce: int  # Jacobi: the bounce; stochastic iteration: the round (one batch per chain)
     directions: int
     error: float
     elapsed: float
+    stage: str = "exchange"  # "burn-in" or "exchange"
+
+
+@dataclass
+class Transport:
+    """What every exchange loop shares, built once per bake: the texels it solves, their
+    materials and receiving areas, the light-map target and the tracer behind it.
+
+    `gather(radiance, dirs)` uploads the texels' outgoing radiance, traces one batch of
+    directions and returns each half's summed received radiance times 2 pi a_pixel /
+    A_texel, (2, H, W, 3): divided by the directions of a half it is that half's
+    irradiance estimate (a bundle line serves +d and -d, so N directions sample 2N of the
+    sphere: weight 4 pi / 2N)."""
+
+    atlas: Atlas
+    target: LightmapTarget
+    trace: object
+    validity: object
+    texel_albedo: np.ndarray
+    texel_emission: np.ndarray
+    area: np.ndarray  # receiving area of each texel (visible, present part); inf where none
+    solved: np.ndarray  # (H, W) the texels this bake estimates
+    held: np.ndarray
+    held_radiance: np.ndarray | None
+    pixel_area: float
+    seed: int
+    start: float
+    progress: object = None
+    target_error: float | None = None
+    time_limit: float | None = None
+
+    def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
+        """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
+        radiance = self.texel_emission + self.texel_albedo / np.pi * irradiance
+        return np.where(self.held[..., None], self.held_radiance, radiance) if self.held.any() else radiance
+
+    def fill(self, image: np.ndarray) -> np.ndarray:
+        from .texel_validity import fill_invalid
+
+        return fill_invalid(image, self.validity, self.atlas.covered)
+
+    def gather(self, radiance: np.ndarray, dirs: np.ndarray, clear_sh: bool = True) -> np.ndarray:
+        self.target.set_radiance(radiance)
+        self.target.clear(sh=clear_sh)
+        self.trace(dirs)
+        return self.target.read()[..., :3] * (2 * np.pi * self.pixel_area / self.area)[None, ..., None]
+
+    def sh_scale(self, directions: int) -> np.ndarray:
+        """Factor (H, W, 1, 1) turning the SH accumulators' sum over both halves into the
+        SH of incident radiance after `directions` directions."""
+        return (2 * np.pi * self.pixel_area / directions / self.area)[..., None, None]
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def out_of_time(self) -> bool:
+        return self.time_limit is not None and self.elapsed() >= self.time_limit
+
+    def report(self, bounce: int, directions: int, error: float, stage: str = "exchange") -> None:
+        if self.progress is not None:
+            self.progress(BakeProgress(bounce, directions, error, self.elapsed(), stage))
+
+    def energy(self, radiance: np.ndarray) -> float:
+        """Area-weighted radiance sum over the solved texels (a bounce's energy)."""
+        return abs(float((np.where(self.solved, self.atlas.texel_area, 0.0)[..., None] * radiance).sum()))
+
+
+@dataclass
+class DirectLight:
+    """Direct irradiance of the explicitly sampled lights: total (H, W, 3), the two
+    independent halves (2, H, W, 3) whose difference is its noise, and its SH."""
+
+    total: np.ndarray
+    halves: np.ndarray
+    sh: np.ndarray | float
+
+
+@dataclass
+class Exchanged:
+    """What an exchange loop hands back: irradiance (unfilled), its two halves, the
+    error estimate, SH of the gathered light (or 0), bounces or rounds, directions."""
+
+    irradiance: np.ndarray
+    error: float
+    sh: np.ndarray | float
+    bounces: int
+    directions: int
+    burn_in: int = 0
+    details: dict = field(default_factory=dict)
+
+
+SOLVERS = ("iteration", "jacobi")
 
 
 def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: np.ndarray, atlas: Atlas,
-         directions: int, bounces: int | None, resolution: int, seed: int = 0,
+         directions: int | None, bounces: int | None, resolution: int, seed: int = 0,
          dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = (),
          area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
          time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
@@ -244,17 +337,26 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          focus: tuple[np.ndarray, float] | None = None,
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
          displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
-         texel_presence: np.ndarray | None = None) -> BakeResult:
-    """Bake irradiance and outgoing radiance into `atlas`.
+         texel_presence: np.ndarray | None = None, solver: str | None = None) -> BakeResult:
+    """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
+    exchange loop (`solver`):
 
-    `albedo`, `emission`: (T, 3) per triangle (emission as outgoing radiance). Each
-    bounce gathers batches of up to 64 directions until it has `directions`, its error
-    estimate is below `target_error`, or `time_limit` seconds have passed since the
-    start, whichever comes first. `bounces=None` iterates until a bounce adds less than
-    `bounce_threshold` of the radiance (at most 32). `progress(BakeProgress)` is called
-    after every batch. `sh_order=1` or `2` also returns the SH L1 or L2 projection of each
-    texel's incident radiance (Sloan order, world axes) after the last bounce.
-    `albedo` and `emission` may also be per texel, (H, W, 3) (texel_materials).
+    - "iteration" (the default when `bounces` is None): stochastic iteration with
+      global ray-bundles (rbvk.bake.iteration): every batch of directions exchanges the
+      current total outgoing radiance, so one sweep carries every bounce; two independent
+      chains give the error estimate. `directions` is the most directions in all
+      (default ITERATION_DIRECTIONS);
+    - "jacobi" (the default when `bounces` is given): bounce k gathers the radiance of
+      bounce k - 1 over up to `directions` directions (default JACOBI_DIRECTIONS), each
+      bounce until its two-halves estimate is below `target_error`; `bounces=None` then
+      iterates until a bounce adds less than `bounce_threshold` of the radiance (at most
+      32). `bounces=0` is direct light only, with either solver.
+
+    Both stop once the estimate is below `target_error` or `time_limit` seconds have
+    passed since the start. `progress(BakeProgress)` is called after every batch.
+    `sh_order=1` or `2` also returns the SH L1 or L2 projection of each texel's incident
+    radiance (Sloan order, world axes). `albedo` and `emission`: (T, 3) per triangle
+    (emission as outgoing radiance) or per texel (H, W, 3) (texel_materials).
 
     `presence` (T,): the probability that a ray meets each triangle (opacity, stochastic
     transparency in the bundles; None: all opaque). A surface of opacity a is modelled as
@@ -277,6 +379,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     pixel) traces its triangles through the tessellation stages; the atlas must have
     been rasterized with it (displaced texel areas).
     """
+    solver = solver or ("jacobi" if bounces is not None and bounces > 0 else "iteration")
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    if directions is None:
+        directions = ITERATION_DIRECTIONS if solver == "iteration" else JACOBI_DIRECTIONS
     start = time.perf_counter()
     texel_albedo, texel_emission = _per_texel(albedo, atlas), _per_texel(emission, atlas)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
@@ -289,20 +396,16 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     held = np.zeros(atlas.covered.shape, bool) if held is None else np.asarray(held, bool)
     solved = atlas.covered & ~held & ~absent  # the texels this bake estimates
 
-    def hold(radiance):
-        return np.where(held[..., None], held_radiance, radiance) if held.any() else radiance
-
     gpu: dict[str, float] = {}
     light_errors: list = []
     rng = np.random.default_rng(seed)
-    max_bounces = bounces if bounces is not None else 32
     # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
     with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution,
                         opacity=presence, opacity_textures=opacity_textures) as geometry, \
             RayBundleTracer(device, geometry, resolution) as tracer:
         if focus is not None:
             tracer.set_focus(*focus)
-        from .texel_validity import bundle_backface_test, classify_texels, fill_invalid, log_counts
+        from .texel_validity import bundle_backface_test, classify_texels, log_counts
 
         if tracer.tess_level:
             log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
@@ -329,59 +432,132 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     gpu[k] = gpu.get(k, 0.0) + v
 
         try:
-            pixel_area = (2 * tracer.plane_radius / resolution) ** 2
-            direct = np.zeros(texel_emission.shape)
-            direct_sh = np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3))
-            direct_halves = np.zeros((2,) + texel_emission.shape)
-            if distant:
+            transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
+                                  held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
+                                  target_error, time_limit)
+            direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((2,) + texel_emission.shape),
+                                 np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
+            if distant:                                                         # 1. direct light
                 e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
-                direct, direct_sh, direct_halves = direct + e, direct_sh + sh, direct_halves + h
+                direct = DirectLight(direct.total + e, direct.halves + h, direct.sh + sh)
             if area_lights:
                 e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
                                        sh_order, gpu, solved, light_errors)
-                direct, direct_sh, direct_halves = direct + e, direct_sh + sh, direct_halves + h
-            sh_total = direct_sh
+                direct = DirectLight(direct.total + e, direct.halves + h, direct.sh + sh)
             # The direct passes' own halves carry their noise into every error estimate
             # (with --bounces 0 it is the whole estimate).
-            error = relative_error(direct_halves, solved) if (distant or area_lights) else 0.0
-            irradiance, done, bounce = fill_invalid(direct, validity, atlas.covered), 0, 0
-            radiance = hold(texel_emission + texel_albedo / np.pi * irradiance)
             tracer.set_consumers([exchange])
-            for bounce in range(1, max_bounces + 1):
-                target.set_radiance(radiance)
-                target.clear()
-                done, batch = 0, 0
-                while done < directions:
-                    n = min(SLOTS, directions - done)
-                    n += n % 2  # equal halves
-                    trace(bundle_directions(n, seed * 1_000_003 + bounce * 10_007 + batch))
-                    done, batch = done + n, batch + 1
-                    sums = target.read()[..., :3]
-                    halves = sums * (2 * np.pi * pixel_area / (done / 2) / area)[None, ..., None] + direct_halves
-                    error = relative_error(halves, solved)
-                    elapsed = time.perf_counter() - start
-                    if progress is not None:
-                        progress(BakeProgress(bounce, done, error, elapsed))
-                    if (target_error is not None and error <= target_error) or \
-                            (time_limit is not None and elapsed >= time_limit):
-                        break
-                irradiance = fill_invalid(0.5 * (halves[0] + halves[1]), validity, atlas.covered)
-                if sh_order:
-                    gathered = target.read_sh().sum(axis=0) / 2
-                    sh_total = direct_sh + gathered * (2 * np.pi * pixel_area / (done / 2) / area)[..., None, None]
-                previous, radiance = radiance, hold(texel_emission + texel_albedo / np.pi * irradiance)
-                # Energy a bounce adds (area-weighted radiance sums), not per-texel change,
-                # which the gathering noise keeps above any small threshold.
-                weight = np.where(solved, atlas.texel_area, 0.0)[..., None]
-                change = abs(float((weight * (radiance - previous)).sum()))
-                total = abs(float((weight * radiance).sum()))
-                if time_limit is not None and time.perf_counter() - start >= time_limit:
-                    break
-                if bounces is None and (total == 0 or change <= bounce_threshold * total):
-                    break
+            if bounces == 0:
+                out = Exchanged(direct.total, relative_error(direct.halves, solved) if (distant or area_lights)
+                                else 0.0, 0.0, 0, 0)
+            elif solver == "iteration":                                         # 2. exchange
+                from .iteration import stochastic_iteration
+
+                out = stochastic_iteration(transport, direct, directions, sh_order)
+            else:
+                out = _jacobi(transport, direct, directions, bounces, bounce_threshold, sh_order)
         finally:
             tracer.set_consumers([])
             for r in (sun, exchange, target):
                 r.destroy()
-    return BakeResult(irradiance, radiance, error, bounce, done, time.perf_counter() - start, gpu,
-                      fill_invalid(sh_total, validity, atlas.covered) if sh_order else None, light_errors)
+    irradiance = transport.fill(out.irradiance)                                 # 3. the maps
+    sh = transport.fill(direct.sh + out.sh) if sh_order else None
+    return BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,
+                      time.perf_counter() - start, gpu, sh, light_errors, solver, out.burn_in, out.details)
+
+
+ITERATION_DIRECTIONS = 16384
+JACOBI_DIRECTIONS = 4096
+
+
+def _jacobi(transport: Transport, direct: DirectLight, directions: int, bounces: int | None,
+            bounce_threshold: float, sh_order: int) -> Exchanged:
+    """Jacobi iteration (kept for comparison, and for an exact bounce count): bounce k
+    gathers L_{k-1} over batches of up to 64 directions until it has `directions`, its
+    two-halves estimate is below the target, or time is up; L_k = L_e + albedo / pi E_k.
+    Without `bounces`, until a bounce adds less than `bounce_threshold` of the energy.
+
+    The estimate is the last bounce's two halves (lookup_error) and the light not yet
+    gathered: after bounce k, about what bounce k added times r / (1 - r), r the ratio
+    of the last two bounces' energies (with a bounce ratio near 0.7, a 1 % step leaves
+    over 2 % out); the noise carried over from earlier bounces is not in it."""
+    t = transport
+    weight = np.where(t.solved, t.atlas.texel_area, 0.0)
+
+    def noise(halves):
+        return lookup_error(halves, t.texel_albedo, t.texel_emission, weight, t.solved)
+
+    radiance = t.outgoing(t.fill(direct.total))
+    error = noise(direct.halves) if np.any(direct.halves) else 0.0
+    irradiance, sh, done, bounce, steps, tail = direct.total, 0.0, 0, 0, [], 0.0
+    for bounce in range(1, (bounces if bounces is not None else 32) + 1):
+        sums, done, batch = 0.0, 0, 0
+        while done < directions:
+            n = min(SLOTS, directions - done)
+            n += n % 2  # equal halves
+            sums = sums + t.gather(radiance, bundle_directions(n, t.seed * 1_000_003 + bounce * 10_007 + batch),
+                                   clear_sh=batch == 0)  # SH sums over the bounce's batches
+            done, batch = done + n, batch + 1
+            halves = sums / (done / 2) + direct.halves
+            error = math.hypot(noise(halves), tail)
+            t.report(bounce, done, error)
+            if (t.target_error is not None and error <= t.target_error) or t.out_of_time():
+                break
+        irradiance = 0.5 * (halves[0] + halves[1])
+        if sh_order:
+            sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done)
+        previous, radiance = radiance, t.outgoing(t.fill(irradiance))
+        # Energy a bounce adds (area-weighted radiance sums), not per-texel change,
+        # which the gathering noise keeps above any small threshold.
+        change, total = t.energy(radiance - previous), t.energy(radiance)
+        steps.append(change)
+        if len(steps) >= 3 and steps[-2] > 0 and total > 0:  # (bounce 1 adds the direct light's reflection)
+            r = min(steps[-1] / steps[-2], 0.99)
+            tail = change * r / (1 - r) / total
+        error = math.hypot(noise(halves), tail)
+        if t.out_of_time():
+            break
+        if bounces is None and (total == 0 or change <= bounce_threshold * total):
+            break
+    return Exchanged(irradiance, error, sh, bounce, done, details={"tail": tail})
+
+
+def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray, weight: np.ndarray,
+                 solved: np.ndarray) -> float:
+    """The error of the light map as a renderer sees it: RMS over the surfaces (texel
+    `weight`, e.g. area) of the error of a bilinear lookup of reflected radiance
+    albedo / pi E at a uniformly random point, over the mean outgoing radiance of the
+    non-emitting texels (the headline metric's normalisation: RMSE over the mean).
+
+    `estimates` (K, H, W, 3), K >= 2, are independent estimates of E; their mean's error
+    covariance is estimated by cov_ij = sum_k (x_ki - m_i)(x_kj - m_j) / (K (K - 1)). A
+    lookup at (u, v) in a cell of corners i weighs them w_i(u, v) (bilinear), and
+    E_uv[(sum w_i e_i)^2] = sum_ij E[w_i w_j] cov_ij, with E[w_i w_j] = (1/3 or 1/6
+    along u) x (1/3 or 1/6 along v): 1/9 for i = j, 1/18 for edge neighbours, 1/36
+    diagonal ones. Noise independent from texel to texel is thus averaged down
+    (variance x 4/9) and noise correlated over neighbours (a direction's streak) is not.
+    Cells with an unsolved corner (chart borders) count their texels alone. Where
+    nothing reflects (albedo 0), the error of the irradiance itself."""
+    k = len(estimates)
+    mean_e = estimates.mean(axis=0)
+    if not np.any((albedo * mean_e)[solved] > 0):  # nothing reflects: the irradiance's own error
+        albedo = np.ones_like(albedo)
+    dev = albedo / np.pi * (estimates - mean_e) / np.sqrt(k * (k - 1))
+
+    def dot(a, b):  # over chains and channels
+        return np.sum(a * b, axis=(0, -1))
+
+    var = dot(dev, dev)  # single texels: the fallback
+    cell = solved[:-1, :-1] & solved[1:, :-1] & solved[:-1, 1:] & solved[1:, 1:]
+    c00, c01, c10, c11 = dev[:, :-1, :-1], dev[:, :-1, 1:], dev[:, 1:, :-1], dev[:, 1:, 1:]
+    bilinear = ((dot(c00, c00) + dot(c01, c01) + dot(c10, c10) + dot(c11, c11)) / 9
+                + (dot(c00, c01) + dot(c10, c11) + dot(c00, c10) + dot(c01, c11)) / 9
+                + (dot(c00, c11) + dot(c01, c10)) / 18)
+    var[:-1, :-1] = np.where(cell, bilinear, var[:-1, :-1])
+    lit = solved & ~np.any(emission > 0, axis=-1)  # emitters seen directly are not in the metric
+    lit = lit if lit.any() else solved  # (unless everything emits)
+    w, wl = np.where(solved, weight, 0.0), np.where(lit, weight, 0.0)
+    mean = float((wl[..., None] * (albedo / np.pi * mean_e + emission)).sum() / max(3 * wl.sum(), 1e-30))
+    if mean <= 0 or w.sum() <= 0:
+        return 0.0
+    return float(np.sqrt(max((w * var).sum() / (3 * w.sum()), 0.0)) / mean)

@@ -105,8 +105,10 @@ class LightmapTarget:
         data[:, :3] = np.asarray(radiance, np.float32).reshape(self.texels, 3)
         self.radiance.upload(self.commands, data)
 
-    def clear(self) -> None:
-        zero_for_compute(self.commands, "exchange/clear", self.irradiance, self.sh)
+    def clear(self, sh: bool = True) -> None:
+        """Zero the half accumulators, and the SH ones unless `sh` is False (they then
+        keep summing over several batches)."""
+        zero_for_compute(self.commands, "exchange/clear", self.irradiance, self.sh if sh else None)
 
     def read_sh(self) -> np.ndarray:
         """(2, height, width, (order + 1)^2, 3): per half, summed SH of received radiance."""

@@ -109,14 +109,14 @@ def test_distant_light_gives_cosine_irradiance_and_shadows(bake_device):
 
 
 def test_progressive_bake_stops_at_target_error_and_converged_bounces(bake_device):
-    """bounces=None: iterate until a bounce adds < 1 % (the furnace tends to 1);
-    target_error stops each bounce's gathering once the two-halves estimate is below it."""
+    """Jacobi with bounces=None: iterate until a bounce adds < 1 % (the furnace tends to
+    1); target_error stops each bounce's gathering once its estimate is below it."""
     device, commands = bake_device
     tris = inward_cube()
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
     seen = []
     r = bake(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=2048,
-             bounces=None, resolution=96, target_error=0.03, progress=seen.append)
+             bounces=None, resolution=96, target_error=0.03, progress=seen.append, solver="jacobi")
     assert 5 <= r.bounces <= 10, r.bounces  # 0.5^k < 1 % after ~7 bounces
     assert r.error <= 0.03 and r.directions < 2048
     L = r.radiance[atlas.covered].mean()

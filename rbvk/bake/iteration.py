@@ -1,0 +1,156 @@
+"""Stochastic iteration with global ray-bundles: every bounce in one sweep of directions.
+
+The seed's radiance exchange names Hermes et al. 2010's updating scheme, in which each
+direction's exchange updates the texels' outgoing radiance at once and the next
+direction carries it further. Its unbiased relative is stochastic iteration
+(Szirmay-Kalos, "Stochastic iteration for non-diffuse global illumination", EG 1999):
+with T* one batch of random bundle directions (E[T*] = T, the transport operator),
+
+    G_n = T*_n (L_e + albedo / pi (E_direct + G_{n-1})),    G_0 = 0,
+
+and E[G_n] = sum_{k<n} (T albedo / pi)^k T(...) is the solution truncated after n
+bounces, so the iterates converge geometrically (ratio r, the spectral radius: about the
+albedo in a closed room) and their mean over rounds after a burn-in is the irradiance
+with every bounce, its noise falling as 1 / sqrt(directions). Against Jacobi (bounce k
+gathers bounce k - 1 over all its directions) every direction serves every bounce, and
+no bounce is left out.
+
+Two **independent chains** take alternate batches, each with its own half of the direct
+light and its own source radiance: their estimates are independent, so half their RMS
+difference is the RMS error of their mean, the noise carried from one round to the next
+included (today's Jacobi estimate sees only the last bounce's halves). The burn-in
+leaves a bias of about r^m after m rounds; r is measured from the first rounds' energy
+increments (successive bounces), m chosen so r^m <= BIAS_GOAL, and what remains enters
+the estimate as a bias term.
+
+The stages of a round, in order: **source** (each chain's outgoing radiance), **exchange**
+(one batch of directions per chain), **estimate** (the chains' means and their
+difference), **stop test** (target error, direction budget, time limit).
+"""
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from ..bundle.directions import bundle_directions
+from ..bundle.tracer import SLOTS
+from .solver import DirectLight, Exchanged, Transport, lookup_error
+
+log = logging.getLogger("rbvk.bake")
+
+BURN_IN_BATCH = 8  # directions a chain's burn-in batch: only their mean over rounds matters, not their noise
+BATCH = SLOTS  # directions a chain's batch after the burn-in: one submission
+BIAS_GOAL = 0.005  # r^m, the relative start-up bias left in a chain's iterate after the burn-in
+MIN_BURN_IN, MAX_BURN_IN = 3, 64  # rounds
+CHAINS = 4  # independent chains: their spread (3 degrees of freedom) is the error estimate
+
+
+def convergence_rate(energies: list[float]) -> float:
+    """Ratio r of successive bounces from a chain's energies after rounds 1, 2, 3, ...
+    from a zero start: round 1 holds one bounce, e_1 = b, and the converged energy is
+    b / (1 - r) (the dominant mode), so r = 1 - e_1 / e_inf, with e_inf the mean of the
+    later half of the rounds (from round 3 on). Unlike the ratio of two increments, this
+    uses the large first increment and averages the batches' noise. In [0, 0.99]."""
+    if len(energies) < 3 or energies[0] <= 0:
+        return 0.0
+    late = np.mean(energies[max(2, len(energies) // 2):])
+    return float(np.clip(1 - energies[0] / late, 0.0, 0.99)) if late > 0 else 0.0
+
+
+def burn_in_rounds(rate: float) -> int:
+    """Rounds after which r^m <= BIAS_GOAL."""
+    if rate <= 0:
+        return MIN_BURN_IN
+    return int(np.clip(math.ceil(math.log(BIAS_GOAL) / math.log(rate)), MIN_BURN_IN, MAX_BURN_IN))
+
+
+def remaining_bias(rate: float, burn_in: int, rounds: int) -> float:
+    """Relative bias of the mean over `rounds` iterates after `burn_in`: the mean of
+    r^(m + k), k < rounds (each iterate's start-up error)."""
+    if rate <= 0 or rounds <= 0:
+        return 0.0
+    return rate ** burn_in * (1 - rate ** rounds) / (rounds * (1 - rate))
+
+
+class _Chain:
+    """One chain: its last gathered irradiance and the sum of its gathers after the
+    burn-in; every chain sources the same direct light (whose own noise its two halves
+    measure)."""
+
+    def __init__(self, transport: Transport, direct: np.ndarray):
+        self.t, self.direct = transport, direct
+        self.last = np.zeros_like(direct)
+        self.sum, self.directions = np.zeros_like(direct), 0
+
+    def step(self, dirs: np.ndarray, keep: bool, clear_sh: bool = True) -> None:
+        source = self.t.outgoing(self.t.fill(self.direct + self.last))                        # source
+        halves = self.t.gather(source, dirs, clear_sh)                                        # exchange
+        self.last = (halves[0] + halves[1]) / len(dirs)
+        if keep:
+            self.sum += halves[0] + halves[1]
+            self.directions += len(dirs)
+
+    def gathered(self) -> np.ndarray:
+        return self.sum / max(self.directions, 1)
+
+
+def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_order: int) -> Exchanged:
+    chains = [_Chain(t, direct.total) for _ in range(CHAINS)]
+
+    def dirs(n: int, round_: int, c: int) -> np.ndarray:
+        return bundle_directions(n, t.seed * 1_000_003 + 7_919 * round_ + c + 1)
+
+    # Burn-in: small batches until the chains' start-up bias r^m is below BIAS_GOAL.
+    energies, rate, burn_in = [], 0.0, MAX_BURN_IN
+    for round_ in range(1, MAX_BURN_IN + 1):
+        for c, chain in enumerate(chains):
+            chain.step(dirs(BURN_IN_BATCH, round_, c), keep=False)
+        energies.append(float(np.mean([t.energy(t.texel_albedo / np.pi * ch.last) for ch in chains])))
+        rate = convergence_rate(energies)
+        burn_in = burn_in_rounds(rate) if round_ >= 3 else MAX_BURN_IN
+        log.debug("burn-in round %d: energy %.6g, bounce ratio %.3f", round_, energies[-1], rate)
+        t.report(round_, 0, float("nan"), "burn-in")
+        if round_ >= burn_in or (t.out_of_time() and round_ >= MIN_BURN_IN):
+            break
+    burn_in = round_
+    log.info("stochastic iteration: burn-in %d rounds of %d directions a chain, %d chains (bounce ratio r = %.3f, "
+             "r^m = %.2g)", burn_in, BURN_IN_BATCH, CHAINS, rate, rate ** burn_in)
+
+    # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
+    weight = np.where(t.solved, t.atlas.texel_area, 0.0)
+    direct_noise = lookup_error(direct.halves, t.texel_albedo, t.texel_emission, weight, t.solved) \
+        if np.any(direct.halves) else 0.0
+    rounds = 0
+    while True:
+        n = min(BATCH, max(2, (directions - sum(ch.directions for ch in chains)) // CHAINS))
+        n += n % 2
+        for c, chain in enumerate(chains):
+            chain.step(dirs(n, burn_in + 1 + rounds, c), keep=True, clear_sh=rounds == 0 and c == 0)
+        rounds += 1
+        estimates = np.stack([direct.total + ch.gathered() for ch in chains])            # estimate
+        noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, weight, t.solved))
+        bias = remaining_bias(rate, burn_in, rounds) * _indirect_share(estimates, direct.total, t)
+        error = math.hypot(noise, bias)
+        done = sum(ch.directions for ch in chains)
+        t.report(burn_in + rounds, done, error)
+        if (t.target_error is not None and error <= t.target_error and rounds >= 2) or done >= directions \
+                or t.out_of_time():                                                         # stop test
+            break
+    irradiance = estimates.mean(axis=0)
+    sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done) if sh_order else 0.0
+    log.info("stochastic iteration: %d rounds, %d directions, estimated error %.3g (direct light's noise %.3g, "
+             "all noise %.3g, burn-in bias %.2g)", rounds, done, error, direct_noise, noise, bias)
+    return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
+                     {"rate": rate, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds})
+
+
+def _indirect_share(estimates: np.ndarray, direct: np.ndarray, t: Transport) -> float:
+    """Mean reflected radiance of the gathered (indirect) light over the mean outgoing
+    radiance: the burn-in bias is a fraction of the former, the estimate relative to the
+    latter."""
+    shade = np.where(t.solved, t.atlas.texel_area, 0.0)[..., None] * t.texel_albedo / np.pi
+    whole = float((shade * estimates.mean(axis=0)).sum() + (np.where(t.solved, t.atlas.texel_area, 0.0)[..., None]
+                                                           * t.texel_emission).sum())
+    return float((shade * (estimates.mean(axis=0) - direct)).sum() / whole) if whole > 0 else 0.0

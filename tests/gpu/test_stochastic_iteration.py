@@ -1,0 +1,55 @@
+"""Stochastic iteration with global ray-bundles (rbvk.bake.iteration) against the furnace's
+closed form, and against the Jacobi loop it replaces as the default."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rbvk.bake.atlas import build_atlas
+from rbvk.bake.solver import bake
+from tests.gpu.test_bake_transport import inward_cube
+
+pytestmark = pytest.mark.gpu
+
+ALBEDO = 0.7  # closed box, emission 1 - a everywhere: L = (1 - a) / (1 - a) = 1 at every bounce count's limit
+
+
+def _furnace(bake_device, **kw):
+    device, commands = bake_device
+    tris = inward_cube()
+    atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
+    r = bake(device, commands, tris, np.full((12, 3), ALBEDO), np.full((12, 3), 1 - ALBEDO), atlas,
+             resolution=96, **kw)
+    return r, r.radiance[atlas.covered]
+
+
+def test_every_bounce_is_carried_where_the_jacobi_stop_rule_leaves_light_out(bake_device):
+    """The furnace converges to L = 1 only with every bounce. Jacobi's stop rule (a bounce
+    adding < 1 % of the energy) ends with about 1 % x r / (1 - r) = 2.3 % still out;
+    stochastic iteration (the default) carries every bounce: its mean is 1 within its
+    noise, and its estimate covers the error it has."""
+    jacobi, lj = _furnace(bake_device, directions=512, bounces=None, solver="jacobi", target_error=0.01)
+    assert lj.mean() < 0.985, lj.mean()  # the truncated tail: what this test catches
+    it, li = _furnace(bake_device, directions=2048, bounces=None, target_error=None)
+    assert it.solver == "iteration" and it.burn_in >= 3
+    assert it.details["rate"] == pytest.approx(ALBEDO, abs=0.08)  # the bounce ratio the burn-in measured
+    assert abs(li.mean() - 1) < 0.01, li.mean()
+    rms = np.sqrt(np.mean((li - 1) ** 2))
+    assert rms < 0.02 and it.error > 0.3 * rms, (rms, it.error)
+
+
+def test_the_estimate_tracks_the_error_over_seeds(bake_device):
+    """Over seeds, the printed estimate (independent chains, bilinear lookups) against
+    the true RMS error over the mean of the furnace's texels (whose error is mostly
+    per face, which lookups do not average away): within a factor 2 on average."""
+    ratios = []
+    for seed in range(4):
+        r, L = _furnace(bake_device, directions=1024, bounces=None, target_error=None, seed=seed)
+        ratios.append(r.error / np.sqrt(np.mean((L - 1) ** 2)))
+    assert 0.5 < np.exp(np.mean(np.log(ratios))) < 2.0, ratios
+
+
+def test_bounces_zero_is_direct_light_with_either_solver(bake_device):
+    r, L = _furnace(bake_device, directions=64, bounces=0)
+    np.testing.assert_allclose(L, 1 - ALBEDO)  # emission only: no exchange at all
+    assert r.directions == 0

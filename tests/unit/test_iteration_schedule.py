@@ -1,0 +1,89 @@
+"""The stochastic iteration's burn-in schedule and its error estimate's arithmetic,
+against geometric series and sampled covariances (no GPU)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rbvk.bake.iteration import BIAS_GOAL, burn_in_rounds, convergence_rate, remaining_bias
+from rbvk.bake.solver import lookup_error
+
+
+@pytest.mark.parametrize("r", [0.3, 0.6, 0.9])
+def test_convergence_rate_of_a_geometric_series(r):
+    """From a zero start round k holds bounces 1..k: e_k = b (1 - r^k) / (1 - r)."""
+    energies = [2.0 * (1 - r ** k) / (1 - r) for k in range(1, 80)]
+    assert convergence_rate(energies) == pytest.approx(r, abs=0.01)
+
+
+def test_convergence_rate_is_robust_to_batch_noise():
+    """Increment ratios of noisy late rounds swing widely; the estimate from the first
+    round and the late mean does not (5 % noise per round, r = 0.6)."""
+    rng = np.random.default_rng(1)
+    r, b = 0.6, 1.0
+    rates = []
+    for _ in range(50):
+        e = [b * (1 - r ** k) / (1 - r) * (1 + 0.05 * rng.standard_normal()) for k in range(1, 16)]
+        rates.append(convergence_rate(e))
+    assert abs(np.mean(rates) - r) < 0.03 and np.std(rates) < 0.05, (np.mean(rates), np.std(rates))
+
+
+def test_burn_in_leaves_the_bias_goal():
+    for r in (0.2, 0.5, 0.8, 0.9):
+        m = burn_in_rounds(r)
+        assert r ** m <= BIAS_GOAL * 1.0001 or m == 64
+        assert m == 3 or r ** (m - 1) > BIAS_GOAL
+
+
+def test_remaining_bias_is_the_mean_start_up_error():
+    """Iterate k after the burn-in m carries r^(m + k) of the start-up error."""
+    r, m, n = 0.7, 5, 9
+    assert remaining_bias(r, m, n) == pytest.approx(np.mean([r ** (m + k) for k in range(n)]))
+    assert remaining_bias(0.0, 3, 4) == 0.0
+
+
+def _estimates(rng, k, shape, sigma, correlated):
+    """k independent estimates of E = 1 whose errors are white (independent texels) or
+    constant along rows (a streak)."""
+    if correlated:
+        noise = rng.standard_normal((k, shape[0], 1, 1)) * np.ones((1, 1, shape[1], 3))
+    else:
+        noise = rng.standard_normal((k,) + shape + (3,))
+    return 1.0 + sigma * noise
+
+
+@pytest.mark.parametrize("correlated", [False, True])
+def test_lookup_error_predicts_the_bilinear_lookups_error(correlated):
+    """The estimate from K samples against the error of bilinear lookups at random
+    points of their mean, measured against the known answer E = 1: white noise is
+    averaged down by the lookup (RMS x 2/3), a streak along rows is not."""
+    rng = np.random.default_rng(7)
+    shape, k, sigma = (64, 64), 4, 0.1
+    albedo = np.full(shape + (3,), np.pi)  # reflected radiance = E
+    solved = np.ones(shape, bool)
+    ratios, factors = [], []
+    for _ in range(20):
+        est = _estimates(rng, k, shape, sigma, correlated)
+        predicted = lookup_error(est, albedo, np.zeros_like(albedo), np.ones(shape), solved)
+        mean = est.mean(axis=0)
+        y, x = rng.uniform(0, shape[0] - 1, 4000), rng.uniform(0, shape[1] - 1, 4000)
+        y0, x0 = np.minimum(y.astype(int), shape[0] - 2), np.minimum(x.astype(int), shape[1] - 2)
+        u, v = (x - x0)[:, None], (y - y0)[:, None]
+        look = ((1 - u) * (1 - v) * mean[y0, x0] + u * (1 - v) * mean[y0, x0 + 1] + (1 - u) * v * mean[y0 + 1, x0]
+                + u * v * mean[y0 + 1, x0 + 1])
+        measured = np.sqrt(np.mean((look - 1.0) ** 2))
+        ratios.append(predicted / measured)
+        factors.append(measured / (sigma / np.sqrt(k)))
+    assert 0.85 < np.mean(ratios) < 1.15, np.mean(ratios)
+    # white noise: lookups average four texels (RMS x 2/3); a streak along rows: about x 0.8 (only v blends)
+    assert np.mean(factors) == pytest.approx(0.82 if correlated else 2 / 3, abs=0.06)
+
+
+def test_lookup_error_normalises_by_the_mean_of_non_emitters():
+    shape = (8, 8)
+    est = np.stack([np.full(shape + (3,), 1.1), np.full(shape + (3,), 0.9)])
+    albedo = np.full(shape + (3,), np.pi)
+    emission = np.zeros(shape + (3,))
+    emission[:4] = 100.0  # emitters: left out of the mean
+    err = lookup_error(est, albedo, emission, np.ones(shape), np.ones(shape, bool))
+    assert err == pytest.approx(0.1, rel=1e-6)

@@ -105,7 +105,9 @@ def baked_indirect(args, scene_direct_shape) -> np.ndarray | None:
         if not baked.exists():
             bake_stage(args.stage, BakeOptions(output=baked, bounces=bounces, target_error=0.005, device=args.device))
         with Device(args.device) as device, CommandPool(device, "bench/baked") as commands:
-            renders.append(render_baked(device, commands, baked, "/Camera", args.width, args.height)[..., :3])
+            # one sample a pixel, as the dynamic frames it is compared with
+            renders.append(render_baked(device, commands, baked, "/Camera", args.width, args.height,
+                                        samples=1)[..., :3])
     return renders[1].astype(np.float64) - renders[0].astype(np.float64), renders[1].astype(np.float64)
 
 

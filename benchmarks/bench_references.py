@@ -1,8 +1,8 @@
 """The Cornell box against converged references: rbvk, Mitsuba 3 and Cycles, time vs error.
 
 One command bakes ``examples/cornell_box.usda`` with rbvk at several budgets, renders each
-bake from the stage's camera (``rbvk.render.offline.render_baked``, ``--supersample``^2
-samples a pixel, box-averaged, so edges are pixel-area integrals as in the reference)
+bake from the stage's camera (``rbvk.render.offline.render_baked``, ``--samples`` a pixel,
+box-averaged, so edges are pixel-area integrals as in the reference)
 and measures the relative RMS error (RMS of the difference over RMS of the reference,
 over the pixels the box covers entirely, RGB) against a converged Mitsuba 3 path tracing
 of the same stage (converter: ``references/usd_to_mitsuba.py``). Also measured on the
@@ -61,11 +61,6 @@ def mean_ratio(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> fl
     return float(image[..., :3][mask].mean() / reference[..., :3][mask].mean())
 
 
-def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
-    h, w = image.shape[0] // factor, image.shape[1] // factor
-    return image[:h * factor, :w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3))
-
-
 # --------------------------------------------------------------------------- helpers
 def _run(cmd: list[str], what: str) -> None:
     print(f"[{what}] {' '.join(str(c) for c in cmd)}", file=sys.stderr, flush=True)
@@ -101,22 +96,22 @@ def _copy_stage(stage: Path, folder: Path) -> Path:
 class Renderer:
     """One Vulkan device for all renders of baked stages."""
 
-    def __init__(self, device: str | None, camera: str, width: int, height: int, supersample: int):
+    def __init__(self, device: str | None, camera: str, width: int, height: int, samples: int):
         from rbvk.vk.commands import CommandPool
         from rbvk.vk.device import Device
 
         self.device = Device(device)
         self.commands = CommandPool(self.device, "bench/commands")
-        self.args = camera, width * supersample, height * supersample
-        self.supersample = supersample
+        self.args = camera, width, height
+        self.samples = samples
 
     def __call__(self, baked: Path) -> tuple[np.ndarray, float]:
         from rbvk.render.offline import render_baked
 
         start = time.perf_counter()
-        image = render_baked(self.device, self.commands, baked, *self.args)
+        image = render_baked(self.device, self.commands, baked, *self.args, samples=self.samples)
         seconds = time.perf_counter() - start
-        return box_downsample(np.asarray(image, np.float64), self.supersample), seconds
+        return np.asarray(image, np.float64), seconds
 
     def close(self) -> None:
         self.commands.destroy()
@@ -334,7 +329,8 @@ def main(argv=None) -> int:
     ap.add_argument("--camera", default="/Camera")
     ap.add_argument("--width", type=int, default=128)
     ap.add_argument("--height", type=int, default=128)
-    ap.add_argument("--supersample", type=int, default=4, help="rbvk render samples per pixel side (box filter).")
+    ap.add_argument("--samples", type=int, default=16,
+                    help="rbvk render samples a pixel (rbvk render --samples: a grid, box filter).")
     ap.add_argument("--targets", type=float, nargs="*", default=[0.08, 0.04, 0.02], help="rbvk --target-error values.")
     ap.add_argument("--directions-list", type=int, nargs="*", default=[],
                     help="rbvk bakes at exactly these --directions (no error target).")
@@ -370,7 +366,7 @@ def main(argv=None) -> int:
     if not args.skip_cycles and not Path(args.bpy_python).exists():
         raise SystemExit(f"--bpy-python {args.bpy_python}: not found (or pass --skip-cycles)")
 
-    render = Renderer(args.device, args.camera, args.width, args.height, args.supersample)
+    render = Renderer(args.device, args.camera, args.width, args.height, args.samples)
     pending, extra = [], {}
     try:
         pending, baked, atlas = rbvk_rows(args, render)
@@ -388,7 +384,7 @@ def main(argv=None) -> int:
     if reference.shape[:2] != (args.height, args.width):
         raise SystemExit(f"{args.reference}: image is {reference.shape[1]}x{reference.shape[0]}, "
                          f"not {args.width}x{args.height}")
-    # the pixels the box covers entirely (every supersample of the first rbvk render hit a surface)
+    # the pixels the box covers entirely (every sample of the first rbvk render hit a surface)
     mask = pending[0].pop("coverage") >= 1.0 - 1e-6
     for row in pending:
         row.pop("coverage", None)

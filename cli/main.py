@@ -24,6 +24,7 @@ from pathlib import Path
 import click
 
 import rbvk
+from rbvk.render.pixel_samples import DEFAULT_SAMPLES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
 
 log = logging.getLogger("rbvk")
@@ -593,6 +594,10 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
               help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
                    "filmic curve (highlights roll off); EXR stays linear.")
+@click.option("--samples", default=None, type=click.IntRange(min=1), metavar="N",
+              help=f"Baked stage: samples a pixel (default {DEFAULT_SAMPLES}), a grid over the pixel square "
+                   "(sqrt(N) x sqrt(N) for a square N), box-filtered: each pixel is the mean over its area; 1: "
+                   "the pixel centre alone.")
 @click.option("--tessellation", type=click.Choice(["auto", "off", "phong"]), default="auto", show_default=True,
               help="Dynamic lighting: the G-buffer's tessellation stages for meshes with rbvk:tessellation = "
                    "\"phong\" (Phong tessellation) or a displacement texture (auto); none (off); or Phong "
@@ -600,7 +605,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
            estimator: str, eye_directions: int, eye_bundle_res: int, eye_bounces: int, bundle_geometry: str,
-           splat_points: int, temporal: str, light_samples: int, tonemap: str, tessellation: str) -> None:
+           splat_points: int, temporal: str, light_samples: int, samples: int | None, tonemap: str,
+           tessellation: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -639,6 +645,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     baked = gi == "auto" and has_bake(stage)
     if not baked:
         check_estimator(estimator)
+        if samples is not None:
+            log.warning("%s: --samples applies to a baked stage's render; ignored when lighting every frame", stage)
     options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
                             eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, eye_bounces=eye_bounces,
                             temporal=temporal == "on", tessellation=tessellation, bundle_geometry=bundle_geometry,
@@ -681,8 +689,9 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
             CommandPool(device, "render/commands") as commands:  # tessellation: displaced meshes
         for i, t in enumerate(times):
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
-            write_image(path, render_baked(device, commands, stage, camera, width, height, t), tonemap)
-            click.echo(f"wrote {path} ({width}x{height})")
+            samples = DEFAULT_SAMPLES if samples is None else samples
+            write_image(path, render_baked(device, commands, stage, camera, width, height, t, samples), tonemap)
+            click.echo(f"wrote {path} ({width}x{height}, {samples} sample{'s' * (samples > 1)} a pixel)")
 
 
 def _with_window_keys(command: click.Command) -> click.Command:

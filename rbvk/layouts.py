@@ -230,6 +230,8 @@ RENDER_PUSH = Struct(
         Field("exposure", "vec4", "linear exposure scale (x)"),
         Field("sh_grid", "uvec4", "SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)"),
         Field("tessellation", "vec4", "displaced meshes: tessellation level, Phong alpha, displacement scale"),
+        Field("pixel_sample", "vec4", "xy: one sample's share of the pixel (1 / the sample grid's columns, rows), "
+              "the scale of its texture footprint; z: the sample's index, the seed of hashed alpha"),
     ),
     doc="Push constants of the offline render of a bake.",
 )

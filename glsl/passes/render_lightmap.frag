@@ -6,12 +6,14 @@
 // incident radiance's SH coefficients at the pixel's normal (Ramamoorthi & Hanrahan 2001),
 // clamped at zero (an L2 reconstruction rings slightly negative below the horizon).
 // A textured albedo or emission is looked up per pixel at its own st, filtered over the
-// pixel's footprint (material_texture.glsl).
+// footprint of this sample's share of the pixel (material_texture.glsl; with several
+// samples a pixel, rbvk.render.offline, the shares tile the pixel, so their mean is the
+// texture's mean over the pixel's footprint).
 // Opacity (UsdPreviewSurface opacity / opacityThreshold, constant or a texture looked up
 // at the pixel's st): a cutout discards the fragment where opacity < threshold; a partial
 // opacity a is hashed alpha (stochastic transparency, as the bake's bundles): the
-// fragment is kept with probability a, decided per (pixel, triangle), so the surface
-// behind shows through in 1 - a of the pixels and a region's mean is the blend.
+// fragment is kept with probability a, decided per (sample, pixel, triangle), so the
+// surface behind shows through in 1 - a of the samples and a region's mean is the blend.
 #include "generated/layouts.glsl"
 #include "sh.glsl"
 #include "hash.glsl"
@@ -75,15 +77,16 @@ bool present() {
         }
         a = clamp(alpha, 0.0, 1.0);
     }
-    return a >= 1.0 || hash_uniform(0u, uvec2(gl_FragCoord.xy), v_prim) < a;
+    return a >= 1.0 || hash_uniform(uint(u_push.r.pixel_sample.z), uvec2(gl_FragCoord.xy), v_prim) < a;
 }
 
 void main() {
     uint order = min(uint(v_normal_order.w + 0.5), u_push.r.sh_grid.x);
     vec3 e = order == 0u ? textureLod(u_irradiance, v_uv, 0.0).rgb : sh_irradiance(v_uv, v_normal_order.xyz, order);
     // derivatives in uniform control flow, before the per-triangle branches
-    vec2 albedo_dx = dFdx(v_albedo_st), albedo_dy = dFdy(v_albedo_st);
-    vec2 emission_dx = dFdx(v_emission_st), emission_dy = dFdy(v_emission_st);
+    vec2 share = u_push.r.pixel_sample.xy;  // (1, 1) with one sample a pixel
+    vec2 albedo_dx = dFdx(v_albedo_st) * share.x, albedo_dy = dFdy(v_albedo_st) * share.y;
+    vec2 emission_dx = dFdx(v_emission_st) * share.x, emission_dy = dFdy(v_emission_st) * share.y;
     if (!present()) {
         discard;
     }

@@ -9,9 +9,22 @@ emission looked up per pixel at their st; opacity: a cutout discards fragments b
 opacityThreshold, a partial opacity is hashed alpha, glsl/passes/render_lightmap.frag)
 and **read back** the linear image.
 
+**Samples a pixel** (`samples`, `rbvk render --samples`, default DEFAULT_SAMPLES): the
+raster is repeated with the projection shifted by each sub-pixel offset of
+`pixel_samples` (clip x, y moved by the offset from the pixel centre, so the pixel's one
+raster sample lands on it; Vulkan's framebuffer convention, which the camera's
+world-to-clip follows: pixel (i, j) is the square [i, i + 1] x [j, j + 1], centre at
++0.5, y down) and the read-back images are averaged on the host (one colour image on the
+GPU and one float64 sum on the host, whatever the count): a box filter over the pixel
+square, so each pixel estimates the pixel-area integral a box-filtered path tracer's
+pixel does. One sample is the pixel centre, exactly the single-sample raster. Each
+sample's texture lookups are filtered over its own share of the pixel and its hashed
+alpha is seeded by its index, so the mean is the pixel's texture mean and alpha blend.
+
 Displaced meshes (rbvk.bake.displacement, as the bake reads them) go through the
 tessellation stages with the bake's functions (glsl/include/tessellation.glsl), at a
-level where a micro-triangle is no larger than a pixel where the surface is nearest.
+level where a micro-triangle is no larger than a sample's cell of a pixel where the
+surface is nearest.
 """
 from __future__ import annotations
 
@@ -28,6 +41,7 @@ from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.errors import RbvkError
 from ..vk.image import COLOR_ATTACHMENT, DEPTH_ATTACHMENT, SAMPLED, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
 from ..vk.pipeline import Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+from .pixel_samples import DEFAULT_SAMPLES, pixel_samples, sample_grid, shifted_projection
 
 COLOR = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
@@ -152,12 +166,17 @@ class SHMaps:
         return image, (cols, rows)
 
 
-def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None) -> np.ndarray:
-    """(height, width, 4) linear RGBA of the baked stage seen from `camera`."""
+def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None,
+                 samples: int = DEFAULT_SAMPLES) -> np.ndarray:
+    """(height, width, 4) linear RGBA of the baked stage seen from `camera`, each pixel
+    the mean of `samples` sub-pixel samples (`pixel_samples`; alpha: the covered
+    fraction)."""
     from ..usd_io.camera import load_camera
 
     from ..bundle.geometry import draw_ranges
 
+    offsets = pixel_samples(samples)
+    share = 1.0 / np.asarray(sample_grid(samples), np.float64)
     tris, uvs, albedo, emission, irradiance, sh, packed, displacement = baked_scene(path, frame)
     mask = displacement.mask(len(tris)) if displacement is not None else np.zeros(len(tris), bool)
     if mask.any() and not device.has_tessellation:
@@ -225,28 +244,40 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
                 b.upload(commands, data32)
             streams.append(b)
         push = RENDER_PUSH.zeros()
-        push["row0"], push["row1"], push["row2"], push["row3"] = view.world_to_clip
         push["exposure"][0] = view.exposure
         push["sh_grid"] = [int(sh.tri_order.max(initial=0)), *sh_grid, 0]
         if mask.any():
-            level = render_tess_level(view, height, tris, displacement, mask, device.limits)
+            # a micro-triangle no larger than a sample's cell
+            level = render_tess_level(view, height * sample_grid(samples)[1], tris, displacement, mask,
+                                      device.limits)
             push["tessellation"][:3] = level, displacement.phong_alpha, displacement.scale
-        with commands.one_shot("render/draw") as cmd:
-            fb.begin(cmd)
-            layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)
-            layout.push(cmd, push)
-            for run in ranges:
-                pipelines[run.displaced].bind(cmd)
-                # each run's rows: per-triangle streams at its start, displaced ones at its compact row
-                offsets = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start,
-                           24 * run.start, 24 * run.start, 24 * run.start]
-                if run.displaced:
-                    offsets += [36 * run.first_displaced, 24 * run.first_displaced]
-                vk.vkCmdBindVertexBuffers(cmd, 0, len(offsets), [s.handle for s in streams[:len(offsets)]], offsets)
-                vk.vkCmdDraw(cmd, 3 * run.count, 1, 0, 0)
-            fb.end(cmd)
-        color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout
-        return color.read(commands)
+        push["pixel_sample"][:2] = share
+        total = None
+        for k, offset in enumerate(offsets):
+            push["row0"], push["row1"], push["row2"], push["row3"] = shifted_projection(view.world_to_clip, offset,
+                                                                                        width, height)
+            push["pixel_sample"][2] = k
+            with commands.one_shot("render/draw") as cmd:
+                fb.begin(cmd)
+                layout.bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS, dset)
+                layout.push(cmd, push)
+                for run in ranges:
+                    pipelines[run.displaced].bind(cmd)
+                    # each run's rows: per-triangle streams at its start, displaced ones at its compact row
+                    starts = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start,
+                              24 * run.start, 24 * run.start, 24 * run.start]
+                    if run.displaced:
+                        starts += [36 * run.first_displaced, 24 * run.first_displaced]
+                    vk.vkCmdBindVertexBuffers(cmd, 0, len(starts), [s.handle for s in streams[:len(starts)]],
+                                              starts)
+                    vk.vkCmdDraw(cmd, 3 * run.count, 1, 0, 0)
+                fb.end(cmd)
+            color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout
+            image = color.read(commands)
+            if samples == 1:
+                return image
+            total = image.astype(np.float64) if total is None else total + image
+        return (total / samples).astype(np.float32)
     finally:
         for r in reversed(owned):
             r.destroy()

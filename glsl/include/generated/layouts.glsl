@@ -254,6 +254,7 @@ struct RenderPush {
     vec4 exposure;  // offset 64: linear exposure scale (x)
     uvec4 sh_grid;  // offset 80: SH order of the light maps (x; 0: irradiance map), grid columns (y) and rows (z)
     vec4 tessellation;  // offset 96: displaced meshes: tessellation level, Phong alpha, displacement scale
+    vec4 pixel_sample;  // offset 112: xy: one sample's share of the pixel (1 / the sample grid's columns, rows), the scale of its texture footprint; z: the sample's index, the seed of hashed alpha
 };
 
 // A UsdUVTexture for per-pixel lookups: linear RGBA texels (colour space decoded on the host).

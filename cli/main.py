@@ -685,11 +685,11 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     from rbvk.vk.device import Device
 
     times = [frame] if not frames else [(frame or 0.0) + i * time_step for i in range(frames)]
+    samples = DEFAULT_SAMPLES if samples is None else samples
     with Device(wanted, features=("tessellationShader",)) as device, \
             CommandPool(device, "render/commands") as commands:  # tessellation: displaced meshes
         for i, t in enumerate(times):
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
-            samples = DEFAULT_SAMPLES if samples is None else samples
             write_image(path, render_baked(device, commands, stage, camera, width, height, t, samples), tonemap)
             click.echo(f"wrote {path} ({width}x{height}, {samples} sample{'s' * (samples > 1)} a pixel)")
 

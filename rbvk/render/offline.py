@@ -23,8 +23,8 @@ alpha is seeded by its index, so the mean is the pixel's texture mean and alpha 
 
 Displaced meshes (rbvk.bake.displacement, as the bake reads them) go through the
 tessellation stages with the bake's functions (glsl/include/tessellation.glsl), at a
-level where a micro-triangle is no larger than a sample's cell of a pixel where the
-surface is nearest.
+level where a micro-triangle is no larger than a pixel where the surface is nearest (the
+pixel's, not a sample's: on lavapipe, levels from 34 up drop fragments).
 """
 from __future__ import annotations
 
@@ -247,9 +247,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
         push["exposure"][0] = view.exposure
         push["sh_grid"] = [int(sh.tri_order.max(initial=0)), *sh_grid, 0]
         if mask.any():
-            # a micro-triangle no larger than a sample's cell
-            level = render_tess_level(view, height * sample_grid(samples)[1], tris, displacement, mask,
-                                      device.limits)
+            level = render_tess_level(view, height, tris, displacement, mask, device.limits)
             push["tessellation"][:3] = level, displacement.phong_alpha, displacement.scale
         push["pixel_sample"][:2] = share
         total = None

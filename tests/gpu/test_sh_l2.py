@@ -226,7 +226,8 @@ def test_render_evaluates_l2_and_l1_irradiance_at_each_face_normal(bake_device, 
     the camera with different normals, two with L2 maps, one with L1, one with only an
     irradiance map; every covered pixel must be albedo / pi * max(0, E(n)) with E the
     numpy cosine-lobe reconstruction from the stored (half-float) coefficients, or the
-    irradiance map for the L0 quad."""
+    irradiance map for the L0 quad (per covered fraction: an edge pixel's samples see
+    one quad or the background)."""
     from rbvk.bake.textures import read_exr, write_exr
     from rbvk.render.offline import render_baked
     from rbvk.usd_io.bake_layer import BakedMesh, write_bake_layer
@@ -260,9 +261,10 @@ def test_render_evaluates_l2_and_l1_irradiance_at_each_face_normal(bake_device, 
     out = tmp_path / "b.usda"
     write_bake_layer(src, out, [BakedMesh(f"/World/{n}", st1, sh_order=order) for n, (_, _, order) in quads.items()],
                      "textures/b.irradiance.exr", "textures/b.irradiance.exr", {}, files)
-    image = render_baked(device, commands, out, "/World/cam", 160, 120)[..., :3]
+    rgba = render_baked(device, commands, out, "/World/cam", 160, 120).astype(np.float64)
     albedo = 0.18  # the spec's fallback: no material bound
-    covered = image.max(axis=2) > 0
+    covered = rgba[..., 3] > 0  # the covered fraction: edge pixels are part quad, part background
+    image = rgba[..., :3] / np.where(covered, rgba[..., 3], 1.0)[..., None]
     matched = np.zeros(covered.shape, bool)
     for name, (_, rot, order) in quads.items():
         normal = rot @ [0.0, 0.0, 1.0]

@@ -271,11 +271,11 @@ TOP_CAMERA = '''def Camera "Cam"
 FLOOR_EMISSION, CARD_EMISSION = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
 
 
-def bake_and_render_card(tmp_path, name, file, output, threshold_line, size=128):
-    """Bake and `rbvk render` (from 2.5 m above, 90 degrees) a black emissive card over
-    a black emissive floor, so each pixel is the emission of the surface it shows: the
-    floor's red or the card's green. Returns (image, the card's st at each pixel
-    centre (size, size, 2): numpy ray casting, and the texture)."""
+def bake_and_render_card(tmp_path, name, file, output, threshold_line, size=128, samples=None):
+    """Bake and `rbvk render` (from 2.5 m above, 90 degrees; `--samples` when given) a
+    black emissive card over a black emissive floor, so each pixel is the emission of
+    the surface it shows: the floor's red or the card's green. Returns (image, the card's
+    st at each pixel centre (size, size, 2): numpy ray casting, and the texture)."""
     from click.testing import CliRunner
 
     from rbvk.bake.textures import read_exr
@@ -293,7 +293,8 @@ def bake_and_render_card(tmp_path, name, file, output, threshold_line, size=128)
     assert result.exit_code == 0, result.output
     assert "mean" not in result.output, result.output  # the opacity texture is evaluated per point
     result = runner.invoke(main, ["render", str(out), "--camera", "/Cam", "--width", str(size), "--height", str(size),
-                                  "-o", str(tmp_path / f"{name}.exr")], catch_exceptions=False)
+                                  "-o", str(tmp_path / f"{name}.exr")]
+                           + (["--samples", str(samples)] if samples else []), catch_exceptions=False)
     assert result.exit_code == 0, result.output
     image = read_exr(tmp_path / f"{name}.exr")
     # pixel centre -> the card's plane 1.5 m below the camera: right = +x, image down = +z
@@ -327,21 +328,39 @@ def test_render_shows_the_floor_through_the_cutout(tmp_path):
 
 
 def test_render_of_partial_opacity_is_hashed_alpha(tmp_path):
-    """Partial opacity in `rbvk render` (no threshold): each pixel shows the card with
-    probability alpha (stochastic transparency), else the floor; per stripe the card's
-    share of the pixels is alpha within 4 binomial sigma, every pixel one or the other."""
+    """Partial opacity in `rbvk render --samples 1` (no threshold): each pixel shows the
+    card with probability alpha (stochastic transparency), else the floor; per stripe the
+    card's share of the pixels is alpha within 4 binomial sigma, every pixel one or the
+    other. With 16 samples a pixel each sample is hashed on its own (seeded by its index),
+    so pixels are blends whose card share varies as 16 independent draws of alpha, and
+    the stripe's mean is alpha within 4 sigma of all its samples."""
     stripes = np.array([0.2, 0.4, 0.6, 0.8])
     write_image(tmp_path / "stripes.exr", np.repeat(stripes, 4)[None, :, None].repeat(4, axis=0))
     size = 128
-    image, st, _ = bake_and_render_card(tmp_path, "stripes", "stripes.exr", "r", "", size)
+    image, st, _ = bake_and_render_card(tmp_path, "stripes", "stripes.exr", "r", "", size, samples=1)
     pixel_st = 1.5 * 2 / size
     rgb = image[..., :3]
-    for k, a in enumerate(stripes):
-        sel = (st[..., 0] > k / 4 + 1.5 * pixel_st) & (st[..., 0] < (k + 1) / 4 - 1.5 * pixel_st) & \
-            (np.abs(st[..., 1] - 0.5) < 0.5 - 1.5 * pixel_st)
+    inside = [(st[..., 0] > k / 4 + 1.5 * pixel_st) & (st[..., 0] < (k + 1) / 4 - 1.5 * pixel_st)
+              & (np.abs(st[..., 1] - 0.5) < 0.5 - 1.5 * pixel_st) for k in range(len(stripes))]
+    for sel, a in zip(inside, stripes):
         shown = rgb[sel]
         card = np.all(np.abs(shown - CARD_EMISSION) < 1e-5, axis=1)
         floor = np.all(np.abs(shown - FLOOR_EMISSION) < 1e-5, axis=1)
         assert np.all(card | floor)
         n = sel.sum()
         assert n > 200 and abs(card.mean() - a) < 4 * np.sqrt(a * (1 - a) / n), (a, card.mean(), n)
+    from click.testing import CliRunner
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.cli.main import main
+
+    result = CliRunner().invoke(main, ["render", str(tmp_path / "stripes.baked.usda"), "--camera", "/Cam", "--width",
+                                       str(size), "--height", str(size), "--samples", "16", "-o",
+                                       str(tmp_path / "stripes16.exr")], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    share = read_exr(tmp_path / "stripes16.exr")[..., 1]  # the card's green: its share of the samples
+    for sel, a in zip(inside, stripes):
+        shown, n = share[sel], sel.sum()
+        assert 0.6 < shown.var() / (a * (1 - a) / 16) < 1.4, (a, shown.var())  # 16 independent draws a pixel
+        assert abs(shown.mean() - a) < 4 * np.sqrt(a * (1 - a) / (16 * n)), (a, shown.mean(), n)
+        assert (np.abs(shown - np.round(shown)) > 1e-3).mean() > 0.5  # blends, not one surface or the other

@@ -85,7 +85,7 @@ class _Chain:
         self.sum, self.directions = np.zeros_like(direct), 0
 
     def step(self, dirs: np.ndarray, keep: bool, clear_sh: bool = True) -> None:
-        source = self.t.outgoing(self.t.fill(self.direct + self.last))                        # source
+        source = self.t.outgoing(self.t.fill_source(self.direct + self.last))                        # source
         halves = self.t.gather(source, dirs, clear_sh)                                        # exchange
         self.last = (halves[0] + halves[1]) / len(dirs)
         if keep:

@@ -263,6 +263,7 @@ class Transport:
     progress: object = None
     target_error: float | None = None
     time_limit: float | None = None
+    _fill_from: tuple | None = None  # fill_source's (invalid texels, the valid texel each takes)
 
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
         """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
@@ -273,6 +274,22 @@ class Transport:
         from .texel_validity import fill_invalid
 
         return fill_invalid(image, self.validity, self.atlas.covered)
+
+    def fill_source(self, image: np.ndarray) -> np.ndarray:
+        """`fill` for an iteration's source radiance, at the cost of one gather: each
+        invalid texel takes the valid texel that `fill` chose for it the first time (the
+        darkest-neighbour choice of the first image, kept), not a new ring-by-ring
+        dilation every batch."""
+        todo = self.atlas.covered & ~self.validity.valid
+        if not todo.any():
+            return image
+        if self._fill_from is None:
+            index = np.arange(todo.size, dtype=float).reshape(todo.shape + (1,))
+            chosen = self.fill(np.concatenate([image, index], axis=-1))[..., -1]
+            self._fill_from = (np.flatnonzero(todo), chosen[todo].astype(np.int64))
+        out = image.reshape(-1, image.shape[-1]).copy()
+        out[self._fill_from[0]] = out[self._fill_from[1]]
+        return out.reshape(image.shape)
 
     def gather(self, radiance: np.ndarray, dirs: np.ndarray, clear_sh: bool = True) -> np.ndarray:
         self.target.set_radiance(radiance)

@@ -87,3 +87,28 @@ def test_lookup_error_normalises_by_the_mean_of_non_emitters():
     emission[:4] = 100.0  # emitters: left out of the mean
     err = lookup_error(est, albedo, emission, np.ones(shape), np.ones(shape, bool))
     assert err == pytest.approx(0.1, rel=1e-6)
+
+
+def test_the_source_fill_repeats_the_first_fills_choices():
+    """Transport.fill_source: on the image that made its map it equals the exact
+    darkest-neighbour fill; on later images each invalid texel keeps its source texel."""
+    from types import SimpleNamespace
+
+    from rbvk.bake.solver import Transport
+    from rbvk.bake.texel_validity import TexelValidity
+
+    rng = np.random.default_rng(3)
+    covered = np.ones((12, 10), bool)
+    covered[:, 7:] = False  # a second chart: never a source
+    valid = covered & (rng.uniform(size=covered.shape) > 0.3)
+    validity = TexelValidity(np.zeros((covered.size, 2, 4)), valid, np.zeros(covered.shape, int),
+                             np.zeros(covered.shape))
+    t = Transport(SimpleNamespace(covered=covered), *([None] * 2), validity, *([None] * 10))
+    first = rng.uniform(size=covered.shape + (3,))
+    np.testing.assert_array_equal(t.fill_source(first), t.fill(first))
+    later = rng.uniform(size=covered.shape + (3,))
+    filled = t.fill_source(later)
+    todo, src = t._fill_from
+    np.testing.assert_array_equal(filled.reshape(-1, 3)[todo], later.reshape(-1, 3)[src])
+    assert np.all(valid.ravel()[src])  # every source a valid texel of the same chart
+    np.testing.assert_array_equal(filled[valid], later[valid])

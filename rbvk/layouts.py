@@ -194,10 +194,12 @@ SHADOW_PUSH = Struct(
     (
         Field("origin_near", "vec4", "light sample point (centre-relative, xyz) and the near plane (w)"),
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
-        Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: shadow bias (m)"),
+        Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: the shadow bias's floor (m), added to two "
+              "shadow-map texels at the receiver (only the depth tests use it)"),
         Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
         Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; "
-              "y: the sample's serial number (seeds stochastic transparency)"),
+              "y: the sample's serial number (seeds stochastic transparency); z: 1 if the scene has non-opaque "
+              "surfaces (the lookup then also tests SHADOW_ID_NOT_OPAQUE triangles by depth)"),
         Field("shaping_axis_focus", "vec4", "ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)"),
         Field("shaping_tint", "vec4", "ShapingAPI: focusTint (rgb)"),
         Field("shaping_cone", "vec4", "ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; "
@@ -495,6 +497,10 @@ CONSTANTS: dict[str, int] = {
     "WALK_GROUP_SIZE": 8,
     # Directions one batch submission traces (parameter and counter slots).
     "BATCH_SLOTS": 64,
+    # The area lights' cube shadow maps: each texel's id is 1 + its nearest triangle
+    # (0: nothing), with this bit where that triangle is not opaque (stochastic
+    # transparency or an opacity texture: not tested exactly, by depth instead).
+    "SHADOW_ID_NOT_OPAQUE": 0x80000000,
     # Sub-cells per texel edge: the atlas's supersampling and the light-leak fix's cells.
     "LIGHTMAP_SUPERSAMPLE": 4,
     # Light-leak test: a back face within this many bundle pixels counts as "near".
@@ -597,8 +603,11 @@ EXCHANGE_BINDINGS = BindingTable(
     set=1,
 )
 
-#: Explicit light sampling: a cube shadow map seen from one light sample, and the atlas
-#: texels' sample points it lights (and the light's IES profile, when it has one).
+#: Explicit light sampling: a cube shadow map seen from one light sample (depth, and the
+#: nearest triangle of each texel: SHADOW_ID_*), the scene's triangles (centre-relative
+#: corners, 9 floats a triangle: the exact visibility test against the map's triangles),
+#: and the atlas texels' sample points it lights (and the light's IES profile, when it
+#: has one).
 SHADOW_BINDINGS = BindingTable(
     "SHADOW",
     (
@@ -611,6 +620,8 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_shadow_opacity_texels", 6, "storage_buffer", "ShadowOpacityTexelBuffer"),
         Binding("s_shadow_opacity_textures", 7, "storage_buffer", "ShadowOpacityTextureBuffer", MATERIAL_TEXTURE),
         Binding("s_ies_profile", 8, "storage_buffer", "IesProfileBuffer"),
+        Binding("u_shadow_ids", 9, "combined_image_sampler"),
+        Binding("s_shadow_triangles", 10, "storage_buffer", "ShadowTriangleBuffer"),
     ),
 )
 

@@ -179,7 +179,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     samples each until the two-halves error estimate of that light's irradiance is below
     half the target (or 4096 samples). Returns (E, SH of incident radiance or 0);
     `errors` receives (light name, samples, estimated relative RMS error) per light."""
-    from ..passes.area_light import AreaLightPass
+    from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
@@ -187,7 +187,10 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     total = np.zeros((atlas.height * atlas.width, 3))
     total_halves = np.zeros((2, atlas.height * atlas.width, 3))
     total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
-    with AreaLightPass(device, commands, geometry, points, sh_order=sh_order) as shadow:
+    face = footprint_face(texel, _light_reach(lights, points[covered, 0, :3] + geometry.center), device,
+                          MIN_FACE if geometry.opacity is None else FACE)
+    log.debug("area-light shadow maps: %d^2 a face (light-map texel %.3g m)", face, texel)
+    with AreaLightPass(device, commands, geometry, points, face=face, sh_order=sh_order) as shadow:
         for light in lights:
             shadow.clear()
             shifts = rng.uniform(size=(2, 2))
@@ -216,6 +219,21 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     shape = (atlas.height, atlas.width)
     return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
             total_halves.reshape((2,) + shape + (3,)))
+
+
+def _light_reach(lights, receivers: np.ndarray) -> float:
+    """The farthest any receiver (n, 3) lies from any light's surface (from a 4 x 4 grid
+    of points on each light and the corners of the receivers' bounding box)."""
+    if not len(receivers):
+        return 0.0
+    lo, hi = receivers.min(axis=0), receivers.max(axis=0)
+    corners = np.array([[(lo, hi)[(k >> a) & 1][a] for a in range(3)] for k in range(8)])
+    grid = (np.stack(np.meshgrid(np.arange(4), np.arange(4)), -1).reshape(-1, 2) + 0.5) / 4
+    reach = 0.0
+    for light in lights:
+        y = np.asarray(light.draw(grid)[0], float)
+        reach = max(reach, float(np.linalg.norm(corners[:, None] - y[None], axis=-1).max()))
+    return reach
 
 
 def _per_texel(values, atlas: Atlas) -> np.ndarray:

@@ -2,9 +2,15 @@
 
 For each of N light samples y (stratified over the light's surface) the pass renders a
 cube shadow map of the scene around y (six 90-degree faces side by side in one depth
-image) and then, over every atlas texel's sample point x, adds
-L cos_x cos_y (A / N) / |x - y|^2 (times the sample's weight factor and the ShapingAPI
-factor of its direction, glsl/include/shaping.glsl) where the map sees x. All samples
+image, and beside it each texel's nearest triangle) and then, over every atlas texel's
+sample point x, adds L cos_x cos_y (A / N) / |x - y|^2 (times the sample's weight factor
+and the ShapingAPI factor of its direction, glsl/include/shaping.glsl) where nothing
+crosses the segment from y to x. The map only proposes the blockers: the triangles of
+the 2 x 2 texels around x's direction are each tested exactly against the segment
+(glsl/passes/area_light.comp, visible()), so shadow edges, contacts and joins carry no
+bias and the face size need only resolve the receivers' own texels (footprint_face);
+the depth with a bias of two texels is the fallback where no proposed triangle crosses
+the segment yet all four texels hold surfaces well in front of x. All samples
 are recorded into one command buffer. Batches of samples alternate between two half
 accumulators, so the bake can estimate this estimator's error as it does the exchange's.
 
@@ -14,7 +20,8 @@ triangle's opacity as probability, hashed from (sample, pixel, triangle), so ave
 over the samples a surface of opacity a transmits 1 - a of the light. Where a material's
 opacity is a texture (geometry.opacity_textures), the textured variant looks it up at
 each fragment's st: a cutout casts no shadow where cut away, a partial opacity casts one
-with that probability.
+with that probability. Such triangles (their ids flagged SHADOW_ID_NOT_OPAQUE) are
+tested by depth at x's own texel, as the map drew their presence for that texel.
 """
 from __future__ import annotations
 
@@ -26,13 +33,33 @@ from ..vk import buffer as buf
 from ..vk import sync
 from ..vk.buffer import Buffer, zero_for_compute
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
-from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
-from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+from ..vk.image import COLOR_ATTACHMENT, DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
+from ..vk.pipeline import ComputePipeline, GraphicsPipeline, PipelineLayout
+from ..vk.render_targets import MultiTargetFramebuffer, MultiTargetRenderPass
 from ..vk.query import TimestampPool
 from .cube_faces import draw_cube_faces
 
-FACE = 512  # shadow-map face edge in texels: the shadow bias is 4 / FACE of the distance
+FACE = 512  # default shadow-map face edge in texels (the bake sizes it: footprint_face)
+MIN_FACE, MAX_FACE = 64, 1024  # the footprint rule's range: 6 x 1024^2 x 8 B = 48 MiB of maps
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
+IDS = vk.VK_FORMAT_R32_UINT
+
+
+def footprint_face(texel: float, reach: float, device=None, least: int = MIN_FACE) -> int:
+    """Face edge S at which a shadow-map texel, 2 z / S across at distance z from the
+    light sample, is no larger than a light-map texel (`texel`, metres) at the farthest
+    receiver (`reach`): the map only finds the candidate blockers near each receiver
+    (area_light.comp tests them exactly), so finer than the receivers' own texels buys
+    nothing. Within `least`..MAX_FACE (memory) and the device's image and framebuffer
+    limits (6 S across). Non-opaque surfaces are tested by depth at the map's own
+    resolution (their presence is drawn per map texel), so a scene with any keeps the
+    FACE it had (`least`)."""
+    face = int(np.ceil(2.0 * reach / max(texel, 1e-12) / 8.0)) * 8
+    top = MAX_FACE
+    if device is not None:
+        limits = device.limits
+        top = min(top, min(limits["maxImageDimension2D"], limits["maxFramebufferWidth"]) // 6)
+    return int(min(max(face, least), top))
 
 
 def shaping_push(push, shaping, axis) -> None:
@@ -70,13 +97,15 @@ class AreaLightPass:
         self.texels = len(texel_points)
         self.set_layout = DescriptorSetLayout(device, SHADOW_BINDINGS)
         self.layout = PipelineLayout(device, [self.set_layout], SHADOW_PUSH.size, "area_light/layout")
-        self.render_pass = RenderPass(device, "area_light/shadow_pass", depth_format=DEPTH)
+        self.render_pass = MultiTargetRenderPass(device, "area_light/shadow_pass", (IDS,), DEPTH)
         self.depth = Image(device, 6 * self.face, self.face, DEPTH, DEPTH_ATTACHMENT | SAMPLED, "area_light/shadow_map")
-        self.framebuffer = Framebuffer(self.render_pass, 6 * self.face, self.face, "area_light/shadow_fb", depth=self.depth)
+        self.ids = Image(device, 6 * self.face, self.face, IDS, COLOR_ATTACHMENT | SAMPLED, "area_light/shadow_ids")
+        self.framebuffer = MultiTargetFramebuffer(self.render_pass, [self.ids], self.depth, "area_light/shadow_fb")
         stochastic = geometry.opacity is not None
-        kind = "textured" if geometry.opacity_textures is not None else "stochastic"
-        raster = ([f"passes/shadow_cube_{kind}.vert", f"passes/shadow_cube_{kind}.frag"] if stochastic
-                  else ["passes/shadow_cube.vert"])
+        # every variant writes the nearest triangle's id; the stochastic ones also drop fragments
+        textured = geometry.opacity_textures is not None
+        raster = ["passes/shadow_cube_textured.vert" if textured else "passes/shadow_cube.vert",
+                  "passes/shadow_cube_" + ("textured" if textured else "stochastic" if stochastic else "id") + ".frag"]
         self.raster = GraphicsPipeline(device, self.layout, self.render_pass, raster, [3], "area_light/shadow_raster")
         self.samples_drawn = 0  # seeds the stochastic-transparency hash, one per light sample
         self.no_opacity = None if stochastic else Buffer(device, 16, buf.STORAGE, "area_light/no_opacity")
@@ -98,6 +127,8 @@ class AreaLightPass:
         self.gpu_ms = 0.0  # GPU time of all run() calls
         self.descriptors.write("u_shadow_map", self.depth, self.sampler,
                                image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
+        self.descriptors.write("u_shadow_ids", self.ids, self.sampler)
+        self.descriptors.write("s_shadow_triangles", geometry.positions or self.points)  # no triangles: never read
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
@@ -141,7 +172,7 @@ class AreaLightPass:
                 push["radiance"] = [*weight, bias]
                 shaping_push(push, *shaping)
                 push["face_size_count_half"] = [0, self.face, self.texels, half]
-                push["sh_order"] = [self.sh_order, self.samples_drawn, 0, 0]
+                push["sh_order"] = [self.sh_order, self.samples_drawn, int(self.geometry.opacity is not None), 0]
                 self.samples_drawn += 1
                 self._record_shadow_map(cmd, push)
                 self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
@@ -192,7 +223,7 @@ class AreaLightPass:
 
     def destroy(self) -> None:
         for r in (self.timer, self.descriptors, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
-                  self.framebuffer, self.depth, self.render_pass, self.layout, self.set_layout):
+                  self.framebuffer, self.ids, self.depth, self.render_pass, self.layout, self.set_layout):
             if r is not None:
                 r.destroy()
         if self.no_opacity is not None:

@@ -7,6 +7,7 @@
 #define PRIM_MASK 2147483647u
 #define WALK_GROUP_SIZE 8
 #define BATCH_SLOTS 64
+#define SHADOW_ID_NOT_OPAQUE 2147483648u
 #define LIGHTMAP_SUPERSAMPLE 4
 #define BACKFACE_NEAR_PIXELS 4
 #define TEXTURE_WRAP_BLACK 0
@@ -57,6 +58,8 @@
 #define SHADOW_BINDING_SHADOW_OPACITY_TEXELS 6
 #define SHADOW_BINDING_SHADOW_OPACITY_TEXTURES 7
 #define SHADOW_BINDING_IES_PROFILE 8
+#define SHADOW_BINDING_SHADOW_IDS 9
+#define SHADOW_BINDING_SHADOW_TRIANGLES 10
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
@@ -230,9 +233,9 @@ struct ExchangeParams {
 struct ShadowPush {
     vec4 origin_near;  // offset 0: light sample point (centre-relative, xyz) and the near plane (w)
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
-    vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: shadow bias (m)
+    vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: the shadow bias's floor (m), added to two shadow-map texels at the receiver (only the depth tests use it)
     uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
-    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency)
+    uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency); z: 1 if the scene has non-opaque surfaces (the lookup then also tests SHADOW_ID_NOT_OPAQUE triangles by depth)
     vec4 shaping_axis_focus;  // offset 80: ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)
     vec4 shaping_tint;  // offset 96: ShapingAPI: focusTint (rgb)
     vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; w 1 if the light's IES profile (s_ies_profile) applies

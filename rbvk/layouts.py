@@ -605,7 +605,8 @@ EXCHANGE_BINDINGS = BindingTable(
 
 #: Explicit light sampling: a cube shadow map seen from one light sample (depth, and the
 #: nearest triangle of each texel: SHADOW_ID_*), the scene's triangles (centre-relative
-#: corners, 9 floats a triangle: the exact visibility test against the map's triangles),
+#: corners, 9 floats a triangle: the exact visibility test against the map's triangles;
+#: and per triangle 1 + the triangles across its three edges, 0 for none, as a uvec4),
 #: and the atlas texels' sample points it lights (and the light's IES profile, when it
 #: has one).
 SHADOW_BINDINGS = BindingTable(
@@ -622,6 +623,7 @@ SHADOW_BINDINGS = BindingTable(
         Binding("s_ies_profile", 8, "storage_buffer", "IesProfileBuffer"),
         Binding("u_shadow_ids", 9, "combined_image_sampler"),
         Binding("s_shadow_triangles", 10, "storage_buffer", "ShadowTriangleBuffer"),
+        Binding("s_shadow_adjacency", 11, "storage_buffer", "ShadowAdjacencyBuffer"),
     ),
 )
 

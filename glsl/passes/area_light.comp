@@ -36,6 +36,10 @@ layout(std430, set = 0, binding = SHADOW_BINDING_SHADOW_TRIANGLES) readonly buff
     float v[];  // [9 triangle + 3 corner + axis] centre-relative corners, as the raster draws them
 } s_shadow_triangles;
 
+layout(std430, set = 0, binding = SHADOW_BINDING_SHADOW_ADJACENCY) readonly buffer ShadowAdjacencyBuffer {
+    uvec4 across[];  // [triangle] 1 + the triangle across each edge (0: none); w unused
+} s_shadow_adjacency;
+
 vec3 corner(uint t, uint k) {
     uint b = 9u * t + 3u * k;
     return vec3(s_shadow_triangles.v[b], s_shadow_triangles.v[b + 1u], s_shadow_triangles.v[b + 2u]);
@@ -76,10 +80,11 @@ ivec2 cube_texel(vec3 dir, float size, out uint face) {
 // nearest the light in the 2 x 2 texels whose centres surround x's direction (across a
 // face edge through their directions), each tested exactly against the segment, so
 // shadow edges, contacts and joins are exact, with no bias, at any map resolution. A
-// blocker none of them is (one that covers none of those texel centres, hidden there
-// behind others that miss the segment) is still caught where all four texels hold
-// surfaces well in front of x (by two texels' footprint at x plus the floor bias) that
-// do not continue x's own plane. A non-opaque triangle's presence was drawn per texel
+// blocker none of them is (one that covers none of those texel centres) is caught when
+// it lies across an edge of a proposed triangle in front of x (in opaque scenes: a
+// block's side seen edge-on beyond its top), or where all four texels hold surfaces
+// well in front of x (by two texels' footprint at x plus the floor bias) that do not
+// continue x's own plane. A non-opaque triangle's presence was drawn per texel
 // (stochastic transparency), so it is tested only at the texel of x lifted off its
 // surface by that bias, by depth, as before.
 bool visible(vec3 rel, vec3 n, float dist, float size) {
@@ -104,7 +109,7 @@ bool visible(vec3 rel, vec3 n, float dist, float size) {
     vec2 corner00 = floor((ndc * 0.5 + 0.5) * size - 0.5);  // the 2 x 2 texels whose centres surround x's
     bool all_in_front = true;
     uint ids[4];
-    bool planes[4];
+    bool fronts[4];  // the texel holds a surface well in front of x, not continuing its plane
     for (int k = 0; k < 4; k++) {
         vec2 grid = corner00 + vec2(float(k & 1), float(k >> 1));
         uint f = centre_face;
@@ -116,27 +121,36 @@ bool visible(vec3 rel, vec3 n, float dist, float size) {
         }
         uint raw = texelFetch(u_shadow_ids, texel, 0).r;
         ids[k] = raw;
-        planes[k] = false;
+        fronts[k] = false;
         if (raw == 0u) {  // nothing there: open to the far plane
             all_in_front = false;
             continue;
         }
         int same = -1;
         for (int j = 0; j < k; j++) same = ids[j] == raw ? j : same;
-        bool on_plane;
         if (same >= 0) {
-            on_plane = planes[same];
-        } else if (segment_crosses((raw & ~SHADOW_ID_NOT_OPAQUE) - 1u, y, rel, bias, on_plane)
-                   && (raw & SHADOW_ID_NOT_OPAQUE) == 0u) {
-            return false;
-        }
-        planes[k] = on_plane;
-        if (all_in_front) {
+            fronts[k] = fronts[same];
+        } else {
+            uint t = (raw & ~SHADOW_ID_NOT_OPAQUE) - 1u;
+            bool opaque = (raw & SHADOW_ID_NOT_OPAQUE) == 0u, on_plane;
+            if (segment_crosses(t, y, rel, bias, on_plane) && opaque) return false;
             vec3 ff = fwd, rr, uu;
             if (f != centre_face) cube_face_basis(f, ff, rr, uu);
             float blocker = cube_linear_depth(texelFetch(u_shadow_map, texel, 0).r, near, far);
-            all_in_front = !on_plane && blocker < dot(rel, ff) - bias;
+            fronts[k] = !on_plane && blocker < dot(rel, ff) - bias;
+            // A surface in front of x that the segment just misses: the segment may pass
+            // its edge into a triangle across it that covers no texel centre here (a
+            // block's side seen nearly edge-on from above its top). In opaque scenes
+            // (the neighbours' opacity is not at hand otherwise).
+            if (fronts[k] && opaque && u_push.s.sh_order.z == 0u) {
+                uvec4 across = s_shadow_adjacency.across[t];
+                for (int e = 0; e < 3; e++) {
+                    bool ignored;
+                    if (across[e] != 0u && segment_crosses(across[e] - 1u, y, rel, bias, ignored)) return false;
+                }
+            }
         }
+        all_in_front = all_in_front && fronts[k];
     }
     return !all_in_front;
 }

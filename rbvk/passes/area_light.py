@@ -8,9 +8,11 @@ and the ShapingAPI factor of its direction, glsl/include/shaping.glsl) where not
 crosses the segment from y to x. The map only proposes the blockers: the triangles of
 the 2 x 2 texels around x's direction are each tested exactly against the segment
 (glsl/passes/area_light.comp, visible()), so shadow edges, contacts and joins carry no
-bias and the face size need only resolve the receivers' own texels (footprint_face);
-the depth with a bias of two texels is the fallback where no proposed triangle crosses
-the segment yet all four texels hold surfaces well in front of x. All samples
+bias and the face size need only resolve the receivers' own texels (footprint_face).
+A proposed triangle in front of x that misses the segment also proposes the triangles
+across its edges (edge_adjacency; a block's side seen edge-on beyond its top covers no
+texel centre); the depth with a bias of two texels is the last resort, where all four
+texels hold surfaces well in front of x. All samples
 are recorded into one command buffer. Batches of samples alternate between two half
 accumulators, so the bake can estimate this estimator's error as it does the exchange's.
 
@@ -88,6 +90,35 @@ def ies_table(ies, frame: np.ndarray) -> np.ndarray:
     return np.concatenate([np.frombuffer(head.tobytes(), np.float32), body])
 
 
+def edge_adjacency(triangles: np.ndarray) -> np.ndarray:
+    """(T, 4) uint32: per triangle 1 + the triangle across each of its edges (corners
+    k, k + 1), 0 where none (a boundary edge); edges match by their corners' positions
+    (to 1e-6 of the scene's extent), so separate meshes that share an edge are neighbours
+    too; of more than two triangles on an edge, each gets the next one round."""
+    tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+    out = np.zeros((len(tris), 4), np.uint32)
+    if not len(tris):
+        return out
+    extent = float(np.ptp(tris.reshape(-1, 3), axis=0).max()) or 1.0
+    q = np.round(tris.reshape(-1, 3) / (1e-6 * extent)).astype(np.int64)
+    vertex = np.unique(q, axis=0, return_inverse=True)[1].reshape(-1, 3)  # (T, 3) welded corner ids
+    ends = np.stack([vertex, np.roll(vertex, -1, axis=1)], axis=-1).reshape(-1, 2)  # edge k: corners k, k + 1
+    keys = np.sort(ends, axis=1)
+    _, group = np.unique(keys, axis=0, return_inverse=True)
+    group = group.ravel()
+    order = np.argsort(group, kind="stable")
+    g = group[order]
+    start = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    size = np.diff(np.r_[start, len(g)])
+    first = np.repeat(start, size)
+    rank = np.arange(len(g)) - first
+    nxt = order[first + (rank + 1) % np.repeat(size, size)]  # the next edge of its group, round
+    shared = np.repeat(size, size) > 1
+    tri_of, edge_of = order // 3, order % 3
+    out[tri_of[shared], edge_of[shared]] = (nxt[shared] // 3 + 1).astype(np.uint32)
+    return out
+
+
 class AreaLightPass:
     """`texel_points`: (H*W, 2, 4) centre-relative positions (xyz) and normals (xyz, w=1
     where covered) of the atlas texels; `geometry`: the scene's BundleGeometry."""
@@ -129,6 +160,12 @@ class AreaLightPass:
                                image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
         self.descriptors.write("u_shadow_ids", self.ids, self.sampler)
         self.descriptors.write("s_shadow_triangles", geometry.positions or self.points)  # no triangles: never read
+        adjacency = edge_adjacency(geometry.world_triangles)
+        self.adjacency = Buffer(device, max(adjacency.nbytes, 16), buf.STORAGE | buf.TRANSFER_DST,
+                                "area_light/adjacency")
+        if len(adjacency):
+            self.adjacency.upload(commands, adjacency)
+        self.descriptors.write("s_shadow_adjacency", self.adjacency)
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
@@ -222,7 +259,7 @@ class AreaLightPass:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.timer, self.descriptors, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
+        for r in (self.timer, self.descriptors, self.adjacency, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.ids, self.depth, self.render_pass, self.layout, self.set_layout):
             if r is not None:
                 r.destroy()

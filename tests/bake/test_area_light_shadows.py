@@ -104,8 +104,8 @@ def test_the_floor_contact_line_of_a_box_is_neither_dark_nor_bright(bake_device)
 
 def test_a_penumbra_on_a_floor_matches_ray_casting_per_texel(bake_device):
     """A texel grid over the floor around the box: in the penumbra band (0 < visible
-    fraction < 1) each texel within 2 % of the brightest texel of the ray-cast answer and
-    the band's mean within 0.3 %; in the open the answer itself (before: up to 3.0 % and
+    fraction < 1) each texel within 0.5 % of the brightest texel of the ray-cast answer and
+    the band's mean within 0.1 %; in the open the answer itself (before: up to 3.0 % and
     the band 2.3 % bright, from the shadow maps' bias)."""
     tris, light = box_on_floor()
     g = np.arange(-0.6, 0.6, TEXEL) + TEXEL / 2
@@ -117,8 +117,8 @@ def test_a_penumbra_on_a_floor_matches_ray_casting_per_texel(bake_device):
     band = (seen > 0) & (seen < 1)
     assert band.sum() > 200, band.sum()
     err = np.abs(got - want) / want.max()
-    assert err[band].max() < 0.02, err[band].max()
-    assert abs(got[band].mean() / want[band].mean() - 1) < 0.003, (got[band].mean(), want[band].mean())
+    assert err[band].max() < 0.005, err[band].max()
+    assert abs(got[band].mean() / want[band].mean() - 1) < 0.001, (got[band].mean(), want[band].mean())
     np.testing.assert_allclose(got[seen == 1], want[seen == 1], rtol=1e-3)
 
 

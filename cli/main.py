@@ -501,7 +501,7 @@ def _positive_float(ctx, param, value):
 @click.option("--sh", type=click.Choice(["0", "1", "2", "auto"]), default="auto", show_default=True,
               help="Light maps: 0 irradiance only, 1 adds SH L1 of incident radiance (4 RGB textures), 2 SH L2 "
                    "(9); auto per material: 0 without a normal map, 1 for a rough normal-mapped one, else 2.")
-@click.option("--target-error", default=0.02, show_default=True, type=float, callback=_positive_float,
+@click.option("--target-error", default=0.01, show_default=True, type=float, callback=_positive_float,
               help="Stop once the estimated relative RMS error is below this (jacobi: each bounce's).")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the directions' random rotations.")

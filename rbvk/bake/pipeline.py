@@ -31,7 +31,7 @@ class BakeOptions:
     bundle_res: int | None = None
     texel_size: float | None = None
     bounces: int | None = None
-    target_error: float | None = 0.02
+    target_error: float | None = 0.01
     time_limit: float | None = None
     seed: int = 0
     device: str | None = None

@@ -3,6 +3,7 @@
     python mitsuba_render.py render DESC.json OUT.npz --spp-per-pass 16 --passes 64 --checkpoints 1 4 16 64
     python mitsuba_render.py curve DESC.json OUT.npz --spp 1 4 16 64 256
     python mitsuba_render.py inspect DESC.json
+    python mitsuba_render.py batch JOBS.json OUT_DIR --variant cuda_ad_rgb --seconds 480 --target-noise 0.002
 
 ``render`` loads the scene once, renders one warm-up pass (kernel compilation; its time is
 reported as ``compile_seconds``) and then ``--passes`` passes of independent seeds
@@ -92,10 +93,99 @@ def inspect(args) -> None:
     print(json.dumps(out))
 
 
+def _noise(halves: np.ndarray, mask=None) -> float:
+    """Relative noise of the mean of two halves: RMS(h0 - h1) / 2 over the mean, over ``mask``
+    (the benchmark's compared pixels) or else the pixels that received light."""
+    mean = 0.5 * (halves[0] + halves[1])
+    lit = mean[..., :3].sum(-1) > 0 if mask is None else mask
+    if not lit.any():
+        return float("inf")
+    d = (halves[0] - halves[1])[..., :3][lit]
+    return float(np.sqrt(np.mean(d * d)) / 2 / mean[..., :3][lit].mean())
+
+
+def batch(args) -> None:
+    """Every (scene, max_depth) job of JOBS.json (``{"jobs": [{"name", "desc", "max_depth", "mask"}],
+    "files": {name: group}}``; paths relative to JOBS.json) in one process: passes of
+    ``--spp-per-pass`` (independent seeds, alternating halves) until the halves' relative noise
+    (over the job's mask of compared pixels) is below ``--target-noise`` or the job's share of
+    ``--seconds`` is spent (shares by ``weight``); a second round gives the time the converged
+    jobs left over to the others. The halves are stored as float16 (``NAME.dDEPTH.halves``,
+    (2, H, W, 3), camera exposure applied) with ``.spp``, ``.seconds``, ``.noise`` and ``.variant``
+    in OUT_DIR/GROUP.npz, rewritten after every job, so a run cut short keeps what it finished."""
+    import mitsuba as mi
+
+    mi.set_variant(args.variant)
+    jobs_path = Path(args.desc)
+    spec = json.loads(jobs_path.read_text())
+    jobs = spec["jobs"]
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    start_all = time.perf_counter()
+    deadline = start_all + args.seconds
+    total_weight = sum(jb.get("weight", 1.0) for jb in jobs)
+    stored: dict[str, dict] = {}
+    states = []
+    log = []
+
+    def advance(st: dict, budget: float) -> None:
+        job = st["job"]
+        start = time.perf_counter()
+        if st["scene"] is None:
+            st["scene"] = mi.load_dict(scene_dict(mi, st["desc"], args.spp_per_pass, job["max_depth"], 0, True))
+        while True:
+            k = st["passes"]
+            img = np.asarray(mi.render(st["scene"], seed=job.get("seed", 7) * 1_000_003 + k, spp=args.spp_per_pass),
+                             dtype=np.float64)
+            if st["halves"] is None:
+                st["halves"] = np.zeros((2,) + img.shape)
+            st["halves"][k % 2] += img
+            st["passes"] = k = k + 1
+            if k % 2:
+                continue
+            st["noise"] = _noise(st["halves"] / (k // 2), st["mask"])
+            used = time.perf_counter() - start
+            per_pair = (used + st["seconds"]) / (k // 2)
+            if st["noise"] < args.target_noise or used + per_pair > budget or k >= args.max_passes \
+                    or time.perf_counter() + per_pair > deadline:
+                break
+        st["seconds"] += time.perf_counter() - start
+        desc = st["desc"]
+        key = f"{job['name']}.d{job['max_depth']}"
+        group = spec["files"][job["name"]]
+        stored.setdefault(group, {})
+        spp = st["passes"] * args.spp_per_pass
+        stored[group].update({f"{key}.halves": (st["halves"][..., :3] / (st["passes"] // 2)
+                                                * desc["sensor"]["exposure"]).astype(np.float16),
+                              f"{key}.spp": np.array(spp), f"{key}.seconds": np.array(st["seconds"]),
+                              f"{key}.noise": np.array(st["noise"]), f"{key}.variant": np.array(args.variant)})
+        np.savez_compressed(out_dir / f"{group}.npz", **stored[group])
+        log.append({"job": key, "spp": spp, "seconds": st["seconds"], "noise": st["noise"],
+                    "elapsed": time.perf_counter() - start_all})
+        print(f"mitsuba batch: {key}: {spp} spp, {st['seconds']:.1f} s, noise {st['noise']:.4f}", file=sys.stderr,
+              flush=True)
+        (out_dir / "batch_log.json").write_text(json.dumps(log, indent=1))
+
+    for job in jobs:
+        mask = np.load(jobs_path.parent / job["mask"]) if job.get("mask") else None
+        desc = json.loads((jobs_path.parent / job["desc"]).read_text())
+        states.append({"job": job, "desc": desc, "mask": mask, "scene": None, "halves": None, "passes": 0,
+                       "seconds": 0.0, "noise": float("inf")})
+    for st in states:  # round 1: each job its share
+        advance(st, args.seconds * st["job"].get("weight", 1.0) / total_weight)
+        st["scene"] = None if st["noise"] < args.target_noise else st["scene"]
+    for i, st in enumerate(states):  # round 2: what is left, to the jobs not converged yet
+        rest = [s for s in states[i:] if s["noise"] >= args.target_noise]
+        if st["noise"] < args.target_noise or time.perf_counter() >= deadline:
+            continue
+        share = st["job"].get("weight", 1.0) / sum(s["job"].get("weight", 1.0) for s in rest)
+        advance(st, (deadline - time.perf_counter()) * share)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
-    for name in ("render", "curve", "inspect"):
+    for name in ("render", "curve", "inspect", "batch"):
         p = sub.add_parser(name)
         p.add_argument("desc")
         p.add_argument("--variant", default="llvm_ad_rgb")
@@ -112,8 +202,14 @@ def main(argv=None) -> int:
     c.add_argument("--spp", type=int, nargs="+", default=[1, 4, 16, 64, 256])
     sub.choices["inspect"].add_argument("--render-spp", type=int, default=0,
                                         help="Also render the image at this many spp (small scenes).")
+    b = sub.choices["batch"]
+    b.add_argument("out")
+    b.add_argument("--seconds", type=float, default=480.0, help="Render time for all jobs together.")
+    b.add_argument("--target-noise", type=float, default=0.002)
+    b.add_argument("--spp-per-pass", type=int, default=64)
+    b.add_argument("--max-passes", type=int, default=100000)
     args = ap.parse_args(argv)
-    {"render": render, "curve": curve, "inspect": inspect}[args.command](args)
+    {"render": render, "curve": curve, "inspect": inspect, "batch": batch}[args.command](args)
     return 0
 
 

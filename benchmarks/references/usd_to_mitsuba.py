@@ -25,6 +25,9 @@ Mapping (every quantity keeps its UsdLux value, no unit factor is needed: Mitsub
   light; ``hide_lights=False`` instead makes them black occluders the camera sees, for
   tests);
 * DistantLight of angle 0 -> ``directional`` of irradiance radiance (the spec's value);
+  of an angle up to 5 degrees -> ``directional`` of irradiance radiance x pi sin^2(angle / 2)
+  (the cone's irradiance, exact on every surface that sees all of it; shadows are sharp,
+  the sun's 0.53 degrees blur them by ~1 cm a metre, and a warning says so);
   constant DomeLight -> ``constant``;
 * camera -> ``perspective`` at the camera's position looking down its -Z with its +Y up,
   horizontal fov from the aperture conformed to the image aspect by expanding it (the
@@ -43,6 +46,9 @@ import math
 import numpy as np
 
 
+MAX_DISTANT_ANGLE = 5.0  # degrees: a wider DistantLight's penumbrae would matter
+
+
 def describe_stage(stage_path, camera: str, width: int, height: int, frame=None) -> dict:
     """The stage as plain data (lists and floats, world space in metres)."""
     from pxr import UsdGeom
@@ -50,7 +56,7 @@ def describe_stage(stage_path, camera: str, width: int, height: int, frame=None)
     from rbvk.bake.pipeline import surface_constants
     from rbvk.usd_io.camera import conformed_window
     from rbvk.usd_io.common import gf_matrix, open_stage, resolve_time, stage_units
-    from rbvk.usd_io.lights import load_lights
+    from rbvk.usd_io.lights import distant_size_factor, load_lights
     from rbvk.usd_io.materials import load_materials
     from rbvk.usd_io.mesh import load_triangles
 
@@ -79,8 +85,14 @@ def describe_stage(stage_path, camera: str, width: int, height: int, frame=None)
                  "to_world": light.transform.T.tolist(),  # column vectors, metres
                  "width": light.width, "height": light.height, "radius": light.radius, "angle": light.angle,
                  "treat_as_point": light.treat_as_point, "axis": light.axis.tolist()}
-        if light.kind in ("cylinder",) or (light.kind == "distant" and light.angle > 0):
+        if light.kind in ("cylinder",) or (light.kind == "distant" and light.angle > MAX_DISTANT_ANGLE):
             raise NotImplementedError(f"{where}: {light.type_name} (angle {light.angle}) not converted")
+        if light.kind == "distant" and light.angle > 0:
+            # a cone of half-angle t of radiance L: irradiance L pi sin^2 t on any surface that
+            # sees all of it (exact); Mitsuba's directional emitter gives that with sharp shadows
+            entry["irradiance"] = (light.radiance * light.diffuse * distant_size_factor(light.angle)).tolist()
+            warnings.append(f"{light.path}: DistantLight of {light.angle:g} degrees as a directional light of its "
+                            "irradiance (no penumbra)")
         lights.append(entry)
 
     t = resolve_time(frame)
@@ -134,7 +146,8 @@ def _light_shape(mi, light: dict, hide: bool) -> dict:
         return {"type": "sphere", "to_world": mi.ScalarTransform4f(m.tolist()), "bsdf": surface,
                 "emitter": emitter}
     if kind == "distant":
-        return {"type": "directional", "direction": light["axis"], "irradiance": _rgb(light["radiance"])}
+        return {"type": "directional", "direction": light["axis"],
+                "irradiance": _rgb(light.get("irradiance", light["radiance"]))}
     if kind == "dome":
         return {"type": "constant", "radiance": _rgb(light["radiance"])}
     raise NotImplementedError(f"{light['name']}: {kind} light not converted")

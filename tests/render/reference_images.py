@@ -80,3 +80,10 @@ def relative_rmse(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) ->
 def channel_ratios(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """(3,) mean of the image over the mean of the reference, per channel."""
     return image[..., :3][mask].mean(0) / reference[..., :3][mask].mean(0)
+
+
+def rmse_over_mean(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:
+    """RMS(image - reference) / mean(reference) over the masked pixels, RGB
+    (benchmarks/bench_accuracy.py's headline: dark pixels weigh as much as bright ones)."""
+    d = image[..., :3][mask] - reference[..., :3][mask]
+    return float(np.sqrt(np.mean(d * d)) / np.mean(reference[..., :3][mask]))

@@ -110,3 +110,40 @@ def test_mitsuba_sees_the_same_camera_and_light(tmp_path):
     assert np.all(image[outside] == 0)
     # turned away, the one-sided light shows nothing
     assert np.all(np.asarray(_inspect(tmp_path, 0)["image"]) == 0)
+
+
+SUN = """#usda 1.0
+(
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def DistantLight "Sun"
+{
+    float inputs:angle = 0.53
+    float inputs:intensity = 3
+    bool inputs:normalize = %(normalize)s
+    color3f inputs:color = (1, 0.5, 0.25)
+}
+def Camera "Camera"
+{
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"""
+
+
+@pytest.mark.parametrize("normalize", ["true", "false"])
+def test_distant_light_with_an_angle_is_a_directional_light_of_its_irradiance(tmp_path, normalize):
+    path = tmp_path / "sun.usda"
+    path.write_text(SUN % {"normalize": normalize})
+    desc = describe_stage(path, "/Camera", 8, 8)
+    (light,) = desc["lights"]
+    # the cone's irradiance on a facing surface: L pi sin^2(angle / 2); normalized, L = intensity / that
+    cone = math.pi * math.sin(math.radians(0.53) / 2) ** 2
+    expected = 3 * np.array([1, 0.5, 0.25]) * (1.0 if normalize == "true" else cone)
+    np.testing.assert_allclose(light["irradiance"], expected, rtol=1e-5)
+    assert any("no penumbra" in w for w in desc["warnings"])
+    wide = SUN.replace("0.53", "20")
+    path.write_text(wide % {"normalize": normalize})
+    with pytest.raises(NotImplementedError):
+        describe_stage(path, "/Camera", 8, 8)

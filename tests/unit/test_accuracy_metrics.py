@@ -1,0 +1,100 @@
+"""The metric code of benchmarks/bench_accuracy.py on synthetic images and a tiny stage:
+rmse/mean and the reference noise from two halves, the compared-pixel mask (emitters seen
+directly, sky and back faces left out), the per-prim split and the leak fraction."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import bench_accuracy as ba  # noqa: E402
+from references.usd_to_mitsuba import describe_stage  # noqa: E402
+
+STAGE = """#usda 1.0
+(
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def Mesh "Wall"
+{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = %(points)s
+}
+def RectLight "Light"
+{
+    float inputs:width = 2
+    float inputs:height = 1
+    float inputs:intensity = 3
+}
+def Camera "Camera"
+{
+    float focalLength = 50
+    float horizontalAperture = 36
+    float verticalAperture = 24
+    float2 clippingRange = (0.1, 100)
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+"""
+FRONT = "[(-3, -2, -1), (3, -2, -1), (3, 2, -1), (-3, 2, -1)]"  # counter-clockwise seen from the camera
+W, H = 60, 40
+
+
+def test_rmse_over_mean_and_reference_noise():
+    ref = np.full((4, 4, 3), 2.0)
+    ref[0] = 6.0  # mean 3, RMS sqrt(12)
+    mask = np.ones((4, 4), bool)
+    img = ref + 0.3
+    assert ba.rmse_over_mean(img, ref, mask) == pytest.approx(0.1)
+    assert ba.scores(img, ref, mask, factor=2)["rmse_over_rms"] == pytest.approx(0.3 / np.sqrt(12))
+    assert ba.scores(img, ref, mask, factor=2)["mean_ratio"] == pytest.approx(3.3 / 3)
+    # low frequency: an error of zero mean in each 2x2 block vanishes after downsampling
+    checker = np.indices((4, 4)).sum(0) % 2 * 2 - 1.0
+    s = ba.scores(ref + 0.3 * checker[..., None], ref, mask, factor=2)
+    assert s["rmse_over_mean"] == pytest.approx(0.1) and s["lowfreq_rmse_over_mean"] == pytest.approx(0.0, abs=1e-12)
+    noise = np.random.default_rng(1).normal(0, 0.06, ref.shape)
+    # halves t + n, t - n: the mean's own error is 0, the estimate RMS(2 n) / 2 / mean = RMS(n) / mean
+    est = ba.reference_noise(np.stack([ref + noise, ref - noise]), mask)
+    assert est == pytest.approx(np.sqrt(np.mean(noise ** 2)) / 3)
+
+
+def test_mask_leaves_out_emitters_seen_directly_sky_and_back_faces(tmp_path):
+    path = tmp_path / "wall.usda"
+    path.write_text(STAGE % {"points": FRONT})
+    desc = describe_stage(path, "/Camera", W, H)
+    ids, names, emitter, back = ba.prim_ids(desc)
+    assert names == ["/Wall", "/Light"] and emitter == [False, True]
+    # the 2 x 1 m light at z = 0, 5 m away: |x| < W/2 * 0.2 / 0.36 pixels from the centre, as Mitsuba draws it
+    half_w, half_h = W / 2 * 0.2 / 0.36, H / 2 * 0.1 / 0.24
+    cols, rows = np.arange(W) + 0.5 - W / 2, np.arange(H) + 0.5 - H / 2
+    inside = (np.abs(rows)[:, None] < half_h - 0.5) & (np.abs(cols)[None, :] < half_w - 0.5)
+    outside = (np.abs(rows)[:, None] > half_h + 0.5) | (np.abs(cols)[None, :] > half_w + 0.5)
+    assert np.all(ids[inside] == 1) and np.all(ids[outside] == 0) and not back.any()
+    mask = ba.compared_mask(ids, emitter, back)
+    assert not mask[inside].any() and mask[outside].all()
+    # the wall 6 x 4 m at 6 m fills the frame (36 mm / 50 mm x 6 m = 4.3 m wide): no sky
+    assert (ids >= 0).all()
+    # clockwise seen from the camera: its back, left out too
+    path.write_text(STAGE % {"points": "[(-3, 2, -1), (3, 2, -1), (3, -2, -1), (-3, -2, -1)]"})
+    ids, _, emitter, back = ba.prim_ids(describe_stage(path, "/Camera", W, H))
+    assert back[outside].all() and not ba.compared_mask(ids, emitter, back).any()
+    # nothing hit: left out
+    assert not ba.compared_mask(np.full((2, 2), -1), [False])[0, 0]
+
+
+def test_per_prim_split_and_leak_fraction():
+    ids = np.array([[0, 0], [1, 1]])
+    ref = np.ones((2, 2, 3))
+    img = ref.copy()
+    img[1] = 1.5  # all the error on prim 1
+    mask = np.ones((2, 2), bool)
+    rows = ba.per_prim(img, ref, mask, ids, ["/A/floor", "/B/floor"])
+    assert rows[0]["prim"] == "/B/floor" and rows[0]["error_share"] == pytest.approx(1.0)
+    assert rows[0]["mean_ratio"] == pytest.approx(1.5) and rows[1]["rmse_over_mean"] == 0
+    assert ba.luminance_fraction(img, mask, ids, ["/A/floor", "/B/floor"], "/B") == pytest.approx(1.5 / 2.5)

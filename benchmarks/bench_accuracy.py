@@ -12,6 +12,8 @@ nothing at all (sky). Per scene and row:
 * ``rmse/rms``: the same over RMS(reference) (``bench_references.py``'s metric);
 * ``low-freq``: rmse/mean after 8x8 box downsampling (only blocks wholly in the mask);
 * ``mean ratio``: mean(image) / mean(reference);
+* ``no edges``: rmse/mean without the pixels that have another prim (or sky) among their 3x3
+  neighbours, where rbvk's pixel-centre samples and the reference's pixel areas differ most;
 * ``ref. noise``: the reference's own rmse/mean, from its two independent halves;
 * ``est.`` / ``est/meas``: the bake's printed error estimate and its ratio to rmse/mean;
 * per prim (``--prims``): pixels, mean ratio, rmse/mean and the share of the squared error;
@@ -122,6 +124,18 @@ def scores(image: np.ndarray, reference: np.ndarray, mask: np.ndarray, factor: i
                                                      box_downsample(reference[..., :3], factor), small_mask)
             if small_mask.any() else float("nan"),
             "mean_ratio": mean_ratio(image, reference, mask)}
+
+
+def prim_edges(prim_id: np.ndarray) -> np.ndarray:
+    """(H, W) bool: pixels with another prim (or nothing) among their 3x3 neighbours: where a
+    pixel-centre sample and the reference's pixel-area integral differ most (partial coverage)."""
+    p = np.pad(prim_id, 1, constant_values=-2)
+    h, w = prim_id.shape
+    out = np.zeros((h, w), bool)
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            out |= p[dy:dy + h, dx:dx + w] != prim_id
+    return out
 
 
 def reference_noise(halves: np.ndarray, mask: np.ndarray) -> float:
@@ -431,8 +445,9 @@ def run_scene(args, name: str, samples: int | None) -> dict:
     full, direct = ref["d64_image"], ref["d2_image"]
     prim_id, names = ref["prim_id"].astype(np.int64), [str(n) for n in ref["prim_names"]]
     mask = compared_mask(prim_id, ref["emitter"], ref["back"])
+    inner = mask & ~prim_edges(prim_id)
     result = {"scene": name, "doc": scene.doc, "stage": str(scene.stage), "camera": scene.camera,
-              "pixels": int(mask.sum()), "back_face_pixels": int((ref["back"] & (prim_id >= 0)).sum()),
+              "pixels": int(mask.sum()), "edge_pixels": int((mask & ~inner).sum()), "back_face_pixels": int((ref["back"] & (prim_id >= 0)).sum()),
               "reference": {
                   "device": str(ref["device"]), "variant": str(ref["d64_variant"]),
                   "spp": int(ref["d64_spp"]), "seconds": float(ref["d64_seconds"]),
@@ -440,7 +455,10 @@ def run_scene(args, name: str, samples: int | None) -> dict:
                   "direct_noise": float(ref["d2_noise"]), "file": str(ref["path"])},
               "rows": []}
     for label, extra, image, info, dimg, dinfo, folder in baked:
-        row = {"label": label, "bake_args": extra, **info, **scores(image, full, mask)}
+        row = {"label": label, "bake_args": extra, **info, **scores(image, full, mask),
+               "rmse_over_mean_no_edges": rmse_over_mean(image, full, inner)}
+        noise = result["reference"]["noise"]
+        row["rmse_over_mean_minus_noise"] = math.sqrt(max(row["rmse_over_mean"] ** 2 - noise ** 2, 0.0))
         if "estimated_error" in info:
             row["estimate_over_measured"] = info["estimated_error"] / row["rmse_over_mean"]
         row["prims"] = per_prim(image, full, mask, prim_id, names)
@@ -470,9 +488,9 @@ def _f(v, fmt="{:.4f}") -> str:
 
 
 def table(results: list[dict]) -> str:
-    lines = ["| scene | row | bake s | render s | rmse/mean | rmse/rms | low-freq (8x) | mean ratio | ref. noise "
-             "| est. | est/meas | direct rmse/mean (ratio) | indirect err/mean (ratio) | worst prim (share) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scene | row | bake s | render s | rmse/mean | ref. noise | minus noise | no edges | rmse/rms | low-freq (8x) "
+             "| mean ratio | est. | est/meas | direct rmse/mean (ratio) | indirect err/mean (ratio) | worst prim (share) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         for row in res["rows"]:
             d, i = row.get("direct"), row.get("indirect")
@@ -480,8 +498,10 @@ def table(results: list[dict]) -> str:
             lines.append(
                 f"| {res['scene']} | {row['label']} | {_f(row.get('bake_wall_seconds'), '{:.0f}')} "
                 f"| {_f(row.get('render_wall_seconds'), '{:.1f}')} | **{_f(row['rmse_over_mean'])}** "
+                f"| {_f(res['reference']['noise'])} | {_f(row['rmse_over_mean_minus_noise'])} "
+                f"| {_f(row['rmse_over_mean_no_edges'])} "
                 f"| {_f(row['rmse_over_rms'])} | {_f(row['lowfreq_rmse_over_mean'])} | {_f(row['mean_ratio'])} "
-                f"| {_f(res['reference']['noise'])} | {_f(row.get('estimated_error'))} "
+                f"| {_f(row.get('estimated_error'))} "
                 f"| {_f(row.get('estimate_over_measured'), '{:.2f}')} "
                 f"| {_f(d['rmse_over_mean']) + ' (' + _f(d['mean_ratio'], '{:.3f}') + ')' if d else '-'} "
                 f"| {_f(i['error_over_full_mean']) + ' (' + _f(i['mean_ratio'], '{:.3f}') + ')' if i else '-'} "

@@ -98,3 +98,10 @@ def test_per_prim_split_and_leak_fraction():
     assert rows[0]["prim"] == "/B/floor" and rows[0]["error_share"] == pytest.approx(1.0)
     assert rows[0]["mean_ratio"] == pytest.approx(1.5) and rows[1]["rmse_over_mean"] == 0
     assert ba.luminance_fraction(img, mask, ids, ["/A/floor", "/B/floor"], "/B") == pytest.approx(1.5 / 2.5)
+
+
+def test_prim_edges_are_the_pixels_next_to_another_prim():
+    ids = np.zeros((5, 6), int)
+    ids[:, 3:] = 1
+    edges = ba.prim_edges(ids)
+    assert edges[:, 2:4].all() and edges[0].all() and not edges[1:4, 1].any() and not edges[1:4, 4].any()

@@ -158,7 +158,8 @@ def per_prim(image, reference, mask, prim_id, names) -> list[dict]:
         ref_mean = reference[..., :3][sel].mean()
         rows.append({"prim": name, "pixels": int(sel.sum()), "reference_mean": float(ref_mean),
                      "mean_ratio": float(image[..., :3][sel].mean() / ref_mean) if ref_mean > 0 else float("nan"),
-                     "rmse_over_mean": rmse_over_mean(image, reference, sel),
+                     "rmse_over_mean": rmse_over_mean(image, reference, sel) if ref_mean > 0 else float("nan"),
+                     "rbvk_mean": float(image[..., :3][sel].mean()),
                      "error_share": float(d2[sel].sum() / total) if total > 0 else 0.0})
     return sorted(rows, key=lambda r: -r["error_share"])
 
@@ -279,7 +280,7 @@ def rbvk_cli(args: list, what: str, capture: bool = True, echo: bool = True) -> 
 
 def render_has_samples() -> bool:
     out, _ = rbvk_cli(["render", "--help"], "render --help", echo=False)
-    return "--samples" in out
+    return re.search(r"(^|[\s,])--samples\b", out, re.M) is not None  # not --light-samples
 
 
 def parse_bake(stdout: str) -> dict:
@@ -510,7 +511,7 @@ def table(results: list[dict]) -> str:
         for row in res["rows"]:
             if "leak" in row:
                 lines.append(f"\nleak ({res['scene']}, {row['label']}): {row['leak']['prefix']} holds "
-                             f"{row['leak']['rbvk']:.4f} of rbvk's luminance, {row['leak']['reference']:.4f} of the "
+                             f"{row['leak']['rbvk']:.2e} of rbvk's luminance, {row['leak']['reference']:.2e} of the "
                              "reference's")
     return "\n".join(lines)
 
@@ -519,11 +520,12 @@ def prim_tables(results: list[dict], top: int = 6) -> str:
     out = []
     for res in results:
         for row in res["rows"][:1]:
-            out.append(f"\n{res['scene']} ({row['label']}): | prim | pixels | mean ratio | rmse/mean | error share |")
-            out.append("|---|---|---|---|---|")
+            out.append(f"\n{res['scene']} ({row['label']}): | prim | pixels | ref. mean | mean ratio | rmse/mean "
+                       "| error share |")
+            out.append("|---|---|---|---|---|---|")
             for p in row["prims"][:top]:
-                out.append(f"| {p['prim']} | {p['pixels']} | {p['mean_ratio']:.3f} | {p['rmse_over_mean']:.4f} "
-                           f"| {p['error_share']:.1%} |")
+                out.append(f"| {p['prim']} | {p['pixels']} | {p['reference_mean']:.3g} | {_f(p['mean_ratio'], '{:.3f}')} "
+                           f"| {_f(p['rmse_over_mean'])} | {p['error_share']:.1%} |")
     return "\n".join(out)
 
 

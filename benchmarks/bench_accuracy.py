@@ -425,7 +425,8 @@ def have_reference(name: str) -> bool:
 def bake_rows(args, name: str, samples: int | None) -> list:
     """The scene's bakes and renders: [(label, extra, image, info, direct image or None, direct info)]."""
     scene = SCENES[name]
-    rows = scene.rows if not args.rows else [r for r in scene.rows if r[0] in args.rows]
+    # the first row (the CLI defaults) unless --rows names others, or all of them with --rows all
+    rows = scene.rows[:1] if not args.rows else [r for r in scene.rows if r[0] in args.rows or args.rows == ["all"]]
     out = []
     for r, (label, extra) in enumerate(rows):
         folder = OUT / name / re.sub(r"[^A-Za-z0-9.]+", "_", label)
@@ -532,7 +533,9 @@ def prim_tables(results: list[dict], top: int = 6) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", default=",".join(SCENES), help="Comma-separated scene names (--list).")
-    ap.add_argument("--rows", nargs="*", help="Only these row labels (e.g. defaults).")
+    ap.add_argument("--rows", nargs="*",
+                    help="Row labels to run (default: each scene's first, the CLI defaults; 'all': every row, "
+                         "e.g. the Cornell box's texel sizes, --list shows them).")
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--reuse-references", action="store_true",
                     help="Only use cached references (fail where one is missing) instead of rendering on the CPU.")

@@ -247,7 +247,7 @@ def prim_ids(desc: dict) -> tuple[np.ndarray, list[str], list[bool], np.ndarray]
             t = t[np.arange(len(t)), first]
             closer = t < best
             best[closer], ids[closer] = t[closer], gi
-            back[closer] = det[np.arange(len(t)), first][closer] < 0
+            back[closer] = (det[np.arange(len(t)), first][closer] < 0) & (gi < len(desc["shapes"]))  # meshes only
     for gi, (c, r) in spheres.items():
         oc = origin - c
         b = d @ oc

@@ -14,36 +14,24 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import bench_accuracy as ba  # noqa: E402
 from references.usd_to_mitsuba import describe_stage  # noqa: E402
+from tests.unit.test_usd_to_mitsuba import HEIGHT as H, STAGE as LIGHT_AND_CAMERA, WIDTH as W  # noqa: E402
 
-STAGE = """#usda 1.0
-(
-    metersPerUnit = 1
-    upAxis = "Y"
-)
+# test_usd_to_mitsuba's 2 x 1 m RectLight at the origin and camera 5 m away, plus a wall 1 m behind the light
+WALL = """
 def Mesh "Wall"
 {
     int[] faceVertexCounts = [4]
     int[] faceVertexIndices = [0, 1, 2, 3]
-    point3f[] points = %(points)s
-}
-def RectLight "Light"
-{
-    float inputs:width = 2
-    float inputs:height = 1
-    float inputs:intensity = 3
-}
-def Camera "Camera"
-{
-    float focalLength = 50
-    float horizontalAperture = 36
-    float verticalAperture = 24
-    float2 clippingRange = (0.1, 100)
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
+    point3f[] points = %s
 }
 """
 FRONT = "[(-3, -2, -1), (3, -2, -1), (3, 2, -1), (-3, 2, -1)]"  # counter-clockwise seen from the camera
-W, H = 60, 40
+
+
+def _stage(tmp_path: Path, points: str) -> Path:
+    path = tmp_path / "wall.usda"
+    path.write_text(LIGHT_AND_CAMERA % {"turn": 180} + WALL % points)
+    return path
 
 
 def test_rmse_over_mean_and_reference_noise():
@@ -65,9 +53,7 @@ def test_rmse_over_mean_and_reference_noise():
 
 
 def test_mask_leaves_out_emitters_seen_directly_sky_and_back_faces(tmp_path):
-    path = tmp_path / "wall.usda"
-    path.write_text(STAGE % {"points": FRONT})
-    desc = describe_stage(path, "/Camera", W, H)
+    desc = describe_stage(_stage(tmp_path, FRONT), "/Camera", W, H)
     ids, names, emitter, back = ba.prim_ids(desc)
     assert names == ["/Wall", "/Light"] and emitter == [False, True]
     # the 2 x 1 m light at z = 0, 5 m away: |x| < W/2 * 0.2 / 0.36 pixels from the centre, as Mitsuba draws it
@@ -81,7 +67,7 @@ def test_mask_leaves_out_emitters_seen_directly_sky_and_back_faces(tmp_path):
     # the wall 6 x 4 m at 6 m fills the frame (36 mm / 50 mm x 6 m = 4.3 m wide): no sky
     assert (ids >= 0).all()
     # clockwise seen from the camera: its back, left out too
-    path.write_text(STAGE % {"points": "[(-3, 2, -1), (3, 2, -1), (3, -2, -1), (-3, -2, -1)]"})
+    path = _stage(tmp_path, "[(-3, 2, -1), (3, 2, -1), (3, -2, -1), (-3, -2, -1)]")
     ids, _, emitter, back = ba.prim_ids(describe_stage(path, "/Camera", W, H))
     assert back[outside].all() and not ba.compared_mask(ids, emitter, back).any()
     # nothing hit: left out

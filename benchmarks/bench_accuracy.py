@@ -449,7 +449,8 @@ def run_scene(args, name: str, samples: int | None) -> dict:
     mask = compared_mask(prim_id, ref["emitter"], ref["back"])
     inner = mask & ~prim_edges(prim_id)
     result = {"scene": name, "doc": scene.doc, "stage": str(scene.stage), "camera": scene.camera,
-              "pixels": int(mask.sum()), "edge_pixels": int((mask & ~inner).sum()), "back_face_pixels": int((ref["back"] & (prim_id >= 0)).sum()),
+              "pixels": int(mask.sum()), "edge_pixels": int((mask & ~inner).sum()), "back_face_pixels": int((ref["back"] & (prim_id >= 0)
+                                                        & ~np.asarray(ref["emitter"], bool)[np.maximum(prim_id, 0)]).sum()),
               "reference": {
                   "device": str(ref["device"]), "variant": str(ref["d64_variant"]),
                   "spp": int(ref["d64_spp"]), "seconds": float(ref["d64_seconds"]),

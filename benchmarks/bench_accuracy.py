@@ -6,7 +6,8 @@ For each scene: ``rbvk bake STAGE`` with the CLI defaults (plus a row's own argu
 the image against a Mitsuba 3 path tracing of the same stage and camera
 (``references/usd_to_mitsuba.py``, box pixel filter) over **every pixel** but those whose
 first hit (pixel-centre ray, numpy ray cast of the same camera) is an emitter's shape or
-nothing at all (sky). Per scene and row:
+nothing at all (sky), or a mesh's back side. Per scene and row (by default each scene's
+first row, the CLI defaults; ``--rows all`` adds the Cornell box's texel sizes):
 
 * ``rmse/mean``: RMS(image - reference) / mean(reference), RGB: the headline;
 * ``rmse/rms``: the same over RMS(reference) (``bench_references.py``'s metric);
@@ -16,7 +17,7 @@ nothing at all (sky). Per scene and row:
   neighbours, where rbvk's pixel-centre samples and the reference's pixel areas differ most;
 * ``ref. noise``: the reference's own rmse/mean, from its two independent halves;
 * ``est.`` / ``est/meas``: the bake's printed error estimate and its ratio to rmse/mean;
-* per prim (``--prims``): pixels, mean ratio, rmse/mean and the share of the squared error;
+* per prim (by pixel-centre hit): pixels, mean ratio, rmse/mean and the share of the squared error;
 * direct / indirect: a second bake with ``--bounces 0`` against a ``max_depth 2`` reference
   (direct light only), and the indirect part = full - direct on both sides;
 * ``leak`` (two rooms): the dark room's fraction of the image's luminance, rbvk and reference.
@@ -29,12 +30,14 @@ scene descriptions, masks and jobs for one GPU run of ``references/mitsuba_rende
 back; without either, a missing reference is rendered on this CPU (``scalar_rgb``,
 ``--cpu-seconds`` a scene: far less converged; the ref. noise column shows it). Their
 committed form, ``references/data/SCENE.npz`` (``--export-references``: the two means as
-float16, the noise as measured from the halves, 8.3 MB for all ten), is used where the cache
+float16, the noise as measured from the halves, 8.0 MB for all ten), is used where the cache
 is empty, so a fresh checkout needs no renders.
 
     python3.11 -m venv .venv-mitsuba && .venv-mitsuba/bin/pip install mitsuba numpy
     python benchmarks/bench_accuracy.py --scenes cornell,indirect --reuse-references
     python benchmarks/bench_accuracy.py --list
+    python benchmarks/bench_accuracy.py --bake-only --scenes box2    # bake + render, no scoring
+    python benchmarks/bench_accuracy.py --reuse-bakes --reuse-references   # score earlier bakes
 
 Results go to ``benchmarks/out/accuracy/results.json``; the markdown table is printed.
 rbvk runs from this checkout (``python -c ... rbvk.cli.main``), not from an installed copy.

@@ -112,24 +112,15 @@ def test_mitsuba_sees_the_same_camera_and_light(tmp_path):
     assert np.all(np.asarray(_inspect(tmp_path, 0)["image"]) == 0)
 
 
-SUN = """#usda 1.0
-(
-    metersPerUnit = 1
-    upAxis = "Y"
-)
-def DistantLight "Sun"
+# STAGE with a DistantLight instead of its RectLight (same header and camera)
+SUN = STAGE.split("def RectLight")[0] + """def DistantLight "Sun"
 {
     float inputs:angle = 0.53
     float inputs:intensity = 3
     bool inputs:normalize = %(normalize)s
     color3f inputs:color = (1, 0.5, 0.25)
 }
-def Camera "Camera"
-{
-    double3 xformOp:translate = (0, 0, 5)
-    uniform token[] xformOpOrder = ["xformOp:translate"]
-}
-"""
+def Camera""" + STAGE.split("def Camera")[1]
 
 
 @pytest.mark.parametrize("normalize", ["true", "false"])

@@ -64,8 +64,8 @@ sys.path.insert(0, str(HERE))
 
 os.environ.setdefault("RBVK_VALIDATION", "0")  # before tests.conftest, which turns validation on
 import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
-from bench_references import box_downsample, mean_ratio  # noqa: E402  (one set of metric helpers)
-from tests.render.reference_images import relative_rmse, rmse_over_mean  # noqa: E402
+from bench_references import mean_ratio  # noqa: E402  (one set of metric helpers)
+from tests.render.reference_images import box_downsample, relative_rmse, rmse_over_mean  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "out" / "accuracy"
 LUXTEST = Path(os.environ.get("RBVK_LUXTEST", ROOT.parent / "shared" / "scenes" / "luxtest"))
@@ -88,7 +88,10 @@ class Scene:
 
 SCENES = {
     "cornell": Scene(ROOT / "examples" / "cornell_box.usda",
-                     rows=[("defaults", []), ("texel 3 cm", ["--texel-size", "0.03"]),
+                     rows=[("defaults", []), ("target 0.02", ["--target-error", "0.02"]),
+                           ("target 0.005", ["--target-error", "0.005"]),
+                           ("jacobi (old defaults)", ["--solver", "jacobi", "--target-error", "0.02"]),
+                           ("texel 3 cm", ["--texel-size", "0.03"]),
                            ("texel 1.5 cm", ["--texel-size", "0.015"]), ("texel 0.75 cm", ["--texel-size", "0.0075"])],
                      doc="examples/cornell_box.usda"),
     "box2": Scene(SCENE_DIR / "box2.usda", doc="Cornell-type box built independently"),
@@ -287,13 +290,18 @@ def render_has_samples() -> bool:
 
 
 def parse_bake(stdout: str) -> dict:
-    m = re.search(r"baked in ([\d.]+) s: (\d+) bounces, (\d+) directions.*estimated error ([\d.]+)%.*atlas (\d+)x(\d+) "
-                  r"\((\d+) texels of ([\d.e-]+) m\)", stdout)
+    """The bake's summary line: either solver's (stochastic iteration: rounds and burn-in;
+    Jacobi: bounces and the last bounce's directions)."""
+    m = re.search(r"baked in ([\d.]+) s: (?:stochastic iteration, (\d+) rounds \((\d+) burn-in\)|(\d+) bounces), "
+                  r"(\d+) directions.*estimated error ([\d.]+)%.*atlas (\d+)x(\d+) \((\d+) texels of ([\d.e-]+) m\)",
+                  stdout)
     if not m:
         return {"summary": stdout.strip().splitlines()[-1] if stdout.strip() else ""}
-    return {"bake_seconds": float(m[1]), "bounces": int(m[2]), "directions": int(m[3]),
-            "estimated_error": float(m[4]) / 100, "atlas": [int(m[5]), int(m[6])], "texels": int(m[7]),
-            "texel_size": float(m[8])}
+    iteration = m[2] is not None
+    return {"bake_seconds": float(m[1]), "solver": "iteration" if iteration else "jacobi",
+            "bounces": int(m[2] if iteration else m[4]), "burn_in": int(m[3]) if iteration else 0,
+            "directions": int(m[5]), "estimated_error": float(m[6]) / 100, "atlas": [int(m[7]), int(m[8])],
+            "texels": int(m[9]), "texel_size": float(m[10])}
 
 
 def bake_and_render(scene: Scene, folder: Path, extra: list, samples: int | None,

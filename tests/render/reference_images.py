@@ -87,3 +87,9 @@ def rmse_over_mean(image: np.ndarray, reference: np.ndarray, mask: np.ndarray) -
     (benchmarks/bench_accuracy.py's headline: dark pixels weigh as much as bright ones)."""
     d = image[..., :3][mask] - reference[..., :3][mask]
     return float(np.sqrt(np.mean(d * d)) / np.mean(reference[..., :3][mask]))
+
+
+def box_downsample(image: np.ndarray, factor: int) -> np.ndarray:
+    """Means of factor x factor pixel blocks (H, W, C) (the low-frequency part of an image)."""
+    h, w = image.shape[0] // factor, image.shape[1] // factor
+    return image[:h * factor, :w * factor].reshape(h, factor, w, factor, -1).mean(axis=(1, 3))

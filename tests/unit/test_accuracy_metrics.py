@@ -91,3 +91,12 @@ def test_prim_edges_are_the_pixels_next_to_another_prim():
     ids[:, 3:] = 1
     edges = ba.prim_edges(ids)
     assert edges[:, 2:4].all() and edges[0].all() and not edges[1:4, 1].any() and not edges[1:4, 4].any()
+
+
+def test_parse_bake_reads_either_solvers_summary():
+    tail = ("estimated error 0.83%, atlas 233x213 (37149 texels of 0.0271 m), bundles 262^2, peak GPU memory 19 MiB")
+    it = ba.parse_bake(f"baked in 61.2 s: stochastic iteration, 20 rounds (9 burn-in), 2816 directions, {tail}")
+    assert (it["solver"], it["bounces"], it["burn_in"], it["directions"]) == ("iteration", 20, 9, 2816)
+    assert it["estimated_error"] == pytest.approx(0.0083) and it["texels"] == 37149
+    jac = ba.parse_bake(f"baked in 235.0 s: 7 bounces, 832 directions in the last, {tail}")
+    assert (jac["solver"], jac["bounces"], jac["directions"]) == ("jacobi", 7, 832)

@@ -142,6 +142,8 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done) if sh_order else 0.0
     log.info("stochastic iteration: %d rounds, %d directions, estimated error %.3g (direct light's noise %.3g, "
              "all noise %.3g, burn-in bias %.2g)", rounds, done, error, direct_noise, noise, bias)
+    log.info("the estimate leaves out: the light map's resolution (light varying within a texel), the texel "
+             "validity test's choices at contacts, and whatever a renderer adds (edges, its own sampling)")
     return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
                      {"rate": rate, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds})
 

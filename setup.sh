@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # rbvk set-up, idempotent. Usage:
 #   ./setup.sh          install what is missing: Debian packages, .venv, shaders, rbvk
-#   ./setup.sh demo     set-up, then `rbvk info` and a bake of the bundled Cornell box
+#   ./setup.sh demo     set-up, then `rbvk info` and a bake of the bundled Cornell box (CLI defaults)
 #                       (examples/cornell_box.baked.usda + examples/textures/)
 #   ./setup.sh test     set-up, then the test suite (extra arguments go to pytest)
 #
@@ -95,7 +95,7 @@ case "$command" in
         [ $# -eq 0 ] || usage
         setup
         "$VENV/bin/rbvk" info
-        "$VENV/bin/rbvk" bake examples/cornell_box.usda --bounces 3
+        "$VENV/bin/rbvk" bake examples/cornell_box.usda
         ;;
     test)
         setup

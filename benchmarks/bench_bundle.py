@@ -9,8 +9,15 @@ about `--batch-ms` of GPU work (never single short passes: idle clocks lie):
 * `walk`:         the list walk (sort, relink, neighbours), nodes/s;
 * `direction`:    a whole direction through `RayBundleTracer.trace()` (count pass when
   needed, every tile, walk), with the host time per direction beside the GPU time;
-* `batch`:        `trace_batch()` of `--batch` directions (exact count of each, then every
-  build and walk in one reused command buffer): wall and GPU time per direction.
+* `batch`:        `trace_batch()` of `--batch` directions (every build and walk in one
+  reused command buffer; the exact count of each direction first only when the node
+  buffer might not fit: the first batch, or after an overflow): wall and GPU time per
+  direction;
+  beside it the same batch with an exact count first (`recount="always"`, the earlier path);
+* `raster limit`: the `append` raster's time a pass (clear + linked-list append, what the
+  probe of shared/docs/measured-limits.md measured) against a whole direction: its ratio
+  to `trace()`'s GPU time, and to the wall time per direction of a batch (the bake's
+  path; the target is >= 70 %).
 
 Beside the speed, each row carries the measured error of the lists of one direction
 against the independent numpy ray caster (tests/reference/raycast.py) on a random sample
@@ -129,16 +136,25 @@ def measure(device, commands, n_tris: int, resolution: int, directions: int, bat
             seconds["walk"], _ = batch_seconds(cmd, batch_ms)
             last = tracer.stats[-1].fragments
             row["ms"] = {k: v * 1e3 for k, v in seconds.items()}
+            row["append_fragments"] = last
             row["append_frag_per_s"] = last / seconds["append"]
             row["empty_frag_per_s"] = last / seconds["empty"]
             row["counter_only_frag_per_s"] = last / seconds["counter_only"]
             row["walk_nodes_per_s"] = last / seconds["walk"]
         if tracer.plan.count == 1 and batch:
             tracer.trace_batch(bundle_directions(batch, seed=2))  # record once
+            # The same batch with an exact count first (recount="always": the path before
+            # speculative builds), then without: A / B in one run.
+            tracer.recount = "always"
+            counting = tracer.trace_batch(bundle_directions(batch, seed=3))
+            tracer.recount = "on_overflow"
             stats = tracer.trace_batch(bundle_directions(batch, seed=3))
             row["batch_directions"] = batch
+            row["batch_counting_wall_ms_per_dir"] = float(np.mean([s.wall_ms for s in counting]))
             row["batch_wall_ms_per_dir"] = float(np.mean([s.wall_ms for s in stats]))
             row["batch_gpu_ms_per_dir"] = float(np.mean([sum(s.gpu_ms.values()) for s in stats]))
+            row["batch_fragments_per_dir"] = float(np.mean([s.fragments for s in stats]))
+            row["batch_counted"] = bool(stats[0].counted)  # overflowed the node buffer: counted, built again
         row["peak_gpu_bytes"] = int(Allocation.peak_bytes)
         if error_samples and n_tris <= 100_000:  # the numpy reference loops over triangles
             row.update(measured_error(tracer, tris, dirs[-1], error_samples, rng))
@@ -192,15 +208,27 @@ def print_table(info, rows, file=None) -> None:
     print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}, `{info['command']}`\n")
     print("| triangles | R | frags/pass | tiles | append frag/s | empty frag/s | counter-only frag/s | walk nodes/s "
           "| trace(): GPU ms/dir | trace(): host ms/dir | trace_batch(): wall ms/dir | trace_batch(): GPU ms/dir "
+          "| trace_batch(), counting first: wall ms/dir "
+          "| raster limit ms/pass (at frags/pass) | raster limit / trace() GPU | raster limit / trace_batch() wall "
           "| error: pixels checked, count mismatches, max depth error (m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         g = lambda k: f"{r[k] / 1e6:.1f}M" if k in r else "-"  # noqa: E731
         gpu = sum(r["direction_gpu_ms"].values())
+        # The raster limit per fragment (the append pass of the last direction), times
+        # each measurement's own fragments per direction.
+        per_frag = r.get("ms", {}).get("append", float("nan")) / r.get("append_fragments", r["fragments_per_pass"])
+        limit = per_frag * r["fragments_per_pass"]
+
+        def pct(ms: float, fragments: float) -> str:
+            return f"{100 * per_frag * fragments / ms:.0f} %" if ms == ms and per_frag == per_frag else "-"
         print(f"| {r['triangles']:,} | {r['resolution']} | {r['fragments_per_pass'] / 1e6:.2f}M | {r['tiles']} | "
               f"{g('append_frag_per_s')} | {g('empty_frag_per_s')} | {g('counter_only_frag_per_s')} | "
               f"{g('walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} | "
               f"{r.get('batch_wall_ms_per_dir', float('nan')):.2f} | {r.get('batch_gpu_ms_per_dir', float('nan')):.2f} | "
+              f"{r.get('batch_counting_wall_ms_per_dir', float('nan')):.2f} | "
+              f"{limit:.2f} | {pct(gpu, r['fragments_per_pass'])} | "
+              f"{pct(r.get('batch_wall_ms_per_dir', float('nan')), r.get('batch_fragments_per_dir', 0.0))} | "
               + (f"{r['error_pixels']}, {r['count_mismatches']}, {r['max_depth_error']:.1e} |" if "error_pixels" in r
                  else "not checked (numpy reference too slow) |"))
 

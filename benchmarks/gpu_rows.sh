@@ -17,6 +17,9 @@ row() {  # row NAME COMMAND...: run one benchmark, keep its output, go on if it 
     "$@" > "$out/$name.txt" 2>&1 || echo "   failed (rc $?), see $out/$name.txt" >&2
 }
 d=(--device "$RBVK_DEVICE")
+row 01-bundle python3 benchmarks/bench_bundle.py --triangles 10000 100000 --resolutions 262 512 1024 2048 \
+    --error-samples 0 "${d[@]}"
+row 03-chain-step python3 benchmarks/bench_chain_step.py --directions 4096 --repeat 3 "${d[@]}"
 row 05-sh-orders python3 benchmarks/bench_sh_orders.py --orders 0 1 2 --directions 4096 --bounces 3 "${d[@]}"
 row 06-tessellation-small python3 benchmarks/bench_tessellation.py --quads 8 --texel-size 0.05 --directions 128 "${d[@]}"
 row 06-tessellation-large python3 benchmarks/bench_tessellation.py --quads 16 --texel-size 0.00625 --directions 512 "${d[@]}"

@@ -39,6 +39,7 @@ class BakeOptions:
     sh: str = "auto"  # "0", "1", "2" or "auto" (per material: rbvk.bake.sh_maps.SH_ORDER_RULE)
     max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
     solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.solver.bake); None: jacobi only with --bounces
+    chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.solver.bake): the latter only to measure against
 
 
 @dataclass
@@ -289,7 +290,8 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
                 dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
                 triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
                 presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
-                texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver, **sector)
+                texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver,
+                chain_step=options.chain_step, **sector)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:

@@ -29,7 +29,9 @@ import numpy as np
 from ..bundle.directions import bundle_directions
 from ..bundle.geometry import BundleGeometry
 from ..bundle.tracer import SLOTS, RayBundleTracer
+from ..passes.exchange_step import ExchangeStep
 from ..passes.radiance_exchange import LightmapTarget, distant_light, radiance_exchange
+from ..vk.buffer import zero_for_compute
 from .atlas import Atlas
 
 log = logging.getLogger("rbvk.bake")
@@ -264,6 +266,7 @@ class Transport:
     target_error: float | None = None
     time_limit: float | None = None
     _fill_from: tuple | None = None  # fill_source's (invalid texels, the valid texel each takes)
+    step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
 
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
         """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
@@ -292,10 +295,18 @@ class Transport:
         return out.reshape(image.shape)
 
     def gather(self, radiance: np.ndarray, dirs: np.ndarray, clear_sh: bool = True) -> np.ndarray:
-        self.target.set_radiance(radiance)
-        self.target.clear(sh=clear_sh)
-        self.trace(dirs)
-        return self.target.read()[..., :3] * (2 * np.pi * self.pixel_area / self.area)[None, ..., None]
+        if self.step is None:  # chain_step="separate": upload, clear, trace, read back
+            self.target.set_radiance(radiance)
+            self.target.clear(sh=clear_sh)
+            self.trace(dirs)
+            received = self.target.read()
+        else:  # one submission: the step's commands upload, clear and read back around the batch
+            self.step.set_source(radiance)
+            if clear_sh and self.target.sh is not None:
+                zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
+            self.trace(dirs)
+            received = self.step.received()
+        return received[..., :3] * (2 * np.pi * self.pixel_area / self.area)[None, ..., None]
 
     def sh_scale(self, directions: int) -> np.ndarray:
         """Factor (H, W, 1, 1) turning the SH accumulators' sum over both halves into the
@@ -342,6 +353,7 @@ class Exchanged:
 
 
 SOLVERS = ("iteration", "jacobi")
+CHAIN_STEPS = ("fused", "separate")
 
 
 def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: np.ndarray, atlas: Atlas,
@@ -354,7 +366,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          focus: tuple[np.ndarray, float] | None = None,
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
          displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
-         texel_presence: np.ndarray | None = None, solver: str | None = None) -> BakeResult:
+         texel_presence: np.ndarray | None = None, solver: str | None = None,
+         chain_step: str = "fused") -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
     exchange loop (`solver`):
 
@@ -388,6 +401,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     its triangle's presence). A texel with nothing present (under a cutout's cut-away
     part) is invalid: no deposits or direct light, filled from its valid neighbours.
 
+    `chain_step` "fused" (default) runs each exchange batch (source upload, clear, trace,
+    readback) as one submission without a count pass while the node buffer fits
+    (rbvk.passes.exchange_step); "separate" is the earlier path of a submission for each,
+    kept to measure against (benchmarks/bench_chain_step.py).
+
     For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
     outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
@@ -399,6 +417,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     solver = solver or ("jacobi" if bounces is not None and bounces > 0 else "iteration")
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    if chain_step not in CHAIN_STEPS:
+        raise ValueError(f"chain_step must be one of {CHAIN_STEPS}, got {chain_step!r}")
     if directions is None:
         directions = ITERATION_DIRECTIONS if solver == "iteration" else JACOBI_DIRECTIONS
     start = time.perf_counter()
@@ -442,6 +462,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
                                 points, dome_texture, dome_world_to_texture, sh_order)
         exchange, sun = radiance_exchange(target), distant_light(target)
+        step = ExchangeStep(target, exchange) if chain_step == "fused" else None
 
         def trace(batch):
             for stat in tracer.trace_batch(batch, rng.uniform(-0.5, 0.5, (len(batch), 2))):
@@ -451,7 +472,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         try:
             transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
                                   held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
-                                  target_error, time_limit)
+                                  target_error, time_limit, step=step)
             direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((2,) + texel_emission.shape),
                                  np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
             if distant:                                                         # 1. direct light
@@ -463,7 +484,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 direct = DirectLight(direct.total + e, direct.halves + h, direct.sh + sh)
             # The direct passes' own halves carry their noise into every error estimate
             # (with --bounces 0 it is the whole estimate).
-            tracer.set_consumers([exchange])
+            tracer.set_consumers([step or exchange])
             if bounces == 0:
                 out = Exchanged(direct.total, relative_error(direct.halves, solved) if (distant or area_lights)
                                 else 0.0, 0.0, 0, 0)
@@ -475,8 +496,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 out = _jacobi(transport, direct, directions, bounces, bounce_threshold, sh_order)
         finally:
             tracer.set_consumers([])
-            for r in (sun, exchange, target):
-                r.destroy()
+            for r in (step, sun, exchange, target):
+                if r is not None:
+                    r.destroy()
     irradiance = transport.fill(out.irradiance)                                 # 3. the maps
     sh = transport.fill(direct.sh + out.sh) if sh_order else None
     return BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,

@@ -197,7 +197,13 @@ class RayBundleTracer:
     def set_consumers(self, consumers) -> None:
         """Record each `consumer.record(cmd, tile, slot)` after every walk, in every tile
         and batch command buffer: GPU passes that use a direction's lists before the next
-        direction overwrites them (radiance exchange). Re-records the command buffers."""
+        direction overwrites them (radiance exchange). Re-records the command buffers.
+
+        A consumer may also have `record_before(cmd)` / `record_after(cmd)`, recorded once
+        per `trace_batch` before the first build and after the last walk (a chain step's
+        upload and clear, its readback), and `rerunnable = True` when those reset what it
+        accumulates, so that a batch may be built again after an overflow (see
+        `trace_batch`)."""
         self.device.wait_idle()
         self.consumers = list(consumers)
         if self.plan is not None:
@@ -294,11 +300,19 @@ class RayBundleTracer:
         return list(self.trace(direction))
 
     def trace_batch(self, directions, jitter: np.ndarray | None = None) -> list[DirectionStats]:
-        """Trace up to BATCH_SLOTS directions in two submissions: first every direction's
-        exact fragment count (so the node buffer is sized from a count before anything is
-        built), then every direction's build and walk back to back in one command buffer,
-        recorded once per batch size and reused. Host work per direction is writing its
-        parameter slot. Afterwards the lists of the last direction remain readable.
+        """Trace up to BATCH_SLOTS directions: every direction's build and walk back to back
+        in one command buffer, recorded once per batch size and reused, with the consumers'
+        `record_before` / `record_after` commands (a chain step's upload, clear and
+        readback) at its ends. Host work per direction is writing its parameter slot.
+        Afterwards the lists of the last direction remain readable.
+
+        The node buffer is sized from an exact count of every direction (a second
+        submission, before the build) unless the lists may be built speculatively: a plan
+        exists and every consumer is `rerunnable` (its own first commands reset what it
+        accumulates; no consumers: the lists alone). The build then runs with the node
+        buffer as it is and the counters tell afterwards whether any direction overflowed
+        it; only then are the directions counted, the buffer grown and the batch built
+        again. Either way the lists are exact.
 
         `jitter` (K, 2) in [-0.5, 0.5) shifts each bundle's pixel grid by a fraction of a
         pixel (anti-aliasing for estimators that count hits per texel); the geometry's
@@ -314,46 +328,77 @@ class RayBundleTracer:
         start = time.perf_counter()
         dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
         self.set_directions(dirs, jitter)
-        single_tile = self.resolution <= self.max_edge and (self.plan is None or self.plan.count == 1)
-        totals = np.zeros(k, np.int64)
-        count_ms = 0.0
-        if single_tile:
-            cmd, timer = self._batch_command("count", k)
-            cmd.submit()
-            totals = self.slot_counters(k)["appended"].astype(np.int64)
-            count_ms = sum(timer.intervals().values())
-        need = int(totals.max())
-        if not single_tile or need > self.max_nodes:
+        if not (self.resolution <= self.max_edge and (self.plan is None or self.plan.count == 1)):
             return self._trace_each(dirs, jitter)
-        if self.plan is None or need > self.capacity:
-            self._apply_plan(TilePlan(self.resolution, self.resolution, grid_tiles(self.resolution, self.resolution),
-                                      max(need, 1), need))
-        cmd, timer = self._batch_command("build", k)
-        cmd.submit()
-        counters = self.slot_counters(k)
-        # The count sees every fragment; with stochastic transparency the build keeps a
-        # subset, so the count is an upper bound (the node buffer never overflows).
+        speculate = self.plan is not None and self.recount != "always" and \
+            all(getattr(c, "rerunnable", False) for c in self.consumers)
+        totals, count_ms = (None, 0.0) if speculate else self._count_batch(k)
+        if totals is not None and not self._fit(totals):
+            return self._trace_each(dirs, jitter)
+        counters, timer = self._build_batch(k)
+        if totals is None and int(counters["appended"].max()) > self.capacity:
+            # Overflow: the lists are incomplete. Count, grow, build again (the seeds of
+            # the parameter slots are unchanged, so stochastic transparency repeats).
+            totals, count_ms = self._count_batch(k)
+            if not self._fit(totals):
+                return self._trace_each(dirs, jitter)
+            counters, timer = self._build_batch(k)
         built = counters["appended"]
-        # So does a raster whose count is an upper bound (count_bounds: the point splats).
-        bound = self.geometry.opacity is not None or getattr(self.raster, "count_bounds", False)
-        if not (np.all(built <= totals) if bound else np.array_equal(built, totals)):
-            raise RuntimeError(f"rasterization is not deterministic: counted {totals}, built {counters['appended']}")
+        counted = totals is not None
+        if not counted:
+            totals = built.astype(np.int64)  # no overflow: every fragment is in the lists
+        else:
+            # The count sees every fragment; with stochastic transparency the build keeps
+            # a subset, so the count is an upper bound (the node buffer never overflows).
+            # So does a raster whose count is an upper bound (count_bounds: the splats).
+            bound = self.geometry.opacity is not None or getattr(self.raster, "count_bounds", False)
+            if not (np.all(built <= totals) if bound else np.array_equal(built, totals)):
+                raise RuntimeError(f"rasterization is not deterministic: counted {totals}, built {built}")
         per_slot = self._slot_intervals(timer)
         wall = (time.perf_counter() - start) * 1e3
         stats = []
         for slot in range(k):
             gpu = dict(per_slot.get(slot, {}))
             gpu["count"] = count_ms / k
-            stats.append(DirectionStats(dirs[slot], int(totals[slot]), 1, True, gpu, wall / k))
+            stats.append(DirectionStats(dirs[slot], int(totals[slot]), 1, counted, gpu, wall / k))
         self.frame = self.frame_for(dirs[-1])
         self.stats += stats
         return stats
 
+    def _count_batch(self, k: int) -> tuple[np.ndarray, float]:
+        """Every slot's exact fragment count, and the count pass's GPU ms."""
+        cmd, timer = self._batch_command("count", k)
+        cmd.submit()
+        return self.slot_counters(k)["appended"].astype(np.int64), sum(timer.intervals().values())
+
+    def _fit(self, totals: np.ndarray) -> bool:
+        """Grow the node buffer to the fullest of `totals`; False if one binding cannot hold it."""
+        need = int(totals.max())
+        if need > self.max_nodes:
+            return False
+        if self.plan is None or need > self.capacity:
+            self._apply_plan(TilePlan(self.resolution, self.resolution, grid_tiles(self.resolution, self.resolution),
+                                      max(need, 1), need))
+        return True
+
+    def _build_batch(self, k: int):
+        cmd, timer = self._batch_command("build", k)
+        cmd.submit()
+        return self.slot_counters(k), timer
+
     def _trace_each(self, dirs, jitter=None) -> list[DirectionStats]:
+        self._run_hooks("record_before")
         for i, d in enumerate(dirs):
             for _ in self.trace(d, None if jitter is None else jitter[i]):
                 pass
+        self._run_hooks("record_after")
         return self.stats[-len(dirs):]
+
+    def _run_hooks(self, hook: str) -> None:
+        """The consumers' batch-level commands (`hook`) in a submission of their own."""
+        if any(hasattr(c, hook) for c in self.consumers):
+            with self.commands.one_shot(f"bundle/{hook}") as cmd:
+                self._record_hooks(cmd, hook)
 
     @staticmethod
     def _slot_intervals(timer: TimestampPool) -> dict[int, dict[str, float]]:
@@ -372,6 +417,8 @@ class RayBundleTracer:
             timer = TimestampPool(self.device, marks * k + 2, f"bundle/batch_{kind}{k}_timer")
             with cmd.record() as c:
                 self._begin(c, timer)
+                if kind == "build":
+                    self._record_hooks(c, "record_before")
                 vk.vkCmdFillBuffer(c, self.counters.handle, 0, k * BUNDLE_COUNTERS.size, 0)
                 sync.memory_barrier(c, sync.TRANSFER, sync.FRAGMENT | sync.COMPUTE, sync.TRANSFER_W, sync.SHADER_RW)
                 for slot in range(k):
@@ -383,6 +430,8 @@ class RayBundleTracer:
                     else:
                         self._record_slot_build(c, timer, slot)
                 timer.mark(c, f"{k - 1}:end")
+                if kind == "build":
+                    self._record_hooks(c, "record_after")
                 self._to_host(c, self.counters, self.counters_host, sync.FRAGMENT | sync.COMPUTE)
             self._batch_cmds[key] = (cmd, timer)
         return self._batch_cmds[key]
@@ -512,6 +561,11 @@ class RayBundleTracer:
         else:
             self._to_host(cmd, self.counters, self.counters_host, sync.FRAGMENT)
         timer.mark(cmd, "end")
+
+    def _record_hooks(self, cmd, hook: str) -> None:
+        for consumer in self.consumers:
+            if hasattr(consumer, hook):
+                getattr(consumer, hook)(cmd)
 
     def _record_consumers(self, cmd, timer: TimestampPool, tile: Tile, slot: int, prefix: str) -> None:
         for consumer in self.consumers:

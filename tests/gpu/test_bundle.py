@@ -295,3 +295,25 @@ def test_tiled_batch_keeps_each_directions_jitter(device, commands):
     assert all(s.tiles > 1 for s in stats)
     assert [s.fragments for s in stats] == one_pass
     assert one_pass != plain, "the jitter must change what the bundles hit"
+
+
+def test_batch_builds_without_a_count_while_the_nodes_fit(device, commands):
+    """trace_batch after the first: no count pass while the node buffer fits; a batch
+    that overflows it is counted and built again, with the exact lists either way."""
+    from rbvk.bundle.geometry import BundleGeometry
+    from rbvk.bundle.tracer import RayBundleTracer
+
+    rng = np.random.default_rng(13)
+    tris = random_scene(rng, 300, size=0.4)
+    dirs = bundle_directions(12, 1)
+    alone = [trace_gpu(device, commands, tris, d, 64).depth.size for d in dirs]
+    smallest = int(np.argmin(alone))
+    with BundleGeometry(device, commands, tris) as geometry, RayBundleTracer(device, geometry, 64) as tracer:
+        first = tracer.trace_batch(dirs[smallest:smallest + 1])
+        assert first[0].counted and tracer.capacity == alone[smallest]
+        grown = tracer.trace_batch(dirs)  # overflows the smallest direction's buffer
+        assert all(s.counted for s in grown) and [s.fragments for s in grown] == alone
+        assert tracer.capacity == max(alone)
+        again = tracer.trace_batch(dirs)
+        assert not any(s.counted for s in again) and [s.fragments for s in again] == alone
+        assert again[0].gpu_ms["count"] == 0.0

@@ -53,3 +53,16 @@ def test_bounces_zero_is_direct_light_with_either_solver(bake_device):
     r, L = _furnace(bake_device, directions=64, bounces=0)
     np.testing.assert_allclose(L, 1 - ALBEDO)  # emission only: no exchange at all
     assert r.directions == 0
+
+
+@pytest.mark.parametrize("solver", ["iteration", "jacobi"])
+def test_a_fused_chain_step_gathers_what_separate_submissions_do(bake_device, solver):
+    """chain_step="fused" (upload, clear, trace and readback in one submission, no count
+    pass while the node buffer fits) against the earlier submission per stage: the same
+    seed gives the same directions and jitter, so the same light maps up to the order of
+    the float atomics."""
+    kw = dict(directions=256, bounces=None if solver == "iteration" else 2, target_error=None, solver=solver)
+    separate, ls = _furnace(bake_device, chain_step="separate", **kw)
+    fused, lf = _furnace(bake_device, **kw)
+    assert (fused.directions, fused.bounces) == (separate.directions, separate.bounces)
+    np.testing.assert_allclose(lf, ls, rtol=1e-5, atol=1e-6)

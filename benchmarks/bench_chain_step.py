@@ -1,0 +1,142 @@
+"""The exchange loop's chain step, fused against separate, in one run.
+
+A chain step of stochastic iteration (rbvk.bake.iteration) uploads the source radiance,
+clears the accumulators, traces one batch of directions and reads the accumulators
+back. This bakes the Cornell box (stochastic iteration, a fixed number of directions,
+no target error) with `chain_step="fused"` (one submission, no count pass while the node
+buffer fits: rbvk.passes.exchange_step) and `"separate"` (the earlier path: a submission
+and a fence wait for each, an exact count before every build), alternating, `--repeat`
+times each, and reports per chain step and per direction:
+
+- wall time of `Transport.gather` (the whole chain step) and of `trace_batch` in it;
+- GPU time per stage from the tracer's timestamps (count, clear, raster, walk, exchange);
+- the raster limit: the tracer's plain list-append raster of one direction of the same
+  bake (clear + append, the probe of shared/docs/measured-limits.md), timed over
+  back-to-back submissions after the bake's last batch, and its ratio to the wall time
+  per direction inside a real batch.
+
+The irradiance of the two paths is compared (same seed: same directions and jitter).
+
+    python benchmarks/bench_chain_step.py --directions 1024 --repeat 2
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+
+def main(argv=None) -> int:
+    os.environ.setdefault("RBVK_VALIDATION", "0")  # benchmarks run without validation
+    import conftest  # noqa: F401  (maps cli/ and usd_io/ into rbvk in a checkout)
+
+    from bench_bundle import batch_seconds
+    from rbvk.bake import solver
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+    from rbvk.bundle.tracer import RayBundleTracer
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--stage", default=str(Path(__file__).resolve().parent.parent / "examples" / "cornell_box.usda"))
+    ap.add_argument("--directions", type=int, default=1024, help="directions of each bake (all chains)")
+    ap.add_argument("--repeat", type=int, default=2, help="bakes of each path, alternating")
+    ap.add_argument("--sh", default="0")
+    ap.add_argument("--device", default=None)
+    args = ap.parse_args(argv)
+
+    run: dict = {}
+    real_gather, real_batch, real_bake = solver.Transport.gather, RayBundleTracer.trace_batch, solver.bake
+
+    def gather(self, *a, **kw):
+        start = time.perf_counter()
+        out = real_gather(self, *a, **kw)
+        run["gather_s"].append(time.perf_counter() - start)
+        return out
+
+    def trace_batch(self, directions, *a, **kw):
+        start = time.perf_counter()
+        stats = real_batch(self, directions, *a, **kw)
+        if self.consumers and getattr(self.consumers[0], "name", "") == "exchange":
+            run["batch_s"].append(time.perf_counter() - start)
+            run["directions"].append(len(stats))
+            for s in stats:
+                for k, v in s.gpu_ms.items():
+                    run["gpu_ms"][k] = run["gpu_ms"].get(k, 0.0) + v
+            run["tracer"] = self
+        return stats
+
+    def bake(*a, **kw):
+        result = real_bake(*a, **kw)
+        run["irradiance"] = result.irradiance
+        return result
+
+    def raster_limit_ms(tracer) -> float:
+        """The list-append raster of slot 0 of the last batch, back to back (ms a pass)."""
+        cmd, _ = tracer.variant_command("append")
+        seconds, _ = batch_seconds(cmd, 200.0)
+        run["fragments"] = int(tracer.counters_host.view(np.uint32, 1)[0])
+        return seconds * 1e3
+
+    real_destroy = RayBundleTracer.destroy
+
+    def destroy(self):
+        if run.get("tracer") is self and "raster_ms" not in run:
+            run["raster_ms"] = raster_limit_ms(self)
+        real_destroy(self)
+
+    solver.Transport.gather, RayBundleTracer.trace_batch, solver.bake = gather, trace_batch, bake
+    RayBundleTracer.destroy = destroy
+    results: dict[str, list[dict]] = {"separate": [], "fused": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(args.repeat):
+            for mode in ("separate", "fused"):
+                run.clear()
+                run.update(gather_s=[], batch_s=[], directions=[], gpu_ms={})
+                options = BakeOptions(output=Path(tmp) / "cornell.baked.usda", directions=args.directions,
+                                      target_error=None, device=args.device, solver="iteration", sh=args.sh,
+                                      chain_step=mode)
+                summary = bake_stage(Path(args.stage), options)
+                run.pop("tracer", None)
+                results[mode].append(dict(run, summary=summary))
+                steps, dirs = len(run["gather_s"]), sum(run["directions"])
+                print(f"{mode}: {summary.seconds:.1f} s bake, {steps} chain steps, "
+                      f"{1e3 * sum(run['gather_s']) / dirs:.2f} ms/dir", file=sys.stderr)
+
+    s0 = results["separate"][0]["summary"]
+    print(f"\n{s0.device}, {time.strftime('%Y-%m-%d')}, `{' '.join(sys.argv)}`: {Path(args.stage).name}, "
+          f"atlas {s0.atlas[0]}x{s0.atlas[1]}, bundles {s0.bundle_res}^2, {args.directions} directions a bake, "
+          f"{args.repeat} bakes a path, alternating, load average {os.getloadavg()[0]:.1f}\n")
+    stages = sorted({k for rs in results.values() for r in rs for k in r["gpu_ms"]})
+    print("| path | chain steps | wall ms/step | wall ms/dir: step | wall ms/dir: trace_batch | "
+          + " | ".join(f"GPU {k} ms/dir" for k in stages)
+          + " | raster limit ms/dir | raster limit / step wall per dir |")
+    print("|---" * (7 + len(stages)) + "|")
+    per_dir = {}
+    for mode, rs in results.items():
+        dirs = sum(sum(r["directions"]) for r in rs)
+        steps = sum(len(r["gather_s"]) for r in rs)
+        step_ms = 1e3 * sum(sum(r["gather_s"]) for r in rs)
+        batch_ms = 1e3 * sum(sum(r["batch_s"]) for r in rs)
+        gpu = {k: sum(r["gpu_ms"].get(k, 0.0) for r in rs) / dirs for k in stages}
+        raster = float(np.median([r["raster_ms"] for r in rs]))
+        per_dir[mode] = step_ms / dirs
+        print(f"| {mode} | {steps} | {step_ms / steps:.1f} | {step_ms / dirs:.2f} | {batch_ms / dirs:.2f} | "
+              + " | ".join(f"{gpu[k]:.2f}" for k in stages)
+              + f" | {raster:.2f} | {100 * raster / (step_ms / dirs):.0f} % |")
+    a, b = results["separate"][-1]["irradiance"], results["fused"][-1]["irradiance"]
+    scale = float(np.abs(a).max()) or 1.0
+    print(f"\nfused / separate wall per direction: {per_dir['fused'] / per_dir['separate']:.3f}; "
+          f"irradiance, fused against separate: max |difference| {np.abs(a - b).max() / scale:.2e} of the max, "
+          f"bit-identical: {np.array_equal(a, b)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

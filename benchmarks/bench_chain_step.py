@@ -11,9 +11,14 @@ times each, and reports per chain step and per direction:
 - wall time of `Transport.gather` (the whole chain step) and of `trace_batch` in it;
 - GPU time per stage from the tracer's timestamps (count, clear, raster, walk, exchange);
 - the raster limit: the tracer's plain list-append raster of one direction of the same
-  bake (clear + append, the probe of shared/docs/measured-limits.md), timed over
-  back-to-back submissions after the bake's last batch, and its ratio to the wall time
-  per direction inside a real batch.
+  bake (clear + append, the probe of shared/docs/measured-limits.md), and its ratio to
+  the wall time per direction inside a real batch;
+- each pass of that direction alone, timed over back-to-back submissions when the
+  exchange loop ends (one pass a submission: lavapipe's timestamps do not bracket
+  compute dispatches within a long command buffer, so the per-stage GPU times above are
+  indicative only): append raster, the count pass's counter-only raster, walk, and the
+  exchange with and without the per-deposit sample count (`count_samples`, toggled
+  through the uniform, alternating).
 
 The irradiance of the two paths is compared (same seed: same directions and jitter).
 
@@ -41,7 +46,10 @@ def main(argv=None) -> int:
     from bench_bundle import batch_seconds
     from rbvk.bake import solver
     from rbvk.bake.pipeline import BakeOptions, bake_stage
+    import vulkan as vk
+
     from rbvk.bundle.tracer import RayBundleTracer
+    from rbvk.vk import sync
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--stage", default=str(Path(__file__).resolve().parent.parent / "examples" / "cornell_box.usda"))
@@ -77,22 +85,47 @@ def main(argv=None) -> int:
         run["irradiance"] = result.irradiance
         return result
 
-    def raster_limit_ms(tracer) -> float:
-        """The list-append raster of slot 0 of the last batch, back to back (ms a pass)."""
-        cmd, _ = tracer.variant_command("append")
-        seconds, _ = batch_seconds(cmd, 200.0)
+    def pass_ms(tracer, exchange) -> dict[str, float]:
+        """Each pass of slot 0 of the last batch on its own, back to back (ms a pass):
+        the list-append raster (the raster limit), the count pass's counter-only raster,
+        the walk, and the exchange with and without the per-deposit sample count."""
+        out = {}
+        for variant in ("append", "counter_only"):
+            cmd, _ = tracer.variant_command(variant)
+            out[variant] = batch_seconds(cmd, 200.0)[0] * 1e3
         run["fragments"] = int(tracer.counters_host.view(np.uint32, 1)[0])
-        return seconds * 1e3
+        tracer.variant_command("append")[0].submit()  # the lists again, for the walk
+        cmd, _ = tracer.variant_command("walk")
+        out["walk"] = batch_seconds(cmd, 200.0)[0] * 1e3
+        cmd = tracer.commands.allocate("bench/exchange_only")
+        with cmd.record() as c:
+            sync.memory_barrier(c, vk.VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, sync.COMPUTE,
+                                vk.VK_ACCESS_MEMORY_WRITE_BIT, sync.SHADER_RW)
+            exchange.record(c, tracer.plan.tiles[0], 0)
+        params = exchange.target._params
+        for _ in range(2):  # alternating: the uniform is read at execution, no re-recording
+            for counted in (1, 0):
+                params["count_samples"] = counted
+                ms = batch_seconds(cmd, 200.0)[0] * 1e3
+                key = "exchange_counted" if counted else "exchange"
+                out[key] = min(out.get(key, ms), ms)
+        params["count_samples"] = 0
+        cmd.free()
+        return out
 
-    real_destroy = RayBundleTracer.destroy
+    real_set_consumers = RayBundleTracer.set_consumers
 
-    def destroy(self):
-        if run.get("tracer") is self and "raster_ms" not in run:
-            run["raster_ms"] = raster_limit_ms(self)
-        real_destroy(self)
+    def set_consumers(self, consumers):
+        # The exchange loop is over when the bake takes its consumer away; the light-map
+        # target is still alive then.
+        ending = [c for c in self.consumers if getattr(c, "name", "") == "exchange"]
+        if ending and not consumers and "pass_ms" not in run:
+            self.device.wait_idle()
+            run["pass_ms"] = pass_ms(self, ending[0])
+        real_set_consumers(self, consumers)
 
     solver.Transport.gather, RayBundleTracer.trace_batch, solver.bake = gather, trace_batch, bake
-    RayBundleTracer.destroy = destroy
+    RayBundleTracer.set_consumers = set_consumers
     results: dict[str, list[dict]] = {"separate": [], "fused": []}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.repeat):
@@ -125,11 +158,20 @@ def main(argv=None) -> int:
         step_ms = 1e3 * sum(sum(r["gather_s"]) for r in rs)
         batch_ms = 1e3 * sum(sum(r["batch_s"]) for r in rs)
         gpu = {k: sum(r["gpu_ms"].get(k, 0.0) for r in rs) / dirs for k in stages}
-        raster = float(np.median([r["raster_ms"] for r in rs]))
+        raster = float(np.median([r["pass_ms"]["append"] for r in rs]))
         per_dir[mode] = step_ms / dirs
         print(f"| {mode} | {steps} | {step_ms / steps:.1f} | {step_ms / dirs:.2f} | {batch_ms / dirs:.2f} | "
               + " | ".join(f"{gpu[k]:.2f}" for k in stages)
               + f" | {raster:.2f} | {100 * raster / (step_ms / dirs):.0f} % |")
+    passes = [r["pass_ms"] for rs in results.values() for r in rs]
+    names = list(passes[0])
+    print(f"\nEach pass of one direction of the last batch alone, back-to-back submissions "
+          f"({results['fused'][-1]['fragments']} fragments), median over the {len(passes)} bakes:\n")
+    print("| " + " | ".join(f"{k} ms" for k in names) + " | exchange: counted / not |")
+    print("|---" * (len(names) + 1) + "|")
+    med = {k: float(np.median([p[k] for p in passes])) for k in names}
+    ratio = float(np.median([p["exchange_counted"] / p["exchange"] for p in passes]))
+    print("| " + " | ".join(f"{med[k]:.2f}" for k in names) + f" | {ratio:.3f} |")
     a, b = results["separate"][-1]["irradiance"], results["fused"][-1]["irradiance"]
     scale = float(np.abs(a).max()) or 1.0
     print(f"\nfused / separate wall per direction: {per_dir['fused'] / per_dir['separate']:.3f}; "

@@ -181,7 +181,7 @@ EXCHANGE_PARAMS = Struct(
         Field("texel_count", "uint", "atlas_width * atlas_height: stride between the two half accumulators"),
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
         Field("sh_order", "uint", "0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh"),
-        Field("pad0", "uint", ""),
+        Field("count_samples", "uint", "1: each deposit also adds 1 to its accumulator's w; 0: w stays 0 (unread)"),
         Field("pad1", "uint", ""),
         Field("pad2", "uint", ""),
     ),

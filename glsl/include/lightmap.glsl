@@ -57,7 +57,9 @@ void receive(uint texel, vec3 radiance) {
     atomicAdd(s_irradiance.e[base], radiance.r);
     atomicAdd(s_irradiance.e[base + 1u], radiance.g);
     atomicAdd(s_irradiance.e[base + 2u], radiance.b);
-    atomicAdd(s_irradiance.e[base + 3u], 1.0);
+    // The sample count: no bake reads it, and on lavapipe every float atomic is a
+    // compare-and-swap loop in the exchange pass, the bake's costliest stage.
+    if (u_exchange.x.count_samples != 0u) atomicAdd(s_irradiance.e[base + 3u], 1.0);
 }
 
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_POINTS) readonly buffer LightmapPointBuffer {

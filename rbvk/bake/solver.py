@@ -403,8 +403,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
 
     `chain_step` "fused" (default) runs each exchange batch (source upload, clear, trace,
     readback) as one submission without a count pass while the node buffer fits
-    (rbvk.passes.exchange_step); "separate" is the earlier path of a submission for each,
-    kept to measure against (benchmarks/bench_chain_step.py).
+    (rbvk.passes.exchange_step), and deposits rgb only; "separate" is the earlier path, a
+    submission for each stage, a count pass for each batch and the deposits counted in
+    the accumulators' w, kept to measure against (benchmarks/bench_chain_step.py).
 
     For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
@@ -460,7 +461,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         points[:, 0, 3] = np.where(atlas.texel_triangle >= 0, np.asarray(orders)[np.maximum(atlas.texel_triangle, 0)],
                                    0).ravel()
         target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
-                                points, dome_texture, dome_world_to_texture, sh_order)
+                                points, dome_texture, dome_world_to_texture, sh_order,
+                                count_samples=chain_step == "separate")
         exchange, sun = radiance_exchange(target), distant_light(target)
         step = ExchangeStep(target, exchange) if chain_step == "fused" else None
 

@@ -34,10 +34,11 @@ class LightmapTarget:
     def __init__(self, device, commands, tracer, uvs: np.ndarray, width: int, height: int,
                  dome_radiance=(0.0, 0.0, 0.0), texel_points: np.ndarray | None = None,
                  dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-                 sh_order: int = 0):
+                 sh_order: int = 0, count_samples: bool = False):
         """`dome_texture` (H, W, 3): a lat-long DomeLight texture that `dome_radiance`
         scales; `dome_world_to_texture` (3, 3) row-vector map from world directions to
-        the texture's frame."""
+        the texture's frame. `count_samples`: the accumulators' w counts the deposits
+        (else it stays 0: the bake reads only rgb, and each count is one more atomic)."""
         if "shaderBufferFloat32AtomicAdd" not in device.enabled_features:
             from ..vk.errors import RbvkError
 
@@ -60,6 +61,7 @@ class LightmapTarget:
         params["dome_row0"][0, :3], params["dome_row1"][0, :3], params["dome_row2"][0, :3] = rows
         params["dome_textured"] = int(dome_texture is not None)
         params["sh_order"] = self.sh_order = int(sh_order)
+        params["count_samples"] = int(count_samples)
         self._params = params
         from ..vk.image import SAMPLED, TRANSFER_DST, Image, Sampler
 
@@ -115,7 +117,8 @@ class LightmapTarget:
         return self.sh.read(self.commands, np.float32).reshape(2, self.height, self.width, self.coefficients, 3)
 
     def read(self) -> np.ndarray:
-        """(2, height, width, 4): per half, summed received radiance (rgb) and sample count."""
+        """(2, height, width, 4): per half, summed received radiance (rgb) and sample
+        count (0 unless count_samples)."""
         return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
 
     def destroy(self) -> None:

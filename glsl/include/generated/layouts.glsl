@@ -221,7 +221,7 @@ struct ExchangeParams {
     uint texel_count;  // offset 88: atlas_width * atlas_height: stride between the two half accumulators
     uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
     uint sh_order;  // offset 96: 0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh
-    uint pad0;  // offset 100
+    uint count_samples;  // offset 100: 1: each deposit also adds 1 to its accumulator's w; 0: w stays 0 (unread)
     uint pad1;  // offset 104
     uint pad2;  // offset 108
 };

@@ -74,6 +74,7 @@ def main(argv=None) -> int:
         if self.consumers and getattr(self.consumers[0], "name", "") == "exchange":
             run["batch_s"].append(time.perf_counter() - start)
             run["directions"].append(len(stats))
+            run["counted"].append(stats[0].counted)
             for s in stats:
                 for k, v in s.gpu_ms.items():
                     run["gpu_ms"][k] = run["gpu_ms"].get(k, 0.0) + v
@@ -131,7 +132,7 @@ def main(argv=None) -> int:
         for _ in range(args.repeat):
             for mode in ("separate", "fused"):
                 run.clear()
-                run.update(gather_s=[], batch_s=[], directions=[], gpu_ms={})
+                run.update(gather_s=[], batch_s=[], directions=[], counted=[], gpu_ms={})
                 options = BakeOptions(output=Path(tmp) / "cornell.baked.usda", directions=args.directions,
                                       target_error=None, device=args.device, solver="iteration", sh=args.sh,
                                       chain_step=mode)
@@ -147,10 +148,10 @@ def main(argv=None) -> int:
           f"atlas {s0.atlas[0]}x{s0.atlas[1]}, bundles {s0.bundle_res}^2, {args.directions} directions a bake, "
           f"{args.repeat} bakes a path, alternating, load average {os.getloadavg()[0]:.1f}\n")
     stages = sorted({k for rs in results.values() for r in rs for k in r["gpu_ms"]})
-    print("| path | chain steps | wall ms/step | wall ms/dir: step | wall ms/dir: trace_batch | "
+    print("| path | chain steps | steps counted first or after an overflow | wall ms/step | wall ms/dir: step | wall ms/dir: trace_batch | "
           + " | ".join(f"GPU {k} ms/dir" for k in stages)
           + " | raster limit ms/dir | raster limit / step wall per dir |")
-    print("|---" * (7 + len(stages)) + "|")
+    print("|---" * (8 + len(stages)) + "|")
     per_dir = {}
     for mode, rs in results.items():
         dirs = sum(sum(r["directions"]) for r in rs)
@@ -160,7 +161,8 @@ def main(argv=None) -> int:
         gpu = {k: sum(r["gpu_ms"].get(k, 0.0) for r in rs) / dirs for k in stages}
         raster = float(np.median([r["pass_ms"]["append"] for r in rs]))
         per_dir[mode] = step_ms / dirs
-        print(f"| {mode} | {steps} | {step_ms / steps:.1f} | {step_ms / dirs:.2f} | {batch_ms / dirs:.2f} | "
+        counted = sum(sum(r["counted"]) for r in rs)
+        print(f"| {mode} | {steps} | {counted} | {step_ms / steps:.1f} | {step_ms / dirs:.2f} | {batch_ms / dirs:.2f} | "
               + " | ".join(f"{gpu[k]:.2f}" for k in stages)
               + f" | {raster:.2f} | {100 * raster / (step_ms / dirs):.0f} % |")
     passes = [r["pass_ms"] for rs in results.values() for r in rs]

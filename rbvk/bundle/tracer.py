@@ -39,6 +39,7 @@ from .tiling import Tile, TilePlan, grid_tiles, plan_tiles
 
 NODE_NONE = CONSTANTS["NODE_NONE"]
 SLOTS = CONSTANTS["BATCH_SLOTS"]
+OVERFLOW_HEADROOM = 1.25  # node-buffer growth after a speculative batch overflowed (trace_batch)
 BLOCK = 16  # counting-block edge: tiles are whole blocks, so small blocks plan tight tiles
 ALL_SHADERS = sync.FRAGMENT | sync.COMPUTE | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
 
@@ -338,9 +339,11 @@ class RayBundleTracer:
         counters, timer = self._build_batch(k)
         if totals is None and int(counters["appended"].max()) > self.capacity:
             # Overflow: the lists are incomplete. Count, grow, build again (the seeds of
-            # the parameter slots are unchanged, so stochastic transparency repeats).
+            # the parameter slots are unchanged, so stochastic transparency repeats). The
+            # buffer grows with headroom: a rebuilt batch costs a whole batch, and with
+            # exact sizes every new largest direction of a bake would overflow again.
             totals, count_ms = self._count_batch(k)
-            if not self._fit(totals):
+            if not self._fit(totals, OVERFLOW_HEADROOM):
                 return self._trace_each(dirs, jitter)
             counters, timer = self._build_batch(k)
         built = counters["appended"]
@@ -371,14 +374,16 @@ class RayBundleTracer:
         cmd.submit()
         return self.slot_counters(k)["appended"].astype(np.int64), sum(timer.intervals().values())
 
-    def _fit(self, totals: np.ndarray) -> bool:
-        """Grow the node buffer to the fullest of `totals`; False if one binding cannot hold it."""
+    def _fit(self, totals: np.ndarray, headroom: float = 1.0) -> bool:
+        """Grow the node buffer to the fullest of `totals` (times `headroom`, within one
+        binding); False if one binding cannot hold the fullest."""
         need = int(totals.max())
         if need > self.max_nodes:
             return False
         if self.plan is None or need > self.capacity:
+            capacity = min(max(int(np.ceil(need * headroom)), need, 1), self.max_nodes)
             self._apply_plan(TilePlan(self.resolution, self.resolution, grid_tiles(self.resolution, self.resolution),
-                                      max(need, 1), need))
+                                      capacity, need))
         return True
 
     def _build_batch(self, k: int):

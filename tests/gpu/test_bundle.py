@@ -301,7 +301,7 @@ def test_batch_builds_without_a_count_while_the_nodes_fit(device, commands):
     """trace_batch after the first: no count pass while the node buffer fits; a batch
     that overflows it is counted and built again, with the exact lists either way."""
     from rbvk.bundle.geometry import BundleGeometry
-    from rbvk.bundle.tracer import RayBundleTracer
+    from rbvk.bundle.tracer import OVERFLOW_HEADROOM, RayBundleTracer
 
     rng = np.random.default_rng(13)
     tris = random_scene(rng, 300, size=0.4)
@@ -313,7 +313,8 @@ def test_batch_builds_without_a_count_while_the_nodes_fit(device, commands):
         assert first[0].counted and tracer.capacity == alone[smallest]
         grown = tracer.trace_batch(dirs)  # overflows the smallest direction's buffer
         assert all(s.counted for s in grown) and [s.fragments for s in grown] == alone
-        assert tracer.capacity == max(alone)
+        # grown with headroom after the overflow, so that the next largest direction fits
+        assert tracer.capacity == int(np.ceil(max(alone) * OVERFLOW_HEADROOM))
         again = tracer.trace_batch(dirs)
         assert not any(s.counted for s in again) and [s.fragments for s in again] == alone
         assert again[0].gpu_ms["count"] == 0.0

@@ -119,8 +119,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
              "r^m = %.2g)", burn_in, BURN_IN_BATCH, CHAINS, rate, rate ** burn_in)
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
-    weight = np.where(t.solved, t.atlas.texel_area, 0.0)
-    direct_noise = lookup_error(direct.halves, t.texel_albedo, t.texel_emission, weight, t.solved) \
+    direct_noise = lookup_error(direct.halves, t.texel_albedo, t.texel_emission, t.weight, t.solved) \
         if np.any(direct.halves) else 0.0
     rounds = 0
     while True:
@@ -130,7 +129,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
             chain.step(dirs(n, burn_in + 1 + rounds, c), keep=True, clear_sh=rounds == 0 and c == 0)
         rounds += 1
         estimates = np.stack([direct.total + ch.gathered() for ch in chains])            # estimate
-        noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, weight, t.solved))
+        noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, t.weight, t.solved))
         bias = remaining_bias(rate, burn_in, rounds) * _indirect_share(estimates, direct.total, t)
         error = math.hypot(noise, bias)
         done = sum(ch.directions for ch in chains)
@@ -152,7 +151,7 @@ def _indirect_share(estimates: np.ndarray, direct: np.ndarray, t: Transport) -> 
     """Mean reflected radiance of the gathered (indirect) light over the mean outgoing
     radiance: the burn-in bias is a fraction of the former, the estimate relative to the
     latter."""
-    shade = np.where(t.solved, t.atlas.texel_area, 0.0)[..., None] * t.texel_albedo / np.pi
-    whole = float((shade * estimates.mean(axis=0)).sum() + (np.where(t.solved, t.atlas.texel_area, 0.0)[..., None]
-                                                           * t.texel_emission).sum())
-    return float((shade * (estimates.mean(axis=0) - direct)).sum() / whole) if whole > 0 else 0.0
+    mean = estimates.mean(axis=0)
+    shade = t.weight[..., None] * t.texel_albedo / np.pi
+    whole = float((shade * mean).sum() + (t.weight[..., None] * t.texel_emission).sum())
+    return float((shade * (mean - direct)).sum() / whole) if whole > 0 else 0.0

@@ -284,6 +284,7 @@ class Transport:
     target_error: float | None = None
     time_limit: float | None = None
     _fill_from: tuple | None = None  # fill_source's (invalid texels, the valid texel each takes)
+    _weight: np.ndarray | None = None  # `weight`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
 
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
@@ -341,9 +342,16 @@ class Transport:
         if self.progress is not None:
             self.progress(BakeProgress(bounce, directions, error, self.elapsed(), stage))
 
+    @property
+    def weight(self) -> np.ndarray:
+        """(H, W) texel area over the solved texels, 0 elsewhere: the estimates' weights."""
+        if self._weight is None:
+            self._weight = np.where(self.solved, self.atlas.texel_area, 0.0)
+        return self._weight
+
     def energy(self, radiance: np.ndarray) -> float:
         """Area-weighted radiance sum over the solved texels (a bounce's energy)."""
-        return abs(float((np.where(self.solved, self.atlas.texel_area, 0.0)[..., None] * radiance).sum()))
+        return abs(float((self.weight[..., None] * radiance).sum()))
 
 
 @dataclass
@@ -358,8 +366,9 @@ class DirectLight:
 
 @dataclass
 class Exchanged:
-    """What an exchange loop hands back: irradiance (unfilled), its two halves, the
-    error estimate, SH of the gathered light (or 0), bounces or rounds, directions."""
+    """What an exchange loop hands back: irradiance (unfilled), the error estimate, SH of
+    the gathered light (or 0), bounces or rounds, directions, burn-in rounds and the
+    estimate's parts."""
 
     irradiance: np.ndarray
     error: float
@@ -391,7 +400,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
 
     - "iteration" (the default when `bounces` is None): stochastic iteration with
       global ray-bundles (rbvk.bake.iteration): every batch of directions exchanges the
-      current total outgoing radiance, so one sweep carries every bounce; two independent
+      current total outgoing radiance, so one sweep carries every bounce; four independent
       chains give the error estimate. `directions` is the most directions in all
       (default ITERATION_DIRECTIONS);
     - "jacobi" (the default when `bounces` is given): bounce k gathers the radiance of
@@ -541,10 +550,9 @@ def _jacobi(transport: Transport, direct: DirectLight, directions: int, bounces:
     of the last two bounces' energies (with a bounce ratio near 0.7, a 1 % step leaves
     over 2 % out); the noise carried over from earlier bounces is not in it."""
     t = transport
-    weight = np.where(t.solved, t.atlas.texel_area, 0.0)
 
     def noise(halves):
-        return lookup_error(halves, t.texel_albedo, t.texel_emission, weight, t.solved)
+        return lookup_error(halves, t.texel_albedo, t.texel_emission, t.weight, t.solved)
 
     radiance = t.outgoing(t.fill(direct.total))
     error = noise(direct.halves) if np.any(direct.halves) else 0.0

@@ -145,9 +145,28 @@ def test_sample_pattern():
         p = pixel_samples(n)
         cols, rows = sample_grid(n)
         assert p.shape == (n, 2) and ((p > 0) & (p < 1)).all()
-        np.testing.assert_allclose(p.mean(axis=0), [0.5, 0.5])  # symmetric about the centre: no shift
+        np.testing.assert_allclose(p.mean(axis=0), [0.5, 0.5])  # centred: no shift
         cells = set(map(tuple, np.floor(p * [cols, rows]).astype(int)))
         assert len(cells) == n  # one sample in each cell of the grid
+        for axis in (0, 1):  # N different positions across and down, 1/N apart
+            np.testing.assert_allclose(np.sort(p[:, axis]), (np.arange(n) + 0.5) / n)
+    np.testing.assert_array_equal(pixel_samples(16), pixel_samples(16))  # one fixed pattern
+
+
+def test_sample_pattern_resolves_edges():
+    """On random straight edges not used to choose the pattern, 16 samples cover the
+    pixel within 1.15x the RMS error of the 4 x 4 grid of cell centres, and edges along
+    a pixel column 4x better (the grid's x-positions are only 4)."""
+    from rbvk.render.pixel_samples import edge_error, random_edges
+
+    normals, offsets = random_edges(4000, seed=99)
+    cols, rows = sample_grid(16)
+    cy, cx = np.divmod(np.arange(16), cols)
+    grid = np.stack([(cx + 0.5) / cols, (cy + 0.5) / rows], axis=1)
+    p = pixel_samples(16)
+    assert edge_error(p, normals, offsets) < 1.15 * edge_error(grid, normals, offsets)
+    vertical = np.tile([[1.0, 0.0]], (999, 1)), np.linspace(-0.499, 0.499, 999)
+    assert edge_error(p, *vertical) < 0.3 * edge_error(grid, *vertical)
     m = np.arange(16.0).reshape(4, 4)
     np.testing.assert_array_equal(shifted_projection(m, (0.5, 0.5), 32, 16), m)
     for bad in (0, -3):
@@ -172,19 +191,25 @@ def test_shifted_projection_moves_the_raster_sample(device):
 
 
 def test_edge_pixels_hold_the_covered_fraction(device, commands, stages):
-    """Edges across pixel 20 at x = 20.3 and pixel 12 at y = 12.8: with an 8 x 8 grid the
-    edge pixels are their analytic covered fractions (0.7, 0.2, their product at the
-    corner) within the grid's error, 1/16 an edge; a half-pixel shift of the pattern (or
-    of the projection) would put 0.2 and 0.7 there; alpha is the same fraction."""
+    """Edges across pixel 20 at x = 20.3 and pixel 12 at y = 12.8: with 64 samples the
+    edge pixels are their analytic covered fractions (0.7, 0.2) within 1/128, the
+    pattern's resolution of an edge along a pixel row or column (all 64 x-positions
+    differ, and all 64 y-positions; a grid of cell centres resolves only 1/8, so it put
+    0.75 and 0.25 there); the corner pixel, where two edges cut one pattern, within
+    1/16; a half-pixel shift of the pattern (or of the projection) would put 0.2 and 0.7
+    there; alpha is the same fraction."""
     image = render(device, commands, stages["corner"], 64)
     want = np.outer(edge_coverage(Y0), edge_coverage(X0))
     assert abs(want[12, 20] - 0.14) < 1e-9 and abs(want[20, 20] - 0.7) < 1e-9
+    one_edge = (want == np.round(want)) | (np.outer(edge_coverage(Y0), np.ones(SIZE)) == 1) | (
+        np.outer(np.ones(SIZE), edge_coverage(X0)) == 1)
+    np.testing.assert_allclose(image[..., 0][one_edge], want[one_edge], atol=1 / 128 + 1e-6)
     np.testing.assert_allclose(image[..., 0], want, atol=1 / 16 + 1e-6)
     np.testing.assert_allclose(image[..., 3], want, atol=1 / 16 + 1e-6)
     wrong = np.outer(edge_coverage(Y0, -0.5), edge_coverage(X0, -0.5))
     assert np.abs(image[..., 0] - wrong).max() > 0.4  # what the test would see from a half-pixel shift
-    # the grid's own error: 6 of 8 columns (0.75) and 2 of 8 rows (0.25) are covered
-    assert abs(image[20, 20, 0] - 0.75) < 1e-6 and abs(image[12, 25, 0] - 0.25) < 1e-6
+    # 45 of the 64 x-positions lie beyond 0.3 and 13 of the y-positions beyond 0.8
+    assert abs(image[20, 20, 0] - 45 / 64) < 1e-6 and abs(image[12, 25, 0] - 13 / 64) < 1e-6
 
 
 def test_one_sample_is_the_pixel_centre(device, commands, stages):
@@ -202,17 +227,22 @@ def test_one_sample_is_the_pixel_centre(device, commands, stages):
 
 
 def test_slanted_edge_gives_the_area_fraction(device, commands, stages):
-    """A half-plane edge at 23 degrees: with the default 16 samples every pixel is its
-    analytic area fraction within the 4 x 4 grid's error (one cell of the 4 cells in a
-    row the edge crosses, 1/4) and on average far closer; the same fraction moved by half
+    """A half-plane edge at 23 degrees: with the default 16 samples every pixel is the
+    fraction of the pattern's samples below the line, and so its analytic area fraction
+    within 1/4 and on average far closer; the same fraction moved by half
     a pixel along x or y misses by much more; the mean over the image is the covered area
     (the box filter's integral)."""
     image = render(device, commands, stages["slope"], DEFAULT_SAMPLES)[..., 0]
     want = below_line_coverage()
     edge = (want > 0) & (want < 1)
     assert edge.sum() > 40
+    # the pattern's own answer: the fraction of its samples below the line in each pixel
+    p = pixel_samples(DEFAULT_SAMPLES)
+    i = np.arange(SIZE)
+    sampled = (i[:, None, None] + p[None, None, :, 1] > A + B * (i[None, :, None] + p[None, None, :, 0])).mean(axis=2)
+    assert np.abs(image - sampled).mean() < 2e-3 and np.abs(image - sampled).max() <= 1 / 16 + 1e-6
     err = np.abs(image - want)
-    assert err.max() < 0.25 and err[edge].mean() < 0.03, (err.max(), err[edge].mean())
+    assert err.max() < 0.25 and err[edge].mean() < 0.04, (err.max(), err[edge].mean())
     assert abs(image.mean() - want.mean()) < 1e-3
     for shift in ((0.5, 0.0), (0.0, 0.5), (-0.5, 0.0), (0.0, -0.5)):
         assert np.abs(image - below_line_coverage(shift))[edge].mean() > max(0.1, 4 * err[edge].mean())
@@ -222,17 +252,18 @@ def test_slanted_edge_gives_the_area_fraction(device, commands, stages):
 
 def test_texture_footprint_and_flat_mean(device, commands, stages):
     """Emissive stripes one pixel wide aligned with the pixel columns: each sample's
-    texture footprint is its own cell, so the cells tile the pixel and the columns stay
-    1 and 0 (less the bilinear taps' blur at the boundaries, 1.6 %), as with one sample;
-    a whole-pixel footprint per sample would give the tent filter's 0.75 and 0.25. The
-    image mean is unchanged by the samples."""
+    texture footprint is a cell's size around it, so the columns stay 1 and 0 within
+    1/16 (the footprints of the samples nearest the pixel's sides, which the pattern
+    puts 1/32 of a pixel from them, reach over; plus the bilinear taps' blur, 1.6 %), as
+    with one sample; a whole-pixel footprint per sample would give the tent filter's
+    0.75 and 0.25. The image mean is unchanged by the samples."""
     many = render(device, commands, stages["stripes"], DEFAULT_SAMPLES)[..., 0]
     one = render(device, commands, stages["stripes"], 1)[..., 0]
     want = np.tile((np.arange(SIZE) % 2 == 0).astype(float), (SIZE, 1))
     inner = (slice(1, -1), slice(1, -1))
-    np.testing.assert_allclose(many[inner], want[inner], atol=0.03)
+    np.testing.assert_allclose(many[inner], want[inner], atol=1 / 16 + 0.02)
     np.testing.assert_allclose(one[inner], want[inner], atol=0.03)
-    assert abs(many.mean() - one.mean()) < 2e-3 * one.mean()
+    assert abs(many.mean() - one.mean()) < 3e-3 * one.mean()  # the footprints at the quad's outer sides
 
 
 def test_cli_samples_option(tmp_path, stages):
@@ -250,9 +281,10 @@ def test_cli_samples_option(tmp_path, stages):
         assert not (tmp_path / "bad.exr").exists()
     result = runner.invoke(main, args + ["--samples", "4", "-o", str(tmp_path / "four.exr")], catch_exceptions=False)
     assert result.exit_code == 0 and "4 samples a pixel" in result.output, result.output
-    # 2 x 2 grid: columns at 20.25 (out) and 20.75 (in), rows at 12.25 and 12.75 (out)
+    # four samples at x = 0.125, 0.375, 0.625, 0.875 of a pixel (three beyond 20.3) and at
+    # those y (one beyond 12.8)
     image = read_exr(tmp_path / "four.exr")
-    assert image[20, 20, 0] == 0.5 and image[12, 20, 0] == 0 and image[13, 20, 0] == 0.5
+    assert image[20, 20, 0] == 0.75 and image[12, 25, 0] == 0.25
     result = runner.invoke(main, args + ["-o", str(tmp_path / "default.exr")], catch_exceptions=False)
     assert result.exit_code == 0 and f"{DEFAULT_SAMPLES} samples a pixel" in result.output, result.output
     assert "--samples" in runner.invoke(main, ["render", "--help"]).output

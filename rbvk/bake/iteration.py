@@ -36,6 +36,7 @@ import numpy as np
 
 from ..bundle.directions import bundle_directions
 from ..bundle.tracer import SLOTS
+from .resolution import chains_variance, halves_variance
 from .solver import DirectLight, Exchanged, Transport, lookup_error
 
 log = logging.getLogger("rbvk.bake")
@@ -121,6 +122,13 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
     direct_noise = lookup_error(direct.halves, t.texel_albedo, t.texel_emission, t.weight, t.solved) \
         if np.any(direct.halves) else 0.0
+    floor = math.hypot(direct_noise, t.resolution)  # what no direction lowers
+    goal = exchange_goal(t.target_error, floor)
+    if t.target_error is not None and floor > t.target_error / math.sqrt(1.25):
+        log.warning("the direct light's own noise (%.3g) and the light map's resolution (%.3g) leave no room for the "
+                    "target error (%.3g): more directions cannot reach it; the exchange stops when its own error is "
+                    "%.3g (a smaller --texel-size, or a larger target)", direct_noise, t.resolution, t.target_error,
+                    goal)
     rounds = 0
     while True:
         n = min(BATCH, max(2, (directions - sum(ch.directions for ch in chains)) // CHAINS))
@@ -133,18 +141,32 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
         bias = remaining_bias(rate, burn_in, rounds) * _indirect_share(estimates, direct.total, t)
         error = math.hypot(noise, bias)
         done = sum(ch.directions for ch in chains)
-        t.report(burn_in + rounds, done, error)
-        if (t.target_error is not None and error <= t.target_error and rounds >= 2) or done >= directions \
+        t.report(burn_in + rounds, done, math.hypot(error, t.resolution))
+        exchange_error = math.hypot(math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0)), bias)
+        if (goal is not None and exchange_error <= goal and rounds >= 2) or done >= directions \
                 or t.out_of_time():                                                         # stop test
             break
     irradiance = estimates.mean(axis=0)
     sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done) if sh_order else 0.0
     log.info("stochastic iteration: %d rounds, %d directions, estimated error %.3g (direct light's noise %.3g, "
              "all noise %.3g, burn-in bias %.2g)", rounds, done, error, direct_noise, noise, bias)
-    log.info("the estimate leaves out: the light map's resolution (light varying within a texel), the texel "
-             "validity test's choices at contacts, and whatever a renderer adds (edges, its own sampling)")
+    log.info("the estimate leaves out: light varying within one texel (the resolution term sees curvature over "
+             "a few), the texel validity test's choices at contacts, and whatever a renderer adds (edges, its own "
+             "sampling)")
+    variance = chains_variance(estimates) + halves_variance(direct.halves)  # of the irradiance, per texel
     return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
-                     {"rate": rate, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds})
+                     {"rate": rate, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds,
+                      "variance": variance})
+
+
+def exchange_goal(target: float | None, direct_noise: float) -> float | None:
+    """The error the exchange's own part (its noise and bias) must reach for the whole
+    estimate, hypot(direct light's noise, that part), to meet `target`. More directions
+    cannot lower the direct light's noise: where it alone exceeds the target the
+    exchange stops at half of it (the whole then 12 % above the direct noise)."""
+    if target is None:
+        return None
+    return math.sqrt(target ** 2 - direct_noise ** 2) if direct_noise < target / math.sqrt(1.25) else 0.5 * direct_noise
 
 
 def _indirect_share(estimates: np.ndarray, direct: np.ndarray, t: Transport) -> float:

@@ -19,6 +19,7 @@ radiance over the mean outgoing radiance, from independent estimates' covariance
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -33,6 +34,7 @@ from ..passes.exchange_step import ExchangeStep
 from ..passes.radiance_exchange import LightmapTarget, distant_light, radiance_exchange
 from ..vk.buffer import zero_for_compute
 from .atlas import Atlas
+from .resolution import halves_variance, resolution_error
 
 log = logging.getLogger("rbvk.bake")
 
@@ -286,6 +288,7 @@ class Transport:
     _fill_from: tuple | None = None  # fill_source's (invalid texels, the valid texel each takes)
     _weight: np.ndarray | None = None  # `weight`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
+    resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
 
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
         """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
@@ -470,13 +473,14 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             RayBundleTracer(device, geometry, resolution) as tracer:
         if focus is not None:
             tracer.set_focus(*focus)
-        from .texel_validity import bundle_backface_test, classify_texels, log_counts
+        from .texel_validity import NEAR_PIXELS, bundle_backface_test, classify_texels, log_counts
 
         if tracer.tess_level:
             log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
                      tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
+        near = NEAR_PIXELS * 2 * geometry.radius / resolution  # the leak test's near distance
         validity = classify_texels(atlas, triangles, bundle_backface_test(device, commands, tracer, seed),  # leaks
-                                   displacement).without(absent)  # and cut-away texels
+                                   displacement, near=near).without(absent)  # and cut-away texels
         log_counts(validity, int(atlas.covered.sum()))
         area = area * np.divide(validity.visible_area, atlas.texel_area, out=np.ones(area.shape),
                                 where=validity.valid & (atlas.texel_area > 0))  # visible part only
@@ -514,6 +518,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             # The direct passes' own halves carry their noise into every error estimate
             # (with --bounces 0 it is the whole estimate).
             tracer.set_consumers([step or exchange])
+            known = solved & validity.valid
+            transport.resolution = resolution_error(direct.total, halves_variance(direct.halves), texel_albedo,
+                                                    texel_emission, transport.weight, known)
             if bounces == 0:
                 out = Exchanged(direct.total, relative_error(direct.halves, solved) if (distant or area_lights)
                                 else 0.0, 0.0, 0, 0)
@@ -528,6 +535,15 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             for r in (step, sun, exchange, target):
                 if r is not None:
                     r.destroy()
+    details = dict(out.details or {})
+    variance = details.pop("variance", None)
+    variance = halves_variance(direct.halves) if variance is None else variance
+    resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.weight, known)
+    if resolution > 0:
+        log.info("the light map's resolution: estimated lookup error %.3g (light varying within a few texels; "
+                 "halving --texel-size quarters it)", resolution)
+    out = dataclasses.replace(out, error=math.hypot(out.error, resolution),
+                              details={**details, "resolution": resolution})
     irradiance = transport.fill(out.irradiance)                                 # 3. the maps
     sh = transport.fill(direct.sh + out.sh) if sh_order else None
     return BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,
@@ -621,10 +637,19 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
                 + (dot(c00, c01) + dot(c10, c11) + dot(c00, c10) + dot(c01, c11)) / 9
                 + (dot(c00, c11) + dot(c01, c10)) / 18)
     var[:-1, :-1] = np.where(cell, bilinear, var[:-1, :-1])
-    lit = solved & ~np.any(emission > 0, axis=-1)  # emitters seen directly are not in the metric
-    lit = lit if lit.any() else solved  # (unless everything emits)
-    w, wl = np.where(solved, weight, 0.0), np.where(lit, weight, 0.0)
-    mean = float((wl[..., None] * (albedo / np.pi * mean_e + emission)).sum() / max(3 * wl.sum(), 1e-30))
+    w = np.where(solved, weight, 0.0)
+    mean = mean_outgoing(mean_e, albedo, emission, weight, solved)
     if mean <= 0 or w.sum() <= 0:
         return 0.0
     return float(np.sqrt(max((w * var).sum() / (3 * w.sum()), 0.0)) / mean)
+
+
+def mean_outgoing(irradiance: np.ndarray, albedo: np.ndarray, emission: np.ndarray, weight: np.ndarray,
+                  solved: np.ndarray) -> float:
+    """Area-weighted mean outgoing radiance albedo / pi E + L_e over the solved texels
+    that do not emit (emitters seen directly are not in the headline metric; all of them
+    if everything emits): the scale of every error estimate."""
+    lit = solved & ~np.any(emission > 0, axis=-1)
+    lit = lit if lit.any() else solved
+    wl = np.where(lit, weight, 0.0)
+    return float((wl[..., None] * (albedo / np.pi * irradiance + emission)).sum() / max(3 * wl.sum(), 1e-30))

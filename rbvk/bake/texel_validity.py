@@ -157,11 +157,15 @@ def _connected(open_cells: np.ndarray, seed: np.ndarray) -> np.ndarray:
     return reach.reshape(-1, s * s)
 
 
-def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions, displacement=None) -> TexelValidity:
+def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions, displacement=None,
+                    near: float | None = None) -> TexelValidity:
     """Test, move and mask the atlas's texels; `backface_fractions(points (n, 2, 4))`
     gives each world point's (n, 2) back-face fractions (the GPU pass or the numpy
     reference). Texels of displaced triangles keep their (displaced) sample points
-    untested: their cells' points would lie on the undisplaced surface."""
+    untested: their cells' points would lie on the undisplaced surface. With `near`
+    (the test's near distance in metres), points less than that behind a triangle their
+    own passes through are enclosed too (rbvk.bake.crossings: the lifted ray test cannot
+    see them)."""
     s2 = SUPERSAMPLE ** 2
     h, w = atlas.height, atlas.width
     points = texel_points(atlas, triangles, displacement)
@@ -188,9 +192,12 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions, dis
     probes = np.concatenate([points[covered], surface_points(atlas, triangles, owner[corner_texel, corner_cell],
                                                              _cell_uv(atlas, corner_texel, corner_cell))])
     enclosed = is_enclosed(backface_fractions(probes))
+    behind = _CrossingTest(atlas, triangles, displaced, near)
+    enclosed[:len(covered)] |= behind(points[covered, 0, :3], atlas.texel_triangle.ravel()[covered])
     suspect = np.zeros(h * w, bool)
     suspect[covered[enclosed[:len(covered)]]] = True
     suspect[corner_texel[enclosed[len(covered):]]] = True
+    suspect |= behind.cells_behind(owner)
     if not suspect.any():
         return TexelValidity(points, valid.reshape(h, w), mask.reshape(h, w), visible.reshape(h, w))
     centre_enclosed = np.zeros(h * w, bool)
@@ -208,8 +215,8 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions, dis
     cell_owner = owner[cell_texel, cell]
     on = (cell_owner >= 0) & ~displaced[np.maximum(cell_owner, 0)]
     shut = np.zeros(len(cell), bool)
-    shut[on] = is_enclosed(backface_fractions(surface_points(atlas, triangles, cell_owner[on],
-                                                             _cell_uv(atlas, cell_texel[on], cell[on]))))
+    cell_points = surface_points(atlas, triangles, cell_owner[on], _cell_uv(atlas, cell_texel[on], cell[on]))
+    shut[on] = is_enclosed(backface_fractions(cell_points)) | behind(cell_points[:, 0, :3], cell_owner[on])
     open_cells = (~shut).reshape(-1, s2)
     owned_open = (on & ~shut).reshape(-1, s2)
 
@@ -238,6 +245,38 @@ def classify_texels(atlas: Atlas, triangles: np.ndarray, backface_fractions, dis
     points[tested[invalid], 1, 3] = 0.0  # no direct light either: filled from neighbours
     return TexelValidity(points, valid.reshape(h, w), mask.reshape(h, w), visible.reshape(h, w),
                          moved=int(moving.sum()), trimmed=int((trimmed & ~invalid).sum()), invalid=int(invalid.sum()))
+
+
+class _CrossingTest:
+    """Points just behind a triangle their own crosses (rbvk.bake.crossings), or none
+    when `near` is None or nothing crosses."""
+
+    def __init__(self, atlas: Atlas, triangles: np.ndarray, displaced: np.ndarray, near: float | None):
+        from .crossings import Crossings, find_crossings
+
+        self.atlas, self.triangles, self.near = atlas, triangles, near
+        empty = Crossings(np.zeros(len(triangles) + 1, np.int64), np.zeros(0, np.int64))
+        self.crossings = find_crossings(triangles) if near else empty
+        self.crossing = self.crossings.crossing() & ~displaced
+
+    def __call__(self, points: np.ndarray, owners: np.ndarray) -> np.ndarray:
+        from .crossings import behind_partner
+
+        out = np.zeros(len(points), bool)
+        on = self.crossing[np.maximum(owners, 0)] & (owners >= 0)
+        if on.any():
+            out[on] = behind_partner(points[on], owners[on], self.triangles, self.crossings, self.near)
+        return out
+
+    def cells_behind(self, owner: np.ndarray) -> np.ndarray:
+        """(H*W,) bool: texels with a sub-cell (owners (H*W, s^2)) behind a crossing."""
+        texel, cell = np.nonzero((owner >= 0) & self.crossing[np.maximum(owner, 0)])
+        out = np.zeros(len(owner), bool)
+        if len(texel):
+            pts = surface_points(self.atlas, self.triangles, owner[texel, cell], _cell_uv(self.atlas, texel, cell))
+            out[texel[self(pts[:, 0, :3], owner[texel, cell])]] = True
+        return out
+
 
 
 def probe_directions(seed: int = 0) -> np.ndarray:

@@ -2,6 +2,8 @@
 against geometric series and sampled covariances (no GPU)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -112,3 +114,19 @@ def test_the_source_fill_repeats_the_first_fills_choices():
     np.testing.assert_array_equal(filled.reshape(-1, 3)[todo], later.reshape(-1, 3)[src])
     assert np.all(valid.ravel()[src])  # every source a valid texel of the same chart
     np.testing.assert_array_equal(filled[valid], later[valid])
+
+
+def test_exchange_goal_meets_the_target_or_stops_where_the_direct_noise_rules():
+    """The exchange's goal g makes hypot(direct noise, g) the target while the direct
+    light's noise leaves room; where it alone is above the target (more directions cannot
+    help: luxtest sphere.usda's capped light samples, 2.9 % against 1 %, ran all 16384
+    directions) the goal is half the direct noise; continuous between; none without a
+    target."""
+    from rbvk.bake.iteration import exchange_goal
+
+    assert exchange_goal(None, 0.5) is None
+    for target, direct in ((0.01, 0.0), (0.01, 0.006), (0.02, 0.015)):
+        assert math.isclose(math.hypot(direct, exchange_goal(target, direct)), target)
+    assert math.isclose(exchange_goal(0.01, 0.029), 0.0145)
+    edge = 0.01 / math.sqrt(1.25)
+    assert math.isclose(exchange_goal(0.01, edge * (1 - 1e-9)), exchange_goal(0.01, edge * (1 + 1e-9)), rel_tol=1e-6)

@@ -75,3 +75,54 @@ def test_fill_gives_invalid_texels_their_darkest_valid_neighbour_within_the_char
     covered[:, 2] = False  # a gutter: nothing grows across it
     out = dilate(image, known, texels=10, region=covered, darkest=True)
     np.testing.assert_array_equal(out[:, 2], 0.0)
+
+
+def test_crossings_are_cuts_not_contacts():
+    """A box resting on a floor, coplanar quads and a shared edge touch without crossing;
+    a box sunk 10 cm into the floor crosses it (each of its 8 side triangles the floor's
+    two, by the planes' common line)."""
+    from rbvk.bake.crossings import find_crossings
+
+    floor = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
+    assert not find_crossings(np.concatenate([floor, closed_box([-0.3, 0, -0.3], [0.3, 0.5, 0.3])])).any
+    assert not find_crossings(np.concatenate([floor, quad([-0.5, 0, -0.5], [0, 0, 1], [1, 0, 0])])).any
+    assert not find_crossings(np.concatenate([floor, quad([1, 0, -1], [0, 1, 0], [0, 0, 2])])).any
+    sunk = find_crossings(np.concatenate([floor, closed_box([-0.3, -0.1, -0.3], [0.3, 0.5, 0.3])]))
+    crossing = sunk.crossing()
+    assert crossing[:2].all() and crossing[2:].sum() == 8  # the 4 sides' triangles, not the top or bottom
+
+
+def test_a_quad_through_a_floor_keeps_only_its_part_above():
+    """A 1 m quad tilted 45 degrees passes through a single-sided floor (luxtest
+    rect.usda's smallAngledRect): 9 of its 40 rows of sub-cells lie below the floor.
+    Every one of them must be cut off, the two texel rows wholly below must be invalid
+    and the straddling row must keep exactly its 3 sub-cell rows above, with the
+    lifted ray test alone (`near` None) the sub-cells within the lift of the floor
+    stay open and the straddling texels blend the dark underside into the lit strip."""
+    floor = quad([-5, 0, -5], [0, 0, 10], [10, 0, 0])  # normal +y
+    tilted = quad([-0.5, -0.15, -1.35], [0, 0.7, 0.7], [1, 0, 0])  # normal (0, 0.71, -0.71): up, towards -z
+    assert np.cross(tilted[0, 1] - tilted[0, 0], tilted[0, 2] - tilted[0, 0])[1] > 0
+    tris = np.concatenate([floor, tilted])
+    n = 10
+    uvs = np.zeros((len(tris), 3, 2))
+    uvs[2:, :, 0] = tilted[..., 0] + 0.5  # u along x
+    uvs[2:, :, 1] = (tilted[..., 1] + 0.15) / 0.7  # v up the slope
+    atlas = rasterize_atlas(tris, uvs, n, n)
+    pixel = 0.02
+    reference = lambda p: tv.backface_fractions_numpy(  # noqa: E731
+        p, tris, tv.probe_directions(0), tv.LIFT_PIXELS * pixel, tv.NEAR_PIXELS * pixel)
+    s = SUPERSAMPLE
+    below_rows = int(np.sum((np.arange(n * s) + 0.5) / (n * s) < 0.15 / 0.7))
+    assert below_rows == 9
+    above = np.ones((n, n, s * s), bool)
+    for k in range(below_rows):
+        above[k // s, :, (k % s) * s:(k % s + 1) * s] = False
+    expected_mask = (above * (1 << np.arange(s * s))).sum(axis=2)
+
+    fixed = tv.classify_texels(atlas, tris, reference, near=tv.NEAR_PIXELS * pixel)
+    np.testing.assert_array_equal(fixed.valid, expected_mask > 0)
+    np.testing.assert_array_equal(fixed.mask[fixed.valid], expected_mask[fixed.valid])
+    assert (~fixed.valid[:2]).all() and fixed.valid[2:].all() and fixed.trimmed == n
+
+    lifted = tv.classify_texels(atlas, tris, reference)  # the lift leaves the sub-cells near the floor open
+    assert (lifted.mask[fixed.valid] != expected_mask[fixed.valid]).any()

@@ -1,0 +1,68 @@
+"""The light map's resolution error: what a bilinear lookup between texel centres misses
+where the light varies within a few texels (the hot spot of a small light near a wall,
+a penumbra), which no number of directions removes.
+
+Between two texel centres a bilinear lookup is linear; where the irradiance E has
+curvature E'' the lookup misses by E'' h^2 t (1 - t) / 2 at the fraction t of the way,
+whose mean square over t is (E'' h^2)^2 / 120. The texels' second differences
+D = E[i + 1] - 2 E[i] + E[i - 1] estimate E'' h^2, so the lookup's mean square error
+near texel i is (D_u^2 + D_v^2) / 120, rows and columns of the chart alike. The texels'
+own noise inflates D^2 by var(E[i + 1]) + 4 var(E[i]) + var(E[i - 1]), which is taken
+off (that part is the noise estimate's). Weighted and normalised as
+rbvk.bake.solver.lookup_error (reflected radiance albedo / pi E, texel areas, over the
+mean outgoing radiance of the non-emitters), so the two add in quadrature. It grows as
+h^2: halving the texel size quarters it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def second_difference_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """(H, W, 3) mean square lookup error near each texel from the second differences of
+    `irradiance` (H, W, 3) across the texels where `known` (H, W) holds on both sides,
+    less what the texels' noise `variance` (H, W, 3) of their values adds (so a single
+    texel's value may be negative; their sum over many is not, on average). A bilinear
+    lookup's error in a cell is e_u(t) + e_v(s), so the two axes' terms add, with their
+    cross term 2 E[e_u] E[e_v] = D_u D_v / 72."""
+    h, w = known.shape
+    d = np.zeros((2,) + irradiance.shape)
+    noise = np.zeros((2,) + irradiance.shape)
+    both = np.zeros((2, h, w), bool)
+    for axis in (0, 1):
+        lo, mid, hi = ([slice(None)] * 2 for _ in range(3))
+        lo[axis], mid[axis], hi[axis] = slice(None, -2), slice(1, -1), slice(2, None)
+        lo, mid, hi = tuple(lo), tuple(mid), tuple(hi)
+        both[axis][mid] = known[lo] & known[mid] & known[hi]
+        d[axis][mid] = irradiance[hi] - 2 * irradiance[mid] + irradiance[lo]
+        noise[axis][mid] = variance[hi] + 4 * variance[mid] + variance[lo]
+    square = np.where(both[..., None], d * d - noise, 0.0).sum(axis=0) / 120  # unbiased: may dip below 0
+    cross = np.where((both[0] & both[1])[..., None], d[0] * d[1] - 4 * variance, 0.0) / 72
+    return square + cross
+
+
+def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
+                     weight: np.ndarray, solved: np.ndarray) -> float:
+    """RMS lookup error of the reflected radiance from the map's resolution, over the mean
+    outgoing radiance of the non-emitting texels (rbvk.bake.solver.lookup_error's scale)."""
+    from .solver import mean_outgoing
+
+    if not np.any((albedo * irradiance)[solved] > 0):  # nothing reflects: the irradiance's own error
+        albedo = np.ones_like(albedo)
+    square = second_difference_error(irradiance, variance, solved) * (albedo / np.pi) ** 2
+    mean = mean_outgoing(irradiance, albedo, emission, weight, solved)
+    w = np.where(solved, weight, 0.0)
+    if mean <= 0 or w.sum() <= 0:
+        return 0.0
+    return float(np.sqrt(max((w[..., None] * square).sum(), 0.0) / (3 * w.sum())) / mean)
+
+
+def halves_variance(halves: np.ndarray) -> np.ndarray:
+    """(H, W, 3) variance of the mean of two independent halves (2, H, W, 3)."""
+    return 0.25 * (halves[0] - halves[1]) ** 2
+
+
+def chains_variance(estimates: np.ndarray) -> np.ndarray:
+    """(H, W, 3) variance of the mean of K independent estimates (K, H, W, 3)."""
+    k = len(estimates)
+    return ((estimates - estimates.mean(axis=0)) ** 2).sum(axis=0) / (k * (k - 1))

@@ -64,6 +64,7 @@ sys.path.insert(0, str(HERE))
 
 os.environ.setdefault("RBVK_VALIDATION", "0")  # before tests.conftest, which turns validation on
 import tests.conftest  # noqa: E402,F401  (maps usd_io/ and cli/ into rbvk in a plain checkout)
+from rbvk.render.pixel_samples import DEFAULT_SAMPLES  # noqa: E402
 from bench_references import mean_ratio  # noqa: E402  (one set of metric helpers)
 from tests.render.reference_images import box_downsample, relative_rmse, rmse_over_mean  # noqa: E402
 
@@ -559,7 +560,8 @@ def main(argv=None) -> int:
     ap.add_argument("--mitsuba-python", default=str(ROOT / ".venv-mitsuba" / "bin" / "python"))
     ap.add_argument("--variant", default="scalar_rgb", help="Mitsuba variant of CPU references.")
     ap.add_argument("--cpu-seconds", type=float, default=600.0, help="CPU reference seconds per scene.")
-    ap.add_argument("--samples", type=int, default=16, help="rbvk render --samples, where the CLI has it.")
+    ap.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
+                    help="rbvk render --samples, where the CLI has it (default: the CLI's own default).")
     ap.add_argument("--bake-args", nargs=argparse.REMAINDER, default=[],
                     help="Extra arguments for every bake (last on the line).")
     ap.add_argument("--no-direct", action="store_true", help="Skip the --bounces 0 bake (direct/indirect split).")

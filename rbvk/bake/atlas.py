@@ -39,9 +39,11 @@ class Atlas:
         return self.texel_triangle >= 0
 
 
-def xatlas_uvs(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2):
-    """Chart and pack each group (one mesh) with xatlas at `texel_size` metres a texel.
-    Returns (uvs (T, 3, 2), width, height)."""
+def xatlas_uvs(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2,
+               group_scale: np.ndarray | None = None):
+    """Chart and pack each group (one mesh) with xatlas at `texel_size` metres a texel,
+    or `texel_size / group_scale[g]` for group g (xatlas sees that mesh scaled up about
+    its centre). Returns (uvs (T, 3, 2), width, height)."""
     import xatlas
 
     atlas = xatlas.Atlas()
@@ -50,6 +52,9 @@ def xatlas_uvs(triangles: np.ndarray, groups: np.ndarray, texel_size: float, pad
         idx = np.nonzero(groups == g)[0]
         corners = triangles[idx].reshape(-1, 3)
         verts, inverse = np.unique(corners, axis=0, return_inverse=True)
+        scale = 1.0 if group_scale is None else float(group_scale[g])
+        if scale != 1.0:
+            verts = (verts - verts.mean(axis=0)) * scale
         atlas.add_mesh(verts.astype(np.float32), inverse.reshape(-1, 3).astype(np.uint32))
         order.append(idx)
     pack = xatlas.PackOptions()
@@ -208,19 +213,21 @@ class InstanceLayout:
 
 def build_atlas(triangles: np.ndarray, groups: np.ndarray, texel_size: float, padding: int = 2,
                 instancers: np.ndarray | None = None, instances: np.ndarray | None = None,
-                names: dict | None = None, displacement=None) -> Atlas:
+                names: dict | None = None, displacement=None, group_scale: np.ndarray | None = None) -> Atlas:
     """xatlas charts per group (mesh). With `instancers` (T,) (an index per triangle into
     `names`, the PointInstancer paths, or -1) and `instances` (T,) instance ids,
     point-instanced triangles are laid out per instance as copies of their prototype's
     unwrap (see InstanceLayout), packed beside the other meshes' atlas. `displacement`:
-    displaced triangles' texel areas are the displaced surface's."""
+    displaced triangles' texel areas are the displaced surface's. `group_scale` (G,):
+    the meshes that are not point-instanced get `group_scale[g]` times as many texels
+    along each side (rbvk.bake.refinement)."""
     if instancers is None or not (instancers >= 0).any():
-        uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding)
+        uvs, width, height = xatlas_uvs(triangles, groups, texel_size, padding, group_scale)
         return rasterize_atlas(triangles, uvs, width, height, displacement)
     blocks = []  # (width, height, triangle indices, uvs in [0, 1] of the block, instance key)
     plain = np.flatnonzero(instancers < 0)
     if len(plain):
-        uv, w, h = xatlas_uvs(triangles[plain], groups[plain], texel_size, padding)
+        uv, w, h = xatlas_uvs(triangles[plain], groups[plain], texel_size, padding, group_scale)
         blocks.append((w, h, plain, uv, None))
     for p in np.unique(instancers[instancers >= 0]):
         mine = np.flatnonzero(instancers == p)

@@ -124,7 +124,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
         if np.any(direct.halves) else 0.0
     floor = math.hypot(direct_noise, t.resolution)  # what no direction lowers
     goal = exchange_goal(t.target_error, floor)
-    if t.target_error is not None and floor > t.target_error / math.sqrt(1.25):
+    if t.target_error is not None and floor > t.target_error * FLOOR_SHARE:
         log.warning("the direct light's own noise (%.3g) and the light map's resolution (%.3g) leave no room for the "
                     "target error (%.3g): more directions cannot reach it; the exchange stops when its own error is "
                     "%.3g (a smaller --texel-size, or a larger target)", direct_noise, t.resolution, t.target_error,
@@ -159,14 +159,21 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
                       "variance": variance})
 
 
-def exchange_goal(target: float | None, direct_noise: float) -> float | None:
+def exchange_goal(target: float | None, floor: float) -> float | None:
     """The error the exchange's own part (its noise and bias) must reach for the whole
-    estimate, hypot(direct light's noise, that part), to meet `target`. More directions
-    cannot lower the direct light's noise: where it alone exceeds the target the
-    exchange stops at half of it (the whole then 12 % above the direct noise)."""
+    estimate, hypot(floor, that part), to meet `target`; `floor` is what more directions
+    cannot lower (the direct light's noise, the map's resolution). Where the floor leaves
+    the exchange less than target / sqrt(5), the goal is half the floor (the whole then
+    12 % above it), but no looser than the target itself: no direction is spent chasing
+    the floor, and the indirect light is never worse than the target asks. Continuous."""
     if target is None:
         return None
-    return math.sqrt(target ** 2 - direct_noise ** 2) if direct_noise < target / math.sqrt(1.25) else 0.5 * direct_noise
+    if floor < target * FLOOR_SHARE:
+        return math.sqrt(target ** 2 - floor ** 2)
+    return min(0.5 * floor, target)
+
+
+FLOOR_SHARE = 2 / math.sqrt(5)  # floor / target beyond which the exchange's goal is half the floor
 
 
 def _indirect_share(estimates: np.ndarray, direct: np.ndarray, t: Transport) -> float:

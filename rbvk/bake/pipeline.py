@@ -31,7 +31,7 @@ class BakeOptions:
     bundle_res: int | None = None
     texel_size: float | None = None
     bounces: int | None = None
-    target_error: float | None = 0.01
+    target_error: float | None = 0.01  # DEFAULT_TARGET_ERROR
     time_limit: float | None = None
     seed: int = 0
     device: str | None = None
@@ -248,8 +248,13 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                 atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
                                     displacement=scene.displacement, **_instancing(scene.meshes))
                 log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
-                parts = [BakedPart(atlas, _transport(device, commands, scene, atlas, res, options, sh_order,  # 3.
-                                                     progress, displacement=scene.displacement))]
+                refine = _refinement(scene, atlas, options, budget, sh_order)
+                result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
+                                    displacement=scene.displacement, refine=refine)
+                if result.refine is not None:                    # 2'-3'. direct light on finer texels where it varies
+                    atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress,
+                                             refine)
+                parts = [BakedPart(atlas, result)]
             else:                                                             # 2.-3. sector by sector
                 if scene.displacement is not None:
                     _warn(scene, "displacement and Phong tessellation are not applied in a sector-by-sector bake yet "
@@ -264,6 +269,57 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in)
+
+
+DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target
+# The share of the target error the light map's resolution may take (rbvk.bake.refinement).
+RESOLUTION_SHARE = 0.5
+REFINED_TEXELS = 4  # a refined atlas holds at most this many times the default's texels
+
+
+def _refinement(scene: Scene, atlas, options: BakeOptions, budget: int, sh_order: int):
+    """The bake's Refinement when the texel size is the scene's default (a given
+    --texel-size is kept as given) and the maps are irradiance only (SH maps are not
+    refined yet), else None."""
+    from .refinement import Refinement
+
+    if options.texel_size is not None or sh_order or options.bounces == 0:
+        return None
+    target = options.target_error if options.target_error is not None else DEFAULT_TARGET_ERROR
+    texel_group = np.where(atlas.covered, scene.groups[np.maximum(atlas.texel_triangle, 0)], -1)
+    limit = min(budget // 2, REFINED_TEXELS * int(atlas.covered.sum()))
+    return Refinement(texel_group, RESOLUTION_SHARE * target, limit)
+
+
+def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: int, options: BakeOptions, progress,
+             refine):
+    """The direct light baked again on an atlas with the meshes' texel scales of
+    `result.refine`, the gathered light of `result` carried over (rbvk.bake.refinement)."""
+    import dataclasses
+
+    from .atlas import build_atlas
+    from .refinement import compose
+    from .solver import per_texel
+
+    fine = build_atlas(scene.triangles, scene.groups, texel, displacement=scene.displacement,
+                       group_scale=result.refine, **_instancing(scene.meshes))
+    _log_refinement(scene, result, fine, refine.goal)
+    direct = _transport(device, commands, scene, fine, res, dataclasses.replace(options, bounces=0), 0, progress,
+                        displacement=scene.displacement)
+    albedo, _ = texel_materials(scene, fine, options.frame)
+    return fine, compose(result, atlas, direct, fine, per_texel(albedo, fine))
+
+
+def _log_refinement(scene: Scene, result, atlas, goal: float) -> None:
+    scales, d = result.refine, result.details
+    finer = np.flatnonzero(scales > 1.0)
+    names = scene.meshes.prim_paths
+    most = finer[np.argsort(-scales[finer])][:4]
+    listed = ", ".join(f"{names[g] if g < len(names) else g} {scales[g]:.2g}x" for g in most)
+    log.info("light-map resolution: estimated lookup error %.3g at the default texels (goal %.3g); the direct light "
+             "again on finer texels on %d of %d meshes (%s%s): predicted %.3g; atlas %dx%d", d["coarse_resolution"],
+             goal, len(finer), len(scales), listed, ", ..." if len(finer) > 4 else "", d["predicted"], atlas.width,
+             atlas.height)
 
 
 def _instancing(meshes) -> dict:

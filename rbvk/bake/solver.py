@@ -53,6 +53,10 @@ class BakeResult:
     solver: str = "jacobi"  # the exchange loop: "iteration" or "jacobi"
     burn_in: int = 0  # iteration: rounds left out of the estimate
     details: dict = field(default_factory=dict)  # iteration: bounce ratio, noise and bias parts of the estimate
+    # per mesh, how many times finer its texels should be for the direct light
+    # (rbvk.bake.refinement), and the gathered (indirect) irradiance (H, W, 3) to carry over
+    refine: np.ndarray | None = None
+    gathered: np.ndarray | None = None
 
 
 def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
@@ -241,7 +245,7 @@ def _light_reach(lights, receivers: np.ndarray) -> float:
     return reach
 
 
-def _per_texel(values, atlas: Atlas) -> np.ndarray:
+def per_texel(values, atlas: Atlas) -> np.ndarray:
     """(H, W, 3) per-texel values from per-triangle (T, 3) or per-texel (H, W, 3) ones."""
     values = np.asarray(values, float)
     if values.ndim == 2:
@@ -397,7 +401,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
          displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
          texel_presence: np.ndarray | None = None, solver: str | None = None,
-         chain_step: str = "fused") -> BakeResult:
+         chain_step: str = "fused", refine=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
     exchange loop (`solver`):
 
@@ -437,6 +441,12 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     submission for each stage, a count pass for each batch and the deposits counted in
     the accumulators' w, kept to measure against (benchmarks/bench_chain_step.py).
 
+    `refine` (rbvk.bake.refinement.Refinement): where the direct light's resolution
+    error is above its goal, the result also holds the meshes' texel scales (`refine`)
+    and the gathered light alone (`gathered`), for the caller to bake the direct light
+    again on finer texels (rbvk.bake.refinement.compose); the estimate then counts the
+    resolution predicted there.
+
     For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
     outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
@@ -453,7 +463,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     if directions is None:
         directions = ITERATION_DIRECTIONS if solver == "iteration" else JACOBI_DIRECTIONS
     start = time.perf_counter()
-    texel_albedo, texel_emission = _per_texel(albedo, atlas), _per_texel(emission, atlas)
+    texel_albedo, texel_emission = per_texel(albedo, atlas), per_texel(emission, atlas)
     area = np.where(atlas.covered, atlas.texel_area, 1.0)
     absent = np.zeros(atlas.covered.shape, bool)
     if presence is not None:  # hits arrive only where the surface is present (see above)
@@ -521,9 +531,21 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             known = solved & validity.valid
             transport.resolution = resolution_error(direct.total, halves_variance(direct.halves), texel_albedo,
                                                     texel_emission, transport.weight, known)
+            scales = None
+            if refine is not None and transport.resolution > refine.goal:                 # finer texels?
+                from .refinement import group_scales
+
+                scales, predicted = group_scales(direct.total, halves_variance(direct.halves), texel_albedo,
+                                                 texel_emission, transport.weight, known, refine)
+                if np.any(scales > 1):  # the caller bakes the direct light again on finer texels
+                    coarse_resolution, transport.resolution = transport.resolution, predicted
+                else:
+                    scales = None
             if bounces == 0:
-                out = Exchanged(direct.total, relative_error(direct.halves, solved) if (distant or area_lights)
-                                else 0.0, 0.0, 0, 0)
+                lit = bool(distant or area_lights)
+                out = Exchanged(direct.total, relative_error(direct.halves, solved) if lit else 0.0, 0.0, 0, 0,
+                                details={"direct_noise": lookup_error(direct.halves, texel_albedo, texel_emission,
+                                                                      transport.weight, solved) if lit else 0.0})
             elif solver == "iteration":                                         # 2. exchange
                 from .iteration import stochastic_iteration
 
@@ -539,15 +561,21 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     variance = details.pop("variance", None)
     variance = halves_variance(direct.halves) if variance is None else variance
     resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.weight, known)
-    if resolution > 0:
+    if scales is not None:  # the direct light is baked again on finer texels: their predicted figure
+        resolution = transport.resolution
+        details.update(coarse_resolution=coarse_resolution, predicted=resolution)
+    elif resolution > 0:
         log.info("the light map's resolution: estimated lookup error %.3g (light varying within a few texels; "
                  "halving --texel-size quarters it)", resolution)
     out = dataclasses.replace(out, error=math.hypot(out.error, resolution),
                               details={**details, "resolution": resolution})
     irradiance = transport.fill(out.irradiance)                                 # 3. the maps
     sh = transport.fill(direct.sh + out.sh) if sh_order else None
-    return BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,
-                      time.perf_counter() - start, gpu, sh, light_errors, solver, out.burn_in, out.details)
+    result = BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,
+                        time.perf_counter() - start, gpu, sh, light_errors, solver, out.burn_in, out.details)
+    if scales is not None:
+        result.refine, result.gathered = scales, transport.fill(out.irradiance - direct.total)
+    return result
 
 
 ITERATION_DIRECTIONS = 16384

@@ -15,7 +15,9 @@ import numpy as np
 
 from ..vk.errors import RbvkError
 
-DEFAULT_SAMPLES = 16  # a pixel: one in each cell of a 4 x 4 grid
+# A pixel: one in each cell of an 8 x 8 grid. 16 left 1/16-pixel steps at edges, and the
+# outline of a bright quad in a dark scene held 90 % of luxtest rect.usda's error.
+DEFAULT_SAMPLES = 64
 
 
 def sample_grid(samples: int) -> tuple[int, int]:

@@ -116,17 +116,19 @@ def test_the_source_fill_repeats_the_first_fills_choices():
     np.testing.assert_array_equal(filled[valid], later[valid])
 
 
-def test_exchange_goal_meets_the_target_or_stops_where_the_direct_noise_rules():
-    """The exchange's goal g makes hypot(direct noise, g) the target while the direct
-    light's noise leaves room; where it alone is above the target (more directions cannot
-    help: luxtest sphere.usda's capped light samples, 2.9 % against 1 %, ran all 16384
-    directions) the goal is half the direct noise; continuous between; none without a
-    target."""
-    from rbvk.bake.iteration import exchange_goal
+def test_exchange_goal_meets_the_target_or_stops_where_the_floor_rules():
+    """The exchange's goal g makes hypot(floor, g) the target while the floor (direct
+    light's noise, the map's resolution) leaves room; where it is near or above the
+    target (more directions cannot help: luxtest sphere.usda's capped light samples, 2.9 %
+    against 1 %, ran all 16384 directions) the goal is half the floor, but never looser
+    than the target (spherewall's 6.3 % resolution floor let the indirect light stop at
+    3.2 %, and it measured 6.7 %); continuous; none without a target."""
+    from rbvk.bake.iteration import FLOOR_SHARE, exchange_goal
 
     assert exchange_goal(None, 0.5) is None
-    for target, direct in ((0.01, 0.0), (0.01, 0.006), (0.02, 0.015)):
-        assert math.isclose(math.hypot(direct, exchange_goal(target, direct)), target)
-    assert math.isclose(exchange_goal(0.01, 0.029), 0.0145)
-    edge = 0.01 / math.sqrt(1.25)
+    for target, floor in ((0.01, 0.0), (0.01, 0.006), (0.02, 0.015)):
+        assert math.isclose(math.hypot(floor, exchange_goal(target, floor)), target)
+    assert math.isclose(exchange_goal(0.01, 0.019), 0.0095)
+    assert math.isclose(exchange_goal(0.01, 0.0634), 0.01)
+    edge = 0.01 * FLOOR_SHARE
     assert math.isclose(exchange_goal(0.01, edge * (1 - 1e-9)), exchange_goal(0.01, edge * (1 + 1e-9)), rel_tol=1e-6)

@@ -1,0 +1,142 @@
+"""Light-map resolution where the light needs it: finer texels on the meshes whose
+direct light varies within a few texels (the wall beside a small bright light, the
+floor under a lamp), the default elsewhere.
+
+Unity and Bakery leave a mesh's texel density to the artist ("scale in lightmap"); here
+the bake measures it. After the direct light on the default atlas, each mesh's share of
+the resolution error (rbvk.bake.resolution: the bilinear lookup's error from the second
+differences of the irradiance) is known. Texels s times finer on mesh g divide its
+squared error S_g by s^4 (the error goes as h^2) and multiply its texels N_g by s^2, so
+the fewest texels that bring the sum below the goal G take
+
+    s_g = (lambda S_g / N_g)^(1/6),   clipped to [1, MAX_SCALE],
+
+lambda the smallest for which sum_g S_g / s_g^4 <= G (bisection), within a texel budget.
+The bake then starts again on an atlas with those densities (rbvk.bake.atlas:
+group_scale); the default atlas's direct light was the measurement.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .resolution import second_difference_error
+from .solver import mean_outgoing
+
+MAX_SCALE = 4.0  # at most 4x finer texels along a side (16x the texels) on any mesh
+
+
+@dataclass
+class Refinement:
+    """What the bake needs to propose finer meshes: each texel's mesh (H, W) (-1 for
+    none), the resolution error to reach and the most texels the new atlas may have."""
+    texel_group: np.ndarray
+    goal: float
+    budget: int
+
+
+def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
+                 weight: np.ndarray, known: np.ndarray, refinement: Refinement) -> tuple[np.ndarray, float]:
+    """(scales (G,) >= 1 per mesh, the resolution error predicted with them)."""
+    groups = refinement.texel_group
+    n_groups = int(groups.max()) + 1 if groups.size and groups.max() >= 0 else 0
+    scales = np.ones(n_groups)
+    if not n_groups:
+        return scales, 0.0
+    if not np.any((albedo * irradiance)[known] > 0):
+        albedo = np.ones_like(albedo)
+    square = (second_difference_error(irradiance, variance, known) * (albedo / np.pi) ** 2).sum(axis=-1)
+    w = np.where(known, weight, 0.0)
+    on = groups >= 0
+    error_sum = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)  # S_g
+    texels = np.bincount(groups[on], minlength=n_groups).astype(float)  # N_g
+    mean = mean_outgoing(irradiance, albedo, emission, weight, known)
+    scale_of_error = 3 * w.sum() * mean ** 2  # squared error sum -> squared relative error
+    if mean <= 0 or w.sum() <= 0:
+        return scales, 0.0
+    goal_sum = refinement.goal ** 2 * scale_of_error
+
+    def scales_for(lam: float) -> np.ndarray:
+        ratio = np.divide(error_sum, texels, out=np.zeros(n_groups), where=texels > 0)
+        return np.clip((lam * ratio) ** (1 / 6), 1.0, MAX_SCALE)
+
+    def predicted(s: np.ndarray) -> float:
+        return float((error_sum / s ** 4).sum())
+
+    def cost(s: np.ndarray) -> float:
+        return float((texels * s ** 2).sum())
+
+    if predicted(scales) <= goal_sum:
+        return scales, float(np.sqrt(predicted(scales) / scale_of_error))
+    ratio_max = float((error_sum / np.maximum(texels, 1)).max())
+    top = MAX_SCALE ** 6 / ratio_max * 1.01  # every mesh with an error at MAX_SCALE
+
+    def smallest(ok) -> float:
+        """The smallest lambda in (0, top] where ok(scales) holds (ok monotone in lambda)."""
+        lo, hi = 0.0, top
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if ok(scales_for(mid)) else (mid, hi)
+        return hi
+
+    lam = smallest(lambda s: predicted(s) <= goal_sum)  # the goal, or all at MAX_SCALE
+    if cost(scales_for(lam)) > refinement.budget:  # the budget binds: the finest that fits
+        lam = smallest(lambda s: cost(s) > refinement.budget) * (1 - 1e-9)
+    scales = scales_for(lam)
+    return scales, float(np.sqrt(predicted(scales) / scale_of_error))
+
+
+def resample(image: np.ndarray, source, target) -> np.ndarray:
+    """(H1, W1, C) `image` (H0, W0, C) of atlas `source` looked up at the texel centres of
+    atlas `target` (same triangles): each target texel's point on its triangle, at the
+    same barycentrics in the source's chart, bilinear over the source's covered texels
+    (weights renormalised, so a chart's border does not blend in the gutter)."""
+    from .atlas import barycentrics
+
+    out = np.zeros((target.height, target.width) + image.shape[2:])
+    ys, xs = np.nonzero(target.covered)
+    tri = target.texel_triangle[ys, xs]
+    uv = np.stack([(xs + 0.5) / target.width, (ys + 0.5) / target.height], axis=1)
+    b = barycentrics(target.uvs[tri], uv)
+    at = np.einsum("ni,nij->nj", b, source.uvs[tri]) * [source.width, source.height] - 0.5
+    x0, y0 = np.floor(at[:, 0]).astype(np.int64), np.floor(at[:, 1]).astype(np.int64)
+    fx, fy = at[:, 0] - x0, at[:, 1] - y0
+    total = np.zeros((len(tri),) + image.shape[2:])
+    weight = np.zeros(len(tri))
+    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        x = np.clip(x0 + dx, 0, source.width - 1)
+        y = np.clip(y0 + dy, 0, source.height - 1)
+        w = w * source.covered[y, x]
+        total += w[:, None] * image[y, x]
+        weight += w
+    # no covered source texel among the four (a sliver): the nearest texel of the point
+    nx = np.clip(np.rint(at[:, 0]).astype(np.int64), 0, source.width - 1)
+    ny = np.clip(np.rint(at[:, 1]).astype(np.int64), 0, source.height - 1)
+    out[ys, xs] = np.where(weight[:, None] > 0, total / np.maximum(weight, 1e-30)[:, None], image[ny, nx])
+    return out
+
+
+def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
+    """The bake on `fine_atlas`: its direct light `direct` (a bounces=0 BakeResult there)
+    plus the gathered light of `coarse` (on `coarse_atlas`) resampled onto it; `albedo`
+    (H1, W1, 3) the fine texels'. The estimate: the coarse exchange's own part (noise
+    and burn-in bias) and the fine direct light's (its noise and resolution)."""
+    import dataclasses
+    import math
+
+    indirect = resample(coarse.gathered, coarse_atlas, fine_atlas)
+    irradiance = np.where(fine_atlas.covered[..., None], direct.irradiance + indirect, 0.0)
+    radiance = direct.radiance + albedo / np.pi * indirect
+    d = coarse.details or {}
+    exchange = math.hypot(math.sqrt(max(d.get("noise", 0.0) ** 2 - d.get("direct_noise", 0.0) ** 2, 0.0)),
+                          d.get("bias", 0.0))
+    gpu = dict(coarse.gpu_ms)
+    for k, v in direct.gpu_ms.items():
+        gpu[k] = gpu.get(k, 0.0) + v
+    direct_noise, resolution = direct.details.get("direct_noise", 0.0), direct.details.get("resolution", 0.0)
+    details = {**d, "refined": coarse.refine, "direct_noise": direct_noise, "resolution": resolution}
+    error = math.hypot(exchange, direct_noise, resolution)
+    return dataclasses.replace(coarse, irradiance=irradiance, radiance=radiance, error=error,
+                               seconds=coarse.seconds + direct.seconds, gpu_ms=gpu, light_errors=direct.light_errors,
+                               details=details, refine=None, gathered=None)

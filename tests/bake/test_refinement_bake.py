@@ -1,0 +1,104 @@
+"""The light map's resolution where the light needs it (rbvk.bake.refinement), end to
+end: a point light 10 cm in front of a 4 m wall, its hot spot about 3 default texels
+wide, baked with the CLI's defaults and rendered, against the analytic irradiance
+I cos(theta) / d^2 (nothing else reflects, so that is the whole answer)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+SIZE = 64  # pixels a side; the view covers the wall exactly
+DEPTH = 2.0
+LIGHT = np.array([0.3, 0.2, -DEPTH + 0.1])
+RADIUS, RADIANCE, ALBEDO = 0.02, 200.0, 0.5
+
+STAGE = f'''#usda 1.0
+(
+    metersPerUnit = 1
+    upAxis = "Y"
+)
+def Camera "Cam"
+{{
+    float focalLength = 10
+    float horizontalAperture = 20
+    float verticalAperture = 20
+    float2 clippingRange = (0.1, 100)
+}}
+def Mesh "Wall" (
+    prepend apiSchemas = ["MaterialBindingAPI"]
+)
+{{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-2, -2, -2), (2, -2, -2), (2, 2, -2), (-2, 2, -2)]
+    uniform token subdivisionScheme = "none"
+    rel material:binding = </Looks/M>
+}}
+def Scope "Looks"
+{{
+    def Material "M"
+    {{
+        token outputs:surface.connect = </Looks/M/S.outputs:surface>
+        def Shader "S"
+        {{
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor = ({ALBEDO}, {ALBEDO}, {ALBEDO})
+            token outputs:surface
+        }}
+    }}
+}}
+def SphereLight "Bulb"
+{{
+    float inputs:intensity = {RADIANCE}
+    float inputs:radius = {RADIUS}
+    bool treatAsPoint = 1
+    double3 xformOp:translate = ({LIGHT[0]}, {LIGHT[1]}, {LIGHT[2]})
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+'''
+
+
+def analytic_image(supersample: int = 8) -> np.ndarray:
+    """Each pixel's mean wall radiance albedo / pi * pi r^2 L cos / d^2 over its square."""
+    s = (np.arange(SIZE * supersample) + 0.5) / supersample
+    x = DEPTH * (2 * s / SIZE - 1)
+    y = -DEPTH * (2 * s / SIZE - 1)
+    px, py = np.meshgrid(x, y)
+    v = LIGHT - np.stack([px, py, np.full_like(px, -DEPTH)], axis=-1)
+    d2 = (v * v).sum(axis=-1)
+    e = math.pi * RADIUS ** 2 * RADIANCE * v[..., 2] / np.sqrt(d2) / d2
+    radiance = ALBEDO / math.pi * e
+    return radiance.reshape(SIZE, supersample, SIZE, supersample).mean(axis=(1, 3))
+
+
+@pytest.fixture(scope="module")
+def bakes(tmp_path_factory):
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+
+    folder = tmp_path_factory.mktemp("refine")
+    src = folder / "wall.usda"
+    src.write_text(STAGE)
+    default_texel = 2 * math.sqrt(8) / 128  # the scene's default: 1/128 of its bounding sphere's diameter
+    refined = bake_stage(src, BakeOptions(output=folder / "refined.usda"))
+    fixed = bake_stage(src, BakeOptions(output=folder / "fixed.usda", texel_size=default_texel))
+    return refined, fixed
+
+
+def test_refinement_takes_the_hot_spot_error_down_and_the_estimate_follows(device, commands, bakes):
+    """The default bake puts finer texels on the wall (4x the texels, the budget) and its
+    render is at least 3x closer to the analytic image than the same bake at the default
+    texel size given explicitly (kept as given); each printed estimate is within 1.5x of
+    its measured error (here the error is all resolution: a point light has no noise)."""
+    from rbvk.render.offline import render_baked
+
+    want = analytic_image()
+    errors = {}
+    for name, summary in zip(("refined", "fixed"), bakes):
+        image = render_baked(device, commands, summary.output, "/Cam", SIZE, SIZE).astype(np.float64)[..., 0]
+        errors[name] = float(np.sqrt(np.mean((image - want) ** 2)) / want.mean())
+        assert 1 / 1.5 <= summary.error / errors[name] <= 1.5, (name, summary.error, errors[name])
+    refined, fixed = bakes
+    assert refined.texels > 3 * fixed.texels
+    assert errors["refined"] < errors["fixed"] / 3, errors

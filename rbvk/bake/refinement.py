@@ -6,7 +6,8 @@ Unity and Bakery leave a mesh's texel density to the artist ("scale in lightmap"
 the bake measures it. After the direct light on the default atlas, each mesh's share of
 the resolution error (rbvk.bake.resolution: the bilinear lookup's error from the second
 differences of the irradiance) is known. Texels s times finer on mesh g divide its
-squared error S_g by s^4 (the error goes as h^2) and multiply its texels N_g by s^2, so
+squared error S_g by s^4 (the error goes as h^2; at chart borders, where a lookup holds
+the outer texel's value over half a texel, by s^3) and multiply its texels N_g by s^2, so
 the fewest texels that bring the sum below the goal G take
 
     s_g = (lambda S_g / N_g)^(1/6),   clipped to [1, MAX_SCALE],
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .resolution import second_difference_error
+from .resolution import border_error, second_difference_error
 from .solver import mean_outgoing
 
 MAX_SCALE = 4.0  # at most 4x finer texels along a side (16x the texels) on any mesh
@@ -46,10 +47,13 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
         return scales, 0.0
     if not np.any((albedo * irradiance)[known] > 0):
         albedo = np.ones_like(albedo)
-    square = (second_difference_error(irradiance, variance, known) * (albedo / np.pi) ** 2).sum(axis=-1)
+    shade = (albedo / np.pi) ** 2
+    border = (border_error(irradiance, variance, known) * shade).sum(axis=-1)
+    square = (second_difference_error(irradiance, variance, known) * shade).sum(axis=-1) - border
     w = np.where(known, weight, 0.0)
     on = groups >= 0
-    error_sum = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)  # S_g
+    error_sum = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)  # S_g: curvature, ~ h^4
+    border_sum = np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0)  # chart borders, ~ h^3
     texels = np.bincount(groups[on], minlength=n_groups).astype(float)  # N_g
     mean = mean_outgoing(irradiance, albedo, emission, weight, known)
     scale_of_error = 3 * w.sum() * mean ** 2  # squared error sum -> squared relative error
@@ -58,18 +62,18 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     goal_sum = refinement.goal ** 2 * scale_of_error
 
     def scales_for(lam: float) -> np.ndarray:
-        ratio = np.divide(error_sum, texels, out=np.zeros(n_groups), where=texels > 0)
+        ratio = np.divide(error_sum + border_sum, texels, out=np.zeros(n_groups), where=texels > 0)
         return np.clip((lam * ratio) ** (1 / 6), 1.0, MAX_SCALE)
 
     def predicted(s: np.ndarray) -> float:
-        return float((error_sum / s ** 4).sum())
+        return float((error_sum / s ** 4 + border_sum / s ** 3).sum())
 
     def cost(s: np.ndarray) -> float:
         return float((texels * s ** 2).sum())
 
     if predicted(scales) <= goal_sum:
         return scales, float(np.sqrt(predicted(scales) / scale_of_error))
-    ratio_max = float((error_sum / np.maximum(texels, 1)).max())
+    ratio_max = float(((error_sum + border_sum) / np.maximum(texels, 1)).max())
     top = MAX_SCALE ** 6 / ratio_max * 1.01  # every mesh with an error at MAX_SCALE
 
     def smallest(ok) -> float:

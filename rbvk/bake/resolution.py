@@ -11,7 +11,9 @@ own noise inflates D^2 by var(E[i + 1]) + 4 var(E[i]) + var(E[i - 1]), which is 
 off (that part is the noise estimate's). Weighted and normalised as
 rbvk.bake.solver.lookup_error (reflected radiance albedo / pi E, texel areas, over the
 mean outgoing radiance of the non-emitters), so the two add in quadrature. It grows as
-h^2: halving the texel size quarters it.
+h^2: halving the texel size quarters it. At a chart's border a lookup beyond the outer
+texel centre holds its value (`border_error`), a first-order error over a strip half a
+texel wide, so that part grows as h^1.5.
 """
 from __future__ import annotations
 
@@ -38,7 +40,34 @@ def second_difference_error(irradiance: np.ndarray, variance: np.ndarray, known:
         noise[axis][mid] = variance[hi] + 4 * variance[mid] + variance[lo]
     square = np.where(both[..., None], d * d - noise, 0.0).sum(axis=0) / 120  # unbiased: may dip below 0
     cross = np.where((both[0] & both[1])[..., None], d[0] * d[1] - 4 * variance, 0.0) / 72
-    return square + cross
+    return square + cross + border_error(irradiance, variance, known)
+
+
+def border_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """(H, W, 3) mean square lookup error over the outer half of chart-border texels:
+    beyond the last texel centre a lookup holds its value (the gutter is dilated from
+    it), missing E' h t at t texels out, whose mean square over half a texel is
+    (E' h)^2 / 12, over half the texel's area; E' h from the one-sided difference
+    towards the chart's inside (its noise taken off)."""
+    out = np.zeros(irradiance.shape)
+    for axis in (0, 1):
+        for side in (1, -1):  # the inside neighbour after (border on the low side) or before
+            n = known.shape[axis]
+            inner = [slice(None)] * 2
+            here = [slice(None)] * 2
+            outer = [slice(None)] * 2
+            if side == 1:
+                here[axis], inner[axis] = slice(1, n - 1), slice(2, n)
+                outer[axis] = slice(0, n - 2)
+            else:
+                here[axis], inner[axis] = slice(1, n - 1), slice(0, n - 2)
+                outer[axis] = slice(2, n)
+            here, inner, outer = tuple(here), tuple(inner), tuple(outer)
+            border = known[here] & known[inner] & ~known[outer]
+            g = irradiance[inner] - irradiance[here]
+            part = np.where(border[..., None], g * g - variance[inner] - variance[here], 0.0) / 24
+            out[here] += part
+    return out
 
 
 def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,

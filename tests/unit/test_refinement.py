@@ -12,10 +12,11 @@ H, W = 32, 64
 
 
 def two_meshes(curvature: float):
-    """Left half mesh 0 with E = 1 + c x^2 along its columns, right half mesh 1 flat."""
-    x = np.arange(W // 2, dtype=float)
+    """Left half mesh 0 with E = 1 + c y^2 down its rows (constant across its border with
+    the gutter, so all its error is curvature), right half mesh 1 flat."""
+    y = np.arange(H, dtype=float)
     e = np.ones((H, W, 3))
-    e[:, : W // 2] += curvature * x[None, :, None] ** 2
+    e[:, : W // 2] += curvature * y[:, None, None] ** 2
     groups = np.zeros((H, W), np.int64)
     groups[:, W // 2:] = 1
     known = np.ones((H, W), bool)

@@ -76,3 +76,30 @@ def test_resolution_error_scale_and_variances():
     x = rng.standard_normal((4, 20000, 1, 1))
     assert chains_variance(x).mean() == pytest.approx(0.25, rel=0.05)
     assert halves_variance(x[:2]).mean() == pytest.approx(0.5, rel=0.05)
+
+
+@pytest.mark.parametrize("name,f", [("linear", lambda x, y: 1 + 0.05 * x + 0.02 * y), ("spot at the border", spot(3.0))])
+def test_chart_borders_count_the_clamped_half_texel(name, f):
+    """A 32 x 32 texel chart in a 40 x 40 atlas: lookups over its whole surface, which
+    beyond the outer texel centres hold the border value (the dilated gutter), against
+    the estimate with its border term; a linear field has no curvature, so before the
+    border term the estimate was 0: within 10 % in RMS. A hot spot on the border: the
+    one-sided difference reads the slope beside the peak, 1.3x high in RMS; within
+    [0.75, 1.35]."""
+    lo, hi, size = 4, 36, 40
+    rng = np.random.default_rng(2)
+    x, y = rng.uniform(lo, hi, 400_000), rng.uniform(lo, hi, 400_000)
+    cx, cy = np.meshgrid(np.arange(size) + 0.5, np.arange(size) + 0.5)
+    shift = (lambda g: (lambda x, y: g(x - lo + 0.3, y - lo + 0.3))) if name != "linear" else (lambda g: g)
+    field = shift(f)
+    e = field(cx, cy)
+    known = np.zeros((size, size), bool)
+    known[lo:hi, lo:hi] = True
+    gx, gy = np.clip(x - 0.5, lo, hi - 1), np.clip(y - 0.5, lo, hi - 1)  # clamped to the outer centres
+    i, j = np.minimum(np.floor(gx).astype(int), hi - 2), np.minimum(np.floor(gy).astype(int), hi - 2)
+    t, s = gx - i, gy - j
+    look = (1 - t) * (1 - s) * e[j, i] + t * (1 - s) * e[j, i + 1] + (1 - t) * s * e[j + 1, i] + t * s * e[j + 1, i + 1]
+    truth = np.mean((look - field(x, y)) ** 2)
+    est = second_difference_error(e[..., None], np.zeros((size, size, 1)), known)[known].mean()
+    lo_ratio, hi_ratio = (0.9, 1.1) if name == "linear" else (0.75, 1.35)
+    assert lo_ratio <= np.sqrt(est / truth) <= hi_ratio, (est, truth)

@@ -6,13 +6,14 @@ Unity and Bakery leave a mesh's texel density to the artist ("scale in lightmap"
 the bake measures it. After the direct light on the default atlas, each mesh's share of
 the resolution error (rbvk.bake.resolution: the bilinear lookup's error from the second
 differences of the irradiance) is known. Texels s times finer on mesh g divide its
-squared error S_g by s^4 (the error goes as h^2; at chart borders, where a lookup holds
-the outer texel's value over half a texel, by s^3) and multiply its texels N_g by s^2, so
+squared error S_g by s^4 (the error goes as h^2) and multiply its texels N_g by s^2, so
 the fewest texels that bring the sum below the goal G take
 
     s_g = (lambda S_g / N_g)^(1/6),   clipped to [1, MAX_SCALE],
 
 lambda the smallest for which sum_g S_g / s_g^4 <= G (bisection), within a texel budget.
+S_g is the curvature part only; the chart-border part (a lookup holding the outer
+texel's value over half a texel) is reported, divided by s^3, but does not decide.
 The bake then starts again on an atlas with those densities (rbvk.bake.atlas:
 group_scale); the default atlas's direct light was the measurement.
 """
@@ -62,18 +63,24 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     goal_sum = refinement.goal ** 2 * scale_of_error
 
     def scales_for(lam: float) -> np.ndarray:
-        ratio = np.divide(error_sum + border_sum, texels, out=np.zeros(n_groups), where=texels > 0)
+        ratio = np.divide(error_sum, texels, out=np.zeros(n_groups), where=texels > 0)
         return np.clip((lam * ratio) ** (1 / 6), 1.0, MAX_SCALE)
 
+    def curvature(s: np.ndarray) -> float:
+        return float((error_sum / s ** 4).sum())
+
     def predicted(s: np.ndarray) -> float:
-        return float((error_sum / s ** 4 + border_sum / s ** 3).sum())
+        return curvature(s) + float((border_sum / s ** 3).sum())
 
     def cost(s: np.ndarray) -> float:
         return float((texels * s ** 2).sum())
 
-    if predicted(scales) <= goal_sum:
+    # Only the curvature part decides: finer texels shrink it as h^4, as modelled; the
+    # border part's h^3 is a model of a strip, and on the Cornell box it shrank less
+    # (predicted 0.5 %, measured 0.66 % after refining the floor 1.2x for 47 % more time).
+    if curvature(scales) <= goal_sum:
         return scales, float(np.sqrt(predicted(scales) / scale_of_error))
-    ratio_max = float(((error_sum + border_sum) / np.maximum(texels, 1)).max())
+    ratio_max = float((error_sum / np.maximum(texels, 1)).max())
     top = MAX_SCALE ** 6 / ratio_max * 1.01  # every mesh with an error at MAX_SCALE
 
     def smallest(ok) -> float:
@@ -84,7 +91,7 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
             lo, hi = (lo, mid) if ok(scales_for(mid)) else (mid, hi)
         return hi
 
-    lam = smallest(lambda s: predicted(s) <= goal_sum)  # the goal, or all at MAX_SCALE
+    lam = smallest(lambda s: curvature(s) <= goal_sum)  # the goal, or all at MAX_SCALE
     if cost(scales_for(lam)) > refinement.budget:  # the budget binds: the finest that fits
         lam = smallest(lambda s: cost(s) > refinement.budget) * (1 - 1e-9)
     scales = scales_for(lam)

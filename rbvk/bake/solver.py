@@ -532,7 +532,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             transport.resolution = resolution_error(direct.total, halves_variance(direct.halves), texel_albedo,
                                                     texel_emission, transport.weight, known)
             scales = None
-            if refine is not None and transport.resolution > refine.goal:                 # finer texels?
+            if refine is not None and transport.resolution > refine.goal:  # finer texels? (curvature decides)
                 from .refinement import group_scales
 
                 scales, predicted = group_scales(direct.total, halves_variance(direct.halves), texel_albedo,

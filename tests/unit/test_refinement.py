@@ -85,3 +85,24 @@ def test_resample_carries_a_linear_field_between_atlases():
     inner = (xs >= 6) & (xs < 34) & (ys >= 6) & (ys < 34)  # more than half a coarse texel inside
     np.testing.assert_allclose(got[ys[inner], xs[inner]], want[ys[inner], xs[inner]], atol=1e-9)
     assert np.abs(got[ys, xs] - want[ys, xs]).max() < 0.06  # the border: clamped to the outer texel centres
+
+
+def test_chart_border_error_alone_does_not_refine():
+    """A field linear across mesh 0's columns has no curvature, only the chart-border
+    part (a lookup holding the outer texel's value over half a texel): it is reported
+    in the prediction but decides nothing (on the Cornell box it shrank less than its
+    h^3 model when the floor was refined)."""
+    x = np.arange(W // 2, dtype=float)
+    e = np.ones((H, W, 3))
+    e[:, : W // 2] += 0.05 * x[None, :, None]
+    groups = np.zeros((H, W), np.int64)
+    groups[:, W // 2:] = 1
+    known = np.ones((H, W), bool)
+    known[:, W // 2 - 1: W // 2 + 1] = False
+    albedo, emission, weight = np.full_like(e, 0.5), np.zeros_like(e), np.ones((H, W))
+    before = resolution_error(e, np.zeros_like(e), albedo, emission, weight, known)
+    scales, predicted = group_scales(e, np.zeros_like(e), albedo, emission, weight, known,
+                                     Refinement(np.where(known, groups, -1), 1e-6, 10 ** 9))
+    assert before > 1e-4
+    np.testing.assert_array_equal(scales, 1.0)
+    assert predicted == pytest.approx(before, rel=1e-6)

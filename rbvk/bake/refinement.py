@@ -19,12 +19,14 @@ group_scale); the default atlas's direct light was the measurement.
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .resolution import border_error, second_difference_error
-from .solver import mean_outgoing
+from .resolution import border_error, curvature_error
+from .solver import mean_outgoing, reflecting
 
 MAX_SCALE = 4.0  # at most 4x finer texels along a side (16x the texels) on any mesh
 
@@ -46,11 +48,10 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     scales = np.ones(n_groups)
     if not n_groups:
         return scales, 0.0
-    if not np.any((albedo * irradiance)[known] > 0):
-        albedo = np.ones_like(albedo)
+    albedo = reflecting(albedo, irradiance, known)
     shade = (albedo / np.pi) ** 2
     border = (border_error(irradiance, variance, known) * shade).sum(axis=-1)
-    square = (second_difference_error(irradiance, variance, known) * shade).sum(axis=-1) - border
+    square = (curvature_error(irradiance, variance, known) * shade).sum(axis=-1)
     w = np.where(known, weight, 0.0)
     on = groups >= 0
     error_sum = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)  # S_g: curvature, ~ h^4
@@ -133,9 +134,6 @@ def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
     plus the gathered light of `coarse` (on `coarse_atlas`) resampled onto it; `albedo`
     (H1, W1, 3) the fine texels'. The estimate: the coarse exchange's own part (noise
     and burn-in bias) and the fine direct light's (its noise and resolution)."""
-    import dataclasses
-    import math
-
     indirect = resample(coarse.gathered, coarse_atlas, fine_atlas)
     irradiance = np.where(fine_atlas.covered[..., None], direct.irradiance + indirect, 0.0)
     radiance = direct.radiance + albedo / np.pi * indirect

@@ -21,6 +21,12 @@ import numpy as np
 
 
 def second_difference_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """(H, W, 3) mean square lookup error near each texel: `curvature_error` inside the
+    charts plus `border_error` at their borders."""
+    return curvature_error(irradiance, variance, known) + border_error(irradiance, variance, known)
+
+
+def curvature_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndarray) -> np.ndarray:
     """(H, W, 3) mean square lookup error near each texel from the second differences of
     `irradiance` (H, W, 3) across the texels where `known` (H, W) holds on both sides,
     less what the texels' noise `variance` (H, W, 3) of their values adds (so a single
@@ -40,7 +46,7 @@ def second_difference_error(irradiance: np.ndarray, variance: np.ndarray, known:
         noise[axis][mid] = variance[hi] + 4 * variance[mid] + variance[lo]
     square = np.where(both[..., None], d * d - noise, 0.0).sum(axis=0) / 120  # unbiased: may dip below 0
     cross = np.where((both[0] & both[1])[..., None], d[0] * d[1] - 4 * variance, 0.0) / 72
-    return square + cross + border_error(irradiance, variance, known)
+    return square + cross
 
 
 def border_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -74,10 +80,9 @@ def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.nd
                      weight: np.ndarray, solved: np.ndarray) -> float:
     """RMS lookup error of the reflected radiance from the map's resolution, over the mean
     outgoing radiance of the non-emitting texels (rbvk.bake.solver.lookup_error's scale)."""
-    from .solver import mean_outgoing
+    from .solver import mean_outgoing, reflecting
 
-    if not np.any((albedo * irradiance)[solved] > 0):  # nothing reflects: the irradiance's own error
-        albedo = np.ones_like(albedo)
+    albedo = reflecting(albedo, irradiance, solved)
     square = second_difference_error(irradiance, variance, solved) * (albedo / np.pi) ** 2
     mean = mean_outgoing(irradiance, albedo, emission, weight, solved)
     w = np.where(solved, weight, 0.0)

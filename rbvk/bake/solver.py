@@ -529,14 +529,15 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             # (with --bounces 0 it is the whole estimate).
             tracer.set_consumers([step or exchange])
             known = solved & validity.valid
-            transport.resolution = resolution_error(direct.total, halves_variance(direct.halves), texel_albedo,
-                                                    texel_emission, transport.weight, known)
+            direct_variance = halves_variance(direct.halves)
+            transport.resolution = resolution_error(direct.total, direct_variance, texel_albedo, texel_emission,
+                                                    transport.weight, known)
             scales = None
             if refine is not None and transport.resolution > refine.goal:  # finer texels? (curvature decides)
                 from .refinement import group_scales
 
-                scales, predicted = group_scales(direct.total, halves_variance(direct.halves), texel_albedo,
-                                                 texel_emission, transport.weight, known, refine)
+                scales, predicted = group_scales(direct.total, direct_variance, texel_albedo, texel_emission,
+                                                 transport.weight, known, refine)
                 if np.any(scales > 1):  # the caller bakes the direct light again on finer texels
                     coarse_resolution, transport.resolution = transport.resolution, predicted
                 else:
@@ -559,7 +560,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     r.destroy()
     details = dict(out.details or {})
     variance = details.pop("variance", None)
-    variance = halves_variance(direct.halves) if variance is None else variance
+    variance = direct_variance if variance is None else variance
     resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.weight, known)
     if scales is not None:  # the direct light is baked again on finer texels: their predicted figure
         resolution = transport.resolution
@@ -651,8 +652,7 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
     nothing reflects (albedo 0), the error of the irradiance itself."""
     k = len(estimates)
     mean_e = estimates.mean(axis=0)
-    if not np.any((albedo * mean_e)[solved] > 0):  # nothing reflects: the irradiance's own error
-        albedo = np.ones_like(albedo)
+    albedo = reflecting(albedo, mean_e, solved)
     dev = albedo / np.pi * (estimates - mean_e) / np.sqrt(k * (k - 1))
 
     def dot(a, b):  # over chains and channels
@@ -670,6 +670,12 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
     if mean <= 0 or w.sum() <= 0:
         return 0.0
     return float(np.sqrt(max((w * var).sum() / (3 * w.sum()), 0.0)) / mean)
+
+
+def reflecting(albedo: np.ndarray, irradiance: np.ndarray, solved: np.ndarray) -> np.ndarray:
+    """`albedo`, or ones where nothing reflects (the estimates are then of the irradiance
+    itself)."""
+    return albedo if np.any((albedo * irradiance)[solved] > 0) else np.ones_like(albedo)
 
 
 def mean_outgoing(irradiance: np.ndarray, albedo: np.ndarray, emission: np.ndarray, weight: np.ndarray,

@@ -457,7 +457,7 @@ class _Textures:
 
 
 def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -> _Textures:
-    from .textures import dilate, write_exr
+    from .textures import with_gutter, write_exr
 
     atlas, result = part.atlas, part.result
     covered = atlas.covered
@@ -468,13 +468,13 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
     irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
-    write_exr(irr_path, np.concatenate([dilate(result.irradiance, covered), alpha], axis=2), meta)
-    write_exr(lit_path, dilate(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    write_exr(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)
+    write_exr(lit_path, with_gutter(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     sh_files = {}
     if result.sh is not None:
         for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
             sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
-            write_exr(sh_path, dilate(result.sh[..., k, :], covered),
+            write_exr(sh_path, with_gutter(result.sh[..., k, :], covered, lowest=None),
                       {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})",
                        "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"

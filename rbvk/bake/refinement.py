@@ -12,8 +12,9 @@ the fewest texels that bring the sum below the goal G take
     s_g = (lambda S_g / N_g)^(1/6),   clipped to [1, MAX_SCALE],
 
 lambda the smallest for which sum_g S_g / s_g^4 <= G (bisection), within a texel budget.
-S_g is the curvature part only; the chart-border part (a lookup holding the outer
-texel's value over half a texel) is reported, divided by s^3, but does not decide.
+S_g is the curvature part only; the chart-border part (the curvature a linearly
+continued gutter misses over half a texel) is reported, divided by s^5, but does not
+decide.
 The bake then starts again on an atlas with those densities (rbvk.bake.atlas:
 group_scale); the default atlas's direct light was the measurement.
 """
@@ -55,7 +56,7 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     w = np.where(known, weight, 0.0)
     on = groups >= 0
     error_sum = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)  # S_g: curvature, ~ h^4
-    border_sum = np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0)  # chart borders, ~ h^3
+    border_sum = np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0)  # chart borders, ~ h^5
     texels = np.bincount(groups[on], minlength=n_groups).astype(float)  # N_g
     mean = mean_outgoing(irradiance, albedo, emission, weight, known)
     scale_of_error = 3 * w.sum() * mean ** 2  # squared error sum -> squared relative error
@@ -71,14 +72,14 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
         return float((error_sum / s ** 4).sum())
 
     def predicted(s: np.ndarray) -> float:
-        return curvature(s) + float((border_sum / s ** 3).sum())
+        return curvature(s) + float((border_sum / s ** 5).sum())
 
     def cost(s: np.ndarray) -> float:
         return float((texels * s ** 2).sum())
 
     # Only the curvature part decides: finer texels shrink it as h^4, as modelled; the
-    # border part's h^3 is a model of a strip, and on the Cornell box it shrank less
-    # (predicted 0.5 %, measured 0.66 % after refining the floor 1.2x for 47 % more time).
+    # border part (the curvature a linearly continued gutter misses, on a strip of texels
+    # whose area goes as h: h^5) is predicted but does not decide.
     if curvature(scales) <= goal_sum:
         return scales, float(np.sqrt(predicted(scales) / scale_of_error))
     ratio_max = float((error_sum / np.maximum(texels, 1)).max())

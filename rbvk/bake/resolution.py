@@ -11,9 +11,10 @@ own noise inflates D^2 by var(E[i + 1]) + 4 var(E[i]) + var(E[i - 1]), which is 
 off (that part is the noise estimate's). Weighted and normalised as
 rbvk.bake.solver.lookup_error (reflected radiance albedo / pi E, texel areas, over the
 mean outgoing radiance of the non-emitters), so the two add in quadrature. It grows as
-h^2: halving the texel size quarters it. At a chart's border a lookup beyond the outer
-texel centre holds its value (`border_error`), a first-order error over a strip half a
-texel wide, so that part grows as h^1.5.
+h^2: halving the texel size quarters it. At a chart's border the gutter continues the
+border texels linearly (rbvk.bake.textures.dilate), so a lookup beyond the outer texel
+centre misses by the curvature too (`border_error`); had the gutter held the border's
+value, that would be a first-order error over a strip half a texel wide.
 """
 from __future__ import annotations
 
@@ -50,30 +51,31 @@ def curvature_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndar
 
 
 def border_error(irradiance: np.ndarray, variance: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """(H, W, 3) mean square lookup error over the outer half of chart-border texels:
-    beyond the last texel centre a lookup holds its value (the gutter is dilated from
-    it), missing E' h t at t texels out, whose mean square over half a texel is
-    (E' h)^2 / 12, over half the texel's area; E' h from the one-sided difference
-    towards the chart's inside (its noise taken off)."""
+    """(H, W, 3) mean square lookup error over chart-border texels. The gutter continues
+    the border linearly, 2 E[border] - E[inside] (rbvk.bake.textures.dilate,
+    extrapolate=True), so beyond the last texel centre a lookup at x texels out misses
+    E'' x (x + 1) / 2 (the backward difference's slope is E' - E'' / 2), whose mean
+    square over the outer half texel is 0.0396 E''^2, plus the curvature term of the
+    inner half, (E'')^2 / 120, both over half the texel's area. E'' from the one-sided
+    second difference E[border] - 2 E[inside] + E[inside + 1] (its noise taken off);
+    border texels without two texels inside them, and the atlas's own edges (charts keep
+    a gutter from them), count nothing."""
+    from .textures import STEPS, neighbour
+
     out = np.zeros(irradiance.shape)
-    for axis in (0, 1):
-        for side in (1, -1):  # the inside neighbour after (border on the low side) or before
-            n = known.shape[axis]
-            inner = [slice(None)] * 2
-            here = [slice(None)] * 2
-            outer = [slice(None)] * 2
-            if side == 1:
-                here[axis], inner[axis] = slice(1, n - 1), slice(2, n)
-                outer[axis] = slice(0, n - 2)
-            else:
-                here[axis], inner[axis] = slice(1, n - 1), slice(0, n - 2)
-                outer[axis] = slice(2, n)
-            here, inner, outer = tuple(here), tuple(inner), tuple(outer)
-            border = known[here] & known[inner] & ~known[outer]
-            g = irradiance[inner] - irradiance[here]
-            part = np.where(border[..., None], g * g - variance[inner] - variance[here], 0.0) / 24
-            out[here] += part
+    for dy, dx in STEPS:  # the outward direction
+        inner, inner2 = neighbour(irradiance, -dy, -dx), neighbour(irradiance, -2 * dy, -2 * dx)
+        border = known & ~neighbour(known, dy, dx, True) & neighbour(known, -dy, -dx, False) \
+            & neighbour(known, -2 * dy, -2 * dx, False)
+        d = irradiance - 2 * inner + inner2
+        noise = variance + 4 * neighbour(variance, -dy, -dx) + neighbour(variance, -2 * dy, -2 * dx)
+        out += np.where(border[..., None], d * d - noise, 0.0) * BORDER_SHARE
     return out
+
+
+# mean square lookup error over a border texel per (E'')^2: the outer half's extrapolation,
+# 2 * integral_0^1/2 (x (x + 1) / 2)^2 dx = 0.0396, and the inner half's 1 / 120, each on half the area
+BORDER_SHARE = 0.5 * (2 * (0.5 ** 5 / 5 + 2 * 0.5 ** 4 / 4 + 0.5 ** 3 / 3) / 4 + 1 / 120)
 
 
 def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,

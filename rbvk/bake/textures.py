@@ -7,29 +7,46 @@ from pathlib import Path
 import numpy as np
 
 
+def neighbour(a: np.ndarray, dy: int, dx: int, fill=0) -> np.ndarray:
+    """out[y, x] = a[y + dy, x + dx], `fill` where that falls outside the image."""
+    out = np.full_like(a, fill)
+    h, w = a.shape[:2]
+    out[max(-dy, 0):h - max(dy, 0), max(-dx, 0):w - max(dx, 0)] = a[max(dy, 0):h + min(dy, 0), max(dx, 0):w + min(dx, 0)]
+    return out
+
+
+STEPS = ((1, 0), (-1, 0), (0, 1), (0, -1))
+EXTRAPOLATED_RINGS = 2  # the edges' ring, then the corners' (a bilinear lookup inside a chart reaches no further)
+
+
 def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.ndarray | None = None,
-           darkest: bool = False) -> np.ndarray:
+           darkest: bool = False, extrapolate: bool = False, lowest: float | None = 0.0) -> np.ndarray:
     """Fill `texels` rings of uncovered texels around charts with the mean of their
     covered (or already filled) 4-neighbours, so bilinear lookups near chart borders
     never blend in the black background. With `region`, only texels inside it grow;
     with `darkest`, each takes its darkest known neighbour (smallest sum of the first
     three channels) instead of the mean: the light-leak fill (rbvk.bake.texel_validity),
-    which must never carry light across the geometry that made a texel invalid."""
+    which must never carry light across the geometry that made a texel invalid.
+
+    With `extrapolate`, the first rings continue each chart's border linearly instead,
+    2 E[border] - E[inside] (the mean over the directions that have both, no lower than
+    `lowest`): a lookup between the outer texel centre and the chart's edge then follows
+    the light's slope instead of holding the border value, a first-order error over half
+    a texel that a lightmap's gutter otherwise adds (rbvk.bake.resolution.border_error).
+    The second ring fills the corners from the first, so a linear field is continued
+    exactly there too."""
     out = image.copy()
     known = covered.copy()
+    for _ in range(min(EXTRAPOLATED_RINGS, texels) if extrapolate else 0):
+        out, known = _extrapolated_ring(out, known, lowest)
+        texels -= 1
     for _ in range(texels):
         acc = np.zeros_like(out)
         cnt = np.zeros(known.shape, np.int64)
         best_key = np.full(known.shape, np.inf)
-        for dy, dx in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            shifted_known = np.zeros_like(known)
-            shifted = np.zeros_like(out)
-            ys = slice(max(dy, 0), known.shape[0] + min(dy, 0))
-            yd = slice(max(-dy, 0), known.shape[0] + min(-dy, 0))
-            xs = slice(max(dx, 0), known.shape[1] + min(dx, 0))
-            xd = slice(max(-dx, 0), known.shape[1] + min(-dx, 0))
-            shifted_known[yd, xd] = known[ys, xs]
-            shifted[yd, xd] = out[ys, xs]
+        for dy, dx in STEPS:
+            shifted_known = neighbour(known, dy, dx, False)
+            shifted = neighbour(out, dy, dx)
             if darkest:
                 key = np.where(shifted_known, shifted[..., :3].sum(axis=-1), np.inf)
                 better = key < best_key
@@ -45,6 +62,30 @@ def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.n
         out[grow] = acc[grow] if darkest else acc[grow] / cnt[grow][:, None]
         known = known | grow
     return out
+
+
+def with_gutter(image: np.ndarray, covered: np.ndarray, lowest: float | None = 0.0) -> np.ndarray:
+    """A light map as the bake writes it: its gutter continued linearly from the charts'
+    borders (`dilate`, extrapolate=True); `lowest` None for signed maps (SH)."""
+    return dilate(image, covered, extrapolate=True, lowest=lowest)
+
+
+def _extrapolated_ring(image: np.ndarray, known: np.ndarray, lowest: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """`dilate`'s linear first ring: (image, known) with the uncovered texels that have a
+    border texel and the one inside it in some direction filled."""
+    acc = np.zeros_like(image)
+    cnt = np.zeros(known.shape, np.int64)
+    for dy, dx in STEPS:
+        both = neighbour(known, dy, dx, False) & neighbour(known, 2 * dy, 2 * dx, False) & ~known
+        value = 2 * neighbour(image, dy, dx) - neighbour(image, 2 * dy, 2 * dx)
+        acc += np.where(both[..., None], value, 0.0)
+        cnt += both
+    grow = cnt > 0
+    out = image.copy()
+    out[grow] = acc[grow] / cnt[grow][:, None]
+    if lowest is not None:
+        out[grow] = np.maximum(out[grow], lowest)
+    return out, known | grow
 
 
 def write_exr(path: Path, pixels: np.ndarray, attributes: dict[str, str]) -> None:

@@ -63,9 +63,9 @@ def ring_points(half: float, offset: float, n: int, rng) -> np.ndarray:
 
 def baked_lookup(result, atlas):
     """The irradiance texture as the bake writes it (gutters dilated)."""
-    from rbvk.bake.textures import dilate
+    from rbvk.bake.textures import with_gutter
 
-    return dilate(result.irradiance, atlas.covered)
+    return with_gutter(result.irradiance, atlas.covered)
 
 
 def test_box_on_a_floor_under_the_sun_does_not_darken_the_floor_beside_it(bake_device):

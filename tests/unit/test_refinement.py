@@ -87,11 +87,11 @@ def test_resample_carries_a_linear_field_between_atlases():
     assert np.abs(got[ys, xs] - want[ys, xs]).max() < 0.06  # the border: clamped to the outer texel centres
 
 
-def test_chart_border_error_alone_does_not_refine():
-    """A field linear across mesh 0's columns has no curvature, only the chart-border
-    part (a lookup holding the outer texel's value over half a texel): it is reported
-    in the prediction but decides nothing (on the Cornell box it shrank less than its
-    h^3 model when the floor was refined)."""
+def test_a_linear_field_up_to_the_chart_border_needs_no_refinement():
+    """A field linear across mesh 0's columns, up to its border with the gutter: the
+    written gutter continues it (rbvk.bake.textures.with_gutter), so a lookup misses
+    nothing anywhere, the estimate is 0 and nothing is refined (when the gutter held the
+    border value, its chart-border part had refined the Cornell box's floor)."""
     x = np.arange(W // 2, dtype=float)
     e = np.ones((H, W, 3))
     e[:, : W // 2] += 0.05 * x[None, :, None]
@@ -103,6 +103,6 @@ def test_chart_border_error_alone_does_not_refine():
     before = resolution_error(e, np.zeros_like(e), albedo, emission, weight, known)
     scales, predicted = group_scales(e, np.zeros_like(e), albedo, emission, weight, known,
                                      Refinement(np.where(known, groups, -1), 1e-6, 10 ** 9))
-    assert before > 1e-4
+    assert before == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_array_equal(scales, 1.0)
-    assert predicted == pytest.approx(before, rel=1e-6)
+    assert predicted == pytest.approx(0.0, abs=1e-12)

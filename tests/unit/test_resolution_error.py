@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from rbvk.bake.resolution import chains_variance, halves_variance, resolution_error, second_difference_error
+from rbvk.bake.textures import dilate, with_gutter
 
 N = 64
 
@@ -78,28 +79,49 @@ def test_resolution_error_scale_and_variances():
     assert halves_variance(x[:2]).mean() == pytest.approx(0.5, rel=0.05)
 
 
-@pytest.mark.parametrize("name,f", [("linear", lambda x, y: 1 + 0.05 * x + 0.02 * y), ("spot at the border", spot(3.0))])
-def test_chart_borders_count_the_clamped_half_texel(name, f):
-    """A 32 x 32 texel chart in a 40 x 40 atlas: lookups over its whole surface, which
-    beyond the outer texel centres hold the border value (the dilated gutter), against
-    the estimate with its border term; a linear field has no curvature, so before the
-    border term the estimate was 0: within 10 % in RMS. A hot spot on the border: the
-    one-sided difference reads the slope beside the peak, 1.3x high in RMS; within
-    [0.75, 1.35]."""
+def chart_lookups(field, gutter, m=400_000):
+    """A 32 x 32 texel chart in a 40 x 40 atlas, its gutter filled by `gutter`: (mean
+    square error of bilinear lookups at random points over the chart's whole surface,
+    the texel values, which texels are known)."""
     lo, hi, size = 4, 36, 40
     rng = np.random.default_rng(2)
-    x, y = rng.uniform(lo, hi, 400_000), rng.uniform(lo, hi, 400_000)
+    x, y = rng.uniform(lo, hi, m), rng.uniform(lo, hi, m)
     cx, cy = np.meshgrid(np.arange(size) + 0.5, np.arange(size) + 0.5)
-    shift = (lambda g: (lambda x, y: g(x - lo + 0.3, y - lo + 0.3))) if name != "linear" else (lambda g: g)
-    field = shift(f)
-    e = field(cx, cy)
     known = np.zeros((size, size), bool)
     known[lo:hi, lo:hi] = True
-    gx, gy = np.clip(x - 0.5, lo, hi - 1), np.clip(y - 0.5, lo, hi - 1)  # clamped to the outer centres
-    i, j = np.minimum(np.floor(gx).astype(int), hi - 2), np.minimum(np.floor(gy).astype(int), hi - 2)
-    t, s = gx - i, gy - j
-    look = (1 - t) * (1 - s) * e[j, i] + t * (1 - s) * e[j, i + 1] + (1 - t) * s * e[j + 1, i] + t * s * e[j + 1, i + 1]
-    truth = np.mean((look - field(x, y)) ** 2)
-    est = second_difference_error(e[..., None], np.zeros((size, size, 1)), known)[known].mean()
-    lo_ratio, hi_ratio = (0.9, 1.1) if name == "linear" else (0.75, 1.35)
-    assert lo_ratio <= np.sqrt(est / truth) <= hi_ratio, (est, truth)
+    e = np.where(known, field(cx, cy), 0.0)
+    g = gutter(e[..., None], known)[..., 0]
+    i, j = np.floor(x - 0.5).astype(int), np.floor(y - 0.5).astype(int)
+    t, s = x - 0.5 - i, y - 0.5 - j
+    look = (1 - t) * (1 - s) * g[j, i] + t * (1 - s) * g[j, i + 1] + (1 - t) * s * g[j + 1, i] + t * s * g[j + 1, i + 1]
+    return float(np.mean((look - field(x, y)) ** 2)), e, known
+
+
+def linear(x, y):
+    return 1 + 0.05 * x + 0.02 * y
+
+
+def test_the_gutter_continues_a_chart_linearly():
+    """Lookups between the outer texel centres and the chart's edge read the gutter: the
+    written light map's gutter (with_gutter) continues a linear field exactly, to the
+    corners, where a gutter holding the border value (plain dilate) misses its slope."""
+    held, _, _ = chart_lookups(linear, lambda e, k: dilate(e, k))
+    continued, _, _ = chart_lookups(linear, lambda e, k: with_gutter(e, k))
+    assert continued < 1e-24 and held > 1e-6, (continued, held)
+
+
+def border_spot(width):
+    return lambda x, y: spot(width)(x - 4 + 0.3, y - 4 + 0.3)  # its peak on the chart's corner texel
+
+
+@pytest.mark.parametrize("name,f", [("quadratic", lambda x, y: 1 + 0.01 * x ** 2 + 0.02 * y ** 2),
+                                    ("spot at the border", border_spot(3.0)), ("wide spot at the border", border_spot(6.0))])
+def test_chart_borders_count_what_the_gutter_misses(name, f):
+    """Lookups over the chart's whole surface, border strips included, against the
+    estimate with its border term: within 10 % in RMS for a quadratic; a hot spot at
+    the border, where the one-sided difference reads the curvature beside the peak,
+    within [0.75, 1.35]."""
+    truth, e, known = chart_lookups(f, lambda e, k: with_gutter(e, k))
+    est = second_difference_error(e[..., None], np.zeros(e.shape + (1,)), known)[known].mean()
+    lo_ratio, hi_ratio = (0.9, 1.1) if name == "quadratic" else (0.75, 1.35)
+    assert lo_ratio <= np.sqrt(est / truth) <= hi_ratio, (est, truth, np.sqrt(est / truth))

@@ -8,8 +8,9 @@
 ``render`` loads the scene once, renders one warm-up pass (kernel compilation; its time is
 reported as ``compile_seconds``) and then ``--passes`` passes of independent seeds
 (``--seed`` x 1000003 + pass index), accumulating their mean; at each checkpoint (a pass count) it
-stores the running mean and the cumulative render seconds, and at the end the means of
-the even and odd passes (two independent halves, for the noise estimate). ``curve``
+stores the running mean and the cumulative render seconds (``spp``: each snapshot's samples
+a pixel), and at the end the means of the even and odd passes (two independent halves, for
+the noise estimate); ``--max-seconds`` ends the passes early (one more snapshot there). ``curve``
 renders once per ``--spp`` value (independent seeds), timing each ``mi.render`` on its
 own: Mitsuba's time-vs-error curve. Images are
 linear RGB radiance, without the camera exposure. ``inspect`` prints, as JSON, what
@@ -44,8 +45,9 @@ def render(args) -> None:
     np.asarray(mi.render(scene, seed=2**31 - 1, spp=args.spp_per_pass))
     compile_seconds = time.perf_counter() - start
     total = halves = None
-    snapshots, seconds, elapsed = [], [], 0.0
+    snapshots, seconds, spp, elapsed = [], [], [], 0.0
     checkpoints = set(args.checkpoints or [args.passes])
+    passes = 0
     for k in range(args.passes):
         start = time.perf_counter()
         img = np.asarray(mi.render(scene, seed=args.seed * 1_000_003 + k, spp=args.spp_per_pass), dtype=np.float64)
@@ -54,15 +56,20 @@ def render(args) -> None:
             total, halves = np.zeros_like(img), np.zeros((2,) + img.shape)
         total += img
         halves[k % 2] += img
-        if k + 1 in checkpoints:
-            snapshots.append((total / (k + 1)).astype(np.float32))
+        passes = k + 1
+        stop = args.max_seconds is not None and elapsed >= args.max_seconds
+        if passes in checkpoints or stop:
+            snapshots.append((total / passes).astype(np.float32))
             seconds.append(elapsed)
-            print(f"mitsuba: {(k + 1) * args.spp_per_pass} spp in {elapsed:.1f} s", file=sys.stderr, flush=True)
-    n = np.array([(args.passes + 1) // 2, args.passes // 2]).reshape(2, 1, 1, 1)
-    np.savez(args.out, snapshots=np.stack(snapshots), seconds=np.array(seconds),
-             spp=np.array(sorted(checkpoints)) * args.spp_per_pass, halves=(halves / np.maximum(n, 1)).astype(np.float32),
-             image=(total / args.passes).astype(np.float32), compile_seconds=compile_seconds,
-             variant=args.variant, max_depth=args.max_depth)
+            spp.append(passes * args.spp_per_pass)
+            print(f"mitsuba: {spp[-1]} spp in {elapsed:.1f} s", file=sys.stderr, flush=True)
+        if stop:
+            print(f"mitsuba: stopped after {passes} passes (--max-seconds {args.max_seconds})", file=sys.stderr)
+            break
+    n = np.array([(passes + 1) // 2, passes // 2]).reshape(2, 1, 1, 1)
+    np.savez(args.out, snapshots=np.stack(snapshots), seconds=np.array(seconds), spp=np.array(spp),
+             halves=(halves / np.maximum(n, 1)).astype(np.float32), image=(total / passes).astype(np.float32),
+             compile_seconds=compile_seconds, passes=passes, variant=args.variant, max_depth=args.max_depth)
 
 
 def curve(args) -> None:
@@ -197,6 +204,8 @@ def main(argv=None) -> int:
     r.add_argument("--passes", type=int, default=16)
     r.add_argument("--checkpoints", type=int, nargs="*")
     r.add_argument("--show-lights", action="store_true", help="Let the camera see the light shapes.")
+    r.add_argument("--max-seconds", type=float, default=None,
+                   help="Stop after the pass that brings the render seconds to this (a last snapshot there).")
     c = sub.choices["curve"]
     c.add_argument("out")
     c.add_argument("--spp", type=int, nargs="+", default=[1, 4, 16, 64, 256])

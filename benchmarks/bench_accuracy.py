@@ -322,12 +322,22 @@ def bake_and_render(scene: Scene, folder: Path, extra: list, samples: int | None
     frame = ["--frame", scene.frame] if scene.frame is not None else []
     out, wall = rbvk_cli(["bake", scene.stage, "-o", baked, *frame, *extra], f"bake {folder.name}")
     info = {**parse_bake(out), "bake_wall_seconds": wall, "args": [str(a) for a in extra]}
-    sample_args = ["--samples", samples] if samples else []
-    _, info["render_wall_seconds"] = rbvk_cli(["render", baked, "--camera", scene.camera, "--width", WIDTH, "--height",
-                                               HEIGHT, "-o", exr, *frame, *sample_args], f"render {folder.name}")
+    image, info["render_wall_seconds"] = render_layer(scene, baked, exr, samples)
     info["render_samples"] = samples
     info_path.write_text(json.dumps(info, indent=1))
-    return np.asarray(read_exr(exr), np.float64)[..., :3], info
+    return image, info
+
+
+def render_layer(scene: Scene, baked: Path, exr: Path, samples: int | None) -> tuple[np.ndarray, float]:
+    """``rbvk render`` of a baked layer from the scene's camera at WIDTH x HEIGHT into ``exr``:
+    (the RGB image, the command's wall seconds)."""
+    from rbvk.bake.textures import read_exr
+
+    frame = ["--frame", scene.frame] if scene.frame is not None else []
+    sample_args = ["--samples", samples] if samples else []
+    _, seconds = rbvk_cli(["render", baked, "--camera", scene.camera, "--width", WIDTH, "--height", HEIGHT, "-o", exr,
+                           *frame, *sample_args], f"render {baked.parent.name}")
+    return np.asarray(read_exr(exr), np.float64)[..., :3], seconds
 
 
 # --------------------------------------------------------------------------- references

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..bundle.directions import bundle_directions
 from ..bundle.tracer import SLOTS
-from .resolution import chains_variance, halves_variance
+from .resolution import chains_variance
 from .solver import DirectLight, Exchanged, Transport, lookup_error
 
 log = logging.getLogger("rbvk.bake")
@@ -77,7 +77,7 @@ def remaining_bias(rate: float, burn_in: int, rounds: int) -> float:
 
 class _Chain:
     """One chain: its last gathered irradiance and the sum of its gathers after the
-    burn-in; every chain sources the same direct light (whose own noise its two halves
+    burn-in; every chain sources the same direct light (whose own noise its replicates
     measure)."""
 
     def __init__(self, transport: Transport, direct: np.ndarray):
@@ -120,8 +120,8 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
              "r^m = %.2g)", burn_in, BURN_IN_BATCH, CHAINS, rate, rate ** burn_in)
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
-    direct_noise = lookup_error(direct.halves, t.texel_albedo, t.texel_emission, t.weight, t.solved) \
-        if np.any(direct.halves) else 0.0
+    direct_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.weight, t.solved) \
+        if np.any(direct.replicates) else 0.0
     floor = math.hypot(direct_noise, t.resolution)  # what no direction lowers
     goal = exchange_goal(t.target_error, floor)
     if t.target_error is not None and floor > t.target_error * FLOOR_SHARE:
@@ -153,7 +153,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     log.info("the estimate leaves out: light varying within one texel (the resolution term sees curvature over "
              "a few), the texel validity test's choices at contacts, and whatever a renderer adds (edges, its own "
              "sampling)")
-    variance = chains_variance(estimates) + halves_variance(direct.halves)  # of the irradiance, per texel
+    variance = chains_variance(estimates) + chains_variance(direct.replicates)  # of the irradiance, per texel
     return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
                      {"rate": rate, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds,
                       "variance": variance})

@@ -93,11 +93,6 @@ def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.nd
     return float(np.sqrt(max((w[..., None] * square).sum(), 0.0) / (3 * w.sum())) / mean)
 
 
-def halves_variance(halves: np.ndarray) -> np.ndarray:
-    """(H, W, 3) variance of the mean of two independent halves (2, H, W, 3)."""
-    return 0.25 * (halves[0] - halves[1]) ** 2
-
-
 def chains_variance(estimates: np.ndarray) -> np.ndarray:
     """(H, W, 3) variance of the mean of K independent estimates (K, H, W, 3)."""
     k = len(estimates)

@@ -5,7 +5,7 @@ areas, the light-map target and the tracer, built once):
 
 1. **direct light**: each DistantLight by bundles along its direction of travel (spread
    over its angular diameter), whose first hits receive its irradiance; area lights by
-   explicit sampling with shadow maps; each with two independent halves (its noise);
+   explicit sampling with shadow maps; each with REPLICATES independent estimates (its noise);
 2. **exchange**: consecutive fragments of ray-bundles exchange radiance
    (rbvk.passes.radiance_exchange): E = 2 pi a_pixel / (N A_texel) * sum of received
    radiance over N directions (a bundle line serves both +d and -d: each surface
@@ -34,7 +34,7 @@ from ..passes.exchange_step import ExchangeStep
 from ..passes.radiance_exchange import LightmapTarget, distant_light, radiance_exchange
 from ..vk.buffer import zero_for_compute
 from .atlas import Atlas
-from .resolution import halves_variance, resolution_error
+from .resolution import chains_variance, resolution_error
 
 log = logging.getLogger("rbvk.bake")
 
@@ -59,16 +59,15 @@ class BakeResult:
     gathered: np.ndarray | None = None
 
 
-def relative_error(halves: np.ndarray, covered: np.ndarray) -> float:
-    """Relative RMS error of the mean of two independent half estimates.
-
-    With E = (E0 + E1) / 2 and independent halves, Var(E) = Var(E0 - E1) / 4, so the RMS
-    error of E is RMS(E0 - E1) / 2; relative to RMS(E) over covered texels.
-    """
-    diff = (halves[0] - halves[1])[covered]
-    mean = 0.5 * (halves[0] + halves[1])[covered]
+def relative_error(estimates: np.ndarray, covered: np.ndarray) -> float:
+    """Relative RMS error of the mean of K >= 2 independent estimates (K, ..., 3), over
+    the covered texels: the variance of the mean, sum_k (E_k - E)^2 / (K (K - 1)) (for two
+    halves RMS(E0 - E1) / 2), relative to RMS(E)."""
+    x = estimates[:, covered]
+    mean = x.mean(axis=0)
     scale = np.sqrt(np.mean(mean ** 2))
-    return float(np.sqrt(np.mean(diff ** 2)) / 2 / scale) if scale > 0 else 0.0
+    variance = ((x - mean) ** 2).sum(axis=0) / (len(x) * (len(x) - 1))
+    return float(np.sqrt(np.mean(variance)) / scale) if scale > 0 else 0.0
 
 
 @dataclass
@@ -147,54 +146,69 @@ def light_uv(start: int, n: int, shift: np.ndarray) -> np.ndarray:
 
 
 def _distant_light(tracer, target, sun, lights, solved, target_error, trace, seed):
-    """Direct irradiance of DistantLights: per light, batches of 64 bundles (shadow maps)
+    """Direct irradiance of DistantLights: per light, batches of 32 bundles (shadow maps)
     along directions spread over its angular diameter, each with its own sub-pixel
-    jitter, until the two-halves (even / odd bundles) error estimate is below half the
-    target (penumbrae and shadow edges are what needs the samples). Returns (E, SH)."""
+    jitter, until the error estimate from REPLICATES independent estimates (the even and
+    odd bundles of successive batches) is below half the target (penumbrae and shadow
+    edges are what needs the samples). Returns (E, SH, replicates)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     covered = solved.ravel()
-    total, total_sh, total_halves = 0.0, 0.0, 0.0
+    total, total_sh, total_replicates = 0.0, 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
         target.clear()
-        n = 0
+        n, batch, previous, replicates = 0, 0, 0.0, 0.0
         while n < MAX_LIGHT_SAMPLES:
-            dirs = -cone_directions(light.to_light, light.angle_deg, LIGHT_BATCH, seed * 1000 + 500 + 7919 * i + n)
+            dirs = -cone_directions(light.to_light, light.angle_deg, DISTANT_BATCH, seed * 1000 + 500 + 7919 * i + n)
             target.set_light_irradiance(np.asarray(light.irradiance))
             trace(dirs)
-            n += LIGHT_BATCH
+            n += DISTANT_BATCH
             sums = target.read()[..., :3]
-            halves = sums / (n / 2)  # each bundle adds E cos to the texels it lights
-            if relative_error(halves.reshape(2, -1, 3), covered) <= goal:
+            if not batch:
+                replicates = np.zeros((REPLICATES,) + sums.shape[1:])
+            for half in (0, 1):  # this batch's even and odd bundles: replicates 2b and 2b + 1 (mod K)
+                replicates[(2 * batch + half) % REPLICATES] += sums[half] - (previous[half] if batch else 0.0)
+            previous, batch = sums, batch + 1
+            if 2 * batch % REPLICATES == 0 \
+                    and relative_error(replicates.reshape(REPLICATES, -1, 3) / (n / REPLICATES), covered) <= goal:
                 break
         log.debug("distant light %d: %d bundles", i, n)
-        total = total + 0.5 * (halves[0] + halves[1])
-        total_halves = total_halves + halves
+        replicates /= n / REPLICATES  # each bundle adds E cos to the texels it lights
+        total = total + replicates.mean(axis=0)
+        total_replicates = total_replicates + replicates
         if target.sh_order:
             total_sh = total_sh + target.read_sh().sum(axis=0) / n
-    return total, total_sh, total_halves
+    return total, total_sh, total_replicates
 
 
 LIGHT_BATCH = 64
-MAX_LIGHT_SAMPLES = 4096
+MAX_LIGHT_SAMPLES = 8192  # per light: REPLICATES sets of 2048 (a set's QMC error falls faster than 1 / sqrt(n))
+# Independent estimates of each light's direct irradiance (randomly shifted QMC sets, or
+# bundle subsets), whose spread is its noise: with two, the estimate had one degree of
+# freedom over the whole map (one random shift against another) and the stop at the first
+# batch where the two happened to agree left errors 6x the estimate (a RectLight on a wall).
+REPLICATES = 4
+DISTANT_BATCH = LIGHT_BATCH // 2  # bundles: REPLICATES / 2 batches (even and odd bundles) before the first test
 
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
                 rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None,
                 errors: list | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
-    centre-relative sample `points` (atlas.texel_points): per light, two
-    independently shifted Halton sequences (the two halves), extended in batches of 64
-    samples each until the two-halves error estimate of that light's irradiance is below
-    half the target (or 4096 samples). Returns (E, SH of incident radiance or 0);
-    `errors` receives (light name, samples, estimated relative RMS error) per light."""
+    centre-relative sample `points` (atlas.texel_points): per light, REPLICATES
+    independently shifted Halton sequences, extended in rounds of 2 x 64 samples until
+    the error estimate from their spread of that light's irradiance is below half the
+    target (or MAX_LIGHT_SAMPLES). Returns (E, SH of incident radiance or 0, the replicates
+    (K, H, W, 3)); `errors` receives (light name, samples, estimated relative RMS error)
+    per light. The shadow pass has two accumulators; replicate k uses k mod 2, its own
+    part the difference of that accumulator's sums around its run."""
     from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
-    total_halves = np.zeros((2, atlas.height * atlas.width, 3))
+    total_replicates = np.zeros((REPLICATES, atlas.height * atlas.width, 3))
     total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
     face = footprint_face(texel, _light_reach(lights, points[covered, 0, :3] + geometry.center), device,
                           MIN_FACE if geometry.opacity is None else FACE)
@@ -202,32 +216,39 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     with AreaLightPass(device, commands, geometry, points, face=face, sh_order=sh_order) as shadow:
         for light in lights:
             shadow.clear()
-            shifts = rng.uniform(size=(2, 2))
-            n, batch = 0, light.batch or LIGHT_BATCH  # samples per half
-            while 2 * n < MAX_LIGHT_SAMPLES:
-                for half in (0, 1):
-                    y, normals, weights = light.sample(light_uv(n, batch, shifts[half]))
+            shifts = rng.uniform(size=(REPLICATES, 2))
+            point = light.batch == 1  # every sample the same point: one, nothing to average
+            runs = 1 if point else REPLICATES
+            n, batch = 0, max(1, 2 * (light.batch or LIGHT_BATCH) // REPLICATES)  # samples per replicate
+            replicates, sums = np.zeros_like(total_replicates), np.zeros((2,) + total.shape)
+            while runs * n < MAX_LIGHT_SAMPLES:
+                for k in range(runs):
+                    y, normals, weights = light.sample(light_uv(n, batch, shifts[k]))
                     y = y - geometry.center
                     far = float((np.linalg.norm(y, axis=1).max() + geometry.radius) * 1.01)
+                    before = sums[k % 2]
                     sums = shadow.run(y, normals, weights, bias=1e-4 * texel, near=1e-4 * geometry.radius,
-                                      far=far, half=half, shaping=(light.shaping, light.axis), frame=light.frame)
+                                      far=far, half=k % 2, shaping=(light.shaping, light.axis), frame=light.frame)
+                    replicates[k] += sums[k % 2] - before
                 n += batch
-                halves = sums / n
-                if relative_error(halves, covered) <= goal:
+                if point:
+                    replicates[1:] = replicates[0]
+                if relative_error(replicates / n, covered) <= goal:
                     break
-            log.debug("area light %s: %d samples, estimated error %.3g", light.name, 2 * n,
-                      relative_error(halves, covered))
+            estimates = replicates / n
+            log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n,
+                      relative_error(estimates, covered))
             if errors is not None:
-                errors.append((light.name, 2 * n, relative_error(halves, covered)))
-            total += sums.sum(axis=0) / (2 * n)
-            total_halves += halves
+                errors.append((light.name, runs * n, relative_error(estimates, covered)))
+            total += estimates.mean(axis=0)
+            total_replicates += estimates
             if sh_order:
-                total_sh += shadow.read_sh().sum(axis=0) / (2 * n)
+                total_sh += shadow.read_sh().sum(axis=0) / (runs * n)
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
     return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
-            total_halves.reshape((2,) + shape + (3,)))
+            total_replicates.reshape((REPLICATES,) + shape + (3,)))
 
 
 def _light_reach(lights, receivers: np.ndarray) -> float:
@@ -363,12 +384,17 @@ class Transport:
 
 @dataclass
 class DirectLight:
-    """Direct irradiance of the explicitly sampled lights: total (H, W, 3), the two
-    independent halves (2, H, W, 3) whose difference is its noise, and its SH."""
+    """Direct irradiance of the explicitly sampled lights: total (H, W, 3), REPLICATES
+    independent estimates (K, H, W, 3) whose spread is its noise, and its SH."""
 
     total: np.ndarray
-    halves: np.ndarray
+    replicates: np.ndarray
     sh: np.ndarray | float
+
+    def halves(self) -> np.ndarray:
+        """(2, H, W, 3): the means of the even and of the odd replicates (for Jacobi's
+        two-halves estimate, which adds them to each bounce's halves)."""
+        return np.stack([self.replicates[0::2].mean(axis=0), self.replicates[1::2].mean(axis=0)])
 
 
 @dataclass
@@ -516,20 +542,20 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
                                   held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
                                   target_error, time_limit, step=step)
-            direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((2,) + texel_emission.shape),
+            direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((REPLICATES,) + texel_emission.shape),
                                  np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
             if distant:                                                         # 1. direct light
                 e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
-                direct = DirectLight(direct.total + e, direct.halves + h, direct.sh + sh)
+                direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
             if area_lights:
                 e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
                                        sh_order, gpu, solved, light_errors)
-                direct = DirectLight(direct.total + e, direct.halves + h, direct.sh + sh)
-            # The direct passes' own halves carry their noise into every error estimate
+                direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
+            # The direct passes' own replicates carry their noise into every error estimate
             # (with --bounces 0 it is the whole estimate).
             tracer.set_consumers([step or exchange])
             known = solved & validity.valid
-            direct_variance = halves_variance(direct.halves)
+            direct_variance = chains_variance(direct.replicates)
             transport.resolution = resolution_error(direct.total, direct_variance, texel_albedo, texel_emission,
                                                     transport.weight, known)
             scales = None
@@ -544,8 +570,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     scales = None
             if bounces == 0:
                 lit = bool(distant or area_lights)
-                out = Exchanged(direct.total, relative_error(direct.halves, solved) if lit else 0.0, 0.0, 0, 0,
-                                details={"direct_noise": lookup_error(direct.halves, texel_albedo, texel_emission,
+                out = Exchanged(direct.total, relative_error(direct.replicates, solved) if lit else 0.0, 0.0, 0, 0,
+                                details={"direct_noise": lookup_error(direct.replicates, texel_albedo, texel_emission,
                                                                       transport.weight, solved) if lit else 0.0})
             elif solver == "iteration":                                         # 2. exchange
                 from .iteration import stochastic_iteration
@@ -600,7 +626,8 @@ def _jacobi(transport: Transport, direct: DirectLight, directions: int, bounces:
         return lookup_error(halves, t.texel_albedo, t.texel_emission, t.weight, t.solved)
 
     radiance = t.outgoing(t.fill(direct.total))
-    error = noise(direct.halves) if np.any(direct.halves) else 0.0
+    direct_halves = direct.halves()
+    error = noise(direct_halves) if np.any(direct_halves) else 0.0
     irradiance, sh, done, bounce, steps, tail = direct.total, 0.0, 0, 0, [], 0.0
     for bounce in range(1, (bounces if bounces is not None else 32) + 1):
         sums, done, batch = 0.0, 0, 0
@@ -610,7 +637,7 @@ def _jacobi(transport: Transport, direct: DirectLight, directions: int, bounces:
             sums = sums + t.gather(radiance, bundle_directions(n, t.seed * 1_000_003 + bounce * 10_007 + batch),
                                    clear_sh=batch == 0)  # SH sums over the bounce's batches
             done, batch = done + n, batch + 1
-            halves = sums / (done / 2) + direct.halves
+            halves = sums / (done / 2) + direct_halves
             error = math.hypot(noise(halves), tail)
             t.report(bounce, done, error)
             if (t.target_error is not None and error <= t.target_error) or t.out_of_time():

@@ -71,7 +71,7 @@ def test_point_light_gives_intensity_cos_over_d2(bake_device, tmp_path):
     uniform token[] xformOpOrder = ["xformOp:translate"]
 }"""
     r, p, got, light, _ = bake_floor(bake_device, tmp_path, light)
-    assert r.light_errors and r.light_errors[0][1] == 2  # one sample per half: nothing to average
+    assert r.light_errors and r.light_errors[0][1] == 1  # one sample: nothing to average
     intensity = math.pi * 0.05 ** 2 * 40 * np.array([1, 0.5, 0.25])
     v = np.array([0.2, 0.5, -0.1]) - p
     d2 = np.einsum("ij,ij->i", v, v)
@@ -283,3 +283,36 @@ def test_point_light_with_an_ies_profile_gives_candela_cos_over_d2(bake_device, 
     # the azimuth matters here: the profile read 90 degrees round would be far off
     turned = table.candela_at(theta, phi + 90) / table.mean_intensity()
     assert np.max(np.abs(turned / candela - 1)) > 0.2
+
+
+def test_a_rect_lights_estimated_error_is_its_true_error_over_seeds(bake_device, tmp_path):
+    """A 1 x 1 m RectLight 0.7 m above a floor (a wall washer's geometry): at every seed
+    the light's estimated error (the spread of its REPLICATES shifted Halton sets, at the
+    first round below half the target) against the true RMS error of the texels (Lambert's
+    polygon formula): each within [0.4, 2.5] of it and their geometric mean within
+    [0.6, 1.6]. With two sets the estimate had one degree of freedom over the whole map
+    and the stop came where the two happened to agree: up to 6x below the true error."""
+    from rbvk.usd_io.light_field import polygon_irradiance
+
+    light = """def RectLight "light"
+{
+    float inputs:intensity = 10
+    float inputs:width = 1
+    float inputs:height = 1
+    float xformOp:rotateX = -90
+    double3 xformOp:translate = (0.1, 0.7, 0.05)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
+}"""
+    ratios = []
+    for seed in range(6):
+        r, p, got, loaded, _ = bake_floor(bake_device, tmp_path, light, half=1.5, texel=0.045, target_error=0.01,
+                                          seed=seed)
+        quad = np.array([[-0.5, -0.5, 0], [0.5, -0.5, 0], [0.5, 0.5, 0], [-0.5, 0.5, 0]]) @ loaded.linear \
+            + loaded.position
+        want = np.array([polygon_irradiance(quad, x, [0, 1, 0], 10.0) for x in p])
+        want = want if want.ndim == 1 else want[:, 0]
+        true = np.sqrt(np.mean((got[:, 0] - want) ** 2) / np.mean(want ** 2))
+        ratios.append(true / r.light_errors[0][2])
+    ratios = np.array(ratios)
+    assert np.all((ratios > 0.4) & (ratios < 2.5)), ratios
+    assert 0.6 < np.exp(np.log(ratios).mean()) < 1.6, ratios

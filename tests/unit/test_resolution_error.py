@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rbvk.bake.resolution import chains_variance, halves_variance, resolution_error, second_difference_error
+from rbvk.bake.resolution import chains_variance, resolution_error, second_difference_error
 from rbvk.bake.textures import dilate, with_gutter
 
 N = 64
@@ -51,7 +51,7 @@ def test_texel_noise_is_taken_off_not_counted():
         clean = np.repeat(f(cx, cy)[..., None], 3, axis=2)
         halves = clean[None] * (1 + 0.05 * np.sqrt(2) * rng.standard_normal((2, N, N, 3)))
         noisy = halves.mean(axis=0)
-        got = resolution_error(noisy, halves_variance(halves), albedo, emission, weight, solved)
+        got = resolution_error(noisy, chains_variance(halves), albedo, emission, weight, solved)
         blind = resolution_error(noisy, np.zeros_like(noisy), albedo, emission, weight, solved)
         ideal = resolution_error(clean, np.zeros_like(clean), albedo, emission, weight, solved)
         if want == 0.0:
@@ -76,7 +76,7 @@ def test_resolution_error_scale_and_variances():
     rng = np.random.default_rng(5)
     x = rng.standard_normal((4, 20000, 1, 1))
     assert chains_variance(x).mean() == pytest.approx(0.25, rel=0.05)
-    assert halves_variance(x[:2]).mean() == pytest.approx(0.5, rel=0.05)
+    assert chains_variance(x[:2]).mean() == pytest.approx(0.5, rel=0.05)  # two halves: (h0 - h1)^2 / 4
 
 
 def chart_lookups(field, gutter, m=400_000):

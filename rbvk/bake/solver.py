@@ -145,14 +145,16 @@ def light_uv(start: int, n: int, shift: np.ndarray) -> np.ndarray:
     return (uv + shift) % 1.0
 
 
-def _distant_light(tracer, target, sun, lights, solved, target_error, trace, seed):
+def _distant_light(tracer, target, sun, lights, solved, target_error, trace, seed, light_error=None):
     """Direct irradiance of DistantLights: per light, batches of 32 bundles (shadow maps)
     along directions spread over its angular diameter, each with its own sub-pixel
     jitter, until the error estimate from REPLICATES independent estimates (the even and
     odd bundles of successive batches) is below half the target (penumbrae and shadow
-    edges are what needs the samples). Returns (E, SH, replicates)."""
+    edges are what needs the samples; `light_error` (K, texels, 3) -> error, by default
+    relative_error). Returns (E, SH, replicates)."""
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     covered = solved.ravel()
+    light_error = light_error or (lambda estimates: relative_error(estimates, covered))
     total, total_sh, total_replicates = 0.0, 0.0, 0.0
     tracer.set_consumers([sun])
     for i, light in enumerate(lights):
@@ -170,7 +172,7 @@ def _distant_light(tracer, target, sun, lights, solved, target_error, trace, see
                 replicates[(2 * batch + half) % REPLICATES] += sums[half] - (previous[half] if batch else 0.0)
             previous, batch = sums, batch + 1
             if 2 * batch % REPLICATES == 0 \
-                    and relative_error(replicates.reshape(REPLICATES, -1, 3) / (n / REPLICATES), covered) <= goal:
+                    and light_error(replicates.reshape(REPLICATES, -1, 3) / (n / REPLICATES)) <= goal:
                 break
         log.debug("distant light %d: %d bundles", i, n)
         replicates /= n / REPLICATES  # each bundle adds E cos to the texels it lights
@@ -193,18 +195,20 @@ DISTANT_BATCH = LIGHT_BATCH // 2  # bundles: REPLICATES / 2 batches (even and od
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
                 rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None,
-                errors: list | None = None):
+                errors: list | None = None, light_error=None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, REPLICATES
     independently shifted Halton sequences, extended in rounds of 2 x 64 samples until
     the error estimate from their spread of that light's irradiance is below half the
     target (or MAX_LIGHT_SAMPLES). Returns (E, SH of incident radiance or 0, the replicates
     (K, H, W, 3)); `errors` receives (light name, samples, estimated relative RMS error)
-    per light. The shadow pass has two accumulators; replicate k uses k mod 2, its own
-    part the difference of that accumulator's sums around its run."""
+    per light (`light_error` (K, texels, 3) -> error, the bake's lookup_error; by default
+    relative_error). The shadow pass has two accumulators; replicate k uses k mod 2, its
+    own part the difference of that accumulator's sums around its run."""
     from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()
+    light_error = light_error or (lambda estimates: relative_error(estimates, covered))
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
     total = np.zeros((atlas.height * atlas.width, 3))
@@ -233,13 +237,12 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
                 n += batch
                 if point:
                     replicates[1:] = replicates[0]
-                if relative_error(replicates / n, covered) <= goal:
+                if light_error(replicates / n) <= goal:
                     break
             estimates = replicates / n
-            log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n,
-                      relative_error(estimates, covered))
+            log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n, light_error(estimates))
             if errors is not None:
-                errors.append((light.name, runs * n, relative_error(estimates, covered)))
+                errors.append((light.name, runs * n, light_error(estimates)))
             total += estimates.mean(axis=0)
             total_replicates += estimates
             if sh_order:
@@ -542,14 +545,18 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
                                   held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
                                   target_error, time_limit, step=step)
+            def light_error(estimates):  # a light's own lookup error: what the estimate will carry
+                return lookup_error(estimates.reshape((len(estimates),) + texel_emission.shape), texel_albedo,
+                                    texel_emission, transport.weight, solved)
+
             direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((REPLICATES,) + texel_emission.shape),
                                  np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
             if distant:                                                         # 1. direct light
-                e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed)
+                e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
             if area_lights:
                 e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                       sh_order, gpu, solved, light_errors)
+                                       sh_order, gpu, solved, light_errors, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
             # The direct passes' own replicates carry their noise into every error estimate
             # (with --bounces 0 it is the whole estimate).

@@ -212,9 +212,10 @@ BLINDING = """def SphereLight "light"
 
 def test_blinding_small_light_close_to_a_surface_converges_with_an_honest_error(bake_device, tmp_path):
     """A 5 mm sphere of 2e5 nits 3 mm above a floor: irradiance spans ~4 decades over the
-    floor. Over six independent seeds the bake stays finite, its estimated error tracks
-    the true relative RMS error against the closed form (the pooled ratio within a factor
-    of two, no run more than 3x off), and the error falls when the target does."""
+    floor. Over six independent seeds the bake stays finite, its estimated error (the
+    light map's lookup error over the mean, the headline metric's normalisation) tracks
+    the true RMS error over the mean against the closed form (the pooled ratio within a
+    factor of two, no run more than 3x off), and the error falls when the target does."""
     from rbvk.usd_io.light_field import sphere_irradiance_exact
 
     true, estimated = [], []
@@ -223,19 +224,20 @@ def test_blinding_small_light_close_to_a_surface_converges_with_an_honest_error(
                                          target_error=0.02, seed=seed)
         assert np.isfinite(r.irradiance).all()
         want = np.array([sphere_irradiance_exact(light, x, [0, 1, 0]) for x in p])
-        true.append(np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want ** 2)))
+        true.append(np.sqrt(np.mean((got - want) ** 2)) / np.mean(want))
         estimated.append(r.light_errors[0][2])
     true, estimated = np.array(true), np.array(estimated)
     assert np.all(estimated > 0)
     pooled = math.sqrt(np.mean(true ** 2) / np.mean(estimated ** 2))
     assert 0.5 < pooled < 2.0, (true, estimated)
     assert np.all(true < 3 * estimated), (true, estimated)
+    # a five times looser target: fewer samples, a larger error (its estimate still honest)
     r, p, got, light, _ = bake_floor(bake_device, tmp_path, BLINDING.format(), half=0.25, texel=0.01,
-                                     target_error=0.004, seed=7)
+                                     target_error=0.1, seed=7)
     want = np.array([sphere_irradiance_exact(light, x, [0, 1, 0]) for x in p])
-    fine = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want ** 2))
-    assert fine < 0.5 * true.mean(), (fine, true)
-    assert fine < 2 * r.light_errors[0][2] + 1e-3
+    coarse = np.sqrt(np.mean((got - want) ** 2)) / np.mean(want)
+    assert true.mean() < 0.5 * coarse, (coarse, true)
+    assert coarse < 2 * r.light_errors[0][2] + 1e-3
 
 
 def test_point_light_with_an_ies_profile_gives_candela_cos_over_d2(bake_device, tmp_path):
@@ -288,7 +290,7 @@ def test_point_light_with_an_ies_profile_gives_candela_cos_over_d2(bake_device, 
 def test_a_rect_lights_estimated_error_is_its_true_error_over_seeds(bake_device, tmp_path):
     """A 1 x 1 m RectLight 0.7 m above a floor (a wall washer's geometry): at every seed
     the light's estimated error (the spread of its REPLICATES shifted Halton sets, at the
-    first round below half the target) against the true RMS error of the texels (Lambert's
+    first round below half the target) against the true RMS error of the texels over their mean (Lambert's
     polygon formula): each within [0.4, 2.5] of it and their geometric mean within
     [0.6, 1.6]. With two sets the estimate had one degree of freedom over the whole map
     and the stop came where the two happened to agree: up to 6x below the true error."""
@@ -311,7 +313,7 @@ def test_a_rect_lights_estimated_error_is_its_true_error_over_seeds(bake_device,
             + loaded.position
         want = np.array([polygon_irradiance(quad, x, [0, 1, 0], 10.0) for x in p])
         want = want if want.ndim == 1 else want[:, 0]
-        true = np.sqrt(np.mean((got[:, 0] - want) ** 2) / np.mean(want ** 2))
+        true = np.sqrt(np.mean((got[:, 0] - want) ** 2)) / np.mean(want)
         ratios.append(true / r.light_errors[0][2])
     ratios = np.array(ratios)
     assert np.all((ratios > 0.4) & (ratios < 2.5)), ratios

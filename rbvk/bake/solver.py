@@ -575,11 +575,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                     coarse_resolution, transport.resolution = transport.resolution, predicted
                 else:
                     scales = None
-            if bounces == 0:
-                lit = bool(distant or area_lights)
-                out = Exchanged(direct.total, relative_error(direct.replicates, solved) if lit else 0.0, 0.0, 0, 0,
-                                details={"direct_noise": lookup_error(direct.replicates, texel_albedo, texel_emission,
-                                                                      transport.weight, solved) if lit else 0.0})
+            if bounces == 0:  # the estimate is the direct light's lookup error, the full bake's metric
+                noise = light_error(direct.replicates) if distant or area_lights else 0.0
+                out = Exchanged(direct.total, noise, 0.0, 0, 0, details={"direct_noise": noise})
             elif solver == "iteration":                                         # 2. exchange
                 from .iteration import stochastic_iteration
 

@@ -232,9 +232,11 @@ def test_sh_l1_of_a_sun_points_at_the_sun(bake_device):
 
 def test_error_estimate_includes_the_direct_light_noise(bake_device):
     """With no bounce the estimate is the direct light's own (it was 0 before), and it
-    is of the size of the true error against a converged bake of the same light."""
+    is of the size of the true error against a converged bake of the same light, in the
+    same metric (the lookup error of the reflected radiance over the mean: the RMS of a
+    bilinear lookup of the difference, which lookup_error gives halved for two maps)."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import bake, relative_error
+    from rbvk.bake.solver import bake, lookup_error, per_texel
 
     device, commands = bake_device
     floor = quad(np.array([-1.0, 0, -1]), np.array([0, 0, 2.0]), np.array([2.0, 0, 0]))
@@ -250,7 +252,9 @@ def test_error_estimate_includes_the_direct_light_noise(bake_device):
     for seed in range(4):
         r = run(0.05, seed)
         estimated.append(r.error)
-        true.append(relative_error(np.stack([r.irradiance, converged]), atlas.covered) * 2)
+        albedo = per_texel(np.full((2, 3), 0.5), atlas)
+        true.append(2 * lookup_error(np.stack([r.irradiance, converged]), albedo, np.zeros_like(albedo),
+                                     np.where(atlas.covered, atlas.texel_area, 0.0), atlas.covered))
     assert min(estimated) > 0
     # pooled over seeds: estimate and truth agree within a factor of 3 (one light's
     # samples are shared by all texels, so single readings scatter)

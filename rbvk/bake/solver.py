@@ -201,10 +201,10 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     independently shifted Halton sequences, extended in rounds of 2 x 64 samples until
     the error estimate from their spread of that light's irradiance is below half the
     target (or MAX_LIGHT_SAMPLES). Returns (E, SH of incident radiance or 0, the replicates
-    (K, H, W, 3)); `errors` receives (light name, samples, estimated relative RMS error)
-    per light (`light_error` (K, texels, 3) -> error, the bake's lookup_error; by default
-    relative_error). The shadow pass has two accumulators; replicate k uses k mod 2, its
-    own part the difference of that accumulator's sums around its run."""
+    (K, H, W, 3)); `errors` receives (light name, samples, estimated error) per light,
+    the error by `light_error` ((K, texels, 3) -> error: the bake's lookup error over the
+    mean; by default relative_error). The shadow pass has two accumulators; replicate k
+    uses k mod 2, its own part the difference of that accumulator's sums around its run."""
     from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()

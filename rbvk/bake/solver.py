@@ -66,7 +66,7 @@ def relative_error(estimates: np.ndarray, covered: np.ndarray) -> float:
     x = estimates[:, covered]
     mean = x.mean(axis=0)
     scale = np.sqrt(np.mean(mean ** 2))
-    variance = ((x - mean) ** 2).sum(axis=0) / (len(x) * (len(x) - 1))
+    variance = chains_variance(x)
     return float(np.sqrt(np.mean(variance)) / scale) if scale > 0 else 0.0
 
 
@@ -240,9 +240,10 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
                 if light_error(replicates / n) <= goal:
                     break
             estimates = replicates / n
-            log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n, light_error(estimates))
+            error = light_error(estimates)
+            log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n, error)
             if errors is not None:
-                errors.append((light.name, runs * n, light_error(estimates)))
+                errors.append((light.name, runs * n, error))
             total += estimates.mean(axis=0)
             total_replicates += estimates
             if sh_order:

@@ -510,9 +510,13 @@ def _positive_float(ctx, param, value):
 @click.option("--max-texels", default=None, type=click.IntRange(min=1024),
               help="Largest light-map atlas baked in one piece (default 2048^2); a vast scene beyond it is "
                    "baked in sectors against a coarse whole-scene solution, one texture set each.")
+@click.option("--error-camera", default="all", show_default=True, metavar="all|none|PATH",
+              help="Whose view the error estimate (and --target-error) weighs the light map by: all the stage's "
+                   "cameras (surface area where it has none), none (surface area), or one camera's path.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
-         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None) -> None:
+         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None,
+         error_camera: str) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -535,7 +539,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                                "iteration carries every bounce)")
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh, max_texels, solver)
+                          wanted, frame, sh, max_texels, solver, error_camera=error_camera)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()
@@ -545,7 +549,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     loop = (f"stochastic iteration, {summary.bounces} rounds ({summary.burn_in} burn-in), {summary.directions} "
             f"directions" if summary.solver == "iteration" else
             f"{summary.bounces} bounces, {summary.directions} directions in the last")
-    click.echo(f"baked in {summary.seconds:.1f} s: {loop}, estimated error {summary.error:.2%}, atlas "
+    seen = f" (as seen from {', '.join(summary.error_cameras)})" if summary.error_cameras else ""
+    click.echo(f"baked in {summary.seconds:.1f} s: {loop}, estimated error {summary.error:.2%}{seen}, atlas "
                f"{summary.atlas[0]}x{summary.atlas[1]} ({summary.texels} texels of {summary.texel_size:.3g} m), "
                f"bundles {summary.bundle_res}^2, "
                + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..vk.errors import RbvkError
 from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders, triangle_sh_orders
 
 log = logging.getLogger("rbvk.bake")
@@ -40,6 +41,9 @@ class BakeOptions:
     max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
     solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.solver.bake); None: jacobi only with --bounces
     chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.solver.bake): the latter only to measure against
+    # whose view the error estimate weighs texels by (rbvk.bake.view_weights): "all" the
+    # stage's cameras (area where it has none), "none" surface area, or one camera's path
+    error_camera: str = "all"
 
 
 @dataclass
@@ -60,6 +64,7 @@ class BakeSummary:
     sectors: int = 1
     solver: str = "jacobi"
     burn_in: int = 0  # stochastic iteration: rounds of the burn-in (in `bounces`, the rounds)
+    error_cameras: list[str] = field(default_factory=list)  # whose view `error` is of (none: surface area)
 
 
 @dataclass
@@ -234,6 +239,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     scene = load_scene(path, options.frame)                                   # 1. scene
     for w in scene.warnings:
         log.warning("%s", w)
+    error_cameras(scene, options)  # a wrong --error-camera fails before any GPU work
     # Model only what the scene needs: direction (SH) only where a material uses it; the
     # atlas holds the highest order any mesh needs.
     sh_order = max(mesh_sh_orders(scene.meshes.prim_paths, scene.materials, options.sh).values(), default=0)
@@ -268,7 +274,8 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
-                       len(parts) if parts[0].name else 1, worst.solver, worst.burn_in)
+                       len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
+                       error_cameras(scene, options))
 
 
 DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target
@@ -340,6 +347,7 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
 
     albedo, emission = texel_materials(scene, atlas, options.frame)
     textured = scene.opacity_textures
+    view_weight = _view_weight(device, commands, scene, atlas, options)
     return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
                 options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
@@ -347,7 +355,37 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
                 triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
                 presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
                 texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver,
-                chain_step=options.chain_step, **sector)
+                chain_step=options.chain_step, view_weight=view_weight, **sector)
+
+
+def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
+    """The cameras whose view the error estimate takes (BakeOptions.error_camera)."""
+    from .view_weights import stage_cameras
+
+    if options.error_camera == "none":
+        return []
+    cameras = stage_cameras(scene.stage)
+    if options.error_camera == "all":
+        return cameras
+    if options.error_camera not in cameras:
+        raise RbvkError(f"{scene.path}: {options.error_camera}: --error-camera: not a perspective UsdGeom.Camera of "
+                        f"the stage (cameras: {', '.join(cameras) or 'none'})")
+    return [options.error_camera]
+
+
+def _view_weight(device, commands, scene: Scene, atlas, options: BakeOptions):
+    """(H, W) the texels' share of what the error cameras see, or None (area weights)."""
+    from .view_weights import view_weights
+
+    cameras = error_cameras(scene, options)
+    if not cameras:
+        return None
+    weight = view_weights(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
+                          (atlas.height, atlas.width), np.any(scene.emission > 0, axis=-1), scene.presence,
+                          scene.displacement, scene.area, options.frame)
+    if weight is not None:
+        log.info("error estimate: the image seen from %s", ", ".join(cameras))
+    return weight
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:
@@ -421,7 +459,9 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
               "quantity": "irradiance", "units": "W m^-2 (UsdLux)",
               **layer_data(int(np.sqrt(len(first.sh))) - 1 if first.sh else 0, options.sh),
               "directions": worst.directions, "bounces": worst.bounces, "solver": worst.solver,
-              "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
+              "estimatedRelativeRmsError": float(worst.error),
+              "errorView": ", ".join(error_cameras(scene, options)) or "surface area",
+              "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)
     write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh,

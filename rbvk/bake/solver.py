@@ -318,6 +318,7 @@ class Transport:
     _weight: np.ndarray | None = None  # `weight`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
     resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
+    view_weight: np.ndarray | None = None  # (H, W) the texels' share of the cameras' images (rbvk.bake.view_weights)
 
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
         """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
@@ -381,6 +382,14 @@ class Transport:
             self._weight = np.where(self.solved, self.atlas.texel_area, 0.0)
         return self._weight
 
+    @property
+    def error_weight(self) -> np.ndarray:
+        """(H, W) the error estimates' texel weights: the cameras' view (`view_weight`)
+        where the bake has one that sees a solved texel, else `weight` (area)."""
+        if self.view_weight is not None and np.any(np.where(self.solved, self.view_weight, 0.0) > 0):
+            return np.where(self.solved, self.view_weight, 0.0)
+        return self.weight
+
     def energy(self, radiance: np.ndarray) -> float:
         """Area-weighted radiance sum over the solved texels (a bounce's energy)."""
         return abs(float((self.weight[..., None] * radiance).sum()))
@@ -431,7 +440,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
          displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
          texel_presence: np.ndarray | None = None, solver: str | None = None,
-         chain_step: str = "fused", refine=None) -> BakeResult:
+         chain_step: str = "fused", refine=None, view_weight: np.ndarray | None = None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
     exchange loop (`solver`):
 
@@ -476,6 +485,11 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     and the gathered light alone (`gathered`), for the caller to bake the direct light
     again on finer texels (rbvk.bake.refinement.compose); the estimate then counts the
     resolution predicted there.
+
+    `view_weight` (H, W): each texel's share of the image the stage's cameras see
+    (rbvk.bake.view_weights); every error estimate, the stop tests and the refinement
+    then weigh texels by it instead of by area, so the estimate is the rendered image's
+    (details["surface_error"] keeps the area-weighted figure).
 
     For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
     the bundles at the sector, and the texels where `held` (H, W) is true keep the
@@ -545,10 +559,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         try:
             transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
                                   held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
-                                  target_error, time_limit, step=step)
+                                  target_error, time_limit, step=step, view_weight=view_weight)
             def light_error(estimates):  # a light's own lookup error: what the estimate will carry
                 return lookup_error(estimates.reshape((len(estimates),) + texel_emission.shape), texel_albedo,
-                                    texel_emission, transport.weight, solved)
+                                    texel_emission, transport.error_weight, solved)
 
             direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((REPLICATES,) + texel_emission.shape),
                                  np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
@@ -565,13 +579,13 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             known = solved & validity.valid
             direct_variance = chains_variance(direct.replicates)
             transport.resolution = resolution_error(direct.total, direct_variance, texel_albedo, texel_emission,
-                                                    transport.weight, known)
+                                                    transport.error_weight, known)
             scales = None
             if refine is not None and transport.resolution > refine.goal:  # finer texels? (curvature decides)
                 from .refinement import group_scales
 
                 scales, predicted = group_scales(direct.total, direct_variance, texel_albedo, texel_emission,
-                                                 transport.weight, known, refine)
+                                                 transport.error_weight, known, refine)
                 if np.any(scales > 1):  # the caller bakes the direct light again on finer texels
                     coarse_resolution, transport.resolution = transport.resolution, predicted
                 else:
@@ -593,10 +607,16 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     details = dict(out.details or {})
     variance = details.pop("variance", None)
     variance = direct_variance if variance is None else variance
-    resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.weight, known)
-    if scales is not None:  # the direct light is baked again on finer texels: their predicted figure
-        resolution = transport.resolution
-        details.update(coarse_resolution=coarse_resolution, predicted=resolution)
+    gathered_variance = details.pop("gathered_variance", variance)
+    resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.error_weight,
+                                  known)
+    if scales is not None:  # the direct light is baked again on finer texels: their predicted figure,
+        # and the gathered light's own, which keeps these texels (rbvk.bake.refinement.compose)
+        gathered = resolution_error(out.irradiance - direct.total, gathered_variance, texel_albedo, texel_emission,
+                                    transport.error_weight, known, out.irradiance)
+        resolution = math.hypot(transport.resolution, gathered)
+        details.update(coarse_resolution=coarse_resolution, predicted=transport.resolution,
+                       gathered_resolution=gathered)
     elif resolution > 0:
         log.info("the light map's resolution: estimated lookup error %.3g (light varying within a few texels; "
                  "halving --texel-size quarters it)", resolution)
@@ -629,7 +649,7 @@ def _jacobi(transport: Transport, direct: DirectLight, directions: int, bounces:
     t = transport
 
     def noise(halves):
-        return lookup_error(halves, t.texel_albedo, t.texel_emission, t.weight, t.solved)
+        return lookup_error(halves, t.texel_albedo, t.texel_emission, t.error_weight, t.solved)
 
     radiance = t.outgoing(t.fill(direct.total))
     direct_halves = direct.halves()

@@ -173,15 +173,26 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
     fraction)."""
     from ..usd_io.camera import load_camera
 
+    scene = baked_scene(path, frame)
+    return draw_lightmap(device, commands, scene, load_camera(str(path), camera, width, height, frame), width,
+                         height, samples)
+
+
+def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
+                  samples: int = DEFAULT_SAMPLES) -> np.ndarray:
+    """(height, width, 4) linear RGBA of `scene` (baked_scene's tuple: triangles, atlas
+    uvs, albedo, emission, irradiance atlas, SHMaps, PackedTextures, Displacement or
+    None) seen through `view` (its world_to_clip and exposure), each pixel the mean of
+    `samples` sub-pixel samples: what `rbvk render` draws, and what the bake's view
+    weights (rbvk.bake.view_weights) look up."""
     from ..bundle.geometry import draw_ranges
 
     offsets = pixel_samples(samples)
     share = 1.0 / np.asarray(sample_grid(samples), np.float64)
-    tris, uvs, albedo, emission, irradiance, sh, packed, displacement = baked_scene(path, frame)
+    tris, uvs, albedo, emission, irradiance, sh, packed, displacement = scene
     mask = displacement.mask(len(tris)) if displacement is not None else np.zeros(len(tris), bool)
     if mask.any() and not device.has_tessellation:
         raise RbvkError(f"{device.record.name}: the scene has displacement but the device lacks tessellationShader")
-    view = load_camera(str(path), camera, width, height, frame)
     rgba = np.concatenate([irradiance[..., :3], np.ones(irradiance.shape[:2] + (1,))], axis=2).astype(np.float32)
     owned = []
     try:

@@ -102,3 +102,52 @@ def test_refinement_takes_the_hot_spot_error_down_and_the_estimate_follows(devic
     refined, fixed = bakes
     assert refined.texels > 3 * fixed.texels
     assert errors["refined"] < errors["fixed"] / 3, errors
+
+
+def zoomed_stage(half_width: float) -> str:
+    """STAGE with its camera moved in front of the light, seeing 2 half_width metres of
+    the wall around the hot spot."""
+    focal = 10 * DEPTH / half_width
+    return STAGE.replace(
+        "    float focalLength = 10\n",
+        f"    float focalLength = {focal:g}\n    double3 xformOp:translate = ({LIGHT[0]}, {LIGHT[1]}, 0)\n"
+        '    uniform token[] xformOpOrder = ["xformOp:translate"]\n')
+
+
+def zoomed_analytic_image(half_width: float, supersample: int = 8) -> np.ndarray:
+    s = (np.arange(SIZE * supersample) + 0.5) / supersample
+    x = LIGHT[0] + half_width * (2 * s / SIZE - 1)
+    y = LIGHT[1] - half_width * (2 * s / SIZE - 1)
+    px, py = np.meshgrid(x, y)
+    v = LIGHT - np.stack([px, py, np.full_like(px, -DEPTH)], axis=-1)
+    d2 = (v * v).sum(axis=-1)
+    radiance = ALBEDO / math.pi * math.pi * RADIUS ** 2 * RADIANCE * v[..., 2] / np.sqrt(d2) / d2
+    return radiance.reshape(SIZE, supersample, SIZE, supersample).mean(axis=(1, 3))
+
+
+def test_the_estimate_is_of_what_the_camera_sees(device, commands, tmp_path):
+    """The same light map seen whole and from close in front of its hot spot, at the
+    default texel size (no refinement) and direct light only (a point light: no noise,
+    the error is all resolution). Seen whole, the image's mean is low (most of the 4 m
+    wall is dark) and the hot spot's lookup error is 30 % of it; the close view is mostly
+    hot spot, its mean high, its error 7 %. The estimate weighs texels by the camera's
+    view (rbvk.bake.view_weights) and follows both within 1.5x; weighed by area
+    (--error-camera none) it is one figure, 35 %, for both."""
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+    from rbvk.render.offline import render_baked
+
+    texel = 2 * math.sqrt(8) / 128
+    out = {}
+    for name, text, want in (("whole", STAGE, analytic_image()),
+                             ("close", zoomed_stage(0.3), zoomed_analytic_image(0.3))):
+        src = tmp_path / f"{name}.usda"
+        src.write_text(text)
+        summaries = [bake_stage(src, BakeOptions(output=tmp_path / f"{name}_{cam}.usda", texel_size=texel, bounces=0,
+                                                 error_camera=cam)) for cam in ("all", "none")]
+        image = render_baked(device, commands, summaries[0].output, "/Cam", SIZE, SIZE).astype(np.float64)[..., 0]
+        measured = float(np.sqrt(np.mean((image - want) ** 2)) / want.mean())
+        out[name] = (measured, summaries[0].error, summaries[1].error)
+    for name, (measured, seen, area) in out.items():
+        assert 1 / 1.5 <= seen / measured <= 1.5, (name, out)
+    assert out["whole"][0] > 2 * out["close"][0], out  # the views differ ...
+    assert out["close"][2] > 2 * out["close"][0], out  # ... which area weights miss

@@ -26,6 +26,15 @@ the estimate as a bias term.
 The stages of a round, in order: **source** (each chain's outgoing radiance), **exchange**
 (one batch of directions per chain), **estimate** (the chains' means and their
 difference), **stop test** (target error, direction budget, time limit).
+
+The energies of the first rounds underestimate r where a slow mode follows a bright
+first bounce (a room lit through a RectLight aimed at a wall: r = 0.65 from them, while
+its iterates still climbed 6 % through eleven kept rounds and the image came out 0.9 %
+dark). So the burn-in also measures r directly, as power iteration does: the
+reflected radiance of the chains' last iterate, which after a few rounds is mostly the
+slow mode, is gathered twice more (`reflection_ratio`), and the ratio of the second
+bounce's energy to the first's is r for that mode; the burn-in goes on with the larger
+of the two.
 """
 from __future__ import annotations
 
@@ -46,6 +55,7 @@ BATCH = SLOTS  # directions a chain's batch after the burn-in: one submission
 BIAS_GOAL = 0.005  # r^m, the relative start-up bias left in a chain's iterate after the burn-in
 MIN_BURN_IN, MAX_BURN_IN = 3, 64  # rounds
 CHAINS = 4  # independent chains: their spread (3 degrees of freedom) is the error estimate
+POWER_STEPS = 2  # bounces of the burn-in's reflected light that measure r (reflection_ratio)
 
 
 def convergence_rate(energies: list[float]) -> float:
@@ -65,6 +75,20 @@ def burn_in_rounds(rate: float) -> int:
     if rate <= 0:
         return MIN_BURN_IN
     return int(np.clip(math.ceil(math.log(BIAS_GOAL) / math.log(rate)), MIN_BURN_IN, MAX_BURN_IN))
+
+
+def reflection_ratio(t: Transport, irradiance: np.ndarray, batches: list[np.ndarray]) -> float:
+    """Energy ratio of one more bounce of the light reflected from `irradiance` (H, W, 3),
+    after len(batches) - 1 bounces of it (power iteration on albedo / pi times the
+    gather, bounce k over the directions batches[k]): the spectral radius r of the
+    transport for the mode it holds. In [0, 0.99]."""
+    field, energy, before = t.texel_albedo / np.pi * irradiance, 0.0, 0.0
+    for dirs in batches:
+        halves = t.gather(t.fill_source(field), dirs)
+        bounced = t.texel_albedo / np.pi * (halves[0] + halves[1]) / len(dirs)
+        before, energy = t.energy(field), t.energy(bounced)
+        field = bounced
+    return float(np.clip(energy / before, 0.0, 0.99)) if before > 0 else 0.0
 
 
 def remaining_bias(rate: float, burn_in: int, rounds: int) -> float:
@@ -115,12 +139,23 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
         t.report(round_, 0, float("nan"), "burn-in")
         if round_ >= burn_in or (t.out_of_time() and round_ >= MIN_BURN_IN):
             break
+    measured = reflection_ratio(t, np.mean([ch.last for ch in chains], axis=0),
+                                [dirs(BATCH, 0, CHAINS + k) for k in range(POWER_STEPS)])
+    log.debug("burn-in: bounce ratio %.3f from the energies, %.3f measured", rate, measured)
+    from_energies = rate
+    if measured > rate:  # a slow mode the energies missed: burn in on
+        rate = measured
+        while round_ < burn_in_rounds(rate) and not t.out_of_time():
+            round_ += 1
+            for c, chain in enumerate(chains):
+                chain.step(dirs(BURN_IN_BATCH, round_, c), keep=False)
+            t.report(round_, 0, float("nan"), "burn-in")
     burn_in = round_
     log.info("stochastic iteration: burn-in %d rounds of %d directions a chain, %d chains (bounce ratio r = %.3f, "
              "r^m = %.2g)", burn_in, BURN_IN_BATCH, CHAINS, rate, rate ** burn_in)
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
-    direct_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.weight, t.solved) \
+    direct_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.error_weight, t.solved) \
         if np.any(direct.replicates) else 0.0
     floor = math.hypot(direct_noise, t.resolution)  # what no direction lowers
     goal = exchange_goal(t.target_error, floor)
@@ -137,7 +172,8 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
             chain.step(dirs(n, burn_in + 1 + rounds, c), keep=True, clear_sh=rounds == 0 and c == 0)
         rounds += 1
         estimates = np.stack([direct.total + ch.gathered() for ch in chains])            # estimate
-        noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, t.weight, t.solved))
+        noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, t.error_weight,
+                                                      t.solved))
         bias = remaining_bias(rate, burn_in, rounds) * _indirect_share(estimates, direct.total, t)
         error = math.hypot(noise, bias)
         done = sum(ch.directions for ch in chains)
@@ -153,10 +189,11 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     log.info("the estimate leaves out: light varying within one texel (the resolution term sees curvature over "
              "a few), the texel validity test's choices at contacts, and whatever a renderer adds (edges, its own "
              "sampling)")
-    variance = chains_variance(estimates) + chains_variance(direct.replicates)  # of the irradiance, per texel
+    gathered_variance = chains_variance(estimates)  # the chains share the direct light's total
+    variance = gathered_variance + chains_variance(direct.replicates)  # of the irradiance, per texel
     return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
-                     {"rate": rate, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds,
-                      "variance": variance})
+                     {"rate": rate, "energy_rate": from_energies, "measured_rate": measured, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds,
+                      "variance": variance, "gathered_variance": gathered_variance})
 
 
 def exchange_goal(target: float | None, floor: float) -> float | None:
@@ -181,6 +218,6 @@ def _indirect_share(estimates: np.ndarray, direct: np.ndarray, t: Transport) -> 
     radiance: the burn-in bias is a fraction of the former, the estimate relative to the
     latter."""
     mean = estimates.mean(axis=0)
-    shade = t.weight[..., None] * t.texel_albedo / np.pi
-    whole = float((shade * mean).sum() + (t.weight[..., None] * t.texel_emission).sum())
+    shade = t.error_weight[..., None] * t.texel_albedo / np.pi
+    whole = float((shade * mean).sum() + (t.error_weight[..., None] * t.texel_emission).sum())
     return float((shade * (mean - direct)).sum() / whole) if whole > 0 else 0.0

@@ -14,13 +14,24 @@ pytestmark = pytest.mark.gpu
 ALBEDO = 0.7  # closed box, emission 1 - a everywhere: L = (1 - a) / (1 - a) = 1 at every bounce count's limit
 
 
-def _furnace(bake_device, **kw):
+def _furnace(bake_device, albedo: float = ALBEDO, **kw):
     device, commands = bake_device
     tris = inward_cube()
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
-    r = bake(device, commands, tris, np.full((12, 3), ALBEDO), np.full((12, 3), 1 - ALBEDO), atlas,
+    r = bake(device, commands, tris, np.full((12, 3), albedo), np.full((12, 3), 1 - albedo), atlas,
              resolution=96, **kw)
     return r, r.radiance[atlas.covered]
+
+
+@pytest.mark.parametrize("albedo", [0.5, 0.85])
+def test_the_burn_in_measures_the_bounce_ratio_by_power_iteration(bake_device, albedo):
+    """In a closed box every bounce keeps the fraction a of the light, whatever its
+    distribution: the burn-in's power iteration (rbvk.bake.iteration.reflection_ratio)
+    measures r = a, and the burn-in is as long as that r asks."""
+    r, _ = _furnace(bake_device, albedo=albedo, directions=256, bounces=None, target_error=None)
+    assert r.details["measured_rate"] == pytest.approx(albedo, abs=0.01)
+    assert r.details["rate"] >= r.details["measured_rate"]
+    assert r.burn_in >= min(np.log(0.005) / np.log(albedo - 0.01), 64)
 
 
 def test_every_bounce_is_carried_where_the_jacobi_stop_rule_leaves_light_out(bake_device):

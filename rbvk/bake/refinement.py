@@ -134,7 +134,8 @@ def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
     """The bake on `fine_atlas`: its direct light `direct` (a bounces=0 BakeResult there)
     plus the gathered light of `coarse` (on `coarse_atlas`) resampled onto it; `albedo`
     (H1, W1, 3) the fine texels'. The estimate: the coarse exchange's own part (noise
-    and burn-in bias) and the fine direct light's (its noise and resolution)."""
+    and burn-in bias, and the gathered light's resolution on the coarse texels it keeps)
+    and the fine direct light's (its noise and resolution)."""
     indirect = resample(coarse.gathered, coarse_atlas, fine_atlas)
     irradiance = np.where(fine_atlas.covered[..., None], direct.irradiance + indirect, 0.0)
     radiance = direct.radiance + albedo / np.pi * indirect
@@ -144,7 +145,8 @@ def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
     gpu = dict(coarse.gpu_ms)
     for k, v in direct.gpu_ms.items():
         gpu[k] = gpu.get(k, 0.0) + v
-    direct_noise, resolution = direct.details.get("direct_noise", 0.0), direct.details.get("resolution", 0.0)
+    direct_noise = direct.details.get("direct_noise", 0.0)
+    resolution = math.hypot(direct.details.get("resolution", 0.0), d.get("gathered_resolution", 0.0))
     details = {**d, "refined": coarse.refine, "direct_noise": direct_noise, "resolution": resolution}
     error = math.hypot(exchange, direct_noise, resolution)
     return dataclasses.replace(coarse, irradiance=irradiance, radiance=radiance, error=error,

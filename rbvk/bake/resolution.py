@@ -79,14 +79,16 @@ BORDER_SHARE = 0.5 * (2 * (0.5 ** 5 / 5 + 2 * 0.5 ** 4 / 4 + 0.5 ** 3 / 3) / 4 +
 
 
 def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
-                     weight: np.ndarray, solved: np.ndarray) -> float:
+                     weight: np.ndarray, solved: np.ndarray, total: np.ndarray | None = None) -> float:
     """RMS lookup error of the reflected radiance from the map's resolution, over the mean
-    outgoing radiance of the non-emitting texels (rbvk.bake.solver.lookup_error's scale)."""
+    outgoing radiance of the non-emitting texels (rbvk.bake.solver.lookup_error's scale);
+    of one part of the light, `irradiance`, when `total` (the whole) gives the scale."""
     from .solver import mean_outgoing, reflecting
 
-    albedo = reflecting(albedo, irradiance, solved)
+    whole = irradiance if total is None else total
+    albedo = reflecting(albedo, whole, solved)
     square = second_difference_error(irradiance, variance, solved) * (albedo / np.pi) ** 2
-    mean = mean_outgoing(irradiance, albedo, emission, weight, solved)
+    mean = mean_outgoing(whole, albedo, emission, weight, solved)
     w = np.where(solved, weight, 0.0)
     if mean <= 0 or w.sum() <= 0:
         return 0.0

@@ -25,6 +25,7 @@ import click
 
 import rbvk
 from rbvk.render.pixel_samples import DEFAULT_SAMPLES
+from rbvk.usd_io.lightmap_binding import BIND_MODES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
 
 log = logging.getLogger("rbvk")
@@ -510,14 +511,18 @@ def _positive_float(ctx, param, value):
 @click.option("--max-texels", default=None, type=click.IntRange(min=1024),
               help="Largest light-map atlas baked in one piece (default 2048^2); a vast scene beyond it is "
                    "baked in sectors against a coarse whole-scene solution, one texture set each.")
+@click.option("--bind", type=click.Choice(BIND_MODES), default="variant", show_default=True,
+              help="How the emit-only light-map material is bound: variant (a variant set `lighting` on the root "
+                   "prims, baked | live, baked selected), full (for every purpose) or preview (the preview "
+                   "purpose only: usdview shows the bake, full-purpose renderers and importers do not).")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
-         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None) -> None:
+         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
-    light-map UVs `primvars:st1`, `rbvk:lightmap:file` on each mesh, and a preview
-    material bound for the `preview` purpose). Progress goes to stderr on a terminal;
+    light-map UVs `primvars:st1`, `rbvk:lightmap:file` on each mesh, and an emit-only
+    light-map material bound as --bind says). Progress goes to stderr on a terminal;
     the summary to stdout.
 
     \b
@@ -535,7 +540,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                                "iteration carries every bounce)")
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh, max_texels, solver)
+                          wanted, frame, sh, max_texels, solver, bind=bind)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()

@@ -2,11 +2,12 @@
 
 The layer holds only overs (after shared/docs/usd-conventions.md section 4.2):
 `primvars:st1` (face-varying light-map UVs) and `rbvk:lightmap:*` asset attributes on
-each baked mesh, plus one preview material (`material:binding:preview`) whose
-UsdPreviewSurface emits the baked "lit albedo" texture through st1, so usdview/Storm
-shows the bake while production bindings stay as they were. Stage metadata is copied
-(only the root layer's metadata counts), provenance goes to `customLayerData`, and the
-file is written to a temporary name and renamed.
+each baked mesh, plus one light-map material per lit texture whose UsdPreviewSurface
+only emits the baked "lit albedo" texture through st1, bound as `bind` says
+(usd_io.lightmap_binding: a `lighting` variant set, every purpose, or the `preview`
+purpose only). Prims the input has are `over`s; only the looks scope is new. Stage
+metadata is copied (only the root layer's metadata counts), provenance goes to
+`customLayerData`, and the file is written to a temporary name and renamed.
 """
 from __future__ import annotations
 
@@ -31,14 +32,18 @@ class BakedMesh:
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
                      lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None,
-                     instancers: dict[str, np.ndarray] | None = None) -> None:
+                     instancers: dict[str, np.ndarray] | None = None, bind: str = "variant") -> None:
     """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
     path}, in coefficient order) are paths relative to `output`'s folder; a mesh names the
     first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`.
     `instancers` {PointInstancer path: (instances, 4)}: each instance's light-map st =
     prototype st1 * (sx, sy) + (ox, oy), written as the per-instance primvar
-    `primvars:rbvk:lightmapScaleOffset`."""
-    from pxr import Sdf, Usd, UsdGeom, UsdShade, Vt
+    `primvars:rbvk:lightmapScaleOffset`; with `bind` other than "preview" their
+    prototypes keep their own material (one material cannot apply each instance's
+    scale and offset)."""
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    from .lightmap_binding import bind_lightmaps, lightmap_material
 
     source, output = Path(source).resolve(), Path(output).resolve()
     src = Usd.Stage.Open(str(source))
@@ -57,21 +62,24 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             setattr(layer, key, getattr(root, key))
 
     looks = "/" + (root.defaultPrim if root.HasDefaultPrim() else "rbvk") + "/rbvk_looks"
-    materials = {}  # one preview material per lit texture
+    materials = {}  # one light-map material per lit texture
 
-    def preview(lit: str):
+    def lightmap(lit: str):
         if lit not in materials:
-            name = "lightmap_preview" + (f"_{len(materials)}" if materials else "")
-            materials[lit] = _preview_material(stage, f"{looks}/{name}", "./" + lit)
+            name = "lightmap" + (f"_{len(materials)}" if materials else "")
+            materials[lit] = lightmap_material(stage, f"{looks}/{name}", "./" + lit)
         return materials[lit]
 
     for root_path in instance_roots(src, [m.prim_path for m in meshes]):
         # Each instance needs its own light-map UVs, but overs under an instance are
         # ignored by composition: the bake layer makes those instances real prims.
         stage.OverridePrim(root_path).SetInstanceable(False)
+    assignments = {}
+    prototypes = tuple(p + "/" for p in instancers or {})
     for mesh in meshes:
         irradiance = mesh.irradiance or irradiance_texture
-        material = preview(mesh.lit or lit_texture)
+        if bind == "preview" or not mesh.prim_path.startswith(prototypes):
+            assignments[mesh.prim_path] = lightmap(mesh.lit or lit_texture)
         prim = stage.OverridePrim(mesh.prim_path)
         primvar = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("st1", Sdf.ValueTypeNames.TexCoord2fArray,
                                                           UsdGeom.Tokens.faceVarying)
@@ -86,14 +94,14 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             prim.CreateAttribute(f"rbvk:lightmap:sh:{name}", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("./" + texture))
         if sh_maps:
             prim.CreateAttribute("rbvk:lightmap:shOrder", Sdf.ValueTypeNames.Int).Set(int(np.sqrt(len(sh_maps))) - 1)
-        binding = UsdShade.MaterialBindingAPI.Apply(prim)
-        binding.Bind(material, UsdShade.Tokens.weakerThanDescendants, UsdShade.Tokens.preview)
     for path, scale_offset in (instancers or {}).items():
         primvar = UsdGeom.PrimvarsAPI(stage.OverridePrim(path)).CreatePrimvar(
             "rbvk:lightmapScaleOffset", Sdf.ValueTypeNames.Float4Array, UsdGeom.Tokens.vertex)  # per instance
         primvar.Set(Vt.Vec4fArray.FromNumpy(np.ascontiguousarray(scale_offset, dtype=np.float32)))
-    layer.customLayerData = {"rbvk:bake": custom}
+    bind_lightmaps(stage, src, bind, assignments)
+    layer.customLayerData = {"rbvk:bake": {**custom, "binding": bind}}
     del stage
+    _over_existing(layer, src)
     layer.subLayerPaths.append(os.path.relpath(source, output.parent))
 
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -118,27 +126,17 @@ def instance_roots(stage, prim_paths) -> list[str]:
     return sorted(roots, key=lambda p: (p.count("/"), p))
 
 
-def _preview_material(stage, path: str, texture: str):
-    from pxr import Sdf, UsdShade
+def _over_existing(layer, src) -> None:
+    """Make every prim spec the input also has an `over`: authoring a new prim below one
+    (the looks scope under the default prim) defines its ancestors, as the input is not
+    composed in while the layer is written, and a `def` there would claim to define them."""
+    from pxr import Sdf
 
-    material = UsdShade.Material.Define(stage, path)
-    surface = UsdShade.Shader.Define(stage, path + "/surface")
-    surface.CreateIdAttr("UsdPreviewSurface")
-    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set((0.0, 0.0, 0.0))
-    surface.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
-    surface.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set((0.0, 0.0, 0.0))
-    reader = UsdShade.Shader.Define(stage, path + "/st1")
-    reader.CreateIdAttr("UsdPrimvarReader_float2")
-    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st1")
-    tex = UsdShade.Shader.Define(stage, path + "/lit")
-    tex.CreateIdAttr("UsdUVTexture")
-    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(texture))
-    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("raw")
-    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
-    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
-    surface.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(tex.ConnectableAPI(), "rgb")
-    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
-    return material
+    def visit(path):
+        if path.IsPrimPath() and src.GetPrimAtPath(path):
+            layer.GetPrimAtPath(path).specifier = Sdf.SpecifierOver
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
 
 
 def has_bake(path) -> bool:

@@ -29,6 +29,10 @@ input then takes the UsdUVTexture ``fallback``, as a renderer would).
 Per-face bindings: a prim's ``materialBind`` GeomSubsets get their own entries (keyed by
 the subset's path) and ``MaterialMap.subsets[prim_path]`` lists ``(subset_path,
 face_indices)``; faces in no subset use the prim's own entry.
+
+On a stage baked by ``rbvk bake --bind full|variant`` the bound material is the bake's
+emit-only light-map material; the production one it replaced (recorded by the bake,
+usd_io.lightmap_binding) is read instead.
 """
 from __future__ import annotations
 
@@ -37,6 +41,8 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from .lightmap_binding import ORIGINAL, is_lightmap_material, original_material
 
 from .common import Problems, SceneError, asset_path, open_stage, resolve_time
 
@@ -249,6 +255,9 @@ class _MaterialLoader:
             self.p.warn(prim, "a material binding is authored but MaterialBindingAPI is not applied "
                         "(USD still honours it for now)", "material:binding")
         mat, binding = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(UsdShade.Tokens.full)
+        if is_lightmap_material(mat):
+            # a stage baked with --bind full or variant: the light map is not the surface
+            mat, binding = original_material(prim), prim.GetRelationship(ORIGINAL)
         if not mat:
             return DEFAULT_MATERIAL
         key = str(mat.GetPath())

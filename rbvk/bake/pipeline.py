@@ -40,6 +40,7 @@ class BakeOptions:
     max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
     solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.solver.bake); None: jacobi only with --bounces
     chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.solver.bake): the latter only to measure against
+    bind: str = "variant"  # how the light-map material is bound: rbvk.usd_io.lightmap_binding.BIND_MODES
 
 
 @dataclass
@@ -424,8 +425,12 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
               "estimatedRelativeRmsError": float(worst.error), "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)
-    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh,
-                     _instance_scale_offsets(scene, parts, options.frame))
+    instancers = _instance_scale_offsets(scene, parts, options.frame)
+    if instancers and options.bind != "preview":
+        _warn(scene, f"{len(instancers)} PointInstancers (first {next(iter(instancers))}): their prototypes keep their "
+                     "own material (one light-map material cannot apply each instance's scale and offset)")
+    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,
+                     options.bind)
     return files
 
 

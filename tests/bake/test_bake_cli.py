@@ -94,8 +94,10 @@ def test_bake_writes_a_layer_of_overs_and_light_maps(tmp_path):
     assert layer.GetPrimAtPath("/World/floor").specifier == Sdf.SpecifierOver
     st1 = UsdGeom.PrimvarsAPI(floor).GetPrimvar("st1")
     assert st1.GetInterpolation() == "faceVarying" and len(st1.Get()) == 4
-    preview = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial(UsdShade.Tokens.preview)[0]
-    assert preview.GetPath().pathString.endswith("lightmap_preview")
+    # the default --bind variant: the light map for every purpose (Blender imports "full")
+    for purpose in ("allPurpose", "full", "preview"):
+        bound = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial(purpose)[0]
+        assert bound.GetPath().pathString == "/World/rbvk_looks/lightmap", purpose
     _, _, unresolved = UsdUtils.ComputeAllDependencies(str(out))
     assert not unresolved
     from pxr import UsdValidation
@@ -175,6 +177,7 @@ def test_sh_1_writes_four_coefficient_maps_named_in_the_layer(tmp_path):
 def test_usage_errors_exit_2(tmp_path):
     assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
     assert run(["bake", "--sh", "3", str(tmp_path / "x.usda")]).exit_code == 2
+    assert run(["bake", "--bind", "material", str(tmp_path / "x.usda")]).exit_code == 2
 
 
 INSTANCED = """#usda 1.0

@@ -24,6 +24,7 @@ from pathlib import Path
 import click
 
 import rbvk
+from rbvk.bake.textures import TEXTURE_FORMATS
 from rbvk.render.pixel_samples import DEFAULT_SAMPLES
 from rbvk.usd_io.lightmap_binding import BIND_MODES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
@@ -515,9 +516,13 @@ def _positive_float(ctx, param, value):
               help="How the emit-only light-map material is bound: variant (a variant set `lighting` on the root "
                    "prims, baked | live, baked selected), full (for every purpose) or preview (the preview "
                    "purpose only: usdview shows the bake, full-purpose renderers and importers do not).")
+@click.option("--texture-format", type=click.Choice(TEXTURE_FORMATS), default="exr", show_default=True,
+              help="exr: scanline half EXRs; tx: tiled, MIP-mapped half EXRs (OpenImageIO make_texture, as "
+                   "maketx writes; still named .exr). A PNG preview of the lit map is written either way.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
-         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str) -> None:
+         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
+         texture_format: str) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -540,7 +545,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                                "iteration carries every bounce)")
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh, max_texels, solver, bind=bind)
+                          wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()

@@ -41,6 +41,7 @@ class BakeOptions:
     solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.solver.bake); None: jacobi only with --bounces
     chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.solver.bake): the latter only to measure against
     bind: str = "variant"  # how the light-map material is bound: rbvk.usd_io.lightmap_binding.BIND_MODES
+    texture_format: str = "exr"  # rbvk.bake.textures.TEXTURE_FORMATS: "tx" for tiled MIP-mapped EXRs
 
 
 @dataclass
@@ -407,7 +408,8 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
     tex_dir = output.parent / "textures"
     meshes, files, first = [], [], None
     for part in parts:
-        textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""))
+        textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""),
+                                   options.texture_format)
         first = first or textures
         files += [output.parent / f for f in textures.files()]
         meshes += _baked_meshes(scene, part, textures, options)
@@ -456,14 +458,20 @@ class _Textures:
     irradiance: str  # paths relative to the layer's folder
     lit: str
     sh: dict[str, str]
+    preview: str = ""  # the lit map's PNG, which the layer does not name
 
     def files(self) -> list[str]:
-        return [self.irradiance, self.lit] + list(self.sh.values())
+        return [self.irradiance, self.lit] + list(self.sh.values()) + [self.preview] * bool(self.preview)
 
 
-def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -> _Textures:
-    from .textures import with_gutter, write_exr
+def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, fmt: str = "exr") -> _Textures:
+    """The part's light maps in `fmt` (rbvk.bake.textures.TEXTURE_FORMATS), and the lit
+    map's PNG preview (`PREFIX.lit.preview.png`, which the layer does not name)."""
+    from functools import partial
 
+    from .textures import with_gutter, write_preview_png, write_texture
+
+    write = partial(write_texture, fmt=fmt)
     atlas, result = part.atlas, part.result
     covered = atlas.covered
     albedo, emission = texel_materials(scene, atlas)
@@ -473,17 +481,19 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
     irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
-    write_exr(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)
-    write_exr(lit_path, with_gutter(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    write(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)
+    write(lit_path, with_gutter(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    preview_path = tex_dir / f"{prefix}.lit.preview.png"
+    write_preview_png(preview_path, lit, covered)
     sh_files = {}
     if result.sh is not None:
         for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
             sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
-            write_exr(sh_path, with_gutter(result.sh[..., k, :], covered, lowest=None),
-                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})",
-                       "rbvk:shBasis": SH_BASIS})
+            write(sh_path, with_gutter(result.sh[..., k, :], covered, lowest=None),
+                  {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})", "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
-    return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files)
+    return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files,
+                     f"textures/{preview_path.name}")
 
 
 def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: BakeOptions) -> list:

@@ -1,4 +1,6 @@
-"""Light-map textures: gutter dilation and atomic EXR writing through OpenImageIO."""
+"""Light-map textures: gutter dilation and atomic EXR writing through OpenImageIO
+(scanline EXRs, or with `--texture-format tx` tiled MIP-mapped ones made the way
+`maketx` makes them), and the tone-mapped PNG preview of the lit map."""
 from __future__ import annotations
 
 import os
@@ -112,6 +114,59 @@ def write_exr(path: Path, pixels: np.ndarray, attributes: dict[str, str]) -> Non
     finally:
         out.close()
     os.replace(tmp, path)
+
+
+TEXTURE_FORMATS = ("exr", "tx")
+TX_TILE = 64  # maketx's default tile size
+
+
+def write_texture(path: Path, pixels: np.ndarray, attributes: dict[str, str], fmt: str = "exr") -> None:
+    """`write_exr`, or for `fmt` "tx" `write_mipmapped_exr`."""
+    if fmt not in TEXTURE_FORMATS:
+        raise ValueError(f"texture format {fmt!r}: expected one of {TEXTURE_FORMATS}")
+    (write_exr if fmt == "exr" else write_mipmapped_exr)(path, pixels, attributes)
+
+
+def write_mipmapped_exr(path: Path, pixels: np.ndarray, attributes: dict[str, str]) -> None:
+    """A tiled, MIP-mapped half EXR through `ImageBufAlgo.make_texture` (what
+    `maketx` writes for RenderMan, Arnold and Karma), atomically. It keeps the `.exr`
+    name: Hydra and the USDZ rules pick readers by extension, and a `.tx` would be
+    read by neither (shared/docs/usd-conventions.md section 4.3)."""
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = np.ascontiguousarray(pixels, dtype=np.float32)
+    height, width, channels = data.shape
+    src = oiio.ImageBuf(oiio.ImageSpec(width, height, channels, oiio.FLOAT))
+    src.set_pixels(oiio.ROI(), data)
+    for key, value in {"oiio:ColorSpace": "lin_rec709_scene", **attributes}.items():
+        src.specmod().attribute(key, str(value))
+    config = oiio.ImageSpec()
+    config.set_format(oiio.HALF)
+    config.attribute("compression", "zip")
+    config.attribute("tile_width", TX_TILE)
+    config.attribute("tile_height", TX_TILE)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.exr")
+    if not oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, src, str(tmp), config):
+        tmp.unlink(missing_ok=True)
+        raise OSError(f"cannot write {path}: {oiio.geterror()}")
+    os.replace(tmp, path)
+
+
+PREVIEW_MID_GREY = 0.18  # the preview's exposure puts the mean covered texel here
+
+
+def write_preview_png(path: Path, lit: np.ndarray, covered: np.ndarray) -> None:
+    """An sRGB PNG to look at a lit map: exposed so the covered texels' mean luminance
+    is mid grey, then the ACES fit (highlights roll off rather than clip); uncovered
+    texels black. Its exposure is arbitrary, so nothing should read it as data."""
+    from ..render.offline import write_image
+
+    rgb = np.where(covered[..., None], np.asarray(lit, np.float64)[..., :3], 0.0)
+    luminance = rgb @ np.array([0.2126, 0.7152, 0.0722])
+    mean = float(luminance[covered].mean()) if covered.any() else 0.0
+    write_image(path, rgb * (PREVIEW_MID_GREY / mean if mean > 0 else 1.0), "aces")
 
 
 def read_exr(path: Path) -> np.ndarray:

@@ -1,0 +1,57 @@
+"""What `rbvk bake` hands over besides the layer: --texture-format tx
+and the lit map's PNG preview, on the one-quad stage of test_bake_cli."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.bake.test_bake_cli import STAGE, run
+
+pytestmark = pytest.mark.gpu
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    """One tiny bake with --texture-format tx into out/."""
+    tmp = tmp_path_factory.mktemp("outputs")
+    src = tmp / "scene.usda"
+    src.write_text(STAGE)
+    out = tmp / "out" / "scene.baked.usda"
+    result = run(["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.25", "--texture-format",
+                  "tx"])
+    assert result.exit_code == 0, result.output
+    return out, result
+
+
+def test_tx_textures_are_tiled_and_mip_mapped(baked):
+    import OpenImageIO as oiio
+
+    out, _ = baked
+    for name in ("scene.irradiance.exr", "scene.lit.exr"):
+        image = oiio.ImageInput.open(str(out.parent / "textures" / name))
+        assert image is not None, oiio.geterror()
+        spec = image.spec()
+        assert spec.tile_width == 64 and spec.tile_height == 64, name
+        levels = [spec.width]
+        while image.seek_subimage(0, len(levels)):
+            levels.append(image.spec().width)
+        image.close()
+        assert len(levels) > 1 and levels[-1] == 1 and levels[1] == levels[0] // 2, (name, levels)
+
+
+def test_lit_preview_png_is_srgb_8_bit_and_not_named_by_the_layer(baked):
+    import OpenImageIO as oiio
+    from pxr import UsdUtils
+
+    out, _ = baked
+    preview = out.parent / "textures" / "scene.lit.preview.png"
+    buf = oiio.ImageBuf(str(preview))
+    assert buf.spec().format == oiio.UINT8 and buf.spec().nchannels == 3
+    pixels = buf.get_pixels(oiio.FLOAT)
+    lit = oiio.ImageBuf(str(out.parent / "textures" / "scene.lit.exr")).get_pixels(oiio.FLOAT)
+    assert pixels.shape[:2] == lit.shape[:2] and 0.05 < pixels.mean() and pixels.max() <= 1
+    # brightest where the lit map is (under the light), as a monotone tone map keeps it
+    y, x = np.unravel_index(np.argmax(lit[..., 0]), lit.shape[:2])
+    assert pixels[y, x, 0] >= np.percentile(pixels[..., 0], 99)
+    _, assets, _ = UsdUtils.ComputeAllDependencies(str(out))
+    assert not any(a.endswith(".png") for a in assets)

@@ -516,13 +516,16 @@ def _positive_float(ctx, param, value):
               help="How the emit-only light-map material is bound: variant (a variant set `lighting` on the root "
                    "prims, baked | live, baked selected), full (for every purpose) or preview (the preview "
                    "purpose only: usdview shows the bake, full-purpose renderers and importers do not).")
+@click.option("--package", is_flag=True,
+              help="Also write OUT's name with .usdz: the layer, its input and every texture in one file that "
+                   "opens from any folder.")
 @click.option("--texture-format", type=click.Choice(TEXTURE_FORMATS), default="exr", show_default=True,
               help="exr: scanline half EXRs; tx: tiled, MIP-mapped half EXRs (OpenImageIO make_texture, as "
                    "maketx writes; still named .exr). A PNG preview of the lit map is written either way.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
-         texture_format: str) -> None:
+         package: bool, texture_format: str) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -545,13 +548,13 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                                "iteration carries every bounce)")
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format)
+                          wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
+                          package=package)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()
-    click.echo(f"wrote {summary.output}")
-    for t in summary.textures:
-        click.echo(f"wrote {t}")
+    for path in _bake_outputs(summary):
+        click.echo(f"wrote {path}")
     loop = (f"stochastic iteration, {summary.bounces} rounds ({summary.burn_in} burn-in), {summary.directions} "
             f"directions" if summary.solver == "iteration" else
             f"{summary.bounces} bounces, {summary.directions} directions in the last")
@@ -560,6 +563,10 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"bundles {summary.bundle_res}^2, "
                + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")
                + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+
+
+def _bake_outputs(summary) -> list[Path]:
+    return [summary.output] + list(summary.textures) + ([summary.package] if summary.package else [])
 
 
 class _BakeProgressLine:

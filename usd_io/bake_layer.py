@@ -102,13 +102,18 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     layer.customLayerData = {"rbvk:bake": {**custom, "binding": bind}}
     del stage
     _over_existing(layer, src)
-    layer.subLayerPaths.append(os.path.relpath(source, output.parent))
+    layer.subLayerPaths.append(sublayer_path(source, output))
 
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(f".{output.stem}.tmp{os.getpid()}{output.suffix}")
     if not layer.Export(str(tmp)):
         raise OSError(f"cannot write {tmp}")
     os.replace(tmp, output)
+
+
+def sublayer_path(source: Path, output: Path) -> str:
+    """The input as the layer at `output` sublayers it: relative to the layer's folder."""
+    return os.path.relpath(Path(source).resolve(), Path(output).resolve().parent)
 
 
 def instance_roots(stage, prim_paths) -> list[str]:

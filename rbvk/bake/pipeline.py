@@ -13,6 +13,7 @@ The stages, in order:
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +43,7 @@ class BakeOptions:
     chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.solver.bake): the latter only to measure against
     bind: str = "variant"  # how the light-map material is bound: rbvk.usd_io.lightmap_binding.BIND_MODES
     texture_format: str = "exr"  # rbvk.bake.textures.TEXTURE_FORMATS: "tx" for tiled MIP-mapped EXRs
+    package: bool = False  # also a self-contained .usdz beside the layer (rbvk.usd_io.package)
 
 
 @dataclass
@@ -62,6 +64,7 @@ class BakeSummary:
     sectors: int = 1
     solver: str = "jacobi"
     burn_in: int = 0  # stochastic iteration: rounds of the burn-in (in `bounces`, the rounds)
+    package: Path | None = None  # the .usdz, with BakeOptions.package
 
 
 @dataclass
@@ -270,7 +273,8 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
-                       len(parts) if parts[0].name else 1, worst.solver, worst.burn_in)
+                       len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
+                       package_path(output) if options.package else None)
 
 
 DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target
@@ -433,7 +437,27 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
                      "own material (one light-map material cannot apply each instance's scale and offset)")
     write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,
                      options.bind)
+    if options.package:
+        from ..usd_io.package import write_usdz
+
+        write_usdz(output, package_path(output))
+    else:
+        _warn_if_outside(scene, output)
     return files
+
+
+def package_path(output: Path) -> Path:
+    """The .usdz that --package writes beside the layer: its name with .usdz."""
+    return Path(output).with_suffix(".usdz")
+
+
+def _warn_if_outside(scene: Scene, output: Path) -> None:
+    from ..usd_io.bake_layer import sublayer_path
+
+    sub = sublayer_path(scene.path, output)
+    if sub.split(os.sep)[0] == os.pardir:
+        _warn(scene, f"{output.name} sublayers its input as {sub}, outside {output.parent}: copying that folder alone "
+                     "breaks the bake; --package writes a self-contained .usdz")
 
 
 def _instance_scale_offsets(scene: Scene, parts, frame) -> dict[str, np.ndarray]:

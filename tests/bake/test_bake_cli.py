@@ -98,6 +98,8 @@ def test_bake_writes_a_layer_of_overs_and_light_maps(tmp_path):
     for purpose in ("allPurpose", "full", "preview"):
         bound = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial(purpose)[0]
         assert bound.GetPath().pathString == "/World/rbvk_looks/lightmap", purpose
+    # the layer's folder alone would lose its input: the warning says so and names --package
+    assert "copying that folder alone breaks the bake; --package" in result.output
     _, _, unresolved = UsdUtils.ComputeAllDependencies(str(out))
     assert not unresolved
     from pxr import UsdValidation

@@ -1,6 +1,8 @@
-"""What `rbvk bake` hands over besides the layer: --texture-format tx
+"""What `rbvk bake` hands over besides the layer: --package, --texture-format tx
 and the lit map's PNG preview, on the one-quad stage of test_bake_cli."""
 from __future__ import annotations
+
+import shutil
 
 import numpy as np
 import pytest
@@ -12,15 +14,35 @@ pytestmark = pytest.mark.gpu
 
 @pytest.fixture(scope="module")
 def baked(tmp_path_factory):
-    """One tiny bake with --texture-format tx into out/."""
+    """One tiny bake with --package --texture-format tx into out/."""
     tmp = tmp_path_factory.mktemp("outputs")
     src = tmp / "scene.usda"
     src.write_text(STAGE)
     out = tmp / "out" / "scene.baked.usda"
-    result = run(["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.25", "--texture-format",
-                  "tx"])
+    result = run(["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.25", "--package",
+                  "--texture-format", "tx"])
     assert result.exit_code == 0, result.output
     return out, result
+
+
+def test_package_opens_alone_from_another_folder(baked, tmp_path):
+    from pxr import Ar, Usd, UsdGeom, UsdShade, UsdUtils
+
+    out, result = baked
+    assert "copying that folder alone" not in result.output  # the package is what to copy
+    alone = tmp_path / "elsewhere" / "scene.baked.usdz"
+    alone.parent.mkdir()
+    shutil.copy(out.with_suffix(".usdz"), alone)
+    stage = Usd.Stage.Open(str(alone))
+    floor = stage.GetPrimAtPath("/World/floor")
+    assert floor.IsA(UsdGeom.Mesh) and len(UsdGeom.Mesh(floor).GetPointsAttr().Get()) == 4
+    material = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial("full")[0]
+    lit = stage.GetPrimAtPath(material.GetPath().AppendChild("lit")).GetAttribute("inputs:file").Get()
+    assert lit.resolvedPath.startswith(str(alone) + "[")  # inside the package
+    assert Ar.GetResolver().OpenAsset(Ar.ResolvedPath(lit.resolvedPath)).GetSize() > 0
+    _, _, unresolved = UsdUtils.ComputeAllDependencies(str(alone))
+    assert not unresolved
+    assert stage.GetPrimAtPath("/World").GetVariantSets().GetVariantSelection("lighting") == "baked"
 
 
 def test_tx_textures_are_tiled_and_mip_mapped(baked):

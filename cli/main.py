@@ -522,10 +522,12 @@ def _positive_float(ctx, param, value):
 @click.option("--texture-format", type=click.Choice(TEXTURE_FORMATS), default="exr", show_default=True,
               help="exr: scanline half EXRs; tx: tiled, MIP-mapped half EXRs (OpenImageIO make_texture, as "
                    "maketx writes; still named .exr). A PNG preview of the lit map is written either way.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the summary as one JSON object on stdout instead of the summary lines.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
-         package: bool, texture_format: str) -> None:
+         package: bool, texture_format: str, as_json: bool) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -553,6 +555,9 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()
+    if as_json:
+        click.echo(json.dumps(_bake_json(summary)))
+        return
     for path in _bake_outputs(summary):
         click.echo(f"wrote {path}")
     loop = (f"stochastic iteration, {summary.bounces} rounds ({summary.burn_in} burn-in), {summary.directions} "
@@ -567,6 +572,17 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 
 def _bake_outputs(summary) -> list[Path]:
     return [summary.output] + list(summary.textures) + ([summary.package] if summary.package else [])
+
+
+def _bake_json(summary) -> dict:
+    """`rbvk bake --json`: the summary lines' figures, the files written and the warnings."""
+    loop = ({"rounds": summary.bounces, "burn_in_rounds": summary.burn_in} if summary.solver == "iteration" else
+            {"bounces": summary.bounces})
+    return {"seconds": summary.seconds, "estimated_error": summary.error, "solver": summary.solver, **loop,
+            "directions": summary.directions, "peak_gpu_bytes": summary.peak_gpu_bytes,
+            "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
+            "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,
+            "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings)}
 
 
 class _BakeProgressLine:

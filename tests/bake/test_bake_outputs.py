@@ -1,7 +1,8 @@
-"""What `rbvk bake` hands over besides the layer: --package, --texture-format tx
+"""What `rbvk bake` hands over besides the layer: --json, --package, --texture-format tx
 and the lit map's PNG preview, on the one-quad stage of test_bake_cli."""
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -14,15 +15,30 @@ pytestmark = pytest.mark.gpu
 
 @pytest.fixture(scope="module")
 def baked(tmp_path_factory):
-    """One tiny bake with --package --texture-format tx into out/."""
+    """One tiny bake with --package --texture-format tx --json into out/."""
     tmp = tmp_path_factory.mktemp("outputs")
     src = tmp / "scene.usda"
     src.write_text(STAGE)
     out = tmp / "out" / "scene.baked.usda"
     result = run(["bake", str(src), "-o", str(out), "--bounces", "0", "--texel-size", "0.25", "--package",
-                  "--texture-format", "tx"])
+                  "--texture-format", "tx", "--json"])
     assert result.exit_code == 0, result.output
     return out, result
+
+
+def test_json_summary_is_one_object_on_stdout(baked):
+    out, result = baked
+    summary = json.loads(result.stdout)  # nothing else on stdout
+    loop = {"iteration": ["rounds", "burn_in_rounds"], "jacobi": ["bounces"]}[summary["solver"]]
+    assert all(isinstance(summary[key], int) for key in loop)
+    assert 0 <= summary["estimated_error"] < 1 and summary["seconds"] > 0 and isinstance(summary["directions"], int)
+    assert summary["peak_gpu_bytes"] > 0 and summary["texel_size_m"] == 0.25
+    assert len(summary["atlas"]) == 2 and summary["texels"] > 0 and isinstance(summary["warnings"], list)
+    names = {p.split("/")[-1] for p in summary["outputs"]}
+    assert {"scene.baked.usda", "scene.baked.usdz", "scene.irradiance.exr", "scene.lit.exr",
+            "scene.lit.preview.png"} <= names
+    for path in summary["outputs"]:
+        assert str(out.parent) in path  # everything inside the output folder
 
 
 def test_package_opens_alone_from_another_folder(baked, tmp_path):

@@ -33,6 +33,8 @@ log = logging.getLogger("rbvk")
 
 #: Limits printed per device by `rbvk info` (a subset of rbvk.vk.instance.LIMITS + maint3).
 INFO_LIMITS = ("maxStorageBufferRange", "maxFramebufferWidth", "maxMemoryAllocationSize", "timestampPeriod")
+#: What `rbvk bake -o` may name: a layer USD can export (a .usdz is --package's).
+LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
 #: At most this many scene warnings are logged one by one.
 MAX_WARNINGS = 20
 
@@ -545,6 +547,9 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
+    if output is not None and output.suffix.lower() not in LAYER_SUFFIXES:
+        raise click.BadParameter(f"{output.name}: the layer must be {', '.join(LAYER_SUFFIXES)} (--package writes a "
+                                 ".usdz beside it)", param_hint="'-o' / '--output'")
     if solver == "iteration" and bounces:
         raise click.UsageError("--bounces K counts Jacobi bounces: use it with --solver jacobi (stochastic "
                                "iteration carries every bounce)")

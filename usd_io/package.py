@@ -17,11 +17,13 @@ def write_usdz(layer: Path, usdz: Path) -> None:
     name, then renamed."""
     from pxr import Sdf, UsdUtils
 
+    from rbvk.vk.errors import RbvkError
+
     usdz = Path(usdz)
     tmp = usdz.with_name(f".{usdz.stem}.tmp{os.getpid()}.usdz")
     try:
         if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer)), str(tmp)):
-            raise OSError(f"cannot write {usdz}: UsdUtils.CreateNewUsdzPackage failed (see the USD messages above)")
+            raise RbvkError(f"cannot write {usdz}: UsdUtils.CreateNewUsdzPackage failed (see the USD messages above)")
         os.replace(tmp, usdz)
     finally:
         tmp.unlink(missing_ok=True)

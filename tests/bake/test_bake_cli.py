@@ -180,6 +180,10 @@ def test_usage_errors_exit_2(tmp_path):
     assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
     assert run(["bake", "--sh", "3", str(tmp_path / "x.usda")]).exit_code == 2
     assert run(["bake", "--bind", "material", str(tmp_path / "x.usda")]).exit_code == 2
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    result = run(["bake", str(src), "-o", str(tmp_path / "scene.usdz"), "--package"])
+    assert result.exit_code == 2 and "--package writes a .usdz beside it" in result.output
 
 
 INSTANCED = """#usda 1.0

@@ -487,7 +487,8 @@ def _positive_float(ctx, param, value):
 @main.command()
 @click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Output layer (default: STAGE's name with .baked.usda); textures go to textures/ beside it.")
+              help="Output layer, .usda, .usdc or .usd (default: STAGE's name with .baked.usda); textures go to "
+                   "textures/ beside it, the .usdz of --package beside it too.")
 @click.option("--directions", "-n", default=None, type=click.IntRange(min=2),
               help="Most bundle directions: in all with --solver iteration (default 16384), per bounce with "
                    "jacobi (default 4096).")
@@ -542,6 +543,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
       rbvk bake examples/cornell_box.usda
       rbvk bake scene.usda -o out/scene.baked.usda --texel-size 0.05 --target-error 0.01
       rbvk bake scene.usda --bounces 2 --directions 512 --device nvidia
+      rbvk bake scene.usda -o out/scene.baked.usda --package --json   # out/scene.baked.usdz too
     """
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 

@@ -28,6 +28,7 @@ class BakedMesh:
     lit: str = ""
     sh: dict[str, str] | None = None
     sh_order: int | None = None  # SH order of this mesh's light maps (None: every map in sh_textures)
+    point_instanced: bool = False  # a PointInstancer's prototype: st1 is scaled and offset per instance
 
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
@@ -38,9 +39,9 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`.
     `instancers` {PointInstancer path: (instances, 4)}: each instance's light-map st =
     prototype st1 * (sx, sy) + (ox, oy), written as the per-instance primvar
-    `primvars:rbvk:lightmapScaleOffset`; with `bind` other than "preview" their
-    prototypes keep their own material (one material cannot apply each instance's
-    scale and offset)."""
+    `primvars:rbvk:lightmapScaleOffset`; with `bind` other than "preview" the
+    prototypes (`point_instanced` meshes) keep their own material (one material cannot
+    apply each instance's scale and offset)."""
     from pxr import Sdf, Usd, UsdGeom, Vt
 
     from .lightmap_binding import bind_lightmaps, lightmap_material
@@ -75,10 +76,9 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
         # ignored by composition: the bake layer makes those instances real prims.
         stage.OverridePrim(root_path).SetInstanceable(False)
     assignments = {}
-    prototypes = tuple(p + "/" for p in instancers or {})
     for mesh in meshes:
         irradiance = mesh.irradiance or irradiance_texture
-        if bind == "preview" or not mesh.prim_path.startswith(prototypes):
+        if bind == "preview" or not mesh.point_instanced:
             assignments[mesh.prim_path] = lightmap(mesh.lit or lit_texture)
         prim = stage.OverridePrim(mesh.prim_path)
         primvar = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("st1", Sdf.ValueTypeNames.TexCoord2fArray,

@@ -533,6 +533,7 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
             continue
         sel = np.flatnonzero(sc.tri_prim == i)
         uvs = atlas.uvs[sel]
+        layout = None
         if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
             layout = atlas.instanced.get(sc.prim_instancer.get(i))
             if layout is None or i not in layout.proto_uvs:
@@ -553,5 +554,6 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
         if split.any():
             _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
                          "light-map charts; their light map is sampled from one chart")
-        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh, orders.get(prim, 0)))
+        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh, orders.get(prim, 0),
+                                point_instanced=layout is not None))
     return meshes

@@ -328,7 +328,7 @@ def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tm
     """Like Unity's lightmapScaleOffset: the prototype carries one st1, every instance a
     scale and offset into the atlas (primvars:rbvk:lightmapScaleOffset on the
     PointInstancer), sized to the instance; rbvk render shows each instance lit."""
-    from pxr import Usd, UsdGeom
+    from pxr import Usd, UsdGeom, UsdShade
 
     from rbvk.bake.textures import read_exr
     from rbvk.cli.main import main
@@ -339,6 +339,9 @@ def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tm
     assert result.exit_code == 0, result.output
     assert "not written back" not in result.output
     stage = Usd.Stage.Open(str(tmp_path / "pi.baked.usda"))
+    # the prototype keeps its own (here: no) material: the light-map one would ignore the scale and offset
+    assert "their prototypes keep their own material" in result.output
+    assert not UsdShade.MaterialBindingAPI(stage.GetPrimAtPath("/World/PI/Protos/Plate")).ComputeBoundMaterial("full")[0]
     so = np.asarray(UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/PI")).GetPrimvar("rbvk:lightmapScaleOffset").Get())
     assert so.shape == (3, 4)
     # each instance's region scales with its size (scales 1, 0.5, 1.5), regions disjoint

@@ -24,13 +24,17 @@ from pathlib import Path
 import click
 
 import rbvk
+from rbvk.bake.textures import TEXTURE_FORMATS
 from rbvk.render.pixel_samples import DEFAULT_SAMPLES
+from rbvk.usd_io.lightmap_binding import BIND_MODES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
 
 log = logging.getLogger("rbvk")
 
 #: Limits printed per device by `rbvk info` (a subset of rbvk.vk.instance.LIMITS + maint3).
 INFO_LIMITS = ("maxStorageBufferRange", "maxFramebufferWidth", "maxMemoryAllocationSize", "timestampPeriod")
+#: What `rbvk bake -o` may name: a layer USD can export (a .usdz is --package's).
+LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
 #: At most this many scene warnings are logged one by one.
 MAX_WARNINGS = 20
 
@@ -483,7 +487,8 @@ def _positive_float(ctx, param, value):
 @main.command()
 @click.argument("stage", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Output layer (default: STAGE's name with .baked.usda); textures go to textures/ beside it.")
+              help="Output layer, .usda, .usdc or .usd (default: STAGE's name with .baked.usda); textures go to "
+                   "textures/ beside it, the .usdz of --package beside it too.")
 @click.option("--directions", "-n", default=None, type=click.IntRange(min=2),
               help="Most bundle directions: in all with --solver iteration (default 16384), per bounce with "
                    "jacobi (default 4096).")
@@ -513,15 +518,27 @@ def _positive_float(ctx, param, value):
 @click.option("--error-camera", default="all", show_default=True, metavar="all|none|PATH",
               help="Whose view the error estimate (and --target-error) weighs the light map by: all the stage's "
                    "cameras (surface area where it has none), none (surface area), or one camera's path.")
+@click.option("--bind", type=click.Choice(BIND_MODES), default="variant", show_default=True,
+              help="How the emit-only light-map material is bound: variant (a variant set `lighting` on the root "
+                   "prims, baked | live, baked selected), full (for every purpose) or preview (the preview "
+                   "purpose only: usdview shows the bake, full-purpose renderers and importers do not).")
+@click.option("--package", is_flag=True,
+              help="Also write OUT's name with .usdz: the layer, its input and every texture in one file that "
+                   "opens from any folder.")
+@click.option("--texture-format", type=click.Choice(TEXTURE_FORMATS), default="exr", show_default=True,
+              help="exr: scanline half EXRs; tx: tiled, MIP-mapped half EXRs (OpenImageIO make_texture, as "
+                   "maketx writes; still named .exr). A PNG preview of the lit map is written either way.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print the summary as one JSON object on stdout instead of the summary lines.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
-         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None,
-         error_camera: str) -> None:
+         wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
+         package: bool, texture_format: str, as_json: bool, error_camera: str) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
-    light-map UVs `primvars:st1`, `rbvk:lightmap:file` on each mesh, and a preview
-    material bound for the `preview` purpose). Progress goes to stderr on a terminal;
+    light-map UVs `primvars:st1`, `rbvk:lightmap:file` on each mesh, and an emit-only
+    light-map material bound as --bind says). Progress goes to stderr on a terminal;
     the summary to stdout.
 
     \b
@@ -529,23 +546,30 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
       rbvk bake examples/cornell_box.usda
       rbvk bake scene.usda -o out/scene.baked.usda --texel-size 0.05 --target-error 0.01
       rbvk bake scene.usda --bounces 2 --directions 512 --device nvidia
+      rbvk bake scene.usda -o out/scene.baked.usda --package --json   # out/scene.baked.usdz too
     """
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
+    if output is not None and output.suffix.lower() not in LAYER_SUFFIXES:
+        raise click.BadParameter(f"{output.name}: the layer must be {', '.join(LAYER_SUFFIXES)} (--package writes a "
+                                 ".usdz beside it)", param_hint="'-o' / '--output'")
     if solver == "iteration" and bounces:
         raise click.UsageError("--bounces K counts Jacobi bounces: use it with --solver jacobi (stochastic "
                                "iteration carries every bounce)")
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
-                          wanted, frame, sh, max_texels, solver, error_camera=error_camera)
+                          wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
+                          package=package, error_camera=error_camera)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()
-    click.echo(f"wrote {summary.output}")
-    for t in summary.textures:
-        click.echo(f"wrote {t}")
+    if as_json:
+        click.echo(json.dumps(_bake_json(summary)))
+        return
+    for path in _bake_outputs(summary):
+        click.echo(f"wrote {path}")
     loop = (f"stochastic iteration, {summary.bounces} rounds ({summary.burn_in} burn-in), {summary.directions} "
             f"directions" if summary.solver == "iteration" else
             f"{summary.bounces} bounces, {summary.directions} directions in the last")
@@ -555,6 +579,22 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"bundles {summary.bundle_res}^2, "
                + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")
                + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+
+
+def _bake_outputs(summary) -> list[Path]:
+    return [summary.output] + list(summary.textures) + ([summary.package] if summary.package else [])
+
+
+def _bake_json(summary) -> dict:
+    """`rbvk bake --json`: the summary lines' figures, the files written and the warnings."""
+    loop = ({"rounds": summary.bounces, "burn_in_rounds": summary.burn_in} if summary.solver == "iteration" else
+            {"bounces": summary.bounces})
+    return {"seconds": summary.seconds, "estimated_error": summary.error,
+            "error_cameras": list(summary.error_cameras), "solver": summary.solver, **loop,
+            "directions": summary.directions, "peak_gpu_bytes": summary.peak_gpu_bytes,
+            "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
+            "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,
+            "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings)}
 
 
 class _BakeProgressLine:

@@ -13,6 +13,7 @@ The stages, in order:
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +45,9 @@ class BakeOptions:
     # whose view the error estimate weighs texels by (rbvk.bake.view_weights): "all" the
     # stage's cameras (area where it has none), "none" surface area, or one camera's path
     error_camera: str = "all"
+    bind: str = "variant"  # how the light-map material is bound: rbvk.usd_io.lightmap_binding.BIND_MODES
+    texture_format: str = "exr"  # rbvk.bake.textures.TEXTURE_FORMATS: "tx" for tiled MIP-mapped EXRs
+    package: bool = False  # also a self-contained .usdz beside the layer (rbvk.usd_io.package)
 
 
 @dataclass
@@ -65,6 +69,7 @@ class BakeSummary:
     solver: str = "jacobi"
     burn_in: int = 0  # stochastic iteration: rounds of the burn-in (in `bounces`, the rounds)
     error_cameras: list[str] = field(default_factory=list)  # whose view `error` is of (none: surface area)
+    package: Path | None = None  # the .usdz, with BakeOptions.package
 
 
 @dataclass
@@ -275,7 +280,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
-                       error_cameras(scene, options))
+                       error_cameras(scene, options), package_path(output) if options.package else None)
 
 
 DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target
@@ -444,7 +449,8 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
     tex_dir = output.parent / "textures"
     meshes, files, first = [], [], None
     for part in parts:
-        textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""))
+        textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""),
+                                   options.texture_format)
         first = first or textures
         files += [output.parent / f for f in textures.files()]
         meshes += _baked_meshes(scene, part, textures, options)
@@ -464,9 +470,33 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
               "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)
-    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh,
-                     _instance_scale_offsets(scene, parts, options.frame))
+    instancers = _instance_scale_offsets(scene, parts, options.frame)
+    if instancers and options.bind != "preview":
+        _warn(scene, f"{len(instancers)} PointInstancers (first {next(iter(instancers))}): their prototypes keep their "
+                     "own material (one light-map material cannot apply each instance's scale and offset)")
+    write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,
+                     options.bind)
+    if options.package:
+        from ..usd_io.package import write_usdz
+
+        write_usdz(output, package_path(output))
+    else:
+        _warn_if_outside(scene, output)
     return files
+
+
+def package_path(output: Path) -> Path:
+    """The .usdz that --package writes beside the layer: its name with .usdz."""
+    return Path(output).with_suffix(".usdz")
+
+
+def _warn_if_outside(scene: Scene, output: Path) -> None:
+    from ..usd_io.bake_layer import sublayer_path
+
+    sub = sublayer_path(scene.path, output)
+    if sub.split(os.sep)[0] == os.pardir:
+        _warn(scene, f"{output.name} sublayers its input as {sub}, outside {output.parent}: copying that folder alone "
+                     "breaks the bake; --package writes a self-contained .usdz")
 
 
 def _instance_scale_offsets(scene: Scene, parts, frame) -> dict[str, np.ndarray]:
@@ -491,14 +521,20 @@ class _Textures:
     irradiance: str  # paths relative to the layer's folder
     lit: str
     sh: dict[str, str]
+    preview: str = ""  # the lit map's PNG, which the layer does not name
 
     def files(self) -> list[str]:
-        return [self.irradiance, self.lit] + list(self.sh.values())
+        return [self.irradiance, self.lit] + list(self.sh.values()) + [self.preview] * bool(self.preview)
 
 
-def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -> _Textures:
-    from .textures import with_gutter, write_exr
+def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, fmt: str = "exr") -> _Textures:
+    """The part's light maps in `fmt` (rbvk.bake.textures.TEXTURE_FORMATS), and the lit
+    map's PNG preview (`PREFIX.lit.preview.png`, which the layer does not name)."""
+    from functools import partial
 
+    from .textures import with_gutter, write_preview_png, write_texture
+
+    write = partial(write_texture, fmt=fmt)
     atlas, result = part.atlas, part.result
     covered = atlas.covered
     albedo, emission = texel_materials(scene, atlas)
@@ -508,17 +544,19 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str) -
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
     irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
-    write_exr(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)
-    write_exr(lit_path, with_gutter(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    write(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)
+    write(lit_path, with_gutter(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    preview_path = tex_dir / f"{prefix}.lit.preview.png"
+    write_preview_png(preview_path, lit, covered)
     sh_files = {}
     if result.sh is not None:
         for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
             sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
-            write_exr(sh_path, with_gutter(result.sh[..., k, :], covered, lowest=None),
-                      {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})",
-                       "rbvk:shBasis": SH_BASIS})
+            write(sh_path, with_gutter(result.sh[..., k, :], covered, lowest=None),
+                  {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})", "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
-    return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files)
+    return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files,
+                     f"textures/{preview_path.name}")
 
 
 def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: BakeOptions) -> list:
@@ -534,6 +572,7 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
             continue
         sel = np.flatnonzero(sc.tri_prim == i)
         uvs = atlas.uvs[sel]
+        layout = None
         if sc.tri_instance is not None and (sc.tri_instance[sel] >= 0).any():
             layout = atlas.instanced.get(sc.prim_instancer.get(i))
             if layout is None or i not in layout.proto_uvs:
@@ -554,5 +593,6 @@ def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: B
         if split.any():
             _warn(scene, f"{prim}: primvars:st1: {int(split.sum())} triangles of polygons split across "
                          "light-map charts; their light map is sampled from one chart")
-        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh, orders.get(prim, 0)))
+        meshes.append(BakedMesh(prim, st1, textures.irradiance, textures.lit, textures.sh, orders.get(prim, 0),
+                                point_instanced=layout is not None))
     return meshes

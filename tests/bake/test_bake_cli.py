@@ -94,8 +94,12 @@ def test_bake_writes_a_layer_of_overs_and_light_maps(tmp_path):
     assert layer.GetPrimAtPath("/World/floor").specifier == Sdf.SpecifierOver
     st1 = UsdGeom.PrimvarsAPI(floor).GetPrimvar("st1")
     assert st1.GetInterpolation() == "faceVarying" and len(st1.Get()) == 4
-    preview = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial(UsdShade.Tokens.preview)[0]
-    assert preview.GetPath().pathString.endswith("lightmap_preview")
+    # the default --bind variant: the light map for every purpose (Blender imports "full")
+    for purpose in ("allPurpose", "full", "preview"):
+        bound = UsdShade.MaterialBindingAPI(floor).ComputeBoundMaterial(purpose)[0]
+        assert bound.GetPath().pathString == "/World/rbvk_looks/lightmap", purpose
+    # the layer's folder alone would lose its input: the warning says so and names --package
+    assert "copying that folder alone breaks the bake; --package" in result.output
     _, _, unresolved = UsdUtils.ComputeAllDependencies(str(out))
     assert not unresolved
     from pxr import UsdValidation
@@ -175,6 +179,11 @@ def test_sh_1_writes_four_coefficient_maps_named_in_the_layer(tmp_path):
 def test_usage_errors_exit_2(tmp_path):
     assert run(["bake", "--texel-size", "-1", "x.usda"]).exit_code == 2
     assert run(["bake", "--sh", "3", str(tmp_path / "x.usda")]).exit_code == 2
+    assert run(["bake", "--bind", "material", str(tmp_path / "x.usda")]).exit_code == 2
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    result = run(["bake", str(src), "-o", str(tmp_path / "scene.usdz"), "--package"])
+    assert result.exit_code == 2 and "--package writes a .usdz beside it" in result.output
 
 
 INSTANCED = """#usda 1.0
@@ -319,7 +328,7 @@ def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tm
     """Like Unity's lightmapScaleOffset: the prototype carries one st1, every instance a
     scale and offset into the atlas (primvars:rbvk:lightmapScaleOffset on the
     PointInstancer), sized to the instance; rbvk render shows each instance lit."""
-    from pxr import Usd, UsdGeom
+    from pxr import Usd, UsdGeom, UsdShade
 
     from rbvk.bake.textures import read_exr
     from rbvk.cli.main import main
@@ -330,6 +339,9 @@ def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tm
     assert result.exit_code == 0, result.output
     assert "not written back" not in result.output
     stage = Usd.Stage.Open(str(tmp_path / "pi.baked.usda"))
+    # the prototype keeps its own (here: no) material: the light-map one would ignore the scale and offset
+    assert "their prototypes keep their own material" in result.output
+    assert not UsdShade.MaterialBindingAPI(stage.GetPrimAtPath("/World/PI/Protos/Plate")).ComputeBoundMaterial("full")[0]
     so = np.asarray(UsdGeom.PrimvarsAPI(stage.GetPrimAtPath("/World/PI")).GetPrimvar("rbvk:lightmapScaleOffset").Get())
     assert so.shape == (3, 4)
     # each instance's region scales with its size (scales 1, 0.5, 1.5), regions disjoint

@@ -93,10 +93,13 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     from .light_samples import area_light_source
     from .solver import DistantSource
 
-    from ..usd_io.common import open_stage
+    from ..usd_io.common import SceneError, open_stage
 
-    stage, _ = open_stage(path)  # composed once, read by all three loaders
+    stage, file = open_stage(path)  # composed once, read by all three loaders
     meshes = load_triangles(stage, frame)
+    if len(meshes) == 0:  # a light map needs a surface; say so before anything sizes itself on none
+        raise SceneError(f"{file}: nothing to bake: no visible Mesh (purpose default or render) has a face of "
+                         "non-zero area", meshes.warnings)
     warnings = list(meshes.warnings)
     materials = load_materials(stage, meshes.prim_paths, frame)
     warnings += materials.warnings

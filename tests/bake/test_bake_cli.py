@@ -349,3 +349,19 @@ def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tm
     expected = 0.18 / np.pi * 2 * np.cos(np.radians(30))  # the sun 60 degrees above the horizon
     for x in (-2, 0, 2.5):  # instance centres, 12 m across the image at 6 m
         np.testing.assert_allclose(image[48, int((0.5 + x / 12) * 96)], expected, rtol=0.03)
+
+
+@pytest.mark.parametrize("body", [
+    'def RectLight "light"\n{\n    float inputs:intensity = 10\n}\n',
+    'def RectLight "light"\n{\n}\ndef Mesh "empty"\n{\n    point3f[] points = []\n    int[] faceVertexCounts = []\n'
+    '    int[] faceVertexIndices = []\n}\n',
+])
+def test_a_stage_with_nothing_to_bake_is_one_error_naming_it(tmp_path, body):
+    """Issue 13: a RectLight-only stage ended `rbvk bake` in `ValueError: positions is
+    empty` (the bounding sphere of no triangles) instead of a message."""
+    src = tmp_path / "lit_nothing.usda"
+    src.write_text('#usda 1.0\n(\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n' + body)
+    result = run(["bake", str(src), "-o", str(tmp_path / "out.usda")])
+    assert result.exit_code == 1
+    assert f"error: {src}: nothing to bake: no visible Mesh" in result.output
+    assert not (tmp_path / "out.usda").exists()

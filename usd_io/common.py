@@ -7,7 +7,8 @@
 * :class:`Problems`: collects errors and warnings in that line format.
 * :func:`stage_units`: ``metersPerUnit`` (with the usual warning when it is not
   authored) and ``upAxis``.
-* :func:`resolve_time`, :func:`gf_matrix`, :func:`asset_path`: small conversions.
+* :func:`resolve_time`, :func:`gf_matrix`, :func:`as_numbers`, :func:`asset_path`: small
+  conversions.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 from rbvk.vk.errors import RbvkError
 
 __all__ = ["SceneError", "Problems", "open_stage", "tf_message", "gf_matrix", "stage_units",
-           "resolve_time", "asset_path"]
+           "resolve_time", "as_numbers", "asset_path"]
 
 
 class SceneError(RbvkError):
@@ -69,14 +70,24 @@ def gf_matrix(gf_matrix) -> np.ndarray:
 
 def stage_units(stage, file: str, warnings: list[str] | None = None) -> tuple[float, str]:
     """``(metersPerUnit, upAxis)`` of the root layer; appends the usual warning when
-    ``metersPerUnit`` is not authored (USD then falls back to 0.01, centimetres)."""
+    ``metersPerUnit`` is not authored (USD then falls back to 0.01, centimetres); a
+    :class:`SceneError` when it is not a finite number > 0, or ``upAxis`` not Y or Z."""
     from pxr import UsdGeom
 
     mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
     if warnings is not None and not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
         warnings.append(f"{file}: metersPerUnit is not authored; USD's fallback {mpu:g} "
                         "(centimetres) is used")
-    return mpu, str(UsdGeom.GetStageUpAxis(stage))
+    up = str(UsdGeom.GetStageUpAxis(stage))
+    # USD reads back whatever was authored; every length, and the bake layer (which
+    # copies both), need them sane.
+    problems = Problems(file)
+    if not (np.isfinite(mpu) and mpu > 0):
+        problems.error("/", "metersPerUnit", f"{mpu:g}: must be a finite number > 0")
+    if up not in ("Y", "Z"):
+        problems.error("/", "upAxis", f"{up!r}: must be 'Y' or 'Z'")
+    problems.raise_if_errors("the stage metadata")
+    return mpu, up
 
 
 def resolve_time(time):
@@ -88,6 +99,19 @@ def resolve_time(time):
     if isinstance(time, Usd.TimeCode):
         return time
     return Usd.TimeCode(float(time))
+
+
+def as_numbers(value, count: int) -> tuple[float, ...] | None:
+    """``value`` as ``count`` floats, or None where it is not: an attribute authored with
+    the wrong type (a string, token, asset or bool where a number or colour belongs, or
+    a vector of the wrong size). Loaders report None as a scene error."""
+    if isinstance(value, (str, bool)) or hasattr(value, "resolvedPath"):  # numpy takes "1" and True
+        return None
+    try:
+        flat = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return tuple(flat.tolist()) if flat.size == count else None
 
 
 def asset_path(attr, time) -> tuple[str, str, str]:

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .common import Problems, SceneError, asset_path, gf_matrix, open_stage, resolve_time, stage_units
+from .common import Problems, SceneError, as_numbers, asset_path, gf_matrix, open_stage, resolve_time, stage_units
 
 __all__ = ["SceneError", "Light", "LightList", "Shaping", "IesShaping", "load_lights", "blackbody_rgb", "size_factor",
            "distant_size_factor", "rect_texture_pixel", "dome_direction_to_pixel", "KINDS"]
@@ -595,7 +595,11 @@ class _LightLoader:
         if value is None:
             self.p.error(prim, name, "no value (and no schema fallback)")
             return None
-        v = float(value)
+        numbers = as_numbers(value, 1)
+        if numbers is None:
+            self.p.error(prim, name, f"{value!r} is not a number")
+            return None
+        v = numbers[0]
         if not math.isfinite(v):
             self.p.error(prim, name, f"{v} is not finite")
             return None
@@ -609,9 +613,10 @@ class _LightLoader:
 
     def _color(self, prim, attr):
         value = self._get(prim, attr, (1.0, 1.0, 1.0))
-        c = np.array(value, dtype=np.float64).reshape(-1)
+        numbers = as_numbers(value, 3)
+        c = np.array(numbers if numbers is not None else (), dtype=np.float64)
         if c.shape != (3,) or not np.isfinite(c).all():
-            self.p.error(prim, attr.GetName(), f"{tuple(c.tolist())} is not a finite RGB colour")
+            self.p.error(prim, attr.GetName(), f"{value!r} is not a finite RGB colour")
             return None
         if (c < 0).any():
             self.p.error(prim, attr.GetName(), f"{tuple(c.tolist())} has negative components")

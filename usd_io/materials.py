@@ -38,7 +38,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .common import Problems, SceneError, asset_path, open_stage, resolve_time
+from .common import Problems, SceneError, as_numbers, asset_path, open_stage, resolve_time
 
 __all__ = ["SceneError", "Material", "MaterialInput", "MaterialMap", "Texture", "UVTransform",
            "DEFAULT_MATERIAL", "load_materials", "PREVIEW_SURFACE_FALLBACKS"]
@@ -342,9 +342,12 @@ class _MaterialLoader:
         value = attr.Get(self.time)
         if value is None:
             return fallback
-        if isinstance(fallback, float) and not math.isfinite(float(value)):
-            self.p.error(shader.GetPrim(), f"inputs:{name}", f"{value} is not finite")
-            return fallback
+        if isinstance(fallback, float):
+            v = as_numbers(value, 1)
+            if v is None or not math.isfinite(v[0]):
+                self.p.error(shader.GetPrim(), f"inputs:{name}",
+                             f"{value!r} is not a number" if v is None else f"{value} is not finite")
+                return fallback
         return value
 
     def _input(self, shader, name) -> MaterialInput:
@@ -373,18 +376,18 @@ class _MaterialLoader:
 
     def _constant(self, prim, name, value, fallback):
         if isinstance(fallback, tuple):
-            v = tuple(float(x) for x in value)
-            if len(v) != len(fallback) or not all(math.isfinite(x) for x in v):
+            v = as_numbers(value, len(fallback))
+            if v is None or not all(math.isfinite(x) for x in v):
                 self.p.error(prim, f"inputs:{name}", f"{value} is not a finite {len(fallback)}-vector")
                 return fallback
             if name.endswith("Color") and min(v) < 0:
                 self.p.warn(prim, f"{v} has negative components", f"inputs:{name}")
             return v
-        v = float(value)
-        if not math.isfinite(v):
-            self.p.error(prim, f"inputs:{name}", f"{value} is not finite")
+        v = as_numbers(value, 1)
+        if v is None or not math.isfinite(v[0]):
+            self.p.error(prim, f"inputs:{name}", f"{value!r} is not a number" if v is None else f"{value} is not finite")
             return fallback
-        return v
+        return v[0]
 
     # ------------------------------------------------------------------ textures
     def _texture(self, node, output, surface_prim, input_name):

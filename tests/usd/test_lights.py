@@ -721,3 +721,15 @@ def PointInstancer "PI"
     assert sorted(l.path for l in lights) == ["/A/L", "/B/L"]
     np.testing.assert_allclose(sorted(l.position[0] for l in lights), [1, 2])
     assert any("/PI/P/R: lights inside PointInstancer prototypes are not supported" in w for w in lights.warnings)
+
+
+def test_wrongly_typed_light_values_are_errors_naming_the_attribute(tmp_path):
+    """Found by the fuzz corpus: a string intensity or colour raised ValueError from float()."""
+    body = (prim("RectLight", "StringIntensity", 'string inputs:intensity = "bright"')
+            + prim("SphereLight", "StringColor", 'string inputs:color = "red"'))
+    with pytest.raises(SceneError) as info:
+        load_lights(write(tmp_path, body))
+    problems = info.value.problems
+    assert len(problems) == 2, problems
+    assert "/StringIntensity: inputs:intensity: 'bright' is not a number" in problems[0]
+    assert "/StringColor: inputs:color: 'red' is not a finite RGB colour" in problems[1]

@@ -347,3 +347,16 @@ def test_unconnected_st_and_bad_normal_map_warn(tmp_path):
     assert "/Looks/M/N: inputs:st: st is not connected" in text
     assert "/Looks/M/Surface: inputs:normal: an 8-bit normal map needs sourceColorSpace raw" in text
     assert mats["/A"].normal.texture.color_space == "sRGB"  # what auto gives an 8-bit RGB file
+
+
+def test_wrongly_typed_constant_inputs_are_errors_naming_the_input(tmp_path):
+    """Found by the fuzz corpus: a string diffuseColor raised ValueError from float()."""
+    surf = """
+        string inputs:diffuseColor = "red"
+        string inputs:roughness = "rough"
+"""
+    with pytest.raises(SceneError) as info:
+        load_materials(write(tmp_path, mesh("A", "/Looks/M"), material("M", surf)), ["/A"])
+    problems = info.value.problems
+    assert any("/Looks/M/Surface: inputs:diffuseColor: red is not a finite 3-vector" in p for p in problems), problems
+    assert any("/Looks/M/Surface: inputs:roughness: 'rough' is not a number" in p for p in problems), problems

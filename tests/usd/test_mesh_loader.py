@@ -340,3 +340,18 @@ def test_triangle_corners_index_face_vertices(tmp_path):
     points = np.array(mesh.GetPointsAttr().Get())
     np.testing.assert_allclose(points[indices[scene.tri_corners]], scene.triangles)
     assert set(scene.tri_corners[scene.tri_face == 1].ravel()) == {5, 6, 7}
+
+
+@pytest.mark.parametrize("header, expect", [
+    ('metersPerUnit = 0\n    upAxis = "Y"', "/: metersPerUnit: 0: must be a finite number > 0"),
+    ('metersPerUnit = -1\n    upAxis = "Y"', "/: metersPerUnit: -1: must be a finite number > 0"),
+    ('metersPerUnit = 1\n    upAxis = "W"', "/: upAxis: 'W': must be 'Y' or 'Z'"),
+])
+def test_bad_stage_metadata_is_an_error(tmp_path, header, expect):
+    """Found by the fuzz corpus: upAxis "W" reached UsdGeom.SetStageUpAxis in the bake
+    layer and raised Tf.ErrorException; metersPerUnit 0 scaled the scene to a point."""
+    path = tmp_path / "meta.usda"
+    path.write_text(f"#usda 1.0\n(\n    {header}\n)\n" + mesh("M", QUAD, [4], [0, 1, 2, 3]))
+    with pytest.raises(SceneError) as info:
+        load_triangles(path)
+    assert info.value.problems == [f"{path}: {expect}"]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .common import SceneError, gf_matrix, open_stage, resolve_time, stage_units
+from .common import Problems, SceneError, gf_matrix, open_stage, resolve_time, stage_units
 
 
 @dataclass
@@ -54,6 +54,7 @@ def load_camera(stage_or_path, path: str, width: int, height: int, time=None) ->
     gf = cam.GetCamera(t)
     if gf.projection != gf.Perspective:
         raise SceneError(f"{file}: {path}: projection: only perspective cameras are supported", [])
+    _check_lens(prim, file, gf)
     near, far = float(gf.clippingRange.min) * mpu, float(gf.clippingRange.max) * mpu
     xf = gf_matrix(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t))  # row vectors, scene units
     xf[3, :3] *= mpu
@@ -61,3 +62,20 @@ def load_camera(stage_or_path, path: str, width: int, height: int, time=None) ->
     window = conformed_window(gf.horizontalAperture, gf.verticalAperture, gf.horizontalApertureOffset,
                               gf.verticalApertureOffset, gf.focalLength, width / height)
     return CameraView(perspective(*window, near, far) @ view, float(cam.ComputeLinearExposureScale(t)), xf[3, :3])
+
+
+def _check_lens(prim, file: str, gf) -> None:
+    """Filmback, lens and clipping must give a finite, non-empty frustum (a zero
+    aperture or focal length, or near >= far, would divide by zero in the projection)."""
+    problems = Problems(file)
+    for name in ("horizontalAperture", "verticalAperture", "focalLength"):
+        value = float(getattr(gf, name))
+        if not np.isfinite(value) or value <= 0:
+            problems.error(prim, name, f"{value:g}: must be a finite number > 0")
+    for name in ("horizontalApertureOffset", "verticalApertureOffset"):
+        if not np.isfinite(float(getattr(gf, name))):
+            problems.error(prim, name, f"{float(getattr(gf, name)):g}: must be finite")
+    near, far = float(gf.clippingRange.min), float(gf.clippingRange.max)
+    if not (np.isfinite(near) and np.isfinite(far) and 0 < near < far):
+        problems.error(prim, "clippingRange", f"({near:g}, {far:g}): must be finite with 0 < near < far")
+    problems.raise_if_errors("the camera")

@@ -64,3 +64,23 @@ def test_not_a_camera_is_a_scene_error(tmp_path):
 
     with pytest.raises(SceneError, match="/nothing"):
         load_camera(make_stage(tmp_path), "/nothing", 10, 10)
+
+
+@pytest.mark.parametrize("attr, value, expect", [
+    ("verticalAperture", 0.0, "verticalAperture: 0: must be a finite number > 0"),
+    ("focalLength", float("nan"), "focalLength: nan: must be a finite number > 0"),
+    ("clippingRange", (10.0, 1.0), "clippingRange: (10, 1): must be finite with 0 < near < far"),
+])
+def test_degenerate_lens_is_an_error_naming_the_attribute(tmp_path, attr, value, expect):
+    """Found by the fuzz corpus: a zero aperture raised ZeroDivisionError in the conform."""
+    from pxr import Gf
+
+    from rbvk.usd_io.camera import load_camera
+    from rbvk.usd_io.common import SceneError
+
+    stage = make_stage(tmp_path)
+    a = stage.GetPrimAtPath("/cam").GetAttribute(attr)
+    a.Set(Gf.Vec2f(*value) if isinstance(value, tuple) else value)
+    with pytest.raises(SceneError) as info:
+        load_camera(stage, "/cam", 64, 64)
+    assert info.value.problems == [f"{stage.GetRootLayer().identifier}: /cam: {expect}"]

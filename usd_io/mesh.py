@@ -223,14 +223,7 @@ class _Loader:
         tris, faces, left_handed, corners = local
         if not len(tris):
             return
-        path = str(prim.GetPath())
-        index = self._path_index.get(path)
-        if index is None:
-            index = self._path_index[path] = len(self.paths)
-            self.paths.append(path)
         mats, ids = placements
-        if self._instancers:
-            self.prim_instancer[index] = self._instancers[-1]
         finite = np.isfinite(mats).all(axis=(1, 2))
         if not finite.all():
             self.error(prim, "xformOp", f"the local-to-world transform is not finite ({int((~finite).sum())} of "
@@ -244,8 +237,24 @@ class _Loader:
         fv = np.broadcast_to(corners, (len(mats),) + corners.shape).copy()
         fv[flip] = fv[flip][:, :, [0, 2, 1]]  # corners follow the winding
         n = len(tris)
-        self.chunks.append((world.reshape(-1, 3, 3), index, np.tile(faces, len(mats)), np.repeat(ids, n),
-                            fv.reshape(-1, 3)))
+        world, faces, ids, fv = world.reshape(-1, 3, 3), np.tile(faces, len(mats)), np.repeat(ids, n), fv.reshape(-1, 3)
+        # A zero scale, or a placement so far out that float64 loses the triangle's own
+        # size, flattens triangles the local test kept; the layout cannot chart those.
+        zero = _zero_area(world)
+        if zero.any():
+            self.warn(prim, f"{int(zero.sum())} triangles of zero area once placed (a zero scale, or coordinates "
+                      "beyond float precision) dropped")
+            world, faces, ids, fv = world[~zero], faces[~zero], ids[~zero], fv[~zero]
+        if not len(world):
+            return
+        path = str(prim.GetPath())
+        index = self._path_index.get(path)
+        if index is None:
+            index = self._path_index[path] = len(self.paths)
+            self.paths.append(path)
+        if self._instancers:
+            self.prim_instancer[index] = self._instancers[-1]
+        self.chunks.append((world, index, faces, ids, fv))
 
     def _mesh_local(self, prim):
         """(triangles (n,3,3) in the mesh's own space, face of each, leftHanded) or None."""
@@ -311,15 +320,20 @@ class _Loader:
         corners = np.stack([starts, starts + k + 1, starts + k + 2], axis=1)
         tris = points[indices[corners]]
 
-        e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
-        area2 = np.linalg.norm(np.cross(e1, e2), axis=1)
-        longest = np.max(np.linalg.norm(tris - tris[:, [1, 2, 0]], axis=2), axis=1)
-        zero = area2 <= ZERO_AREA_REL * longest**2
+        zero = _zero_area(tris)
         if zero.any():
             zfaces = np.unique(tri_face[zero])
             self.warn(prim, f"{int(zero.sum())} zero-area triangles dropped (faces {_name(zfaces)})")
             tris, tri_face, corners = tris[~zero], tri_face[~zero], corners[~zero]
         return tris, tri_face.astype(np.int64), left_handed, corners.astype(np.int64)
+
+
+def _zero_area(tris: np.ndarray) -> np.ndarray:
+    """(n,) True where a triangle's area is zero relative to its longest edge."""
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    area2 = np.linalg.norm(np.cross(e1, e2), axis=1)
+    longest = np.max(np.linalg.norm(tris - tris[:, [1, 2, 0]], axis=2), axis=1)
+    return area2 <= ZERO_AREA_REL * longest**2
 
 
 def _name(ids: np.ndarray) -> str:

@@ -355,3 +355,16 @@ def test_bad_stage_metadata_is_an_error(tmp_path, header, expect):
     with pytest.raises(SceneError) as info:
         load_triangles(path)
     assert info.value.problems == [f"{path}: {expect}"]
+
+
+def test_triangles_flattened_by_their_placement_are_dropped_with_a_warning(tmp_path):
+    """Found by the fuzz corpus: an instance at 3.4e38 kept triangles whose float64 edges
+    are zero there, and the atlas divided by their zero chart size. A zero scale is the
+    same; the local zero-area test cannot see either."""
+    flat = xform("Flat", mesh("M", QUAD, [4], [0, 1, 2, 3]),
+                 'float3 xformOp:scale = (0, 0, 0)\nuniform token[] xformOpOrder = ["xformOp:scale"]')
+    far = xform("Far", mesh("M", QUAD, [4], [0, 1, 2, 3]),
+                'double3 xformOp:translate = (3e38, 0, 0)\nuniform token[] xformOpOrder = ["xformOp:translate"]')
+    scene = load_triangles(write(tmp_path, flat + far + mesh("Kept", QUAD, [4], [0, 1, 2, 3])))
+    assert scene.prim_paths == ["/Kept"] and len(scene) == 2
+    assert sum("zero area once placed" in w for w in scene.warnings) == 2, scene.warnings

@@ -201,11 +201,32 @@ def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> t
     unless given; bundle resolution so a bundle pixel is half a texel (no larger than a
     texel, and about 4 hits a texel per direction, which keeps per-texel noise down)."""
     from ..bundle.frame import bounding_sphere
+    from ..usd_io.common import SceneError
 
     centre, radius = bounding_sphere(scene.triangles.reshape(-1, 3))
+    if not np.isfinite(radius):
+        raise SceneError(f"{scene.path}: the scene's extent overflows (placed points beyond the float range)")
     texel = options.texel_size or float(2 * radius / 128)
+    _check_texel_size(scene, texel, options.texel_size is not None)
     res = options.bundle_res or int(np.ceil(2 * (2 * radius * 1.02) / texel))
     return texel, int(min(max(res, 16), max_resolution))
+
+
+#: The most texels one mesh's light map may need: 16384^2, the largest 2D image lavapipe
+#: (and most devices) allow. A mesh is never split across sectors, so one beyond it could
+#: not be baked or written at all; the layout would grind on instead of failing.
+MAX_MESH_TEXELS = 16384 ** 2
+
+
+def _check_texel_size(scene: Scene, texel: float, given: bool) -> None:
+    from ..usd_io.common import SceneError
+    from .sectors import estimated_texels
+
+    group, most = max(estimated_texels(scene.triangles, scene.groups, texel).items(), key=lambda kv: kv[1])
+    if not most <= MAX_MESH_TEXELS:  # `not <=`: NaN fails too
+        what = f"--texel-size {texel:g} m" if given else f"the default texel size {texel:g} m"
+        raise SceneError(f"{scene.path}: {scene.meshes.prim_paths[group]}: {what} gives this mesh ~{most:.3g} "
+                         f"texels, more than one light map holds (16384^2); use a larger --texel-size")
 
 
 # The largest atlas baked in one piece: 2048^2 texels keep every per-texel buffer (two

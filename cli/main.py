@@ -24,7 +24,7 @@ from pathlib import Path
 import click
 
 import rbvk
-from rbvk.render.pixel_samples import DEFAULT_SAMPLES
+from rbvk.render.pixel_samples import DEFAULT_SAMPLES, MAX_SAMPLES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
 
 log = logging.getLogger("rbvk")
@@ -296,7 +296,8 @@ def _summary_lines(s: dict) -> list[str]:
               help="Number of bundle directions.")
 @click.option("-r", "--resolution", default=256, show_default=True, type=click.IntRange(min=1),
               help="Bundle image edge in pixels (R x R rays per direction).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the direction set's random rotation.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0),  # numpy seeds are >= 0
+              help="Seed of the direction set's random rotation.")
 @click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
 @click.option("--device", "wanted", metavar="D", default=None,
               help="Device index or part of its name/driver (default: $RBVK_DEVICE, else lavapipe).")
@@ -504,7 +505,8 @@ def _positive_float(ctx, param, value):
 @click.option("--target-error", default=0.01, show_default=True, type=float, callback=_positive_float,
               help="Stop once the estimated relative RMS error is below this (jacobi: each bounce's).")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the directions' random rotations.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0),  # numpy seeds are >= 0
+              help="Seed of the directions' random rotations.")
 @click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
 @click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
 @click.option("--max-texels", default=None, type=click.IntRange(min=1024),
@@ -623,7 +625,7 @@ class _BakeProgressLine:
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
               help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
                    "filmic curve (highlights roll off); EXR stays linear.")
-@click.option("--samples", default=None, type=click.IntRange(min=1), metavar="N",
+@click.option("--samples", default=None, type=click.IntRange(1, MAX_SAMPLES), metavar="N",
               help=f"Baked stage: samples a pixel (default {DEFAULT_SAMPLES}), a grid over the pixel square "
                    "(sqrt(N) x sqrt(N) for a square N), box-filtered: each pixel is the mean over its area; 1: "
                    "the pixel centre alone.")

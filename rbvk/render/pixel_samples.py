@@ -18,6 +18,10 @@ from ..vk.errors import RbvkError
 # A pixel: one in each cell of an 8 x 8 grid. 16 left 1/16-pixel steps at edges, and the
 # outline of a bright quad in a dark scene held 90 % of luxtest rect.usda's error.
 DEFAULT_SAMPLES = 64
+# The most `--samples` takes: each sample is one full raster pass, so 4096 (a 64 x 64 grid,
+# edges in 1/64-pixel steps) is already 64 times the default's time; a billion would
+# run for days (found by the fuzz corpus: `--samples 1000000000` never ended).
+MAX_SAMPLES = 4096
 
 
 def sample_grid(samples: int) -> tuple[int, int]:

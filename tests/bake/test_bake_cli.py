@@ -365,3 +365,20 @@ def test_a_stage_with_nothing_to_bake_is_one_error_naming_it(tmp_path, body):
     assert result.exit_code == 1
     assert f"error: {src}: nothing to bake: no visible Mesh" in result.output
     assert not (tmp_path / "out.usda").exists()
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--texel-size", "1e-9"], "/World/floor: --texel-size 1e-09 m gives this mesh ~"),
+    (["--seed", "-1"], "Invalid value for '--seed'"),
+])
+def test_absurd_bake_options_are_one_error(tmp_path, args, expect):
+    """Found by the fuzz corpus: --texel-size 1e-9 laid out sectors for hours (one mesh
+    is never split, so it asked for ~1e19 texels); --seed -1 reached numpy's ValueError."""
+    from rbvk.cli.main import main
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    result = CliRunner().invoke(main, ["bake", str(src), "-o", str(tmp_path / "out.usda"), *args])
+    assert result.exit_code in (1, 2) and expect in result.output, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert not (tmp_path / "out.usda").exists()

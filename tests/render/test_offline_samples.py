@@ -274,7 +274,7 @@ def test_cli_samples_option(tmp_path, stages):
 
     runner = CliRunner()
     args = ["render", str(stages["corner"]), "--camera", "/Cam", "--width", str(SIZE), "--height", str(SIZE)]
-    for bad in ("0", "-2", "two"):
+    for bad in ("0", "-2", "two", "4097"):  # 4097: past MAX_SAMPLES (a billion never ended)
         result = runner.invoke(main, args + ["--samples", bad, "-o", str(tmp_path / "bad.exr")])
         assert result.exit_code == 2, result.output
         assert "Invalid value for '--samples'" in result.output and "Traceback" not in result.output

@@ -58,7 +58,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .common import Problems, SceneError, as_numbers, asset_path, gf_matrix, open_stage, resolve_time, stage_units
+from .common import (Problems, SceneError, as_numbers, asset_path, gf_matrix, open_stage, resolve_time, stage_units,
+                     tf_message)
 
 __all__ = ["SceneError", "Light", "LightList", "Shaping", "IesShaping", "load_lights", "blackbody_rgb", "size_factor",
            "distant_size_factor", "rect_texture_pixel", "dome_direction_to_pixel", "KINDS"]
@@ -445,7 +446,7 @@ class _LightLoader:
 
     # ------------------------------------------------------------------ one light
     def _light(self, prim) -> None:
-        from pxr import UsdLux
+        from pxr import Tf, UsdLux
 
         kind = None
         for schema, k in ((UsdLux.RectLight, "rect"), (UsdLux.DiskLight, "disk"),
@@ -497,7 +498,11 @@ class _LightLoader:
         self._linking(prim, api)
 
         # Transform: translation into metres.
-        m = gf_matrix(self.xf.GetLocalToWorldTransform(prim))
+        try:
+            m = gf_matrix(self.xf.GetLocalToWorldTransform(prim))
+        except Tf.ErrorException as exc:  # an xformOp holding a value of the wrong type
+            self.p.error(prim, "xformOpOrder", f"the transform cannot be computed: {tf_message(exc)}")
+            return
         if not np.isfinite(m).all():
             self.p.error(prim, "xformOp", "the local-to-world transform is not finite")
             return

@@ -133,7 +133,7 @@ class _Loader:
     def _walk(self, root, base_inv: np.ndarray, placements: tuple[np.ndarray, np.ndarray]) -> None:
         """Collect meshes at and under ``root``. ``placements`` = (S (P,4,4), instance ids
         (P,)): a prim X is placed at ``l2w(X) @ base_inv @ S[k]`` for every k."""
-        from pxr import Usd, UsdGeom
+        from pxr import Tf, Usd, UsdGeom
 
         it = iter(Usd.PrimRange(root, Usd.TraverseInstanceProxies()))
         for prim in it:
@@ -153,7 +153,12 @@ class _Loader:
                 if is_instancer:
                     it.PruneChildren()
                 continue
-            rel = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(self.time)) @ base_inv
+            try:
+                rel = _mat(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(self.time)) @ base_inv
+            except Tf.ErrorException as exc:  # an xformOp holding a value of the wrong type
+                self.error(prim, "xformOpOrder", f"the transform cannot be computed: {_tf_message(exc)}")
+                it.PruneChildren()
+                continue
             if is_instancer:
                 it.PruneChildren()  # its subtree is drawn only through the instances
                 self._instancer(prim, (rel @ placements[0], placements[1]))

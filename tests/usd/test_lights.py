@@ -733,3 +733,11 @@ def test_wrongly_typed_light_values_are_errors_naming_the_attribute(tmp_path):
     assert len(problems) == 2, problems
     assert "/StringIntensity: inputs:intensity: 'bright' is not a number" in problems[0]
     assert "/StringColor: inputs:color: 'red' is not a finite RGB colour" in problems[1]
+
+
+def test_an_xform_op_of_the_wrong_type_is_an_error_naming_the_light(tmp_path):
+    """Found by the fuzz corpus: Tf.ErrorException out of the light's transform."""
+    attrs = 'token xformOp:translate = "here"\nuniform token[] xformOpOrder = ["xformOp:translate"]'
+    with pytest.raises(SceneError) as info:
+        load_lights(write(tmp_path, prim("RectLight", "L", attrs)))
+    assert "/L: xformOpOrder: the transform cannot be computed: " in info.value.problems[0]

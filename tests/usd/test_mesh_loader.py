@@ -368,3 +368,14 @@ def test_triangles_flattened_by_their_placement_are_dropped_with_a_warning(tmp_p
     scene = load_triangles(write(tmp_path, flat + far + mesh("Kept", QUAD, [4], [0, 1, 2, 3])))
     assert scene.prim_paths == ["/Kept"] and len(scene) == 2
     assert sum("zero area once placed" in w for w in scene.warnings) == 2, scene.warnings
+
+
+def test_an_xform_op_of_the_wrong_type_is_an_error_naming_the_prim(tmp_path):
+    """Found by the fuzz corpus: a token-valued xformOp:translate made USD raise
+    Tf.ErrorException out of ComputeLocalToWorldTransform."""
+    bad = mesh("M", QUAD, [4], [0, 1, 2, 3],
+               'token xformOp:translate = "far"\nuniform token[] xformOpOrder = ["xformOp:translate"]')
+    path = write(tmp_path, bad)
+    with pytest.raises(SceneError) as info:
+        load_triangles(path)
+    assert info.value.problems[0].startswith(f"{path}: /M: xformOpOrder: the transform cannot be computed: ")

@@ -11,6 +11,7 @@ import importlib.metadata
 import importlib.util
 import json
 import logging
+import math
 import os
 import platform
 import shutil
@@ -24,6 +25,7 @@ from pathlib import Path
 import click
 
 import rbvk
+from rbvk.bake.pipeline import MAX_BUNDLE_RES
 from rbvk.render.pixel_samples import DEFAULT_SAMPLES, MAX_SAMPLES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
 
@@ -476,8 +478,8 @@ if __name__ == "__main__":  # pragma: no cover
 
 
 def _positive_float(ctx, param, value):
-    if value is not None and not value > 0:
-        raise click.BadParameter("must be > 0")
+    if value is not None and not (value > 0 and math.isfinite(value)):  # click takes "inf" and "nan"
+        raise click.BadParameter("must be a finite number > 0")
     return value
 
 
@@ -488,7 +490,7 @@ def _positive_float(ctx, param, value):
 @click.option("--directions", "-n", default=None, type=click.IntRange(min=2),
               help="Most bundle directions: in all with --solver iteration (default 16384), per bounce with "
                    "jacobi (default 4096).")
-@click.option("--bundle-res", default=None, type=click.IntRange(min=1),
+@click.option("--bundle-res", default=None, type=click.IntRange(1, MAX_BUNDLE_RES),
               help="Bundle resolution R (default: a bundle pixel no larger than a texel).")
 @click.option("--texel-size", default=None, type=float, callback=_positive_float,
               help="Light-map texel size in metres (default: 1/128 of the scene's bounding-sphere radius).")

@@ -229,6 +229,10 @@ def _check_texel_size(scene: Scene, texel: float, given: bool) -> None:
                          f"texels, more than one light map holds (16384^2); use a larger --texel-size")
 
 
+#: The largest bundle resolution (R x R rays a direction): the defaults stop here, and
+#: so does `--bundle-res` (larger tiles fine, but one direction at 4096^2 already takes
+#: seconds on lavapipe).
+MAX_BUNDLE_RES = 4096
 # The largest atlas baked in one piece: 2048^2 texels keep every per-texel buffer (two
 # half accumulators of 16 B a texel, radiance, sample points) well inside the 128 MiB a
 # storage binding may span on lavapipe; larger scenes are baked in sectors.
@@ -265,7 +269,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     # Tessellation only where a mesh is displaced (model only what the scene needs).
     features = ("shaderBufferFloat32AtomicAdd",) + (("tessellationShader",) if scene.displacement else ())
     with Device(options.device, features=features) as device:
-        texel, res = scene_defaults(scene, options, 4096)
+        texel, res = scene_defaults(scene, options, MAX_BUNDLE_RES)
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
             if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
@@ -376,7 +380,7 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
 
 def _bundle_resolution(radius: float, texel: float) -> int:
     """A bundle pixel half a texel across the sphere's diameter (see scene_defaults)."""
-    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), 4096))
+    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), MAX_BUNDLE_RES))
 
 
 def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, options: BakeOptions, sh_order: int,

@@ -382,3 +382,16 @@ def test_absurd_bake_options_are_one_error(tmp_path, args, expect):
     assert result.exit_code in (1, 2) and expect in result.output, result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
     assert not (tmp_path / "out.usda").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--texel-size", "inf"), ("--time-limit", "nan"),
+                                           ("--bundle-res", "1000000000")])
+def test_non_finite_and_oversized_options_are_usage_errors(tmp_path, option, value):
+    """Found by the fuzz corpus: --texel-size inf passed `> 0` and laid out an inf-texel
+    atlas for minutes; --bundle-res 1e9 was silently clamped to 4096^2 bundles."""
+    from rbvk.cli.main import main
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    result = CliRunner().invoke(main, ["bake", str(src), "-o", str(tmp_path / "out.usda"), option, value])
+    assert result.exit_code == 2 and f"Invalid value for '{option}'" in result.output, result.output

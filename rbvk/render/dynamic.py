@@ -404,7 +404,7 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from .dynamic_scene import load_dynamic_scene
-    from .offline import write_image, write_png
+    from .offline import check_image_size, write_image, write_png
 
     check_estimator(options.estimator)
     scene = load_dynamic_scene(stage, start, options.tessellation)                            # 1. scene
@@ -413,6 +413,7 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
     written = []
     with Device(device_name, features=device_features(scene)) as device, \
             CommandPool(device, "render/commands") as commands:
+        check_image_size(device, options.width, options.height)
         renderer = DynamicRenderer(device, commands, scene, options)
         try:
             for i, t in enumerate(times):

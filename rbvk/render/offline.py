@@ -166,6 +166,17 @@ class SHMaps:
         return image, (cols, rows)
 
 
+def check_image_size(device, width: int, height: int) -> None:
+    """Refuse, before anything is allocated, an image larger than the device's largest
+    framebuffer (else the validation layer and an out-of-memory error come first)."""
+    lim = device.limits
+    most_w = min(lim["maxFramebufferWidth"], lim["maxImageDimension2D"])
+    most_h = min(lim["maxFramebufferHeight"], lim["maxImageDimension2D"])
+    if width > most_w or height > most_h:
+        raise RbvkError(f"--width {width} --height {height}: larger than the largest image {device.record.name} "
+                        f"renders ({most_w} x {most_h})")
+
+
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None,
                  samples: int = DEFAULT_SAMPLES) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`, each pixel
@@ -175,6 +186,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
 
     from ..bundle.geometry import draw_ranges
 
+    check_image_size(device, width, height)
     offsets = pixel_samples(samples)
     share = 1.0 / np.asarray(sample_grid(samples), np.float64)
     tris, uvs, albedo, emission, irradiance, sh, packed, displacement = baked_scene(path, frame)

@@ -288,3 +288,18 @@ def test_cli_samples_option(tmp_path, stages):
     result = runner.invoke(main, args + ["-o", str(tmp_path / "default.exr")], catch_exceptions=False)
     assert result.exit_code == 0 and f"{DEFAULT_SAMPLES} samples a pixel" in result.output, result.output
     assert "--samples" in runner.invoke(main, ["render", "--help"]).output
+
+
+def test_an_image_past_the_devices_largest_is_one_error(tmp_path, stages):
+    """Found by the fuzz corpus: --height 100000000 reached vkCreateImage (validation
+    errors, then VkErrorOutOfDeviceMemory) instead of a message naming the options."""
+    from click.testing import CliRunner
+
+    from rbvk.cli.main import main
+
+    out = tmp_path / "huge.exr"
+    result = CliRunner().invoke(main, ["render", str(stages["corner"]), "--camera", "/Cam", "--width", "8",
+                                       "--height", "100000000", "-o", str(out)])
+    assert result.exit_code == 1, result.output
+    assert "--width 8 --height 100000000: larger than the largest image" in result.output
+    assert not out.exists()

@@ -79,10 +79,10 @@ def judge(rc: int | None, err: str, names: list[str], output: Path) -> tuple[str
         return ("ok", "") if output.exists() else ("exit 0 without output", err[-400:])
     if rc not in (1, 2):
         return f"exit {rc}", err[-400:]
-    messages = re.findall(r"^(?:error: |Error: )", err, flags=re.M)
-    text = err[err.find("rror: ") - 1:] if messages else err[-400:]
+    messages = list(re.finditer(r"^(?:error: |Error: )", err, flags=re.M))
     if len(messages) != 1:
         return "no single error message", err[-800:]
+    text = err[messages[0].start():]  # the message and its problem lines
     if not any(n in text for n in names):
         return "message names neither file nor option", text
     return "refused", text

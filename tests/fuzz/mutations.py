@@ -80,7 +80,7 @@ class Mutant:
         self.notes.append(f"{prim.path}.{name} = {type_name} {_short(value)}")
 
     def get(self, prim, name: str, fallback=None):
-        attr = prim.attributes.get(name) if hasattr(prim.attributes, "get") else None
+        attr = prim.attributes[name] if name in prim.attributes else None
         return attr.default if attr is not None and attr.default is not None else fallback
 
     def remove(self, prim) -> None:
@@ -204,7 +204,7 @@ def no_geometry(m: Mutant) -> None:
             m.set(mesh, "visibility" if how == "invisible" else "purpose", "Token",
                   "invisible" if how == "invisible" else "guide")
     lights = m.prims("Light")
-    for light in lights:
+    for light in list(lights):  # some lights go too, never the last
         if m.rng.random() < 0.3 and len(lights) > 1:
             m.remove(light)
             lights.remove(light)

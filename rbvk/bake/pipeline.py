@@ -229,10 +229,11 @@ def _check_texel_size(scene: Scene, texel: float, given: bool) -> None:
                          f"texels, more than one light map holds (16384^2); use a larger --texel-size")
 
 
-#: The largest bundle resolution (R x R rays a direction): the defaults stop here, and
-#: so does `--bundle-res` (larger tiles fine, but one direction at 4096^2 already takes
-#: seconds on lavapipe).
+#: The largest bundle resolution (R x R rays a direction): the defaults stop here and
+#: `--bundle-res` may not go past it (one direction at 4096^2 already takes seconds on
+#: lavapipe; larger values used to be clamped to it without a word).
 MAX_BUNDLE_RES = 4096
+
 # The largest atlas baked in one piece: 2048^2 texels keep every per-texel buffer (two
 # half accumulators of 16 B a texel, radiance, sample points) well inside the 128 MiB a
 # storage binding may span on lavapipe; larger scenes are baked in sectors.

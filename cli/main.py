@@ -11,6 +11,7 @@ import importlib.metadata
 import importlib.util
 import json
 import logging
+import math
 import os
 import platform
 import shutil
@@ -24,8 +25,9 @@ from pathlib import Path
 import click
 
 import rbvk
+from rbvk.bake.pipeline import MAX_BUNDLE_RES
 from rbvk.bake.textures import TEXTURE_FORMATS
-from rbvk.render.pixel_samples import DEFAULT_SAMPLES
+from rbvk.render.pixel_samples import DEFAULT_SAMPLES, MAX_SAMPLES
 from rbvk.usd_io.lightmap_binding import BIND_MODES
 from rbvk.vk.errors import RbvkError, VulkanUnavailable
 
@@ -300,7 +302,8 @@ def _summary_lines(s: dict) -> list[str]:
               help="Number of bundle directions.")
 @click.option("-r", "--resolution", default=256, show_default=True, type=click.IntRange(min=1),
               help="Bundle image edge in pixels (R x R rays per direction).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the direction set's random rotation.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0),  # numpy seeds are >= 0
+              help="Seed of the direction set's random rotation.")
 @click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
 @click.option("--device", "wanted", metavar="D", default=None,
               help="Device index or part of its name/driver (default: $RBVK_DEVICE, else lavapipe).")
@@ -479,8 +482,8 @@ if __name__ == "__main__":  # pragma: no cover
 
 
 def _positive_float(ctx, param, value):
-    if value is not None and not value > 0:
-        raise click.BadParameter("must be > 0")
+    if value is not None and not (value > 0 and math.isfinite(value)):  # click takes "inf" and "nan"
+        raise click.BadParameter("must be a finite number > 0")
     return value
 
 
@@ -492,7 +495,7 @@ def _positive_float(ctx, param, value):
 @click.option("--directions", "-n", default=None, type=click.IntRange(min=2),
               help="Most bundle directions: in all with --solver iteration (default 16384), per bounce with "
                    "jacobi (default 4096).")
-@click.option("--bundle-res", default=None, type=click.IntRange(min=1),
+@click.option("--bundle-res", default=None, type=click.IntRange(1, MAX_BUNDLE_RES),
               help="Bundle resolution R (default: a bundle pixel no larger than a texel).")
 @click.option("--texel-size", default=None, type=float, callback=_positive_float,
               help="Light-map texel size in metres (default: 1/128 of the scene's bounding-sphere radius).")
@@ -509,7 +512,8 @@ def _positive_float(ctx, param, value):
 @click.option("--target-error", default=0.01, show_default=True, type=float, callback=_positive_float,
               help="Stop once the estimated relative RMS error is below this (jacobi: each bounce's).")
 @click.option("--time-limit", default=None, type=float, callback=_positive_float, help="Seconds for the whole bake.")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the directions' random rotations.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0),  # numpy seeds are >= 0
+              help="Seed of the directions' random rotations.")
 @click.option("--device", "wanted", metavar="D", default=None, help="Vulkan device index or name (see rbvk info).")
 @click.option("--frame", default=None, type=float, help="USD time code (default: the stage's start time).")
 @click.option("--max-texels", default=None, type=click.IntRange(min=1024),
@@ -668,7 +672,7 @@ class _BakeProgressLine:
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
               help="Display transform of PNG output and the window: clamp (Blender's Standard) or the ACES "
                    "filmic curve (highlights roll off); EXR stays linear.")
-@click.option("--samples", default=None, type=click.IntRange(min=1), metavar="N",
+@click.option("--samples", default=None, type=click.IntRange(1, MAX_SAMPLES), metavar="N",
               help=f"Baked stage: samples a pixel (default {DEFAULT_SAMPLES}), a grid over the pixel square "
                    "(sqrt(N) x sqrt(N) for a square N), box-filtered: each pixel is the mean over its area; 1: "
                    "the pixel centre alone.")

@@ -103,10 +103,13 @@ def load_scene(path: Path, frame: float | None) -> Scene:
     from .light_samples import area_light_source
     from .solver import DistantSource
 
-    from ..usd_io.common import open_stage
+    from ..usd_io.common import SceneError, open_stage
 
-    stage, _ = open_stage(path)  # composed once, read by all three loaders
+    stage, file = open_stage(path)  # composed once, read by all three loaders
     meshes = load_triangles(stage, frame)
+    if len(meshes) == 0:  # a light map needs a surface; say so before anything sizes itself on none
+        raise SceneError(f"{file}: nothing to bake: no visible Mesh (purpose default or render) has a face of "
+                         "non-zero area", meshes.warnings)
     warnings = list(meshes.warnings)
     materials = load_materials(stage, meshes.prim_paths, frame)
     warnings += materials.warnings
@@ -208,12 +211,38 @@ def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> t
     unless given; bundle resolution so a bundle pixel is half a texel (no larger than a
     texel, and about 4 hits a texel per direction, which keeps per-texel noise down)."""
     from ..bundle.frame import bounding_sphere
+    from ..usd_io.common import SceneError
 
     centre, radius = bounding_sphere(scene.triangles.reshape(-1, 3))
+    if not np.isfinite(radius):
+        raise SceneError(f"{scene.path}: the scene's extent overflows (placed points beyond the float range)")
     texel = options.texel_size or float(2 * radius / 128)
+    _check_texel_size(scene, texel, options.texel_size is not None)
     res = options.bundle_res or int(np.ceil(2 * (2 * radius * 1.02) / texel))
     return texel, int(min(max(res, 16), max_resolution))
 
+
+#: The most texels one mesh's light map may need: 16384^2, the largest 2D image lavapipe
+#: (and most devices) allow. A mesh is never split across sectors, so one beyond it could
+#: not be baked or written at all; the layout would grind on instead of failing.
+MAX_MESH_TEXELS = 16384 ** 2
+
+
+def _check_texel_size(scene: Scene, texel: float, given: bool) -> None:
+    from ..usd_io.common import SceneError
+    from .sectors import estimated_texels
+
+    group, most = max(estimated_texels(scene.triangles, scene.groups, texel).items(), key=lambda kv: kv[1])
+    if not most <= MAX_MESH_TEXELS:  # `not <=`: NaN fails too
+        what = f"--texel-size {texel:g} m" if given else f"the default texel size {texel:g} m"
+        raise SceneError(f"{scene.path}: {scene.meshes.prim_paths[group]}: {what} gives this mesh ~{most:.3g} "
+                         f"texels, more than one light map holds (16384^2); use a larger --texel-size")
+
+
+#: The largest bundle resolution (R x R rays a direction): the defaults stop here and
+#: `--bundle-res` may not go past it (one direction at 4096^2 already takes seconds on
+#: lavapipe; larger values used to be clamped to it without a word).
+MAX_BUNDLE_RES = 4096
 
 # The largest atlas baked in one piece: 2048^2 texels keep every per-texel buffer (two
 # half accumulators of 16 B a texel, radiance, sample points) well inside the 128 MiB a
@@ -252,7 +281,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
     # Tessellation only where a mesh is displaced (model only what the scene needs).
     features = ("shaderBufferFloat32AtomicAdd",) + (("tessellationShader",) if scene.displacement else ())
     with Device(options.device, features=features) as device:
-        texel, res = scene_defaults(scene, options, 4096)
+        texel, res = scene_defaults(scene, options, MAX_BUNDLE_RES)
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
             if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
@@ -395,7 +424,7 @@ def _view_weight(device, commands, scene: Scene, atlas, options: BakeOptions):
 
 def _bundle_resolution(radius: float, texel: float) -> int:
     """A bundle pixel half a texel across the sphere's diameter (see scene_defaults)."""
-    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), 4096))
+    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), MAX_BUNDLE_RES))
 
 
 def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, options: BakeOptions, sh_order: int,

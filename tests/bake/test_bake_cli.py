@@ -361,3 +361,49 @@ def test_point_instances_share_the_prototype_st1_with_a_scale_and_offset_each(tm
     expected = 0.18 / np.pi * 2 * np.cos(np.radians(30))  # the sun 60 degrees above the horizon
     for x in (-2, 0, 2.5):  # instance centres, 12 m across the image at 6 m
         np.testing.assert_allclose(image[48, int((0.5 + x / 12) * 96)], expected, rtol=0.03)
+
+
+@pytest.mark.parametrize("body", [
+    'def RectLight "light"\n{\n    float inputs:intensity = 10\n}\n',
+    'def RectLight "light"\n{\n}\ndef Mesh "empty"\n{\n    point3f[] points = []\n    int[] faceVertexCounts = []\n'
+    '    int[] faceVertexIndices = []\n}\n',
+])
+def test_a_stage_with_nothing_to_bake_is_one_error_naming_it(tmp_path, body):
+    """Issue 13: a RectLight-only stage ended `rbvk bake` in `ValueError: positions is
+    empty` (the bounding sphere of no triangles) instead of a message."""
+    src = tmp_path / "lit_nothing.usda"
+    src.write_text('#usda 1.0\n(\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n' + body)
+    result = run(["bake", str(src), "-o", str(tmp_path / "out.usda")])
+    assert result.exit_code == 1
+    assert f"error: {src}: nothing to bake: no visible Mesh" in result.output
+    assert not (tmp_path / "out.usda").exists()
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--texel-size", "1e-9"], "/World/floor: --texel-size 1e-09 m gives this mesh ~"),
+    (["--seed", "-1"], "Invalid value for '--seed'"),
+])
+def test_absurd_bake_options_are_one_error(tmp_path, args, expect):
+    """Found by the fuzz corpus: --texel-size 1e-9 laid out sectors for hours (one mesh
+    is never split, so it asked for ~1e19 texels); --seed -1 reached numpy's ValueError."""
+    from rbvk.cli.main import main
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    result = CliRunner().invoke(main, ["bake", str(src), "-o", str(tmp_path / "out.usda"), *args])
+    assert result.exit_code in (1, 2) and expect in result.output, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+    assert not (tmp_path / "out.usda").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--texel-size", "inf"), ("--time-limit", "nan"),
+                                           ("--bundle-res", "1000000000")])
+def test_non_finite_and_oversized_options_are_usage_errors(tmp_path, option, value):
+    """Found by the fuzz corpus: --texel-size inf passed `> 0` and laid out an inf-texel
+    atlas for minutes; --bundle-res 1e9 was silently clamped to 4096^2 bundles."""
+    from rbvk.cli.main import main
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    result = CliRunner().invoke(main, ["bake", str(src), "-o", str(tmp_path / "out.usda"), option, value])
+    assert result.exit_code == 2 and f"Invalid value for '{option}'" in result.output, result.output

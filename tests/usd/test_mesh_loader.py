@@ -340,3 +340,42 @@ def test_triangle_corners_index_face_vertices(tmp_path):
     points = np.array(mesh.GetPointsAttr().Get())
     np.testing.assert_allclose(points[indices[scene.tri_corners]], scene.triangles)
     assert set(scene.tri_corners[scene.tri_face == 1].ravel()) == {5, 6, 7}
+
+
+@pytest.mark.parametrize("header, expect", [
+    ('metersPerUnit = 0\n    upAxis = "Y"', "/: metersPerUnit: 0: must be a finite number > 0"),
+    ('metersPerUnit = -1\n    upAxis = "Y"', "/: metersPerUnit: -1: must be a finite number > 0"),
+    ('metersPerUnit = 1\n    upAxis = "W"', "/: upAxis: 'W': must be 'Y' or 'Z'"),
+])
+def test_bad_stage_metadata_is_an_error(tmp_path, header, expect):
+    """Found by the fuzz corpus: upAxis "W" reached UsdGeom.SetStageUpAxis in the bake
+    layer and raised Tf.ErrorException; metersPerUnit 0 scaled the scene to a point."""
+    path = tmp_path / "meta.usda"
+    path.write_text(f"#usda 1.0\n(\n    {header}\n)\n" + mesh("M", QUAD, [4], [0, 1, 2, 3]))
+    with pytest.raises(SceneError) as info:
+        load_triangles(path)
+    assert info.value.problems == [f"{path}: {expect}"]
+
+
+def test_triangles_flattened_by_their_placement_are_dropped_with_a_warning(tmp_path):
+    """Found by the fuzz corpus: an instance at 3.4e38 kept triangles whose float64 edges
+    are zero there, and the atlas divided by their zero chart size. A zero scale is the
+    same; the local zero-area test cannot see either."""
+    flat = xform("Flat", mesh("M", QUAD, [4], [0, 1, 2, 3]),
+                 'float3 xformOp:scale = (0, 0, 0)\nuniform token[] xformOpOrder = ["xformOp:scale"]')
+    far = xform("Far", mesh("M", QUAD, [4], [0, 1, 2, 3]),
+                'double3 xformOp:translate = (3e38, 0, 0)\nuniform token[] xformOpOrder = ["xformOp:translate"]')
+    scene = load_triangles(write(tmp_path, flat + far + mesh("Kept", QUAD, [4], [0, 1, 2, 3])))
+    assert scene.prim_paths == ["/Kept"] and len(scene) == 2
+    assert sum("zero area once placed" in w for w in scene.warnings) == 2, scene.warnings
+
+
+def test_an_xform_op_of_the_wrong_type_is_an_error_naming_the_prim(tmp_path):
+    """Found by the fuzz corpus: a token-valued xformOp:translate made USD raise
+    Tf.ErrorException out of ComputeLocalToWorldTransform."""
+    bad = mesh("M", QUAD, [4], [0, 1, 2, 3],
+               'token xformOp:translate = "far"\nuniform token[] xformOpOrder = ["xformOp:translate"]')
+    path = write(tmp_path, bad)
+    with pytest.raises(SceneError) as info:
+        load_triangles(path)
+    assert info.value.problems[0].startswith(f"{path}: /M: xformOpOrder: the transform cannot be computed: ")

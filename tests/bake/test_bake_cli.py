@@ -407,3 +407,25 @@ def test_non_finite_and_oversized_options_are_usage_errors(tmp_path, option, val
     src.write_text(STAGE)
     result = CliRunner().invoke(main, ["bake", str(src), "-o", str(tmp_path / "out.usda"), option, value])
     assert result.exit_code == 2 and f"Invalid value for '{option}'" in result.output, result.output
+
+
+def test_the_estimate_names_whose_view_it_is(tmp_path):
+    """--error-camera: by default the stage's cameras (named on the summary line and in the
+    layer), `none` surface area, and a path that is no camera of the stage one error
+    naming the file, the path and the option, before any GPU work."""
+    from pxr import Sdf
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    base = ["bake", str(src), "--bounces", "0", "--texel-size", "0.25"]
+    seen = run(base + ["-o", str(tmp_path / "a.usda")])
+    assert seen.exit_code == 0 and "(as seen from /World/cam)" in seen.output, seen.output
+    area = run(base + ["-o", str(tmp_path / "b.usda"), "--error-camera", "none"])
+    assert area.exit_code == 0 and "as seen from" not in area.output
+    views = [Sdf.Layer.FindOrOpen(str(tmp_path / f)).customLayerData["rbvk:bake"]["errorView"]
+             for f in ("a.usda", "b.usda")]
+    assert views == ["/World/cam", "surface area"]
+    bad = run(base + ["-o", str(tmp_path / "c.usda"), "--error-camera", "/World/floor"])
+    assert bad.exit_code == 1 and "Traceback" not in bad.output
+    assert all(s in bad.output for s in (str(src), "/World/floor", "--error-camera", "/World/cam")), bad.output
+    assert not (tmp_path / "c.usda").exists()

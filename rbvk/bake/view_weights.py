@@ -52,6 +52,8 @@ def image_size(stage, camera: str, frame=None) -> tuple[int, int]:
 
     gf = UsdGeom.Camera(stage.GetPrimAtPath(camera)).GetCamera(resolve_time(frame))
     aspect = float(gf.horizontalAperture) / max(float(gf.verticalAperture), 1e-30)
+    if not np.isfinite(aspect) or aspect <= 0:
+        aspect = 1.0  # load_camera names what is wrong with such a camera
     if aspect >= 1:
         return VIEW_PIXELS, max(int(round(VIEW_PIXELS / aspect)), 1)
     return max(int(round(VIEW_PIXELS * aspect)), 1), VIEW_PIXELS
@@ -131,13 +133,18 @@ def view_weights(device, commands, stage, cameras: list[str], triangles, uvs, at
     camera's summing to 1; None when no camera sees a lit surface."""
     from ..render.offline import draw_lightmap
     from ..usd_io.camera import load_camera
+    from ..usd_io.common import SceneError
 
     occluders = light_triangles(lights)
     scene = _lookup_scene(triangles, uvs, atlas_shape, emitting, presence, displacement, occluders)
     total = np.zeros(atlas_shape)
     for camera in cameras:
-        width, height = image_size(stage, camera, frame)
-        view = dataclasses.replace(load_camera(stage, camera, width, height, frame), exposure=1.0)
+        try:
+            width, height = image_size(stage, camera, frame)
+            view = dataclasses.replace(load_camera(stage, camera, width, height, frame), exposure=1.0)
+        except SceneError as exc:  # a broken camera does not stop the bake, it only has no view
+            log.warning("%s; left out of the error estimate's view", exc)
+            continue
         weights = splat(draw_lightmap(device, commands, scene, view, width, height, samples=1), atlas_shape)
         if weights.sum() > 0:
             total += weights / weights.sum()

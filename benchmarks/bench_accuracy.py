@@ -486,6 +486,8 @@ def run_scene(args, name: str, samples: int | None) -> dict:
         row["rmse_over_mean_minus_noise"] = math.sqrt(max(row["rmse_over_mean"] ** 2 - noise ** 2, 0.0))
         if "estimated_error" in info:
             row["estimate_over_measured"] = info["estimated_error"] / row["rmse_over_mean"]
+            if row["rmse_over_mean_minus_noise"] > 0:  # against the converged image the reference estimates
+                row["estimate_over_measured_minus_noise"] = info["estimated_error"] / row["rmse_over_mean_minus_noise"]
         row["prims"] = per_prim(image, full, mask, prim_id, names)
         if scene.dark_prefix:
             row["leak"] = {"prefix": scene.dark_prefix,
@@ -514,8 +516,9 @@ def _f(v, fmt="{:.4f}") -> str:
 
 def table(results: list[dict]) -> str:
     lines = ["| scene | row | bake s | render s | rmse/mean | ref. noise | minus noise | no edges | rmse/rms | low-freq (8x) "
-             "| mean ratio | est. | est/meas | direct rmse/mean (ratio) | indirect err/mean (ratio) | worst prim (share) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| mean ratio | est. | est/meas | est/(meas. minus noise) | direct rmse/mean (ratio) "
+             "| indirect err/mean (ratio) | worst prim (share) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         for row in res["rows"]:
             d, i = row.get("direct"), row.get("indirect")
@@ -528,6 +531,7 @@ def table(results: list[dict]) -> str:
                 f"| {_f(row['rmse_over_rms'])} | {_f(row['lowfreq_rmse_over_mean'])} | {_f(row['mean_ratio'])} "
                 f"| {_f(row.get('estimated_error'))} "
                 f"| {_f(row.get('estimate_over_measured'), '{:.2f}')} "
+                f"| {_f(row.get('estimate_over_measured_minus_noise'), '{:.2f}')} "
                 f"| {_f(d['rmse_over_mean']) + ' (' + _f(d['mean_ratio'], '{:.3f}') + ')' if d else '-'} "
                 f"| {_f(i['error_over_full_mean']) + ' (' + _f(i['mean_ratio'], '{:.3f}') + ')' if i else '-'} "
                 f"| {worst['prim'].split('/')[-1] + ' (' + _f(worst['error_share'], '{:.0%}') + ')' if worst else '-'} |")

@@ -653,9 +653,11 @@ class _BakeProgressLine:
               help="bidir: ray-bundle directions (eye subpaths) a frame.")
 @click.option("--eye-bundle-res", default=256, show_default=True, type=click.IntRange(min=1),
               help="bidir: resolution R of those bundles (R x R parallel rays).")
-@click.option("--eye-bounces", default=1, show_default=True, type=click.IntRange(1, 16),
+@click.option("--eye-bounces", default=None, type=click.IntRange(1, 16), metavar="K",
               help="bidir: bounces of each eye subpath; beyond the first, each continues in a random one of "
-                   "the frame's bundles, all kept in memory (more needs --eye-directions >= 2).")
+                   "the frame's bundles, all kept in memory (more needs --eye-directions >= 2). Default: from "
+                   "the scene's area-weighted mean albedo a, the least K whose left-out light a^(K+1) is under "
+                   "1 %, at most 8 (the log says which and why).")
 @click.option("--bundle-geometry", type=click.Choice(["triangles", "points"]), default="triangles",
               show_default=True, help="bidir: fill those bundles by rasterizing the triangles, or by splatting "
                                       "scene points (the seed's imperfect ray-bundle tracing: discs of 3x the "
@@ -663,10 +665,11 @@ class _BakeProgressLine:
 @click.option("--splat-points", default=16384, show_default=True, type=click.IntRange(min=1),
               help="bidir with points: scene points, raised where needed so that no disc is wider than 8 bundle "
                    "pixels.")
-@click.option("--temporal", type=click.Choice(["on", "off"]), default="off", show_default=True,
-              help="Dynamic lighting: temporal reprojection of the lighting (history blended with weight "
-                   "0.85, rejected at disocclusions, reset when a light changes); the estimator is then "
-                   "re-randomised every frame.")
+@click.option("--temporal", type=click.Choice(["on", "off"]), default="on", show_default=True,
+              help="Dynamic lighting: the estimator re-randomised every frame; while nothing moves the frames "
+                   "accumulate into a running mean (each --frames file the mean so far); when the camera or "
+                   "geometry moves, temporal reprojection (history blended with weight 0.85, rejected at "
+                   "disocclusions) and the mean starts anew; a light change resets it. off: each frame alone.")
 @click.option("--light-samples", default=4, show_default=True, type=click.IntRange(min=1),
               help="Points (each with its shadow map) per rect, disk or cylinder light.")
 @click.option("--tonemap", type=click.Choice(["clamp", "aces"]), default="clamp", show_default=True,
@@ -682,7 +685,7 @@ class _BakeProgressLine:
                    "tessellation of every mesh besides (phong).")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
-           estimator: str, eye_directions: int, eye_bundle_res: int, eye_bounces: int, bundle_geometry: str,
+           estimator: str, eye_directions: int, eye_bundle_res: int, eye_bounces: int | None, bundle_geometry: str,
            splat_points: int, temporal: str, light_samples: int, samples: int | None, tonemap: str,
            tessellation: str) -> None:
     """Render a stage from its USD camera.
@@ -740,9 +743,10 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     if not baked:
         from rbvk.render.dynamic import render_frames
 
-        def progress(i, t, path, gpu_ms):
+        def progress(i, t, path, gpu_ms, accumulated):
             ms = ", ".join(f"{k} {v:.2f}" for k, v in gpu_ms.items())
-            click.echo(f"wrote {path} (time {t if t is not None else 'default'}; GPU ms: {ms})")
+            mean = f"; the mean of {accumulated} frames" if accumulated > 1 else ""
+            click.echo(f"wrote {path} (time {t if t is not None else 'default'}{mean}; GPU ms: {ms})")
 
         if frames:
             render_frames(stage, output, frames, options, fmt, frame, time_step, wanted, progress)

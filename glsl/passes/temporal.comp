@@ -14,8 +14,8 @@
 // mix(history, current, alpha), alpha = max(params.x, 1 / (frames + 1)) (frames: the
 // history's length, so a young history is an equal-weight mean); otherwise the history
 // is rejected (disocclusion): alpha = 1 and the output is this frame alone.
-// ACCUMULATE (the reference estimator; the host guarantees nothing moved): the running
-// mean of every frame since the last reset, read at the same pixel.
+// ACCUMULATE (the host guarantees nothing moved since the last frame): the running mean
+// of every frame since the last reset or reprojection, read at the same pixel.
 // RESET: no history; this frame alone starts one.
 // Every mode writes this frame's surfaces (position + object id, normal) and the
 // filtered values with their history length (w) for the next frame.
@@ -99,6 +99,10 @@ void main() {
             history_e /= weight;
             history_i /= weight;
             frames /= weight;
+            // A blend of weight alpha is worth about 1 / alpha frames, whatever it has seen:
+            // capping the length there leaves the blend as it was and lets a running mean
+            // that starts on this history (ACCUMULATE once the view is still) weigh it so.
+            frames = min(frames, 1.0 / max(u_push.t.params.x, 1e-6) - 1.0);
             alpha = max(u_push.t.params.x, 1.0 / (frames + 1.0));
         } else {  // disoccluded (or off screen): the history is rejected
             history_e = history_i = vec3(0.0);

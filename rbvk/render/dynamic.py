@@ -13,11 +13,12 @@ window's loop):
 6. **GI** (`gi_stage`): with `--estimator vpl`, the VPL passes' indirect radiance, when
    they are in the build (`available_estimators()`); with `bidir` (the default) also the
    eye subpaths along ray-bundles, MIS-combined with the VPLs (`eye_bounces` of them
-   through the frame's kept bundles); its GPU ms are `gi/<pass>`;
-7. **temporal** (with `--temporal on` or `--estimator reference`): the direct irradiance
-   and indirect radiance blended with their reprojected history, or accumulated into
-   the reference's running mean (`passes/temporal.py`; when history is kept or reset:
-   `history.py`);
+   through the frame's kept bundles; by default as many as the albedo needs, `bounces.py`);
+   its GPU ms are `gi/<pass>`;
+7. **temporal** (`--temporal on`, the default, or `--estimator reference`): the direct
+   irradiance and indirect radiance accumulated into a running mean while nothing moves,
+   blended with their reprojected history when the camera or geometry moves
+   (`passes/temporal.py`; when history is accumulated, reprojected or reset: `history.py`);
    **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
    the exposure (`passes/compose.py`);
 8. **tone map** to the sRGB display image (`passes/tonemap.py`).
@@ -91,10 +92,10 @@ class RenderOptions:
     tonemap: str = "clamp"  # display transform (rbvk.render.tonemap.TONEMAPS)
     eye_directions: int = 16  # bidir: ray-bundle directions a frame (eye subpaths)
     eye_bundle_res: int = 256  # bidir: their resolution R (R x R rays each)
-    eye_bounces: int = 1  # bidir: eye-path bounces through the frame's kept bundles
+    eye_bounces: int | None = None  # bidir: eye-path bounces through the kept bundles; None: from the albedo
     bundle_geometry: str = "triangles"  # bidir: bundles from the triangles, or from point splats (imperfect)
     splat_points: int = 16384  # bidir with points: scene points (raised until their discs fit; bundle_splat.py)
-    temporal: bool = False  # temporal reprojection of the lighting (passes/temporal.py)
+    temporal: bool = True  # reprojection while something moves, the running mean while still (history.py)
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
     tessellation: str = "auto"  # G-buffer tessellation: auto (the scene's), off, phong (every mesh too)
@@ -157,6 +158,8 @@ class DynamicRenderer:
         self._fresh_motion = False  # update_scene ran since the last frame
         self._history_key = None
         self.frame_index = 0  # frames rendered: the seed of re-randomised estimators
+        self.accumulated = 0  # frames in the running mean shown (0: reprojected, or no temporal pass)
+        self._bounces = None  # (triangle count, K, why) of the albedo's default (default_bounces)
         self.gpu_ms: dict[str, float] = {}
         self.set_estimator(options.estimator)
 
@@ -190,6 +193,22 @@ class DynamicRenderer:
         image = self.gi.image if self.gi is not None else self.irradiance
         self.frame_set.write("u_indirect", image, self.sampler, image_layout=vk.VK_IMAGE_LAYOUT_GENERAL)
 
+    @property
+    def eye_bounces(self) -> int:
+        """The options' eye bounces, or the scene's default from its albedo (logged once a topology)."""
+        if self.options.eye_bounces is not None:
+            return int(self.options.eye_bounces)
+        from .bounces import default_bounces
+
+        if self._bounces is None or self._bounces[0] != len(self.scene.triangles):
+            k, why = default_bounces(self.scene.triangles, self.scene.albedo)
+            if k > 1 and self.options.eye_directions < 2:  # eye_paths refuses: no other kept bundle to continue in
+                k, why = 1, f"one ray-bundle direction a frame: no bundle to bounce on through ({why})"
+            self._bounces = (len(self.scene.triangles), k, why)
+            if self.options.estimator == "bidir":
+                log.info("eye bounces: %d (%s)", k, why)
+        return self._bounces[1]
+
     def set_estimator(self, estimator: str) -> None:
         """Build or drop the GI stage for `estimator` (checked by check_estimator)."""
         from .gi_stage import GiStage, gi_available
@@ -201,7 +220,7 @@ class DynamicRenderer:
         gi_kind = "bidir" if estimator == "bidir" else "vpl"  # the reference accumulates VPL frames
         stale = self.gi is not None and (self.gi.estimator != gi_kind or gi_kind == "bidir" and (
             self.gi.bundle_geometry, self.gi.splat_points, self.gi.eye_bounces) != (
-            self.options.bundle_geometry, self.options.splat_points, self.options.eye_bounces))
+            self.options.bundle_geometry, self.options.splat_points, self.eye_bounces))
         if self.gi is not None and (not wants_gi or stale):
             self.gi.destroy()
             self._owned.remove(self.gi)
@@ -209,7 +228,7 @@ class DynamicRenderer:
         if wants_gi and self.gi is None:
             o = self.options
             self.gi = self._own(GiStage(self.device, self.commands, self.scene, o.width, o.height, gi_kind,
-                                        o.eye_directions, o.eye_bundle_res, o.light_samples, o.eye_bounces,
+                                        o.eye_directions, o.eye_bundle_res, o.light_samples, self.eye_bounces,
                                         bundle_geometry=o.bundle_geometry, splat_points=o.splat_points))
         self._bind_indirect()
         self._sync_temporal()
@@ -259,6 +278,7 @@ class DynamicRenderer:
     def render(self, view, lights: FrameLights, after=None) -> dict[str, float]:
         """Stages 4-8 of one frame; `after(cmd)` records more work (a swapchain blit)
         into the same submission. Returns and keeps `gpu_ms` ({pass: ms})."""
+        from ..passes.temporal import ACCUMULATE
         from .history import HistoryKey, history_mode
 
         o, s = self.options, self.scene
@@ -274,17 +294,21 @@ class DynamicRenderer:
         mode = None
         if self.temporal is not None:
             key = HistoryKey(lights.signature.tobytes(), (o.estimator, o.direct, o.shadows, o.light_samples,
-                                                          self.gi is not None, o.eye_bounces, o.bundle_geometry),
+                                                          self.gi is not None, self.eye_bounces, o.bundle_geometry),
                              len(s.triangles),
                              view.camera_to_world.tobytes() + view.projection.tobytes(), s.time)
             mode = history_mode(self._history_key, key, o.estimator == "reference")
             self._history_key = key
+            # a still frame joins the running mean; any change starts a new one from this frame
+            self.accumulated = self.accumulated + 1 if mode == ACCUMULATE else 1
             if self.gi is not None:  # compose reads the filtered indirect radiance
                 self.temporal.bind_current_indirect(self.gi.image, self.sampler)
                 self.frame_set.write("u_indirect", self.temporal.next_indirect, self.sampler,
                                      image_layout=vk.VK_IMAGE_LAYOUT_GENERAL)
             else:
                 self.temporal.bind_current_indirect(self.irradiance, self.sampler)
+        else:
+            self.accumulated = 0
         with self.frame_cmd.record() as cmd:
             self.timer.reset(cmd)
             self.timer.mark(cmd, "gbuffer")                                                   # 4. G-buffer
@@ -400,7 +424,9 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
                   start: float | None = None, step: float = 1.0, device_name: str | None = None,
                   progress=None) -> list[Path]:
     """Headless: `frames` frames written as `output_dir/frame_NNNN.exr` (linear, exposed
-    radiance) or `.png` (the tone-mapped display image). Returns the paths."""
+    radiance) or `.png` (the tone-mapped display image); with temporal on (the default) a
+    still stage's frame i is the running mean of frames 0..i, so the last is the best.
+    `progress(i, time, path, gpu_ms, accumulated)` after each. Returns the paths."""
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from .dynamic_scene import load_dynamic_scene
@@ -430,7 +456,7 @@ def render_frames(stage: Path, output_dir: Path, frames: int, options: RenderOpt
                     write_image(path, renderer.read_radiance())
                 written.append(path)
                 if progress is not None:
-                    progress(i, t, path, gpu_ms)
+                    progress(i, t, path, gpu_ms, renderer.accumulated)
         finally:
             renderer.destroy()
     return written

@@ -25,8 +25,9 @@ W A S D fly forward/left/back/right, Q E down/up (shift: faster)
 arrows move the main light in the view plane, PageUp/PageDown along the view
 space play/pause time samples, , . step back/forward one time code
 1 2 3 4 estimator direct / vpl / bidir / reference (unavailable ones say so)
-T toggle temporal reprojection, L toggle direct light, H toggle shadows, - = exposure down/up
-B eye-path bounces of bidir: 1, 2, 3, 1, ...
+T toggle temporal (reprojection while moving, accumulation while still; the title counts the
+  accumulated frames), L toggle direct light, H toggle shadows, - = exposure down/up
+B eye-path bounces of bidir: 1, 2, 3, auto (from the albedo), 1, ...
 G bidir's ray-bundles from triangles / point splats (imperfect ray-bundle tracing)
 R reset the camera, P print per-pass GPU ms, Esc quit"""
 
@@ -63,7 +64,7 @@ def handle_key(name: str, state: WindowState, options, scene_radius: float, view
     elif name == "t":
         options.temporal = not options.temporal
     elif name == "b":
-        options.eye_bounces = options.eye_bounces % 3 + 1
+        options.eye_bounces = {None: 1, 1: 2, 2: 3}.get(options.eye_bounces)  # None: the albedo's default
     elif name == "g":
         options.bundle_geometry = "points" if options.bundle_geometry == "triangles" else "triangles"
     elif name == "l":
@@ -92,13 +93,17 @@ _KEY_NAMES = {"SPACE": "space", "COMMA": "comma", "PERIOD": "period", "MINUS": "
               "H": "h", "B": "b", "R": "r", "P": "p", "T": "t", "G": "g"}
 
 
-def title(stage: Path, options, gpu_ms: dict, state: WindowState) -> str:
+def title(stage: Path, options, gpu_ms: dict, state: WindowState, renderer=None) -> str:
+    """The window's title; with the `renderer`, its bounce count and the frames in its running mean."""
     ms = " ".join(f"{k} {v:.1f}" for k, v in gpu_ms.items())
     total = sum(gpu_ms.values())
     t = "" if state.time is None else f" t={state.time:g}{' >' if state.playing else ''}"
     extra = f" | {state.message}" if state.message else ""
     filtered = "+temporal" if options.temporal and options.estimator != "reference" else ""
-    bounces = f" x{options.eye_bounces}" if options.estimator == "bidir" and options.eye_bounces > 1 else ""
+    count = renderer.eye_bounces if renderer is not None else options.eye_bounces
+    bounces = f" x{count}" if options.estimator == "bidir" and count is not None and count > 1 else ""
+    if renderer is not None and renderer.accumulated > 0:
+        extra = f" | {renderer.accumulated} frames accumulated" + extra
     filtered += "+points" if options.estimator == "bidir" and options.bundle_geometry == "points" else ""
     return f"rbvk {stage.name} [{options.estimator}{bounces}{filtered}]{t} | GPU ms: {ms} = {total:.1f}{extra}"
 
@@ -248,10 +253,10 @@ def _loop(glfw, window, stage, scene, options, renderer, surface, swapchain, scr
             swapchain = _rebuild(swapchain, surface, window, glfw)
         i += 1
         if state.print_ms:
-            print(title(stage, options, gpu_ms, state), flush=True)
+            print(title(stage, options, gpu_ms, state, renderer), flush=True)
             state.print_ms = False
         if now - last_title > 0.5:
-            glfw.set_window_title(window, title(stage, options, gpu_ms, state))
+            glfw.set_window_title(window, title(stage, options, gpu_ms, state, renderer))
             last_title = now
 
 

@@ -24,6 +24,7 @@ def render(device, commands, path, width=64, height=64, times=(None,), **options
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
     options.setdefault("estimator", "direct")  # these tests check direct light; GI has tests/gi and its own
+    options.setdefault("temporal", False)  # one frame's fixed light points, not a running mean
     opts = RenderOptions(width, height, **options)
     scene = load_dynamic_scene(path, times[0], options.pop("tessellation", "auto"))
     warnings = list(scene.new_warnings())

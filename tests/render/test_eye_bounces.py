@@ -1,7 +1,8 @@
 """--eye-bounces in the renderer (the estimator itself: tests/gi/test_multibounce.py):
 the option reaches the GI stage, changing it rebuilds the stage, K = 3 only adds light
 to K = 1's frame (same seeds: the same first bounces, VPLs and filter, plus bounces 2
-and 3), the window's B key cycles it, and an impossible request is a clear error."""
+and 3), the window's B key cycles it, an impossible request is a clear error, and the
+default (from the albedo) falls back to one bounce where one direction cannot bounce."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,7 +19,7 @@ def test_more_bounces_only_add_light(device, commands):
     from rbvk.render.dynamic_scene import load_dynamic_scene
     from rbvk.render.light_samples import light_samples
 
-    opts = RenderOptions(48, 36, estimator="bidir", eye_bundle_res=128, eye_directions=8)
+    opts = RenderOptions(48, 36, estimator="bidir", eye_bundle_res=128, eye_directions=8, temporal=False)
     scene = load_dynamic_scene(CORNELL)
     renderer = DynamicRenderer(device, commands, scene, opts)
     indirect, ms = {}, {}
@@ -53,7 +54,7 @@ def test_window_key_cycles_the_bounces():
     for _ in range(4):
         handle_key("b", state, options, 2.0, view)
         seen.append(options.eye_bounces)
-    assert seen == [2, 3, 1, 2] and "B eye-path bounces" in KEYS
+    assert seen == [1, 2, 3, None] and "B eye-path bounces" in KEYS  # None: the albedo's default
 
 
 def test_multi_bounce_with_one_direction_is_a_clear_error(tmp_path):

@@ -22,7 +22,7 @@ def test_gi_frame_is_direct_plus_indirect(device, commands, estimator):
 
     if not gi_available():
         pytest.skip("the GI passes (rbvk.render.gi.indirect) are not in this build")
-    opts = RenderOptions(48, 36, estimator="direct", eye_bundle_res=128)
+    opts = RenderOptions(48, 36, estimator="direct", eye_bundle_res=128, temporal=False)
     scene = load_dynamic_scene(CORNELL)
     renderer = DynamicRenderer(device, commands, scene, opts)
     try:

@@ -2,17 +2,22 @@
 dynamic renderer, headless with the validation layers on, against independent answers:
 
 - flicker: on a static scene with a per-frame re-randomised rect light (one jittered
-  point a frame), the filtered sequence is the exponential blend of the unfiltered one
-  (numpy), its temporal variance falls by a / (2 - a) (checked against the spread of
-  the same blend over shuffled frame orders), and its mean is the unfiltered mean;
+  point a frame) seen by a camera that moves every frame (by 0.1 um: reprojection, not
+  accumulation, yet every pixel lands on its own texel), the filtered sequence is the
+  exponential blend of the unfiltered one (numpy), its temporal variance falls by
+  a / (2 - a) (checked against the spread of the same blend over shuffled frame orders),
+  and its mean is the unfiltered mean;
 - a camera pan: the history lands where a numpy reprojection (bilinear, with the same
   agreement tests) puts it, and disoccluded pixels are the current frame alone;
 - a moving object: the pixels it uncovers are rejected (history length 1) and equal the
   frame rendered without history (no trail); its own pixels follow it (motion vectors);
 - a light jumping between time codes: the history is reset, so the first frame after
   the jump is already the exact irradiance from the new position;
-- the reference: the running mean of independent frames converges to the exact polygon
-  irradiance of a RectLight as 1 / sqrt(frames).
+- the reference, and --temporal on (the default) while nothing moves: the running mean of
+  independent frames converges to the exact polygon irradiance of a RectLight as
+  1 / sqrt(frames);
+- a camera move ends the running mean: the frame reprojects, its history counts as
+  1 / alpha frames, and the next still frames start a new mean on it.
 """
 from __future__ import annotations
 
@@ -33,11 +38,12 @@ def run(device, commands, path, width, height, steps, read=("radiance",), **opti
     returns per frame a dict of the `read` images ("radiance", "position", "normal",
     "motion", "history": the temporal pass's irradiance output, w = history length) and
     "clip" (centre-relative world-to-clip), "world_clip" (from world metres), "eye"
-    (centre-relative), "centre" and "ms"."""
+    (centre-relative), "centre", "ms" and "accumulated" (frames in the running mean)."""
     from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
     options.setdefault("estimator", "direct")  # the temporal rules on direct light (the GI stage: its own tests)
+    options.setdefault("temporal", False)  # each test asks for the pass it checks
     opts = RenderOptions(width, height, **options)
     scene = load_dynamic_scene(path, steps[0][0])
     renderer = DynamicRenderer(device, commands, scene, opts)
@@ -53,7 +59,8 @@ def run(device, commands, path, width, height, steps, read=("radiance",), **opti
                 view = replace(view, camera_to_world=moved)
             renderer.render(view, frame_lights(scene, opts, renderer))
             frame = {"clip": view.world_to_clip(scene.centre), "world_clip": view.world_to_clip(np.zeros(3)),
-                     "eye": view.eye - scene.centre, "centre": scene.centre.copy(), "ms": renderer.gpu_ms}
+                     "eye": view.eye - scene.centre, "centre": scene.centre.copy(), "ms": renderer.gpu_ms,
+                     "accumulated": renderer.accumulated}
             for name in read:
                 if name == "radiance":
                     frame[name] = renderer.read_radiance().astype(np.float64)
@@ -88,7 +95,7 @@ def test_flicker_falls_by_the_blend_factor_and_the_mean_is_kept(device, commands
     path = rect_over_plane(tmp_path)
     alpha, frames, burn_in = 0.25, 200, 24
     common = dict(light_samples=1, cube_face=64, resample=True, temporal_alpha=alpha)
-    steps = [(None, None)] * frames
+    steps = [(None, np.array([1e-7 * (i % 2), 0.0, 0.0])) for i in range(frames)]  # never still: no accumulation
     raw = np.stack([f["radiance"][..., 0] for f in run(device, commands, path, 16, 16, steps, **common)])
     filtered = np.stack([f["radiance"][..., 0] for f in run(device, commands, path, 16, 16, steps, temporal=True,
                                                             **common)])
@@ -243,12 +250,14 @@ def test_a_fast_moving_light_resets_the_history(device, commands, tmp_path):
     np.testing.assert_allclose(frames[4]["radiance"][hit][:, 0], exact, rtol=2e-3)
 
 
-def test_reference_converges_to_the_exact_rect_irradiance(device, commands, tmp_path):
-    """--estimator reference over a RectLight on a plane (one jittered point a frame):
-    the accumulated frame is the running mean of the independent frames (rendered
-    without accumulation with the same seeds), its squared error against the exact
-    polygon irradiance falls as 1 / frames (within chi-square bounds of the single-frame
-    variance), and it is unbiased."""
+@pytest.mark.parametrize("accumulating", [dict(estimator="reference"), dict(temporal=True)],
+                         ids=["reference", "temporal"])
+def test_still_frames_converge_to_the_exact_rect_irradiance(device, commands, tmp_path, accumulating):
+    """--estimator reference, or --temporal on while nothing moves, over a RectLight on a
+    plane (one jittered point a frame): the accumulated frame is the running mean of the
+    independent frames (rendered without accumulation with the same seeds), its squared
+    error against the exact polygon irradiance falls as 1 / frames (within chi-square
+    bounds of the single-frame variance), and it is unbiased."""
     from rbvk.usd_io.light_field import rect_irradiance_exact
     from rbvk.usd_io.lights import load_lights
 
@@ -256,10 +265,11 @@ def test_reference_converges_to_the_exact_rect_irradiance(device, commands, tmp_
     frames, size = 64, 16
     common = dict(light_samples=1, cube_face=64)
     steps = [(None, None)] * frames
-    acc = run(device, commands, path, size, size, steps, ("radiance", "position"), estimator="reference", **common)
+    acc = run(device, commands, path, size, size, steps, ("radiance", "position"), **accumulating, **common)
     single = np.stack([f["radiance"][..., 0] for f in run(device, commands, path, size, size, steps, resample=True,
                                                           **common)])
     running = np.stack([f["radiance"][..., 0] for f in acc])
+    assert [f["accumulated"] for f in acc] == list(range(1, frames + 1))
     hit = acc[0]["position"][..., 3] > 0
     [light] = load_lights(str(path))
     from rbvk.render.dynamic_scene import load_dynamic_scene
@@ -289,13 +299,30 @@ def test_reference_resets_when_the_camera_moves(device, commands, tmp_path):
     assert [float(f["history"][..., 3][hit].max()) for f in frames] == [1.0, 2.0, 3.0, 1.0, 2.0]
 
 
+def test_a_camera_move_ends_the_running_mean(device, commands, tmp_path):
+    """--temporal on: 12 still frames accumulate (history length 12); a move (0.1 um, so
+    every pixel reprojects onto its own texel) reprojects, and its history is capped at
+    1 / alpha frames (what an exponential blend of weight alpha is worth), not the 12 it
+    saw: the still frames after it start a new mean on it."""
+    path = rect_over_plane(tmp_path)
+    alpha = 0.15
+    steps = [(None, None)] * 12 + [(None, np.array([1e-7, 0.0, 0.0]))] * 3
+    frames = run(device, commands, path, 8, 8, steps, ("history", "position"), temporal=True, cube_face=64,
+                 light_samples=1, temporal_alpha=alpha)
+    hit = frames[0]["position"][..., 3] > 0
+    assert hit.sum() > 40
+    assert [f["accumulated"] for f in frames] == list(range(1, 13)) + [1, 2, 3]
+    length = np.array([np.median(f["history"][..., 3][hit]) for f in frames])
+    np.testing.assert_allclose(length, list(range(1, 13)) + [1 / alpha, 1 / alpha + 1, 1 / alpha + 2], rtol=1e-5)
+
+
 def test_history_rules():
     from rbvk.passes.temporal import ACCUMULATE, REPROJECT, RESET
     from rbvk.render.history import HistoryKey, history_mode
 
     key = HistoryKey(b"light", ("direct", True, True, 4, False), 12, b"camera", 1.0)
     assert history_mode(None, key, False) == RESET and history_mode(None, key, True) == RESET
-    assert history_mode(key, key, False) == REPROJECT and history_mode(key, key, True) == ACCUMULATE
+    assert history_mode(key, key, False) == ACCUMULATE and history_mode(key, key, True) == ACCUMULATE
     moved_camera, later = replace(key, camera=b"other"), replace(key, time=2.0)
     assert history_mode(key, moved_camera, False) == REPROJECT and history_mode(key, later, False) == REPROJECT
     assert history_mode(key, moved_camera, True) == RESET and history_mode(key, later, True) == RESET
@@ -352,7 +379,7 @@ def test_window_keys_toggle_temporal_and_pick_the_reference():
     from rbvk.render.window import WindowState, handle_key, title
 
     view = View(look_at(np.array([0.0, 0.0, 5.0]), np.zeros(3), np.array([0.0, 1.0, 0.0])), np.eye(4), 1.0)
-    state, options = WindowState(None, None), RenderOptions(estimator="direct")
+    state, options = WindowState(None, None), RenderOptions(estimator="direct", temporal=False)
     assert not options.resamples
     handle_key("t", state, options, 2.0, view)
     assert options.temporal and options.resamples
@@ -361,3 +388,16 @@ def test_window_keys_toggle_temporal_and_pick_the_reference():
     handle_key("t", state, options, 2.0, view)
     handle_key("4", state, options, 2.0, view)
     assert not options.temporal and options.estimator == "reference" and options.resamples and not state.message
+
+
+def test_window_title_counts_the_accumulated_frames():
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from rbvk.render.dynamic import RenderOptions
+    from rbvk.render.window import WindowState, title
+
+    state, options = WindowState(None, None), RenderOptions()  # the defaults: bidir, temporal, bounces from albedo
+    still = title(Path("s.usda"), options, {}, state, SimpleNamespace(eye_bounces=7, accumulated=5))
+    assert "[bidir x7+temporal]" in still and "5 frames accumulated" in still
+    assert "accumulated" not in title(Path("s.usda"), options, {}, state, SimpleNamespace(eye_bounces=7, accumulated=0))

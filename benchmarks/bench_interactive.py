@@ -17,8 +17,17 @@ x_t - x_{t-1} over surface pixels, divided by their mean radiance), the per-pixe
 std over time (RMS over pixels, same divisor), and the relative RMS error of a frame against the accumulated
 reference (`--estimator reference`, `--reference-frames` frames).
 
+`--vs-reference NAME` measures instead what a user sees from `rbvk render --frames N`
+with the renderer's defaults (every option but the size left as `RenderOptions` has it):
+the stage and camera of `benchmarks/references/data/NAME.npz` (a converged Mitsuba 3
+path tracing, `d64_mean`) at its size, and at each of `--checkpoints` frames the frame
+displayed then against the reference: RMSE over the reference's mean and the mean ratio
+over every non-emitter pixel (bench_accuracy's `compared_mask` and `scores`), with the
+wall time so far.
+
     python benchmarks/bench_interactive.py --width 1920 --height 1080
     python benchmarks/bench_interactive.py --width 160 --height 120 --flicker 200
+    python benchmarks/bench_interactive.py --vs-reference cornell --checkpoints 1,8,64
 """
 from __future__ import annotations
 
@@ -114,6 +123,41 @@ def flicker_table(device, commands, stage, options, frames: int, reference_frame
           f"ratio a / sqrt(2 - a) = {a / math.sqrt(2 - a):.3f}")
 
 
+def reference_table(device, commands, name: str, checkpoints: list[int], options) -> None:
+    """The default renderer's frames against the converged reference NAME (module docstring)."""
+    from dataclasses import replace
+
+    from bench_accuracy import compared_mask, scores
+    from rbvk.render.dynamic import DynamicRenderer, frame_lights, frame_view
+    from rbvk.render.dynamic_scene import load_dynamic_scene
+
+    data = np.load(ROOT / "benchmarks" / "references" / "data" / f"{name}.npz")
+    reference = data["d64_mean"].astype(np.float64)
+    h, w = reference.shape[:2]
+    mask = compared_mask(data["prim_id"], data["emitter"], data["back"])
+    options = replace(options, width=w, height=h, camera=str(data["camera"]))
+    scene = load_dynamic_scene(ROOT / str(data["stage"]))
+    renderer = DynamicRenderer(device, commands, scene, options)
+    print(f"{device.record.name}, {time.strftime('%Y-%m-%d')}, {data['stage']} {w}x{h} from {data['camera']}, "
+          f"defaults: estimator {options.estimator}, eye bounces {renderer.eye_bounces}, temporal {options.temporal}; "
+          f"{int(mask.sum())} compared pixels")
+    print("| frames | wall s (cumulative) | rmse / mean | mean ratio | low-frequency rmse / mean (8x8) |")
+    print("|---|---|---|---|---|")
+    try:
+        view = frame_view(scene, options, None, set())
+        t0 = time.perf_counter()
+        for i in range(1, max(checkpoints) + 1):
+            renderer.render(view, frame_lights(scene, options, renderer))
+            if i in checkpoints:
+                image = renderer.read_radiance()[..., :3].astype(np.float64)
+                wall = time.perf_counter() - t0
+                s = scores(image, reference, mask)
+                print(f"| {i} | {wall:.1f} | {s['rmse_over_mean']:.2%} | {s['mean_ratio']:.4f} | "
+                      f"{s['lowfreq_rmse_over_mean']:.2%} |", flush=True)
+    finally:
+        renderer.destroy()
+
+
 def rect_error(device, commands, options) -> float:
     """With fixed (not re-randomised) light samples, after 3 frames: with --temporal the
     pass has history by then, which must leave a still frame as it is."""
@@ -151,8 +195,15 @@ def main(argv=None) -> int:
     ap.add_argument("--temporal", action="store_true", help="with the temporal reprojection pass")
     ap.add_argument("--flicker", type=int, default=0, metavar="N", help="measure temporal flicker over N frames")
     ap.add_argument("--reference-frames", type=int, default=256)
+    ap.add_argument("--vs-reference", metavar="NAME", help="the defaults' frames against references/data/NAME.npz")
+    ap.add_argument("--checkpoints", default="1,8,64", help="with --vs-reference: frame counts to score")
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
+    if args.vs_reference:
+        with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
+            reference_table(device, commands, args.vs_reference, [int(c) for c in args.checkpoints.split(",")],
+                            RenderOptions())
+        return 0
     options = RenderOptions(args.width, args.height, light_samples=args.light_samples, cube_face=args.cube_face,
                             estimator=args.estimator, temporal=args.temporal)
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:

@@ -141,7 +141,7 @@ def main(argv=None) -> int:
 
     def options(estimator):
         return RenderOptions(args.width, args.height, estimator=estimator, eye_directions=args.eye_directions,
-                             eye_bundle_res=args.eye_bundle_res)
+                             eye_bundle_res=args.eye_bundle_res, eye_bounces=1, temporal=False)  # the seed's frames
 
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
         name = device.record.name

@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     ap.add_argument("--device", default=None)
     args = ap.parse_args(argv)
     stride = args.error_stride or max(1, args.width // 80)
-    base = RenderOptions(args.width, args.height, estimator=args.estimator)
+    base = RenderOptions(args.width, args.height, estimator=args.estimator, temporal=False)  # one frame's cost
     rows = []
     with tempfile.TemporaryDirectory() as tmp, \
             Device(args.device, features=("tessellationShader",)) as device, \

@@ -66,7 +66,7 @@ def main(argv=None) -> int:
 
     def options(k):
         return RenderOptions(args.width, args.height, estimator="bidir", eye_directions=args.eye_directions,
-                             eye_bundle_res=args.eye_bundle_res, eye_bounces=k, resample=True,
+                             eye_bundle_res=args.eye_bundle_res, eye_bounces=k, resample=True, temporal=False,
                              bundle_geometry=args.bundle_geometry)
 
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:

@@ -209,7 +209,7 @@ def main(argv=None) -> int:
 
     def options(estimator, temporal=False, resample=None):
         return RenderOptions(args.width, args.height, camera=args.camera, estimator=estimator, temporal=temporal,
-                             light_samples=args.light_samples, resample=resample)
+                             light_samples=args.light_samples, resample=resample, eye_bounces=1)  # vs depth 3
 
     n = args.reference_frames
     results: dict = {"stage": str(args.stage.name), "size": [args.width, args.height], "reference_frames": 2 * n}

@@ -118,7 +118,7 @@ def main(argv=None) -> int:
     def options(geometry):
         return RenderOptions(args.width, args.height, estimator="bidir", eye_directions=args.eye_directions,
                              eye_bundle_res=args.eye_bundle_res, bundle_geometry=geometry,
-                             splat_points=args.splat_points)
+                             splat_points=args.splat_points, eye_bounces=1, temporal=False)  # section 14's frames
 
     with Device(args.device) as device, CommandPool(device, "bench/commands") as commands:
         name = device.record.name
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
         means = alternate_frames(device, commands, scene, {g: options(g) for g in ("triangles", "points")},
                                  args.reference_frames)
         tri_frames, pts_frames = means["triangles"][0], means["points"][0]
-        direct = run_frames(device, commands, scene, RenderOptions(args.width, args.height, estimator="direct"), 1)[0][0]
+        direct = run_frames(device, commands, scene, RenderOptions(args.width, args.height, estimator="direct", temporal=False), 1)[0][0]
         reference, points_mean = tri_frames.mean(0), pts_frames.mean(0)
         tris = load_triangles(args.stage).triangles
         tracer_rows = []

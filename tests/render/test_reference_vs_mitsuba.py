@@ -43,7 +43,7 @@ def accumulate(device, commands, estimator: str, frames: int, first_index: int):
     from rbvk.render.dynamic import DynamicRenderer, RenderOptions, frame_lights, frame_view
     from rbvk.render.dynamic_scene import load_dynamic_scene
 
-    opts = RenderOptions(SIZE, SIZE, estimator=estimator, resample=True)
+    opts = RenderOptions(SIZE, SIZE, estimator=estimator, resample=True, temporal=False)  # the host mean of raw frames
     scene = load_dynamic_scene(STAGE)
     renderer = DynamicRenderer(device, commands, scene, opts)
     try:

@@ -154,6 +154,10 @@ class DynamicRenderer:
         self._bind_indirect()
         self.scene_buffers.update(scene.triangles, scene.centre, scene.albedo, scene.emission, scene.objects)
         self._uploaded = scene.triangles  # the geometry the G-buffer shows (the next frame's "previous")
+        # Bumped only when a time sample really moves the geometry (update_scene): a stage
+        # that authors a time range but nothing in it (the Cornell box's 1..1) re-reads the
+        # same triangles every --frames step, and those frames must still accumulate.
+        self._geometry_version = 0
         self._moved = False  # the previous-position stream differs from the current one
         self._fresh_motion = False  # update_scene ran since the last frame
         self._history_key = None
@@ -264,12 +268,15 @@ class DynamicRenderer:
         """Upload the scene's geometry after `scene.set_time` moved it."""
         s = self.scene
         previous = self._uploaded if self._uploaded.shape == s.triangles.shape else None
+        if previous is not None and np.array_equal(previous, s.triangles):
+            return  # the time step moved nothing: keep the buffers, the GI stage and the running mean
         self.scene_buffers.update(s.triangles, s.centre, s.albedo, s.emission, s.objects, previous)
         before = self.tess_buffers.tessellation if self.tess_buffers is not None and previous is not None else None
         self._sync_tessellation()
         if self.tess_buffers is not None:
             same = before is not None and np.array_equal(before.mask, s.tessellation.mask)
             self.tess_buffers.update(s.tessellation, s.triangles, before if same else None)
+        self._geometry_version += 1
         self._uploaded, self._moved, self._fresh_motion = s.triangles, previous is not None, True
         if self.gi is not None:
             self.gi.update_scene()
@@ -296,7 +303,7 @@ class DynamicRenderer:
             key = HistoryKey(lights.signature.tobytes(), (o.estimator, o.direct, o.shadows, o.light_samples,
                                                           self.gi is not None, self.eye_bounces, o.bundle_geometry),
                              len(s.triangles),
-                             view.camera_to_world.tobytes() + view.projection.tobytes(), s.time)
+                             view.camera_to_world.tobytes() + view.projection.tobytes(), self._geometry_version)
             mode = history_mode(self._history_key, key, o.estimator == "reference")
             self._history_key = key
             # a still frame joins the running mean; any change starts a new one from this frame

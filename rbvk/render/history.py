@@ -6,9 +6,10 @@ A frame's `HistoryKey` names everything the filtered signals depend on. The rule
 - **temporal reprojection** (`--temporal on`, the default) follows the camera and moving
   objects (motion vectors; disocclusions are rejected per pixel by the shader) and
   ACCUMULATEs the running mean of the re-randomised frames while nothing at all changes
-  (camera, lights, time, toggles: the key is the same), so a still view converges as
+  (camera, lights, geometry, toggles: the key is the same; a time step that moves
+  nothing changes nothing), so a still view converges as
   1 / sqrt(frames) instead of settling at the blend's noise. Anything that changes ends the
-  mean: a camera move or time step REPROJECTs (the history where it was, blended with
+  mean: a camera move or moving geometry REPROJECTs (the history where it was, blended with
   weight max(alpha, 1 / (frames + 1))) and the next still frame starts a new mean on top of
   it; the reprojected history counts as at most 1 / alpha frames there (the shader caps its
   length), so it weighs what an exponential blend of weight alpha is worth, not the frames
@@ -35,7 +36,7 @@ class HistoryKey:
     switches: tuple  # estimator, direct on, shadows on, light samples, GI stage present, bundle geometry
     triangles: int
     camera: bytes  # camera-to-world and projection
-    time: float | None
+    geometry: int  # bumped when a time sample moved the triangles (not when it re-read the same ones)
 
 
 def history_mode(previous: HistoryKey | None, key: HistoryKey, reference: bool) -> int:

@@ -320,10 +320,10 @@ def test_history_rules():
     from rbvk.passes.temporal import ACCUMULATE, REPROJECT, RESET
     from rbvk.render.history import HistoryKey, history_mode
 
-    key = HistoryKey(b"light", ("direct", True, True, 4, False), 12, b"camera", 1.0)
+    key = HistoryKey(b"light", ("direct", True, True, 4, False), 12, b"camera", 1)
     assert history_mode(None, key, False) == RESET and history_mode(None, key, True) == RESET
     assert history_mode(key, key, False) == ACCUMULATE and history_mode(key, key, True) == ACCUMULATE
-    moved_camera, later = replace(key, camera=b"other"), replace(key, time=2.0)
+    moved_camera, later = replace(key, camera=b"other"), replace(key, geometry=2)
     assert history_mode(key, moved_camera, False) == REPROJECT and history_mode(key, later, False) == REPROJECT
     assert history_mode(key, moved_camera, True) == RESET and history_mode(key, later, True) == RESET
     for changed in (replace(key, lights=b"moved"), replace(key, switches=("direct", False, True, 4, False)),
@@ -401,3 +401,18 @@ def test_window_title_counts_the_accumulated_frames():
     still = title(Path("s.usda"), options, {}, state, SimpleNamespace(eye_bounces=7, accumulated=5))
     assert "[bidir x7+temporal]" in still and "5 frames accumulated" in still
     assert "accumulated" not in title(Path("s.usda"), options, {}, state, SimpleNamespace(eye_bounces=7, accumulated=0))
+
+
+def test_time_steps_that_move_nothing_still_accumulate(device, commands, tmp_path):
+    """`rbvk render --frames` steps the time code of a stage that authors a time range
+    (examples/cornell_box.usda: 1..1, nothing animated): the re-read triangles are the
+    same, so the frames accumulate; a sphere light that jumps between time codes resets."""
+    path = scenes.write_stage(tmp_path / "still.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              scenes.distant_light(3.0), scenes.camera_down(), time_range=(1, 1))
+    frames = run(device, commands, path, 8, 8, [(1.0 + i, None) for i in range(4)], temporal=True, cube_face=64)
+    assert [f["accumulated"] for f in frames] == [1, 2, 3, 4]
+    jumping = scenes.jumping_sphere_light(tmp_path / "moving.usda", {1: (-0.9, 0.8, 0.2), 2: (0.6, 0.8, -0.5)}, 8.0,
+                                          0.1)
+    frames = run(device, commands, jumping, 8, 8, [(1.0, None), (1.0, None), (2.0, None), (2.0, None)], temporal=True,
+                 cube_face=64)
+    assert [f["accumulated"] for f in frames] == [1, 2, 1, 2]

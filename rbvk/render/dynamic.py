@@ -162,7 +162,7 @@ class DynamicRenderer:
         self._fresh_motion = False  # update_scene ran since the last frame
         self._history_key = None
         self.frame_index = 0  # frames rendered: the seed of re-randomised estimators
-        self.accumulated = 0  # frames in the running mean shown (0: reprojected, or no temporal pass)
+        self.accumulated = 0  # frames in the running mean shown (1 after any change; 0: no temporal pass)
         self._bounces = None  # (triangle count, K, why) of the albedo's default (default_bounces)
         self.gpu_ms: dict[str, float] = {}
         self.set_estimator(options.estimator)

@@ -65,6 +65,34 @@ def messenger_create_info():
     )
 
 
+VALIDATION_FEATURES = "VK_EXT_validation_features"
+
+
+def require_validation_features() -> str:
+    """The layer's own VK_EXT_validation_features, which sync validation is enabled
+    through; an error naming it where the installed layer lacks it."""
+    from .errors import VulkanUnavailable
+
+    names = {vk.ffi.string(p.extensionName).decode() if not isinstance(p.extensionName, str) else p.extensionName
+             for p in vk.vkEnumerateInstanceExtensionProperties(VALIDATION_LAYER)}
+    if VALIDATION_FEATURES not in names:
+        raise VulkanUnavailable(f"RBVK_VALIDATION=sync: {VALIDATION_LAYER} does not offer {VALIDATION_FEATURES}")
+    return VALIDATION_FEATURES
+
+
+def instance_chain(messenger: bool, sync: bool):
+    """vkCreateInstance's pNext: the messenger's create-info (so instance creation's own
+    messages are caught) and, with `sync`, VkValidationFeaturesEXT enabling
+    synchronization validation."""
+    head = messenger_create_info() if messenger else None
+    if not sync:
+        return head
+    return vk.VkValidationFeaturesEXT(
+        enabledValidationFeatureCount=1,
+        pEnabledValidationFeatures=[vk.VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT],
+        pNext=head)
+
+
 class Messenger:
     """Owns a VkDebugUtilsMessengerEXT of an instance."""
 

@@ -48,6 +48,13 @@ def validation_requested() -> bool:
     return os.environ.get("RBVK_VALIDATION", "0") not in ("", "0", "false", "no")
 
 
+def sync_validation_requested() -> bool:
+    """RBVK_VALIDATION=sync also turns on synchronization validation (hazards between
+    submissions and barriers), which is off in the layer's defaults: it is several times
+    slower, so it is opt-in."""
+    return os.environ.get("RBVK_VALIDATION", "") == "sync"
+
+
 def _version(v: int) -> tuple[int, int, int]:
     return (vk.VK_VERSION_MAJOR(v), vk.VK_VERSION_MINOR(v), vk.VK_VERSION_PATCH(v))
 
@@ -82,6 +89,9 @@ class Instance:
         self.debug_utils = debug.DEBUG_UTILS in available_ext
         if self.debug_utils:
             exts.append(debug.DEBUG_UTILS)
+        self.sync_validation = self.validation and sync_validation_requested()
+        if self.sync_validation:
+            exts.append(debug.require_validation_features())
         app = vk.VkApplicationInfo(
             pApplicationName="rbvk", applicationVersion=1, pEngineName="rbvk", engineVersion=1,
             apiVersion=API_VERSION,
@@ -90,7 +100,7 @@ class Instance:
             pApplicationInfo=app,
             enabledLayerCount=len(layers), ppEnabledLayerNames=layers or None,
             enabledExtensionCount=len(exts), ppEnabledExtensionNames=exts or None,
-            pNext=debug.messenger_create_info() if (self.validation and self.debug_utils) else None,
+            pNext=debug.instance_chain(self.validation and self.debug_utils, self.sync_validation),
         )
         try:
             self.handle = vk.vkCreateInstance(info, None)

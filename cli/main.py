@@ -49,7 +49,7 @@ class RbvkGroup(click.Group):
             return super().invoke(ctx)
         except RbvkError as exc:
             click.echo(f"error: {exc}", err=True)
-            ctx.exit(1)
+            ctx.exit(getattr(exc, "exit_code", 1))  # an interrupted bake: 128 + the signal (rbvk.bake.interrupt)
 
 
 def _vk_modules():
@@ -534,10 +534,13 @@ def _positive_float(ctx, param, value):
                    "maketx writes; still named .exr). A PNG preview of the lit map is written either way.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object on stdout instead of the summary lines.")
+@click.option("--resume", is_flag=True,
+              help="Continue an interrupted bake from the checkpoint it left beside the output (OUT.checkpoint/); "
+                   "refused if the stage, the options or rbvk changed since.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
-         package: bool, texture_format: str, as_json: bool, error_camera: str) -> None:
+         package: bool, texture_format: str, as_json: bool, error_camera: str, resume: bool) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -565,7 +568,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
                           wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
-                          package=package, error_camera=error_camera)
+                          package=package, error_camera=error_camera, resume=resume)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rbvk.bake.staging import place  # the bake's outputs switch together (rbvk.bake.staging)
+
 
 @dataclass
 class BakedMesh:
@@ -108,7 +110,7 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     tmp = output.with_name(f".{output.stem}.tmp{os.getpid()}{output.suffix}")
     if not layer.Export(str(tmp)):
         raise OSError(f"cannot write {tmp}")
-    os.replace(tmp, output)
+    place(tmp, output)
 
 
 def sublayer_path(source: Path, output: Path) -> str:

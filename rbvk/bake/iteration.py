@@ -127,6 +127,10 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     def dirs(n: int, round_: int, c: int) -> np.ndarray:
         return bundle_directions(n, t.seed * 1_000_003 + 7_919 * round_ + c + 1)
 
+    resumed = t.checkpoint.restore_iteration(t, chains) if t.checkpoint is not None else None
+    if resumed is not None:  # --resume: the burn-in and the saved rounds are done (rbvk.bake.checkpoint)
+        return _rounds(t, direct, chains, dirs, directions, sh_order, **resumed)
+
     # Burn-in: small batches until the chains' start-up bias r^m is below BIAS_GOAL.
     energies, rate, burn_in = [], 0.0, MAX_BURN_IN
     for round_ in range(1, MAX_BURN_IN + 1):
@@ -153,6 +157,13 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     burn_in = round_
     log.info("stochastic iteration: burn-in %d rounds of %d directions a chain, %d chains (bounce ratio r = %.3f, "
              "r^m = %.2g)", burn_in, BURN_IN_BATCH, CHAINS, rate, rate ** burn_in)
+    return _rounds(t, direct, chains, dirs, directions, sh_order, rate=rate, burn_in=burn_in,
+                   from_energies=from_energies, measured=measured, rounds=0)
+
+
+def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, directions: int, sh_order: int,
+            rate: float, burn_in: int, from_energies: float, measured: float, rounds: int) -> Exchanged:
+    """The rounds after the burn-in, from round `rounds` on (0, or a checkpoint's)."""
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
     direct_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.error_weight, t.solved) \
@@ -164,8 +175,9 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
                     "target error (%.3g): more directions cannot reach it; the exchange stops when its own error is "
                     "%.3g (a smaller --texel-size, or a larger target)", direct_noise, t.resolution, t.target_error,
                     goal)
-    rounds = 0
     while True:
+        t.round_start(chains, dict(rate=rate, burn_in=burn_in, from_energies=from_energies, measured=measured,
+                                   rounds=rounds))
         n = min(BATCH, max(2, (directions - sum(ch.directions for ch in chains)) // CHAINS))
         n += n % 2
         for c, chain in enumerate(chains):

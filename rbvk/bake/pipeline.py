@@ -48,6 +48,7 @@ class BakeOptions:
     bind: str = "variant"  # how the light-map material is bound: rbvk.usd_io.lightmap_binding.BIND_MODES
     texture_format: str = "exr"  # rbvk.bake.textures.TEXTURE_FORMATS: "tx" for tiled MIP-mapped EXRs
     package: bool = False  # also a self-contained .usdz beside the layer (rbvk.usd_io.package)
+    resume: bool = False  # continue from the checkpoint beside the output (rbvk.bake.checkpoint)
 
 
 @dataclass
@@ -93,6 +94,7 @@ class Scene:
     presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
     texel_maps: dict = field(default_factory=dict)  # id(atlas) -> (atlas, albedo, emission) per texel
     opacity_textures: list = field(default_factory=list)  # rbvk.bake.opacity.TexturedOpacity, per point
+    checkpoint: object = None  # rbvk.bake.checkpoint.Checkpoint of this bake (None: nothing saved)
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -260,17 +262,37 @@ class BakedPart:
 
 
 def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
+    """Bake `path` (module docstring). One bake at a time per output (rbvk.bake.output_lock);
+    SIGINT and SIGTERM end it with rbvk.bake.interrupt.Interrupted, old outputs intact
+    (rbvk.bake.staging), and `options.resume` continues from the checkpoint the bake
+    keeps beside the output (rbvk.bake.checkpoint), which a finished bake removes."""
+    from .checkpoint import folder_for
+    from .interrupt import handled_signals
+    from .output_lock import OutputLock
+    from .staging import remove_stale_temps
+
+    path = Path(path)
+    output = Path(options.output) if options.output else path.with_name(path.stem + ".baked.usda")
+    hint = f"`rbvk bake --resume` continues from {folder_for(output).name}"
+    with handled_signals(hint), OutputLock(output):
+        remove_stale_temps([output.parent, output.parent / "textures"])
+        return _bake_locked(path, output, options, progress)
+
+
+def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> BakeSummary:
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from ..vk.memory import Allocation
     from .atlas import build_atlas
     from .sectors import estimated_texels
 
-    start = time.perf_counter()
-    path = Path(path)
-    output = Path(options.output) if options.output else path.with_name(path.stem + ".baked.usda")
+    from .checkpoint import Checkpoint, bake_key
+    from .interrupt import reached
 
+    start = time.perf_counter()
     scene = load_scene(path, options.frame)                                   # 1. scene
+    reached("loading")
+    scene.checkpoint = Checkpoint(output, bake_key(path, options), options.resume)
     for w in scene.warnings:
         log.warning("%s", w)
     error_cameras(scene, options)  # a wrong --error-camera fails before any GPU work
@@ -288,6 +310,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
                 atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
                                     displacement=scene.displacement, **_instancing(scene.meshes))
                 log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+                reached("atlas")
                 refine = _refinement(scene, atlas, options, budget, sh_order)
                 result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
                                     displacement=scene.displacement, refine=refine)
@@ -303,6 +326,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
         peak = Allocation.peak_bytes
         device_name = device.record.name
     textures = write_outputs(scene, parts, output, options, texel, res)       # 4. output
+    scene.checkpoint.remove()
     worst = max(parts, key=lambda p: p.result.error).result
     return BakeSummary(output, textures, time.perf_counter() - start, worst.directions, worst.bounces,
                        worst.error, peak, sum(int(p.atlas.covered.sum()) for p in parts),
@@ -389,7 +413,7 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
                 triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
                 presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
                 texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver,
-                chain_step=options.chain_step, view_weight=view_weight, **sector)
+                chain_step=options.chain_step, view_weight=view_weight, checkpoint=scene.checkpoint, **sector)
 
 
 def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
@@ -471,6 +495,26 @@ def _warn(scene: Scene, text: str) -> None:
 
 def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: BakeOptions, texel: float,
                   res: int) -> list[Path]:
+    """The light maps and the layer, renamed into place together once all are written
+    (rbvk.bake.staging), then the package (whole in itself) from them."""
+    from .interrupt import reached
+    from .staging import staged
+
+    with staged() as files:
+        written = _write_staged(scene, parts, output, options, texel, res)
+        reached("output")
+        files.commit()
+    if options.package:
+        from ..usd_io.package import write_usdz
+
+        write_usdz(output, package_path(output))
+    else:
+        _warn_if_outside(scene, output)
+    return written
+
+
+def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: BakeOptions, texel: float,
+                  res: int) -> list[Path]:
     from .. import __version__
     from ..usd_io.bake_layer import write_bake_layer
 
@@ -505,12 +549,6 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
                      "own material (one light-map material cannot apply each instance's scale and offset)")
     write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,
                      options.bind)
-    if options.package:
-        from ..usd_io.package import write_usdz
-
-        write_usdz(output, package_path(output))
-    else:
-        _warn_if_outside(scene, output)
     return files
 
 

@@ -319,6 +319,7 @@ class Transport:
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
     resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
     view_weight: np.ndarray | None = None  # (H, W) the texels' share of the cameras' images (rbvk.bake.view_weights)
+    checkpoint: object = None  # rbvk.bake.checkpoint.Part: what --resume restores; None: nothing saved
 
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
         """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
@@ -364,6 +365,16 @@ class Transport:
         """Factor (H, W, 1, 1) turning the SH accumulators' sum over both halves into the
         SH of incident radiance after `directions` directions."""
         return (2 * np.pi * self.pixel_area / directions / self.area)[..., None, None]
+
+    def round_start(self, chains, state: dict) -> None:
+        """Stochastic iteration's hook before each round after the burn-in: the state to
+        resume from (saved at the first, then every few seconds), and the test suite's
+        interruption point (rbvk.bake.interrupt)."""
+        from .interrupt import reached
+
+        if self.checkpoint is not None:
+            self.checkpoint.save_iteration(self, chains, state, force=state["rounds"] == 0)
+        reached("exchange")
 
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
@@ -440,7 +451,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
          displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
          texel_presence: np.ndarray | None = None, solver: str | None = None,
-         chain_step: str = "fused", refine=None, view_weight: np.ndarray | None = None) -> BakeResult:
+         chain_step: str = "fused", refine=None, view_weight: np.ndarray | None = None,
+         checkpoint=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
     exchange loop (`solver`):
 
@@ -485,6 +497,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     and the gathered light alone (`gathered`), for the caller to bake the direct light
     again on finer texels (rbvk.bake.refinement.compose); the estimate then counts the
     resolution predicted there.
+
+    `checkpoint` (rbvk.bake.checkpoint.Checkpoint): the direct light and the iteration's
+    state are saved to it as the bake goes, and restored from it with --resume.
 
     `view_weight` (H, W): each texel's share of the image the stage's cameras see
     (rbvk.bake.view_weights); every error estimate, the stop tests and the refinement
@@ -559,20 +574,29 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
         try:
             transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
                                   held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
-                                  target_error, time_limit, step=step, view_weight=view_weight)
+                                  target_error, time_limit, step=step, view_weight=view_weight,
+                                  checkpoint=checkpoint.part(rng, target) if checkpoint is not None else None)
             def light_error(estimates):  # a light's own lookup error: what the estimate will carry
                 return lookup_error(estimates.reshape((len(estimates),) + texel_emission.shape), texel_albedo,
                                     texel_emission, transport.error_weight, solved)
 
             direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((REPLICATES,) + texel_emission.shape),
                                  np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
-            if distant:                                                         # 1. direct light
+            restored = transport.checkpoint.restore_direct() if transport.checkpoint is not None else None
+            if restored is not None:  # --resume: the direct light (and the RNG after it) as saved
+                direct, light_errors[:] = DirectLight(*restored[:3]), restored[3]
+            if distant and restored is None:                                    # 1. direct light
                 e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
-            if area_lights:
+            if area_lights and restored is None:
                 e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
                                        sh_order, gpu, solved, light_errors, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
+            if transport.checkpoint is not None and restored is None:
+                transport.checkpoint.save_direct(direct, light_errors)
+            from .interrupt import reached
+
+            reached("direct")
             # The direct passes' own replicates carry their noise into every error estimate
             # (with --bounces 0 it is the whole estimate).
             tracer.set_consumers([step or exchange])

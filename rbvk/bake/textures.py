@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .staging import place
+
 
 def neighbour(a: np.ndarray, dy: int, dx: int, fill=0) -> np.ndarray:
     """out[y, x] = a[y + dy, x + dx], `fill` where that falls outside the image."""
@@ -113,7 +115,7 @@ def write_exr(path: Path, pixels: np.ndarray, attributes: dict[str, str]) -> Non
             raise OSError(f"cannot write {tmp}: {out.geterror()}")
     finally:
         out.close()
-    os.replace(tmp, path)
+    place(tmp, path)
 
 
 TEXTURE_FORMATS = ("exr", "tx")
@@ -151,7 +153,7 @@ def write_mipmapped_exr(path: Path, pixels: np.ndarray, attributes: dict[str, st
     if not oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, src, str(tmp), config):
         tmp.unlink(missing_ok=True)
         raise OSError(f"cannot write {path}: {oiio.geterror()}")
-    os.replace(tmp, path)
+    place(tmp, path)
 
 
 PREVIEW_MID_GREY = 0.18  # the preview's exposure puts the mean covered texel here

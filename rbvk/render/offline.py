@@ -35,6 +35,7 @@ import numpy as np
 import vulkan as vk
 
 from ..layouts import RENDER_BINDINGS, RENDER_PUSH
+from ..bake.staging import place
 from ..vk import buffer as buf
 from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
@@ -345,4 +346,4 @@ def write_png(path: Path, srgb8: np.ndarray) -> None:
     if out is None or not out.open(str(tmp), spec) or not out.write_image(pixels):
         raise OSError(f"cannot write {path}: {oiio.geterror()}")
     out.close()
-    os.replace(tmp, path)
+    place(tmp, path)

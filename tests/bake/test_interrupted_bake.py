@@ -1,0 +1,97 @@
+"""Issue 13 item 2: a bake killed at any stage leaves its input and any earlier outputs as
+they were, SIGINT and SIGTERM end it with a message, and `--resume` ends with the light
+maps of an uninterrupted bake (rbvk.bake.interrupt, staging, checkpoint)."""
+from __future__ import annotations
+
+import shutil
+import signal
+
+import numpy as np
+import pytest
+
+from tests.bake.bake_process import OUTPUT, bake, light_maps, snapshot, stage_in, visible
+
+pytestmark = pytest.mark.gpu
+
+# Half floats differ by a rounding where the GPU's float atomics summed in another order
+# (two uninterrupted bakes differ ~1e-9 relative in float64): at most two half ULPs.
+HALF_TOLERANCE = 2.0 ** -9
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted bake: its folder (input and outputs)."""
+    folder = tmp_path_factory.mktemp("reference")
+    stage_in(folder)
+    done = bake(folder)
+    assert done.returncode == 0, done.stderr
+    return folder
+
+
+def _with_old_outputs(tmp_path, reference):
+    """A folder holding the input and a finished earlier bake's outputs."""
+    shutil.copytree(reference, tmp_path, dirs_exist_ok=True)
+    return snapshot(tmp_path)
+
+
+@pytest.mark.parametrize("point, sig", [("loading", "SIGINT"), ("atlas", "SIGTERM"), ("direct", "SIGKILL"),
+                                        ("exchange", "SIGINT"), ("exchange", "SIGKILL"), ("output", "SIGTERM"),
+                                        ("output", "SIGKILL")])
+def test_a_killed_bake_leaves_input_and_old_outputs_intact(tmp_path, reference, point, sig):
+    before = _with_old_outputs(tmp_path, reference)
+    done = bake(tmp_path, "--seed", "1", signal_at=f"{point}:{sig}")  # another seed: other light maps
+    number = getattr(signal, sig)
+    after = snapshot(tmp_path)
+    if number == signal.SIGKILL:
+        assert done.returncode == -number
+    else:
+        assert done.returncode == 128 + number, done.stderr
+        assert f"error: interrupted by {sig}" in done.stderr and "--resume" in done.stderr
+        assert "Traceback" not in done.stderr, done.stderr
+        # nothing hidden left behind either: temporaries removed, the lock released
+        assert {f for f in after if "checkpoint" not in f} == set(before), sorted(after)
+    for name, data in before.items():  # the input and every old output, byte for byte
+        assert after.get(name) == data, name
+    new = visible(after) - set(before)
+    assert all(f.startswith(OUTPUT.replace("out/", "out/") + ".checkpoint/") for f in new), sorted(new)
+
+
+def _assert_same_maps(folder, reference):
+    got, want = light_maps(folder), light_maps(reference)
+    assert got.keys() == want.keys() and want
+    for name in want:
+        np.testing.assert_allclose(got[name], want[name], rtol=HALF_TOLERANCE, atol=1e-6, err_msg=name)
+
+
+@pytest.mark.parametrize("point, sig", [("exchange:SIGKILL:2", None), ("direct:SIGTERM", None)])
+def test_resume_ends_with_the_uninterrupted_light_maps(tmp_path, reference, point, sig):
+    stage_in(tmp_path)
+    killed = bake(tmp_path, signal_at=point, every=0)
+    assert killed.returncode != 0
+    checkpoint = tmp_path / (OUTPUT + ".checkpoint")
+    assert (checkpoint / "part-0.direct.npz").is_file()
+    if point.startswith("exchange"):
+        assert (checkpoint / "part-0.iteration.npz").is_file()
+    resumed = bake(tmp_path, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resumed: part-0: the direct light from the checkpoint" in resumed.stderr
+    if point.startswith("exchange"):
+        assert "resumed: part-0: stochastic iteration after 1 rounds" in resumed.stderr
+    _assert_same_maps(tmp_path, reference)
+    assert not checkpoint.exists()  # removed on success
+    assert visible(snapshot(tmp_path)) == visible(snapshot(reference))
+    assert {f for f in snapshot(tmp_path) if f.startswith("out/")} == \
+        {f for f in snapshot(reference) if f.startswith("out/")}  # SIGKILL's temporaries are gone too
+
+
+def test_resume_is_refused_when_the_stage_or_options_changed(tmp_path):
+    stage = stage_in(tmp_path)
+    nothing = bake(tmp_path, "--resume")
+    assert nothing.returncode == 1 and "no checkpoint to resume from" in nothing.stderr, nothing.stderr
+    assert bake(tmp_path, signal_at="direct:SIGTERM").returncode == 128 + signal.SIGTERM
+    other = bake(tmp_path, "--resume", "--seed", "3")
+    assert other.returncode == 1 and "the bake's options changed" in other.stderr, other.stderr
+    stage.write_text(stage.read_text() + "\n")
+    edited = bake(tmp_path, "--resume")
+    assert edited.returncode == 1 and "the stage (or a file it uses) changed" in edited.stderr, edited.stderr
+    assert "Traceback" not in other.stderr + edited.stderr

@@ -29,8 +29,9 @@ class Interrupted(RbvkError):
 
 
 @contextmanager
-def handled_signals(resume_hint: str):
-    """SIGINT and SIGTERM raise Interrupted (main thread only: elsewhere, unchanged)."""
+def handled_signals(resume_hint):
+    """SIGINT and SIGTERM raise Interrupted (main thread only: elsewhere, unchanged);
+    `resume_hint()` ends its message (what --resume can do at that moment)."""
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -39,7 +40,7 @@ def handled_signals(resume_hint: str):
 
     def handler(signum, frame):
         raise Interrupted(signum, f"interrupted by {signal.Signals(signum).name}: no output was changed; "
-                                  f"{resume_hint}")
+                                  f"{resume_hint()}")
 
     before = {s: signal.signal(s, handler) for s in HANDLED}
     try:

@@ -273,7 +273,12 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
 
     path = Path(path)
     output = Path(options.output) if options.output else path.with_name(path.stem + ".baked.usda")
-    hint = f"`rbvk bake --resume` continues from {folder_for(output).name}"
+    folder = folder_for(output)
+
+    def hint() -> str:
+        return (f"`rbvk bake --resume` continues from {folder.name}" if (folder / "key.json").is_file() else
+                "it stopped before its first checkpoint: bake again")
+
     with handled_signals(hint), OutputLock(output):
         remove_stale_temps([output.parent, output.parent / "textures"])
         return _bake_locked(path, output, options, progress)

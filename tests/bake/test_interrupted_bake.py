@@ -46,14 +46,16 @@ def test_a_killed_bake_leaves_input_and_old_outputs_intact(tmp_path, reference, 
         assert done.returncode == -number
     else:
         assert done.returncode == 128 + number, done.stderr
-        assert f"error: interrupted by {sig}" in done.stderr and "--resume" in done.stderr
+        assert f"error: interrupted by {sig}: no output was changed" in done.stderr
+        hint = "before its first checkpoint" if point == "loading" else "--resume` continues from box.baked.usda.checkpoint"
+        assert hint in done.stderr
         assert "Traceback" not in done.stderr, done.stderr
         # nothing hidden left behind either: temporaries removed, the lock released
         assert {f for f in after if "checkpoint" not in f} == set(before), sorted(after)
     for name, data in before.items():  # the input and every old output, byte for byte
         assert after.get(name) == data, name
     new = visible(after) - set(before)
-    assert all(f.startswith(OUTPUT.replace("out/", "out/") + ".checkpoint/") for f in new), sorted(new)
+    assert all(f.startswith(OUTPUT + ".checkpoint/") for f in new), sorted(new)
 
 
 def _assert_same_maps(folder, reference):

@@ -97,3 +97,17 @@ def test_resume_is_refused_when_the_stage_or_options_changed(tmp_path):
     edited = bake(tmp_path, "--resume")
     assert edited.returncode == 1 and "the stage (or a file it uses) changed" in edited.stderr, edited.stderr
     assert "Traceback" not in other.stderr + edited.stderr
+
+
+def test_resume_restores_the_sh_accumulators(tmp_path):
+    """SH maps sum on the GPU over every round: a resumed SH bake must get them back."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    for folder in (whole, cut):
+        stage_in(folder)
+    assert bake(whole, "--sh", "1").returncode == 0
+    assert bake(cut, "--sh", "1", signal_at="exchange:SIGKILL:2", every=0).returncode == -signal.SIGKILL
+    resumed = bake(cut, "--sh", "1", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "stochastic iteration after 1 rounds" in resumed.stderr
+    assert any(".sh.L1" in name for name in light_maps(whole))
+    _assert_same_maps(cut, whole)

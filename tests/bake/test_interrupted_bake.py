@@ -111,3 +111,23 @@ def test_resume_restores_the_sh_accumulators(tmp_path):
     assert "stochastic iteration after 1 rounds" in resumed.stderr
     assert any(".sh.L1" in name for name in light_maps(whole))
     _assert_same_maps(cut, whole)
+
+
+def test_a_sector_bake_resumes_in_its_second_sector(tmp_path):
+    """A vast-scene bake has a transport pass per sector after the coarse one: a kill in
+    the first sector's exchange resumes the coarse pass and that sector from their saved
+    states (part-0, part-1) and ends with the uninterrupted sector maps."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    for folder in (whole, cut):
+        stage_in(folder)
+    sectors = ("--max-texels", "1024")  # the box at 0.2 m needs more: a coarse pass and two sectors
+    assert bake(whole, *sectors).returncode == 0
+    # exchange arrivals 1-2 are the coarse pass's two rounds, 3-4 the first sector's
+    assert bake(cut, *sectors, signal_at="exchange:SIGKILL:4", every=0).returncode == -signal.SIGKILL
+    resumed = bake(cut, *sectors, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    for part in ("part-0", "part-1"):
+        assert f"resumed: {part}: stochastic iteration after 1 rounds" in resumed.stderr
+    assert "resumed: part-2" not in resumed.stderr
+    assert any(".s1." in name for name in light_maps(whole))
+    _assert_same_maps(cut, whole)

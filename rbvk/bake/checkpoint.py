@@ -6,12 +6,15 @@ plain bake, two with finer texels, one per sector and the coarse pass of a vast 
 `part-K.direct.npz` (the direct light, written once it is known) and
 `part-K.iteration.npz` (stochastic iteration's chains, round counters, burn-in state
 and SH accumulators, written after the burn-in and then at most every SAVE_EVERY
-seconds), each with the jitter RNG's state at that point. Every file is written to a
-temporary name and renamed, so a kill leaves the previous one whole. A resumed bake
-recomputes the scene, atlas and texel validity (deterministic), takes the direct light
-and the last iteration state from here, and goes on; the directions are a function of
-(seed, round, chain) and the RNG is restored bit for bit, so it ends with the light maps
-an uninterrupted bake gives. A bake that succeeds removes the folder.
+seconds, or less often where saving would take over a tenth of the time), each with the
+jitter RNG's state at that point. Every file is written to a temporary name and
+renamed, so a kill leaves the previous one whole. A resumed bake recomputes the scene,
+atlas and texel validity (deterministic), takes the direct light and the last iteration
+state from here, and goes on; the directions are a function of (seed, round, chain) and
+the RNG is restored bit for bit, so it ends with the light maps an uninterrupted bake
+gives, up to the order of the GPU's float atomic adds, which differs between any two
+runs (README, "Interrupted, resumed and concurrent bakes"). A bake that succeeds removes
+the folder.
 
 What is not saved: the burn-in's rounds before its end (a kill then redoes them from the
 direct light), Jacobi's bounces (`--solver jacobi` resumes from the direct light), and
@@ -35,6 +38,7 @@ from ..vk.errors import RbvkError
 log = logging.getLogger("rbvk.bake")
 
 SAVE_EVERY = 5.0  # seconds between iteration checkpoints (RBVK_CHECKPOINT_SECONDS overrides, for tests)
+COST_SHARE = 9.0  # ... or this many times the last save's duration, whichever is longer
 
 
 def folder_for(output: Path) -> Path:
@@ -84,7 +88,7 @@ class Checkpoint:
         else:  # a new bake: an earlier bake's state is of no use to it
             shutil.rmtree(self.folder, ignore_errors=True)
             self.folder.mkdir(parents=True)
-            _write_atomic(self.folder / "key.json", json.dumps(key).encode())
+            _write_atomic(self.folder / "key.json", lambda f: f.write(json.dumps(key).encode()))
 
     def _check(self) -> None:
         try:
@@ -110,7 +114,7 @@ class Part:
     def __init__(self, stem: Path, rng, target, resume: bool):
         self.stem, self.rng, self.target, self.resume = stem, rng, target, resume
         self.every = float(os.environ.get("RBVK_CHECKPOINT_SECONDS", SAVE_EVERY))
-        self.saved_at = -np.inf
+        self.saved_at, self.save_seconds = -np.inf, 0.0
 
     def _file(self, what: str) -> Path:
         return self.stem.with_name(f"{self.stem.name}.{what}.npz")
@@ -146,8 +150,10 @@ class Part:
         return state
 
     def save_iteration(self, t, chains, state: dict, force: bool = False) -> None:
+        """Save the chains if SAVE_EVERY seconds have passed (or `force`); at most a tenth
+        of the bake's time goes to it (a 2048^2 atlas's chains are ~800 MB)."""
         now = time.monotonic()
-        if not force and now - self.saved_at < self.every:
+        if not force and now - self.saved_at < max(self.every, COST_SHARE * self.save_seconds):
             return
         extra = {} if t._fill_from is None else {"fill_to": t._fill_from[0], "fill_from": t._fill_from[1]}
         if self.target.sh is not None:
@@ -155,13 +161,10 @@ class Part:
         self._save("iteration", last=np.stack([c.last for c in chains]), sum=np.stack([c.sum for c in chains]),
                    directions=np.array([c.directions for c in chains]), state=json.dumps(state), **extra)
         self.saved_at = time.monotonic()
+        self.save_seconds = self.saved_at - now
 
     def _save(self, what: str, **arrays) -> None:
-        import io
-
-        buffer = io.BytesIO()
-        np.savez(buffer, rng=json.dumps(self.rng.bit_generator.state), **arrays)
-        _write_atomic(self._file(what), buffer.getvalue())
+        _write_atomic(self._file(what), lambda f: np.savez(f, rng=json.dumps(self.rng.bit_generator.state), **arrays))
 
     def _load(self, what: str):
         if not self.resume or not self._file(what).is_file():
@@ -172,11 +175,12 @@ class Part:
         return data
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def _write_atomic(path: Path, write) -> None:
+    """`write(file)` into a temporary name, then renamed to `path`."""
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     try:
         with open(tmp, "wb") as f:
-            f.write(data)
+            write(f)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -36,7 +36,14 @@ def start(folder: Path, *args: str, signal_at: str | None = None, every: float |
 
 def bake(folder: Path, *args: str, **kw) -> subprocess.CompletedProcess:
     p = start(folder, *args, **kw)
+    return finish(p)
+
+
+def finish(p: subprocess.Popen) -> subprocess.CompletedProcess:
+    """Wait for a bake; any validation message (logged as rbvk.validation) fails the test,
+    as the suite's autouse fixture does in-process."""
     out, err = p.communicate(timeout=600)
+    assert "rbvk.validation" not in err, err[-3000:]
     return subprocess.CompletedProcess(p.args, p.returncode, out, err)
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.bake.bake_process import OUTPUT, bake, light_maps, stage_in, start
+from tests.bake.bake_process import OUTPUT, bake, finish, light_maps, stage_in, start
 
 pytestmark = pytest.mark.gpu
 
@@ -34,8 +34,8 @@ def test_a_second_bake_into_the_same_output_fails_while_the_first_runs(tmp_path)
         assert not (tmp_path / OUTPUT).exists()
     finally:
         first.send_signal(signal.SIGCONT)
-    out, err = first.communicate(timeout=600)
-    assert first.returncode == 0, err
+    done = finish(first)
+    assert done.returncode == 0, done.stderr
     maps = light_maps(tmp_path)
     again = bake(tmp_path)  # the lock went with the first bake
     assert again.returncode == 0, again.stderr

@@ -127,7 +127,7 @@ class Part:
             return None
         sh = data["sh"] if data["sh"].ndim else float(data["sh"])
         log.info("resumed: %s: the direct light from the checkpoint", self.stem.name)
-        return data["total"], data["replicates"], sh, json.loads(str(data["light_errors"]))
+        return data["total"], data["replicates"], sh, [tuple(e) for e in json.loads(str(data["light_errors"]))]
 
     def save_direct(self, direct, light_errors) -> None:
         self._save("direct", total=direct.total, replicates=direct.replicates, sh=np.asarray(direct.sh),

@@ -65,8 +65,8 @@ def _assert_same_maps(folder, reference):
         np.testing.assert_allclose(got[name], want[name], rtol=HALF_TOLERANCE, atol=1e-6, err_msg=name)
 
 
-@pytest.mark.parametrize("point, sig", [("exchange:SIGKILL:2", None), ("direct:SIGTERM", None)])
-def test_resume_ends_with_the_uninterrupted_light_maps(tmp_path, reference, point, sig):
+@pytest.mark.parametrize("point", ["exchange:SIGKILL:2", "direct:SIGTERM"])
+def test_resume_ends_with_the_uninterrupted_light_maps(tmp_path, reference, point):
     stage_in(tmp_path)
     killed = bake(tmp_path, signal_at=point, every=0)
     assert killed.returncode != 0

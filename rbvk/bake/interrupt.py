@@ -5,7 +5,8 @@ the output lock released) and the checkpoint it last wrote stays for `--resume`.
 
 `reached(point)` is the test suite's way to interrupt a bake at a known place: with
 RBVK_TEST_SIGNAL="POINT:SIGNAME[:N]" the process sends itself SIGNAME the N-th time (default
-1st) it reaches POINT (loading, atlas, direct, exchange, output). Points are reached on
+1st) it reaches POINT (loading, atlas, direct, exchange, output, commit: inside the
+renames, where the signal waits for them to end). Points are reached on
 every bake; without the variable they do nothing.
 """
 from __future__ import annotations
@@ -16,7 +17,7 @@ from contextlib import contextmanager
 
 from ..vk.errors import RbvkError
 
-POINTS = ("loading", "atlas", "direct", "exchange", "output")
+POINTS = ("loading", "atlas", "direct", "exchange", "output", "commit")
 HANDLED = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -25,7 +26,12 @@ class Interrupted(RbvkError):
 
     def __init__(self, signum: int, message: str):
         super().__init__(message)
-        self.exit_code = 128 + signum
+        self.signum, self.exit_code = signum, 128 + signum
+
+    def after_output(self, note: str) -> "Interrupted":
+        """The same interruption, arrived once the outputs were renamed into place."""
+        return Interrupted(self.signum, f"interrupted by {signal.Signals(self.signum).name} after the outputs were "
+                                        f"written: {note}")
 
 
 @contextmanager
@@ -52,13 +58,28 @@ def handled_signals(resume_hint):
 
 @contextmanager
 def deferred_signals():
-    """Hold SIGINT and SIGTERM back (they are delivered on leaving): for the few steps
-    that must not be cut in two, such as renaming the outputs into place."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
+    """Hold SIGINT and SIGTERM back (they are acted on when leaving): for the few steps
+    that must not be cut in two, such as renaming the outputs into place. The handlers
+    are swapped for ones that only note the signal: masking it would not do, the
+    driver's worker threads would take it and Python would still run the handler."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    before = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in HANDLED}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, h in before.items():
+            signal.signal(s, h)
+        if held:
+            handler = before[held[0]]
+            if callable(handler):
+                handler(held[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(held[0])
 
 
 _counts: dict[str, int] = {}

@@ -502,18 +502,24 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
                   res: int) -> list[Path]:
     """The light maps and the layer, renamed into place together once all are written
     (rbvk.bake.staging), then the package (whole in itself) from them."""
-    from .interrupt import reached
+    from .interrupt import Interrupted, reached
     from .staging import staged
 
     with staged() as files:
         written = _write_staged(scene, parts, output, options, texel, res)
         reached("output")
-        files.commit()
-    if options.package:
-        from ..usd_io.package import write_usdz
+        try:
+            files.commit()
+            if options.package:
+                from ..usd_io.package import write_usdz
 
-        write_usdz(output, package_path(output))
-    else:
+                write_usdz(output, package_path(output))
+        except Interrupted as exc:  # a signal held back through the renames, or one in the packaging
+            note = "the layer and light maps are whole and new"
+            if options.package:
+                note += f"; {package_path(output).name} may be an earlier bake's: bake again with --package"
+            raise exc.after_output(note) from None
+    if not options.package:
         _warn_if_outside(scene, output)
     return written
 

@@ -34,7 +34,7 @@ class Staged:
     def commit(self) -> list[Path]:
         """Rename every staged file into place in the order written (the layer, written
         last, switches last); SIGINT and SIGTERM are delivered after it."""
-        from .interrupt import deferred_signals
+        from .interrupt import deferred_signals, reached
 
         global _pending
         done = []
@@ -42,6 +42,7 @@ class Staged:
             for tmp, path in _pending:
                 os.replace(tmp, path)
                 done.append(path)
+                reached("commit")
             _pending = []
         return done
 

@@ -131,3 +131,19 @@ def test_a_sector_bake_resumes_in_its_second_sector(tmp_path):
     assert "resumed: part-2" not in resumed.stderr
     assert any(".s1." in name for name in light_maps(whole))
     _assert_same_maps(cut, whole)
+
+
+def test_a_signal_during_the_renames_waits_for_them(tmp_path, reference):
+    """SIGTERM sent between the first and second rename is held back until the whole
+    set is in place: every old output is replaced, and the message says so."""
+    before = _with_old_outputs(tmp_path, reference)
+    outputs = [f for f in visible(before) if f.startswith("out/") and "checkpoint" not in f]
+    inodes = {f: (tmp_path / f).stat().st_ino for f in outputs}  # a renamed-in file is another inode
+    done = bake(tmp_path, "--seed", "1", signal_at="commit:SIGTERM")
+    assert done.returncode == 128 + signal.SIGTERM, done.stderr
+    assert "interrupted by SIGTERM after the outputs were written: the layer and light maps are whole and new" \
+        in done.stderr and "Traceback" not in done.stderr
+    after = snapshot(tmp_path)
+    assert outputs and [f for f in outputs if (tmp_path / f).stat().st_ino == inodes[f]] == []  # none left old
+    assert after["out/box.baked.usda"] != before["out/box.baked.usda"]
+    assert visible(after) - visible(before) <= {f for f in visible(after) if ".checkpoint/" in f}

@@ -56,6 +56,11 @@ BIAS_GOAL = 0.005  # r^m, the relative start-up bias left in a chain's iterate a
 MIN_BURN_IN, MAX_BURN_IN = 3, 64  # rounds
 CHAINS = 4  # independent chains: their spread (3 degrees of freedom) is the error estimate
 POWER_STEPS = 2  # bounces of the burn-in's reflected light that measure r (reflection_ratio)
+TREND_CHECKS = (6, 12, 24)  # kept rounds after which still_climbing is asked (each ask risks a false alarm)
+# still_climbing's slope significance (standard errors: a stationary chain is taken for a
+# climbing one in 0.13 % of checks) and the least rise over the rounds it acts on
+TREND_Z, TREND_LEAST = 3.0, 0.003
+MAX_RESTARTS = 2  # times the kept rounds may join the burn-in
 
 
 def convergence_rate(energies: list[float]) -> float:
@@ -162,8 +167,13 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
 
 
 def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, directions: int, sh_order: int,
-            rate: float, burn_in: int, from_energies: float, measured: float, rounds: int) -> Exchanged:
-    """The rounds after the burn-in, from round `rounds` on (0, or a checkpoint's)."""
+            rate: float, burn_in: int, from_energies: float, measured: float, rounds: int,
+            kept: list | None = None, kept_var: list | None = None, discarded: int = 0,
+            restarts: int = 0) -> Exchanged:
+    """The rounds after the burn-in, from round `rounds` on (0, or a checkpoint's); `kept`
+    the kept rounds' energies so far, `discarded` the directions of kept rounds dropped by
+    `still_climbing` (`restarts` times)."""
+    kept, kept_var = list(kept or []), list(kept_var or [])
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
     direct_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.error_weight, t.solved) \
@@ -177,25 +187,37 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
                     goal)
     while True:
         t.round_start(chains, dict(rate=rate, burn_in=burn_in, from_energies=from_energies, measured=measured,
-                                   rounds=rounds))
-        n = min(BATCH, max(2, (directions - sum(ch.directions for ch in chains)) // CHAINS))
+                                   rounds=rounds, kept=kept, kept_var=kept_var, discarded=discarded,
+                                   restarts=restarts))
+        n = min(BATCH, max(2, (directions - discarded - sum(ch.directions for ch in chains)) // CHAINS))
         n += n % 2
         for c, chain in enumerate(chains):
             chain.step(dirs(n, burn_in + 1 + rounds, c), keep=True, clear_sh=rounds == 0 and c == 0)
         rounds += 1
+        energy = [t.energy(t.texel_albedo / np.pi * ch.last) for ch in chains]
+        kept.append(float(np.mean(energy)))
+        kept_var.append(float(np.var(energy, ddof=1) / len(energy)))
+        if restarts < MAX_RESTARTS and rounds in TREND_CHECKS and still_climbing(kept, kept_var):  # not stationary
+            log.info("stochastic iteration: the chains' energy still climbs through %d kept rounds (%.3g to %.3g): "
+                     "they join the burn-in, the mean starts again", rounds, kept[0], kept[-1])
+            discarded += sum(ch.directions for ch in chains)
+            for ch in chains:
+                ch.sum[:], ch.directions = 0.0, 0
+            burn_in, rounds, kept, kept_var, restarts = burn_in + rounds, 0, [], [], restarts + 1
+            continue
         estimates = np.stack([direct.total + ch.gathered() for ch in chains])            # estimate
         noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, t.error_weight,
                                                       t.solved))
         bias = remaining_bias(rate, burn_in, rounds) * _indirect_share(estimates, direct.total, t)
         error = math.hypot(noise, bias)
-        done = sum(ch.directions for ch in chains)
+        done = discarded + sum(ch.directions for ch in chains)
         t.report(burn_in + rounds, done, math.hypot(error, t.resolution))
         exchange_error = math.hypot(math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0)), bias)
         if (goal is not None and exchange_error <= goal and rounds >= 2) or done >= directions \
                 or t.out_of_time():                                                         # stop test
             break
     irradiance = estimates.mean(axis=0)
-    sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done) if sh_order else 0.0
+    sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done - discarded) if sh_order else 0.0
     log.info("stochastic iteration: %d rounds, %d directions, estimated error %.3g (direct light's noise %.3g, "
              "all noise %.3g, burn-in bias %.2g)", rounds, done, error, direct_noise, noise, bias)
     log.info("the estimate leaves out: light varying within one texel (the resolution term sees curvature over "
@@ -204,8 +226,26 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
     gathered_variance = chains_variance(estimates)  # the chains share the direct light's total
     variance = gathered_variance + chains_variance(direct.replicates)  # of the irradiance, per texel
     return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
-                     {"rate": rate, "energy_rate": from_energies, "measured_rate": measured, "noise": noise, "direct_noise": direct_noise, "bias": bias, "rounds": rounds,
+                     {"rate": rate, "energy_rate": from_energies, "measured_rate": measured, "noise": noise,
+                      "direct_noise": direct_noise, "bias": bias, "rounds": rounds, "restarts": restarts,
                       "variance": variance, "gathered_variance": gathered_variance})
+
+
+def still_climbing(energies: list[float], variances: list[float], least: float = TREND_LEAST) -> bool:
+    """Whether the kept rounds' energies (per round the chains' mean, and the variance of
+    that mean from the chains' spread) still rise: their least-squares slope is more than
+    TREND_Z standard errors above zero, the error from the chains' own spread (independent
+    of the trend, which would inflate the residuals' scatter), and the rise it gives over
+    the rounds is at least `least` of their mean. A rise means the chains were not yet
+    stationary when the burn-in ended (a slow mode its ratio missed): their mean over the
+    kept rounds then lies below the converged light by about half that rise."""
+    e, v = np.asarray(energies, float), np.asarray(variances, float)
+    if len(e) < 4 or e.mean() <= 0:
+        return False
+    x = np.arange(len(e)) - (len(e) - 1) / 2
+    slope = float((x * (e - e.mean())).sum() / (x * x).sum())
+    se = math.sqrt(max(float((x * x * v).sum()), 1e-300)) / (x * x).sum()
+    return slope > TREND_Z * se and slope * (len(e) - 1) > least * e.mean()
 
 
 def exchange_goal(target: float | None, floor: float) -> float | None:

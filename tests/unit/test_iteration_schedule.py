@@ -132,3 +132,22 @@ def test_exchange_goal_meets_the_target_or_stops_where_the_floor_rules():
     assert math.isclose(exchange_goal(0.01, 0.0634), 0.01)
     edge = 0.01 * FLOOR_SHARE
     assert math.isclose(exchange_goal(0.01, edge * (1 - 1e-9)), exchange_goal(0.01, edge * (1 + 1e-9)), rel_tol=1e-6)
+
+
+def test_still_climbing_sees_a_transient_and_not_noise():
+    """The kept rounds' energies, the mean of four chains each scattering by 0.4: a
+    geometric approach to the converged value (what `indirect`'s chains showed, 41.0 to
+    43.7 over eleven rounds) is a climb after six rounds; stationary rounds are one in
+    well under 1 % of trials, and a rise below TREND_LEAST of the mean is not acted on."""
+    from rbvk.bake.iteration import still_climbing
+
+    rng = np.random.default_rng(1)
+    k = np.arange(6)
+
+    def rounds(mean):  # per round: the chains' mean and the variance of that mean from their spread
+        chains = mean[:, None] + rng.normal(0, 0.4, (len(mean), 4))
+        return list(chains.mean(axis=1)), list(chains.var(axis=1, ddof=1) / 4)
+
+    assert np.mean([still_climbing(*rounds(43.7 - 2.7 * 0.55 ** k)) for _ in range(200)]) > 0.95
+    assert np.mean([still_climbing(*rounds(np.full(n, 43.7))) for n in (6, 12, 24) for _ in range(1000)]) < 0.01
+    assert not still_climbing(list(43.7 + 0.01 * k), [1e-8] * 6)  # significant, but 0.1 % of the mean: not acted on

@@ -85,11 +85,12 @@ def burn_in_rounds(rate: float) -> int:
 def reflection_ratio(t: Transport, irradiance: np.ndarray, batches: list[np.ndarray]) -> float:
     """Energy ratio of one more bounce of the light reflected from `irradiance` (H, W, 3),
     after len(batches) - 1 bounces of it (power iteration on albedo / pi times the
-    gather, bounce k over the directions batches[k]): the spectral radius r of the
-    transport for the mode it holds. In [0, 0.99]."""
+    gather, bounce k over the directions batches[k], the DomeLight off): the spectral
+    radius r of the transport for the mode it holds. In [0, 0.99]."""
     field, energy, before = t.texel_albedo / np.pi * irradiance, 0.0, 0.0
     for dirs in batches:
-        halves = t.gather(t.fill_source(field), dirs)
+        with t.target.without_dome():  # the dome would add its own light to every bounce
+            halves = t.gather(t.fill_source(field), dirs)
         bounced = t.texel_albedo / np.pi * (halves[0] + halves[1]) / len(dirs)
         before, energy = t.energy(field), t.energy(bounced)
         field = bounced

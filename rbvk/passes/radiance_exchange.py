@@ -10,6 +10,8 @@ estimate its own error.
 """
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import vulkan as vk
 
@@ -100,6 +102,18 @@ class LightmapTarget:
     def set_light_irradiance(self, rgb) -> None:
         """Perpendicular irradiance the distant-light pass deposits (GPU idle: host write)."""
         self._params["light_irradiance"][0, :3] = rgb
+
+    @contextlib.contextmanager
+    def without_dome(self):
+        """Exchanges with the DomeLight off (GPU idle: host writes), so that a gather
+        returns the transport of its source alone (rbvk.bake.iteration.reflection_ratio);
+        a textured dome is scaled by dome_radiance, so it is off too."""
+        saved = self._params["dome_radiance"].copy()
+        self._params["dome_radiance"] = 0.0
+        try:
+            yield
+        finally:
+            self._params["dome_radiance"] = saved
 
     def set_radiance(self, radiance: np.ndarray) -> None:
         """Outgoing front-side radiance per texel, (height, width, 3)."""

@@ -7,7 +7,7 @@ import pytest
 
 from rbvk.bake.atlas import build_atlas
 from rbvk.bake.solver import bake
-from tests.gpu.test_bake_transport import inward_cube
+from tests.gpu.test_bake_transport import inward_cube, quad
 
 pytestmark = pytest.mark.gpu
 
@@ -32,6 +32,20 @@ def test_the_burn_in_measures_the_bounce_ratio_by_power_iteration(bake_device, a
     assert r.details["measured_rate"] == pytest.approx(albedo, abs=0.01)
     assert r.details["rate"] >= r.details["measured_rate"]
     assert r.burn_in >= min(np.log(0.005) / np.log(albedo - 0.01), 64)
+
+
+def test_the_dome_does_not_enter_the_measured_bounce_ratio(bake_device):
+    """A floor under a uniform dome cannot see itself: its light never bounces again, so
+    r = 0. The power iteration's gathers run with the dome off; with it on they returned
+    the sky's own light each bounce and measured r = 0.99 (an open ground under a sun and
+    a sky then burned in for 64 rounds and printed a 12 % bias)."""
+    device, commands = bake_device
+    plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
+    atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
+    r = bake(device, commands, plane, np.full((2, 3), 0.8), np.zeros((2, 3)), atlas, directions=256, bounces=None,
+             resolution=64, dome_radiance=(0.5, 0.5, 0.5), target_error=None)
+    assert r.details["measured_rate"] < 0.02 and r.burn_in <= 8, (r.details["measured_rate"], r.burn_in)
+    assert r.irradiance[atlas.covered].mean() == pytest.approx(np.pi * 0.5, rel=0.01)
 
 
 def test_every_bounce_is_carried_where_the_jacobi_stop_rule_leaves_light_out(bake_device):

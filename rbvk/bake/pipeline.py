@@ -94,6 +94,7 @@ class Scene:
     presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
     texel_maps: dict = field(default_factory=dict)  # id(atlas) -> (atlas, albedo, emission) per texel
     opacity_textures: list = field(default_factory=list)  # rbvk.bake.opacity.TexturedOpacity, per point
+    cameras: list[str] = field(default_factory=list)  # whose view the error estimate takes (error_cameras)
     checkpoint: object = None  # rbvk.bake.checkpoint.Checkpoint of this bake (None: nothing saved)
 
 
@@ -300,7 +301,7 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
     scene.checkpoint = Checkpoint(output, bake_key(path, options), options.resume)
     for w in scene.warnings:
         log.warning("%s", w)
-    error_cameras(scene, options)  # a wrong --error-camera fails before any GPU work
+    scene.cameras = error_cameras(scene, options)  # once; a wrong --error-camera fails before any GPU work
     # Model only what the scene needs: direction (SH) only where a material uses it; the
     # atlas holds the highest order any mesh needs.
     sh_order = max(mesh_sh_orders(scene.meshes.prim_paths, scene.materials, options.sh).values(), default=0)
@@ -338,7 +339,7 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
-                       error_cameras(scene, options), package_path(output) if options.package else None)
+                       scene.cameras, package_path(output) if options.package else None)
 
 
 DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target
@@ -440,7 +441,7 @@ def _view_weight(device, commands, scene: Scene, atlas, options: BakeOptions):
     """(H, W) the texels' share of what the error cameras see, or None (area weights)."""
     from .view_weights import view_weights
 
-    cameras = error_cameras(scene, options)
+    cameras = scene.cameras
     if not cameras:
         return None
     weight = view_weights(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
@@ -550,7 +551,7 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
               **layer_data(int(np.sqrt(len(first.sh))) - 1 if first.sh else 0, options.sh),
               "directions": worst.directions, "bounces": worst.bounces, "solver": worst.solver,
               "estimatedRelativeRmsError": float(worst.error),
-              "errorView": ", ".join(error_cameras(scene, options)) or "surface area",
+              "errorView": ", ".join(scene.cameras) or "surface area",
               "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)

@@ -545,8 +545,9 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
 
     The input is never modified: the new layer sublayers it and holds only overs (the
     light-map UVs `primvars:st1`, `rbvk:lightmap:file` on each mesh, and an emit-only
-    light-map material bound as --bind says). Progress goes to stderr on a terminal;
-    the summary to stdout.
+    light-map material bound as --bind says). Progress goes to stderr: one rewritten
+    line on a terminal, in a pipe a line every 30 s ($RBVK_PROGRESS_SECONDS); the
+    summary to stdout.
 
     \b
     Examples:
@@ -569,9 +570,10 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
                           wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
                           package=package, error_camera=error_camera, resume=resume)
-    progress = _BakeProgressLine(sys.stderr)
-    summary = bake_stage(stage, options, progress)
-    progress.finish()
+    from rbvk.bake.progress import BakeProgressLine
+
+    with BakeProgressLine(sys.stderr) as progress:
+        summary = bake_stage(stage, options, progress)
     if as_json:
         click.echo(json.dumps(_bake_json(summary)))
         return
@@ -602,31 +604,6 @@ def _bake_json(summary) -> dict:
             "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
             "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,
             "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings)}
-
-
-class _BakeProgressLine:
-    """The bake's progress on stderr: one rewritten line on a terminal, and in a pipe a
-    plain log line every LOG_EVERY seconds (directions done, elapsed, error estimate)."""
-
-    LOG_EVERY = 30.0
-
-    def __init__(self, stream):
-        self.stream, self.tty, self.logged = stream, stream.isatty(), 0.0
-
-    def __call__(self, p) -> None:
-        what = "burn-in" if p.stage == "burn-in" else f"estimated error {p.error:.2%}"
-        text = f"round/bounce {p.bounce}: directions {p.directions}, elapsed {p.elapsed:.1f} s, {what}"
-        if self.tty:
-            self.stream.write(f"\r{text}\x1b[K")
-            self.stream.flush()
-        elif p.elapsed - self.logged >= self.LOG_EVERY:
-            self.logged = p.elapsed
-            self.stream.write(f"rbvk bake: {text}\n")
-            self.stream.flush()
-
-    def finish(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
 
 
 @main.command()

@@ -294,8 +294,10 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
 
     from .checkpoint import Checkpoint, bake_key
     from .interrupt import reached
+    from .progress import announce
 
     start = time.perf_counter()
+    announce(progress, "loading the scene")
     scene = load_scene(path, options.frame)                                   # 1. scene
     reached("loading")
     scene.checkpoint = Checkpoint(output, bake_key(path, options), options.resume)
@@ -313,6 +315,7 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
             if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
+                announce(progress, "layout")
                 atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
                                     displacement=scene.displacement, **_instancing(scene.meshes))
                 log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
@@ -331,6 +334,7 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                 parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
+    announce(progress, "output", part="")
     textures = write_outputs(scene, parts, output, options, texel, res)       # 4. output
     scene.checkpoint.remove()
     worst = max(parts, key=lambda p: p.result.error).result
@@ -370,8 +374,10 @@ def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: i
 
     from .atlas import build_atlas
     from .refinement import compose
+    from .progress import announce
     from .solver import per_texel
 
+    announce(progress, "layout", part="refined texels")
     fine = build_atlas(scene.triangles, scene.groups, texel, displacement=scene.displacement,
                        group_scale=result.refine, **_instancing(scene.meshes))
     _log_refinement(scene, result, fine, refine.goal)
@@ -409,8 +415,12 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
     from .opacity import pack_opacity, texel_presence
     from .solver import bake
 
+    from .progress import announce
+
+    announce(progress, "texel materials")
     albedo, emission = texel_materials(scene, atlas, options.frame)
     textured = scene.opacity_textures
+    announce(progress, "error view")
     view_weight = _view_weight(device, commands, scene, atlas, options)
     return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
@@ -463,9 +473,11 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
     whole-scene solution, then each sector at full resolution against it."""
     from ..bundle.frame import bounding_sphere
     from .atlas import build_atlas
+    from .progress import announce
     from .sectors import beside, coarse_texel_size, crop, far_field, plan_sectors, subset_atlas
 
     tris, groups = scene.triangles, scene.groups
+    announce(progress, "layout", part="coarse whole-scene solution")
     coarse_texel = coarse_texel_size(tris, groups, texel, budget)
     coarse_atlas = build_atlas(tris, groups, coarse_texel)
     _, radius = bounding_sphere(tris.reshape(-1, 3))
@@ -473,12 +485,13 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
     log.info("vast scene: %d sectors; coarse atlas %dx%d at %.3g m a texel", len(sectors), coarse_atlas.width,
              coarse_atlas.height, coarse_texel)
     coarse = _transport(device, commands, scene, coarse_atlas, _bundle_resolution(radius, coarse_texel), options, 0,
-                        None)
+                        progress)
     parts = []
     for k, sector in enumerate(sectors):
         if len(sector.groups) == 1 and len(sectors) > 1:
             _warn(scene, f"sector {k}: one mesh ({scene.meshes.prim_paths[int(sector.groups[0])]}) needs more "
                          f"texels than --max-texels {budget}; it is baked as one sector anyway")
+        announce(progress, "layout", part=f"sector {k + 1}/{len(sectors)}")
         fine = subset_atlas(build_atlas(tris[sector.triangles], groups[sector.triangles], texel), sector.triangles,
                             len(tris))
         in_sector = np.zeros(len(tris), bool)

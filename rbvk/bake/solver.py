@@ -284,7 +284,7 @@ class BakeProgress:
     directions: int
     error: float
     elapsed: float
-    stage: str = "exchange"  # "burn-in" or "exchange"
+    stage: str = "exchange"  # stochastic iteration's "burn-in" or "exchange" (a round), Jacobi's "bounce"
 
 
 @dataclass
@@ -542,7 +542,10 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             RayBundleTracer(device, geometry, resolution) as tracer:
         if focus is not None:
             tracer.set_focus(*focus)
+        from .progress import announce
         from .texel_validity import NEAR_PIXELS, bundle_backface_test, classify_texels, log_counts
+
+        announce(progress, "texel validity")
 
         if tracer.tess_level:
             log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
@@ -585,6 +588,8 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             restored = transport.checkpoint.restore_direct() if transport.checkpoint is not None else None
             if restored is not None:  # --resume: the direct light (and the RNG after it) as saved
                 direct, light_errors[:] = DirectLight(*restored[:3]), restored[3]
+            if (distant or area_lights) and restored is None:
+                announce(progress, "direct light")
             if distant and restored is None:                                    # 1. direct light
                 e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
@@ -689,7 +694,7 @@ def _jacobi(transport: Transport, direct: DirectLight, directions: int, bounces:
             done, batch = done + n, batch + 1
             halves = sums / (done / 2) + direct_halves
             error = math.hypot(noise(halves), tail)
-            t.report(bounce, done, error)
+            t.report(bounce, done, error, "bounce")
             if (t.target_error is not None and error <= t.target_error) or t.out_of_time():
                 break
         irradiance = 0.5 * (halves[0] + halves[1])

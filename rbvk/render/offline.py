@@ -182,21 +182,27 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
                  samples: int = DEFAULT_SAMPLES) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`, each pixel
     the mean of `samples` sub-pixel samples (`pixel_samples`; alpha: the covered
-    fraction)."""
+    fraction), the DomeLight behind the surfaces (rbvk.render.dome_background)."""
     from ..usd_io.camera import load_camera
+    from ..usd_io.common import open_stage
+    from ..usd_io.lights import load_lights
+    from .dome_background import stage_dome
 
     scene = baked_scene(path, frame)
-    return draw_lightmap(device, commands, scene, load_camera(str(path), camera, width, height, frame), width,
-                         height, samples)
+    stage, _ = open_stage(path)
+    return draw_lightmap(device, commands, scene, load_camera(stage, camera, width, height, frame), width,
+                         height, samples, background=stage_dome(load_lights(stage, frame)))
 
 
 def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
-                  samples: int = DEFAULT_SAMPLES) -> np.ndarray:
+                  samples: int = DEFAULT_SAMPLES, background=None) -> np.ndarray:
     """(height, width, 4) linear RGBA of `scene` (baked_scene's tuple: triangles, atlas
     uvs, albedo, emission, irradiance atlas, SHMaps, PackedTextures, Displacement or
-    None) seen through `view` (its world_to_clip and exposure), each pixel the mean of
-    `samples` sub-pixel samples: what `rbvk render` draws, and what the bake's view
-    weights (rbvk.bake.view_weights) look up."""
+    None) seen through `view` (its world_to_clip, exposure and position), each pixel the
+    mean of `samples` sub-pixel samples: what `rbvk render` draws, and what the bake's
+    view weights (rbvk.bake.view_weights) look up. `background`
+    (rbvk.render.dome_background.DomeBackground, or None: black) is what each sample
+    that no fragment covers shows; alpha stays the covered fraction."""
     from ..bundle.geometry import draw_ranges
 
     check_image_size(device, width, height)
@@ -296,6 +302,8 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
                 fb.end(cmd)
             color.layout = vk.VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL  # the render pass's final layout
             image = color.read(commands)
+            if background is not None:
+                image = _behind(image, background, view, offset)
             if samples == 1:
                 return image
             total = image.astype(np.float64) if total is None else total + image
@@ -303,6 +311,20 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
     finally:
         for r in reversed(owned):
             r.destroy()
+
+
+def _behind(image: np.ndarray, background, view, offset) -> np.ndarray:
+    """One sample's image with `background` along the camera ray of each uncovered (or,
+    under hashed alpha, partly covered) pixel, times the exposure, weighted by 1 - alpha."""
+    from .dome_background import camera_rays
+
+    rows, cols = np.nonzero(image[..., 3] < 1.0)
+    if len(rows):
+        height, width = image.shape[:2]
+        rays = camera_rays(view.world_to_clip, view.position, width, height, offset, (rows, cols))
+        image = image.copy()
+        image[rows, cols, :3] += ((1.0 - image[rows, cols, 3:]) * background.along(rays) * view.exposure)
+    return image
 
 
 def render_tess_level(view, height: int, triangles, displacement, mask, limits) -> float:

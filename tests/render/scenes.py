@@ -153,15 +153,20 @@ def near_edge(mask: np.ndarray, width: int = 2) -> np.ndarray:
 
 def camera_down(height: float = 3.0) -> str:
     """Looking straight down -Y from (0, height, 0), image up = -Z; about 67 degrees of view."""
+    return camera((0, height, 0), (-90, 0, 0))
+
+
+def camera(translate, rotate_xyz, focal: float = 20, aperture=(26.4, 26.4)) -> str:
+    """A perspective Camera "Camera" at `translate`, turned by `rotate_xyz` degrees."""
     return f"""
 def Camera "Camera"
 {{
-    float focalLength = 20
-    float horizontalAperture = 26.4
-    float verticalAperture = 26.4
+    float focalLength = {focal:g}
+    float horizontalAperture = {aperture[0]:g}
+    float verticalAperture = {aperture[1]:g}
     float2 clippingRange = (0.1, 100)
-    double3 xformOp:translate = (0, {height}, 0)
-    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    double3 xformOp:translate = {_vec(translate)}
+    float3 xformOp:rotateXYZ = {_vec(rotate_xyz)}
     uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
 }}
 """

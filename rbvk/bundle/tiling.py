@@ -71,7 +71,7 @@ def plan_tiles(block_counts: np.ndarray, resolution: int, block: int, max_nodes:
         if edge == block:
             raise RbvkError(
                 f"one {block}x{block}-pixel block holds {int(block_counts.max())} fragments, more than the "
-                f"{max_nodes} nodes one storage buffer can hold: lower the bundle resolution or the depth "
-                "complexity of the scene"
+                f"{max_nodes} nodes one tile may hold (one storage buffer, or what device memory allows): lower the "
+                "bundle resolution or the depth complexity of the scene"
             )
         edge = max(block, block * -(-(edge // block) // 2))

@@ -14,6 +14,7 @@ direction reaches the shaders through a host-mapped uniform buffer.
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -29,7 +30,7 @@ from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.commands import CommandPool
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
-from ..vk.errors import RbvkError
+from ..vk.errors import OutOfDeviceMemory, RbvkError
 from ..vk.image import SAMPLED, STORAGE, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
 from ..vk.pipeline import Framebuffer, PipelineLayout, RenderPass
 from ..vk.query import TimestampPool
@@ -41,7 +42,12 @@ NODE_NONE = CONSTANTS["NODE_NONE"]
 SLOTS = CONSTANTS["BATCH_SLOTS"]
 OVERFLOW_HEADROOM = 1.25  # node-buffer growth after a speculative batch overflowed (trace_batch)
 BLOCK = 16  # counting-block edge: tiles are whole blocks, so small blocks plan tight tiles
+log = logging.getLogger("rbvk.bundle")
 ALL_SHADERS = sync.FRAGMENT | sync.COMPUTE | vk.VK_PIPELINE_STAGE_VERTEX_SHADER_BIT
+
+
+class _ListsDoNotFit(Exception):
+    """Internal: a plan's lists were refused device memory; the limits are lowered, plan again."""
 
 
 @dataclass
@@ -101,6 +107,7 @@ class RayBundleTracer:
             raise RbvkError(f"bundle resolution {self.resolution} outside 1..{limits['maxViewportDimension']} "
                             f"(the viewport limit of {device.record.name})")
         self.recount = recount
+        self.memory_limited = False  # max_nodes or max_edge lowered because device memory refused the lists
         self.block_shift = BLOCK.bit_length() - 1
         self.blocks_per_row = -(-self.resolution // BLOCK)
         tessellated = geometry.has_tessellated
@@ -382,8 +389,11 @@ class RayBundleTracer:
             return False
         if self.plan is None or need > self.capacity:
             capacity = min(max(int(np.ceil(need * headroom)), need, 1), self.max_nodes)
-            self._apply_plan(TilePlan(self.resolution, self.resolution, grid_tiles(self.resolution, self.resolution),
-                                      capacity, need))
+            try:
+                self._apply_plan(TilePlan(self.resolution, self.resolution,
+                                          grid_tiles(self.resolution, self.resolution), capacity, need))
+            except _ListsDoNotFit:  # max_nodes is lowered: the caller traces these tile by tile
+                return False
         return True
 
     def _build_batch(self, k: int):
@@ -468,8 +478,18 @@ class RayBundleTracer:
         counts = self.count_blocks()
         for k, v in self.count_timer.intervals().items():
             gpu[k] = gpu.get(k, 0.0) + v
-        plan = plan_tiles(counts, self.resolution, BLOCK, self.max_nodes, self.max_edge)
-        self._apply_plan(plan)
+        while True:  # smaller tiles each time the lists do not fit in device memory
+            try:
+                plan = plan_tiles(counts, self.resolution, BLOCK, self.max_nodes, self.max_edge)
+            except RbvkError as exc:
+                if self.memory_limited:  # what the driver refused made the tiles this small
+                    raise RbvkError(f"out of device memory for the ray-bundle lists: {exc}") from None
+                raise
+            try:
+                self._apply_plan(plan)
+                return
+            except _ListsDoNotFit:
+                continue
 
     def _apply_plan(self, plan: TilePlan, force: bool = False) -> None:
         same_grid = self.plan is not None and self.plan.tile_edge == plan.tile_edge and self.plan.tiles == plan.tiles
@@ -482,8 +502,12 @@ class RayBundleTracer:
             for r in (self.heads, self.build_framebuffer):
                 if r is not None:
                     r.destroy()
-            self.heads = Image(self.device, plan.tile_edge, plan.tile_edge, vk.VK_FORMAT_R32_UINT,
-                               STORAGE | TRANSFER_DST | TRANSFER_SRC, "bundle/heads")
+            self.heads = self.build_framebuffer = None
+            try:
+                self.heads = Image(self.device, plan.tile_edge, plan.tile_edge, vk.VK_FORMAT_R32_UINT,
+                                   STORAGE | TRANSFER_DST | TRANSFER_SRC, "bundle/heads")
+            except OutOfDeviceMemory as exc:
+                self._lists_do_not_fit(plan, exc, "heads")
             with self.commands.one_shot("bundle/heads_layout") as cmd:
                 self.heads.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
             self.build_framebuffer = Framebuffer(self.render_pass, plan.tile_edge, plan.tile_edge, "bundle/build_fb")
@@ -493,10 +517,16 @@ class RayBundleTracer:
             for r in (self.nodes, self.neighbours):
                 if r is not None:
                     r.destroy()
-            self.capacity = plan.node_capacity
+            self.nodes = self.neighbours = None
+            self.capacity = 0
             usage = buf.STORAGE | buf.TRANSFER_SRC
-            self.nodes = Buffer(self.device, self.capacity * BUNDLE_NODE.size, usage, "bundle/nodes")
-            self.neighbours = Buffer(self.device, self.capacity * NODE_NEIGHBOURS.size, usage, "bundle/neighbours")
+            try:
+                self.nodes = Buffer(self.device, plan.node_capacity * BUNDLE_NODE.size, usage, "bundle/nodes")
+                self.neighbours = Buffer(self.device, plan.node_capacity * NODE_NEIGHBOURS.size, usage,
+                                         "bundle/neighbours")
+            except OutOfDeviceMemory as exc:
+                self._lists_do_not_fit(plan, exc, "nodes")
+            self.capacity = plan.node_capacity
             self.descriptors.write("s_nodes", self.nodes)
             self.descriptors.write("s_neighbours", self.neighbours)
             self.params.view(BUNDLE_PARAMS.dtype, SLOTS)["node_capacity"] = self.capacity
@@ -507,6 +537,37 @@ class RayBundleTracer:
             cmd.free()
             timer.destroy()
         self._variant_cmds, self._batch_cmds = {}, {}
+
+    def _lists_do_not_fit(self, plan: TilePlan, exc, what: str) -> None:
+        """Device memory cannot hold `plan`'s lists (`what`: the "nodes" or the "heads"
+        image): halve the nodes (or the tile edge) a tile may take, so the next plan
+        tiles the bundle (the seed's multi-pass tiling), put minimal lists in place (every
+        binding must point at a live buffer before the next submission, the count) and
+        raise _ListsDoNotFit for the planner to plan again. No fragment is dropped: the
+        lists are only ever built into a buffer their count fits."""
+        for r in (self.nodes, self.neighbours, self.heads, self.build_framebuffer):
+            if r is not None:
+                r.destroy()
+        self.nodes = self.neighbours = self.heads = self.build_framebuffer = None
+        self.capacity = 0
+        self.memory_limited = True
+        if what == "nodes":
+            if plan.node_capacity <= 1:
+                raise RbvkError(f"out of device memory: not even one bundle list node fits ({exc})") from None
+            self.max_nodes = min(self.max_nodes, max(plan.node_capacity // 2, 1))
+            log.warning("device memory: the bundle lists of %d nodes (%.1f MiB) do not fit (%s): traced in tiles "
+                        "of at most %d nodes", plan.node_capacity,
+                        plan.node_capacity * (BUNDLE_NODE.size + NODE_NEIGHBOURS.size) / 2 ** 20, exc, self.max_nodes)
+        else:
+            if plan.tile_edge <= BLOCK:
+                raise RbvkError(f"out of device memory: not even a {BLOCK}x{BLOCK} bundle tile fits ({exc})") from None
+            self.max_edge = min(self.max_edge, BLOCK * max(plan.tile_edge // (2 * BLOCK), 1))
+            log.warning("device memory: the bundle's %d^2 head image does not fit (%s): traced in tiles of at most "
+                        "%d^2 pixels", plan.tile_edge, exc, self.max_edge)
+        self.plan = None
+        self._apply_plan(TilePlan(self.resolution, 1, (Tile(0, 0, 1, 1),), 1, 0))
+        self.plan = None
+        raise _ListsDoNotFit() from None
 
     # ------------------------------------------------------------------ recording
     def _begin(self, cmd, timer: TimestampPool) -> None:

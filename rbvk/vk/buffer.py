@@ -35,13 +35,19 @@ class Buffer(Resource):
         else:
             wanted, fallback = DEVICE_LOCAL, None
         type_index = find_memory_type(device, req.memoryTypeBits, wanted, fallback)
-        self.memory = Allocation(device, req.size, type_index, name + "/memory")
+        self.memory = None
+        try:
+            self.memory = Allocation(device, req.size, type_index, name + "/memory")
+        except BaseException:  # out of memory: no VkBuffer left behind holding nothing
+            self.destroy()
+            raise
         vk.vkBindBufferMemory(device.handle, self.handle, self.memory.handle, 0)
         self.host = host
 
     def _release(self, handle) -> None:
         vk.vkDestroyBuffer(self.device.handle, handle, None)
-        self.memory.destroy()
+        if self.memory is not None:
+            self.memory.destroy()
 
     # -- host access (host buffers) --------------------------------------------------
     def write(self, data: np.ndarray | bytes, offset: int = 0) -> None:

@@ -1,6 +1,7 @@
 """The logical device: one graphics+compute queue, and the registry of its children."""
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 
@@ -28,6 +29,7 @@ class Device:
         VK_KHR_swapchain); a device lacking a device extension is an error."""
         self.instance = Instance(validation=validation, extensions=tuple(instance_extensions))
         self._children: dict[int, object] = {}  # insertion-ordered: creation order
+        self._born = 0  # children registered so far
         try:
             wanted = wanted if wanted is not None else (os.environ.get("RBVK_DEVICE") or None)
             req = requirements or Requirements()
@@ -69,12 +71,30 @@ class Device:
     # -- child registry ---------------------------------------------------------------
     def _register(self, child) -> None:
         self._children[id(child)] = child
+        self._born += 1
+        child._born = self._born  # creation order, for released_on_error
 
     def _unregister(self, child) -> None:
         self._children.pop(id(child), None)
 
     def live_children(self) -> list:
         return list(self._children.values())
+
+    @contextlib.contextmanager
+    def released_on_error(self):
+        """On an exception out of the block, destroy (in reverse creation order) every
+        child created inside it that is still alive, then re-raise: a constructor that
+        failed half way (out of memory in its third buffer) leaves its first two
+        registered, and a caller that retries with less (rbvk.bake.pipeline's sectors)
+        must start from the memory that was free before."""
+        mark = self._born
+        try:
+            yield
+        except BaseException:
+            self.wait_idle()
+            for child in reversed([c for c in list(self._children.values()) if c._born > mark]):
+                child.destroy()
+            raise
 
     def set_name(self, object_type: int, handle, name: str) -> None:
         self.instance.namer(self.handle, object_type, handle, name)

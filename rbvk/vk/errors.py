@@ -23,6 +23,16 @@ class VulkanCallError(RbvkError):
     """A Vulkan call failed; says which call and for which object."""
 
 
+class OutOfDeviceMemory(VulkanCallError):
+    """vkAllocateMemory failed for want of memory (VK_ERROR_OUT_OF_DEVICE_MEMORY or
+    _HOST_MEMORY), or an allocation would pass RBVK_MEMORY_LIMIT (rbvk.vk.memory); callers
+    that can do with less (tiles, sectors) catch it."""
+
+    def __init__(self, message: str, size: int):
+        super().__init__(message)
+        self.size = size
+
+
 class ValidationError(RbvkError):
     """The validation layers reported an error (raised in strict mode)."""
 

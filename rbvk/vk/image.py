@@ -48,8 +48,13 @@ class Image(Resource):
         self.handle = call(f"vkCreateImage({name})", vk.vkCreateImage, device.handle, info, None)
         device.set_name(vk.VK_OBJECT_TYPE_IMAGE, self.handle, name)
         req = vk.vkGetImageMemoryRequirements(device.handle, self.handle)
-        self.memory = Allocation(device, req.size, find_memory_type(device, req.memoryTypeBits, DEVICE_LOCAL),
-                                 name + "/memory")
+        self.memory, self.view = None, None
+        try:
+            self.memory = Allocation(device, req.size, find_memory_type(device, req.memoryTypeBits, DEVICE_LOCAL),
+                                     name + "/memory")
+        except BaseException:  # out of memory: no VkImage left behind holding nothing
+            self.destroy()
+            raise
         vk.vkBindImageMemory(device.handle, self.handle, self.memory.handle, 0)
         # Depth formats get a depth-aspect view (attachment and sampling alike).
         self.aspect = vk.VK_IMAGE_ASPECT_DEPTH_BIT if fmt in DEPTH_FORMATS else vk.VK_IMAGE_ASPECT_COLOR_BIT
@@ -117,9 +122,11 @@ class Image(Resource):
         return out.reshape((self.height, self.width) + ((channels,) if channels > 1 else ()))
 
     def _release(self, handle) -> None:
-        vk.vkDestroyImageView(self.device.handle, self.view, None)
+        if self.view is not None:
+            vk.vkDestroyImageView(self.device.handle, self.view, None)
         vk.vkDestroyImage(self.device.handle, handle, None)
-        self.memory.destroy()
+        if self.memory is not None:
+            self.memory.destroy()
 
 
 class Sampler(Resource):

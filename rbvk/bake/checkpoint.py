@@ -75,6 +75,7 @@ def _code_hash() -> str:
     return h.hexdigest()
 
 
+FALLBACK = "memory_fallback.json"  # Checkpoint.restart's record
 WHAT = {"stage": "the stage (or a file it uses)", "options": "the bake's options", "code": "rbvk's code"}
 
 
@@ -103,6 +104,23 @@ class Checkpoint:
     def part(self, rng, target) -> "Part":
         self._parts += 1
         return Part(self.folder / f"part-{self._parts - 1}", rng, target, self.resume)
+
+    def restart(self, fallback_texels: int) -> None:
+        """Device memory sent the bake to sectors of at most `fallback_texels` texels
+        (rbvk.bake.pipeline._bake_in_memory): the parts saved so far belong to the larger
+        atlas, so they go, and the fallback is recorded for a resumed bake to go straight
+        to the same sectors."""
+        for f in self.folder.glob("part-*"):
+            f.unlink(missing_ok=True)
+        self._parts = 0
+        _write_atomic(self.folder / FALLBACK, lambda f: f.write(json.dumps({"max_texels": fallback_texels}).encode()))
+
+    def fallback_texels(self) -> int | None:
+        """The sector size an earlier run of this bake fell back to (resumed bakes only)."""
+        try:
+            return int(json.loads((self.folder / FALLBACK).read_text())["max_texels"]) if self.resume else None
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
 
     def remove(self) -> None:
         shutil.rmtree(self.folder, ignore_errors=True)

@@ -289,9 +289,6 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
     from ..vk.commands import CommandPool
     from ..vk.device import Device
     from ..vk.memory import Allocation
-    from .atlas import build_atlas
-    from .sectors import estimated_texels
-
     from .checkpoint import Checkpoint, bake_key
     from .interrupt import reached
     from .progress import announce
@@ -314,24 +311,7 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
         texel, res = scene_defaults(scene, options, MAX_BUNDLE_RES)
         budget = options.max_texels or MAX_TEXELS
         with CommandPool(device, "bake/commands") as commands:
-            if sum(estimated_texels(scene.triangles, scene.groups, texel).values()) <= budget:
-                announce(progress, "layout")
-                atlas = build_atlas(scene.triangles, scene.groups, texel,     # 2. layout
-                                    displacement=scene.displacement, **_instancing(scene.meshes))
-                log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
-                reached("atlas")
-                refine = _refinement(scene, atlas, options, budget, sh_order)
-                result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
-                                    displacement=scene.displacement, refine=refine)
-                if result.refine is not None:                    # 2'-3'. direct light on finer texels where it varies
-                    atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress,
-                                             refine)
-                parts = [BakedPart(atlas, result)]
-            else:                                                             # 2.-3. sector by sector
-                if scene.displacement is not None:
-                    _warn(scene, "displacement and Phong tessellation are not applied in a sector-by-sector bake yet "
-                                 "(meshes baked flat)")
-                parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
+            parts = _bake_in_memory(device, commands, scene, texel, res, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
     announce(progress, "output", part="")
@@ -344,6 +324,68 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
                        scene.cameras, package_path(output) if options.package else None)
+
+
+#: The fewest texels a sector may hold when device memory sends a bake to smaller sectors:
+#: below it the bake stops with an error (the coarse solution and the bundles' lists,
+#: not the atlas, are then what does not fit).
+MIN_SECTOR_TEXELS = 32 * 32
+
+
+def _bake_in_memory(device, commands, scene: Scene, texel: float, res: int, budget: int, options: BakeOptions,
+                    sh_order: int, progress) -> list[BakedPart]:
+    """The light maps in one piece when the atlas fits `budget` texels, else sector by
+    sector. When device memory refuses the atlas's buffers (OutOfDeviceMemory, the
+    driver's or RBVK_MEMORY_LIMIT's), everything the attempt allocated is freed and the
+    bake starts again in sectors of a quarter of the texels (at least MIN_SECTOR_TEXELS),
+    with a warning; when even sectors of MIN_SECTOR_TEXELS fail it is an error (exit 1;
+    a mesh is never split, so one mesh's texels, and a sector's full-resolution bundles,
+    must fit). The
+    bundles' lists, which tile themselves, rarely get here (rbvk.bundle.tracer). A
+    resumed bake goes straight to the sectors it fell back to (rbvk.bake.checkpoint)."""
+    from ..vk.errors import OutOfDeviceMemory
+    from .sectors import estimated_texels
+
+    texels = int(sum(estimated_texels(scene.triangles, scene.groups, texel).values()))
+    budget = min(budget, scene.checkpoint.fallback_texels() or budget)
+    while True:
+        try:
+            with device.released_on_error():
+                return _bake_parts(device, commands, scene, texel, res, budget, texels, options, sh_order, progress)
+        except OutOfDeviceMemory as exc:
+            current = min(budget, texels)
+            if current <= MIN_SECTOR_TEXELS:
+                raise RbvkError(f"{scene.path}: out of device memory ({exc}) even in sectors of {current} texels: use "
+                                "a larger --texel-size or a smaller --bundle-res, or a device with more memory") from None
+            smaller = max(current // 4, MIN_SECTOR_TEXELS)
+            _warn(scene, f"out of device memory ({exc}) for ~{current} texels at once: baking again in sectors of "
+                         f"at most {smaller} texels (as --max-texels {smaller})")
+            scene.checkpoint.restart(fallback_texels=smaller)
+            budget = smaller
+
+
+def _bake_parts(device, commands, scene: Scene, texel: float, res: int, budget: int, texels: int,
+                options: BakeOptions, sh_order: int, progress) -> list[BakedPart]:
+    from .atlas import build_atlas
+    from .interrupt import reached
+    from .progress import announce
+
+    if texels <= budget:
+        announce(progress, "layout")
+        atlas = build_atlas(scene.triangles, scene.groups, texel,                  # 2. layout
+                            displacement=scene.displacement, **_instancing(scene.meshes))
+        log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
+        reached("atlas")
+        refine = _refinement(scene, atlas, options, budget, sh_order)
+        result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
+                            displacement=scene.displacement, refine=refine)
+        if result.refine is not None:                            # 2'-3'. direct light on finer texels where it varies
+            atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress, refine)
+        return [BakedPart(atlas, result)]
+    if scene.displacement is not None:                                         # 2.-3. sector by sector
+        _warn(scene, "displacement and Phong tessellation are not applied in a sector-by-sector bake yet "
+                     "(meshes baked flat)")
+    return _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
 
 
 DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target

@@ -674,7 +674,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     surface's albedo / pi times its baked irradiance plus emission, times the camera's
     exposure. Any other stage, or --gi dynamic, is lit anew every frame: a G-buffer,
     direct light from every UsdLux light with shadow maps, emission, tone mapping (the
-    DomeLight only as unoccluded ambient, with a warning). EXR output is linear, PNG is
+    DomeLight only as unoccluded ambient, with a warning). Where no surface is, the
+    DomeLight is the background (its texture along each ray). EXR output is linear, PNG is
     sRGB through --tonemap.
 
     \b

@@ -310,9 +310,13 @@ COMPOSE_PUSH = Struct(
     "ComposePush",
     (
         Field("ambient", "vec4", "unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused"),
-        Field("background", "vec4", "radiance (rgb) of pixels where no surface was hit"),
+        Field("background", "vec4", "radiance (rgb) of pixels where no surface was hit (the DomeLight's); w: 1 = "
+              "times u_sky along the pixel's ray"),
         Field("exposure", "vec4", "x: linear exposure scale (camera exposure times the user's)"),
         Field("flags", "uvec4", "x: 1 = add the GI stage's indirect radiance (u_indirect)"),
+        Field("sky_origin", "vec4", "the camera ray through pixel point (0, 0) in the dome texture's frame (xyz)"),
+        Field("sky_x", "vec4", "that ray's change per pixel along x (xyz): ray(p) = origin + p.x sky_x + p.y sky_y"),
+        Field("sky_y", "vec4", "that ray's change per pixel along y (xyz)"),
     ),
     doc="Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.",
 )
@@ -679,6 +683,7 @@ FRAME_BINDINGS = BindingTable(
         Binding("s_display", 8, "storage_image"),
         Binding("u_indirect", 9, "combined_image_sampler"),
         Binding("u_gb_motion", 10, "combined_image_sampler"),
+        Binding("u_sky", 11, "combined_image_sampler"),
     ),
 )
 

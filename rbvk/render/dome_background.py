@@ -61,18 +61,32 @@ def bilinear_latlong(image: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndar
 
 def stage_dome(lights) -> DomeBackground | None:
     """The background of a stage's lights (usd_io.lights.load_lights' list): its first
-    DomeLight, or None where it has none. Its texture has been read by the loader's
-    checks; one that cannot be read shows the constant radiance."""
+    DomeLight's, or None where it has none."""
+    dome = next((light for light in lights if light.kind == "dome"), None)
+    return None if dome is None else background_of(dome)
+
+
+def background_of(dome) -> DomeBackground:
+    """What the DomeLight `dome` (a usd_io.lights.Light) shows the camera. Its texture
+    was read by the loader's checks (and is cached)."""
     from ..usd_io.light_field import dome_texture_to_world, load_light_texture
 
-    dome = next((light for light in lights if light.kind == "dome"), None)
-    if dome is None:
-        return None
     if not dome.texture_file or dome.texture_format not in LATLONG_FORMATS:
         return DomeBackground(np.asarray(dome.radiance, np.float64))
-    texture = load_light_texture(dome.texture_file)
-    return DomeBackground(np.asarray(dome.radiance, np.float64), texture,
+    return DomeBackground(np.asarray(dome.radiance, np.float64), load_light_texture(dome.texture_file),
                           np.linalg.inv(dome_texture_to_world(dome)))
+
+
+def ray_basis(dome: DomeBackground | None, world_to_clip: np.ndarray, eye: np.ndarray, width: int,
+              height: int) -> np.ndarray:
+    """(3, 3) rows origin, per-pixel x, per-pixel y: the camera ray through pixel point
+    (x, y) is origin + x row1 + y row2 (unnormalised; a perspective camera's far-plane
+    point is affine in the pixel position), in the dome texture's frame, for the GPU's
+    lookup (glsl/passes/compose.comp)."""
+    d = camera_rays(world_to_clip, eye, width, height, (0.0, 0.0), (np.array([0, 0, 1]), np.array([0, 1, 0])))
+    if dome is not None and dome.world_to_texture is not None:
+        d = d @ dome.world_to_texture
+    return np.stack([d[0], d[1] - d[0], d[2] - d[0]])
 
 
 def camera_rays(world_to_clip: np.ndarray, position: np.ndarray, width: int, height: int, offset=(0.5, 0.5),

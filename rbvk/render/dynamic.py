@@ -20,7 +20,8 @@ window's loop):
    blended with their reprojected history when the camera or geometry moves
    (`passes/temporal.py`; when history is accumulated, reprojected or reset: `history.py`);
    **compose**: albedo / pi x irradiance + emission (+ unoccluded dome ambient), times
-   the exposure (`passes/compose.py`);
+   the exposure, and where no surface is the DomeLight along the pixel's ray
+   (`passes/compose.py`, rbvk.render.dome_background);
 8. **tone map** to the sRGB display image (`passes/tonemap.py`).
 
 GPU milliseconds of each pass come from timestamps around it (`DynamicRenderer.gpu_ms`).
@@ -121,6 +122,7 @@ class DynamicRenderer:
             self.radiance = self._own(Image(device, w, h, RADIANCE, STORAGE | TRANSFER_SRC, "frame/radiance"))
             self.display = self._own(Image(device, w, h, DISPLAY, STORAGE | TRANSFER_SRC | SAMPLED, "frame/display"))
             self.sampler = self._own(Sampler(device, "frame/nearest", linear=False))
+            self.dome_image, self.dome_sampler = self._dome_texture()
             self.set_layout = self._own(DescriptorSetLayout(device, FRAME_BINDINGS))
             self.frame_set = self._own(DescriptorSet(self.set_layout, "frame/descriptors"))
             self.scene_buffers = self._own(SceneBuffers(device, commands))
@@ -152,6 +154,7 @@ class DynamicRenderer:
                           ("s_display", self.display)):
             self.frame_set.write(name, img)
         self._bind_indirect()
+        self.frame_set.write("u_sky", self.dome_image, self.dome_sampler)
         self.scene_buffers.update(scene.triangles, scene.centre, scene.albedo, scene.emission, scene.objects)
         self._uploaded = scene.triangles  # the geometry the G-buffer shows (the next frame's "previous")
         # Bumped only when a time sample really moves the geometry (update_scene): a stage
@@ -190,6 +193,20 @@ class DynamicRenderer:
         self.gbuffer_pass = self._own(GBufferPass(self.device, self.gbuffer, self.tess_buffers))
         if self.direct_pass is not None:  # built after the first G-buffer pass
             self.direct_pass.set_tessellation(self.tess_buffers)
+
+    def _dome_texture(self):
+        """(image, sampler) of the DomeLight's lat-long texture, u_sky: the stage's at the
+        first frame, uploaded once (a 1 x 1 stand-in without one: a bound descriptor must
+        be valid); the background's radiance and orientation come with every frame."""
+        from .dome_background import stage_dome
+
+        dome = stage_dome(self.scene.lights)
+        pixels = dome.texture if dome is not None and dome.texture is not None else np.ones((1, 1, 3))
+        rgba = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,))], axis=2).astype(np.float32)
+        image = self._own(Image(self.device, rgba.shape[1], rgba.shape[0], vk.VK_FORMAT_R32G32B32A32_SFLOAT,
+                                SAMPLED | TRANSFER_DST, "frame/dome"))
+        image.upload(self.commands, rgba)
+        return image, self._own(Sampler(self.device, "frame/dome_sampler", repeat_u=True))
 
     def _bind_indirect(self) -> None:
         # Without a GI stage compose never reads u_indirect (flags.x = 0), but a bound
@@ -354,8 +371,15 @@ class DynamicRenderer:
                                  o.temporal_alpha)
             sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
         self.timer.mark(cmd, "compose")                                                       # 7. compose
-        self.compose_pass.record(cmd, self.frame_set, w, h, lights.ambient, lights.background,
-                                 view.exposure * o.exposure_scale, indirect=self.gi is not None)
+        dome = lights.dome
+        sky = None
+        if dome is not None and dome.texture is not None:  # the texture uploaded at the start (_dome_texture)
+            from .dome_background import ray_basis
+
+            sky = ray_basis(dome, view.world_to_clip(s.centre), view.eye - s.centre, w, h)
+        self.compose_pass.record(cmd, self.frame_set, w, h, lights.ambient,
+                                 dome.radiance if dome is not None else np.zeros(3),
+                                 view.exposure * o.exposure_scale, indirect=self.gi is not None, sky=sky)
         sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
         self.timer.mark(cmd, "tonemap")                                                       # 8. tone map
         self.tonemap_pass.record(cmd, self.frame_set, w, h)

@@ -21,8 +21,9 @@ as in the G-buffer. What each light becomes:
   (a frame re-randomising its estimator: temporal filtering, the reference) one uniform
   point in each stratum, which makes the frame an unbiased estimate.
 - **DomeLight**: NOT shadowed: its radiance (a texture's mean times it) is added as
-  unoccluded ambient (`albedo x L`) and shown as the background, with a warning, until
-  the GI passes light the scene from it.
+  unoccluded ambient (`albedo x L`), with a warning, until the GI passes light the scene
+  from it; the camera sees it where no surface is, texture and all
+  (rbvk.render.dome_background, `FrameLights.dome`).
 """
 from __future__ import annotations
 
@@ -49,7 +50,7 @@ class LightSample:
 class FrameLights:
     samples: list[LightSample] = field(default_factory=list)
     ambient: np.ndarray = field(default_factory=lambda: np.zeros(3))  # unoccluded dome radiance
-    background: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dome: object = None  # rbvk.render.dome_background.DomeBackground of the first DomeLight: the background
     warnings: list[str] = field(default_factory=list)
     #: every light's parameters (not its per-frame sample points): equal from frame to
     #: frame exactly when no light changed
@@ -85,7 +86,10 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
             if light.texture_file:
                 scale = _texture_mean(light, out.warnings)
             out.ambient = out.ambient + light.radiance * diffuse * scale
-            out.background = out.ambient.copy()
+            if out.dome is None:
+                from .dome_background import background_of
+
+                out.dome = background_of(light)
             out.warnings.append(f"{light.path}: DomeLight lit as unoccluded ambient (no shadow) by the direct-only "
                                 "renderer")
         elif light.kind == "distant":

@@ -130,13 +130,16 @@ class Image(Resource):
 
 
 class Sampler(Resource):
-    def __init__(self, device, name: str, linear: bool = True, clamp: bool = True):
+    def __init__(self, device, name: str, linear: bool = True, clamp: bool = True, repeat_u: bool = False):
+        """`clamp` to the edge, else repeat; `repeat_u` repeats in u whatever `clamp`
+        says (a lat-long image: around in longitude, clamped at the poles)."""
         super().__init__(device, name)
         filt = vk.VK_FILTER_LINEAR if linear else vk.VK_FILTER_NEAREST
         mode = vk.VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE if clamp else vk.VK_SAMPLER_ADDRESS_MODE_REPEAT
         info = vk.VkSamplerCreateInfo(
             magFilter=filt, minFilter=filt, mipmapMode=vk.VK_SAMPLER_MIPMAP_MODE_NEAREST,
-            addressModeU=mode, addressModeV=mode, addressModeW=mode, maxLod=0.0,
+            addressModeU=vk.VK_SAMPLER_ADDRESS_MODE_REPEAT if repeat_u else mode, addressModeV=mode,
+            addressModeW=mode, maxLod=0.0,
         )
         self.handle = call(f"vkCreateSampler({name})", vk.vkCreateSampler, device.handle, info, None)
         device.set_name(vk.VK_OBJECT_TYPE_SAMPLER, self.handle, name)

@@ -130,3 +130,34 @@ def test_the_lookup_wraps_in_longitude_and_clamps_at_the_poles():
     np.testing.assert_allclose(seam[0], 0.5 * (image[1, 0] + image[1, 7]) * 0.5 + 0.5 * (image[2, 0] + image[2, 7]) * 0.5)
     poles = bilinear_latlong(image, np.array([1.5 / 8, 1.5 / 8]), np.array([0.0, 1.0]))
     np.testing.assert_allclose(poles, [image[0, 1], image[3, 1]])
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("textured", [True, False], ids=["latlong", "constant"])
+def test_the_dome_is_the_background_of_a_dynamic_render(tmp_path, textured):
+    """An unbaked stage (lit every frame, glsl/passes/compose.comp): the pixels whose
+    Gf pick ray points up (the ground lies below the camera) show the dome."""
+    from pxr import Gf, Usd, UsdGeom
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.cli.main import main
+
+    texture = None
+    if textured:
+        write_sky(tmp_path / "sky.exr")
+        texture = "sky.exr"
+    src = write_stage(tmp_path / "scene.usda", material("Grey"), ground(2.0), CAMERA, dome(texture))
+    r = CliRunner().invoke(main, ["render", str(src), "--camera", "/Camera", "--width", str(WIDTH), "--height",
+                                  str(HEIGHT), "--frames", "1", "--estimator", "direct", "-o", str(tmp_path / "f")],
+                           catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    image = read_exr(tmp_path / "f" / "frame_0000.exr")
+    stage = Usd.Stage.Open(str(src))
+    frustum = UsdGeom.Camera(stage.GetPrimAtPath("/Camera")).GetCamera(0).frustum
+    rows, cols = np.mgrid[0:HEIGHT, 0:WIDTH]
+    up = np.array([[frustum.ComputePickRay(Gf.Vec2d(2 * (c + 0.5) / WIDTH - 1, 1 - 2 * (y + 0.5) / HEIGHT))
+                    .direction[1] > 0.05 for c in range(WIDTH)] for y in range(HEIGHT)])
+    assert 0.1 * up.size < up.sum() < 0.9 * up.size
+    pick = np.random.default_rng(5).choice(int(up.sum()), 12, replace=False)
+    pixels = (rows[up][pick], cols[up][pick])
+    np.testing.assert_allclose(image[pixels][:, :3], expected_background(src, pixels, textured), rtol=5e-3)

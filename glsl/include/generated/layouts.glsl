@@ -86,6 +86,7 @@
 #define FRAME_BINDING_DISPLAY 8
 #define FRAME_BINDING_INDIRECT 9
 #define FRAME_BINDING_GB_MOTION 10
+#define FRAME_BINDING_SKY 11
 #define FRAME_SET 0
 #define RSM_BINDING_RSM_IDS 0
 #define RSM_BINDING_RSM_PLANES 1
@@ -314,9 +315,12 @@ struct DirectPush {
 // Push constants of the compose pass: outgoing radiance from irradiance, albedo and emission.
 struct ComposePush {
     vec4 ambient;  // offset 0: unoccluded DomeLight radiance (rgb) added as albedo x ambient; w unused
-    vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit
+    vec4 background;  // offset 16: radiance (rgb) of pixels where no surface was hit (the DomeLight's); w: 1 = times u_sky along the pixel's ray
     vec4 exposure;  // offset 32: x: linear exposure scale (camera exposure times the user's)
     uvec4 flags;  // offset 48: x: 1 = add the GI stage's indirect radiance (u_indirect)
+    vec4 sky_origin;  // offset 64: the camera ray through pixel point (0, 0) in the dome texture's frame (xyz)
+    vec4 sky_x;  // offset 80: that ray's change per pixel along x (xyz): ray(p) = origin + p.x sky_x + p.y sky_y
+    vec4 sky_y;  // offset 96: that ray's change per pixel along y (xyz)
 };
 
 // Push constants of the temporal reprojection / accumulation pass.

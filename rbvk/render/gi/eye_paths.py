@@ -123,7 +123,7 @@ class EyePaths:
         # The atlas as the direct pass's G-buffer; bindings it never reads name atlas images.
         for name, image in (("u_gb_position", a.position), ("u_gb_normal", a.normal), ("u_gb_albedo", a.albedo),
                             ("u_gb_emission", a.albedo), ("u_indirect", a.direct),
-                            ("u_gb_motion", a.position)):
+                            ("u_gb_motion", a.position), ("u_sky", a.position)):
             self.frame_set.write(name, image, a.sampler, image_layout=GENERAL)
         for name in ("s_frame_irradiance", "s_frame_radiance", "s_display"):
             self.frame_set.write(name, a.direct)
@@ -132,7 +132,8 @@ class EyePaths:
             b = self.bounce.images
             for name, image in (("u_gb_position", b["position"]), ("u_gb_normal", b["normal"]),
                                 ("u_gb_albedo", b["albedo"]), ("u_gb_emission", b["albedo"]),
-                                ("u_indirect", b["direct"]), ("u_gb_motion", b["position"])):
+                                ("u_indirect", b["direct"]), ("u_gb_motion", b["position"]),
+                                ("u_sky", b["position"])):
                 self.bounce_set.write(name, image, a.sampler, image_layout=GENERAL)
             for name in ("s_frame_irradiance", "s_frame_radiance", "s_display"):
                 self.bounce_set.write(name, b["direct"])

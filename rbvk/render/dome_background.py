@@ -17,10 +17,13 @@ and a silhouette pixel blends the two by coverage.
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+log = logging.getLogger("rbvk.render")
 
 LATLONG_FORMATS = ("latlong", "automatic", "")
 
@@ -67,14 +70,19 @@ def stage_dome(lights) -> DomeBackground | None:
 
 
 def background_of(dome) -> DomeBackground:
-    """What the DomeLight `dome` (a usd_io.lights.Light) shows the camera. Its texture
-    was read by the loader's checks (and is cached)."""
+    """What the DomeLight `dome` (a usd_io.lights.Light) shows the camera; a texture that
+    cannot be read shows the constant radiance, with a warning (the lighting warns too)."""
     from ..usd_io.light_field import dome_texture_to_world, load_light_texture
 
+    radiance = np.asarray(dome.radiance, np.float64)
     if not dome.texture_file or dome.texture_format not in LATLONG_FORMATS:
-        return DomeBackground(np.asarray(dome.radiance, np.float64))
-    return DomeBackground(np.asarray(dome.radiance, np.float64), load_light_texture(dome.texture_file),
-                          np.linalg.inv(dome_texture_to_world(dome)))
+        return DomeBackground(radiance)
+    try:
+        texture = load_light_texture(dome.texture_file)  # cached: read once per file
+    except OSError as exc:
+        log.warning("%s: inputs:texture:file: %s: the background shows the constant radiance", dome.path, exc)
+        return DomeBackground(radiance)
+    return DomeBackground(radiance, texture, np.linalg.inv(dome_texture_to_world(dome)))
 
 
 def ray_basis(dome: DomeBackground | None, world_to_clip: np.ndarray, eye: np.ndarray, width: int,

@@ -161,3 +161,17 @@ def test_the_dome_is_the_background_of_a_dynamic_render(tmp_path, textured):
     pick = np.random.default_rng(5).choice(int(up.sum()), 12, replace=False)
     pixels = (rows[up][pick], cols[up][pick])
     np.testing.assert_allclose(image[pixels][:, :3], expected_background(src, pixels, textured), rtol=5e-3)
+
+
+def test_an_unreadable_dome_texture_shows_the_constant_radiance(tmp_path, caplog):
+    from types import SimpleNamespace
+
+    from rbvk.render.dome_background import stage_dome
+
+    (tmp_path / "broken.exr").write_bytes(b"not an image")
+    light = SimpleNamespace(kind="dome", path="/Sky", radiance=np.array([1.0, 2.0, 3.0]), linear=np.eye(3),
+                            texture_file=str(tmp_path / "broken.exr"), texture_format="latlong", dome_pole="Y")
+    sky = stage_dome([SimpleNamespace(kind="distant"), light])
+    assert sky.texture is None
+    np.testing.assert_allclose(sky.along(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])), [[1, 2, 3], [1, 2, 3]])
+    assert any("/Sky: inputs:texture:file" in r.getMessage() for r in caplog.records)

@@ -57,6 +57,7 @@ class BakeResult:
     # (rbvk.bake.refinement), and the gathered (indirect) irradiance (H, W, 3) to carry over
     refine: np.ndarray | None = None
     gathered: np.ndarray | None = None
+    denoised: str = ""  # what denoised irradiance and SH L0 after the bake (rbvk.bake.denoise); "" for none
 
 
 def relative_error(estimates: np.ndarray, covered: np.ndarray) -> float:

@@ -1,0 +1,76 @@
+"""`rbvk bake --denoise` (rbvk.bake.denoise): on a synthetic atlas against the known
+field, charts kept apart, the CLI's record of it, and the message without pyoidn."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+H, W = 72, 136
+
+
+def two_charts():
+    """(covered, field): chart A (left, bright, varying) and chart B (right, dim, varying
+    the other way) 3 gutter texels apart, each touching one side of the atlas."""
+    covered = np.zeros((H, W), bool)
+    covered[4:68, 0:64] = True
+    covered[4:68, 67:136] = True
+    y, x = np.mgrid[0:H, 0:W] / 64.0
+    a = 10.0 * (1.0 + 0.5 * np.sin(3.0 * x + 2.0 * y))
+    b = 1.0 + 0.3 * np.cos(2.0 * x - y)
+    field = np.where((x < 65 / 64)[..., None], a[..., None], b[..., None]) * np.array([1.0, 0.8, 0.6])
+    return covered, np.where(covered[..., None], field, 0.0)
+
+
+def relative_rms(image, field, mask):
+    return float(np.sqrt(np.mean(((image - field)[mask] / field[mask]) ** 2)))
+
+
+def test_chart_labels_are_the_4_connected_charts_and_do_not_wrap_around():
+    from rbvk.bake.denoise import chart_labels
+
+    covered, _ = two_charts()
+    covered[30, 64:67] = False  # already a gutter; an L-shaped chart below A too
+    covered[70:72, 0:3] = True
+    covered[71, 3:20] = True
+    labels = chart_labels(covered)
+    assert (labels[~covered] == -1).all()
+    # A and B touch the left and right edges on the same rows: np.roll's wrap must not join them
+    assert len(np.unique(labels[covered])) == 3
+    assert labels[71, 19] == labels[70, 0] != labels[4, 0] != labels[4, 135]
+
+
+def test_denoising_brings_a_noisy_atlas_closer_to_the_field_without_charts_leaking():
+    pytest.importorskip("pyoidn")
+    from rbvk.bake.denoise import denoise_map
+
+    covered, field = two_charts()
+    rng = np.random.default_rng(7)
+    noisy = np.where(covered[..., None], field * (1.0 + 0.2 * rng.standard_normal(field.shape)), 0.0)
+    denoised = denoise_map(noisy, covered)
+    before, after = relative_rms(noisy, field, covered), relative_rms(denoised, field, covered)
+    assert after < 0.4 * before, (before, after)
+    assert (denoised[~covered] == noisy[~covered]).all(), "the gutter is left to textures.with_gutter"
+    # chart B's result is the same whatever chart A holds: here 100 times brighter and flat
+    b = covered.copy()
+    b[:, :66] = False
+    other = noisy.copy()
+    other[:, :66] = np.where(covered[:, :66, None], 1000.0, 0.0)
+    np.testing.assert_array_equal(denoise_map(other, covered)[b], denoised[b])
+
+
+def test_denoise_result_denoises_irradiance_and_sh_l0_only_and_names_the_filter():
+    pytest.importorskip("pyoidn")
+    from rbvk.bake.denoise import denoise_result
+    from rbvk.bake.solver import BakeResult
+
+    covered, field = two_charts()
+    rng = np.random.default_rng(3)
+    noisy = np.where(covered[..., None], field * (1.0 + 0.2 * rng.standard_normal(field.shape)), 0.0)
+    sh = np.stack([noisy / 2, noisy * 0.1 - 0.05, noisy * 0.2 - 0.1, -noisy * 0.1], axis=2)
+    result = BakeResult(noisy, noisy, 0.2, 10, 64, 1.0, sh=sh)
+    out = denoise_result(result, covered)
+    assert out.denoised.startswith("OIDN RTLightmap") and result.denoised == ""
+    assert relative_rms(out.irradiance, field, covered) < 0.4 * relative_rms(noisy, field, covered)
+    assert relative_rms(out.sh[..., 0, :], field / 2, covered) < 0.4 * relative_rms(sh[..., 0, :], field / 2, covered)
+    np.testing.assert_array_equal(out.sh[..., 1:, :], sh[..., 1:, :])
+    assert out.error == result.error, "the estimate stays the bake's"

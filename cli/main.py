@@ -534,13 +534,18 @@ def _positive_float(ctx, param, value):
                    "maketx writes; still named .exr). A PNG preview of the lit map is written either way.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print the summary as one JSON object on stdout instead of the summary lines.")
+@click.option("--denoise", is_flag=True,
+              help="Denoise the light maps (irradiance, SH L0) chart by chart with Intel Open Image Denoise's "
+                   "RTLightmap filter, on the CPU; needs the optional package pyoidn (pip install 'rbvk[denoise]'). "
+                   "The error estimate stays that of the bake before denoising.")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted bake from the checkpoint it left beside the output (OUT.checkpoint/); "
                    "refused if the stage, the options or rbvk changed since.")
 def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | None, texel_size: float | None,
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
-         package: bool, texture_format: str, as_json: bool, error_camera: str, resume: bool) -> None:
+         package: bool, texture_format: str, as_json: bool, error_camera: str, denoise: bool,
+         resume: bool) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -565,10 +570,17 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     if solver == "iteration" and bounces:
         raise click.UsageError("--bounces K counts Jacobi bounces: use it with --solver jacobi (stochastic "
                                "iteration carries every bounce)")
+    if denoise:
+        from rbvk.bake.denoise import DenoiserMissing, load_denoiser
+
+        try:
+            load_denoiser()
+        except DenoiserMissing as exc:  # a usage error (exit 2): the option cannot be used here
+            raise click.UsageError(str(exc)) from None
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
                           wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
-                          package=package, error_camera=error_camera, resume=resume)
+                          package=package, error_camera=error_camera, resume=resume, denoise=denoise)
     progress = _BakeProgressLine(sys.stderr)
     summary = bake_stage(stage, options, progress)
     progress.finish()
@@ -580,7 +592,9 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     loop = (f"stochastic iteration, {summary.bounces} rounds ({summary.burn_in} burn-in), {summary.directions} "
             f"directions" if summary.solver == "iteration" else
             f"{summary.bounces} bounces, {summary.directions} directions in the last")
-    seen = f" (as seen from {', '.join(summary.error_cameras)})" if summary.error_cameras else ""
+    seen = "; ".join(([f"before denoising with {summary.denoised}"] if summary.denoised else [])
+                     + ([f"as seen from {', '.join(summary.error_cameras)}"] if summary.error_cameras else []))
+    seen = f" ({seen})" if seen else ""
     click.echo(f"baked in {summary.seconds:.1f} s: {loop}, estimated error {summary.error:.2%}{seen}, atlas "
                f"{summary.atlas[0]}x{summary.atlas[1]} ({summary.texels} texels of {summary.texel_size:.3g} m), "
                f"bundles {summary.bundle_res}^2, "
@@ -598,6 +612,8 @@ def _bake_json(summary) -> dict:
             {"bounces": summary.bounces})
     return {"seconds": summary.seconds, "estimated_error": summary.error,
             "error_cameras": list(summary.error_cameras), "solver": summary.solver, **loop,
+            # the estimate is the bake's before denoising; "denoiser" names what denoised it
+            "denoised": bool(summary.denoised), "denoiser": summary.denoised,
             "directions": summary.directions, "peak_gpu_bytes": summary.peak_gpu_bytes,
             "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
             "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,

@@ -57,7 +57,8 @@ def bake_key(stage_path: Path, options) -> dict[str, str]:
     for f in [str(Path(stage_path).resolve())] + files:
         stage.update(f.encode() + b"\0")
         stage.update(Path(f).read_bytes() if Path(f).is_file() else b"(missing)")
-    shaping = {k: str(v) for k, v in dataclasses.asdict(options).items() if k not in ("resume", "output")}
+    # --denoise filters the finished maps only: nothing the checkpoint holds depends on it
+    shaping = {k: str(v) for k, v in dataclasses.asdict(options).items() if k not in ("resume", "output", "denoise")}
     return {"stage": stage.hexdigest(),
             "options": hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest(),
             "code": _code_hash()}

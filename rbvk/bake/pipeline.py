@@ -49,6 +49,7 @@ class BakeOptions:
     texture_format: str = "exr"  # rbvk.bake.textures.TEXTURE_FORMATS: "tx" for tiled MIP-mapped EXRs
     package: bool = False  # also a self-contained .usdz beside the layer (rbvk.usd_io.package)
     resume: bool = False  # continue from the checkpoint beside the output (rbvk.bake.checkpoint)
+    denoise: bool = False  # OIDN's RTLightmap filter on the finished maps (rbvk.bake.denoise; optional pyoidn)
 
 
 @dataclass
@@ -71,6 +72,7 @@ class BakeSummary:
     burn_in: int = 0  # stochastic iteration: rounds of the burn-in (in `bounces`, the rounds)
     error_cameras: list[str] = field(default_factory=list)  # whose view `error` is of (none: surface area)
     package: Path | None = None  # the .usdz, with BakeOptions.package
+    denoised: str = ""  # what denoised the maps (BakeOptions.denoise); `error` is of the bake before it
 
 
 @dataclass
@@ -296,6 +298,10 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
     from .interrupt import reached
 
     start = time.perf_counter()
+    if options.denoise:  # a missing optional package fails before any work
+        from .denoise import load_denoiser
+
+        load_denoiser()
     scene = load_scene(path, options.frame)                                   # 1. scene
     reached("loading")
     scene.checkpoint = Checkpoint(output, bake_key(path, options), options.resume)
@@ -331,6 +337,8 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                 parts = _bake_sectors(device, commands, scene, texel, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
+    if options.denoise:
+        parts = _denoised(parts)
     textures = write_outputs(scene, parts, output, options, texel, res)       # 4. output
     scene.checkpoint.remove()
     worst = max(parts, key=lambda p: p.result.error).result
@@ -339,7 +347,24 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
-                       scene.cameras, package_path(output) if options.package else None)
+                       scene.cameras, package_path(output) if options.package else None, worst.denoised)
+
+
+def _denoised(parts: list[BakedPart]) -> list[BakedPart]:
+    """Each part's maps denoised chart by chart (rbvk.bake.denoise). The error estimate
+    stays the bake's: what the denoiser changes is not estimated (BENCHMARKS.md section 26
+    measures it), and the log says so."""
+    from dataclasses import replace
+
+    from .denoise import denoise_result
+
+    start = time.perf_counter()
+    parts = [replace(p, result=denoise_result(p.result, p.atlas.covered)) for p in parts]
+    worst = max(parts, key=lambda p: p.result.error).result
+    log.info("denoised the light maps with %s in %.1f s; the estimated error %.2f%% is of the bake before "
+             "denoising (the denoised maps' error is not estimated)", worst.denoised, time.perf_counter() - start,
+             100 * worst.error)
+    return parts
 
 
 DEFAULT_TARGET_ERROR = 0.01  # BakeOptions' and the CLI's; the refinement's basis without a target
@@ -552,6 +577,8 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
               "directions": worst.directions, "bounces": worst.bounces, "solver": worst.solver,
               "estimatedRelativeRmsError": float(worst.error),
               "errorView": ", ".join(scene.cameras) or "surface area",
+              # the estimate is of the maps before denoising (rbvk.bake.denoise)
+              "denoised": worst.denoised or "no",
               "texelSize": texel, "bundleResolution": res}
     if parts[0].name:
         custom["sectors"] = len(parts)
@@ -620,7 +647,7 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, f
     lit = albedo * result.irradiance / np.pi + emission
     meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
             "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
-            "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}"}
+            "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}", "rbvk:denoised": result.denoised or "no"}
     irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
     write(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)

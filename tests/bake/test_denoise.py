@@ -2,8 +2,14 @@
 field, charts kept apart, the CLI's record of it, and the message without pyoidn."""
 from __future__ import annotations
 
+import json
+import sys
+
 import numpy as np
 import pytest
+from click.testing import CliRunner
+
+from tests.bake.test_bake_cli import STAGE
 
 H, W = 72, 136
 
@@ -74,3 +80,59 @@ def test_denoise_result_denoises_irradiance_and_sh_l0_only_and_names_the_filter(
     assert relative_rms(out.sh[..., 0, :], field / 2, covered) < 0.4 * relative_rms(sh[..., 0, :], field / 2, covered)
     np.testing.assert_array_equal(out.sh[..., 1:, :], sh[..., 1:, :])
     assert out.error == result.error, "the estimate stays the bake's"
+
+
+def run(args):
+    from rbvk.cli.main import main
+
+    return CliRunner().invoke(main, args, catch_exceptions=False)
+
+
+def test_denoise_without_pyoidn_is_a_usage_error_naming_the_package(tmp_path, monkeypatch):
+    from rbvk.bake.denoise import DenoiserMissing, load_denoiser
+
+    monkeypatch.setitem(sys.modules, "pyoidn", None)  # `import pyoidn` raises ImportError
+    with pytest.raises(DenoiserMissing, match="pyoidn"):
+        load_denoiser()
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    out = tmp_path / "scene.baked.usda"
+    result = run(["bake", str(src), "-o", str(out), "--denoise"])
+    assert result.exit_code == 2, result.output
+    assert "--denoise needs the optional package pyoidn" in result.output
+    assert "pip install 'rbvk[denoise]'" in result.output and "Traceback" not in result.output
+    assert not out.exists()
+
+
+@pytest.mark.gpu
+def test_bake_with_denoise_records_it_in_the_summary_the_layer_and_the_maps(tmp_path):
+    pytest.importorskip("pyoidn")
+    from pxr import Sdf
+
+    from rbvk.bake.textures import read_exr
+    from rbvk.usd_io.light_field import rect_irradiance_exact
+    from rbvk.usd_io.lights import load_lights
+
+    import OpenImageIO as oiio
+
+    src = tmp_path / "scene.usda"
+    src.write_text(STAGE)
+    out = tmp_path / "scene.baked.usda"
+    base = ["bake", str(src), "--bounces", "0", "--texel-size", "0.2", "--sh", "1"]
+    result = run(base + ["-o", str(out), "--denoise", "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.output.strip().splitlines()[-1])
+    assert summary["denoised"] is True and summary["denoiser"].startswith("OIDN RTLightmap")
+    custom = Sdf.Layer.FindOrOpen(str(out)).customLayerData["rbvk:bake"]
+    assert custom["denoised"] == summary["denoiser"]
+    exr = out.parent / "textures" / "scene.irradiance.exr"
+    assert oiio.ImageInput.open(str(exr)).spec().get_string_attribute("rbvk:denoised") == summary["denoiser"]
+    # still the light: the brightest texel, under the light, is the exact peak within 5 %
+    irradiance = read_exr(exr)
+    peak = float(rect_irradiance_exact(load_lights(str(src))[0], [0, 0, 0], [0, 1, 0])[0])
+    assert abs(irradiance[..., 0][irradiance[..., 3] > 0.5].max() / peak - 1) < 0.05
+    plain = run(base + ["-o", str(tmp_path / "plain.usda")])
+    assert plain.exit_code == 0 and "before denoising" not in plain.output
+    assert Sdf.Layer.FindOrOpen(str(tmp_path / "plain.usda")).customLayerData["rbvk:bake"]["denoised"] == "no"
+    lines = run(base + ["-o", str(tmp_path / "lines.usda"), "--denoise"]).output
+    assert "estimated error" in lines and "(before denoising with OIDN RTLightmap" in lines, lines

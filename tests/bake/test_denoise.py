@@ -121,7 +121,7 @@ def test_bake_with_denoise_records_it_in_the_summary_the_layer_and_the_maps(tmp_
     base = ["bake", str(src), "--bounces", "0", "--texel-size", "0.2", "--sh", "1"]
     result = run(base + ["-o", str(out), "--denoise", "--json"])
     assert result.exit_code == 0, result.output
-    summary = json.loads(result.output.strip().splitlines()[-1])
+    summary = json.loads(result.stdout)  # nothing else on stdout
     assert summary["denoised"] is True and summary["denoiser"].startswith("OIDN RTLightmap")
     custom = Sdf.Layer.FindOrOpen(str(out)).customLayerData["rbvk:bake"]
     assert custom["denoised"] == summary["denoiser"]

@@ -99,6 +99,17 @@ def test_resume_is_refused_when_the_stage_or_options_changed(tmp_path):
     assert "Traceback" not in other.stderr + edited.stderr
 
 
+def test_resume_may_add_denoise_which_filters_only_the_finished_maps(tmp_path):
+    """--denoise is left out of the checkpoint's key: nothing the checkpoint holds depends on it."""
+    pytest.importorskip("pyoidn")
+    stage_in(tmp_path)
+    assert bake(tmp_path, signal_at="direct:SIGTERM").returncode == 128 + signal.SIGTERM
+    resumed = bake(tmp_path, "--resume", "--denoise")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resumed: part-0: the direct light from the checkpoint" in resumed.stderr
+    assert "denoised the light maps with OIDN RTLightmap" in resumed.stderr
+
+
 def test_resume_restores_the_sh_accumulators(tmp_path):
     """SH maps sum on the GPU over every round: a resumed SH bake must get them back."""
     whole, cut = tmp_path / "whole", tmp_path / "cut"

@@ -6,7 +6,8 @@ The stages, in order:
 2. **layout**: the light-map atlas at the texel size (xatlas charts, texel areas);
 3. **transport**: direct light (DistantLights as bundles, area lights by explicit
    sampling with shadow maps), then bounces of radiance exchange on ray-bundles until
-   the target error (rbvk.bake.solver);
+   the target error (rbvk.bake.solver); with `--denoise`, then OIDN's RTLightmap filter
+   on each chart (rbvk.bake.denoise);
 4. **output**: irradiance and lit-albedo EXRs in `textures/`, and a layer that
    sublayers the input with overs only (rbvk.usd_io.bake_layer).
 """

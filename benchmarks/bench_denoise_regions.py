@@ -9,9 +9,20 @@ of the compared image, and all of it; each without the pixels next to another pr
 ratio in the band shows a blur's bias: a washed-out contact shadow is brighter than the
 reference's.
 
+Then the light maps themselves (``textures/*.irradiance.exr`` beside the images) against
+the first run's (the best bake, standing in for converged texels: its own error counts
+in every row): RMS difference over its mean, split into a low-frequency part (the
+difference's box mean over 9x9 covered texels) and the texel-scale rest, which is what a
+denoiser can see; and the RMS of what each run changed against the run before it.
+
+Every bench_accuracy run of the Cornell box's default row writes cornell/defaults/, so
+copy the folder aside after each (BENCHMARKS.md section 26):
+
     python benchmarks/bench_accuracy.py --scenes cornell --reuse-references --no-direct \\
-        --bake-args --target-error 0.03 --denoise     # writes cornell/defaults/images.npz
-    python benchmarks/bench_denoise_regions.py "0.03 + denoise=benchmarks/out/accuracy/cornell/defaults" ...
+        --bake-args --target-error 0.03 --denoise
+    cp -r benchmarks/out/accuracy/cornell/defaults benchmarks/out/accuracy/run_t03d
+    python benchmarks/bench_denoise_regions.py default=benchmarks/out/accuracy/run_default \\
+        "0.03 + denoise=benchmarks/out/accuracy/run_t03d" ...
 """
 from __future__ import annotations
 
@@ -27,6 +38,7 @@ from bench_accuracy import compared_mask, load_reference, prim_edges  # noqa: E4
 from bench_references import mean_ratio  # noqa: E402
 from tests.render.reference_images import rmse_over_mean  # noqa: E402  (bench_accuracy put the root on sys.path)
 
+MAP_BOX = 9  # texels a side of the low-frequency part's box mean
 FLOOR, BLOCKS = "/World/Box/Floor", ("/World/Box/TallBlock", "/World/Box/ShortBlock")
 
 
@@ -51,6 +63,27 @@ def regions(scene: str, band: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
     return {"all": compared, "contact band": contact, "rest": compared & ~contact}, ref["d64_image"]
 
 
+def irradiance_map(folder: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(irradiance (H, W, 3), covered (H, W)) of the bake in ``folder``."""
+    from rbvk.bake.textures import read_exr
+
+    (path,) = (Path(folder) / "textures").glob("*.irradiance.exr")
+    rgba = np.asarray(read_exr(path), np.float64)
+    return rgba[..., :3], rgba[..., 3] > 0.5
+
+
+def map_split(image: np.ndarray, reference: np.ndarray, covered: np.ndarray) -> tuple[float, float, float]:
+    """(all, low-frequency, texel-scale) RMS of image - reference over the covered texels,
+    relative to the reference's mean; low = the difference's mean over MAP_BOX^2 covered texels."""
+    from scipy.ndimage import uniform_filter
+
+    diff = np.where(covered[..., None], image - reference, 0.0)
+    weight = uniform_filter(covered.astype(np.float64), MAP_BOX)
+    low = uniform_filter(diff, (MAP_BOX, MAP_BOX, 1)) / np.maximum(weight, 1e-12)[..., None]
+    mean = reference[covered].mean()
+    return tuple(float(np.sqrt(np.mean(x[covered] ** 2)) / mean) for x in (diff, low, diff - low))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("runs", nargs="+", metavar="LABEL=FOLDER", help="A folder holding bench_accuracy's images.npz.")
@@ -68,6 +101,19 @@ def main(argv=None) -> int:
         ratio = mean_ratio(image, reference, masks["contact band"])
         print(f"| {label} | " + " | ".join(cells) + f" | {ratio:.4f} |")
     print(f"\npixels: " + ", ".join(f"{name} {int(m.sum())}" for name, m in masks.items()))
+
+    maps = [(run.split("=", 1)[0], *irradiance_map(run.split("=", 1)[1])) for run in args.runs]
+    best, covered = maps[0][1], maps[0][2]
+    print(f"\n| light map | against {maps[0][0]} | low-frequency ({MAP_BOX}x{MAP_BOX}) | texel-scale | "
+          "changed from the row above |")
+    print("|---|---:|---:|---:|---:|")
+    for k, (label, image, cov) in enumerate(maps[1:], 1):
+        if not np.array_equal(cov, covered):
+            print(f"| {label} | (another atlas) | | | |")
+            continue
+        split = map_split(image, best, covered)
+        changed = map_split(image, maps[k - 1][1], covered)[0] if k > 1 else float("nan")
+        print(f"| {label} | " + " | ".join(f"{v:.4f}" for v in split) + f" | {changed:.4f} |")
     return 0
 
 

@@ -73,7 +73,7 @@ def chart_labels(covered: np.ndarray) -> np.ndarray:
                 rolled[tuple(edge)] = big
                 new = np.minimum(new, np.where(covered, rolled, big))
         flat = new.ravel()
-        for _ in range(2):  # pointer jumping: a label's own label is as good and smaller
+        for _ in range(2):  # pointer jumping: a label's own label is in the same chart and no larger
             flat = np.where(flat < big, np.append(flat, big)[np.minimum(flat, big)], big)
         new = flat.reshape(h, w)
         if np.array_equal(new, labels):
@@ -97,12 +97,9 @@ def denoise_map(image: np.ndarray, covered: np.ndarray, labels: np.ndarray | Non
     labels = chart_labels(covered) if labels is None else labels
     out = np.array(image, dtype=np.float64, copy=True)
     h, w = covered.shape
-    for label in np.unique(labels[covered]):
-        own = labels == label
-        rows, cols = np.flatnonzero(own.any(axis=1)), np.flatnonzero(own.any(axis=0))
-        y0, y1 = max(rows[0] - MARGIN, 0), min(rows[-1] + 1 + MARGIN, h)
-        x0, x1 = max(cols[0] - MARGIN, 0), min(cols[-1] + 1 + MARGIN, w)
-        crop_own = own[y0:y1, x0:x1]
+    for label, (y0, y1, x0, x1) in _chart_boxes(labels, covered).items():
+        y0, y1, x0, x1 = max(y0 - MARGIN, 0), min(y1 + MARGIN, h), max(x0 - MARGIN, 0), min(x1 + MARGIN, w)
+        crop_own = labels[y0:y1, x0:x1] == label
         region = out[y0:y1, x0:x1]
         # the chart's own exposure (irradiance in W m^-2 may be far from 1): nothing of
         # another chart, not even its brightness, reaches this one's filtering
@@ -113,6 +110,23 @@ def denoise_map(image: np.ndarray, covered: np.ndarray, labels: np.ndarray | Non
         result = np.asarray(filter_image(np.ascontiguousarray(crop, dtype=np.float32)), np.float64)
         region[crop_own] = np.maximum(result[crop_own], 0.0) * scale
     return out
+
+
+def _chart_boxes(labels: np.ndarray, covered: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
+    """{label: (first row, last row + 1, first column, last column + 1)} of every chart,
+    in one pass over the atlas (not one per chart: a large atlas holds thousands)."""
+    ys, xs = np.nonzero(covered)
+    if not len(ys):
+        return {}
+    keys, inverse = np.unique(labels[ys, xs], return_inverse=True)
+    boxes = np.empty((len(keys), 4), np.int64)
+    boxes[:, 0], boxes[:, 2] = ys.max() + 1, xs.max() + 1
+    boxes[:, 1], boxes[:, 3] = -1, -1
+    np.minimum.at(boxes[:, 0], inverse, ys)
+    np.maximum.at(boxes[:, 1], inverse, ys + 1)
+    np.minimum.at(boxes[:, 2], inverse, xs)
+    np.maximum.at(boxes[:, 3], inverse, xs + 1)
+    return {int(k): tuple(int(v) for v in b) for k, b in zip(keys, boxes)}
 
 
 def denoise_result(result, covered: np.ndarray):

@@ -17,6 +17,7 @@ import logging
 import os
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -403,10 +404,10 @@ def _bake_parts(device, commands, scene: Scene, texel: float, res: int, budget: 
                             displacement=scene.displacement, **_instancing(scene.meshes))
         log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
         reached("atlas")
-        refine = _refinement(scene, atlas, options, budget, sh_order)
+        refine = _refinement(scene, atlas, options, budget, sh_order, texel, res)
         result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
                             displacement=scene.displacement, refine=refine)
-        if result.refine is not None:                            # 2'-3'. direct light on finer texels where it varies
+        if result.refine is not None:                            # 2'-3'. finer texels where the light varies
             atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress, refine)
         return [BakedPart(atlas, result)]
     if scene.displacement is not None:                                         # 2.-3. sector by sector
@@ -421,7 +422,7 @@ RESOLUTION_SHARE = 0.5
 REFINED_TEXELS = 4  # a refined atlas holds at most this many times the default's texels
 
 
-def _refinement(scene: Scene, atlas, options: BakeOptions, budget: int, sh_order: int):
+def _refinement(scene: Scene, atlas, options: BakeOptions, budget: int, sh_order: int, texel: float, res: int):
     """The bake's Refinement when the texel size is the scene's default (a given
     --texel-size is kept as given) and the maps are irradiance only (SH maps are not
     refined yet), else None."""
@@ -432,13 +433,24 @@ def _refinement(scene: Scene, atlas, options: BakeOptions, budget: int, sh_order
     target = options.target_error if options.target_error is not None else DEFAULT_TARGET_ERROR
     texel_group = np.where(atlas.covered, scene.groups[np.maximum(atlas.texel_triangle, 0)], -1)
     limit = min(budget // 2, REFINED_TEXELS * int(atlas.covered.sum()))
-    return Refinement(texel_group, RESOLUTION_SHARE * target, limit)
+    return Refinement(texel_group, RESOLUTION_SHARE * target, limit, partial(_focus_limit, scene, texel, res))
+
+
+def _focus_limit(scene: Scene, texel: float, res: int, meshes: np.ndarray) -> float:
+    """The finest texel scale on `meshes` (G,) bool whose bundles, aimed at their bounding
+    sphere at no more than `res`^2, still have a pixel half a finer texel across
+    (_bundle_resolution's rule)."""
+    from ..bundle.frame import bounding_sphere
+
+    _, radius = bounding_sphere(scene.triangles[np.isin(scene.groups, np.flatnonzero(meshes))].reshape(-1, 3))
+    return float(res * texel / (4 * radius * 1.02)) if radius > 0 else 1.0
 
 
 def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: int, options: BakeOptions, progress,
              refine):
     """The direct light baked again on an atlas with the meshes' texel scales of
-    `result.refine`, the gathered light of `result` carried over (rbvk.bake.refinement)."""
+    `result.refine`, the gathered light of `result` carried over (rbvk.bake.refinement),
+    then the exchange again on the meshes of `result.exchange_again`."""
     import dataclasses
 
     from .atlas import build_atlas
@@ -453,7 +465,58 @@ def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: i
     direct = _transport(device, commands, scene, fine, res, dataclasses.replace(options, bounces=0), 0, progress,
                         displacement=scene.displacement)
     albedo, _ = texel_materials(scene, fine, options.frame)
-    return fine, compose(result, atlas, direct, fine, per_texel(albedo, fine))
+    composed = compose(result, atlas, direct, fine, per_texel(albedo, fine))
+    if result.exchange_again is not None:
+        composed = _exchange_again(device, commands, scene, fine, composed, result, texel, res, options, progress)
+    return fine, composed
+
+
+def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, texel: float, res: int,
+                    options: BakeOptions, progress):
+    """The exchange again on the meshes whose gathered light varies within the default
+    texels (`coarse.exchange_again`), on their finer texels of `fine`: as one sector of a
+    vast scene (rbvk.bake.sectors), bundles aimed at those meshes and every other texel
+    held at `composed`'s radiance. Their light replaces `composed`'s; the estimate adds
+    theirs, weighed by their share of the image, to the rest's."""
+    import dataclasses
+
+    from ..bundle.frame import bounding_sphere
+    from .progress import announce
+    from .solver import mean_outgoing, per_texel
+
+    meshes = np.flatnonzero(coarse.exchange_again)
+    in_focus = np.isin(scene.groups, meshes)
+    texels = fine.covered & in_focus[np.maximum(fine.texel_triangle, 0)]
+    centre, radius = bounding_sphere(scene.triangles[in_focus].reshape(-1, 3))
+    # a bundle pixel half their finest texel, at no more cost a direction than the default bundles
+    focus_res = min(_bundle_resolution(radius, texel / float(coarse.refine[meshes].max())), res)
+    names = scene.meshes.prim_paths
+    log.info("the gathered light again on finer texels on %s: bundles %d^2 over %.3g m",
+             ", ".join(f"{names[g]} {coarse.refine[g]:.2g}x" for g in meshes[:4]) + (", ..." if len(meshes) > 4 else ""),
+             focus_res, 2 * radius)
+    announce(progress, "layout", part="gathered light on finer texels")
+    part = _transport(device, commands, scene, fine, focus_res, options, 0, progress,
+                      displacement=scene.displacement, focus=(centre, radius * (1 + 2.0 / focus_res)),
+                      held=fine.covered & ~texels, held_radiance=composed.radiance)
+    irradiance = np.where(texels[..., None], part.irradiance, composed.irradiance)
+    radiance = np.where(texels[..., None], part.radiance, composed.radiance)
+    # The two estimates are relative RMS errors over their own texels: rescaled to the whole
+    # image by those texels' share of its weights and of its mean outgoing radiance.
+    albedo, emission = (per_texel(m, fine) for m in texel_materials(scene, fine, options.frame))
+    weight = _view_weight(device, commands, scene, fine, options)
+    weight = np.where(fine.covered, fine.texel_area if weight is None else weight, 0.0)
+    mean_all = mean_outgoing(irradiance, albedo, emission, weight, fine.covered)
+    mean_part = mean_outgoing(irradiance, albedo, emission, weight, texels)
+    share = float(weight[texels].sum() / max(weight.sum(), 1e-300))
+    scaled = part.error * np.sqrt(share) * mean_part / mean_all if mean_all > 0 else part.error
+    error = float(np.hypot(composed.error, scaled))
+    details = {**composed.details, "exchanged_again": [names[g] for g in meshes], "exchanged_again_error": scaled}
+    gpu = dict(composed.gpu_ms)
+    for k, v in part.gpu_ms.items():
+        gpu[k] = gpu.get(k, 0.0) + v
+    return dataclasses.replace(composed, irradiance=irradiance, radiance=radiance, error=error, details=details,
+                               seconds=composed.seconds + part.seconds, gpu_ms=gpu,
+                               directions=composed.directions + part.directions)
 
 
 def _log_refinement(scene: Scene, result, atlas, goal: float) -> None:
@@ -462,10 +525,10 @@ def _log_refinement(scene: Scene, result, atlas, goal: float) -> None:
     names = scene.meshes.prim_paths
     most = finer[np.argsort(-scales[finer])][:4]
     listed = ", ".join(f"{names[g] if g < len(names) else g} {scales[g]:.2g}x" for g in most)
-    log.info("light-map resolution: estimated lookup error %.3g at the default texels (goal %.3g); the direct light "
-             "again on finer texels on %d of %d meshes (%s%s): predicted %.3g; atlas %dx%d", d["coarse_resolution"],
-             goal, len(finer), len(scales), listed, ", ..." if len(finer) > 4 else "", d["predicted"], atlas.width,
-             atlas.height)
+    log.info("light-map resolution: the direct light's estimated lookup error %.3g at the default texels (goal "
+             "%.3g); the direct light again on finer texels on %d of %d meshes (%s%s): predicted %.3g; atlas %dx%d",
+             d["coarse_resolution"], goal, len(finer), len(scales), listed, ", ..." if len(finer) > 4 else "",
+             d["predicted"], atlas.width, atlas.height)
 
 
 def _instancing(meshes) -> dict:
@@ -693,7 +756,6 @@ class _Textures:
 def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, fmt: str = "exr") -> _Textures:
     """The part's light maps in `fmt` (rbvk.bake.textures.TEXTURE_FORMATS), and the lit
     map's PNG preview (`PREFIX.lit.preview.png`, which the layer does not name)."""
-    from functools import partial
 
     from .textures import with_gutter, write_preview_png, write_texture
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,30 +40,65 @@ class Refinement:
     texel_group: np.ndarray
     goal: float
     budget: int
+    # meshes (G,) bool -> the finest texel scale that bundles aimed at them resolve at the
+    # bake's cost a direction (None: no limit); the gathered light's refinement keeps to it
+    focus_limit: Callable[[np.ndarray], float] | None = None
 
 
-def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
-                 weight: np.ndarray, known: np.ndarray, refinement: Refinement) -> tuple[np.ndarray, float]:
-    """(scales (G,) >= 1 per mesh, the resolution error predicted with them)."""
-    groups = refinement.texel_group
+@dataclass
+class MeshErrors:
+    """Each mesh's share of the lookup error of one light (rbvk.bake.resolution), as
+    squared-error sums over its texels: `curvature` (G,) (goes as h^4), `border` (G,)
+    (chart borders, h^5), its texels `texels` (G,), and `scale` turning a sum into a
+    squared relative error of the whole image (3 sum(w) mean^2)."""
+    curvature: np.ndarray
+    border: np.ndarray
+    texels: np.ndarray
+    scale: float
+
+    def predicted(self, scales: np.ndarray, meshes: np.ndarray | None = None) -> float:
+        """The relative lookup error with texels `scales` (G,) times finer on each mesh,
+        over the meshes where `meshes` (G,) bool holds (default all)."""
+        if self.scale <= 0:
+            return 0.0
+        on = np.ones(len(scales), bool) if meshes is None else meshes
+        square = (self.curvature / scales ** 4 + self.border / scales ** 5)[on].sum()
+        return float(np.sqrt(square / self.scale))
+
+
+def mesh_errors(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
+                weight: np.ndarray, known: np.ndarray, groups: np.ndarray,
+                total: np.ndarray | None = None) -> MeshErrors:
+    """MeshErrors of the light `irradiance` (H, W, 3) with texel meshes `groups` (H, W)
+    (-1 for none); of one part of the light when `total` (the whole) gives the scale
+    (rbvk.bake.resolution.resolution_error's convention)."""
     n_groups = int(groups.max()) + 1 if groups.size and groups.max() >= 0 else 0
-    scales = np.ones(n_groups)
-    if not n_groups:
-        return scales, 0.0
-    albedo = reflecting(albedo, irradiance, known)
+    whole = irradiance if total is None else total
+    albedo = reflecting(albedo, whole, known)
     shade = (albedo / np.pi) ** 2
     border = (border_error(irradiance, variance, known) * shade).sum(axis=-1)
     square = (curvature_error(irradiance, variance, known) * shade).sum(axis=-1)
     w = np.where(known, weight, 0.0)
     on = groups >= 0
-    error_sum = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)  # S_g: curvature, ~ h^4
-    border_sum = np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0)  # chart borders, ~ h^5
-    texels = np.bincount(groups[on], minlength=n_groups).astype(float)  # N_g
-    mean = mean_outgoing(irradiance, albedo, emission, weight, known)
-    scale_of_error = 3 * w.sum() * mean ** 2  # squared error sum -> squared relative error
-    if mean <= 0 or w.sum() <= 0:
+    mean = mean_outgoing(whole, albedo, emission, weight, known)
+    return MeshErrors(np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0),
+                      np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0),
+                      np.bincount(groups[on], minlength=n_groups).astype(float),
+                      3 * w.sum() * mean ** 2 if mean > 0 and w.sum() > 0 else 0.0)
+
+
+def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
+                 weight: np.ndarray, known: np.ndarray, refinement: Refinement,
+                 total: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """(scales (G,) >= 1 per mesh, the resolution error predicted with them) of the light
+    `irradiance`; of one part of it when `total` (the whole) gives the scale."""
+    errors = mesh_errors(irradiance, variance, albedo, emission, weight, known, refinement.texel_group, total)
+    error_sum, texels = errors.curvature, errors.texels
+    n_groups = len(texels)
+    scales = np.ones(n_groups)
+    if not n_groups or errors.scale <= 0:
         return scales, 0.0
-    goal_sum = refinement.goal ** 2 * scale_of_error
+    goal_sum = refinement.goal ** 2 * errors.scale
 
     def scales_for(lam: float) -> np.ndarray:
         ratio = np.divide(error_sum, texels, out=np.zeros(n_groups), where=texels > 0)
@@ -71,9 +107,6 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     def curvature(s: np.ndarray) -> float:
         return float((error_sum / s ** 4).sum())
 
-    def predicted(s: np.ndarray) -> float:
-        return curvature(s) + float((border_sum / s ** 5).sum())
-
     def cost(s: np.ndarray) -> float:
         return float((texels * s ** 2).sum())
 
@@ -81,7 +114,7 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     # border part (the curvature a linearly continued gutter misses, on a strip of texels
     # whose area goes as h: h^5) is predicted but does not decide.
     if curvature(scales) <= goal_sum:
-        return scales, float(np.sqrt(predicted(scales) / scale_of_error))
+        return scales, errors.predicted(scales)
     ratio_max = float((error_sum / np.maximum(texels, 1)).max())
     top = MAX_SCALE ** 6 / ratio_max * 1.01  # every mesh with an error at MAX_SCALE
 
@@ -97,7 +130,36 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
     if cost(scales_for(lam)) > refinement.budget:  # the budget binds: the finest that fits
         lam = smallest(lambda s: cost(s) > refinement.budget) * (1 - 1e-9)
     scales = scales_for(lam)
-    return scales, float(np.sqrt(predicted(scales) / scale_of_error))
+    return scales, errors.predicted(scales)
+
+
+# The gathered light is baked again (the exchange on finer texels, bundles focused on
+# those meshes: rbvk.bake.pipeline) only on meshes where it asks for at least this many
+# times finer texels, a 16x smaller lookup error; below, carrying the default texels'
+# gathered light over costs less than the exchange's second run would.
+GATHERED_SCALE_MIN = 2.0
+
+
+def gathered_scales(gathered: np.ndarray, variance: np.ndarray, total: np.ndarray, albedo: np.ndarray,
+                    emission: np.ndarray, weight: np.ndarray, known: np.ndarray,
+                    refinement: Refinement) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The gathered (indirect) light's own refinement, after the exchange: (again (G,)
+    bool, the meshes whose gathered light is baked again; scales (G,) their texel
+    scales; the gathered light's lookup error over the other meshes, which keep the
+    default texels' gathered light; its lookup error over all at the default texels).
+    `total` the whole irradiance (the scale)."""
+    scales, _ = group_scales(gathered, variance, albedo, emission, weight, known, refinement, total)
+    errors = mesh_errors(gathered, variance, albedo, emission, weight, known, refinement.texel_group, total)
+    again = scales >= GATHERED_SCALE_MIN
+    if again.any() and refinement.focus_limit is not None:
+        # Each finer texel must still receive a bundle pixel or so a direction, or its gathered
+        # light is noisier than the default texels' was: a mesh as large as the scene cannot
+        # be refined this way at the default bundles' cost, a small one can (the bundles aimed
+        # at it are denser).
+        scales = np.where(again, np.minimum(scales, refinement.focus_limit(again)), scales)
+        again &= scales >= GATHERED_SCALE_MIN
+    default = np.ones_like(scales)
+    return again, scales, errors.predicted(default, ~again), errors.predicted(default)
 
 
 def resample(image: np.ndarray, source, target) -> np.ndarray:

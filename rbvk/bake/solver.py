@@ -53,11 +53,13 @@ class BakeResult:
     solver: str = "jacobi"  # the exchange loop: "iteration" or "jacobi"
     burn_in: int = 0  # iteration: rounds left out of the estimate
     details: dict = field(default_factory=dict)  # iteration: bounce ratio, noise and bias parts of the estimate
-    # per mesh, how many times finer its texels should be for the direct light
-    # (rbvk.bake.refinement), and the gathered (indirect) irradiance (H, W, 3) to carry over
+    # per mesh, how many times finer its texels should be (rbvk.bake.refinement), the
+    # gathered (indirect) irradiance (H, W, 3) to carry over, and the meshes (G,) bool
+    # whose gathered light needs the exchange again on their finer texels
     refine: np.ndarray | None = None
     gathered: np.ndarray | None = None
     denoised: str = ""  # what denoised irradiance and SH L0 after the bake (rbvk.bake.denoise); "" for none
+    exchange_again: np.ndarray | None = None
 
 
 def relative_error(estimates: np.ndarray, covered: np.ndarray) -> float:
@@ -640,10 +642,26 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     gathered_variance = details.pop("gathered_variance", variance)
     resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.error_weight,
                                   known)
-    if scales is not None:  # the direct light is baked again on finer texels: their predicted figure,
-        # and the gathered light's own, which keeps these texels (rbvk.bake.refinement.compose)
-        gathered = resolution_error(out.irradiance - direct.total, gathered_variance, texel_albedo, texel_emission,
-                                    transport.error_weight, known, out.irradiance)
+    again = None
+    if refine is not None and bounces != 0:  # the gathered light's own texel scales (rbvk.bake.refinement)
+        from .refinement import gathered_scales
+
+        again, gathered_scale, gathered, gathered_default = gathered_scales(
+            out.irradiance - direct.total, gathered_variance, out.irradiance, texel_albedo, texel_emission,
+            transport.error_weight, known, refine)
+        log.info("the gathered light's resolution: estimated lookup error %.3g at the default texels (goal %.3g)%s",
+                 gathered_default, refine.goal,
+                 "; the exchange again on finer texels where it varies" if again.any() else "")
+        if again.any():
+            if scales is None:
+                coarse_resolution = transport.resolution
+                scales = np.ones_like(gathered_scale)
+            scales = np.maximum(scales, np.where(again, gathered_scale, 1.0))
+        else:
+            again = None
+    if scales is not None:  # baked again on finer texels: the direct light's predicted figure, and
+        # the gathered light's: the default texels where it is carried over, the finer ones where the
+        # exchange runs again (rbvk.bake.refinement.compose, rbvk.bake.pipeline)
         resolution = math.hypot(transport.resolution, gathered)
         details.update(coarse_resolution=coarse_resolution, predicted=transport.resolution,
                        gathered_resolution=gathered)
@@ -658,6 +676,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                         time.perf_counter() - start, gpu, sh, light_errors, solver, out.burn_in, out.details)
     if scales is not None:
         result.refine, result.gathered = scales, transport.fill(out.irradiance - direct.total)
+        result.exchange_again = again
     return result
 
 

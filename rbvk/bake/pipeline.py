@@ -334,7 +334,13 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
-                       scene.cameras, package_path(output) if options.package else None, worst.denoised)
+                       viewed_from(scene, parts), package_path(output) if options.package else None, worst.denoised)
+
+
+def viewed_from(scene: Scene, parts: list) -> list[str]:
+    """The cameras whose view the estimate weighed texels by: the stage's error cameras,
+    or none where the weights fell back to surface area (no camera sees a baked texel)."""
+    return scene.cameras if any(p.result.details.get("view_weighted") for p in parts) else []
 
 
 def _denoised(parts: list[BakedPart]) -> list[BakedPart]:
@@ -696,7 +702,7 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
               **layer_data(int(np.sqrt(len(first.sh))) - 1 if first.sh else 0, options.sh),
               "directions": worst.directions, "bounces": worst.bounces, "solver": worst.solver,
               "estimatedRelativeRmsError": float(worst.error),
-              "errorView": ", ".join(scene.cameras) or "surface area",
+              "errorView": ", ".join(viewed_from(scene, parts)) or "surface area",
               # the estimate is of the maps before denoising (rbvk.bake.denoise)
               "denoised": worst.denoised or "no",
               "texelSize": texel, "bundleResolution": res}

@@ -668,8 +668,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     elif resolution > 0:
         log.info("the light map's resolution: estimated lookup error %.3g (light varying within a few texels; "
                  "halving --texel-size quarters it)", resolution)
+    viewed = view_weight is not None and bool(np.any(np.where(solved, view_weight, 0.0) > 0))
     out = dataclasses.replace(out, error=math.hypot(out.error, resolution),
-                              details={**details, "resolution": resolution})
+                              details={**details, "resolution": resolution, "view_weighted": viewed})
     irradiance = transport.fill(out.irradiance)                                 # 3. the maps
     sh = transport.fill(direct.sh + out.sh) if sh_order else None
     result = BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,

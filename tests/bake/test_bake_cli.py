@@ -425,6 +425,12 @@ def test_the_estimate_names_whose_view_it_is(tmp_path):
     views = [Sdf.Layer.FindOrOpen(str(tmp_path / f)).customLayerData["rbvk:bake"]["errorView"]
              for f in ("a.usda", "b.usda")]
     assert views == ["/World/cam", "surface area"]
+    # a camera that sees none of the baked texels: the weights fall back to area, and say so
+    away = tmp_path / "away.usda"
+    away.write_text(STAGE.replace("float3 xformOp:rotateXYZ = (-90, 0, 0)", "float3 xformOp:rotateXYZ = (90, 0, 0)", 1))
+    sky = run(["bake", str(away), "--bounces", "0", "--texel-size", "0.25", "-o", str(tmp_path / "d.usda")])
+    assert sky.exit_code == 0 and "as seen from" not in sky.output, sky.output
+    assert Sdf.Layer.FindOrOpen(str(tmp_path / "d.usda")).customLayerData["rbvk:bake"]["errorView"] == "surface area"
     bad = run(base + ["-o", str(tmp_path / "c.usda"), "--error-camera", "/World/floor"])
     assert bad.exit_code == 1 and "Traceback" not in bad.output
     assert all(s in bad.output for s in (str(src), "/World/floor", "--error-camera", "/World/cam")), bad.output

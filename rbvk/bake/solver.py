@@ -640,6 +640,13 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     variance = details.pop("variance", None)
     variance = direct_variance if variance is None else variance
     gathered_variance = details.pop("gathered_variance", variance)
+    if "gathered_variance" in (out.details or {}):
+        # the iteration's gathered light, deposited per bundle hit, read at the texel centres
+        from .texel_centres import at_texel_centres, centroid_offsets
+
+        offsets = centroid_offsets(atlas.subsample_triangle, atlas.covered)
+        out = dataclasses.replace(out, irradiance=direct.total + at_texel_centres(
+            out.irradiance - direct.total, offsets, known, gathered_variance))
     resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.error_weight,
                                   known)
     again = None

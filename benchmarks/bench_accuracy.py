@@ -330,13 +330,15 @@ def bake_and_render(scene: Scene, folder: Path, extra: list, samples: int | None
 
 def render_layer(scene: Scene, baked: Path, exr: Path, samples: int | None) -> tuple[np.ndarray, float]:
     """``rbvk render`` of a baked layer from the scene's camera at WIDTH x HEIGHT into ``exr``:
-    (the RGB image, the command's wall seconds)."""
+    (the RGB image, the command's wall seconds). Without the DomeLight's background: the
+    references hide emitters seen directly (the metric leaves them out), so a silhouette
+    pixel's uncovered part is black in both."""
     from rbvk.bake.textures import read_exr
 
     frame = ["--frame", scene.frame] if scene.frame is not None else []
     sample_args = ["--samples", samples] if samples else []
     _, seconds = rbvk_cli(["render", baked, "--camera", scene.camera, "--width", WIDTH, "--height", HEIGHT, "-o", exr,
-                           *frame, *sample_args], f"render {baked.parent.name}")
+                           "--background", "none", *frame, *sample_args], f"render {baked.parent.name}")
     return np.asarray(read_exr(exr), np.float64)[..., :3], seconds
 
 

@@ -679,11 +679,14 @@ def _bake_json(summary) -> dict:
               help="Dynamic lighting: the G-buffer's tessellation stages for meshes with rbvk:tessellation = "
                    "\"phong\" (Phong tessellation) or a displacement texture (auto); none (off); or Phong "
                    "tessellation of every mesh besides (phong).")
+@click.option("--background", type=click.Choice(["dome", "none"]), default="dome", show_default=True,
+              help="Where no surface is: the DomeLight along each ray (dome), or black with alpha 0 (none: for "
+                   "compositing, or to compare with a renderer that hides emitters).")
 def render(stage: Path, camera: str, width: int, height: int, output: Path | None, wanted: str | None,
            frame: float | None, frames: int | None, time_step: float, fmt: str, interactive: bool, gi: str,
            estimator: str, eye_directions: int, eye_bundle_res: int, eye_bounces: int | None, bundle_geometry: str,
            splat_points: int, temporal: str, light_samples: int, samples: int | None, tonemap: str,
-           tessellation: str) -> None:
+           tessellation: str, background: str) -> None:
     """Render a stage from its USD camera.
 
     A stage written by `rbvk bake` is shown with its baked lighting: each pixel is the
@@ -728,7 +731,7 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
     options = RenderOptions(width, height, camera, estimator, light_samples, tonemap=tonemap,
                             eye_directions=eye_directions, eye_bundle_res=eye_bundle_res, eye_bounces=eye_bounces,
                             temporal=temporal == "on", tessellation=tessellation, bundle_geometry=bundle_geometry,
-                            splat_points=splat_points)
+                            splat_points=splat_points, background=background == "dome")
     if interactive:
         from rbvk.render.window import run_window
 
@@ -769,7 +772,8 @@ def render(stage: Path, camera: str, width: int, height: int, output: Path | Non
             CommandPool(device, "render/commands") as commands:  # tessellation: displaced meshes
         for i, t in enumerate(times):
             path = output if not frames else output / f"frame_{i:04d}.{fmt}"
-            write_image(path, render_baked(device, commands, stage, camera, width, height, t, samples), tonemap)
+            write_image(path, render_baked(device, commands, stage, camera, width, height, t, samples,
+                                           background == "dome"), tonemap)
             click.echo(f"wrote {path} ({width}x{height}, {samples} sample{'s' * (samples > 1)} a pixel)")
 
 

@@ -100,6 +100,7 @@ class RenderOptions:
     temporal_alpha: float = 0.15  # the current frame's weight in the temporal blend
     resample: bool | None = None  # re-randomise the estimator every frame; None: with temporal or reference
     tessellation: str = "auto"  # G-buffer tessellation: auto (the scene's), off, phong (every mesh too)
+    background: bool = True  # the DomeLight where no surface is (False: black, alpha 0)
 
     @property
     def resamples(self) -> bool:
@@ -371,7 +372,7 @@ class DynamicRenderer:
                                  o.temporal_alpha)
             sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
         self.timer.mark(cmd, "compose")                                                       # 7. compose
-        dome = lights.dome
+        dome = lights.dome if o.background else None
         sky = None
         if dome is not None and dome.texture is not None:  # the texture uploaded at the start (_dome_texture)
             from .dome_background import ray_basis

@@ -179,10 +179,11 @@ def check_image_size(device, width: int, height: int) -> None:
 
 
 def render_baked(device, commands, path: Path, camera: str, width: int, height: int, frame=None,
-                 samples: int = DEFAULT_SAMPLES) -> np.ndarray:
+                 samples: int = DEFAULT_SAMPLES, background: bool = True) -> np.ndarray:
     """(height, width, 4) linear RGBA of the baked stage seen from `camera`, each pixel
     the mean of `samples` sub-pixel samples (`pixel_samples`; alpha: the covered
-    fraction), the DomeLight behind the surfaces (rbvk.render.dome_background)."""
+    fraction), the DomeLight behind the surfaces (rbvk.render.dome_background) unless
+    `background` is False (black)."""
     from ..usd_io.camera import load_camera
     from ..usd_io.common import open_stage
     from ..usd_io.lights import load_lights
@@ -191,7 +192,7 @@ def render_baked(device, commands, path: Path, camera: str, width: int, height: 
     scene = baked_scene(path, frame)
     stage, _ = open_stage(path)
     return draw_lightmap(device, commands, scene, load_camera(stage, camera, width, height, frame), width,
-                         height, samples, background=stage_dome(load_lights(stage, frame)))
+                         height, samples, background=stage_dome(load_lights(stage, frame)) if background else None)
 
 
 def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,

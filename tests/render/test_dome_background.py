@@ -175,3 +175,29 @@ def test_an_unreadable_dome_texture_shows_the_constant_radiance(tmp_path, caplog
     assert sky.texture is None
     np.testing.assert_allclose(sky.along(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])), [[1, 2, 3], [1, 2, 3]])
     assert any("/Sky: inputs:texture:file" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.gpu
+def test_background_none_leaves_the_sky_black_and_the_ground_as_it_was(tmp_path):
+    """`--background none` (compositing, or a reference that hides emitters): background
+    pixels are 0 with alpha 0 in a baked and in a dynamic render; covered pixels are
+    unchanged in the baked one."""
+    from rbvk.bake.textures import read_exr
+    from rbvk.cli.main import main
+
+    src, with_sky = bake_and_render(tmp_path, None, samples=1)
+    baked = tmp_path / "out" / "scene.baked.usda"
+    common = ["--camera", "/Camera", "--width", str(WIDTH), "--height", str(HEIGHT), "--background", "none"]
+    r = CliRunner().invoke(main, ["render", str(baked), *common, "--samples", "1", "-o", str(tmp_path / "b.exr")],
+                           catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    plain = read_exr(tmp_path / "b.exr")
+    sky = with_sky[..., 3] == 0
+    assert sky.sum() > 0.2 * sky.size and with_sky[sky][:, :3].min() > 0
+    assert np.all(plain[sky] == 0)
+    np.testing.assert_array_equal(plain[~sky], with_sky[~sky])
+    r = CliRunner().invoke(main, ["render", str(src), *common, "--frames", "1", "--estimator", "direct",
+                                  "-o", str(tmp_path / "f")], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    dynamic = read_exr(tmp_path / "f" / "frame_0000.exr")
+    assert np.all(dynamic[sky][:, :3] == 0)

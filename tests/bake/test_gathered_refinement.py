@@ -12,6 +12,8 @@ import math
 import numpy as np
 import pytest
 
+from tests.bake.test_refinement_bake import VIEW
+
 SIZE = 64  # pixels a side; the view covers the wall exactly
 DEPTH = 2.0
 SHELF_Y, SHELF_X = 0.3, (-0.5, 0.5)
@@ -23,19 +25,7 @@ EMISSION, ALBEDO = 10.0, 0.5
 PANEL_X, PANEL_Y = (-0.7, 0.7), (-0.3, 0.5)
 FRAME = [(-2, 2, PANEL_Y[1], 2), (-2, 2, -2, PANEL_Y[0]), (-2, PANEL_X[0], *PANEL_Y), (PANEL_X[1], 2, *PANEL_Y)]
 
-STAGE = f'''#usda 1.0
-(
-    metersPerUnit = 1
-    upAxis = "Y"
-)
-def Camera "Cam"
-{{
-    float focalLength = 10
-    float horizontalAperture = 20
-    float verticalAperture = 20
-    float2 clippingRange = (0.1, 100)
-}}
-def Mesh "Panel" (
+STAGE = VIEW + f'''def Mesh "Panel" (
     prepend apiSchemas = ["MaterialBindingAPI"]
 )
 {{

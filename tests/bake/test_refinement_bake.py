@@ -14,19 +14,23 @@ DEPTH = 2.0
 LIGHT = np.array([0.3, 0.2, -DEPTH + 0.1])
 RADIUS, RADIANCE, ALBEDO = 0.02, 200.0, 0.5
 
-STAGE = f'''#usda 1.0
+# A 90-degree camera at the origin looking down -z: at DEPTH it sees the 4 m wall exactly
+# (tests/bake/test_gathered_refinement.py views its wall with it too).
+VIEW = '''#usda 1.0
 (
     metersPerUnit = 1
     upAxis = "Y"
 )
 def Camera "Cam"
-{{
+{
     float focalLength = 10
     float horizontalAperture = 20
     float verticalAperture = 20
     float2 clippingRange = (0.1, 100)
-}}
-def Mesh "Wall" (
+}
+'''
+
+STAGE = VIEW + f'''def Mesh "Wall" (
     prepend apiSchemas = ["MaterialBindingAPI"]
 )
 {{

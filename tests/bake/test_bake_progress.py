@@ -112,7 +112,9 @@ def test_a_bake_in_a_pipe_prints_lines_through_every_stage(tmp_path):
     beats = [(t, LINE.match(line)) for t, line in arrivals if line.startswith("rbvk bake: ")]
     assert beats and all(m for _, m in beats), text
     stages = [m.group(2) for _, m in beats]
-    for stage in ("texel validity", "burn-in", "exchange"):
+    # the stages that last several intervals here; a shorter one (texel validity, some
+    # 0.2 s) may fall between two lines, which the gap test below still covers
+    for stage in ("burn-in", "exchange"):
         assert stage in stages, (stage, stages)
     gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:])]
     assert max(gaps) < 8 * interval, (max(gaps), text)  # no stage keeps the heartbeat from the pipe

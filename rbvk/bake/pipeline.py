@@ -96,7 +96,7 @@ class Scene:
     materials: object = None  # usd_io MaterialMap: bound material per mesh prim
     displacement: object = None  # rbvk.bundle.geometry.Displacement of displaced meshes, or None
     presence: np.ndarray | None = None  # (T,) opacity as ray-hit probability; None: all opaque
-    texel_maps: dict = field(default_factory=dict)  # id(atlas) -> (atlas, albedo, emission) per texel
+    per_atlas: dict = field(default_factory=dict)  # (what, id(atlas)) -> (atlas, value): `once_per_atlas`
     opacity_textures: list = field(default_factory=list)  # rbvk.bake.opacity.TexturedOpacity, per point
     cameras: list[str] = field(default_factory=list)  # whose view the error estimate takes (error_cameras)
     checkpoint: object = None  # rbvk.bake.checkpoint.Checkpoint of this bake (None: nothing saved)
@@ -205,12 +205,21 @@ def texel_materials(scene: Scene, atlas, frame=None):
     computed once per atlas (transport and output both use them)."""
     from .texel_materials import texel_material_maps
 
-    cached = scene.texel_maps.get(id(atlas))
-    if cached is None or cached[0] is not atlas:
+    def maps():
         albedo, emission, _ = texel_material_maps(atlas, scene.meshes, scene.materials, scene.stage, scene.albedo,
                                                   scene.emission, scene.warnings, frame)
-        cached = scene.texel_maps[id(atlas)] = (atlas, albedo, emission)
-    return cached[1], cached[2]
+        return albedo, emission
+
+    return once_per_atlas(scene, atlas, "materials", maps)
+
+
+def once_per_atlas(scene: Scene, atlas, what: str, compute):
+    """`compute()` for `atlas` the first time `what` is asked of it, the same value after
+    (the atlas kept beside it, so a new atlas at a reused id is computed afresh)."""
+    cached = scene.per_atlas.get((what, id(atlas)))
+    if cached is None or cached[0] is not atlas:
+        cached = scene.per_atlas[(what, id(atlas))] = (atlas, compute())
+    return cached[1]
 
 
 def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> tuple[float, int]:
@@ -225,7 +234,7 @@ def scene_defaults(scene: Scene, options: BakeOptions, max_resolution: int) -> t
         raise SceneError(f"{scene.path}: the scene's extent overflows (placed points beyond the float range)")
     texel = options.texel_size or float(2 * radius / 128)
     _check_texel_size(scene, texel, options.texel_size is not None)
-    res = options.bundle_res or int(np.ceil(2 * (2 * radius * 1.02) / texel))
+    res = options.bundle_res or int(np.ceil(half_texel_pixels(radius, texel)))
     return texel, int(min(max(res, 16), max_resolution))
 
 
@@ -449,7 +458,7 @@ def _focus_limit(scene: Scene, texel: float, res: int, meshes: np.ndarray) -> fl
     from ..bundle.frame import bounding_sphere
 
     _, radius = bounding_sphere(scene.triangles[np.isin(scene.groups, np.flatnonzero(meshes))].reshape(-1, 3))
-    return float(res * texel / (4 * radius * 1.02)) if radius > 0 else 1.0
+    return float(res / half_texel_pixels(radius, texel)) if radius > 0 else 1.0
 
 
 def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: int, options: BakeOptions, progress,
@@ -488,6 +497,7 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, texe
 
     from ..bundle.frame import bounding_sphere
     from .progress import announce
+    from .refinement import summed_gpu_ms
     from .solver import mean_outgoing, per_texel
 
     meshes = np.flatnonzero(coarse.exchange_again)
@@ -517,11 +527,8 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, texe
     scaled = part.error * np.sqrt(share) * mean_part / mean_all if mean_all > 0 else part.error
     error = float(np.hypot(composed.error, scaled))
     details = {**composed.details, "exchanged_again": [names[g] for g in meshes], "exchanged_again_error": scaled}
-    gpu = dict(composed.gpu_ms)
-    for k, v in part.gpu_ms.items():
-        gpu[k] = gpu.get(k, 0.0) + v
     return dataclasses.replace(composed, irradiance=irradiance, radiance=radiance, error=error, details=details,
-                               seconds=composed.seconds + part.seconds, gpu_ms=gpu,
+                               seconds=composed.seconds + part.seconds, gpu_ms=summed_gpu_ms(composed, part),
                                directions=composed.directions + part.directions)
 
 
@@ -586,23 +593,33 @@ def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
 
 
 def _view_weight(device, commands, scene: Scene, atlas, options: BakeOptions):
-    """(H, W) the texels' share of what the error cameras see, or None (area weights)."""
+    """(H, W) the texels' share of what the error cameras see, or None (area weights);
+    drawn once per atlas (a refined atlas's passes and their estimate share it)."""
     from .view_weights import view_weights
 
     cameras = scene.cameras
     if not cameras:
         return None
-    weight = view_weights(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
-                          (atlas.height, atlas.width), np.any(scene.emission > 0, axis=-1), scene.presence,
-                          scene.displacement, scene.area, options.frame)
-    if weight is not None:
-        log.info("error estimate: the image seen from %s", ", ".join(cameras))
-    return weight
+
+    def draw():
+        weight = view_weights(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
+                              (atlas.height, atlas.width), np.any(scene.emission > 0, axis=-1), scene.presence,
+                              scene.displacement, scene.area, options.frame)
+        if weight is not None:
+            log.info("error estimate: the image seen from %s", ", ".join(cameras))
+        return weight
+
+    return once_per_atlas(scene, atlas, "view weight", draw)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:
     """A bundle pixel half a texel across the sphere's diameter (see scene_defaults)."""
-    return int(min(max(int(np.ceil(2 * (2 * radius * 1.02) / texel)), 16), MAX_BUNDLE_RES))
+    return int(min(max(int(np.ceil(half_texel_pixels(radius, texel))), 16), MAX_BUNDLE_RES))
+
+
+def half_texel_pixels(radius: float, texel: float) -> float:
+    """Bundle pixels across a sphere of `radius` (2% margin) for a pixel half a texel wide."""
+    return 2 * (2 * radius * 1.02) / texel
 
 
 def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, options: BakeOptions, sh_order: int,
@@ -762,7 +779,6 @@ class _Textures:
 def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, fmt: str = "exr") -> _Textures:
     """The part's light maps in `fmt` (rbvk.bake.textures.TEXTURE_FORMATS), and the lit
     map's PNG preview (`PREFIX.lit.preview.png`, which the layer does not name)."""
-
     from .textures import with_gutter, write_preview_png, write_texture
 
     write = partial(write_texture, fmt=fmt)

@@ -92,7 +92,13 @@ def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarra
                  total: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """(scales (G,) >= 1 per mesh, the resolution error predicted with them) of the light
     `irradiance`; of one part of it when `total` (the whole) gives the scale."""
-    errors = mesh_errors(irradiance, variance, albedo, emission, weight, known, refinement.texel_group, total)
+    return scales_meeting(mesh_errors(irradiance, variance, albedo, emission, weight, known, refinement.texel_group,
+                                      total), refinement)
+
+
+def scales_meeting(errors: MeshErrors, refinement: Refinement) -> tuple[np.ndarray, float]:
+    """(scales (G,), predicted error): the fewest texels whose curvature error meets
+    `refinement.goal` within its budget (see the module)."""
     error_sum, texels = errors.curvature, errors.texels
     n_groups = len(texels)
     scales = np.ones(n_groups)
@@ -148,8 +154,8 @@ def gathered_scales(gathered: np.ndarray, variance: np.ndarray, total: np.ndarra
     scales; the gathered light's lookup error over the other meshes, which keep the
     default texels' gathered light; its lookup error over all at the default texels).
     `total` the whole irradiance (the scale)."""
-    scales, _ = group_scales(gathered, variance, albedo, emission, weight, known, refinement, total)
     errors = mesh_errors(gathered, variance, albedo, emission, weight, known, refinement.texel_group, total)
+    scales, _ = scales_meeting(errors, refinement)
     again = scales >= GATHERED_SCALE_MIN
     if again.any() and refinement.focus_limit is not None:
         # Each finer texel must still receive a bundle pixel or so a direction, or its gathered
@@ -204,9 +210,7 @@ def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
     d = coarse.details or {}
     exchange = math.hypot(math.sqrt(max(d.get("noise", 0.0) ** 2 - d.get("direct_noise", 0.0) ** 2, 0.0)),
                           d.get("bias", 0.0))
-    gpu = dict(coarse.gpu_ms)
-    for k, v in direct.gpu_ms.items():
-        gpu[k] = gpu.get(k, 0.0) + v
+    gpu = summed_gpu_ms(coarse, direct)
     direct_noise = direct.details.get("direct_noise", 0.0)
     resolution = math.hypot(direct.details.get("resolution", 0.0), d.get("gathered_resolution", 0.0))
     details = {**d, "refined": coarse.refine, "direct_noise": direct_noise, "resolution": resolution}
@@ -214,3 +218,12 @@ def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
     return dataclasses.replace(coarse, irradiance=irradiance, radiance=radiance, error=error,
                                seconds=coarse.seconds + direct.seconds, gpu_ms=gpu, light_errors=direct.light_errors,
                                details=details, refine=None, gathered=None)
+
+
+def summed_gpu_ms(*results) -> dict[str, float]:
+    """The GPU milliseconds of several BakeResults' passes, added pass by pass."""
+    out: dict[str, float] = {}
+    for r in results:
+        for k, v in r.gpu_ms.items():
+            out[k] = out.get(k, 0.0) + v
+    return out

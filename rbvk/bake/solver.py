@@ -639,8 +639,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
     details = dict(out.details or {})
     variance = details.pop("variance", None)
     variance = direct_variance if variance is None else variance
-    gathered_variance = details.pop("gathered_variance", variance)
-    if "gathered_variance" in (out.details or {}):
+    iterated = details.pop("gathered_variance", None)  # the iteration's per-texel noise of its gathered light
+    gathered_variance = variance if iterated is None else iterated
+    if iterated is not None:
         # the iteration's gathered light, deposited per bundle hit, read at the texel centres
         from .texel_centres import at_texel_centres, centroid_offsets
 

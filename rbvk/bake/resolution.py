@@ -87,12 +87,19 @@ def resolution_error(irradiance: np.ndarray, variance: np.ndarray, albedo: np.nd
 
     whole = irradiance if total is None else total
     albedo = reflecting(albedo, whole, solved)
-    square = second_difference_error(irradiance, variance, solved) * (albedo / np.pi) ** 2
     mean = mean_outgoing(whole, albedo, emission, weight, solved)
-    w = np.where(solved, weight, 0.0)
-    if mean <= 0 or w.sum() <= 0:
+    if mean <= 0:
         return 0.0
-    return float(np.sqrt(max((w[..., None] * square).sum(), 0.0) / (3 * w.sum())) / mean)
+    return float(np.sqrt(max(resolution_square(irradiance, variance, albedo, weight, solved), 0.0)) / mean)
+
+
+def resolution_square(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, weight: np.ndarray,
+                      solved: np.ndarray) -> float:
+    """The weighted mean square lookup error of the reflected radiance albedo / pi E
+    from the map's resolution (per channel, averaged over rgb), unnormalised."""
+    square = second_difference_error(irradiance, variance, solved) * (albedo / np.pi) ** 2
+    w = np.where(solved, weight, 0.0)
+    return float((w[..., None] * square).sum() / (3 * w.sum())) if w.sum() > 0 else 0.0
 
 
 def chains_variance(estimates: np.ndarray) -> np.ndarray:

@@ -198,7 +198,7 @@ DISTANT_BATCH = LIGHT_BATCH // 2  # bundles: REPLICATES / 2 batches (even and od
 
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
                 rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None,
-                errors: list | None = None, light_error=None):
+                errors: list | None = None, light_error=None, probes: np.ndarray | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, REPLICATES
     independently shifted Halton sequences, extended in rounds of 2 x 64 samples until
@@ -207,17 +207,26 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     (K, H, W, 3)); `errors` receives (light name, samples, estimated error) per light,
     the error by `light_error` ((K, texels, 3) -> error: the bake's lookup error over the
     mean; by default relative_error). The shadow pass has two accumulators; replicate k
-    uses k mod 2, its own part the difference of that accumulator's sums around its run."""
+    uses k mod 2, its own part the difference of that accumulator's sums around its run.
+    `probes` (M, 2, 4) centre-relative points lit by the same samples after the texels
+    (rbvk.bake.lookup_probes): a fourth value, their replicates (K, M, 3), else None."""
     from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()
-    light_error = light_error or (lambda estimates: relative_error(estimates, covered))
+    texels = atlas.height * atlas.width
+    own_error = light_error or (lambda estimates: relative_error(estimates, covered))
+
+    def light_error(estimates):  # of the texels only: the probes are lit, not judged
+        return own_error(estimates[:, :texels])
+
+    if probes is not None:
+        points = np.concatenate([points, probes])
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
-    total = np.zeros((atlas.height * atlas.width, 3))
-    total_replicates = np.zeros((REPLICATES, atlas.height * atlas.width, 3))
-    total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
-    face = footprint_face(texel, _light_reach(lights, points[covered, 0, :3] + geometry.center), device,
+    total = np.zeros((len(points), 3))
+    total_replicates = np.zeros((REPLICATES, len(points), 3))
+    total_sh = np.zeros((len(points), (sh_order + 1) ** 2, 3))
+    face = footprint_face(texel, _light_reach(lights, points[:texels][covered, 0, :3] + geometry.center), device,
                           MIN_FACE if geometry.opacity is None else FACE)
     log.debug("area-light shadow maps: %d^2 a face (light-map texel %.3g m)", face, texel)
     with AreaLightPass(device, commands, geometry, points, face=face, sh_order=sh_order) as shadow:
@@ -254,8 +263,39 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
-    return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
-            total_replicates.reshape((REPLICATES,) + shape + (3,)))
+    return (total[:texels].reshape(shape + (3,)),
+            (total_sh[:texels].reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
+            total_replicates[:, :texels].reshape((REPLICATES,) + shape + (3,)),
+            None if probes is None else total_replicates[:, texels:])
+
+
+def _lookup_probes(atlas: Atlas, triangles: np.ndarray, transport, known: np.ndarray, displacement, seed: int):
+    """The area lights' lookup probes (rbvk.bake.lookup_probes) over the `known` texels,
+    drawn by the estimate's weights from their own generator (the bake's stays as it was)."""
+    from .lookup_probes import draw_probes
+
+    skip = None if displacement is None else displacement.mask(len(triangles))
+    return draw_probes(atlas, triangles, transport.error_weight, known, transport.validity.mask,
+                       np.random.default_rng([seed, 0x9E37]), skip)
+
+
+def _sub_texel_square(transport, probes, replicates: np.ndarray, lit: np.ndarray, albedo: np.ndarray,
+                      known: np.ndarray) -> float:
+    """The probes' mean square lookup error of the area lights' replicates (K, H, W, 3)
+    less the curvature term's of the same light (rbvk.bake.resolution), at least 0."""
+    from .lookup_probes import lookup_square
+    from .resolution import resolution_square
+    from .textures import with_gutter
+
+    covered = transport.atlas.covered
+    maps = np.stack([with_gutter(transport.fill(r), covered) for r in replicates])
+    measured = lookup_square(maps, lit, probes, albedo)
+    albedo = reflecting(albedo, replicates.mean(axis=0), known)
+    curvature = resolution_square(replicates.mean(axis=0), chains_variance(replicates), albedo,
+                                  transport.error_weight, known)
+    log.debug("lookup probes: %d, mean square lookup error %.3g, curvature term's %.3g", len(probes.texel),
+              measured, curvature)
+    return max(measured - curvature, 0.0)
 
 
 def _light_reach(lights, receivers: np.ndarray) -> float:
@@ -321,6 +361,9 @@ class Transport:
     _weight: np.ndarray | None = None  # `weight`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
     resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
+    # the area lights' mean square lookup error the probes measured beyond the curvature
+    # term (rbvk.bake.lookup_probes), unnormalised
+    sub_texel_square: float = 0.0
     view_weight: np.ndarray | None = None  # (H, W) the texels' share of the cameras' images (rbvk.bake.view_weights)
     checkpoint: object = None  # rbvk.bake.checkpoint.Part: what --resume restores; None: nothing saved
 
@@ -597,9 +640,14 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
             if area_lights and restored is None:
-                e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                       sh_order, gpu, solved, light_errors, light_error)
+                probes = _lookup_probes(atlas, triangles, transport, solved & validity.valid, displacement, seed)
+                e, sh, h, lit = _area_light(device, commands, geometry, atlas, points, area_lights, target_error,
+                                            rng, sh_order, gpu, solved, light_errors, light_error,
+                                            None if probes is None else probes.centred(geometry.center))
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
+                if probes is not None:
+                    transport.sub_texel_square = _sub_texel_square(transport, probes, h, lit, texel_albedo,
+                                                                   solved & validity.valid)
             if transport.checkpoint is not None and restored is None:
                 transport.checkpoint.save_direct(direct, light_errors)
             from .interrupt import reached
@@ -650,6 +698,14 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             out.irradiance - direct.total, offsets, known, gathered_variance))
     resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.error_weight,
                                   known)
+    if transport.sub_texel_square > 0:  # what the probes found beyond the curvature (rbvk.bake.lookup_probes)
+        lit = reflecting(texel_albedo, out.irradiance, known)
+        mean = mean_outgoing(out.irradiance, lit, texel_emission, transport.error_weight, known)
+        sub_texel = math.sqrt(transport.sub_texel_square) / mean if mean > 0 else 0.0
+        details["sub_texel"] = sub_texel
+        log.info("the area lights' light within a texel, measured at lookup probes: estimated lookup error %.3g "
+                 "beyond the resolution term's", sub_texel)
+        resolution = math.hypot(resolution, sub_texel)
     again = None
     if refine is not None and bounces != 0:  # the gathered light's own texel scales (rbvk.bake.refinement)
         from .refinement import gathered_scales

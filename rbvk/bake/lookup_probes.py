@@ -7,7 +7,7 @@ Probes are surface points drawn with the estimate's own weights (the cameras' vi
 rbvk.bake.view_weights, or area): a texel with probability proportional to its weight,
 one of its open sub-cells (rbvk.bake.texel_validity's mask: never the part inside
 geometry) uniformly, a uniform point in that sub-cell. The area-light pass lights them
-with the texels' own light samples (rbvk.bake.solver._area_light), so each replicate's
+with the texels' own light samples (rbvk.bake.solver._probe_light replays them), so each replicate's
 difference between the map's lookup there (the map as written: invalid texels filled,
 the gutter continued, bilinear) and the probe's own light carries the same sampling
 noise on both sides, which mostly cancels. Over the replicates, the squared mean
@@ -30,9 +30,23 @@ MIN_PROBES, MAX_PROBES = 1024, 16384
 
 @dataclass
 class LookupProbes:
-    texel: np.ndarray  # (M,) flat index of the texel each probe was drawn in
-    uv: np.ndarray  # (M, 2) atlas position of each probe (on its triangle)
-    points: np.ndarray  # (M, 2, 4) world points and normals (w = 1), as atlas.texel_points
+    """M probes of `per` points each (a camera pixel's sub-pixel lookups, or one point)."""
+    texel: np.ndarray  # (M * per,) flat index of the texel each point lies in
+    uv: np.ndarray  # (M * per, 2) atlas position of each point (on its triangle)
+    points: np.ndarray  # (M * per, 2, 4) world points and normals (w = 1), as atlas.texel_points
+    per: int = 1
+    # (M,) each probe's weight over its drawing probability, both normalised (1 when drawn
+    # by the weights themselves): an importance-drawn probe's error counts this much
+    factor: np.ndarray | None = None
+
+    @property
+    def count(self) -> int:
+        return len(self.texel) // self.per
+
+    @property
+    def home(self) -> np.ndarray:
+        """(M,) the texel each probe's error is put down to (its first point's)."""
+        return self.texel[:: self.per]
 
     def centred(self, centre: np.ndarray) -> np.ndarray:
         """`points` relative to `centre`, as the area-light pass reads them."""
@@ -71,15 +85,81 @@ def draw_probes(atlas: Atlas, triangles: np.ndarray, weight: np.ndarray, known: 
     jitter = rng.uniform(size=(count, 2))
     uv = np.stack([(xs + (cx + jitter[:, 0]) / SUPERSAMPLE) / atlas.width,
                    (ys + (cy + jitter[:, 1]) / SUPERSAMPLE) / atlas.height], axis=1)
-    bary = barycentrics(atlas.uvs[tri], uv)  # clamped onto the triangle
+    return _on_triangles(atlas, triangles, texel, tri, uv, 1)
+
+
+def jumps(radiance: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """(H*W,) each covered texel's largest squared step (rgb summed) to a covered
+    neighbour of `radiance` (H, W, 3): where the light jumps between texels, a shadow
+    edge or a contact passes between their centres and the lookup misses most."""
+    from .textures import STEPS, neighbour
+
+    out = np.zeros(covered.shape)
+    for dy, dx in STEPS:
+        both = covered & neighbour(covered, dy, dx, False)
+        step = ((radiance - neighbour(radiance, dy, dx)) ** 2).sum(axis=-1)
+        out = np.maximum(out, np.where(both, step, 0.0))
+    return out.ravel()
+
+
+def pixel_probes(atlas: Atlas, triangles: np.ndarray, pixels: np.ndarray, pixel_weight: np.ndarray,
+                 known: np.ndarray, rng: np.random.Generator, skip: np.ndarray | None = None,
+                 importance: np.ndarray | None = None) -> LookupProbes | None:
+    """Probes that are camera pixels: `pixels` (P, S, 2) the continuous texel positions of
+    each pixel's S sub-pixel lookups (rbvk.bake.view_weights.View), drawn by
+    `pixel_weight` (P,); a pixel counts where every lookup lies on a triangle (an owned
+    sub-cell), not one where `skip` (T,) holds, of a covered texel: invalid texels too
+    (rbvk.bake.texel_validity: a texel straddling a wall or a crossing, filled from a
+    neighbour), whose lookups are as wrong as they are. `known` (H, W) sets the count.
+    Each probe's error is that of its pixel's mean, as a renderer's pixel averages its
+    samples. With `importance` (H*W,) per texel (`jumps`), half the probes are drawn by
+    weight times the importance of the texel under the pixel's first lookup, and each
+    probe's error counts by its `factor`: an error held by a few dozen pixels of a
+    quarter million (a contact shadow's edge) is found, and the estimate stays unbiased."""
+    owner = atlas.subsample_triangle
+    if owner is None or not len(pixels):
+        return None
+    h, w = known.shape
+    per = pixels.shape[1]
+    at = pixels.reshape(-1, 2)
+    uv = (at + 0.5) / [w, h]
+    cx = np.clip((uv[:, 0] * w * SUPERSAMPLE).astype(np.int64), 0, w * SUPERSAMPLE - 1)
+    cy = np.clip((uv[:, 1] * h * SUPERSAMPLE).astype(np.int64), 0, h * SUPERSAMPLE - 1)
+    texel = (cy // SUPERSAMPLE) * w + cx // SUPERSAMPLE
+    tri = owner.reshape(h * w, -1)[texel, (cy % SUPERSAMPLE) * SUPERSAMPLE + cx % SUPERSAMPLE]
+    ok = tri >= 0
+    if skip is not None:
+        ok &= ~skip[np.maximum(tri, 0)]
+    ok = ok.reshape(-1, per).all(axis=1)
+    weight = np.where(ok, pixel_weight, 0.0)
+    if not np.any(weight > 0):
+        return None
+    weight = weight / weight.sum()
+    draw = weight
+    if importance is not None:
+        scaled = weight * importance[texel[::per]]
+        if scaled.sum() > 0:
+            draw = 0.5 * weight + 0.5 * scaled / scaled.sum()  # defensive: every pixel keeps half its chance
+    count = int(np.clip(PROBES_PER_TEXEL * known.sum() / per, MIN_PROBES, MAX_PROBES))
+    chosen = rng.choice(len(weight), size=count, p=draw)
+    point = (chosen[:, None] * per + np.arange(per)).ravel()
+    probes = _on_triangles(atlas, triangles, texel[point], tri[point], uv[point], per)
+    probes.factor = weight[chosen] / draw[chosen]
+    return probes
+
+
+def _on_triangles(atlas: Atlas, triangles: np.ndarray, texel: np.ndarray, tri: np.ndarray, uv: np.ndarray,
+                  per: int) -> LookupProbes:
+    """LookupProbes at atlas positions `uv` (n, 2) on triangles `tri` (n,), clamped onto them."""
+    bary = barycentrics(atlas.uvs[tri], uv)
     uv = np.einsum("ni,nij->nj", bary, atlas.uvs[tri])
     tris = triangles[tri]
-    points = np.zeros((count, 2, 4))
+    points = np.zeros((len(tri), 2, 4))
     points[:, 0, :3] = np.einsum("ni,nij->nj", bary, tris)
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     points[:, 1, :3] = n / np.linalg.norm(n, axis=1, keepdims=True)
     points[:, 1, 3] = 1.0
-    return LookupProbes(texel, uv, points)
+    return LookupProbes(texel, uv, points, per)
 
 
 def bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -97,14 +177,23 @@ def bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
             + tap(1, 1) * fx * fy)
 
 
-def lookup_square(maps: np.ndarray, probe_light: np.ndarray, probes: LookupProbes, albedo: np.ndarray) -> float:
-    """The weighted mean square lookup error of the reflected radiance albedo / pi E
-    (per channel, averaged over rgb): `maps` (K, H, W, 3) the replicates' light maps as
-    written (rbvk.bake.textures.with_gutter), `probe_light` (K, M, 3) the replicates'
-    irradiance at the probes, `albedo` (H, W, 3) the texels'."""
+def probe_squares(maps: np.ndarray, probe_light: np.ndarray, probes: LookupProbes, albedo: np.ndarray) -> np.ndarray:
+    """(M,) each probe's squared lookup error of the reflected radiance albedo / pi E
+    (the mean over its points), summed over rgb, its noise taken off (so one may be
+    negative; their mean is not, on average), times its `factor`: `maps` (K, H, W, 3) the replicates' light
+    maps as written (rbvk.bake.textures.with_gutter), `probe_light` (K, M * per, 3) the
+    replicates' irradiance at the probes' points, `albedo` (H, W, 3) the texels'."""
     k = len(maps)
-    delta = np.stack([bilinear(m, probes.uv) for m in maps]) - probe_light  # (K, M, 3)
+    shade = albedo.reshape(-1, 3)[probes.texel] / np.pi
+    delta = (np.stack([bilinear(m, probes.uv) for m in maps]) - probe_light) * shade  # (K, M * per, 3)
+    delta = delta.reshape(k, probes.count, probes.per, 3).mean(axis=2)
     mean = delta.mean(axis=0)
     variance = ((delta - mean) ** 2).sum(axis=0) / (k * (k - 1)) if k > 1 else 0.0
-    shade = (albedo.reshape(-1, 3)[probes.texel] / np.pi) ** 2
-    return float(((mean ** 2 - variance) * shade).mean())
+    square = (mean ** 2 - variance).sum(axis=1)
+    return square if probes.factor is None else square * probes.factor
+
+
+def lookup_square(maps: np.ndarray, probe_light: np.ndarray, probes: LookupProbes, albedo: np.ndarray) -> float:
+    """The weighted mean square lookup error (per channel, averaged over rgb) over the
+    probes: `probe_squares`' mean over rgb and probes."""
+    return float(probe_squares(maps, probe_light, probes, albedo).mean() / 3)

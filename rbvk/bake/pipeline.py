@@ -440,24 +440,29 @@ REFINED_TEXELS = 4  # a refined atlas holds at most this many times the default'
 def _refinement(scene: Scene, atlas, options: BakeOptions, budget: int, sh_order: int, texel: float, res: int):
     """The bake's Refinement when the texel size is the scene's default (a given
     --texel-size is kept as given) and the maps are irradiance only (SH maps are not
-    refined yet), else None."""
+    refined yet), else None. Its scales are per patch of a mesh (rbvk.bake.patches)."""
+    from .patches import mesh_patches
     from .refinement import Refinement
 
     if options.texel_size is not None or sh_order or options.bounces == 0:
         return None
     target = options.target_error if options.target_error is not None else DEFAULT_TARGET_ERROR
-    texel_group = np.where(atlas.covered, scene.groups[np.maximum(atlas.texel_triangle, 0)], -1)
+    instanced = _instancing(scene.meshes).get("instancers")
+    patches = mesh_patches(scene.triangles, scene.groups, scene.meshes.tri_face, texel,
+                           None if instanced is None else instanced >= 0)
+    texel_group = np.where(atlas.covered, patches.of_triangle[np.maximum(atlas.texel_triangle, 0)], -1)
     limit = min(budget // 2, REFINED_TEXELS * int(atlas.covered.sum()))
-    return Refinement(texel_group, RESOLUTION_SHARE * target, limit, partial(_focus_limit, scene, texel, res))
+    return Refinement(texel_group, RESOLUTION_SHARE * target, limit, partial(_focus_limit, scene, texel, res, patches),
+                      steps_per_octave=2, patches=patches)
 
 
-def _focus_limit(scene: Scene, texel: float, res: int, meshes: np.ndarray) -> float:
-    """The finest texel scale on `meshes` (G,) bool whose bundles, aimed at their bounding
-    sphere at no more than `res`^2, still have a pixel half a finer texel across
-    (_bundle_resolution's rule)."""
+def _focus_limit(scene: Scene, texel: float, res: int, patches, chosen: np.ndarray) -> float:
+    """The finest texel scale on the patches `chosen` (P,) bool whose bundles, aimed at
+    their bounding sphere at no more than `res`^2, still have a pixel half a finer texel
+    across (_bundle_resolution's rule)."""
     from ..bundle.frame import bounding_sphere
 
-    _, radius = bounding_sphere(scene.triangles[np.isin(scene.groups, np.flatnonzero(meshes))].reshape(-1, 3))
+    _, radius = bounding_sphere(scene.triangles[chosen[patches.of_triangle]].reshape(-1, 3))
     return float(res / half_texel_pixels(radius, texel)) if radius > 0 else 1.0
 
 
@@ -473,23 +478,27 @@ def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: i
     from .progress import announce
     from .solver import per_texel
 
+    from .patches import atlas_groups
+
     announce(progress, "layout", part="refined texels")
-    fine = build_atlas(scene.triangles, scene.groups, texel, displacement=scene.displacement,
-                       group_scale=result.refine, **_instancing(scene.meshes))
-    _log_refinement(scene, result, fine, refine.goal)
+    groups, group_scale = atlas_groups(refine.patches, result.refine, len(scene.meshes.prim_paths))
+    fine = build_atlas(scene.triangles, groups, texel, displacement=scene.displacement,
+                       group_scale=group_scale, **_instancing(scene.meshes))
+    _log_refinement(scene, result, fine, refine)
     direct = _transport(device, commands, scene, fine, res, dataclasses.replace(options, bounces=0), 0, progress,
                         displacement=scene.displacement)
     albedo, _ = texel_materials(scene, fine, options.frame)
     composed = compose(result, atlas, direct, fine, per_texel(albedo, fine))
     if result.exchange_again is not None:
-        composed = _exchange_again(device, commands, scene, fine, composed, result, texel, res, options, progress)
+        composed = _exchange_again(device, commands, scene, fine, composed, result, refine.patches, texel, res,
+                                   options, progress)
     return fine, composed
 
 
-def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, texel: float, res: int,
+def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, patches, texel: float, res: int,
                     options: BakeOptions, progress):
-    """The exchange again on the meshes whose gathered light varies within the default
-    texels (`coarse.exchange_again`), on their finer texels of `fine`: as one sector of a
+    """The exchange again on the patches whose gathered light varies within the default
+    texels (`coarse.exchange_again`, over `patches`), on their finer texels of `fine`: as one sector of a
     vast scene (rbvk.bake.sectors), bundles aimed at those meshes and every other texel
     held at `composed`'s radiance. Their light replaces `composed`'s; the estimate adds
     theirs, weighed by their share of the image, to the rest's."""
@@ -500,16 +509,16 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, texe
     from .refinement import summed_gpu_ms
     from .solver import mean_outgoing, per_texel
 
-    meshes = np.flatnonzero(coarse.exchange_again)
-    in_focus = np.isin(scene.groups, meshes)
+    chosen = np.flatnonzero(coarse.exchange_again)
+    in_focus = coarse.exchange_again[patches.of_triangle]
     texels = fine.covered & in_focus[np.maximum(fine.texel_triangle, 0)]
     centre, radius = bounding_sphere(scene.triangles[in_focus].reshape(-1, 3))
     # a bundle pixel half their finest texel, at no more cost a direction than the default bundles
-    focus_res = min(_bundle_resolution(radius, texel / float(coarse.refine[meshes].max())), res)
+    focus_res = min(_bundle_resolution(radius, texel / float(coarse.refine[chosen].max())), res)
     names = scene.meshes.prim_paths
-    log.info("the gathered light again on finer texels on %s: bundles %d^2 over %.3g m",
-             ", ".join(f"{names[g]} {coarse.refine[g]:.2g}x" for g in meshes[:4]) + (", ..." if len(meshes) > 4 else ""),
-             focus_res, 2 * radius)
+    meshes = np.unique(patches.mesh[chosen])
+    log.info("the gathered light again on finer texels on %d patches of %s: bundles %d^2 over %.3g m", len(chosen),
+             ", ".join(names[g] for g in meshes[:4]) + (", ..." if len(meshes) > 4 else ""), focus_res, 2 * radius)
     announce(progress, "layout", part="gathered light on finer texels")
     part = _transport(device, commands, scene, fine, focus_res, options, 0, progress,
                       displacement=scene.displacement, focus=(centre, radius * (1 + 2.0 / focus_res)),
@@ -532,16 +541,20 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, texe
                                directions=composed.directions + part.directions)
 
 
-def _log_refinement(scene: Scene, result, atlas, goal: float) -> None:
-    scales, d = result.refine, result.details
-    finer = np.flatnonzero(scales > 1.0)
+def _log_refinement(scene: Scene, result, atlas, refine) -> None:
+    from .patches import mesh_scales
+
     names = scene.meshes.prim_paths
+    finer_patches = int((result.refine > 1.0).sum())
+    scales, d = mesh_scales(refine.patches, result.refine, len(names)), result.details
+    finer = np.flatnonzero(scales > 1.0)
     most = finer[np.argsort(-scales[finer])][:4]
-    listed = ", ".join(f"{names[g] if g < len(names) else g} {scales[g]:.2g}x" for g in most)
+    listed = ", ".join(f"{names[g]} {scales[g]:.2g}x" for g in most)
     log.info("light-map resolution: the direct light's estimated lookup error %.3g at the default texels (goal "
-             "%.3g); the direct light again on finer texels on %d of %d meshes (%s%s): predicted %.3g; atlas %dx%d",
-             d["coarse_resolution"], goal, len(finer), len(scales), listed, ", ..." if len(finer) > 4 else "",
-             d["predicted"], atlas.width, atlas.height)
+             "%.3g); the direct light again on finer texels on %d of %d patches of %d of %d meshes (finest: %s%s): "
+             "predicted %.3g; atlas %dx%d", d["coarse_resolution"], refine.goal, finer_patches, refine.patches.count,
+             len(finer), len(scales), listed, ", ..." if len(finer) > 4 else "", d["predicted"], atlas.width,
+             atlas.height)
 
 
 def _instancing(meshes) -> dict:
@@ -566,7 +579,7 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
     albedo, emission = texel_materials(scene, atlas, options.frame)
     textured = scene.opacity_textures
     announce(progress, "error view")
-    view_weight = _view_weight(device, commands, scene, atlas, options)
+    view = _camera_view(device, commands, scene, atlas, options)
     return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
                 options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
                 options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
@@ -574,7 +587,8 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
                 triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
                 presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
                 texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver,
-                chain_step=options.chain_step, view_weight=view_weight, checkpoint=scene.checkpoint, **sector)
+                chain_step=options.chain_step, view_weight=None if view is None else view.weight, view=view,
+                checkpoint=scene.checkpoint, **sector)
 
 
 def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
@@ -593,23 +607,29 @@ def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
 
 
 def _view_weight(device, commands, scene: Scene, atlas, options: BakeOptions):
-    """(H, W) the texels' share of what the error cameras see, or None (area weights);
-    drawn once per atlas (a refined atlas's passes and their estimate share it)."""
-    from .view_weights import view_weights
+    """(H, W) the texels' share of what the error cameras see, or None (area weights)."""
+    view = _camera_view(device, commands, scene, atlas, options)
+    return None if view is None else view.weight
+
+
+def _camera_view(device, commands, scene: Scene, atlas, options: BakeOptions):
+    """What the error cameras see (rbvk.bake.view_weights.View), or None; drawn once per
+    atlas (a refined atlas's passes and their estimate share it)."""
+    from .view_weights import camera_view
 
     cameras = scene.cameras
     if not cameras:
         return None
 
     def draw():
-        weight = view_weights(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
-                              (atlas.height, atlas.width), np.any(scene.emission > 0, axis=-1), scene.presence,
-                              scene.displacement, scene.area, options.frame)
-        if weight is not None:
+        view = camera_view(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
+                           (atlas.height, atlas.width), np.any(scene.emission > 0, axis=-1), scene.presence,
+                           scene.displacement, scene.area, options.frame)
+        if view is not None:
             log.info("error estimate: the image seen from %s", ", ".join(cameras))
-        return weight
+        return view
 
-    return once_per_atlas(scene, atlas, "view weight", draw)
+    return once_per_atlas(scene, atlas, "view", draw)
 
 
 def _bundle_resolution(radius: float, texel: float) -> int:

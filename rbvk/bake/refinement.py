@@ -12,6 +12,10 @@ the fewest texels that bring the sum below the goal G take
     s_g = (lambda S_g / N_g)^(1/6),   clipped to [1, MAX_SCALE],
 
 lambda the smallest for which sum_g S_g / s_g^4 <= G (bisection), within a texel budget.
+Where the lookup probes (rbvk.bake.lookup_probes) measured more than the curvature sees,
+the excess X_g (light varying within a texel: its squared error lies on a strip a texel
+wide, so it goes as h) joins the sum as X_g / s_g, and each s_g is the root of
+N_g s = lambda (2 S_g / s^5 + X_g / (2 s^2)) instead.
 S_g is the curvature part only; the chart-border part (the curvature a linearly
 continued gutter misses over half a texel) is reported, divided by s^5, but does not
 decide.
@@ -27,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .patches import Patches
 from .resolution import border_error, curvature_error
 from .solver import mean_outgoing, reflecting
 
@@ -35,14 +40,20 @@ MAX_SCALE = 4.0  # at most 4x finer texels along a side (16x the texels) on any 
 
 @dataclass
 class Refinement:
-    """What the bake needs to propose finer meshes: each texel's mesh (H, W) (-1 for
-    none), the resolution error to reach and the most texels the new atlas may have."""
+    """What the bake needs to propose finer texels: each texel's patch of a mesh (H, W)
+    (-1 for none; rbvk.bake.patches), the resolution error to reach and the most texels
+    the new atlas may have. The scales it yields are per patch ("group" below); without
+    `patches` a patch is a mesh."""
     texel_group: np.ndarray
     goal: float
     budget: int
     # meshes (G,) bool -> the finest texel scale that bundles aimed at them resolve at the
     # bake's cost a direction (None: no limit); the gathered light's refinement keeps to it
     focus_limit: Callable[[np.ndarray], float] | None = None
+    # scales rounded to this many steps an octave (None: as solved); the patches of a mesh
+    # that round alike share their charts (rbvk.bake.patches)
+    steps_per_octave: int | None = None
+    patches: Patches | None = None
 
 
 @dataclass
@@ -55,6 +66,10 @@ class MeshErrors:
     border: np.ndarray
     texels: np.ndarray
     scale: float
+    # (G,) what the lookup probes measured beyond the curvature (rbvk.bake.lookup_probes):
+    # light varying within a texel, a shadow edge or a contact, whose squared error lies on
+    # a strip a texel wide and so goes as h
+    excess: np.ndarray | None = None
 
     def predicted(self, scales: np.ndarray, meshes: np.ndarray | None = None) -> float:
         """The relative lookup error with texels `scales` (G,) times finer on each mesh,
@@ -62,16 +77,19 @@ class MeshErrors:
         if self.scale <= 0:
             return 0.0
         on = np.ones(len(scales), bool) if meshes is None else meshes
-        square = (self.curvature / scales ** 4 + self.border / scales ** 5)[on].sum()
+        excess = 0.0 if self.excess is None else self.excess / scales
+        square = (self.curvature / scales ** 4 + self.border / scales ** 5 + excess)[on].sum()
         return float(np.sqrt(square / self.scale))
 
 
 def mesh_errors(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
                 weight: np.ndarray, known: np.ndarray, groups: np.ndarray,
-                total: np.ndarray | None = None) -> MeshErrors:
+                total: np.ndarray | None = None, probed: np.ndarray | None = None) -> MeshErrors:
     """MeshErrors of the light `irradiance` (H, W, 3) with texel meshes `groups` (H, W)
     (-1 for none); of one part of the light when `total` (the whole) gives the scale
-    (rbvk.bake.resolution.resolution_error's convention)."""
+    (rbvk.bake.resolution.resolution_error's convention). `probed` (H*W,): the lookup
+    probes' squared errors by texel (rbvk.bake.solver.SubTexel.texel_sums); a mesh's
+    excess is what they sum to beyond its curvature sum."""
     n_groups = int(groups.max()) + 1 if groups.size and groups.max() >= 0 else 0
     whole = irradiance if total is None else total
     albedo = reflecting(albedo, whole, known)
@@ -81,48 +99,61 @@ def mesh_errors(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray
     w = np.where(known, weight, 0.0)
     on = groups >= 0
     mean = mean_outgoing(whole, albedo, emission, weight, known)
-    return MeshErrors(np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0),
-                      np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0),
+    curvature = np.maximum(np.bincount(groups[on], (w * square)[on], n_groups), 0.0)
+    excess = None
+    if probed is not None:
+        excess = np.maximum(np.bincount(groups[on], probed.reshape(groups.shape)[on], n_groups) - curvature, 0.0)
+    return MeshErrors(curvature, np.maximum(np.bincount(groups[on], (w * border)[on], n_groups), 0.0),
                       np.bincount(groups[on], minlength=n_groups).astype(float),
-                      3 * w.sum() * mean ** 2 if mean > 0 and w.sum() > 0 else 0.0)
+                      3 * w.sum() * mean ** 2 if mean > 0 and w.sum() > 0 else 0.0, excess)
 
 
 def group_scales(irradiance: np.ndarray, variance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
                  weight: np.ndarray, known: np.ndarray, refinement: Refinement,
-                 total: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+                 total: np.ndarray | None = None, probed: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """(scales (G,) >= 1 per mesh, the resolution error predicted with them) of the light
-    `irradiance`; of one part of it when `total` (the whole) gives the scale."""
+    `irradiance`; of one part of it when `total` (the whole) gives the scale; `probed`
+    as mesh_errors takes it."""
     return scales_meeting(mesh_errors(irradiance, variance, albedo, emission, weight, known, refinement.texel_group,
-                                      total), refinement)
+                                      total, probed), refinement)
 
 
 def scales_meeting(errors: MeshErrors, refinement: Refinement) -> tuple[np.ndarray, float]:
-    """(scales (G,), predicted error): the fewest texels whose curvature error meets
-    `refinement.goal` within its budget (see the module)."""
+    """(scales (G,), predicted error): the fewest texels whose curvature error and excess
+    meet `refinement.goal` within its budget (see the module)."""
     error_sum, texels = errors.curvature, errors.texels
+    excess = np.zeros_like(error_sum) if errors.excess is None else errors.excess
     n_groups = len(texels)
     scales = np.ones(n_groups)
     if not n_groups or errors.scale <= 0:
         return scales, 0.0
     goal_sum = refinement.goal ** 2 * errors.scale
+    has_error = (error_sum + excess > 0) & (texels > 0)
 
     def scales_for(lam: float) -> np.ndarray:
-        ratio = np.divide(error_sum, texels, out=np.zeros(n_groups), where=texels > 0)
-        return np.clip((lam * ratio) ** (1 / 6), 1.0, MAX_SCALE)
+        # the texels' cost N s^2 against lam times the error C / s^4 + X / s: stationary
+        # where N s = lam (2 C / s^5 + X / (2 s^2)), one root, found by bisection (in log s)
+        lo, hi = np.zeros(n_groups), np.full(n_groups, np.log(MAX_SCALE))
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            s = np.exp(mid)
+            above = texels * s >= lam * (2 * error_sum / s ** 5 + excess / (2 * s ** 2))
+            lo, hi = np.where(above, lo, mid), np.where(above, mid, hi)
+        return np.where(has_error, np.exp(hi), 1.0)
 
-    def curvature(s: np.ndarray) -> float:
-        return float((error_sum / s ** 4).sum())
+    def error(s: np.ndarray) -> float:
+        return float((error_sum / s ** 4 + excess / s).sum())
 
     def cost(s: np.ndarray) -> float:
         return float((texels * s ** 2).sum())
 
-    # Only the curvature part decides: finer texels shrink it as h^4, as modelled; the
-    # border part (the curvature a linearly continued gutter misses, on a strip of texels
-    # whose area goes as h: h^5) is predicted but does not decide.
-    if curvature(scales) <= goal_sum:
+    # Only the curvature part and the probes' excess decide: finer texels shrink them as
+    # h^4 and h, as modelled; the border part (the curvature a linearly continued gutter
+    # misses, on a strip of texels whose area goes as h: h^5) is predicted but does not decide.
+    if error(scales) <= goal_sum:
         return scales, errors.predicted(scales)
-    ratio_max = float((error_sum / np.maximum(texels, 1)).max())
-    top = MAX_SCALE ** 6 / ratio_max * 1.01  # every mesh with an error at MAX_SCALE
+    need = 2 * error_sum / MAX_SCALE ** 5 + excess / (2 * MAX_SCALE ** 2)
+    top = float((texels * MAX_SCALE / np.maximum(need, 1e-300))[has_error].max()) * 1.01  # all at MAX_SCALE
 
     def smallest(ok) -> float:
         """The smallest lambda in (0, top] where ok(scales) holds (ok monotone in lambda)."""
@@ -132,11 +163,21 @@ def scales_meeting(errors: MeshErrors, refinement: Refinement) -> tuple[np.ndarr
             lo, hi = (lo, mid) if ok(scales_for(mid)) else (mid, hi)
         return hi
 
-    lam = smallest(lambda s: curvature(s) <= goal_sum)  # the goal, or all at MAX_SCALE
+    lam = smallest(lambda s: error(s) <= goal_sum)  # the goal, or all at MAX_SCALE
     if cost(scales_for(lam)) > refinement.budget:  # the budget binds: the finest that fits
         lam = smallest(lambda s: cost(s) > refinement.budget) * (1 - 1e-9)
     scales = scales_for(lam)
+    if refinement.steps_per_octave:
+        scales = rounded_scales(scales, refinement.steps_per_octave, lambda s: cost(s) <= refinement.budget)
     return scales, errors.predicted(scales)
+
+
+def rounded_scales(scales: np.ndarray, steps: int, fits: Callable[[np.ndarray], bool]) -> np.ndarray:
+    """`scales` rounded to the nearest of 2^(k / steps) (at least 1), or down to one where
+    the nearest would not fit the budget (`fits`)."""
+    exponent = np.log2(np.maximum(scales, 1.0)) * steps
+    nearest = 2.0 ** (np.round(exponent) / steps)
+    return nearest if fits(nearest) else 2.0 ** (np.floor(exponent + 1e-9) / steps)
 
 
 # The gathered light is baked again (the exchange on finer texels, bundles focused on

@@ -196,9 +196,21 @@ REPLICATES = 4
 DISTANT_BATCH = LIGHT_BATCH // 2  # bundles: REPLICATES / 2 batches (even and odd bundles) before the first test
 
 
+@dataclass
+class LightSamples:
+    """The area lights' samples of one direct pass, so another set of points can be lit
+    with the very same ones (rbvk.bake.lookup_probes): per light its replicates' shifts
+    (K, 2) and samples per replicate; the shadow maps' face and the texel size."""
+    shifts: list = field(default_factory=list)
+    counts: list = field(default_factory=list)
+    face: int = 0
+    texel: float = 0.0
+
+
 def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, lights, target_error,
                 rng, sh_order: int = 0, gpu: dict | None = None, solved: np.ndarray | None = None,
-                errors: list | None = None, light_error=None, probes: np.ndarray | None = None):
+                errors: list | None = None, light_error=None, record: LightSamples | None = None,
+                replay: LightSamples | None = None):
     """Direct irradiance (H, W, 3) of the area lights by explicit sampling at the texels'
     centre-relative sample `points` (atlas.texel_points): per light, REPLICATES
     independently shifted Halton sequences, extended in rounds of 2 x 64 samples until
@@ -208,31 +220,29 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     the error by `light_error` ((K, texels, 3) -> error: the bake's lookup error over the
     mean; by default relative_error). The shadow pass has two accumulators; replicate k
     uses k mod 2, its own part the difference of that accumulator's sums around its run.
-    `probes` (M, 2, 4) centre-relative points lit by the same samples after the texels
-    (rbvk.bake.lookup_probes): a fourth value, their replicates (K, M, 3), else None."""
+    `record` receives the samples taken; with `replay` (an earlier pass's record) the
+    points get exactly those samples, and `rng` and `target_error` are not used."""
     from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()
-    texels = atlas.height * atlas.width
-    own_error = light_error or (lambda estimates: relative_error(estimates, covered))
-
-    def light_error(estimates):  # of the texels only: the probes are lit, not judged
-        return own_error(estimates[:, :texels])
-
-    if probes is not None:
-        points = np.concatenate([points, probes])
+    light_error = light_error or (lambda estimates: relative_error(estimates, covered))
     texel = float(np.sqrt(np.median(atlas.texel_area[atlas.covered]))) if atlas.covered.any() else 0.01
     goal = 0.5 * (target_error if target_error is not None else 0.02)
-    total = np.zeros((len(points), 3))
-    total_replicates = np.zeros((REPLICATES, len(points), 3))
-    total_sh = np.zeros((len(points), (sh_order + 1) ** 2, 3))
-    face = footprint_face(texel, _light_reach(lights, points[:texels][covered, 0, :3] + geometry.center), device,
-                          MIN_FACE if geometry.opacity is None else FACE)
+    total = np.zeros((atlas.height * atlas.width, 3))
+    total_replicates = np.zeros((REPLICATES, atlas.height * atlas.width, 3))
+    total_sh = np.zeros((atlas.height * atlas.width, (sh_order + 1) ** 2, 3))
+    if replay is not None:
+        face, texel = replay.face, replay.texel
+    else:
+        face = footprint_face(texel, _light_reach(lights, points[covered, 0, :3] + geometry.center), device,
+                              MIN_FACE if geometry.opacity is None else FACE)
+    if record is not None:
+        record.face, record.texel = face, texel
     log.debug("area-light shadow maps: %d^2 a face (light-map texel %.3g m)", face, texel)
     with AreaLightPass(device, commands, geometry, points, face=face, sh_order=sh_order) as shadow:
-        for light in lights:
+        for index, light in enumerate(lights):
             shadow.clear()
-            shifts = rng.uniform(size=(REPLICATES, 2))
+            shifts = rng.uniform(size=(REPLICATES, 2)) if replay is None else replay.shifts[index]
             point = light.batch == 1  # every sample the same point: one, nothing to average
             runs = 1 if point else REPLICATES
             n, batch = 0, max(1, 2 * (light.batch or LIGHT_BATCH) // REPLICATES)  # samples per replicate
@@ -249,12 +259,15 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
                 n += batch
                 if point:
                     replicates[1:] = replicates[0]
-                if light_error(replicates / n) <= goal:
+                if (n >= replay.counts[index]) if replay is not None else light_error(replicates / n) <= goal:
                     break
+            if record is not None:
+                record.shifts.append(shifts)
+                record.counts.append(n)
             estimates = replicates / n
-            error = light_error(estimates)
-            log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n, error)
             if errors is not None:
+                error = light_error(estimates)
+                log.debug("area light %s: %d samples, estimated error %.3g", light.name, runs * n, error)
                 errors.append((light.name, runs * n, error))
             total += estimates.mean(axis=0)
             total_replicates += estimates
@@ -263,39 +276,82 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
         if gpu is not None:
             gpu["area_light"] = gpu.get("area_light", 0.0) + shadow.gpu_ms
     shape = (atlas.height, atlas.width)
-    return (total[:texels].reshape(shape + (3,)),
-            (total_sh[:texels].reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
-            total_replicates[:, :texels].reshape((REPLICATES,) + shape + (3,)),
-            None if probes is None else total_replicates[:, texels:])
+    return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
+            total_replicates.reshape((REPLICATES,) + shape + (3,)))
 
 
-def _lookup_probes(atlas: Atlas, triangles: np.ndarray, transport, known: np.ndarray, displacement, seed: int):
-    """The area lights' lookup probes (rbvk.bake.lookup_probes) over the `known` texels,
-    drawn by the estimate's weights from their own generator (the bake's stays as it was)."""
-    from .lookup_probes import draw_probes
+def _probe_light(device, commands, geometry, points: np.ndarray, lights, samples: LightSamples,
+                 gpu: dict | None = None) -> np.ndarray:
+    """(K, M, 3) the replicates' irradiance at the centre-relative `points` (M, 2, 4) from
+    exactly the area-light samples of an earlier pass (`samples`)."""
+    from types import SimpleNamespace
+
+    m = len(points)
+    stand_in = SimpleNamespace(covered=np.ones((1, m), bool), texel_area=np.full((1, m), samples.texel ** 2),
+                               height=1, width=m)
+    replicates = _area_light(device, commands, geometry, stand_in, points, lights, None, None, gpu=gpu,
+                             replay=samples)[2]
+    return replicates.reshape(len(replicates), m, 3)
+
+
+def _relative(sub_texel: SubTexel | None, irradiance: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
+              weight: np.ndarray, known: np.ndarray) -> float:
+    """The probes' lookup error beyond the curvature term over the mean outgoing radiance
+    of `irradiance` (rbvk.bake.solver.lookup_error's scale); 0 without probes."""
+    if sub_texel is None or sub_texel.square <= 0:
+        return 0.0
+    mean = mean_outgoing(irradiance, reflecting(albedo, irradiance, known), emission, weight, known)
+    return math.sqrt(sub_texel.square) / mean if mean > 0 else 0.0
+
+
+def _lookup_probes(atlas: Atlas, triangles: np.ndarray, transport, known: np.ndarray, displacement, seed: int,
+                   view, radiance: np.ndarray):
+    """The area lights' lookup probes (rbvk.bake.lookup_probes): the error cameras'
+    pixels where `view` (rbvk.bake.view_weights.View) has them, drawn more often where the
+    area lights' reflected `radiance` (H, W, 3) jumps between texels, else points over the
+    `known` texels by the estimate's weights; from their own generator (the bake's stays
+    as it was)."""
+    from .lookup_probes import draw_probes, jumps, pixel_probes
 
     skip = None if displacement is None else displacement.mask(len(triangles))
-    return draw_probes(atlas, triangles, transport.error_weight, known, transport.validity.mask,
-                       np.random.default_rng([seed, 0x9E37]), skip)
+    rng = np.random.default_rng([seed, 0x9E37])
+    if view is not None and len(view.pixel_weight):
+        return pixel_probes(atlas, triangles, view.pixels, view.pixel_weight, known, rng, skip,
+                            jumps(radiance, atlas.covered))
+    return draw_probes(atlas, triangles, transport.error_weight, known, transport.validity.mask, rng, skip)
 
 
-def _sub_texel_square(transport, probes, replicates: np.ndarray, lit: np.ndarray, albedo: np.ndarray,
-                      known: np.ndarray) -> float:
-    """The probes' mean square lookup error of the area lights' replicates (K, H, W, 3)
-    less the curvature term's of the same light (rbvk.bake.resolution), at least 0."""
-    from .lookup_probes import lookup_square
+@dataclass
+class SubTexel:
+    """What the lookup probes found (rbvk.bake.lookup_probes): `square` the area lights'
+    weighted mean square lookup error beyond the curvature term's (at least 0,
+    unnormalised), `texel_sums` (H*W,) each probe's squared error (rgb summed) added into
+    the texel it was drawn in, scaled so that their sum over any texels estimates those
+    texels' sum of weight times squared error (rbvk.bake.refinement.MeshErrors' units)."""
+    square: float
+    texel_sums: np.ndarray
+
+
+def _sub_texel(transport, probes, replicates: np.ndarray, lit: np.ndarray, albedo: np.ndarray,
+               known: np.ndarray) -> SubTexel:
+    """The probes' lookup error of the area lights' replicates (K, H, W, 3) against the
+    curvature term's of the same light (rbvk.bake.resolution)."""
+    from .lookup_probes import probe_squares
     from .resolution import resolution_square
     from .textures import with_gutter
 
     covered = transport.atlas.covered
     maps = np.stack([with_gutter(transport.fill(r), covered) for r in replicates])
-    measured = lookup_square(maps, lit, probes, albedo)
+    squares = probe_squares(maps, lit, probes, albedo)
+    measured = float(squares.mean() / 3)
     albedo = reflecting(albedo, replicates.mean(axis=0), known)
     curvature = resolution_square(replicates.mean(axis=0), chains_variance(replicates), albedo,
                                   transport.error_weight, known)
-    log.debug("lookup probes: %d, mean square lookup error %.3g, curvature term's %.3g", len(probes.texel),
-              measured, curvature)
-    return max(measured - curvature, 0.0)
+    log.debug("lookup probes: %d of %d points, mean square lookup error %.3g, curvature term's %.3g",
+              probes.count, probes.per, measured, curvature)
+    weight = float(np.where(known, transport.error_weight, 0.0).sum())
+    sums = np.bincount(probes.home, squares, covered.size) * weight / len(squares)
+    return SubTexel(max(measured - curvature, 0.0), sums)
 
 
 def _light_reach(lights, receivers: np.ndarray) -> float:
@@ -361,9 +417,7 @@ class Transport:
     _weight: np.ndarray | None = None  # `weight`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
     resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
-    # the area lights' mean square lookup error the probes measured beyond the curvature
-    # term (rbvk.bake.lookup_probes), unnormalised
-    sub_texel_square: float = 0.0
+    sub_texel: SubTexel | None = None  # what the lookup probes found (rbvk.bake.lookup_probes)
     view_weight: np.ndarray | None = None  # (H, W) the texels' share of the cameras' images (rbvk.bake.view_weights)
     checkpoint: object = None  # rbvk.bake.checkpoint.Part: what --resume restores; None: nothing saved
 
@@ -498,7 +552,7 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
          displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
          texel_presence: np.ndarray | None = None, solver: str | None = None,
          chain_step: str = "fused", refine=None, view_weight: np.ndarray | None = None,
-         checkpoint=None) -> BakeResult:
+         checkpoint=None, view=None) -> BakeResult:
     """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
     exchange loop (`solver`):
 
@@ -640,14 +694,17 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
                 e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed, light_error)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
             if area_lights and restored is None:
-                probes = _lookup_probes(atlas, triangles, transport, solved & validity.valid, displacement, seed)
-                e, sh, h, lit = _area_light(device, commands, geometry, atlas, points, area_lights, target_error,
-                                            rng, sh_order, gpu, solved, light_errors, light_error,
-                                            None if probes is None else probes.centred(geometry.center))
+                taken = LightSamples()
+                e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
+                                       sh_order, gpu, solved, light_errors, light_error, record=taken)
                 direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
-                if probes is not None:
-                    transport.sub_texel_square = _sub_texel_square(transport, probes, h, lit, texel_albedo,
-                                                                   solved & validity.valid)
+                known = solved & validity.valid
+                probes = _lookup_probes(atlas, triangles, transport, known, displacement, seed, view,
+                                        transport.fill(e) * texel_albedo / np.pi)
+                if probes is not None:  # lit with the texels' own samples (rbvk.bake.lookup_probes)
+                    lit = _probe_light(device, commands, geometry, probes.centred(geometry.center), area_lights,
+                                       taken, gpu)
+                    transport.sub_texel = _sub_texel(transport, probes, h, lit, texel_albedo, known)
             if transport.checkpoint is not None and restored is None:
                 transport.checkpoint.save_direct(direct, light_errors)
             from .interrupt import reached
@@ -661,11 +718,14 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             transport.resolution = resolution_error(direct.total, direct_variance, texel_albedo, texel_emission,
                                                     transport.error_weight, known)
             scales = None
-            if refine is not None and transport.resolution > refine.goal:  # finer texels? (curvature decides)
-                from .refinement import group_scales
+            probed = transport.sub_texel
+            if refine is not None and math.hypot(transport.resolution, _relative(probed, direct.total, texel_albedo,
+                                                 texel_emission, transport.error_weight, known)) > refine.goal:
+                from .refinement import group_scales  # finer texels, where the curvature and the probes say
 
                 scales, predicted = group_scales(direct.total, direct_variance, texel_albedo, texel_emission,
-                                                 transport.error_weight, known, refine)
+                                                 transport.error_weight, known, refine,
+                                                 probed=None if probed is None else probed.texel_sums)
                 if np.any(scales > 1):  # the caller bakes the direct light again on finer texels
                     coarse_resolution, transport.resolution = transport.resolution, predicted
                 else:
@@ -698,10 +758,9 @@ def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: 
             out.irradiance - direct.total, offsets, known, gathered_variance))
     resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.error_weight,
                                   known)
-    if transport.sub_texel_square > 0:  # what the probes found beyond the curvature (rbvk.bake.lookup_probes)
-        lit = reflecting(texel_albedo, out.irradiance, known)
-        mean = mean_outgoing(out.irradiance, lit, texel_emission, transport.error_weight, known)
-        sub_texel = math.sqrt(transport.sub_texel_square) / mean if mean > 0 else 0.0
+    sub_texel = _relative(transport.sub_texel, out.irradiance, texel_albedo, texel_emission, transport.error_weight,
+                          known)
+    if sub_texel > 0:  # what the probes found beyond the curvature term
         details["sub_texel"] = sub_texel
         log.info("the area lights' light within a texel, measured at lookup probes: estimated lookup error %.3g "
                  "beyond the resolution term's", sub_texel)

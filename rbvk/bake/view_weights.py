@@ -127,10 +127,33 @@ def splat(lookups: np.ndarray, atlas_shape: tuple[int, int]) -> np.ndarray:
     return out.reshape(h, w)
 
 
+@dataclasses.dataclass
+class View:
+    """What the error cameras see: `weight` (H, W) each texel's share (each camera's
+    summing to 1), and the pixels wholly on lit surfaces: `pixels` (P, SUBPIXELS^2, 2)
+    the continuous texel positions their sub-pixel lookups read (x, y; texel centres at
+    integers), `pixel_weight` (P,) each one's share of its camera's image (rbvk.bake.
+    lookup_probes draws its probes from them)."""
+    weight: np.ndarray
+    pixels: np.ndarray
+    pixel_weight: np.ndarray
+
+
+SUBPIXELS = 2  # the view is drawn at 2 x 2 lookups a pixel: a probe averages what its pixel does
+
+
 def view_weights(device, commands, stage, cameras: list[str], triangles, uvs, atlas_shape, emitting, presence=None,
                  displacement=None, lights=(), frame=None) -> np.ndarray | None:
     """(H, W) texel weights of the image seen from `cameras` (paths on `stage`), each
-    camera's summing to 1; None when no camera sees a lit surface."""
+    camera's summing to 1; None when no camera sees a lit surface (`camera_view`'s)."""
+    view = camera_view(device, commands, stage, cameras, triangles, uvs, atlas_shape, emitting, presence,
+                       displacement, lights, frame)
+    return None if view is None else view.weight
+
+
+def camera_view(device, commands, stage, cameras: list[str], triangles, uvs, atlas_shape, emitting, presence=None,
+                displacement=None, lights=(), frame=None) -> View | None:
+    """The View from `cameras` (paths on `stage`); None when no camera sees a lit surface."""
     from ..render.offline import draw_lightmap
     from ..usd_io.camera import load_camera
     from ..usd_io.common import SceneError
@@ -138,16 +161,30 @@ def view_weights(device, commands, stage, cameras: list[str], triangles, uvs, at
     occluders = light_triangles(lights)
     scene = _lookup_scene(triangles, uvs, atlas_shape, emitting, presence, displacement, occluders)
     total = np.zeros(atlas_shape)
+    pixels, pixel_weight = [], []
+    s = SUBPIXELS
     for camera in cameras:
         try:
             width, height = image_size(stage, camera, frame)
-            view = dataclasses.replace(load_camera(stage, camera, width, height, frame), exposure=1.0)
+            view = dataclasses.replace(load_camera(stage, camera, s * width, s * height, frame), exposure=1.0)
         except SceneError as exc:  # a broken camera does not stop the bake, it only has no view
             log.warning("%s; left out of the error estimate's view", exc)
             continue
-        weights = splat(draw_lightmap(device, commands, scene, view, width, height, samples=1), atlas_shape)
+        lookups = draw_lightmap(device, commands, scene, view, s * width, s * height, samples=1)
+        weights = splat(lookups, atlas_shape)
         if weights.sum() > 0:
             total += weights / weights.sum()
         else:
             log.warning("%s: sees no lit surface of the bake; left out of the error estimate's view", camera)
-    return total if total.sum() > 0 else None
+            continue
+        blocks = lookups[: s * height, : s * width].reshape(height, s, width, s, -1).transpose(0, 2, 1, 3, 4)
+        blocks = blocks.reshape(height * width, s * s, -1)
+        whole = ((blocks[..., 3] > 0.5) & (blocks[..., 2] > 0)).all(axis=1)
+        if whole.any():
+            pixels.append(blocks[whole][..., :2].astype(np.float64))
+            pixel_weight.append(np.full(int(whole.sum()), 1.0 / whole.sum()))
+    if total.sum() <= 0:
+        return None
+    if not pixels:
+        return View(total, np.zeros((0, s * s, 2)), np.zeros(0))
+    return View(total, np.concatenate(pixels), np.concatenate(pixel_weight))

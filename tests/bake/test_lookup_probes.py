@@ -95,12 +95,12 @@ def test_probes_follow_the_weights_and_keep_to_open_cells():
 
 @pytest.mark.gpu
 def test_probes_are_lit_by_the_texels_own_samples(bake_device):
-    """Probes at the texels' own points get the texels' replicates to float precision:
-    the same light samples, the same shadow tests (solver._area_light lights them after
-    the texels in one pass)."""
+    """Probes at the texels' own points, lit by replaying the texels' pass's samples
+    (solver._probe_light), get the texels' replicates to float precision: the same light
+    samples, the same shadow tests; the adaptive pass stopped where its error said."""
     from types import SimpleNamespace
 
-    from rbvk.bake.solver import AreaSource, _area_light
+    from rbvk.bake.solver import AreaSource, LightSamples, _area_light, _probe_light
     from rbvk.bundle.geometry import BundleGeometry
     from tests.bake.test_area_light_shadows import box_on_floor
 
@@ -116,11 +116,72 @@ def test_probes_are_lit_by_the_texels_own_samples(bake_device):
     rng = np.random.default_rng(2)
     receivers = np.stack([rng.uniform(-0.9, 0.9, 64), np.zeros(64), rng.uniform(-0.9, 0.9, 64)], axis=1)
     atlas = SimpleNamespace(covered=np.ones((1, 64), bool), texel_area=np.full((1, 64), 4e-4), height=1, width=64)
+    taken = LightSamples()
     with BundleGeometry(device, commands, tris) as geometry:
         points = np.zeros((64, 2, 4), np.float32)
         points[:, 0, :3] = receivers - geometry.center
         points[:, 1, :3], points[:, 1, 3] = [0.0, 1.0, 0.0], 1.0
-        e, _, replicates, lit = _area_light(device, commands, geometry, atlas, points, (light,), 10.0,
-                                            np.random.default_rng(0), probes=points[::-1].copy())
-    assert e.max() > 0
+        e, _, replicates = _area_light(device, commands, geometry, atlas, points, (light,), 0.02,
+                                       np.random.default_rng(0), record=taken)
+        lit = _probe_light(device, commands, geometry, points[::-1].copy(), (light,), taken)
+    assert e.max() > 0 and taken.counts[0] > 0 and len(taken.shifts) == 1
     np.testing.assert_allclose(lit[:, ::-1], replicates.reshape(len(replicates), 64, 3), rtol=1e-5, atol=1e-7)
+
+
+def test_pixel_probes_lie_where_their_lookups_read_and_average_like_a_pixel():
+    """Probes drawn from camera pixels (rbvk.bake.view_weights.View): each point lies on
+    the square where its lookup position maps (world x, y = the chart's uv, unscaled); a
+    pixel with a lookup off the charts is never drawn; and a probe's error is its pixel's
+    mean: a lookup error that changes sign within each pixel averages out, as the
+    rendered pixel does, where single points would count it."""
+    from rbvk.bake.lookup_probes import LookupProbes, pixel_probes, probe_squares
+
+    atlas, tris = square_atlas()
+    known = atlas.covered
+    inner = (SIDE - 2) / SIDE
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(1.5, SIDE - 2.5, (300, 2))  # texel coordinates, inside the chart
+    offsets = np.array([[-0.25, -0.25], [0.25, -0.25], [-0.25, 0.25], [0.25, 0.25]])
+    pixels = centres[:, None, :] + offsets
+    pixels[0, 0] = [-0.4, -0.4]  # off the chart (the gutter's corner)
+    probes = pixel_probes(atlas, tris, pixels, np.ones(len(pixels)), known, rng)
+    assert probes.per == 4 and probes.count >= 1024
+    chosen = probes.uv.reshape(-1, 4, 2)
+    world = (probes.uv - 1 / SIDE) / inner
+    np.testing.assert_allclose(probes.points[:, 0, :2], world, atol=1e-9)
+    first = (pixels[0] + 0.5) / SIDE
+    assert not np.any(np.all(np.isclose(chosen, first), axis=(1, 2)))
+    # light +d and -d at a pixel's two halves, the map flat: each point misses by d, the pixel by 0
+    k, d = 4, 0.2
+    sign = np.tile([1.0, -1.0, 1.0, -1.0], probes.count)[:, None]
+    light = np.broadcast_to(1.0 + d * sign, (k, len(probes.texel), 3))
+    maps = np.ones((k, SIDE, SIDE, 3))
+    albedo = np.full((SIDE, SIDE, 3), np.pi)
+    np.testing.assert_allclose(probe_squares(maps, light, probes, albedo), 0.0, atol=1e-12)
+    single = LookupProbes(probes.texel, probes.uv, probes.points, 1)
+    np.testing.assert_allclose(probe_squares(maps, light, single, albedo), 3 * d * d, rtol=1e-9)
+
+
+def test_pixels_drawn_by_importance_keep_the_estimate_unbiased():
+    """Half the pixels drawn where the light jumps between texels (`jumps`): the column of
+    texels with the jump gets far more probes than its share, and the factors make up
+    for it: their mean is 1 (E_q[w / q] = 1) and the weighted share of the jump's column
+    is its share of the weights."""
+    from rbvk.bake.lookup_probes import jumps, pixel_probes
+
+    atlas, tris = square_atlas()
+    known = atlas.covered
+    radiance = np.where(np.arange(SIDE)[None, :, None] >= 7, 1.0, 0.0) * np.ones((SIDE, SIDE, 3))
+    importance = jumps(radiance, atlas.covered)
+    assert importance.reshape(SIDE, SIDE)[5, 6] > 0 and importance.reshape(SIDE, SIDE)[5, 3] == 0
+    rng = np.random.default_rng(9)
+    centres = np.stack(np.meshgrid(np.linspace(1.6, SIDE - 2.6, 60), np.linspace(1.6, SIDE - 2.6, 60)), -1)
+    pixels = centres.reshape(-1, 1, 2) + np.array([[-0.2, -0.2], [0.2, -0.2], [-0.2, 0.2], [0.2, 0.2]])
+    probes = pixel_probes(atlas, tris, pixels, np.ones(len(pixels)), known, rng, importance=importance)
+    home = probes.home % SIDE
+    at_jump = (home == 6) | (home == 7)
+    assert at_jump.mean() > 0.4  # about 0.5 + 0.5 * (2 / 14): drawn far above its share
+    assert probes.factor.mean() == pytest.approx(1.0, abs=0.05)
+    share = (probes.factor * at_jump).sum() / probes.factor.sum()
+    assert share == pytest.approx(np.mean((np.floor(pixels[:, 0, 0] + 0.5) % SIDE == 6) |
+                                          (np.floor(pixels[:, 0, 0] + 0.5) % SIDE == 7)), abs=0.03)

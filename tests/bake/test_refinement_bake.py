@@ -108,6 +108,42 @@ def test_refinement_takes_the_hot_spot_error_down_and_the_estimate_follows(devic
     assert errors["refined"] < errors["fixed"] / 3, errors
 
 
+def grid_stage(quads: int) -> str:
+    """STAGE with its wall made of quads x quads faces (one mesh, the same square)."""
+    edge = np.linspace(-2, 2, quads + 1)
+    points = ", ".join(f"({x:g}, {y:g}, -2)" for y in edge for x in edge)
+    faces = [(j * (quads + 1) + i, j * (quads + 1) + i + 1, (j + 1) * (quads + 1) + i + 1, (j + 1) * (quads + 1) + i)
+             for j in range(quads) for i in range(quads)]
+    indices = ", ".join(str(k) for f in faces for k in f)
+    return STAGE.replace("int[] faceVertexCounts = [4]", f"int[] faceVertexCounts = [{', '.join(['4'] * len(faces))}]") \
+        .replace("int[] faceVertexIndices = [0, 1, 2, 3]", f"int[] faceVertexIndices = [{indices}]") \
+        .replace("point3f[] points = [(-2, -2, -2), (2, -2, -2), (2, 2, -2), (-2, 2, -2)]", f"point3f[] points = [{points}]")
+
+
+def test_a_large_mesh_is_refined_only_where_its_light_varies(device, commands, bakes, tmp_path):
+    """The same wall as 8 x 8 faces of one mesh: the refinement scales patches of it
+    (rbvk.bake.patches), so the faces around the hot spot get the finest texels. For the
+    same texel budget as the whole wall's refinement, the render is over twice as close
+    to the analytic image as that one's (about 10x closer than the default texels'), and
+    the estimate still follows within 1.5x."""
+    from rbvk.bake.pipeline import BakeOptions, bake_stage
+    from rbvk.render.offline import render_baked
+
+    src = tmp_path / "grid.usda"
+    src.write_text(grid_stage(8))
+    grid = bake_stage(src, BakeOptions(output=tmp_path / "grid_baked.usda"))
+    want = analytic_image()
+    errors = {}
+    for name, summary in zip(("grid", "refined", "fixed"), (grid,) + tuple(bakes)):
+        image = render_baked(device, commands, summary.output, "/Cam", SIZE, SIZE).astype(np.float64)[..., 0]
+        errors[name] = float(np.sqrt(np.mean((image - want) ** 2)) / want.mean())
+    refined, fixed = bakes
+    assert 1 / 1.5 <= grid.error / errors["grid"] <= 1.5, (grid.error, errors)
+    assert errors["grid"] < errors["fixed"] / 3, errors
+    assert errors["grid"] < errors["refined"] / 2, errors
+    assert grid.texels <= 1.05 * refined.texels, (grid.texels, refined.texels, fixed.texels)
+
+
 def zoomed_stage(half_width: float) -> str:
     """STAGE with its camera moved in front of the light, seeing 2 half_width metres of
     the wall around the hot spot."""

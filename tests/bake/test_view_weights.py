@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rbvk.bake.view_weights import image_size, light_triangles, splat, stage_cameras
+from rbvk.bake.view_weights import SUBPIXELS, image_size, light_triangles, splat, stage_cameras
 
 pytestmark = pytest.mark.gpu
 
@@ -75,7 +75,7 @@ def test_view_weights_match_numpy_ray_casting(device, commands):
     emitting = np.any(scene.emission > 0, axis=-1)
     gpu = view_weights(device, commands, scene.stage, [camera], scene.triangles, atlas.uvs,
                        (atlas.height, atlas.width), emitting, scene.presence, None, scene.area)
-    width, height = image_size(scene.stage, camera)
+    width, height = (SUBPIXELS * n for n in image_size(scene.stage, camera))  # the lookups view_weights draws
     view = dataclasses.replace(load_camera(scene.stage, camera, width, height), exposure=1.0)
     occluders = light_triangles(scene.area)
     assert len(occluders) and scene.area

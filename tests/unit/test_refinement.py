@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rbvk.bake.refinement import MAX_SCALE, Refinement, group_scales
+from rbvk.bake.refinement import MAX_SCALE, MeshErrors, Refinement, group_scales, scales_meeting
 from rbvk.bake.resolution import resolution_error
 
 H, W = 32, 64
@@ -106,3 +106,27 @@ def test_a_linear_field_up_to_the_chart_border_needs_no_refinement():
     assert before == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_array_equal(scales, 1.0)
     assert predicted == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_sub_texel_excess_refines_as_h():
+    """Mesh 0 carries only an excess the probes measured (its error goes as h: X / s),
+    mesh 1 only curvature (S / s^4), each alone: the scales that meet the goal are
+    X / goal and (S / goal)^(1/4); together, the one stationary point of texels against
+    error, where N_g s_g = lambda (2 S_g / s_g^5 + X_g / (2 s_g^2)) with one lambda."""
+    scale = 1.0
+    texels = np.array([100.0, 100.0])
+    refinement = Refinement(np.zeros((1, 1), np.int64), 0.1, 10 ** 9)
+    goal_sum = 0.1 ** 2 * scale
+    only_excess = MeshErrors(np.zeros(2), np.zeros(2), texels, scale, np.array([2.5 * goal_sum, 0.0]))
+    scales, predicted = scales_meeting(only_excess, refinement)
+    assert scales[0] == pytest.approx(2.5, rel=1e-6) and scales[1] == 1.0
+    assert predicted == pytest.approx(0.1, rel=1e-6)
+    only_curvature = MeshErrors(np.array([0.0, 16 * goal_sum]), np.zeros(2), texels, scale, np.zeros(2))
+    scales, _ = scales_meeting(only_curvature, refinement)
+    assert scales[0] == 1.0 and scales[1] == pytest.approx(2.0, rel=1e-6)
+    both = MeshErrors(np.array([0.0, 16 * goal_sum]), np.zeros(2), texels, scale, np.array([2.5 * goal_sum, 0.0]))
+    scales, predicted = scales_meeting(both, refinement)
+    assert predicted == pytest.approx(0.1, rel=1e-6)
+    lam = texels[0] * scales[0] / (2.5 * goal_sum / (2 * scales[0] ** 2))
+    assert texels[1] * scales[1] == pytest.approx(lam * 2 * 16 * goal_sum / scales[1] ** 5, rel=1e-6)
+    assert scales[0] > 2.5 and scales[1] > 2.0  # each finer than alone: the other's share of the goal

@@ -14,9 +14,10 @@ share one unwrap, rbvk.bake.atlas).
 
 The refined atlas charts each mesh's patches of one texel scale together
 (`atlas_groups`): a mesh refined evenly keeps xatlas's charts, and a mesh refined in
-parts gets a chart border only where its density changes. Scales are rounded to half
-octaves first (rbvk.bake.refinement.Refinement.steps_per_octave) so that neighbouring
-patches of nearly the same need share their charts.
+parts gets a chart border only where its density changes. The patches of a mesh cut into
+several have their scales rounded to half octaves first
+(rbvk.bake.refinement.Refinement.steps_per_octave) so that neighbouring patches of nearly
+the same need share their charts; a mesh of one patch keeps its scale as solved.
 """
 from __future__ import annotations
 
@@ -36,6 +37,10 @@ class Patches:
     @property
     def count(self) -> int:
         return len(self.mesh)
+
+    def split(self) -> np.ndarray:
+        """(P,) whether each patch's mesh is cut into several."""
+        return np.bincount(self.mesh)[self.mesh] > 1
 
 
 def mesh_patches(triangles: np.ndarray, groups: np.ndarray, faces: np.ndarray, texel: float,

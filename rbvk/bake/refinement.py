@@ -50,8 +50,8 @@ class Refinement:
     # meshes (G,) bool -> the finest texel scale that bundles aimed at them resolve at the
     # bake's cost a direction (None: no limit); the gathered light's refinement keeps to it
     focus_limit: Callable[[np.ndarray], float] | None = None
-    # scales rounded to this many steps an octave (None: as solved); the patches of a mesh
-    # that round alike share their charts (rbvk.bake.patches)
+    # scales rounded to this many steps an octave (None: as solved), of the patches of
+    # meshes cut into several (rbvk.bake.patches): those that round alike share their charts
     steps_per_octave: int | None = None
     patches: Patches | None = None
 
@@ -167,17 +167,19 @@ def scales_meeting(errors: MeshErrors, refinement: Refinement) -> tuple[np.ndarr
     if cost(scales_for(lam)) > refinement.budget:  # the budget binds: the finest that fits
         lam = smallest(lambda s: cost(s) > refinement.budget) * (1 - 1e-9)
     scales = scales_for(lam)
-    if refinement.steps_per_octave:
-        scales = rounded_scales(scales, refinement.steps_per_octave, lambda s: cost(s) <= refinement.budget)
+    if refinement.steps_per_octave and refinement.patches is not None:
+        shared = refinement.patches.split()
+        scales = rounded_scales(scales, refinement.steps_per_octave, lambda s: cost(s) <= refinement.budget, shared)
     return scales, errors.predicted(scales)
 
 
-def rounded_scales(scales: np.ndarray, steps: int, fits: Callable[[np.ndarray], bool]) -> np.ndarray:
-    """`scales` rounded to the nearest of 2^(k / steps) (at least 1), or down to one where
-    the nearest would not fit the budget (`fits`)."""
+def rounded_scales(scales: np.ndarray, steps: int, fits: Callable[[np.ndarray], bool],
+                   where: np.ndarray) -> np.ndarray:
+    """`scales` rounded where `where` (G,) holds to the nearest of 2^(k / steps) (at least
+    1), or down to one where the nearest would not fit the budget (`fits`)."""
     exponent = np.log2(np.maximum(scales, 1.0)) * steps
-    nearest = 2.0 ** (np.round(exponent) / steps)
-    return nearest if fits(nearest) else 2.0 ** (np.floor(exponent + 1e-9) / steps)
+    nearest = np.where(where, 2.0 ** (np.round(exponent) / steps), scales)
+    return nearest if fits(nearest) else np.where(where, 2.0 ** (np.floor(exponent + 1e-9) / steps), scales)
 
 
 # The gathered light is baked again (the exchange on finer texels, bundles focused on

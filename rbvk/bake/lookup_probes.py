@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .atlas import SUPERSAMPLE, Atlas, barycentrics
+from .atlas import SUPERSAMPLE, Atlas, barycentrics, surface_points
 
 PROBES_PER_TEXEL = 0.25  # a quarter more points in the area-light pass
 MIN_PROBES, MAX_PROBES = 1024, 16384
@@ -150,16 +150,10 @@ def pixel_probes(atlas: Atlas, triangles: np.ndarray, pixels: np.ndarray, pixel_
 
 def _on_triangles(atlas: Atlas, triangles: np.ndarray, texel: np.ndarray, tri: np.ndarray, uv: np.ndarray,
                   per: int) -> LookupProbes:
-    """LookupProbes at atlas positions `uv` (n, 2) on triangles `tri` (n,), clamped onto them."""
-    bary = barycentrics(atlas.uvs[tri], uv)
-    uv = np.einsum("ni,nij->nj", bary, atlas.uvs[tri])
-    tris = triangles[tri]
-    points = np.zeros((len(tri), 2, 4))
-    points[:, 0, :3] = np.einsum("ni,nij->nj", bary, tris)
-    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    points[:, 1, :3] = n / np.linalg.norm(n, axis=1, keepdims=True)
-    points[:, 1, 3] = 1.0
-    return LookupProbes(texel, uv, points, per)
+    """LookupProbes at atlas positions `uv` (n, 2) on triangles `tri` (n,), clamped onto
+    them (rbvk.bake.atlas.surface_points; the lookups read the clamped positions)."""
+    on_triangle = np.einsum("ni,nij->nj", barycentrics(atlas.uvs[tri], uv), atlas.uvs[tri])
+    return LookupProbes(texel, on_triangle, surface_points(atlas, triangles, tri, uv), per)
 
 
 def bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:

@@ -371,8 +371,9 @@ def prepare_references(names: list[str], folder: Path, groups: int = 6) -> None:
     print(f"wrote {folder}/jobs.json ({len(jobs)} jobs)", file=sys.stderr)
 
 
-def import_references(folder: Path, device: str) -> None:
-    """Splits the batch's group files into one cached ``SCENE.npz`` each (plus the prim ids)."""
+def import_references(folder: Path, device: str, merge: bool = False) -> None:
+    """Splits the batch's group files into one cached ``SCENE.npz`` each (plus the prim ids);
+    with ``merge``, each is pooled with the scene's present reference (``merged``)."""
     data = {}
     for f in sorted(folder.glob("refs*.npz")):
         with np.load(f, allow_pickle=False) as z:
@@ -382,7 +383,37 @@ def import_references(folder: Path, device: str) -> None:
         if f"{name}.d64.halves" not in data or f"{name}.d2.halves" not in data:
             print(f"{name}: incomplete in {folder}, skipped", file=sys.stderr)
             continue
-        store_reference(name, {k[len(name) + 1:]: v for k, v in data.items() if k.startswith(name + ".")}, device)
+        parts = {k[len(name) + 1:]: v for k, v in data.items() if k.startswith(name + ".")}
+        if merge and have_reference(name):
+            parts, device = merged(name, parts, device)
+        store_reference(name, parts, device)
+
+
+def merged(name: str, parts: dict, device: str) -> tuple[dict, str]:
+    """A batch's new renders pooled with the scene's present reference (``pooled``), so a
+    reference can converge over several device sessions. The pooled form keeps the means alone."""
+    old = load_reference(name)
+    ids, _, emitter, back = prim_ids(describe(name, SCENES[name]))
+    mask = compared_mask(ids, emitter, back)
+    out = {}
+    for depth in ("d64", "d2"):
+        halves = parts[f"{depth}.halves"].astype(np.float64)
+        mean, spp, noise = pooled((old[f"{depth}_image"], float(old[f"{depth}_spp"]), float(old[f"{depth}_noise"])),
+                                  (halves.mean(0), float(parts[f"{depth}.spp"]), reference_noise(halves, mask)))
+        out.update({f"{depth}.mean": mean.astype(np.float32), f"{depth}.spp": np.array(int(spp)),
+                    f"{depth}.seconds": np.array(float(old[f"{depth}_seconds"]) + float(parts[f"{depth}.seconds"])),
+                    f"{depth}.noise": np.array(noise), f"{depth}.variant": parts[f"{depth}.variant"]})
+        print(f"{name} {depth}: {int(old[depth + '_spp'])} + {int(parts[depth + '.spp'])} spp, noise "
+              f"{float(old[depth + '_noise']):.4f} and {reference_noise(halves, mask):.4f} -> {noise:.4f}",
+              file=sys.stderr)
+    return out, f"{old['device']}; pooled with {device}"
+
+
+def pooled(a: tuple, b: tuple) -> tuple[np.ndarray, float, float]:
+    """Two independent renders (image, samples a pixel, rmse/mean noise) of one scene as one:
+    the mean weighted by samples, the noise sqrt(n_a^2 s_a^2 + n_b^2 s_b^2) / (n_a + n_b)."""
+    (image_a, n_a, s_a), (image_b, n_b, s_b) = a, b
+    return (n_a * image_a + n_b * image_b) / (n_a + n_b), n_a + n_b, math.hypot(n_a * s_a, n_b * s_b) / (n_a + n_b)
 
 
 def store_reference(name: str, parts: dict, device: str) -> None:
@@ -414,7 +445,7 @@ def export_reference(name: str) -> Path:
     ref = load_reference(name)
     out = {k: v for k, v in ref.items() if not k.endswith(("_halves", "_image")) and k != "path"}
     for depth in ("d64", "d2"):
-        out[f"{depth}_mean"] = ref[f"{depth}_halves"].astype(np.float32).mean(0).astype(np.float16)
+        out[f"{depth}_mean"] = ref[f"{depth}_image"].astype(np.float16)
     out["stage"] = np.array(os.path.relpath(str(ref["stage"]), ROOT))
     DATA.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(DATA / f"{name}.npz", **out)
@@ -571,6 +602,8 @@ def main(argv=None) -> int:
     ap.add_argument("--prepare-references", type=Path, metavar="DIR")
     ap.add_argument("--import-references", type=Path, metavar="DIR")
     ap.add_argument("--reference-device", default="GPU (cuda_ad_rgb)")
+    ap.add_argument("--merge-references", action="store_true",
+                    help="With --import-references: pool the new renders with each scene's present reference.")
     ap.add_argument("--export-references", action="store_true",
                     help="Write the cached references' committed form (means, float16) to references/data/.")
     ap.add_argument("--mitsuba-python", default=str(ROOT / ".venv-mitsuba" / "bin" / "python"))
@@ -598,7 +631,7 @@ def main(argv=None) -> int:
         prepare_references(names, args.prepare_references)
         return 0
     if args.import_references:
-        import_references(args.import_references, args.reference_device)
+        import_references(args.import_references, args.reference_device, args.merge_references)
         return 0
     samples = args.samples if render_has_samples() else None
     if args.bake_only:

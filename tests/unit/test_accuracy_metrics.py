@@ -100,3 +100,21 @@ def test_parse_bake_reads_either_solvers_summary():
     assert it["estimated_error"] == pytest.approx(0.0083) and it["texels"] == 37149
     jac = ba.parse_bake(f"baked in 235.0 s: 7 bounces, 832 directions in the last, {tail}")
     assert (jac["solver"], jac["bounces"], jac["directions"]) == ("jacobi", 7, 832)
+
+
+def test_pooled_references_weigh_by_samples_and_their_noise_estimate_holds():
+    """Two independent noisy renders of a known image: the pooled mean's actual rmse/mean
+    against the truth matches the pooled noise figure, and beats either render alone."""
+    rng = np.random.default_rng(3)
+    truth = rng.uniform(0.5, 2.0, (64, 64, 3))
+    mask = np.ones((64, 64), bool)
+    renders = []
+    for spp in (1000, 4000):  # per-sample relative spread 3: noise 3 / sqrt(spp) a pixel
+        halves = truth + rng.normal(0.0, 1.0, (2, 64, 64, 3)) * truth * 3.0 / np.sqrt(spp / 2)
+        renders.append((halves.mean(0), spp, ba.reference_noise(halves, mask)))
+    mean, spp, noise = ba.pooled(*renders)
+    actual = ba.scores(mean, truth, mask)["rmse_over_mean"]
+    assert spp == 5000
+    assert noise == pytest.approx(actual, rel=0.05)
+    assert actual < min(ba.scores(r[0], truth, mask)["rmse_over_mean"] for r in renders)
+    assert noise < renders[1][2]

@@ -40,7 +40,8 @@ def scene(n_boxes: int):
 def main(argv=None) -> int:
     os.environ.setdefault("RBVK_VALIDATION", "0")
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import AreaSource, bake
+    from rbvk.bake.solver import AreaSource
+    from rbvk.bake.loop import bake_of
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
     from rbvk.vk.memory import Allocation
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
                 atlas_s = time.perf_counter() - t0
                 for n_dirs in args.directions:
                     Allocation.reset_peak()
-                    r = bake(device, commands, tris, np.full((len(tris), 3), 0.6), np.zeros((len(tris), 3)), atlas,
+                    r = bake_of(device, commands, tris, np.full((len(tris), 3), 0.6), np.zeros((len(tris), 3)), atlas,
                              n_dirs, 1, args.resolution, area_lights=(light,))
                     rows.append((len(tris), int(atlas.covered.sum()), texel, atlas_s, r, Allocation.peak_bytes))
                     print(f"{len(tris)} tris, {atlas.covered.sum()} texels, {n_dirs} directions: atlas {atlas_s:.1f} s,"

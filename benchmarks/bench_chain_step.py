@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     import conftest  # noqa: F401  (maps cli/ and usd_io/ into rbvk in a checkout)
 
     from bench_bundle import batch_seconds
-    from rbvk.bake import solver
+    from rbvk.bake import loop, solver
     from rbvk.bake.pipeline import BakeOptions, bake_stage
     import vulkan as vk
 
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     run: dict = {}
-    real_gather, real_batch, real_bake = solver.Transport.gather, RayBundleTracer.trace_batch, solver.bake
+    real_gather, real_batch, real_bake = solver.Transport.gather, RayBundleTracer.trace_batch, loop.bake
 
     def gather(self, *a, **kw):
         start = time.perf_counter()
@@ -125,7 +125,7 @@ def main(argv=None) -> int:
             run["pass_ms"] = pass_ms(self, ending[0])
         real_set_consumers(self, consumers)
 
-    solver.Transport.gather, RayBundleTracer.trace_batch, solver.bake = gather, trace_batch, bake
+    solver.Transport.gather, RayBundleTracer.trace_batch, loop.bake = gather, trace_batch, bake
     RayBundleTracer.set_consumers = set_consumers
     results: dict[str, list[dict]] = {"separate": [], "fused": []}
     with tempfile.TemporaryDirectory() as tmp:

@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from rbvk.bake.atlas import build_atlas  # noqa: E402
-from rbvk.bake.solver import bake  # noqa: E402
+from rbvk.bake.loop import bake_of  # noqa: E402
 from rbvk.vk.commands import CommandPool  # noqa: E402
 from rbvk.vk.device import Device  # noqa: E402
 from tests.gpu.test_bake_transport import inward_cube  # noqa: E402
@@ -42,9 +42,9 @@ def main(argv=None) -> int:
     with Device(args.device, validation=False, features=("shaderBufferFloat32AtomicAdd",)) as device:
         commands = CommandPool(device, "bench/commands")
         name = device.record.name
-        bake(device, commands, tris, np.zeros((12, 3)), np.ones((12, 3)), atlas, 2, 1, args.resolution)  # warm-up
+        bake_of(device, commands, tris, np.zeros((12, 3)), np.ones((12, 3)), atlas, 2, 1, args.resolution)  # warm-up
         for n in args.directions:
-            r = bake(device, commands, tris, np.zeros((12, 3)), np.ones((12, 3)), atlas, n, 1, args.resolution)
+            r = bake_of(device, commands, tris, np.zeros((12, 3)), np.ones((12, 3)), atlas, n, 1, args.resolution)
             e = r.irradiance[atlas.covered][:, 0]
             true_error = float(np.sqrt(np.mean((e - np.pi) ** 2)) / np.pi)
             rows.append({"directions": n, "seconds": r.seconds, "true_rel_rms": true_error,

@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     os.environ.setdefault("RBVK_VALIDATION", "0")
     from rbvk.bake.atlas import build_atlas
     from rbvk.bake.pipeline import load_scene
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
 
@@ -65,7 +65,7 @@ def main(argv=None) -> int:
             atlas = build_atlas(scene.triangles, scene.groups, args.texel)
             ms = []
             for _ in range(args.repeats):
-                r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 64, 0,
+                r = bake_of(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 64, 0,
                          scene.dome, tuple(scene.distant), tuple(scene.area), target_error=0.004)
                 ms.append(r.gpu_ms.get("area_light", 0.0))
             maps[name] = r.irradiance[atlas.covered]

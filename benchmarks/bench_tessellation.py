@@ -48,7 +48,7 @@ def geometry_bytes(geometry) -> int:
 
 
 def run_bake(device, commands, tris, atlas, disp, args, sun):
-    from rbvk.bake import solver
+    from rbvk.bake import loop
     from rbvk.bundle.tracer import RayBundleTracer
     from rbvk.layouts import BUNDLE_NODE, NODE_NEIGHBOURS
     from rbvk.vk.memory import Allocation
@@ -69,9 +69,9 @@ def run_bake(device, commands, tris, atlas, disp, args, sun):
     try:
         Allocation.reset_peak()
         albedo = np.full((len(tris), 3), 0.5)
-        r = solver.bake(device, commands, tris, albedo, np.zeros_like(albedo), atlas, args.directions, 1,
-                        args.resolution, seed=args.seed, dome_radiance=(0.5, 0.5, 0.5), distant=(sun,),
-                        target_error=None, displacement=disp)
+        r = loop.bake_of(device, commands, tris, albedo, np.zeros_like(albedo), atlas, args.directions, 1,
+                          args.resolution, seed=args.seed, dome_radiance=(0.5, 0.5, 0.5), distant=(sun,),
+                          target_error=None, displacement=disp)
         peak = Allocation.peak_bytes
     finally:
         RayBundleTracer.__init__, RayBundleTracer.destroy = original_init, original_destroy

@@ -1,7 +1,7 @@
 """`rbvk bake --resume`: the bake's state, saved beside the output as it goes.
 
 `OUT.checkpoint/` holds `key.json` (hashes of the stage with every file it uses, the
-options and the code) and, per transport call of the bake (`solver.bake`: one for a
+options and the code) and, per transport call of the bake (`loop.bake`: one for a
 plain bake, two with finer texels, one per sector and the coarse pass of a vast scene),
 `part-K.direct.npz` (the direct light, written once it is known) and
 `part-K.iteration.npz` (stochastic iteration's chains, round counters, burn-in state

@@ -42,8 +42,8 @@ class BakeOptions:
     frame: float | None = None
     sh: str = "auto"  # "0", "1", "2" or "auto" (per material: rbvk.bake.sh_maps.SH_ORDER_RULE)
     max_texels: int | None = None  # atlas texels baked in one piece; beyond, sectors (default MAX_TEXELS)
-    solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.solver.bake); None: jacobi only with --bounces
-    chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.solver.bake): the latter only to measure against
+    solver: str | None = None  # "iteration" or "jacobi" (rbvk.bake.plan.Schedule); None: jacobi only with --bounces
+    chain_step: str = "fused"  # "fused" or "separate" (rbvk.bake.plan.Schedule): the latter only to measure against
     # whose view the error estimate weighs texels by (rbvk.bake.view_weights): "all" the
     # stage's cameras (area where it has none), "none" surface area, or one camera's path
     error_camera: str = "all"
@@ -506,6 +506,7 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, patc
 
     from ..bundle.frame import bounding_sphere
     from .progress import announce
+    from .plan import Sector
     from .refinement import summed_gpu_ms
     from .solver import mean_outgoing, per_texel
 
@@ -520,9 +521,9 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, patc
     log.info("the gathered light again on finer texels on %d patches of %s: bundles %d^2 over %.3g m", len(chosen),
              ", ".join(names[g] for g in meshes[:4]) + (", ..." if len(meshes) > 4 else ""), focus_res, 2 * radius)
     announce(progress, "layout", part="gathered light on finer texels")
-    part = _transport(device, commands, scene, fine, focus_res, options, 0, progress,
-                      displacement=scene.displacement, focus=(centre, radius * (1 + 2.0 / focus_res)),
-                      held=fine.covered & ~texels, held_radiance=composed.radiance)
+    part = _transport(device, commands, scene, fine, focus_res, options, 0, progress, displacement=scene.displacement,
+                      sector=Sector((centre, radius * (1 + 2.0 / focus_res)), fine.covered & ~texels,
+                                    composed.radiance))
     irradiance = np.where(texels[..., None], part.irradiance, composed.irradiance)
     radiance = np.where(texels[..., None], part.radiance, composed.radiance)
     # The two estimates are relative RMS errors over their own texels: rescaled to the whole
@@ -569,10 +570,21 @@ def _instancing(meshes) -> dict:
 
 
 def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
-               **sector):
-    from .opacity import pack_opacity, texel_presence
-    from .solver import bake
+               displacement=None, refine=None, sector=None):
+    """One atlas's bake (rbvk.bake.loop.bake) of the plan `_plan` builds."""
+    from .loop import bake
 
+    return bake(device, commands, _plan(device, commands, scene, atlas, res, options, sh_order, progress, displacement,
+                                        refine, sector), progress)
+
+
+def _plan(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
+          displacement=None, refine=None, sector=None):
+    """The BakePlan (rbvk.bake.plan) of `atlas`: the scene's surfaces with their texel
+    materials, its lights, the options' schedule, the SH orders, the error view, and
+    `sector` (rbvk.bake.plan.Sector) for a part of the scene."""
+    from .opacity import pack_opacity, texel_presence
+    from .plan import BakePlan, Lights, Schedule, Sector, Surfaces
     from .progress import announce
 
     announce(progress, "texel materials")
@@ -580,15 +592,15 @@ def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOpt
     textured = scene.opacity_textures
     announce(progress, "error view")
     view = _camera_view(device, commands, scene, atlas, options)
-    return bake(device, commands, scene.triangles, albedo, emission, atlas, options.directions,
-                options.bounces, res, options.seed, scene.dome, tuple(scene.distant), tuple(scene.area),
-                options.target_error, options.time_limit, progress=progress, dome_texture=scene.dome_texture,
-                dome_world_to_texture=scene.dome_world_to_texture, sh_order=sh_order,
-                triangle_sh_order=np.minimum(triangle_sh_orders(scene, options.sh), sh_order),
-                presence=scene.presence, opacity_textures=pack_opacity(textured, len(scene.triangles)),
-                texel_presence=texel_presence(atlas, scene.presence, textured), solver=options.solver,
-                chain_step=options.chain_step, view_weight=None if view is None else view.weight, view=view,
-                checkpoint=scene.checkpoint, **sector)
+    return BakePlan(
+        Surfaces(scene.triangles, albedo, emission, scene.presence, pack_opacity(textured, len(scene.triangles)),
+                 texel_presence(atlas, scene.presence, textured), displacement),
+        atlas, res,
+        Lights(scene.dome, scene.dome_texture, scene.dome_world_to_texture, tuple(scene.distant), tuple(scene.area)),
+        Schedule(options.directions, options.bounces, options.target_error, options.time_limit, seed=options.seed,
+                 solver=options.solver, chain_step=options.chain_step),
+        sh_order, np.minimum(triangle_sh_orders(scene, options.sh), sh_order), sector or Sector(),
+        view, None if view is None else view.weight, refine, scene.checkpoint)
 
 
 def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
@@ -649,6 +661,7 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
     from ..bundle.frame import bounding_sphere
     from .atlas import build_atlas
     from .progress import announce
+    from .plan import Sector
     from .sectors import beside, coarse_texel_size, crop, far_field, plan_sectors, subset_atlas
 
     tris, groups = scene.triangles, scene.groups
@@ -676,8 +689,8 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
         log.info("sector %d/%d: %d meshes, atlas %dx%d, bundles %d^2 over %.3g m", k + 1, len(sectors),
                  len(sector.groups), fine.width, fine.height, res, 2 * sector.radius)
         result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,
-                            focus=(sector.center, sector.radius * (1 + 2.0 / res)), held=held,
-                            held_radiance=far_field(coarse.radiance, fine, coarse_atlas, held.shape))
+                            sector=Sector((sector.center, sector.radius * (1 + 2.0 / res)), held,
+                                          far_field(coarse.radiance, fine, coarse_atlas, held.shape)))
         parts.append(BakedPart(fine, crop(result, fine), sector.groups, f"s{k}"))
     return parts
 

@@ -1,7 +1,7 @@
-"""Diffuse light transport into a light-map atlas by radiance exchange on ray-bundles.
-
-The stages of `bake`, in order, over one `Transport` (atlas, materials, receiving
-areas, the light-map target and the tracer, built once):
+"""The passes and estimators of diffuse light transport into a light-map atlas by
+radiance exchange on ray-bundles; the bake's stages that use them, in order, are
+rbvk.bake.loop's (over one rbvk.bake.plan.BakePlan), sharing one `Transport` (atlas,
+materials, receiving areas, the light-map target and the tracer):
 
 1. **direct light**: each DistantLight by bundles along its direction of travel (spread
    over its angular diameter), whose first hits receive its irradiance; area lights by
@@ -19,7 +19,6 @@ radiance over the mean outgoing radiance, from independent estimates' covariance
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
@@ -28,13 +27,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..bundle.directions import bundle_directions
-from ..bundle.geometry import BundleGeometry
-from ..bundle.tracer import SLOTS, RayBundleTracer
-from ..passes.exchange_step import ExchangeStep
-from ..passes.radiance_exchange import LightmapTarget, distant_light, radiance_exchange
+from ..bundle.tracer import SLOTS
+from ..passes.radiance_exchange import LightmapTarget
 from ..vk.buffer import zero_for_compute
 from .atlas import Atlas
-from .resolution import chains_variance, resolution_error
+from .resolution import chains_variance
 
 log = logging.getLogger("rbvk.bake")
 
@@ -538,270 +535,6 @@ class Exchanged:
 
 SOLVERS = ("iteration", "jacobi")
 CHAIN_STEPS = ("fused", "separate")
-
-
-def bake(device, commands, triangles: np.ndarray, albedo: np.ndarray, emission: np.ndarray, atlas: Atlas,
-         directions: int | None, bounces: int | None, resolution: int, seed: int = 0,
-         dome_radiance=(0.0, 0.0, 0.0), distant: tuple[DistantSource, ...] = (),
-         area_lights: tuple[AreaSource, ...] = (), target_error: float | None = None,
-         time_limit: float | None = None, bounce_threshold: float = 0.01, progress=None,
-         dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-         sh_order: int = 0, triangle_sh_order: np.ndarray | None = None,
-         focus: tuple[np.ndarray, float] | None = None,
-         held: np.ndarray | None = None, held_radiance: np.ndarray | None = None,
-         displacement=None, presence: np.ndarray | None = None, opacity_textures=None,
-         texel_presence: np.ndarray | None = None, solver: str | None = None,
-         chain_step: str = "fused", refine=None, view_weight: np.ndarray | None = None,
-         checkpoint=None, view=None) -> BakeResult:
-    """Bake irradiance and outgoing radiance into `atlas`: direct light, then the
-    exchange loop (`solver`):
-
-    - "iteration" (the default when `bounces` is None): stochastic iteration with
-      global ray-bundles (rbvk.bake.iteration): every batch of directions exchanges the
-      current total outgoing radiance, so one sweep carries every bounce; four independent
-      chains give the error estimate. `directions` is the most directions in all
-      (default ITERATION_DIRECTIONS);
-    - "jacobi" (the default when `bounces` is given): bounce k gathers the radiance of
-      bounce k - 1 over up to `directions` directions (default JACOBI_DIRECTIONS), each
-      bounce until its two-halves estimate is below `target_error`; `bounces=None` then
-      iterates until a bounce adds less than `bounce_threshold` of the radiance (at most
-      32). `bounces=0` is direct light only, with either solver.
-
-    Both stop once the estimate is below `target_error` or `time_limit` seconds have
-    passed since the start. `progress(BakeProgress)` is called after every batch.
-    `sh_order=1` or `2` also returns the SH L1 or L2 projection of each texel's incident
-    radiance (Sloan order, world axes). `albedo` and `emission`: (T, 3) per triangle
-    (emission as outgoing radiance) or per texel (H, W, 3) (texel_materials).
-
-    `presence` (T,): the probability that a ray meets each triangle (opacity, stochastic
-    transparency in the bundles; None: all opaque). A surface of opacity a is modelled as
-    present with probability a: bundles keep its fragments with that probability, so light
-    behind it is attenuated by 1 - a on average, and it receives (and reflects or emits)
-    only where present. Its gathered sums are therefore divided by a, so a texel's
-    irradiance is that of the surface itself (what a renderer shades and then blends with
-    opacity a), and its outgoing radiance seen through the bundles is a times its L.
-    `opacity_textures` (rbvk.bake.opacity.OpacityTextures): triangles whose opacity is a
-    texture, looked up per fragment (a cutout or stochastic); `texel_presence` (H, W) the
-    present fraction of each texel's footprint (rbvk.bake.opacity.texel_presence; default
-    its triangle's presence). A texel with nothing present (under a cutout's cut-away
-    part) is invalid: no deposits or direct light, filled from its valid neighbours.
-
-    `chain_step` "fused" (default) runs each exchange batch (source upload, clear, trace,
-    readback) as one submission without a count pass while the node buffer fits
-    (rbvk.passes.exchange_step), and deposits rgb only; "separate" is the earlier path, a
-    submission for each stage, a count pass for each batch and the deposits counted in
-    the accumulators' w, kept to measure against (benchmarks/bench_chain_step.py).
-
-    `refine` (rbvk.bake.refinement.Refinement): where the direct light's resolution
-    error is above its goal, the result also holds the meshes' texel scales (`refine`)
-    and the gathered light alone (`gathered`), for the caller to bake the direct light
-    again on finer texels (rbvk.bake.refinement.compose); the estimate then counts the
-    resolution predicted there.
-
-    `checkpoint` (rbvk.bake.checkpoint.Checkpoint): the direct light and the iteration's
-    state are saved to it as the bake goes, and restored from it with --resume.
-
-    `view_weight` (H, W): each texel's share of the image the stage's cameras see
-    (rbvk.bake.view_weights); every error estimate, the stop tests and the refinement
-    then weigh texels by it instead of by area, so the estimate is the rendered image's
-    (details["surface_error"] keeps the area-weighted figure).
-
-    For one sector of a vast scene (rbvk.bake.sectors): `focus` (centre, radius) aims
-    the bundles at the sector, and the texels where `held` (H, W) is true keep the
-    outgoing radiance `held_radiance` (H, W, 3) of a coarser whole-scene solution (the
-    far field): they are sources only, left out of the error and energy estimates.
-    `displacement` (rbvk.bundle.geometry.Displacement, tess_level None: from the bundle
-    pixel) traces its triangles through the tessellation stages; the atlas must have
-    been rasterized with it (displaced texel areas).
-    """
-    solver = solver or ("jacobi" if bounces is not None and bounces > 0 else "iteration")
-    if solver not in SOLVERS:
-        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    if chain_step not in CHAIN_STEPS:
-        raise ValueError(f"chain_step must be one of {CHAIN_STEPS}, got {chain_step!r}")
-    if directions is None:
-        directions = ITERATION_DIRECTIONS if solver == "iteration" else JACOBI_DIRECTIONS
-    start = time.perf_counter()
-    texel_albedo, texel_emission = per_texel(albedo, atlas), per_texel(emission, atlas)
-    area = np.where(atlas.covered, atlas.texel_area, 1.0)
-    absent = np.zeros(atlas.covered.shape, bool)
-    if presence is not None:  # hits arrive only where the surface is present (see above)
-        if texel_presence is None:
-            texel_presence = np.asarray(presence, float)[np.maximum(atlas.texel_triangle, 0)]
-        absent = atlas.covered & (texel_presence <= 0)
-        area = np.where(atlas.covered & ~absent, area * texel_presence, np.inf)
-    held = np.zeros(atlas.covered.shape, bool) if held is None else np.asarray(held, bool)
-    solved = atlas.covered & ~held & ~absent  # the texels this bake estimates
-
-    gpu: dict[str, float] = {}
-    light_errors: list = []
-    rng = np.random.default_rng(seed)
-    # A pixel of margin on each side, for the sub-pixel jitter of every bundle.
-    with BundleGeometry(device, commands, triangles, displacement, margin=2.0 / resolution,
-                        opacity=presence, opacity_textures=opacity_textures) as geometry, \
-            RayBundleTracer(device, geometry, resolution) as tracer:
-        if focus is not None:
-            tracer.set_focus(*focus)
-        from .progress import announce
-        from .texel_validity import NEAR_PIXELS, bundle_backface_test, classify_texels, log_counts
-
-        announce(progress, "texel validity")
-
-        if tracer.tess_level:
-            log.info("tessellation level %g (longest displaced micro-edge %.3g m, bundle pixel %.3g m)",
-                     tracer.tess_level, tracer.micro_edge or 0.0, 2 * geometry.radius / resolution)
-        near = NEAR_PIXELS * 2 * geometry.radius / resolution  # the leak test's near distance
-        validity = classify_texels(atlas, triangles, bundle_backface_test(device, commands, tracer, seed),  # leaks
-                                   displacement, near=near).without(absent)  # and cut-away texels
-        log_counts(validity, int(atlas.covered.sum()))
-        area = area * np.divide(validity.visible_area, atlas.texel_area, out=np.ones(area.shape),
-                                where=validity.valid & (atlas.texel_area > 0))  # visible part only
-        points = validity.sample_points()
-        points[:, 0, :3] -= geometry.center
-        # each texel's own SH order in its sample point's w (the passes project onto its
-        # (order + 1)^2 coefficients only): a mesh that needs less pays less
-        orders = np.full(len(triangles), sh_order) if triangle_sh_order is None else triangle_sh_order
-        points[:, 0, 3] = np.where(atlas.texel_triangle >= 0, np.asarray(orders)[np.maximum(atlas.texel_triangle, 0)],
-                                   0).ravel()
-        target = LightmapTarget(device, commands, tracer, atlas.uvs, atlas.width, atlas.height, dome_radiance,
-                                points, dome_texture, dome_world_to_texture, sh_order,
-                                count_samples=chain_step == "separate")
-        exchange, sun = radiance_exchange(target), distant_light(target)
-        step = ExchangeStep(target, exchange) if chain_step == "fused" else None
-
-        def trace(batch):
-            for stat in tracer.trace_batch(batch, rng.uniform(-0.5, 0.5, (len(batch), 2))):
-                for k, v in stat.gpu_ms.items():
-                    gpu[k] = gpu.get(k, 0.0) + v
-
-        try:
-            transport = Transport(atlas, target, trace, validity, texel_albedo, texel_emission, area, solved, held,
-                                  held_radiance, (2 * tracer.plane_radius / resolution) ** 2, seed, start, progress,
-                                  target_error, time_limit, step=step, view_weight=view_weight,
-                                  checkpoint=checkpoint.part(rng, target) if checkpoint is not None else None)
-            def light_error(estimates):  # a light's own lookup error: what the estimate will carry
-                return lookup_error(estimates.reshape((len(estimates),) + texel_emission.shape), texel_albedo,
-                                    texel_emission, transport.error_weight, solved)
-
-            direct = DirectLight(np.zeros(texel_emission.shape), np.zeros((REPLICATES,) + texel_emission.shape),
-                                 np.zeros(texel_emission.shape[:2] + ((sh_order + 1) ** 2, 3)))
-            restored = transport.checkpoint.restore_direct() if transport.checkpoint is not None else None
-            if restored is not None:  # --resume: the direct light (and the RNG after it) as saved
-                direct, light_errors[:] = DirectLight(*restored[:3]), restored[3]
-            if (distant or area_lights) and restored is None:
-                announce(progress, "direct light")
-            if distant and restored is None:                                    # 1. direct light
-                e, sh, h = _distant_light(tracer, target, sun, distant, solved, target_error, trace, seed, light_error)
-                direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
-            if area_lights and restored is None:
-                taken = LightSamples()
-                e, sh, h = _area_light(device, commands, geometry, atlas, points, area_lights, target_error, rng,
-                                       sh_order, gpu, solved, light_errors, light_error, record=taken)
-                direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
-                known = solved & validity.valid
-                probes = _lookup_probes(atlas, triangles, transport, known, displacement, seed, view,
-                                        transport.fill(e) * texel_albedo / np.pi)
-                if probes is not None:  # lit with the texels' own samples (rbvk.bake.lookup_probes)
-                    lit = _probe_light(device, commands, geometry, probes.centred(geometry.center), area_lights,
-                                       taken, gpu)
-                    transport.sub_texel = _sub_texel(transport, probes, h, lit, texel_albedo, known)
-            if transport.checkpoint is not None and restored is None:
-                transport.checkpoint.save_direct(direct, light_errors)
-            from .interrupt import reached
-
-            reached("direct")
-            # The direct passes' own replicates carry their noise into every error estimate
-            # (with --bounces 0 it is the whole estimate).
-            tracer.set_consumers([step or exchange])
-            known = solved & validity.valid
-            direct_variance = chains_variance(direct.replicates)
-            transport.resolution = resolution_error(direct.total, direct_variance, texel_albedo, texel_emission,
-                                                    transport.error_weight, known)
-            scales = None
-            probed = transport.sub_texel
-            if refine is not None and math.hypot(transport.resolution, _relative(probed, direct.total, texel_albedo,
-                                                 texel_emission, transport.error_weight, known)) > refine.goal:
-                from .refinement import group_scales  # finer texels, where the curvature and the probes say
-
-                scales, predicted = group_scales(direct.total, direct_variance, texel_albedo, texel_emission,
-                                                 transport.error_weight, known, refine,
-                                                 probed=None if probed is None else probed.texel_sums)
-                if np.any(scales > 1):  # the caller bakes the direct light again on finer texels
-                    coarse_resolution, transport.resolution = transport.resolution, predicted
-                else:
-                    scales = None
-            if bounces == 0:  # the estimate is the direct light's lookup error, the full bake's metric
-                noise = light_error(direct.replicates) if distant or area_lights else 0.0
-                out = Exchanged(direct.total, noise, 0.0, 0, 0, details={"direct_noise": noise})
-            elif solver == "iteration":                                         # 2. exchange
-                from .iteration import stochastic_iteration
-
-                out = stochastic_iteration(transport, direct, directions, sh_order)
-            else:
-                out = _jacobi(transport, direct, directions, bounces, bounce_threshold, sh_order)
-        finally:
-            tracer.set_consumers([])
-            for r in (step, sun, exchange, target):
-                if r is not None:
-                    r.destroy()
-    details = dict(out.details or {})
-    variance = details.pop("variance", None)
-    variance = direct_variance if variance is None else variance
-    iterated = details.pop("gathered_variance", None)  # the iteration's per-texel noise of its gathered light
-    gathered_variance = variance if iterated is None else iterated
-    if iterated is not None:
-        # the iteration's gathered light, deposited per bundle hit, read at the texel centres
-        from .texel_centres import at_texel_centres, centroid_offsets
-
-        offsets = centroid_offsets(atlas.subsample_triangle, atlas.covered)
-        out = dataclasses.replace(out, irradiance=direct.total + at_texel_centres(
-            out.irradiance - direct.total, offsets, known, gathered_variance))
-    resolution = resolution_error(out.irradiance, variance, texel_albedo, texel_emission, transport.error_weight,
-                                  known)
-    sub_texel = _relative(transport.sub_texel, out.irradiance, texel_albedo, texel_emission, transport.error_weight,
-                          known)
-    if sub_texel > 0:  # what the probes found beyond the curvature term
-        details["sub_texel"] = sub_texel
-        log.info("the area lights' light within a texel, measured at lookup probes: estimated lookup error %.3g "
-                 "beyond the resolution term's", sub_texel)
-        resolution = math.hypot(resolution, sub_texel)
-    again = None
-    if refine is not None and bounces != 0:  # the gathered light's own texel scales (rbvk.bake.refinement)
-        from .refinement import gathered_scales
-
-        again, gathered_scale, gathered, gathered_default = gathered_scales(
-            out.irradiance - direct.total, gathered_variance, out.irradiance, texel_albedo, texel_emission,
-            transport.error_weight, known, refine)
-        log.info("the gathered light's resolution: estimated lookup error %.3g at the default texels (goal %.3g)%s",
-                 gathered_default, refine.goal,
-                 "; the exchange again on finer texels where it varies" if again.any() else "")
-        if again.any():
-            if scales is None:
-                coarse_resolution = transport.resolution
-                scales = np.ones_like(gathered_scale)
-            scales = np.maximum(scales, np.where(again, gathered_scale, 1.0))
-        else:
-            again = None
-    if scales is not None:  # baked again on finer texels: the direct light's predicted figure, and
-        # the gathered light's: the default texels where it is carried over, the finer ones where the
-        # exchange runs again (rbvk.bake.refinement.compose, rbvk.bake.pipeline)
-        resolution = math.hypot(transport.resolution, gathered)
-        details.update(coarse_resolution=coarse_resolution, predicted=transport.resolution,
-                       gathered_resolution=gathered)
-    elif resolution > 0:
-        log.info("the light map's resolution: estimated lookup error %.3g (light varying within a few texels; "
-                 "halving --texel-size quarters it)", resolution)
-    viewed = view_weight is not None and bool(np.any(np.where(solved, view_weight, 0.0) > 0))
-    out = dataclasses.replace(out, error=math.hypot(out.error, resolution),
-                              details={**details, "resolution": resolution, "view_weighted": viewed})
-    irradiance = transport.fill(out.irradiance)                                 # 3. the maps
-    sh = transport.fill(direct.sh + out.sh) if sh_order else None
-    result = BakeResult(irradiance, transport.outgoing(irradiance), out.error, out.bounces, out.directions,
-                        time.perf_counter() - start, gpu, sh, light_errors, solver, out.burn_in, out.details)
-    if scales is not None:
-        result.refine, result.gathered = scales, transport.fill(out.irradiance - direct.total)
-        result.exchange_again = again
-    return result
 
 
 ITERATION_DIRECTIONS = 16384

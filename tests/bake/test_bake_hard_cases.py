@@ -33,7 +33,7 @@ def two_rooms(offset=np.zeros(3)):
 
 def test_no_light_leaks_through_a_2cm_wall(bake_device):
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
     from tests.gpu.test_bake_transport import rect_samples
 
     device, commands = bake_device
@@ -44,7 +44,7 @@ def test_no_light_leaks_through_a_2cm_wall(bake_device):
     corner = np.array([-1.25, 1.95, -0.25])
     light = rect_samples(corner, [0.5, 0, 0], [0, 0, 0.5], [0, -1, 0], [20.0] * 3)
     albedo = np.full((len(tris), 3), 0.7)
-    r = bake(device, commands, tris, albedo, np.zeros((len(tris), 3)), atlas, directions=256, bounces=3,
+    r = bake_of(device, commands, tris, albedo, np.zeros((len(tris), 3)), atlas, directions=256, bounces=3,
              resolution=256, area_lights=(light,), target_error=0.05)
     in_a = atlas.covered & (atlas.texel_triangle < len(a)) & (atlas.texel_triangle >= 0)
     in_b = atlas.covered & (atlas.texel_triangle >= len(a))
@@ -58,7 +58,7 @@ def test_bake_far_from_the_origin_matches_the_bake_at_the_origin(bake_device):
     """10 km away the same furnace-like room bakes to the same irradiance (the bundles
     and the shadow maps work centre-relative)."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
     from tests.gpu.test_bake_transport import rect_samples
 
     device, commands = bake_device
@@ -69,7 +69,7 @@ def test_bake_far_from_the_origin_matches_the_bake_at_the_origin(bake_device):
         atlas = build_atlas(room, groups, texel_size=0.1)
         light = rect_samples(np.array([-1.25, 1.95, -0.25]) + offset, [0.5, 0, 0], [0, 0, 0.5], [0, -1, 0],
                              [20.0] * 3)
-        r = bake(device, commands, room, np.full((len(room), 3), 0.5), np.zeros((len(room), 3)), atlas,
+        r = bake_of(device, commands, room, np.full((len(room), 3), 0.5), np.zeros((len(room), 3)), atlas,
                  directions=128, bounces=1, resolution=128, area_lights=(light,), target_error=0.03)
         results.append(r.irradiance[atlas.covered].mean())
     assert results[0] > 0

@@ -45,7 +45,7 @@ def Xform "World"
 def test_textured_dome_irradiance_matches_the_integrated_texture(tmp_path, bake_device):
     from rbvk.bake.atlas import build_atlas, texel_points
     from rbvk.bake.pipeline import load_scene
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
     from rbvk.bake.textures import write_exr
     from rbvk.usd_io.light_field import irradiance
     from rbvk.usd_io.lights import load_lights
@@ -64,7 +64,7 @@ def test_textured_dome_irradiance_matches_the_integrated_texture(tmp_path, bake_
     light = load_lights(str(tmp_path / "scene.usda"))[0]
     atlas = build_atlas(scene.triangles, scene.groups, 0.25)
     device, commands = bake_device
-    r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2048, 1, 256, 0,
+    r = bake_of(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2048, 1, 256, 0,
              scene.dome, dome_texture=scene.dome_texture, dome_world_to_texture=scene.dome_world_to_texture)
     pts = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)
     owner = scene.groups[np.maximum(atlas.texel_triangle, 0)]

@@ -74,7 +74,8 @@ def test_box_on_a_floor_under_the_sun_does_not_darken_the_floor_beside_it(bake_d
     texels under the footprint are found enclosed (never lit, never averaged in):
     lookups a quarter texel outside the footprint get E_sun."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import DistantSource, bake
+    from rbvk.bake.solver import DistantSource
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     floor = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])  # normal +y
@@ -83,7 +84,7 @@ def test_box_on_a_floor_under_the_sun_does_not_darken_the_floor_beside_it(bake_d
     texel = 0.05
     atlas = build_atlas(tris, np.array([0, 0] + [1] * 12), texel_size=texel)
     sun = DistantSource(np.array([0.0, 1.0, 0.0]), np.array([3.0, 3.0, 3.0]), angle_deg=0.0)
-    r = bake(device, commands, tris, np.zeros((len(tris), 3)), np.zeros((len(tris), 3)), atlas, directions=2,
+    r = bake_of(device, commands, tris, np.zeros((len(tris), 3)), np.zeros((len(tris), 3)), atlas, directions=2,
              bounces=0, resolution=256, distant=(sun,))
     image = baked_lookup(r, atlas)
     rng = np.random.default_rng(1)
@@ -115,7 +116,7 @@ def test_box_on_a_floor_under_a_dome_matches_ray_casting_beside_it(bake_device):
     footprint match the irradiance numpy ray casting gives at those points (the box
     occludes part of their sky), instead of blending in the dark texels under the box."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     floor = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
@@ -123,7 +124,7 @@ def test_box_on_a_floor_under_a_dome_matches_ray_casting_beside_it(bake_device):
     tris = np.concatenate([floor, cube])
     texel, dome = 0.05, 0.8
     atlas = build_atlas(tris, np.array([0, 0] + [1] * 12), texel_size=texel)
-    r = bake(device, commands, tris, np.zeros((len(tris), 3)), np.zeros((len(tris), 3)), atlas, directions=512,
+    r = bake_of(device, commands, tris, np.zeros((len(tris), 3)), np.zeros((len(tris), 3)), atlas, directions=512,
              bounces=1, resolution=256, dome_radiance=(dome,) * 3, target_error=None)
     image = baked_lookup(r, atlas)
     rng = np.random.default_rng(2)
@@ -144,7 +145,8 @@ def test_a_wall_through_another_wall_lets_no_light_through(bake_device, thicknes
     must be 0, while the far side gets at least the sun's E cos = 1 W m^-2. Texels of A
     that straddle or sit inside B would otherwise carry the far side's light."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import DistantSource, bake
+    from rbvk.bake.solver import DistantSource
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     a = box([-0.5, 0, -0.05], [0.5, 0.6, 0.05], inward=False)
@@ -154,7 +156,7 @@ def test_a_wall_through_another_wall_lets_no_light_through(bake_device, thicknes
     atlas = build_atlas(tris, np.repeat([0, 1], 12), texel_size=texel)
     to_light = np.array([1.0, 1.0, 0.5]) / 1.5
     sun = DistantSource(to_light, np.array([3.0] * 3), angle_deg=0.0)
-    r = bake(device, commands, tris, np.full((len(tris), 3), 0.5), np.zeros((len(tris), 3)), atlas,
+    r = bake_of(device, commands, tris, np.full((len(tris), 3), 0.5), np.zeros((len(tris), 3)), atlas,
              directions=64, bounces=1, resolution=256, distant=(sun,), target_error=None)
     # texels of A wholly on the near side
     centre = atlas.texel_triangle >= 0
@@ -188,14 +190,15 @@ def test_sun_at_grazing_incidence_gives_cosine_irradiance(bake_device):
     """A sun 89 degrees from a plane's normal: E = E_sun cos(89 deg) = 0.0524 W m^-2
     for E_sun = 3, within 0.5 % (the shadow test must not let the plane shadow itself)."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import DistantSource, bake
+    from rbvk.bake.solver import DistantSource
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])  # normal +y
     atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.1)
     theta = np.radians(89.0)
     sun = DistantSource(np.array([np.sin(theta), np.cos(theta), 0.0]), np.array([3.0] * 3), angle_deg=0.0)
-    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
              resolution=128, distant=(sun,))
     E = r.irradiance[atlas.covered]
     np.testing.assert_allclose(E, 3.0 * np.cos(theta), rtol=0.005)
@@ -206,7 +209,8 @@ def test_coplanar_faces_both_get_the_plane_answer(bake_device):
     uniform dome and a sun 30 degrees off the normal: z-fighting must neither shadow one
     by the other nor make NaNs; both get E = pi L + E_sun cos(30 deg)."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import DistantSource, bake
+    from rbvk.bake.solver import DistantSource
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     a = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
@@ -217,7 +221,7 @@ def test_coplanar_faces_both_get_the_plane_answer(bake_device):
     albedo = np.array([[0.2] * 3] * 2 + [[0.8] * 3] * 2)
     theta, dome = np.radians(30.0), 0.5
     sun = DistantSource(np.array([np.sin(theta), np.cos(theta), 0.0]), np.array([2.0] * 3), angle_deg=0.0)
-    r = bake(device, commands, tris, albedo, np.zeros((4, 3)), atlas, directions=256, bounces=2, resolution=64,
+    r = bake_of(device, commands, tris, albedo, np.zeros((4, 3)), atlas, directions=256, bounces=2, resolution=64,
              dome_radiance=(dome,) * 3, distant=(sun,), target_error=None)
     assert np.all(np.isfinite(r.irradiance)) and np.all(np.isfinite(r.radiance))
     expected = np.pi * dome + 2.0 * np.cos(theta)
@@ -233,13 +237,13 @@ def test_sub_texel_triangles_keep_irradiance_and_energy(bake_device):
     quads (half a texel each), albedo 0.5 and emission 0.5, reaches the geometric series
     0.5 sum_k 0.5^k after 3 bounces (energy is conserved across triangles in a texel)."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     plane = grid([-1, 0, -1], [0, 0, 2], [2, 0, 0], 40)
     atlas = build_atlas(plane, np.zeros(len(plane), int), texel_size=0.25)
     dome = 0.8
-    r = bake(device, commands, plane, np.zeros((len(plane), 3)), np.zeros((len(plane), 3)), atlas, directions=128,
+    r = bake_of(device, commands, plane, np.zeros((len(plane), 3)), np.zeros((len(plane), 3)), atlas, directions=128,
              bounces=1, resolution=64, dome_radiance=(dome,) * 3, target_error=None)
     E = r.irradiance[atlas.covered][:, 0]
     assert abs(E.mean() / (np.pi * dome) - 1) < 0.01, E.mean()
@@ -252,7 +256,7 @@ def test_sub_texel_triangles_keep_irradiance_and_energy(bake_device):
     normals = np.cross(cube[:, 1] - cube[:, 0], cube[:, 2] - cube[:, 0])
     assert np.all(np.einsum("ij,ij->i", normals, 0.5 - cube[:, 0]) > 0), "normals must point inside"
     atlas = build_atlas(cube, np.repeat(np.arange(6), 2 * n * n), texel_size=0.125)
-    r = bake(device, commands, cube, np.full((len(cube), 3), 0.5), np.full((len(cube), 3), 0.5), atlas,
+    r = bake_of(device, commands, cube, np.full((len(cube), 3), 0.5), np.full((len(cube), 3), 0.5), atlas,
              directions=128, bounces=3, resolution=96, target_error=None)
     expected = 0.5 * sum(0.5 ** k for k in range(4))
     L = r.radiance[atlas.covered]

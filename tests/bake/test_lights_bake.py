@@ -38,7 +38,7 @@ def bake_floor(bake_device, tmp_path, light: str, half: float = 1.0, texel: floa
     (result, texel sample points (K, 3), their irradiance (K, 3), the loaded Light, warnings)."""
     from rbvk.bake.atlas import build_atlas, texel_points
     from rbvk.bake.pipeline import load_scene
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
     from rbvk.usd_io.lights import load_lights
 
     device, commands = bake_device
@@ -46,7 +46,7 @@ def bake_floor(bake_device, tmp_path, light: str, half: float = 1.0, texel: floa
     path.write_text(FLOOR.format(h=half, light=light))
     scene = load_scene(path, None)
     atlas = build_atlas(scene.triangles, scene.groups, texel)
-    r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 64, seed, scene.dome,
+    r = bake_of(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 64, seed, scene.dome,
              tuple(scene.distant), tuple(scene.area), target_error=target_error)
     pts = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)
     inner = atlas.covered & (atlas.texel_area > 0.99 * texel ** 2)

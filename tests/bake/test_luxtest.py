@@ -57,7 +57,7 @@ def reference(light, point, normal):
 def test_floor_irradiance_matches_the_spec_within_one_percent(bake_device, name, frame):
     from rbvk.bake.atlas import build_atlas, texel_points
     from rbvk.bake.pipeline import load_scene
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
     from rbvk.usd_io.lights import load_lights
 
     device, commands = bake_device
@@ -66,7 +66,7 @@ def test_floor_irradiance_matches_the_spec_within_one_percent(bake_device, name,
     lights = load_lights(str(path), float(frame))
     assert len(lights) == 1 and (lights[0].shaping is None) == (frame == 1), "frame 1 must be unshaped"
     atlas = build_atlas(scene.triangles, scene.groups, 0.1)
-    r = bake(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 512, 0, scene.dome,
+    r = bake_of(device, commands, scene.triangles, scene.albedo, scene.emission, atlas, 2, 0, 512, 0, scene.dome,
              tuple(scene.distant), tuple(scene.area), target_error=0.002)
     pts = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)
     owner = scene.groups[np.maximum(atlas.texel_triangle, 0)]

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from rbvk.bake.atlas import build_atlas
-from rbvk.bake.solver import bake
+from rbvk.bake.loop import bake_of
 
 pytestmark = pytest.mark.gpu
 
@@ -42,7 +42,7 @@ def test_furnace_reaches_the_geometric_series(bake_device):
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
     albedo = np.full((len(tris), 3), 0.5)
     emission = np.full((len(tris), 3), 0.5)
-    result = bake(device, commands, tris, albedo, emission, atlas, directions=128, bounces=4, resolution=128)
+    result = bake_of(device, commands, tris, albedo, emission, atlas, directions=128, bounces=4, resolution=128)
     expected = 0.5 * sum(0.5 ** k for k in range(5))
     L = result.radiance[atlas.covered]
     assert abs(L.mean() - expected) < 0.01 * expected, L.mean()
@@ -57,7 +57,7 @@ def test_plane_under_a_uniform_dome_gets_pi_L(bake_device):
     assert np.cross(plane[0, 1] - plane[0, 0], plane[0, 2] - plane[0, 0])[1] > 0
     atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
     dome = 0.8
-    result = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=256, bounces=1,
+    result = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=256, bounces=1,
                   resolution=64, dome_radiance=(dome, dome, dome))
     E = result.irradiance[atlas.covered]
     assert abs(E.mean() - np.pi * dome) < 0.01 * np.pi * dome, E.mean()
@@ -70,7 +70,7 @@ def test_error_falls_with_directions(bake_device):
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
     errs = {}
     for n in (32, 512):
-        r = bake(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=n,
+        r = bake_of(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=n,
                  bounces=1, resolution=96)
         errs[n] = r.error
     assert errs[512] < errs[32] / np.sqrt(512 / 32) * 1.5, errs
@@ -89,7 +89,7 @@ def test_distant_light_gives_cosine_irradiance_and_shadows(bake_device):
     theta = np.radians(30)
     to_light = np.array([np.sin(theta), np.cos(theta), 0.0])
     sun = DistantSource(to_light, np.array([3.0, 3.0, 3.0]), angle_deg=0.0, samples=64)
-    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
              resolution=256, distant=(sun,))
     floor_texels = (atlas.texel_triangle >= 0) & (atlas.texel_triangle < 2) & (atlas.texel_area > 0.99 * 0.01)
     E = r.irradiance[floor_texels][:, 0]
@@ -115,7 +115,7 @@ def test_progressive_bake_stops_at_target_error_and_converged_bounces(bake_devic
     tris = inward_cube()
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
     seen = []
-    r = bake(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=2048,
+    r = bake_of(device, commands, tris, np.full((12, 3), 0.5), np.full((12, 3), 0.5), atlas, directions=2048,
              bounces=None, resolution=96, target_error=0.03, progress=seen.append, solver="jacobi")
     assert 5 <= r.bounces <= 10, r.bounces  # 0.5^k < 1 % after ~7 bounces
     assert r.error <= 0.03 and r.directions < 2048
@@ -148,7 +148,7 @@ def test_rect_light_matches_the_polygon_formula_and_casts_shadows(bake_device):
     atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
     corners = np.array([[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]])
     light = rect_samples(corners[0], corners[1] - corners[0], corners[3] - corners[0], [0, -1, 0], [2.0] * 3)
-    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
              resolution=128, area_lights=(light,), target_error=0.01)
     from rbvk.bake.atlas import texel_points
 
@@ -182,7 +182,7 @@ def test_diffuse_box_floor_matches_the_form_factor_closed_form(bake_device):
     emission = np.zeros((12, 3))
     emission[ceiling] = 1.0
     atlas = build_atlas(tris, np.arange(12) // 2, texel_size=0.1)
-    r = bake(device, commands, tris, np.zeros((12, 3)), emission, atlas, directions=2048, bounces=1,
+    r = bake_of(device, commands, tris, np.zeros((12, 3)), emission, atlas, directions=2048, bounces=1,
              resolution=128, target_error=0.01)
     pts = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)
     on_floor = atlas.covered & floor[np.maximum(atlas.texel_triangle, 0)] & (atlas.texel_area > 0.99 * 0.01)
@@ -205,7 +205,7 @@ def test_sh_l1_of_a_uniform_dome_and_the_irradiance_it_gives(bake_device):
     plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
     atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
     L = 0.8
-    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=1024, bounces=1,
+    r = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=1024, bounces=1,
              resolution=64, dome_radiance=(L, L, L), sh_order=1)
     c = r.sh[atlas.covered][..., 0].mean(axis=0)  # (4,) red channel
     np.testing.assert_allclose(c, [2 * np.pi * SH_Y00 * L, np.pi * SH_Y1 * L, 0, 0], atol=0.02 * L)
@@ -223,7 +223,7 @@ def test_sh_l1_of_a_sun_points_at_the_sun(bake_device):
     atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
     to_light = np.array([0.6, 0.8, 0.0])
     sun = DistantSource(to_light, np.array([2.0, 2.0, 2.0]), angle_deg=0.0)
-    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
              resolution=64, distant=(sun,), sh_order=1)
     c = r.sh[atlas.covered][..., 0].mean(axis=0)
     np.testing.assert_allclose(c, 2.0 * np.array([SH_Y00, SH_Y1 * to_light[1], SH_Y1 * to_light[2],
@@ -236,7 +236,8 @@ def test_error_estimate_includes_the_direct_light_noise(bake_device):
     same metric (the lookup error of the reflected radiance over the mean: the RMS of a
     bilinear lookup of the difference, which lookup_error gives halved for two maps)."""
     from rbvk.bake.atlas import build_atlas
-    from rbvk.bake.solver import bake, lookup_error, per_texel
+    from rbvk.bake.solver import lookup_error, per_texel
+    from rbvk.bake.loop import bake_of
 
     device, commands = bake_device
     floor = quad(np.array([-1.0, 0, -1]), np.array([0, 0, 2.0]), np.array([2.0, 0, 0]))
@@ -244,7 +245,7 @@ def test_error_estimate_includes_the_direct_light_noise(bake_device):
     light = rect_samples(np.array([-0.25, 0.5, -0.25]), [0.5, 0, 0], [0, 0, 0.5], [0, -1, 0], [10.0] * 3)
 
     def run(target, seed):
-        return bake(device, commands, floor, np.full((2, 3), 0.5), np.zeros((2, 3)), atlas, directions=64,
+        return bake_of(device, commands, floor, np.full((2, 3), 0.5), np.zeros((2, 3)), atlas, directions=64,
                     bounces=0, resolution=64, area_lights=(light,), target_error=target, seed=seed)
 
     converged = run(0.001, 99).irradiance

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from rbvk.bake.atlas import build_atlas, texel_points
-from rbvk.bake.solver import DistantSource, bake
+from rbvk.bake.solver import DistantSource
+from rbvk.bake.loop import bake_of
 from rbvk.bundle.tessellation import pretessellate
 from tests.gpu.displaced_scenes import displaced_plane, mesa_map, pretessellated, sinusoid_map
 
@@ -21,7 +22,7 @@ def sun_bake(bake_device, tris, disp, atlas, to_light=TO_SUN, resolution=128):
     device, commands = bake_device
     sun = DistantSource(to_light, np.array([3.0, 3.0, 3.0]), angle_deg=0.0)
     zeros = np.zeros((len(tris), 3))
-    return bake(device, commands, tris, zeros, zeros, atlas, directions=2, bounces=0, resolution=resolution,
+    return bake_of(device, commands, tris, zeros, zeros, atlas, directions=2, bounces=0, resolution=resolution,
                 distant=(sun,), displacement=disp)
 
 
@@ -113,10 +114,10 @@ def test_pretessellated_and_gpu_tessellated_bakes_agree(bake_device):
     sun = DistantSource(TO_SUN, np.array([2.0, 2.0, 2.0]), angle_deg=0.0)
     common = dict(directions=256, bounces=1, resolution=64, distant=(sun,), dome_radiance=(0.5, 0.5, 0.5), seed=1)
     albedo = np.full((len(tris), 3), 0.5)
-    gpu = bake(device, commands, tris, albedo, np.zeros_like(albedo), atlas, displacement=disp, **common)
+    gpu = bake_of(device, commands, tris, albedo, np.zeros_like(albedo), atlas, displacement=disp, **common)
     micro, micro_atlas = pretessellated(tris, disp, atlas, 16)
     m_albedo = np.full((len(micro), 3), 0.5)
-    cpu = bake(device, commands, micro, m_albedo, np.zeros_like(m_albedo), micro_atlas, **common)
+    cpu = bake_of(device, commands, micro, m_albedo, np.zeros_like(m_albedo), micro_atlas, **common)
     both = atlas.covered & micro_atlas.covered & (atlas.texel_area > 0.99 * 0.1 ** 2)
     a, b = gpu.irradiance[both][:, 0], cpu.irradiance[both][:, 0]
     assert abs(a.mean() / b.mean() - 1) < 0.01, (a.mean(), b.mean())

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from rbvk.bake.atlas import build_atlas, texel_points
-from rbvk.bake.solver import DistantSource, bake
+from rbvk.bake.solver import DistantSource
+from rbvk.bake.loop import bake_of
 from tests.gpu.test_bake_transport import quad, rect_samples
 
 pytestmark = pytest.mark.gpu
@@ -85,7 +86,7 @@ def test_sh_l2_of_a_sun_is_its_irradiance_times_y_of_its_direction(bake_device):
     plane, atlas = floor_plane()
     to_light = np.array([0.48, 0.8, -0.36])
     E = np.array([2.0, 1.0, 0.5])
-    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
              resolution=64, distant=(DistantSource(to_light, E, angle_deg=0.0),), sh_order=2)
     assert r.sh.shape == (atlas.height, atlas.width, 9, 3)
     expected = seed_sh(to_light)[:, None] * E[None, :]  # (9, 3)
@@ -105,7 +106,7 @@ def test_sun_irradiance_from_l2_against_the_numpy_reconstruction_and_the_exact_c
     plane, atlas = floor_plane()
     to_light = np.array([0.0, 0.6, 0.8])
     E = 3.0
-    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
              resolution=64, distant=(DistantSource(to_light, np.full(3, E), angle_deg=0.0),), sh_order=2)
     c_gpu = np.median(r.sh[atlas.covered][..., 0], axis=0)
     normals = sphere_normals()
@@ -145,7 +146,7 @@ def test_sh_l2_of_a_textured_dome_matches_numpy_quadrature(bake_device):
     device, commands = bake_device
     plane, atlas = floor_plane()
     tex, radiance = latlong_gradient()
-    r = bake(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=4096, bounces=1,
+    r = bake_of(device, commands, plane, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=4096, bounces=1,
              resolution=64, dome_radiance=(1.0, 1.0, 1.0), dome_texture=tex, dome_world_to_texture=np.eye(3),
              sh_order=2)
     w, dw = hemisphere_grid([0, 1, 0])
@@ -170,7 +171,7 @@ def test_sh_l2_of_a_rect_light_matches_numpy_quadrature(bake_device):
     corners = np.array([[-0.5, 1.5, -0.5], [0.5, 1.5, -0.5], [0.5, 1.5, 0.5], [-0.5, 1.5, 0.5]])
     L = 2.0
     light = rect_samples(corners[0], corners[1] - corners[0], corners[3] - corners[0], [0, -1, 0], [L] * 3)
-    r = bake(device, commands, floor, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, floor, np.zeros((2, 3)), np.zeros((2, 3)), atlas, directions=2, bounces=0,
              resolution=64, area_lights=(light,), target_error=0.005, sh_order=2)
     pts = texel_points(atlas, floor).reshape(atlas.height, atlas.width, 2, 4)
     full = atlas.covered & (atlas.texel_area > 0.99 * 0.04)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rbvk.bake.atlas import build_atlas
-from rbvk.bake.solver import bake
+from rbvk.bake.loop import bake_of
 from tests.gpu.test_bake_transport import inward_cube, quad
 
 pytestmark = pytest.mark.gpu
@@ -18,7 +18,7 @@ def _furnace(bake_device, albedo: float = ALBEDO, **kw):
     device, commands = bake_device
     tris = inward_cube()
     atlas = build_atlas(tris, np.arange(len(tris)) // 2, texel_size=0.125)
-    r = bake(device, commands, tris, np.full((12, 3), albedo), np.full((12, 3), 1 - albedo), atlas,
+    r = bake_of(device, commands, tris, np.full((12, 3), albedo), np.full((12, 3), 1 - albedo), atlas,
              resolution=96, **kw)
     return r, r.radiance[atlas.covered]
 
@@ -42,7 +42,7 @@ def test_the_dome_does_not_enter_the_measured_bounce_ratio(bake_device):
     device, commands = bake_device
     plane = quad([-1, 0, -1], [0, 0, 2], [2, 0, 0])
     atlas = build_atlas(plane, np.zeros(2, int), texel_size=0.25)
-    r = bake(device, commands, plane, np.full((2, 3), 0.8), np.zeros((2, 3)), atlas, directions=256, bounces=None,
+    r = bake_of(device, commands, plane, np.full((2, 3), 0.8), np.zeros((2, 3)), atlas, directions=256, bounces=None,
              resolution=64, dome_radiance=(0.5, 0.5, 0.5), target_error=None)
     assert r.details["measured_rate"] < 0.02 and r.burn_in <= 8, (r.details["measured_rate"], r.burn_in)
     assert r.irradiance[atlas.covered].mean() == pytest.approx(np.pi * 0.5, rel=0.01)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from rbvk.bake.atlas import build_atlas
-from rbvk.bake.solver import DistantSource, bake
+from rbvk.bake.solver import DistantSource
+from rbvk.bake.loop import bake_of
 from rbvk.bundle.geometry import BundleGeometry
 from rbvk.bundle.tracer import RayBundleTracer
 from tests.gpu.bundle_lists import collect
@@ -105,7 +106,7 @@ def test_sun_through_a_semi_transparent_quad(bake_device):
     theta = np.radians(30)
     sun = DistantSource(np.array([np.sin(theta), np.cos(theta), 0.0]), np.full(3, 3.0), angle_deg=0.0)
     presence = np.array([1.0, 1.0, 0.3, 0.3])
-    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
              resolution=256, distant=(sun,), target_error=0.01, presence=presence)
     full = 3.0 * np.cos(theta)
     # texels whose centre lies well inside the shadow (the quad shifted by tan 30 deg along +x ... -x)
@@ -151,7 +152,7 @@ def test_cutout_keeps_or_drops_the_whole_surface(bake_device, threshold, lit):
         assert presence is None  # everything opaque: the plain bundles, no transparency modelled
     atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
     sun = DistantSource(np.array([0.0, 1.0, 0.0]), np.full(3, 2.0), angle_deg=0.0)
-    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
              resolution=256, distant=(sun,), presence=presence)
     from rbvk.bake.atlas import texel_points
 
@@ -171,7 +172,7 @@ def test_dome_through_a_semi_transparent_quad(bake_device):
     sheet = quad([-0.5, h, -0.5], [0, 0, 1], [1, 0, 0])
     tris = np.concatenate([floor, sheet])
     atlas = build_atlas(tris, np.array([0, 0, 1, 1]), texel_size=0.1)
-    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2048, bounces=1,
+    r = bake_of(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2048, bounces=1,
              resolution=256, dome_radiance=np.full(3, L), target_error=None, presence=np.array([1, 1, a, a]))
 
     def corner_factor(x, y, c):  # differential area to a parallel x-by-y rectangle at its corner
@@ -213,7 +214,7 @@ def test_rect_light_through_a_semi_transparent_quad(bake_device):
         return pts, np.broadcast_to([0.0, -1.0, 0.0], pts.shape).copy()
 
     light = AreaSource(draw, np.full(3, 2.0))
-    r = bake(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
+    r = bake_of(device, commands, tris, np.zeros((4, 3)), np.zeros((4, 3)), atlas, directions=2, bounces=0,
              resolution=128, area_lights=(light,), target_error=0.01, presence=np.array([1, 1, 0.3, 0.3]))
     pts = texel_points(atlas, tris).reshape(atlas.height, atlas.width, 2, 4)[..., 0, :3]
     full = atlas.covered & (atlas.texel_area > 0.99 * 0.01)

@@ -10,7 +10,8 @@ pytest.importorskip("OpenImageIO")
 
 from rbvk.bake.atlas import build_atlas, texel_points
 from rbvk.bake.pipeline import load_scene, texel_materials
-from rbvk.bake.solver import DistantSource, bake
+from rbvk.bake.solver import DistantSource
+from rbvk.bake.loop import bake_of
 from tests.materials.scenes import plain_mesh, stage, textured_mesh, write_image
 
 pytestmark = pytest.mark.gpu
@@ -46,7 +47,7 @@ def test_checker_floor_under_a_uniform_dome_is_albedo_times_L(tmp_path, bake_dev
     atlas = build_atlas(scene.triangles, scene.groups, 0.125)
     albedo, emission = texel_materials(scene, atlas)
     device, commands = bake_device
-    r = bake(device, commands, scene.triangles, albedo, emission, atlas, 512, 2, 128, 0, scene.dome,
+    r = bake_of(device, commands, scene.triangles, albedo, emission, atlas, 512, 2, 128, 0, scene.dome,
              target_error=None)
     lit = albedo * r.irradiance / np.pi + emission
     # texels whose footprint lies inside one check: its decoded colour, times L
@@ -86,7 +87,7 @@ def test_textured_wall_bleeds_its_colours_onto_a_white_floor(tmp_path, bake_devi
     e_sun = 4.0
     sun = DistantSource(np.array([1.0, 0.0, 0.0]), np.full(3, e_sun), angle_deg=0.0)
     device, commands = bake_device
-    r = bake(device, commands, scene.triangles, albedo, emission, atlas, 4096, 1, 192, 0, np.zeros(3),
+    r = bake_of(device, commands, scene.triangles, albedo, emission, atlas, 4096, 1, 192, 0, np.zeros(3),
              distant=(sun,), target_error=None)
     p = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)[..., 0, :3]
     on_floor = atlas.covered & (scene.groups[np.maximum(atlas.texel_triangle, 0)] == 1) & \
@@ -132,7 +133,7 @@ def test_emissive_texture_lights_the_floor_per_texel(tmp_path, bake_device):
     atlas = build_atlas(scene.triangles, scene.groups, 0.125)
     albedo, emission = texel_materials(scene, atlas)
     device, commands = bake_device
-    r = bake(device, commands, scene.triangles, albedo, emission, atlas, 2048, 1, 128, 0, np.zeros(3),
+    r = bake_of(device, commands, scene.triangles, albedo, emission, atlas, 2048, 1, 128, 0, np.zeros(3),
              target_error=None)
     p = texel_points(atlas, scene.triangles).reshape(atlas.height, atlas.width, 2, 4)[..., 0, :3]
     floor = atlas.covered & (scene.groups[np.maximum(atlas.texel_triangle, 0)] == 1) & \

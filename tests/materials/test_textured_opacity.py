@@ -34,14 +34,14 @@ def load_card_scene(path):
 def bake_card(device, commands, meshes, presence, textured, texel=0.05, displacement=None, **kw):
     from rbvk.bake.atlas import build_atlas
     from rbvk.bake.opacity import pack_opacity, texel_presence
-    from rbvk.bake.solver import bake
+    from rbvk.bake.loop import bake_of
 
     tris = meshes.triangles
     atlas = build_atlas(tris, meshes.tri_prim, texel_size=texel, displacement=displacement)
     n = len(tris)
     kw.setdefault("directions", 2)
     kw.setdefault("bounces", 0)
-    r = bake(device, commands, tris, np.zeros((n, 3)), np.zeros((n, 3)), atlas,
+    r = bake_of(device, commands, tris, np.zeros((n, 3)), np.zeros((n, 3)), atlas,
              presence=presence, opacity_textures=pack_opacity(textured, n),
              texel_presence=texel_presence(atlas, presence, textured), displacement=displacement, **kw)
     return atlas, r

@@ -704,14 +704,17 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
                   res: int) -> list[Path]:
     """The light maps and the layer, renamed into place together once all are written
     (rbvk.bake.staging), then the package (whole in itself) from them."""
+    from .generations import present_layer, superseded
     from .interrupt import Interrupted, reached
     from .staging import staged
 
+    present = present_layer(output)  # its textures stay untouched until the new layer is in place
     with staged() as files:
-        written = _write_staged(scene, parts, output, options, texel, res)
+        written = _write_staged(scene, parts, output, options, texel, res, present.next)
         reached("output")
         try:
-            files.commit()
+            files.commit(then_remove=superseded(output, present, [os.path.relpath(f, output.parent)
+                                                                  for f in written]))
             if options.package:
                 from ..usd_io.package import write_usdz
 
@@ -727,18 +730,22 @@ def write_outputs(scene: Scene, parts: list[BakedPart], output: Path, options: B
 
 
 def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: BakeOptions, texel: float,
-                  res: int) -> list[Path]:
+                  res: int, generation: int = 0) -> list[Path]:
+    """The textures under `generation`'s names (rbvk.bake.generations), then the layer."""
+    from pxr import Vt
+
     from .. import __version__
     from ..usd_io.bake_layer import write_bake_layer
+    from .generations import prefix
 
-    stem = output.name.split(".")[0]
+    stem = prefix(output.name.split(".")[0], generation)
     tex_dir = output.parent / "textures"
-    meshes, files, first = [], [], None
+    meshes, names, first = [], [], None
     for part in parts:
         textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""),
                                    options.texture_format)
         first = first or textures
-        files += [output.parent / f for f in textures.files()]
+        names += textures.files()
         meshes += _baked_meshes(scene, part, textures, options)
     from ..usd_io.bake_layer import instance_roots
 
@@ -755,7 +762,8 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
               "errorView": ", ".join(viewed_from(scene, parts)) or "surface area",
               # the estimate is of the maps before denoising (rbvk.bake.denoise)
               "denoised": worst.denoised or "no",
-              "texelSize": texel, "bundleResolution": res}
+              "texelSize": texel, "bundleResolution": res, "textureGeneration": generation,
+              "textures": Vt.StringArray(names)}  # a Python list would write an unreadable layer
     if parts[0].name:
         custom["sectors"] = len(parts)
     instancers = _instance_scale_offsets(scene, parts, options.frame)
@@ -764,7 +772,7 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
                      "own material (one light-map material cannot apply each instance's scale and offset)")
     write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,
                      options.bind)
-    return files
+    return [output.parent / f for f in names]
 
 
 def package_path(output: Path) -> Path:

@@ -7,8 +7,9 @@ rbvk.usd_io.bake_layer) ends with `place(tmp, path)`: outside `staged()` it rena
 once, as before; inside, the rename waits for `commit()`. An interruption or error before
 the commit removes the temporary files and leaves every old output as it was; a SIGKILL
 leaves hidden `.NAME.tmpPID.EXT` files, which the next bake of that output removes
-(`remove_stale_temps`). Only a SIGKILL (or power loss) in the commit itself, a handful of
-renames, can leave new textures under an old layer.
+(`remove_stale_temps`). A SIGKILL (or power loss) in the commit itself, a handful of
+renames, leaves the old layer naming its own textures: a bake writes the names the
+present layer does not use (rbvk.bake.generations).
 """
 from __future__ import annotations
 
@@ -31,9 +32,10 @@ def place(tmp: Path, path: Path) -> None:
 
 
 class Staged:
-    def commit(self) -> list[Path]:
+    def commit(self, then_remove=()) -> list[Path]:
         """Rename every staged file into place in the order written (the layer, written
-        last, switches last); SIGINT and SIGTERM are delivered after it."""
+        last, switches last), then remove `then_remove` (what the old layer named and the
+        new one does not: rbvk.bake.generations); SIGINT and SIGTERM are delivered after it."""
         from .interrupt import deferred_signals, reached
 
         global _pending
@@ -44,6 +46,8 @@ class Staged:
                 done.append(path)
                 reached("commit")
             _pending = []
+            for path in then_remove:
+                Path(path).unlink(missing_ok=True)
         return done
 
 

@@ -39,4 +39,6 @@ def test_a_second_bake_into_the_same_output_fails_while_the_first_runs(tmp_path)
     maps = light_maps(tmp_path)
     again = bake(tmp_path)  # the lock went with the first bake
     assert again.returncode == 0, again.stderr
-    assert light_maps(tmp_path).keys() == maps.keys()
+    # the same maps under the other generation's names (rbvk.bake.generations), the first's removed
+    assert {name.replace(".g1.", ".") for name in light_maps(tmp_path)} == set(maps)
+    assert all(".g1." in name for name in light_maps(tmp_path))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import shutil
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -144,17 +145,48 @@ def test_a_sector_bake_resumes_in_its_second_sector(tmp_path):
     _assert_same_maps(cut, whole)
 
 
+def _layer_files(folder) -> tuple[int, list[str]]:
+    """The bake layer's texture generation and the files it names (rbvk.bake.generations)."""
+    from pxr import Sdf
+
+    info = dict(Sdf.Layer.OpenAsAnonymous(str(folder / OUTPUT)).customLayerData)["rbvk:bake"]
+    return info["textureGeneration"], [str(Path(OUTPUT).parent / f) for f in info["textures"]]
+
+
 def test_a_signal_during_the_renames_waits_for_them(tmp_path, reference):
     """SIGTERM sent between the first and second rename is held back until the whole
-    set is in place: every old output is replaced, and the message says so."""
+    set is in place: the new layer names the other generation's textures, all new, and
+    the old layer's textures are gone."""
     before = _with_old_outputs(tmp_path, reference)
-    outputs = [f for f in visible(before) if f.startswith("out/") and "checkpoint" not in f]
-    inodes = {f: (tmp_path / f).stat().st_ino for f in outputs}  # a renamed-in file is another inode
+    generation, old_files = _layer_files(tmp_path)
     done = bake(tmp_path, "--seed", "1", signal_at="commit:SIGTERM")
     assert done.returncode == 128 + signal.SIGTERM, done.stderr
     assert "interrupted by SIGTERM after the outputs were written: the layer and light maps are whole and new" \
         in done.stderr and "Traceback" not in done.stderr
     after = snapshot(tmp_path)
-    assert outputs and [f for f in outputs if (tmp_path / f).stat().st_ino == inodes[f]] == []  # none left old
     assert after["out/box.baked.usda"] != before["out/box.baked.usda"]
-    assert visible(after) - visible(before) <= {f for f in visible(after) if ".checkpoint/" in f}
+    new_generation, new_files = _layer_files(tmp_path)
+    assert new_generation == 1 - generation and old_files and not set(old_files) & set(new_files)
+    assert all(f in after and f not in before for f in new_files)
+    assert not [f for f in old_files if f in after]  # removed once the new layer was in place
+    assert visible(after) - visible(before) <= set(new_files) | {f for f in visible(after) if ".checkpoint/" in f}
+
+
+@pytest.mark.parametrize("nth", [1, 3])
+def test_a_kill_during_the_renames_leaves_the_old_layer_whole(tmp_path, reference, nth):
+    """SIGKILL after the first or third rename of the commit: the old layer is as it was
+    and every file it names too (the new textures went under the other generation's
+    names); a bake after it ends whole and removes the old generation."""
+    before = _with_old_outputs(tmp_path, reference)
+    generation, old_files = _layer_files(tmp_path)
+    done = bake(tmp_path, "--seed", "1", signal_at=f"commit:SIGKILL:{nth}")
+    assert done.returncode == -signal.SIGKILL
+    after = snapshot(tmp_path)
+    assert after["out/box.baked.usda"] == before["out/box.baked.usda"]
+    assert old_files and all(after.get(f) == before[f] for f in old_files)
+    again = bake(tmp_path, "--seed", "1")
+    assert again.returncode == 0, again.stderr
+    final = snapshot(tmp_path)
+    new_generation, new_files = _layer_files(tmp_path)
+    assert new_generation == 1 - generation and all(f in final for f in new_files)
+    assert not [f for f in old_files if f in final]

@@ -27,7 +27,8 @@ The references are rendered once and cached under ``benchmarks/out/accuracy/refe
 the prim-id image, emitter and back-face flags): ``--prepare-references DIR`` writes the
 scene descriptions, masks and jobs for one GPU run of ``references/mitsuba_render.py batch``
 (BENCHMARKS.md section 18 gives the command), ``--import-references DIR`` reads its output
-back; without either, a missing reference is rendered on this CPU (``scalar_rgb``,
+back (with ``--merge-references``, pooled with the reference in place: a reference can
+converge over several device sessions, section 29); without either, a missing reference is rendered on this CPU (``scalar_rgb``,
 ``--cpu-seconds`` a scene: far less converged; the ref. noise column shows it). Their
 committed form, ``references/data/SCENE.npz`` (``--export-references``: the two means as
 float16, the noise as measured from the halves, 8.0 MB for all ten), is used where the cache

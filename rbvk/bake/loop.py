@@ -232,7 +232,7 @@ def probe_area_lights(passes: Passes, plan: BakePlan, transport: Transport, take
     the probes lit with the texels' own samples: into `transport.sub_texel`."""
     known = transport.solved & transport.validity.valid
     probes = _lookup_probes(plan.atlas, plan.surfaces.triangles, transport, known, plan.surfaces.displacement,
-                            plan.schedule.seed, plan.view, transport.fill(irradiance) * transport.texel_albedo / np.pi)
+                            plan.schedule.seed, plan.view, irradiance)
     if probes is not None:
         lit = _probe_light(passes.device, passes.commands, passes.geometry, probes.centred(passes.geometry.center),
                            plan.lights.area, taken, passes.gpu)

@@ -302,19 +302,20 @@ def _relative(sub_texel: SubTexel | None, irradiance: np.ndarray, albedo: np.nda
 
 
 def _lookup_probes(atlas: Atlas, triangles: np.ndarray, transport, known: np.ndarray, displacement, seed: int,
-                   view, radiance: np.ndarray):
+                   view, irradiance: np.ndarray):
     """The area lights' lookup probes (rbvk.bake.lookup_probes): the error cameras'
     pixels where `view` (rbvk.bake.view_weights.View) has them, drawn more often where the
-    area lights' reflected `radiance` (H, W, 3) jumps between texels, else points over the
-    `known` texels by the estimate's weights; from their own generator (the bake's stays
-    as it was)."""
+    area lights' reflected light (from their `irradiance` (H, W, 3)) jumps between texels,
+    else points over the `known` texels by the estimate's weights; from their own
+    generator (the bake's stays as it was)."""
     from .lookup_probes import draw_probes, jumps, pixel_probes
 
     skip = None if displacement is None else displacement.mask(len(triangles))
     rng = np.random.default_rng([seed, 0x9E37])
     if view is not None and len(view.pixel_weight):
+        reflected = transport.fill(irradiance) * transport.texel_albedo / np.pi
         return pixel_probes(atlas, triangles, view.pixels, view.pixel_weight, known, rng, skip,
-                            jumps(radiance, atlas.covered))
+                            jumps(reflected, atlas.covered))
     return draw_probes(atlas, triangles, transport.error_weight, known, transport.validity.mask, rng, skip)
 
 

@@ -243,7 +243,7 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
 
     width, height = atlas
     raw = Path(args.out_dir) / "cycles_bake.npz"
-    _cached_run(raw, [args.bpy_python, HERE / "references" / "cycles_bake.py", "--", baked, raw, "--uv", "st1",
+    _cached_run(raw, [args.bpy_python, HERE / "references" / "cycles_bake.py", "--", live_materials(baked), raw, "--uv", "st1",
                       "--width", width, "--height", height, "--bounces", args.cycles_bounces, "--samples",
                       *args.cycles_samples], "cycles bake", args.reuse)
     run = np.load(raw)
@@ -263,6 +263,30 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
         rows.append(_pending(f"Cycles bake (Blender {run['blender']})",
                              f"{samples} samples, {int(run['bounces'])} bounces", float(seconds), render_s, img))
     return rows
+
+
+def live_materials(baked: Path) -> Path:
+    """A layer over `baked` that selects the `live` variant of every `lighting` variant
+    set (rbvk.usd_io.lightmap_binding): the stage's own materials with the bake's st1 UVs,
+    what a Blender user bakes. Blender's importer takes the default selection, `baked`,
+    whose emit-only light-map material has a black diffuse colour: Cycles then drops the
+    diffuse closure and bakes 0 everywhere."""
+    from pxr import Sdf, Usd
+
+    from rbvk.usd_io.lightmap_binding import LIVE, VARIANT_SET
+
+    baked = Path(baked).resolve()
+    out = baked.with_name(baked.name.split(".")[0] + ".cycles_input.usda")
+    layer = Sdf.Layer.CreateAnonymous("cycles_input.usda")
+    layer.subLayerPaths.append(baked.name)
+    stage = Usd.Stage.Open(str(baked))
+    for prim in stage.Traverse():
+        if prim.GetVariantSets().HasVariantSet(VARIANT_SET):
+            spec = Sdf.CreatePrimInLayer(layer, prim.GetPath())
+            spec.specifier = Sdf.SpecifierOver
+            spec.variantSelections[VARIANT_SET] = LIVE
+    layer.Export(str(out))
+    return out
 
 
 def read_baked_texture(baked: Path) -> str:

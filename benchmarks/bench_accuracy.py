@@ -398,23 +398,40 @@ def merged(name: str, parts: dict, device: str) -> tuple[dict, str]:
     mask = compared_mask(ids, emitter, back)
     out = {}
     for depth in ("d64", "d2"):
+        if f"{depth}.halves" not in parts:  # this batch did not render that depth: kept as it was
+            out.update({f"{depth}.{k}": np.asarray(old[f"{depth}_{k}"]) for k in ("spp", "seconds", "noise", "variant")})
+            out.update({f"{depth}.mean": old[f"{depth}_image"].astype(np.float32),
+                        f"{depth}.sampler": np.array(_sampler(old, depth + "_"))})
+            continue
         halves = parts[f"{depth}.halves"].astype(np.float64)
+        new_noise = reference_noise(halves, mask)
         mean, spp, noise = pooled((old[f"{depth}_image"], float(old[f"{depth}_spp"]), float(old[f"{depth}_noise"])),
-                                  (halves.mean(0), float(parts[f"{depth}.spp"]), reference_noise(halves, mask)))
+                                  (halves.mean(0), float(parts[f"{depth}.spp"]), new_noise))
         out.update({f"{depth}.mean": mean.astype(np.float32), f"{depth}.spp": np.array(int(spp)),
                     f"{depth}.seconds": np.array(float(old[f"{depth}_seconds"]) + float(parts[f"{depth}.seconds"])),
-                    f"{depth}.noise": np.array(noise), f"{depth}.variant": parts[f"{depth}.variant"]})
+                    f"{depth}.noise": np.array(noise), f"{depth}.variant": parts[f"{depth}.variant"],
+                    f"{depth}.sampler": np.array(f"{_sampler(old, depth + '_')} + {_sampler(parts, depth + '.')}")})
         print(f"{name} {depth}: {int(old[depth + '_spp'])} + {int(parts[depth + '.spp'])} spp, noise "
-              f"{float(old[depth + '_noise']):.4f} and {reference_noise(halves, mask):.4f} -> {noise:.4f}",
+              f"{float(old[depth + '_noise']):.4f} and {new_noise:.4f} -> {noise:.4f}",
               file=sys.stderr)
     return out, f"{old['device']}; pooled with {device}"
 
 
+def _sampler(reference, prefix: str) -> str:
+    """The Mitsuba sampler a reference (or a batch's parts) was rendered with; references
+    before the ``sampler`` key used ``independent``."""
+    key = prefix + "sampler"
+    return str(reference[key]) if key in reference else "independent"
+
+
 def pooled(a: tuple, b: tuple) -> tuple[np.ndarray, float, float]:
     """Two independent renders (image, samples a pixel, rmse/mean noise) of one scene as one:
-    the mean weighted by samples, the noise sqrt(n_a^2 s_a^2 + n_b^2 s_b^2) / (n_a + n_b)."""
+    the means weighted by the inverse of their noise squared, so a render whose sampler
+    stratifies (less noise a sample) counts for what it is worth; the pooled noise is
+    1 / sqrt(1/s_a^2 + 1/s_b^2). With equal noise a sample this is the weighting by samples."""
     (image_a, n_a, s_a), (image_b, n_b, s_b) = a, b
-    return (n_a * image_a + n_b * image_b) / (n_a + n_b), n_a + n_b, math.hypot(n_a * s_a, n_b * s_b) / (n_a + n_b)
+    w_a, w_b = 1.0 / s_a ** 2, 1.0 / s_b ** 2
+    return (w_a * image_a + w_b * image_b) / (w_a + w_b), n_a + n_b, 1.0 / math.sqrt(w_a + w_b)
 
 
 def store_reference(name: str, parts: dict, device: str) -> None:

@@ -115,7 +115,8 @@ def batch(args) -> None:
     """Every (scene, max_depth) job of JOBS.json (``{"jobs": [{"name", "desc", "max_depth", "mask"}],
     "files": {name: group}}``; paths relative to JOBS.json) in one process: passes of
     ``--spp-per-pass`` (independent seeds, alternating halves) until the halves' relative noise
-    (over the job's mask of compared pixels) is below ``--target-noise`` or the job's share of
+    (over the job's mask of compared pixels) is below ``--target-noise`` (or the job's own
+    ``target_noise``: what a render to be pooled with a reference needs) or the job's share of
     ``--seconds`` is spent (shares by ``weight``); a second round gives the time the converged
     jobs left over to the others. The halves are stored as float16 (``NAME.dDEPTH.halves``,
     (2, H, W, 3), camera exposure applied) with ``.spp``, ``.seconds``, ``.noise`` and ``.variant``
@@ -139,7 +140,8 @@ def batch(args) -> None:
         job = st["job"]
         start = time.perf_counter()
         if st["scene"] is None:
-            st["scene"] = mi.load_dict(scene_dict(mi, st["desc"], args.spp_per_pass, job["max_depth"], 0, True))
+            st["scene"] = mi.load_dict(scene_dict(mi, st["desc"], args.spp_per_pass, job["max_depth"], 0, True,
+                                                   job.get("sampler", args.sampler)))
         while True:
             k = st["passes"]
             img = np.asarray(mi.render(st["scene"], seed=job.get("seed", 7) * 1_000_003 + k, spp=args.spp_per_pass),
@@ -153,7 +155,7 @@ def batch(args) -> None:
             st["noise"] = _noise(st["halves"] / (k // 2), st["mask"])
             used = time.perf_counter() - start
             per_pair = (used + st["seconds"]) / (k // 2)
-            if st["noise"] < args.target_noise or used + per_pair > budget or k >= args.max_passes \
+            if st["noise"] < st["target"] or used + per_pair > budget or k >= args.max_passes \
                     or time.perf_counter() + per_pair > deadline:
                 break
         st["seconds"] += time.perf_counter() - start
@@ -165,7 +167,8 @@ def batch(args) -> None:
         stored[group].update({f"{key}.halves": (st["halves"][..., :3] / (st["passes"] // 2)
                                                 * desc["sensor"]["exposure"]).astype(np.float16),
                               f"{key}.spp": np.array(spp), f"{key}.seconds": np.array(st["seconds"]),
-                              f"{key}.noise": np.array(st["noise"]), f"{key}.variant": np.array(args.variant)})
+                              f"{key}.noise": np.array(st["noise"]), f"{key}.variant": np.array(args.variant),
+                              f"{key}.sampler": np.array(job.get("sampler", args.sampler))})
         np.savez_compressed(out_dir / f"{group}.npz", **stored[group])
         log.append({"job": key, "spp": spp, "seconds": st["seconds"], "noise": st["noise"],
                     "elapsed": time.perf_counter() - start_all})
@@ -174,16 +177,19 @@ def batch(args) -> None:
         (out_dir / "batch_log.json").write_text(json.dumps(log, indent=1))
 
     for job in jobs:
+        if job.get("seed", 7) * 1_000_003 + args.max_passes >= 2 ** 32:
+            raise SystemExit(f"{jobs_path}: job {job['name']} d{job['max_depth']}: seed {job['seed']} too large "
+                             f"(its passes' seeds, seed x 1000003 + pass, must stay below 2^32)")
         mask = np.load(jobs_path.parent / job["mask"]) if job.get("mask") else None
         desc = json.loads((jobs_path.parent / job["desc"]).read_text())
         states.append({"job": job, "desc": desc, "mask": mask, "scene": None, "halves": None, "passes": 0,
-                       "seconds": 0.0, "noise": float("inf")})
+                       "seconds": 0.0, "noise": float("inf"), "target": job.get("target_noise", args.target_noise)})
     for st in states:  # round 1: each job its share
         advance(st, args.seconds * st["job"].get("weight", 1.0) / total_weight)
-        st["scene"] = None if st["noise"] < args.target_noise else st["scene"]
+        st["scene"] = None if st["noise"] < st["target"] else st["scene"]
     for i, st in enumerate(states):  # round 2: what is left, to the jobs not converged yet
-        rest = [s for s in states[i:] if s["noise"] >= args.target_noise]
-        if st["noise"] < args.target_noise or time.perf_counter() >= deadline:
+        rest = [s for s in states[i:] if s["noise"] >= s["target"]]
+        if st["noise"] < st["target"] or time.perf_counter() >= deadline:
             continue
         share = st["job"].get("weight", 1.0) / sum(s["job"].get("weight", 1.0) for s in rest)
         advance(st, (deadline - time.perf_counter()) * share)
@@ -217,6 +223,8 @@ def main(argv=None) -> int:
     b.add_argument("--target-noise", type=float, default=0.002)
     b.add_argument("--spp-per-pass", type=int, default=64)
     b.add_argument("--max-passes", type=int, default=100000)
+    b.add_argument("--sampler", default="multijitter",
+                   help="Mitsuba sampler of every job without its own \"sampler\" (stratified within a pass).")
     args = ap.parse_args(argv)
     {"render": render, "curve": curve, "inspect": inspect, "batch": batch}[args.command](args)
     return 0

@@ -169,8 +169,12 @@ def mesh_object(mi, shape: dict):
     return mesh
 
 
-def scene_dict(mi, desc: dict, spp: int, max_depth: int, seed: int = 0, hide_lights: bool = True) -> dict:
-    """``mi.load_dict`` input for a described stage (a diffuse-only path tracer)."""
+def scene_dict(mi, desc: dict, spp: int, max_depth: int, seed: int = 0, hide_lights: bool = True,
+               sampler: str = "independent") -> dict:
+    """``mi.load_dict`` input for a described stage (a diffuse-only path tracer). ``sampler``:
+    Mitsuba's sampler plugin; ``multijitter`` stratifies each pass's samples (pixel area and
+    light samples), which on the corridor's floor beside its light cuts the direct light's
+    variance about 5x; passes of different seeds stay independent either way."""
     s = desc["sensor"]
     origin = np.asarray(s["origin"])
     scene = {
@@ -184,7 +188,7 @@ def scene_dict(mi, desc: dict, spp: int, max_depth: int, seed: int = 0, hide_lig
                                                       up=s["up"]),
             "film": {"type": "hdrfilm", "width": s["width"], "height": s["height"], "pixel_format": "rgb",
                      "rfilter": {"type": "box"}},
-            "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
+            "sampler": {"type": sampler, "sample_count": int(spp), "seed": int(seed)},
         },
     }
     for i, shape in enumerate(desc["shapes"]):

@@ -102,19 +102,22 @@ def test_parse_bake_reads_either_solvers_summary():
     assert (jac["solver"], jac["bounces"], jac["directions"]) == ("jacobi", 7, 832)
 
 
-def test_pooled_references_weigh_by_samples_and_their_noise_estimate_holds():
-    """Two independent noisy renders of a known image: the pooled mean's actual rmse/mean
-    against the truth matches the pooled noise figure, and beats either render alone."""
+def test_pooled_references_weigh_by_their_noise_and_its_estimate_holds():
+    """Two independent noisy renders of a known image, the second with 4x the samples and a
+    sampler 3x less noisy a sample: the pooled mean's actual rmse/mean against the truth
+    matches the pooled noise figure and beats either alone, and it beats weighting by samples."""
     rng = np.random.default_rng(3)
     truth = rng.uniform(0.5, 2.0, (64, 64, 3))
     mask = np.ones((64, 64), bool)
     renders = []
-    for spp in (1000, 4000):  # per-sample relative spread 3: noise 3 / sqrt(spp) a pixel
-        halves = truth + rng.normal(0.0, 1.0, (2, 64, 64, 3)) * truth * 3.0 / np.sqrt(spp / 2)
+    for spp, spread in ((1000, 3.0), (4000, 1.0)):  # per-sample relative spread: noise spread / sqrt(spp)
+        halves = truth + rng.normal(0.0, 1.0, (2, 64, 64, 3)) * truth * spread / np.sqrt(spp / 2)
         renders.append((halves.mean(0), spp, ba.reference_noise(halves, mask)))
     mean, spp, noise = ba.pooled(*renders)
     actual = ba.scores(mean, truth, mask)["rmse_over_mean"]
     assert spp == 5000
     assert noise == pytest.approx(actual, rel=0.05)
     assert actual < min(ba.scores(r[0], truth, mask)["rmse_over_mean"] for r in renders)
+    by_samples = (1000 * renders[0][0] + 4000 * renders[1][0]) / 5000
+    assert actual < ba.scores(by_samples, truth, mask)["rmse_over_mean"]
     assert noise < renders[1][2]

@@ -381,8 +381,10 @@ def import_references(folder: Path, device: str, merge: bool = False) -> None:
             data.update({k: z[k] for k in z.files})
     names = sorted({k.split(".")[0] for k in data})
     for name in names:
-        if f"{name}.d64.halves" not in data or f"{name}.d2.halves" not in data:
-            print(f"{name}: incomplete in {folder}, skipped", file=sys.stderr)
+        rendered = {depth for depth in ("d64", "d2") if f"{name}.{depth}.halves" in data}
+        if rendered != {"d64", "d2"} and not (merge and rendered and have_reference(name)):
+            print(f"{name}: incomplete in {folder} (a depth missing, nothing to merge it with), skipped",
+                  file=sys.stderr)
             continue
         parts = {k[len(name) + 1:]: v for k, v in data.items() if k.startswith(name + ".")}
         if merge and have_reference(name):

@@ -230,7 +230,7 @@ def probe_area_lights(passes: Passes, plan: BakePlan, transport: Transport, take
                       irradiance: np.ndarray, replicates: np.ndarray) -> None:
     """The area lights' lookup error where the cameras read the map (rbvk.bake.lookup_probes),
     the probes lit with the texels' own samples: into `transport.sub_texel`."""
-    known = transport.solved & transport.validity.valid
+    known = transport.known
     probes = _lookup_probes(plan.atlas, plan.surfaces.triangles, transport, known, plan.surfaces.displacement,
                             plan.schedule.seed, plan.view, irradiance)
     if probes is not None:
@@ -254,7 +254,7 @@ def direct_resolution(plan: BakePlan, transport: Transport, direct: DirectLight)
     """The direct light's lookup error from the texel grid (rbvk.bake.resolution) and the
     probes' excess; above the refinement's goal, finer texels where the curvature and the
     probes say (rbvk.bake.refinement.group_scales)."""
-    known = transport.solved & transport.validity.valid
+    known = transport.known
     variance = chains_variance(direct.replicates)
     transport.resolution = resolution_error(direct.total, variance, transport.texel_albedo, transport.texel_emission,
                                             transport.error_weight, known)
@@ -298,7 +298,7 @@ def estimate(plan: BakePlan, transport: Transport, direct: DirectLight, out: Exc
     probes' excess, and (with a refinement) the gathered light's own texel scales, merged
     into `coarse.scales`. Returns the exchange with its full error and where the exchange
     should run again on finer texels (or None)."""
-    known = transport.solved & transport.validity.valid
+    known = transport.known
     albedo, emission, weight = transport.texel_albedo, transport.texel_emission, transport.error_weight
     details = dict(out.details or {})
     variance = details.pop("variance", None)

@@ -485,6 +485,12 @@ class Transport:
             self.progress(BakeProgress(bounce, directions, error, self.elapsed(), stage))
 
     @property
+    def known(self) -> np.ndarray:
+        """(H, W) the texels whose light this bake knows: solved here and valid (not inside
+        geometry, where the light is filled from neighbours)."""
+        return self.solved & self.validity.valid
+
+    @property
     def weight(self) -> np.ndarray:
         """(H, W) texel area over the solved texels, 0 elsewhere: the estimates' weights."""
         if self._weight is None:

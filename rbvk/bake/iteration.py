@@ -50,7 +50,12 @@ from .solver import DirectLight, Exchanged, Transport, lookup_error
 
 log = logging.getLogger("rbvk.bake")
 
-BURN_IN_BATCH = 8  # directions a chain's burn-in batch: only their mean over rounds matters, not their noise
+# Directions a chain's burn-in batch. Not as few as the mean over rounds alone would allow:
+# with 8 the short bakes came out dark where the light is mostly indirect (indirect at
+# --target-error 0.04: mean 0.972 of the reference, 3.6 %; with 16: 0.996, 1.7 %; 32 and
+# 64: 0.999, 1.6 %, BENCHMARKS.md section 30), a bias the linear analysis of the chains does
+# not predict and which was not traced to its source; 16 takes most of it for 27 % more time.
+BURN_IN_BATCH = 16
 BATCH = SLOTS  # directions a chain's batch after the burn-in: one submission
 BIAS_GOAL = 0.005  # r^m, the relative start-up bias left in a chain's iterate after the burn-in
 MIN_BURN_IN, MAX_BURN_IN = 3, 64  # rounds

@@ -245,7 +245,7 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
     raw = Path(args.out_dir) / "cycles_bake.npz"
     _cached_run(raw, [args.bpy_python, HERE / "references" / "cycles_bake.py", "--", live_materials(baked), raw, "--uv", "st1",
                       "--width", width, "--height", height, "--bounces", args.cycles_bounces, "--samples",
-                      *args.cycles_samples], "cycles bake", args.reuse)
+                      *args.cycles_samples, "--sky", json.dumps(usdlux_sky(baked))], "cycles bake", args.reuse)
     run = np.load(raw)
     baked = baked.resolve()
     texture = Path(read_baked_texture(baked)).resolve()
@@ -263,6 +263,24 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
         rows.append(_pending(f"Cycles bake (Blender {run['blender']})",
                              f"{samples} samples, {int(run['bounces'])} bounces", float(seconds), render_s, img))
     return rows
+
+
+def usdlux_sky(stage: Path) -> dict:
+    """What UsdLux says the stage's DistantLights (irradiance, by prim name, as Blender's
+    importer names the suns) and constant DomeLight (radiance) give, for cycles_bake.py to
+    set instead of the importer's conversion; a textured dome is refused."""
+    from rbvk.usd_io.lights import distant_size_factor, load_lights
+
+    sky = {"suns": {}, "dome": None}
+    for light in load_lights(stage):
+        if light.kind == "distant":
+            irradiance = light.radiance * light.diffuse * distant_size_factor(light.angle)
+            sky["suns"][light.path.rsplit("/", 1)[-1]] = [float(c) for c in irradiance]
+        elif light.kind == "dome":
+            if light.texture_file:
+                raise NotImplementedError(f"{stage}: {light.path}: a textured DomeLight is not set up for Cycles")
+            sky["dome"] = [float(c) for c in light.radiance * light.diffuse]
+    return sky
 
 
 def live_materials(baked: Path) -> Path:

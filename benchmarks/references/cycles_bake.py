@@ -22,6 +22,7 @@ rbvk's light-map EXRs. The seconds are those of each ``bpy.ops.object.bake`` cal
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -29,12 +30,23 @@ import time
 import numpy as np
 
 
-def prepare(stage: str, uv: str, width: int, height: int, bounces: int):
+def prepare(stage: str, uv: str, width: int, height: int, bounces: int, sky: dict | None = None):
+    """``sky``: {"suns": {name: irradiance RGB}, "dome": radiance RGB or None}, UsdLux's values
+    for the DistantLights and a constant DomeLight (the caller computes them with rbvk's
+    light loader): Blender 5.0.1's importer gives a DistantLight of intensity 3 with
+    ``normalize`` on a sun strength of 12 (UsdLux: illuminance 3), and the world this script
+    sets is black, so without them an open scene's bake is 3x bright and has no sky."""
     import bpy
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=stage)
     meshes = [o for o in bpy.data.objects if o.type == "MESH"]
+    for name, irradiance in (sky or {}).get("suns", {}).items():
+        sun = bpy.data.objects.get(name)
+        if sun is None or sun.type != "LIGHT" or sun.data.type != "SUN":
+            raise SystemExit(f"{stage}: no imported sun named {name!r}")
+        sun.data.energy = max(irradiance)  # Blender's sun strength: irradiance in W/m^2
+        sun.data.color = [c / max(irradiance) for c in irradiance] if max(irradiance) > 0 else (1.0, 1.0, 1.0)
     lights = [(o.name, o.data.type, o.data.energy, tuple(o.data.color), getattr(o.data, "normalize", None))
               for o in bpy.data.objects if o.type == "LIGHT"]
     for m in bpy.data.materials:
@@ -77,12 +89,16 @@ def prepare(stage: str, uv: str, width: int, height: int, bounces: int):
     c.glossy_bounces = c.transmission_bounces = c.volume_bounces = c.transparent_max_bounces = 0
     c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
     c.use_denoising = False
-    # no world light (a new world's background is 0.05 grey): the stage has no DomeLight
-    scene.world = bpy.data.worlds.new("black")
-    for node in scene.world.node_tree.nodes if scene.world.node_tree else ():
+    # the world: the DomeLight's constant radiance where ``sky`` has one, else black (a new
+    # world's background is 0.05 grey)
+    dome = (sky or {}).get("dome")
+    scene.world = bpy.data.worlds.new("sky" if dome else "black")
+    scene.world.use_nodes = True
+    for node in scene.world.node_tree.nodes:
         if node.bl_idname == "ShaderNodeBackground":
-            node.inputs["Strength"].default_value = 0.0
-    scene.world.color = (0.0, 0.0, 0.0)
+            node.inputs["Color"].default_value = (*dome, 1.0) if dome else (0.0, 0.0, 0.0, 1.0)
+            node.inputs["Strength"].default_value = 1.0 if dome else 0.0
+    scene.world.color = tuple(dome) if dome else (0.0, 0.0, 0.0)
     return bpy, scene, obj, image, lights
 
 
@@ -97,8 +113,10 @@ def main(argv=None) -> int:
     ap.add_argument("--bounces", type=int, default=64)
     ap.add_argument("--margin", type=int, default=4)
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--sky", default=None, help="JSON: UsdLux's sun irradiances and dome radiance (see prepare).")
     args = ap.parse_args(argv[1:] if argv else sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else None)
-    bpy, scene, obj, image, lights = prepare(args.stage, args.uv, args.width, args.height, args.bounces)
+    sky = json.loads(args.sky) if args.sky else None
+    bpy, scene, obj, image, lights = prepare(args.stage, args.uv, args.width, args.height, args.bounces, sky)
     if args.threads:
         scene.render.threads_mode, scene.render.threads = "FIXED", args.threads
     images, seconds = [], []

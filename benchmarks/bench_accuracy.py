@@ -354,9 +354,13 @@ def describe(name: str, scene: Scene) -> dict:
     return describe_stage(scene.stage, scene.camera, WIDTH, HEIGHT, scene.frame)
 
 
-def prepare_references(names: list[str], folder: Path, groups: int = 6) -> None:
+def prepare_references(names: list[str], folder: Path, groups: int = 6, seed_base: int | None = None) -> None:
     """Descriptions, compared-pixel masks and JOBS.json for ``mitsuba_render.py batch`` (full,
-    weight 3; max_depth 2, weight 1)."""
+    weight 3; max_depth 2, weight 1). Seeds from ``seed_base`` (default: from the clock, so
+    that a render meant to be pooled does not repeat an earlier one's samples; ``merged``
+    refuses one that does)."""
+    if seed_base is None:
+        seed_base = 1200 + int(time.time() // 60) % 2800  # seed x 1000003 + pass < 2^32
     folder.mkdir(parents=True, exist_ok=True)
     jobs, files = [], {}
     for i, name in enumerate(names):
@@ -366,8 +370,8 @@ def prepare_references(names: list[str], folder: Path, groups: int = 6) -> None:
         np.save(folder / f"{name}.mask.npy", compared_mask(ids, emitter, back))
         files[name] = f"refs{i * groups // len(names)}"
         common = {"name": name, "desc": f"{name}.json", "mask": f"{name}.mask.npy"}
-        jobs.append({**common, "max_depth": 64, "weight": 3.0, "seed": 11 + i})
-        jobs.append({**common, "max_depth": 2, "weight": 1.0, "seed": 101 + i})
+        jobs.append({**common, "max_depth": 64, "weight": 3.0, "seed": seed_base + 2 * i})
+        jobs.append({**common, "max_depth": 2, "weight": 1.0, "seed": seed_base + 2 * i + 1})
     (folder / "jobs.json").write_text(json.dumps({"jobs": jobs, "files": files}, indent=1))
     print(f"wrote {folder}/jobs.json ({len(jobs)} jobs)", file=sys.stderr)
 
@@ -403,8 +407,10 @@ def merged(name: str, parts: dict, device: str) -> tuple[dict, str]:
         if f"{depth}.halves" not in parts:  # this batch did not render that depth: kept as it was
             out.update({f"{depth}.{k}": np.asarray(old[f"{depth}_{k}"]) for k in ("spp", "seconds", "noise", "variant")})
             out.update({f"{depth}.mean": old[f"{depth}_image"].astype(np.float32),
-                        f"{depth}.sampler": np.array(_sampler(old, depth + "_"))})
+                        f"{depth}.sampler": np.array(_sampler(old, depth + "_")),
+                        f"{depth}.seeds": used_seeds(old, depth)})
             continue
+        seeds = check_new_seeds(name, depth, old, parts)
         halves = parts[f"{depth}.halves"].astype(np.float64)
         new_noise = reference_noise(halves, mask)
         mean, spp, noise = pooled((old[f"{depth}_image"], float(old[f"{depth}_spp"]), float(old[f"{depth}_noise"])),
@@ -412,11 +418,35 @@ def merged(name: str, parts: dict, device: str) -> tuple[dict, str]:
         out.update({f"{depth}.mean": mean.astype(np.float32), f"{depth}.spp": np.array(int(spp)),
                     f"{depth}.seconds": np.array(float(old[f"{depth}_seconds"]) + float(parts[f"{depth}.seconds"])),
                     f"{depth}.noise": np.array(noise), f"{depth}.variant": parts[f"{depth}.variant"],
-                    f"{depth}.sampler": np.array(f"{_sampler(old, depth + '_')} + {_sampler(parts, depth + '.')}")})
+                    f"{depth}.sampler": np.array(f"{_sampler(old, depth + '_')} + {_sampler(parts, depth + '.')}"),
+                    f"{depth}.seeds": seeds})
         print(f"{name} {depth}: {int(old[depth + '_spp'])} + {int(parts[depth + '.spp'])} spp, noise "
               f"{float(old[depth + '_noise']):.4f} and {new_noise:.4f} -> {noise:.4f}",
               file=sys.stderr)
     return out, f"{old['device']}; pooled with {device}"
+
+
+# Seeds of the committed references' renders from before the references recorded them
+# (prepare_references' old fixed seeds, session 10's indirect): a new render must not repeat them.
+LEGACY_SEEDS = frozenset(range(11, 31)) | frozenset(range(101, 121)) | {911, 1001}
+
+
+def used_seeds(reference: dict, depth: str) -> np.ndarray:
+    """The batch seeds a reference's renders at ``depth`` used (``LEGACY_SEEDS`` where it
+    predates the record)."""
+    key = f"{depth}_seeds"
+    return np.asarray(reference[key] if key in reference else sorted(LEGACY_SEEDS), np.int64)
+
+
+def check_new_seeds(name: str, depth: str, old: dict, parts: dict) -> np.ndarray:
+    """The seeds of the reference pooled with ``parts``; refuses a new render whose seed an
+    earlier render of it used (the same samples twice: the pooled noise figure would lie)."""
+    before = used_seeds(old, depth)
+    seed = int(parts.get(f"{depth}.seed", -1))
+    if seed in set(before.tolist()):
+        raise SystemExit(f"{name} {depth}: the new render's seed {seed} was used by the reference already "
+                         "(its samples would count twice); render again with other seeds")
+    return np.append(before, seed) if seed >= 0 else before
 
 
 def _sampler(reference, prefix: str) -> str:

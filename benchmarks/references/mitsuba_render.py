@@ -168,7 +168,8 @@ def batch(args) -> None:
                                                 * desc["sensor"]["exposure"]).astype(np.float16),
                               f"{key}.spp": np.array(spp), f"{key}.seconds": np.array(st["seconds"]),
                               f"{key}.noise": np.array(st["noise"]), f"{key}.variant": np.array(args.variant),
-                              f"{key}.sampler": np.array(job.get("sampler", args.sampler))})
+                              f"{key}.sampler": np.array(job.get("sampler", args.sampler)),
+                              f"{key}.seed": np.array(job.get("seed", 7))})
         np.savez_compressed(out_dir / f"{group}.npz", **stored[group])
         log.append({"job": key, "spp": spp, "seconds": st["seconds"], "noise": st["noise"],
                     "elapsed": time.perf_counter() - start_all})

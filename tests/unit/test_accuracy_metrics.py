@@ -121,3 +121,18 @@ def test_pooled_references_weigh_by_their_noise_and_its_estimate_holds():
     by_samples = (1000 * renders[0][0] + 4000 * renders[1][0]) / 5000
     assert actual < ba.scores(by_samples, truth, mask)["rmse_over_mean"]
     assert noise < renders[1][2]
+
+
+def test_a_merge_refuses_a_render_whose_seed_the_reference_used():
+    """Pooling a render that repeats an earlier one's seed counts its samples twice (the
+    pooled noise figure would claim a convergence that is not there): refused, by the
+    recorded seeds or, for references older than the record, the legacy ones."""
+    recorded = {"d64_seeds": np.array([11, 3101])}
+    assert ba.check_new_seeds("s", "d64", recorded, {"d64.seed": np.array(3105)}).tolist() == [11, 3101, 3105]
+    with pytest.raises(SystemExit, match="seed 3101 was used"):
+        ba.check_new_seeds("s", "d64", recorded, {"d64.seed": np.array(3101)})
+    with pytest.raises(SystemExit, match="seed 12 was used"):
+        ba.check_new_seeds("s", "d2", {}, {"d2.seed": np.array(12)})  # before the record: the legacy seeds
+    for name in ("cornell", "indirect", "spherewall"):  # the committed references carry their seeds
+        with np.load(ba.DATA / f"{name}.npz") as z:
+            assert "d64_seeds" in z.files and "d2_seeds" in z.files

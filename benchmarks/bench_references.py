@@ -269,12 +269,12 @@ def usdlux_sky(stage: Path) -> dict:
     """What UsdLux says the stage's DistantLights (irradiance, by prim name, as Blender's
     importer names the suns) and constant DomeLight (radiance) give, for cycles_bake.py to
     set instead of the importer's conversion; a textured dome is refused."""
-    from rbvk.usd_io.lights import distant_size_factor, load_lights
+    from rbvk.usd_io.lights import distant_irradiance, load_lights
 
     sky = {"suns": {}, "dome": None}
     for light in load_lights(stage):
         if light.kind == "distant":
-            irradiance = light.radiance * light.diffuse * distant_size_factor(light.angle)
+            irradiance = distant_irradiance(light)
             sky["suns"][light.path.rsplit("/", 1)[-1]] = [float(c) for c in irradiance]
         elif light.kind == "dome":
             if light.texture_file:

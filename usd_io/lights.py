@@ -62,7 +62,7 @@ from .common import (Problems, SceneError, as_numbers, asset_path, gf_matrix, op
                      tf_message)
 
 __all__ = ["SceneError", "Light", "LightList", "Shaping", "IesShaping", "load_lights", "blackbody_rgb", "size_factor",
-           "distant_size_factor", "rect_texture_pixel", "dome_direction_to_pixel", "KINDS"]
+           "distant_size_factor", "distant_irradiance", "rect_texture_pixel", "dome_direction_to_pixel", "KINDS"]
 
 KINDS = ("rect", "disk", "sphere", "cylinder", "distant", "dome")
 
@@ -325,6 +325,13 @@ def distant_size_factor(angle_degrees: float) -> float:
         return 1.0
     s2 = math.sin(theta) ** 2
     return math.pi * s2 if theta <= math.pi / 2 else (2.0 - s2) * math.pi
+
+
+def distant_irradiance(light) -> np.ndarray:
+    """RGB irradiance a DistantLight gives a surface facing it that sees its whole cone:
+    its radiance (diffuse multiplier included) times the spec's sizeFactor, pi sin^2(theta)
+    for a cone of half-angle theta (the illuminance itself when `normalize` is on)."""
+    return light.radiance * light.diffuse * distant_size_factor(light.angle)
 
 
 def size_factor(kind: str, linear: np.ndarray, *, width: float = 1.0, height: float = 1.0,

@@ -56,7 +56,7 @@ def describe_stage(stage_path, camera: str, width: int, height: int, frame=None)
     from rbvk.bake.pipeline import surface_constants
     from rbvk.usd_io.camera import conformed_window
     from rbvk.usd_io.common import gf_matrix, open_stage, resolve_time, stage_units
-    from rbvk.usd_io.lights import distant_size_factor, load_lights
+    from rbvk.usd_io.lights import distant_irradiance, load_lights
     from rbvk.usd_io.materials import load_materials
     from rbvk.usd_io.mesh import load_triangles
 
@@ -90,7 +90,7 @@ def describe_stage(stage_path, camera: str, width: int, height: int, frame=None)
         if light.kind == "distant" and light.angle > 0:
             # a cone of half-angle t of radiance L: irradiance L pi sin^2 t on any surface that
             # sees all of it (exact); Mitsuba's directional emitter gives that with sharp shadows
-            entry["irradiance"] = (light.radiance * light.diffuse * distant_size_factor(light.angle)).tolist()
+            entry["irradiance"] = distant_irradiance(light).tolist()
             warnings.append(f"{light.path}: DistantLight of {light.angle:g} degrees as a directional light of its "
                             "irradiance (no penumbra)")
         lights.append(entry)

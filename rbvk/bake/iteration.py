@@ -50,11 +50,14 @@ from .solver import DirectLight, Exchanged, Transport, lookup_error
 
 log = logging.getLogger("rbvk.bake")
 
-# Directions a chain's burn-in batch. Not as few as the mean over rounds alone would allow:
-# with 8 the short bakes came out dark where the light is mostly indirect (indirect at
-# --target-error 0.04: mean 0.972 of the reference, 3.6 %; with 16: 0.996, 1.7 %; 32 and
-# 64: 0.999, 1.6 %, BENCHMARKS.md section 30), a bias the linear analysis of the chains does
-# not predict and which was not traced to its source; 16 takes most of it for 27 % more time.
+# Directions a chain's burn-in batch. The burn-in's last iterates are the kept rounds'
+# first sources, so their noise is carried into a short bake's mean (a deficit decays by r a
+# round); it is noise, not bias: over seeds the loop is unbiased (tests/unit/
+# test_iteration_unbiased.py, on a transport with a known answer) and each chain carries its
+# own, so the chains' spread sees it. With 8 the carried noise of indirect at --target-error
+# 0.04 (2 kept rounds) spread the image mean over seeds 0-3 by 1.3 % (seed 0, the default:
+# 0.972 of the reference, 3.6 %); with 16 by 0.4 %, for 416 more directions of burn-in
+# (BENCHMARKS.md sections 30 and 31).
 BURN_IN_BATCH = 16
 BATCH = SLOTS  # directions a chain's batch after the burn-in: one submission
 BIAS_GOAL = 0.005  # r^m, the relative start-up bias left in a chain's iterate after the burn-in

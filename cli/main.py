@@ -39,6 +39,9 @@ INFO_LIMITS = ("maxStorageBufferRange", "maxFramebufferWidth", "maxMemoryAllocat
 LAYER_SUFFIXES = (".usda", ".usdc", ".usd")
 #: At most this many scene warnings are logged one by one.
 MAX_WARNINGS = 20
+#: What lowers a command's host memory, for a MemoryError's message.
+HOST_MEMORY_HINT = ("A bake needs less with a larger --texel-size, a smaller --max-texels (more, smaller sectors) or "
+                    "a smaller --bundle-res; a render with a smaller --width and --height or fewer --samples.")
 
 
 class RbvkGroup(click.Group):
@@ -50,6 +53,10 @@ class RbvkGroup(click.Group):
         except RbvkError as exc:
             click.echo(f"error: {exc}", err=True)
             ctx.exit(getattr(exc, "exit_code", 1))  # an interrupted bake: 128 + the signal (rbvk.bake.interrupt)
+        except MemoryError as exc:  # the host's, not the device's (OutOfDeviceMemory is an RbvkError)
+            click.echo(f"error: rbvk {ctx.invoked_subcommand or ''}: out of host memory ({exc or 'an allocation failed'})"
+                       f". {HOST_MEMORY_HINT}", err=True)
+            ctx.exit(1)
 
 
 def _vk_modules():

@@ -182,6 +182,22 @@ def test_installed_console_script(tmp_path):
     assert failed.returncode == 1
     assert f"{bad}: /M: points:" in failed.stderr and "Traceback" not in failed.stderr + failed.stdout
 
+def test_out_of_host_memory_exits_1_with_what_lowers_it(run, tmp_path, monkeypatch):
+    """A MemoryError (numpy's, for an atlas or a list larger than RAM) is a user error: one
+    message with the command and what needs less memory, exit 1, no traceback, no output."""
+    import rbvk.bake.pipeline as pipeline
+
+    def bake_stage(*args, **kwargs):
+        raise MemoryError("Unable to allocate 72.0 GiB for an array with shape (16384, 16384, 36)")
+
+    monkeypatch.setattr(pipeline, "bake_stage", bake_stage)
+    out = tmp_path / "out" / "box.baked.usda"
+    result = run("bake", EXAMPLE, "-o", out)
+    assert result.exit_code == 1 and no_traceback(result), result.output
+    assert "error: rbvk bake: out of host memory (Unable to allocate 72.0 GiB" in result.stderr
+    assert "--texel-size" in result.stderr and "--max-texels" in result.stderr
+    assert not out.exists() and result.stdout == ""
+
 def test_missing_stage_exits_1_naming_the_file(run, tmp_path):
     result = run("bundle", tmp_path / "missing.usda")
     assert result.exit_code == 1 and no_traceback(result)

@@ -219,7 +219,7 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     uses k mod 2, its own part the difference of that accumulator's sums around its run.
     `record` receives the samples taken; with `replay` (an earlier pass's record) the
     points get exactly those samples, and `rng` and `target_error` are not used."""
-    from ..passes.area_light import FACE, MIN_FACE, AreaLightPass, footprint_face
+    from ..passes.area_light import FACE, MIN_FACE, footprint_face
 
     covered = (atlas.covered if solved is None else solved).ravel()
     light_error = light_error or (lambda estimates: relative_error(estimates, covered))
@@ -233,10 +233,11 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     else:
         face = footprint_face(texel, _light_reach(lights, points[covered, 0, :3] + geometry.center), device,
                               MIN_FACE if geometry.opacity is None else FACE)
+    shadow = _shadow_pass(device, commands, geometry, points, face, sh_order)
     if record is not None:
-        record.face, record.texel = face, texel
-    log.debug("area-light shadow maps: %d^2 a face (light-map texel %.3g m)", face, texel)
-    with AreaLightPass(device, commands, geometry, points, face=face, sh_order=sh_order) as shadow:
+        record.face, record.texel = shadow.face, texel
+    log.debug("area-light shadow maps: %d^2 a face (light-map texel %.3g m)", shadow.face, texel)
+    with shadow:
         for index, light in enumerate(lights):
             shadow.clear()
             shifts = rng.uniform(size=(REPLICATES, 2)) if replay is None else replay.shifts[index]
@@ -275,6 +276,29 @@ def _area_light(device, commands, geometry, atlas: Atlas, points: np.ndarray, li
     shape = (atlas.height, atlas.width)
     return (total.reshape(shape + (3,)), (total_sh.reshape(shape + total_sh.shape[1:]) if sh_order else 0.0),
             total_replicates.reshape((REPLICATES,) + shape + (3,)))
+
+
+def _shadow_pass(device, commands, geometry, points: np.ndarray, face: int, sh_order: int):
+    """The area lights' AreaLightPass with `face`-edge shadow maps or, where device memory
+    refuses them, with maps of half the edge (a quarter of the memory), down to MIN_FACE,
+    with a warning; below that OutOfDeviceMemory goes on to the bake's sectors. A smaller
+    map is not a wrong one: it only nominates the blocker candidates that area_light.comp
+    tests exactly, so what changes is the blockers a coarser map's texel can miss (those
+    smaller than it), and the time."""
+    from ..passes.area_light import MIN_FACE, AreaLightPass
+    from ..vk.errors import OutOfDeviceMemory
+
+    while True:
+        try:
+            with device.released_on_error():  # a pass refused half way frees what it had
+                return AreaLightPass(device, commands, geometry, points, face=face, sh_order=sh_order)
+        except OutOfDeviceMemory as exc:
+            smaller = face // 2 // 8 * 8
+            if smaller < MIN_FACE:
+                raise
+            log.warning("out of device memory for the area lights' %d^2 shadow-map faces (%s): drawing them at "
+                        "%d^2 (blockers smaller than a map texel may be missed)", face, exc, smaller)
+            face = smaller
 
 
 def _probe_light(device, commands, geometry, points: np.ndarray, lights, samples: LightSamples,

@@ -144,3 +144,54 @@ def test_wall_floor_and_ceiling_joins_of_a_room_have_no_lines(bake_device):
     lit = want > 0
     assert lit.sum() > 0.7 * len(want)
     np.testing.assert_allclose(got, want, rtol=0.01, atol=1e-3 * want.max())
+
+
+def test_shadow_maps_refused_memory_are_drawn_smaller_and_still_right(bake_device, monkeypatch, caplog):
+    """Device memory that refuses the rule's shadow maps (RBVK_MEMORY_LIMIT) but holds maps
+    of half the edge: the pass is made again at half the edge, with a warning, and the
+    penumbra on the floor still matches ray casting; memory that holds not even MIN_FACE
+    maps is OutOfDeviceMemory (the bake's sectors take it from there), nothing left
+    allocated."""
+    import rbvk.passes.area_light as area_light
+    from rbvk.vk.errors import OutOfDeviceMemory
+    from rbvk.vk.memory import Allocation
+
+    faces = []
+    made = area_light.AreaLightPass
+
+    def recording(*args, face, **kwargs):
+        faces.append(face)
+        return made(*args, face=face, **kwargs)
+
+    monkeypatch.setattr(area_light, "AreaLightPass", recording)
+    tris, light = box_on_floor()
+    g = np.arange(-0.6, 0.6, 2 * TEXEL) + TEXEL
+    xs, zs = np.meshgrid(g, g)
+    keep = (np.abs(xs) > 0.2 + TEXEL / 4) | (np.abs(zs) > 0.2 + TEXEL / 4)
+    pts = np.stack([xs[keep], np.zeros(keep.sum()), zs[keep]], 1)
+    normals = np.broadcast_to([0.0, 1.0, 0.0], pts.shape)
+    start = Allocation.live_bytes
+    Allocation.reset_peak()
+    direct_light(bake_device, tris, pts, normals, *light)
+    need, (face,) = Allocation.peak_bytes - start, faces
+    assert face // 2 // 8 * 8 >= area_light.MIN_FACE, face
+
+    faces.clear()
+    maps = 2 * 6 * 4  # bytes a face texel: depth and ids, six faces
+    monkeypatch.setenv("RBVK_MEMORY_LIMIT", str(start + need - maps * face * face // 2))
+    with caplog.at_level("WARNING", logger="rbvk.bake"):
+        got, want, seen = direct_light(bake_device, tris, pts, normals, *light)
+    assert faces == [face, face // 2 // 8 * 8], faces
+    assert any("shadow-map faces" in r.message and f"drawing them at {faces[1]}^2" in r.message
+               for r in caplog.records), caplog.text
+    band = (seen > 0) & (seen < 1)
+    assert band.sum() > 20, band.sum()
+    assert abs(got[band].mean() / want[band].mean() - 1) < 0.002, (got[band].mean(), want[band].mean())
+    np.testing.assert_allclose(got[seen == 1], want[seen == 1], rtol=1e-3)
+
+    faces.clear()
+    monkeypatch.setenv("RBVK_MEMORY_LIMIT", str(start + need - maps * (face * face - 32 * 32)))
+    with pytest.raises(OutOfDeviceMemory):
+        direct_light(bake_device, tris, pts, normals, *light)
+    assert faces[0] == face and min(faces) >= area_light.MIN_FACE and len(faces) >= 2, faces
+    assert Allocation.live_bytes == start

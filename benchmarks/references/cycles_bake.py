@@ -58,6 +58,29 @@ def prepare(stage: str, uv: str, width: int, height: int, bounces: int, sky: dic
             for link in list(p.outputs["BSDF"].links):
                 links.new(d.outputs["BSDF"], link.to_socket)
             nodes.remove(p)
+    # Unbound meshes get UsdPreviewSurface's fallback (diffuse 0.18, as rbvk and the Mitsuba
+    # converter give them), before the join: a mesh without a slot would take the first
+    # slot of the joined object, and an empty slot has no node tree to bake into.
+    fallback = None
+    for o in meshes:
+        if not o.material_slots or any(slot.material is None for slot in o.material_slots):
+            if fallback is None:
+                fallback = bpy.data.materials.new("UsdPreviewSurface_fallback")
+                fallback.use_nodes = True
+                nodes = fallback.node_tree.nodes
+                for n in list(nodes):
+                    if n.bl_idname != "ShaderNodeOutputMaterial":
+                        nodes.remove(n)
+                d = nodes.new("ShaderNodeBsdfDiffuse")
+                d.inputs["Color"].default_value = (0.18, 0.18, 0.18, 1.0)
+                d.inputs["Roughness"].default_value = 0.0  # Lambert
+                output = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+                fallback.node_tree.links.new(d.outputs["BSDF"], output.inputs["Surface"])
+            if not o.material_slots:
+                o.data.materials.append(fallback)
+            for slot in o.material_slots:
+                if slot.material is None:
+                    slot.material = fallback
     # The importer shades meshes without authored normals smooth (the cubes' 8 shared points
     # then get corner-averaged normals: tops ~20 % dark, sides up to 2x bright); rbvk and the
     # Mitsuba reference use the flat geometric normal, so every face is made flat here.

@@ -545,6 +545,10 @@ def _positive_float(ctx, param, value):
               help="Denoise the light maps (irradiance, SH L0) chart by chart with Intel Open Image Denoise's "
                    "RTLightmap filter, on the CPU; needs the optional package pyoidn (pip install 'rbvk[denoise]'). "
                    "The error estimate stays that of the bake before denoising.")
+@click.option("--probes", default="none", show_default=True, metavar="none|auto|SPACING",
+              help="Also bake light probes for what moves through the scene: SH L2 of the incident radiance on a "
+                   "grid over the scene's bounds, SPACING metres apart (auto: its longest edge / 8), those inside "
+                   "geometry dropped; written to the layer as the Points prim /rbvk_light_probes.")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted bake from the checkpoint it left beside the output (OUT.checkpoint/); "
                    "refused if the stage, the options or rbvk changed since.")
@@ -552,7 +556,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
          package: bool, texture_format: str, as_json: bool, error_camera: str, denoise: bool,
-         resume: bool) -> None:
+         probes: str, resume: bool) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -568,8 +572,13 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
       rbvk bake scene.usda --bounces 2 --directions 512 --device nvidia
       rbvk bake scene.usda -o out/scene.baked.usda --package --json   # out/scene.baked.usdz too
     """
+    from rbvk.bake.light_probes import parse_probes
     from rbvk.bake.pipeline import BakeOptions, bake_stage
 
+    try:
+        probe_option = parse_probes(probes)
+    except RbvkError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--probes'") from None
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")
     if output is not None and output.suffix.lower() not in LAYER_SUFFIXES:
@@ -588,7 +597,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     _vk_modules()
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
                           wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
-                          package=package, error_camera=error_camera, resume=resume, denoise=denoise)
+                          package=package, error_camera=error_camera, resume=resume, denoise=denoise,
+                          probes=probe_option)
     from rbvk.bake.progress import BakeProgressLine
 
     with BakeProgressLine(sys.stderr) as progress:
@@ -609,6 +619,11 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"bundles {summary.bundle_res}^2, "
                + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")
                + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+    if summary.probes is not None:
+        p = summary.probes
+        click.echo(f"light probes: {len(p.positions)} of a {'x'.join(str(n) for n in p.dims)} grid of {p.spacing:.3g} m "
+                   f"({p.dropped} dropped: inside geometry or beyond the scene's bounding sphere), estimated error "
+                   f"{p.error:.2%}")
 
 
 def _bake_outputs(summary) -> list[Path]:
@@ -626,7 +641,10 @@ def _bake_json(summary) -> dict:
             "directions": summary.directions, "peak_gpu_bytes": summary.peak_gpu_bytes,
             "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
             "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,
-            "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings)}
+            "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings),
+            "light_probes": None if summary.probes is None else
+            {"count": len(summary.probes.positions), "dropped": summary.probes.dropped,
+             "spacing_m": summary.probes.spacing, "estimated_error": summary.probes.error}}
 
 
 @main.command()

@@ -645,6 +645,20 @@ BACKFACE_BINDINGS = BindingTable(
     set=1,
 )
 
+#: Light probes (rbvk/passes/light_probes.py, beside BUNDLE_BINDINGS and the light-map
+#: target's EXCHANGE_BINDINGS): the probes' centre-relative positions, per half (even and
+#: odd direction slots) and probe the SH L2 of incident radiance (9 RGB coefficients),
+#: and per probe the bundle rays that reached it and those that found a back side there.
+LIGHT_PROBE_BINDINGS = BindingTable(
+    "LIGHT_PROBE",
+    (
+        Binding("s_light_probe_points", 0, "storage_buffer", "LightProbePointBuffer"),
+        Binding("s_light_probe_sh", 1, "storage_buffer", "LightProbeShBuffer"),
+        Binding("s_light_probe_counts", 2, "storage_buffer", "LightProbeCountBuffer"),
+    ),
+    set=2,
+)
+
 #: The offline render of a bake: the baked irradiance atlas, its SH coefficient maps
 #: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), the
 #: height map of displaced meshes, and the material textures looked up per pixel
@@ -850,7 +864,7 @@ SPLAT_BINDINGS = BindingTable(
 BINDING_TABLES: tuple[BindingTable, ...] = (BUNDLE_BINDINGS, EXCHANGE_BINDINGS, SHADOW_BINDINGS, RENDER_BINDINGS,
                                              PROBE_BINDINGS, KERNEL_TEST_BINDINGS, FRAME_BINDINGS,
                                              RSM_BINDINGS, ISM_BINDINGS, GATHER_BINDINGS, VPL_SAMPLE_BINDINGS,
-                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS,
+                                             EYE_BINDINGS, TEMPORAL_BINDINGS, BACKFACE_BINDINGS, LIGHT_PROBE_BINDINGS,
                                              GBUFFER_BINDINGS, CASTER_BINDINGS, EYE_BOUNCE_BINDINGS, SPLAT_BINDINGS)
 
 

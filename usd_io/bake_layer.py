@@ -35,7 +35,8 @@ class BakedMesh:
 
 def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradiance_texture: str,
                      lit_texture: str, custom: dict, sh_textures: dict[str, str] | None = None,
-                     instancers: dict[str, np.ndarray] | None = None, bind: str = "variant") -> None:
+                     instancers: dict[str, np.ndarray] | None = None, bind: str = "variant",
+                     probes=None) -> None:
     """`irradiance_texture`, `lit_texture` and the `sh_textures` ({coefficient name:
     path}, in coefficient order) are paths relative to `output`'s folder; a mesh names the
     first (sh_order + 1)^2 of them (`rbvk:lightmap:sh:NAME`) and its `rbvk:lightmap:shOrder`.
@@ -43,7 +44,8 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     prototype st1 * (sx, sy) + (ox, oy), written as the per-instance primvar
     `primvars:rbvk:lightmapScaleOffset`; with `bind` other than "preview" the
     prototypes (`point_instanced` meshes) keep their own material (one material cannot
-    apply each instance's scale and offset)."""
+    apply each instance's scale and offset). `probes` (rbvk.bake.light_probes.LightProbes):
+    the Points prim of `write_light_probes`."""
     from pxr import Sdf, Usd, UsdGeom, Vt
 
     from .lightmap_binding import bind_lightmaps, lightmap_material
@@ -101,6 +103,8 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
             "rbvk:lightmapScaleOffset", Sdf.ValueTypeNames.Float4Array, UsdGeom.Tokens.vertex)  # per instance
         primvar.Set(Vt.Vec4fArray.FromNumpy(np.ascontiguousarray(scale_offset, dtype=np.float32)))
     bind_lightmaps(stage, src, bind, assignments)
+    if probes is not None:
+        write_light_probes(stage, probes, float(UsdGeom.GetStageMetersPerUnit(src)))
     layer.customLayerData = {"rbvk:bake": {**custom, "binding": bind}}
     del stage
     _over_existing(layer, src)
@@ -111,6 +115,47 @@ def write_bake_layer(source: Path, output: Path, meshes: list[BakedMesh], irradi
     if not layer.Export(str(tmp)):
         raise OSError(f"cannot write {tmp}")
     place(tmp, output)
+
+
+#: Where the light probes go: a root prim, so that no transform of the stage's applies to
+#: their world positions (and SH in world axes).
+LIGHT_PROBES_PRIM = "/rbvk_light_probes"
+PROBE_NORMALISATION = ("c_lm = integral over the whole sphere of the incident radiance L(w) Y_lm(w) dw; irradiance "
+                       "at unit normal n: E(n) = sum_lm A_l c_lm Y_lm(n), A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4")
+
+
+def write_light_probes(stage, probes, meters_per_unit: float) -> None:
+    """The light probes as a UsdGeom.Points prim at LIGHT_PROBES_PRIM (README: "Light
+    probes"): `points` in stage units, per point the primvar `rbvk:probe:sh` (color3f,
+    vertex, elementSize 9: SH L2 of incident radiance, Sloan order, world axes) and
+    `rbvk:probe:gridIndex`, and the grid and the estimate as attributes."""
+    from pxr import Gf, Sdf, UsdGeom, Vt
+
+    from rbvk.bake.sh_maps import SH_BASIS, SH_NAMES
+
+    points = UsdGeom.Points.Define(stage, LIGHT_PROBES_PRIM)
+    scale = 1.0 / meters_per_unit
+    points.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(probes.positions * scale, np.float32)))
+    points.CreateWidthsAttr(Vt.FloatArray([0.1 * probes.spacing * scale] * len(probes.positions)))
+    api = UsdGeom.PrimvarsAPI(points.GetPrim())
+    sh = api.CreatePrimvar("rbvk:probe:sh", Sdf.ValueTypeNames.Color3fArray, UsdGeom.Tokens.vertex, 9)
+    sh.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(probes.sh.reshape(-1, 3), np.float32)))
+    index = api.CreatePrimvar("rbvk:probe:gridIndex", Sdf.ValueTypeNames.IntArray, UsdGeom.Tokens.vertex)
+    index.Set(Vt.IntArray([int(i) for i in probes.index]))
+    prim = points.GetPrim()
+    for name, kind, value in (
+            ("rbvk:probe:quantity", Sdf.ValueTypeNames.Token, "incidentRadianceSH"),
+            ("rbvk:probe:shBasis", Sdf.ValueTypeNames.String, SH_BASIS),
+            ("rbvk:probe:shCoefficients", Sdf.ValueTypeNames.String, " ".join(SH_NAMES)),
+            ("rbvk:probe:shNormalisation", Sdf.ValueTypeNames.String, PROBE_NORMALISATION),
+            ("rbvk:probe:units", Sdf.ValueTypeNames.String, "W m^-2 (UsdLux radiance integrated over steradians)"),
+            ("rbvk:probe:gridOrigin", Sdf.ValueTypeNames.Float3, Gf.Vec3f(*(np.asarray(probes.origin) * scale))),
+            ("rbvk:probe:gridSpacing", Sdf.ValueTypeNames.Float, float(probes.spacing * scale)),
+            ("rbvk:probe:gridDims", Sdf.ValueTypeNames.Int3, Gf.Vec3i(*(int(n) for n in probes.dims))),
+            ("rbvk:probe:dropped", Sdf.ValueTypeNames.Int, int(probes.dropped)),
+            ("rbvk:probe:estimatedRelativeRmsError", Sdf.ValueTypeNames.Float, float(probes.error)),
+            ("rbvk:probe:directions", Sdf.ValueTypeNames.Int, int(probes.directions))):
+        prim.CreateAttribute(name, kind, variability=Sdf.VariabilityUniform).Set(value)
 
 
 def sublayer_path(source: Path, output: Path) -> str:

@@ -12,6 +12,8 @@
    until the estimate meets the target;
 4. **estimate**: the exchange's noise with the resolution terms of both the direct and
    the gathered light (and where the gathered light wants finer texels too);
+3'. **light probes** (with a probe grid): SH of the incident radiance at points in empty
+   space, from the exchange's solution and the lights (rbvk.bake.light_probes);
 5. **the maps**: invalid texels filled, outgoing radiance L = L_e + albedo / pi E.
 
 The passes' formulas are in rbvk.bake.solver's docstring; the GPU objects one bake owns
@@ -54,8 +56,11 @@ def bake(device, commands, plan: BakePlan, progress=None) -> BakeResult:
         direct, light_errors = direct_light(passes, plan, transport, progress)         # 1. direct light
         coarse = direct_resolution(plan, transport, direct)                            # 2. resolution
         exchanged = exchange(plan, transport, direct)                                  # 3. exchange
+        probes = light_probes(passes, plan, transport, exchanged, progress)            # 3'. light probes
     exchanged, again = estimate(plan, transport, direct, exchanged, coarse)            # 4. estimate
-    return light_maps(plan, transport, direct, exchanged, coarse, again, passes.gpu, light_errors, start)  # 5. maps
+    result = light_maps(plan, transport, direct, exchanged, coarse, again, passes.gpu, light_errors, start)  # 5. maps
+    result.probes = probes
+    return result
 
 
 def _check(plan: BakePlan) -> None:
@@ -289,6 +294,18 @@ def exchange(plan: BakePlan, transport: Transport, direct: DirectLight) -> Excha
         return stochastic_iteration(transport, direct, directions, plan.sh_order)
     directions = JACOBI_DIRECTIONS if schedule.directions is None else schedule.directions
     return _jacobi(transport, direct, directions, schedule.bounces, schedule.bounce_threshold, plan.sh_order)
+
+
+def light_probes(passes: Passes, plan: BakePlan, transport: Transport, out: Exchanged, progress):
+    """With the plan's probe grid: the probes lit by the exchange's solution (the texels'
+    outgoing radiance) and the lights (rbvk.bake.light_probes); else None."""
+    if plan.probes is None:
+        return None
+    from .light_probes import bake_light_probes
+    from .progress import announce
+
+    announce(progress, "light probes")
+    return bake_light_probes(passes, plan, transport, transport.outgoing(transport.fill(out.irradiance)))
 
 
 def estimate(plan: BakePlan, transport: Transport, direct: DirectLight, out: Exchanged,

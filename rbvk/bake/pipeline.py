@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..vk.errors import RbvkError
+from .light_probes import probe_grid
 from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders, triangle_sh_orders
 
 log = logging.getLogger("rbvk.bake")
@@ -52,6 +53,7 @@ class BakeOptions:
     package: bool = False  # also a self-contained .usdz beside the layer (rbvk.usd_io.package)
     resume: bool = False  # continue from the checkpoint beside the output (rbvk.bake.checkpoint)
     denoise: bool = False  # OIDN's RTLightmap filter on the finished maps (rbvk.bake.denoise; optional pyoidn)
+    probes: str | float | None = None  # light probes: "auto" or a grid spacing in metres (rbvk.bake.light_probes)
 
 
 @dataclass
@@ -75,6 +77,7 @@ class BakeSummary:
     error_cameras: list[str] = field(default_factory=list)  # whose view `error` is of (none: surface area)
     package: Path | None = None  # the .usdz, with BakeOptions.package
     denoised: str = ""  # what denoised the maps (BakeOptions.denoise); `error` is of the bake before it
+    probes: object = None  # rbvk.bake.light_probes.LightProbes, with BakeOptions.probes
 
 
 @dataclass
@@ -343,7 +346,8 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        max(((p.atlas.width, p.atlas.height) for p in parts), key=lambda wh: wh[0] * wh[1]), res,
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
-                       viewed_from(scene, parts), package_path(output) if options.package else None, worst.denoised)
+                       viewed_from(scene, parts), package_path(output) if options.package else None, worst.denoised,
+                       parts[0].result.probes if len(parts) == 1 else None)
 
 
 def viewed_from(scene: Scene, parts: list) -> list[str]:
@@ -420,11 +424,16 @@ def _bake_parts(device, commands, scene: Scene, texel: float, res: int, budget: 
         log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
         reached("atlas")
         refine = _refinement(scene, atlas, options, budget, sh_order, texel, res)
+        probes = None if options.probes is None else probe_grid(scene.triangles, options.probes)
         result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
-                            displacement=scene.displacement, refine=refine)
+                            displacement=scene.displacement, refine=refine, probes=probes)
         if result.refine is not None:                            # 2'-3'. finer texels where the light varies
+            baked_probes = result.probes  # of the default texels' solution
             atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress, refine)
+            result.probes = baked_probes
         return [BakedPart(atlas, result)]
+    if options.probes is not None:
+        _warn(scene, "light probes (--probes) are not baked in a sector-by-sector bake yet: none written")
     if scene.displacement is not None:                                         # 2.-3. sector by sector
         _warn(scene, "displacement and Phong tessellation are not applied in a sector-by-sector bake yet "
                      "(meshes baked flat)")
@@ -570,16 +579,16 @@ def _instancing(meshes) -> dict:
 
 
 def _transport(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
-               displacement=None, refine=None, sector=None):
+               displacement=None, refine=None, sector=None, probes=None):
     """One atlas's bake (rbvk.bake.loop.bake) of the plan `_plan` builds."""
     from .loop import bake
 
     return bake(device, commands, _plan(device, commands, scene, atlas, res, options, sh_order, progress, displacement,
-                                        refine, sector), progress)
+                                        refine, sector, probes), progress)
 
 
 def _plan(device, commands, scene: Scene, atlas, res: int, options: BakeOptions, sh_order: int, progress,
-          displacement=None, refine=None, sector=None):
+          displacement=None, refine=None, sector=None, probes=None):
     """The BakePlan (rbvk.bake.plan) of `atlas`: the scene's surfaces with their texel
     materials, its lights, the options' schedule, the SH orders, the error view, and
     `sector` (rbvk.bake.plan.Sector) for a part of the scene."""
@@ -600,7 +609,7 @@ def _plan(device, commands, scene: Scene, atlas, res: int, options: BakeOptions,
         Schedule(options.directions, options.bounces, options.target_error, options.time_limit, seed=options.seed,
                  solver=options.solver, chain_step=options.chain_step),
         sh_order, np.minimum(triangle_sh_orders(scene, options.sh), sh_order), sector or Sector(),
-        view, None if view is None else view.weight, refine, scene.checkpoint)
+        view, None if view is None else view.weight, refine, scene.checkpoint, probes)
 
 
 def error_cameras(scene: Scene, options: BakeOptions) -> list[str]:
@@ -770,8 +779,11 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
     if instancers and options.bind != "preview":
         _warn(scene, f"{len(instancers)} PointInstancers (first {next(iter(instancers))}): their prototypes keep their "
                      "own material (one light-map material cannot apply each instance's scale and offset)")
+    probes = parts[0].result.probes if len(parts) == 1 else None
+    if probes is not None:
+        custom["lightProbes"] = len(probes.positions)
     write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,
-                     options.bind)
+                     options.bind, probes)
     return [output.parent / f for f in names]
 
 

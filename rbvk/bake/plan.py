@@ -86,8 +86,9 @@ class BakePlan:
     """One atlas's bake: surfaces, lights, schedule, SH orders (`sh_order` for the maps,
     `triangle_sh_order` (T,) each mesh's own, at most that), the bundle resolution, the
     sector, what the estimate weighs (`view`, rbvk.bake.view_weights.View, and its
-    texel weights `view_weight`), the refinement (rbvk.bake.refinement.Refinement) and the
-    checkpoint (rbvk.bake.checkpoint.Checkpoint)."""
+    texel weights `view_weight`), the refinement (rbvk.bake.refinement.Refinement), the
+    checkpoint (rbvk.bake.checkpoint.Checkpoint) and the light probes' grid
+    (rbvk.bake.light_probes.probe_grid; None: no probes)."""
 
     surfaces: Surfaces
     atlas: Atlas
@@ -101,6 +102,7 @@ class BakePlan:
     view_weight: np.ndarray | None = None
     refine: object = None
     checkpoint: object = None
+    probes: tuple | None = None
 
     @classmethod
     def of(cls, triangles, albedo, emission, atlas: Atlas, directions: int | None = None, bounces: int | None = None,
@@ -109,7 +111,7 @@ class BakePlan:
            dome_texture=None, dome_world_to_texture=None, sh_order: int = 0, triangle_sh_order=None, focus=None,
            held=None, held_radiance=None, displacement=None, presence=None, opacity_textures=None,
            texel_presence=None, solver: str | None = None, chain_step: str = "fused", refine=None,
-           view_weight=None, checkpoint=None, view=None) -> "BakePlan":
+           view_weight=None, checkpoint=None, view=None, probes=None) -> "BakePlan":
         """A plan from flat keywords (tests and one-off bakes)."""
         return cls(Surfaces(triangles, albedo, emission, presence, opacity_textures, texel_presence, displacement),
                    atlas, resolution,
@@ -117,4 +119,5 @@ class BakePlan:
                    Schedule(directions, bounces, target_error, time_limit, bounce_threshold, seed, solver,
                             chain_step),
                    sh_order, triangle_sh_order, Sector(focus, held, held_radiance),
-                   view, view_weight if view_weight is not None or view is None else view.weight, refine, checkpoint)
+                   view, view_weight if view_weight is not None or view is None else view.weight, refine, checkpoint,
+                   probes)

@@ -57,6 +57,7 @@ class BakeResult:
     gathered: np.ndarray | None = None
     denoised: str = ""  # what denoised irradiance and SH L0 after the bake (rbvk.bake.denoise); "" for none
     exchange_again: np.ndarray | None = None
+    probes: object = None  # rbvk.bake.light_probes.LightProbes, with --probes
 
 
 def relative_error(estimates: np.ndarray, covered: np.ndarray) -> float:

@@ -192,9 +192,10 @@ def _over_existing(layer, src) -> None:
 
 
 def has_bake(path) -> bool:
-    """Whether the stage's root layer is a bake layer written by `write_bake_layer`
-    (its customLayerData carries `rbvk:bake`)."""
+    """Whether the stage's layer stack holds a bake layer written by `write_bake_layer`
+    (its customLayerData carries `rbvk:bake`): the bake itself, or a layer over it (what
+    a user adds after the bake, objects the bake's light probes light)."""
     from .common import open_stage
 
     stage, _ = open_stage(path)
-    return "rbvk:bake" in dict(stage.GetRootLayer().customLayerData)
+    return any("rbvk:bake" in dict(layer.customLayerData) for layer in stage.GetLayerStack(includeSessionLayers=False))

@@ -1,7 +1,8 @@
 """`rbvk render` of a baked stage: the USD camera's view lit by the light maps.
 
 Stages, in order: **scene** (triangles, materials, the bake's `primvars:st1` and
-`rbvk:lightmap:file`, and any SH maps `rbvk:lightmap:sh:*`), **camera** (usd_io.camera),
+`rbvk:lightmap:file`, and any SH maps `rbvk:lightmap:sh:*`; meshes the bake did not bake
+lit by its light probes, rbvk.render.probe_lighting), **camera** (usd_io.camera),
 **raster** (depth-tested, one draw; each fragment is albedo / pi * E + emission, times
 the camera exposure, where E is the irradiance map at st1 or, for a mesh with SH light
 maps, their cosine-lobe convolution at the fragment's normal, with textured albedo and
@@ -43,6 +44,7 @@ from ..vk.errors import RbvkError
 from ..vk.image import COLOR_ATTACHMENT, DEPTH_ATTACHMENT, SAMPLED, TRANSFER_DST, TRANSFER_SRC, Image, Sampler
 from ..vk.pipeline import Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
 from .pixel_samples import DEFAULT_SAMPLES, pixel_samples, sample_grid, shifted_projection
+from .probe_lighting import load_probe_field
 
 COLOR = vk.VK_FORMAT_R32G32B32A32_SFLOAT
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
@@ -75,13 +77,19 @@ def baked_scene(path: Path, frame=None):
     texture_of = np.zeros(len(scene.triangles), np.int64)
     textures: dict[str, int] = {}
     sh = SHMaps(np.zeros(len(scene.triangles), np.int32))
+    field_ = load_probe_field(stage)
+    probe_lit = np.zeros(len(scene.triangles), bool)  # meshes the bake did not bake, lit by its light probes
     for i, prim_path in enumerate(scene.prim_paths):
         sel = scene.tri_prim == i
         prim = stage.GetPrimAtPath(prim_path)
         st1 = UsdGeom.PrimvarsAPI(prim).GetPrimvar("st1")
         attr = prim.GetAttribute("rbvk:lightmap:file")
+        if (not st1 or not attr or attr.Get() is None) and field_ is not None:
+            probe_lit |= sel
+            continue
         if not st1 or not attr or attr.Get() is None:
-            raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake)")
+            raise RbvkError(f"{path}: {prim_path}: primvars:st1 / rbvk:lightmap:file: not baked (run rbvk bake), "
+                            "and no light probes to light it by (rbvk bake --probes)")
         resolved = attr.Get().resolvedPath
         if not resolved:
             raise RbvkError(f"{path}: {prim_path}: rbvk:lightmap:file: {attr.Get().path} does not resolve")
@@ -98,7 +106,14 @@ def baked_scene(path: Path, frame=None):
         uvs[sel] = np.stack([corner[..., 0], 1.0 - corner[..., 1]], axis=-1)  # st (0,0) is the lower left
         texture_of[sel] = textures.setdefault(resolved, len(textures))
         sh.add(prim, sel, texture_of[sel][0] if sel.any() else 0)
-    images = [read_exr(Path(t))[..., :3] for t in textures] or [np.zeros((1, 1, 3))]
+    images = [read_exr(Path(t))[..., :3] for t in textures]
+    if probe_lit.any():  # one more light map, of their own, lit by the probes where they are now
+        from .probe_lighting import probe_lit_atlas
+
+        uvs[probe_lit], lit = probe_lit_atlas(scene.triangles[probe_lit], scene.tri_prim[probe_lit], field_)
+        texture_of[probe_lit] = len(images)
+        images.append(lit)
+    images = images or [np.zeros((1, 1, 3))]
     width, height = sum(im.shape[1] for im in images), max(im.shape[0] for im in images)
     atlas = np.zeros((height, width, 3))
     x0 = 0

@@ -142,8 +142,9 @@ def bake_light_probes(passes, plan, transport, radiance: np.ndarray) -> LightPro
                     int(beyond.sum()))
     error = math.hypot(_halves_error(halves[:, keep]), area_error)
     log.info("light probes: %d of %d on a %dx%dx%d grid of %.3g m (%d inside geometry, dropped), %d directions, "
-             "estimated error %.3g", int(keep.sum()), len(positions), *dims, spacing, int(inside.sum()), len(dirs),
-             error)
+             "estimated error %.3g (their noise; it leaves out what SH L2 cannot hold: a small light near a probe, "
+             "up to ~10 %% of its irradiance)", int(keep.sum()), len(positions), *dims, spacing, int(inside.sum()),
+             len(dirs), error)
     return LightProbes(positions[keep], sh[keep], np.flatnonzero(keep), origin, spacing, dims,
                        int(inside.sum() + beyond.sum()), error, len(dirs))
 

@@ -347,7 +347,7 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
                        viewed_from(scene, parts), package_path(output) if options.package else None, worst.denoised,
-                       parts[0].result.probes if len(parts) == 1 else None)
+                       parts[0].result.probes)
 
 
 def viewed_from(scene: Scene, parts: list) -> list[str]:
@@ -432,8 +432,6 @@ def _bake_parts(device, commands, scene: Scene, texel: float, res: int, budget: 
             atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress, refine)
             result.probes = baked_probes
         return [BakedPart(atlas, result)]
-    if options.probes is not None:
-        _warn(scene, "light probes (--probes) are not baked in a sector-by-sector bake yet: none written")
     if scene.displacement is not None:                                         # 2.-3. sector by sector
         _warn(scene, "displacement and Phong tessellation are not applied in a sector-by-sector bake yet "
                      "(meshes baked flat)")
@@ -681,8 +679,11 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
     sectors = plan_sectors(tris, groups, texel, budget)
     log.info("vast scene: %d sectors; coarse atlas %dx%d at %.3g m a texel", len(sectors), coarse_atlas.width,
              coarse_atlas.height, coarse_texel)
+    # the light probes from the coarse solution, whose bundles cover the whole scene: their
+    # SH L2 is smoother than its texels
+    probes = None if options.probes is None else probe_grid(tris, options.probes)
     coarse = _transport(device, commands, scene, coarse_atlas, _bundle_resolution(radius, coarse_texel), options, 0,
-                        progress)
+                        progress, probes=probes)
     parts = []
     for k, sector in enumerate(sectors):
         if len(sector.groups) == 1 and len(sectors) > 1:
@@ -701,6 +702,7 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
                             sector=Sector((sector.center, sector.radius * (1 + 2.0 / res)), held,
                                           far_field(coarse.radiance, fine, coarse_atlas, held.shape)))
         parts.append(BakedPart(fine, crop(result, fine), sector.groups, f"s{k}"))
+    parts[0].result.probes = coarse.probes
     return parts
 
 
@@ -779,7 +781,7 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
     if instancers and options.bind != "preview":
         _warn(scene, f"{len(instancers)} PointInstancers (first {next(iter(instancers))}): their prototypes keep their "
                      "own material (one light-map material cannot apply each instance's scale and offset)")
-    probes = parts[0].result.probes if len(parts) == 1 else None
+    probes = parts[0].result.probes
     if probes is not None:
         custom["lightProbes"] = len(probes.positions)
     write_bake_layer(scene.path, output, meshes, first.irradiance, first.lit, custom, first.sh, instancers,

@@ -16,7 +16,7 @@ pytestmark = pytest.mark.gpu
 
 ROOT = Path(__file__).resolve().parents[2]
 ENTRY = ROOT / "tests" / "fuzz" / "cli_entry.py"
-FAST = ["--texel-size", "0.2", "--bundle-res", "64", "--directions", "128", "--target-error", "0.2",
+FAST = ["--bundle-res", "64", "--directions", "128", "--target-error", "0.2",
         "--error-camera", "none", "--json"]
 
 # Centimetres (metersPerUnit 0.01), Z up: a 4 m ground, a closed 1 m box on it, a sun.
@@ -65,7 +65,7 @@ def test_the_probes_are_a_points_prim_in_stage_units(tmp_path):
 
     (tmp_path / "stage.usda").write_text(STAGE)
     before = (tmp_path / "stage.usda").read_bytes()
-    r = bake(tmp_path, *FAST, "--probes", "0.5")
+    r = bake(tmp_path, *FAST, "--texel-size", "0.2", "--probes", "0.5")
     assert r.returncode == 0, r.stderr[-3000:]
     summary = json.loads(r.stdout)["light_probes"]
     assert summary["spacing_m"] == pytest.approx(0.5) and summary["count"] > 0 and summary["dropped"] > 0
@@ -94,3 +94,31 @@ def test_a_bad_probes_value_is_a_usage_error(tmp_path, value):
     r = bake(tmp_path, *FAST, "--probes", value)
     assert r.returncode == 2 and "--probes" in r.stderr and value in r.stderr, r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_a_bake_in_sectors_writes_the_probes_of_its_coarse_solution(tmp_path):
+    """--max-texels small enough for sectors: the probes come from the coarse whole-scene
+    solution (whose bundles cover every probe), the same grid and drops as the bake in
+    one piece, their light within 10 % of its."""
+    from pxr import Usd, UsdGeom
+
+    (tmp_path / "stage.usda").write_text(STAGE)
+    fine = [*FAST, "--texel-size", "0.1", "--probes", "0.5"]
+    whole = bake(tmp_path, *fine)
+    assert whole.returncode == 0, whole.stderr[-3000:]
+    r = subprocess.run([sys.executable, str(ENTRY), "bake", "stage.usda", "-o", "split/stage.baked.usda", *fine,
+                        "--max-texels", "1024"], cwd=tmp_path, env={**os.environ, "RBVK_VALIDATION": "1"},
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr[-3000:]
+    one, split = json.loads(whole.stdout), json.loads(r.stdout)
+    assert one["sectors"] == 1 and split["sectors"] > 1
+    assert split["light_probes"]["count"] == one["light_probes"]["count"]
+    assert split["light_probes"]["dropped"] == one["light_probes"]["dropped"]
+
+    def coefficients(layer):
+        stage = Usd.Stage.Open(str(tmp_path / layer))  # held: its prims die with it
+        prim = stage.GetPrimAtPath("/rbvk_light_probes")
+        return np.array(UsdGeom.PrimvarsAPI(prim).GetPrimvar("rbvk:probe:sh").Get()).reshape(-1, 9, 3)
+
+    a, b = coefficients("out/stage.baked.usda"), coefficients("split/stage.baked.usda")
+    assert abs(b[:, 0].mean() / a[:, 0].mean() - 1) < 0.1, (a[:, 0].mean(), b[:, 0].mean())

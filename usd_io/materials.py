@@ -307,11 +307,11 @@ class _MaterialLoader:
         if not 0.0 <= threshold <= 1.0:
             self.p.warn(sprim, f"{threshold:g} is outside [0, 1]", "inputs:opacityThreshold")
         nrm = values["normal"].texture
-        if nrm is not None and nrm.pixel_format == "uint8":
-            if nrm.color_space != "raw" or tuple(nrm.scale[:3]) != (2.0, 2.0, 2.0) or tuple(nrm.bias[:3]) != (-1.0, -1.0, -1.0):
-                self.p.warn(sprim, "an 8-bit normal map needs sourceColorSpace raw, scale (2,2,2,1) and bias "
-                            f"(-1,-1,-1,0); it has {nrm.color_space}, scale {nrm.scale}, bias {nrm.bias}",
-                            "inputs:normal")
+        if nrm is not None and nrm.pixel_format == "uint8" and not unit_normal_map(nrm):
+            self.p.warn(sprim, "an 8-bit normal map needs sourceColorSpace raw and a scale and bias that map "
+                        "[0, 1] onto [-1, 1] in x, y and z (scale +-2, bias -scale / 2: (2,2,2,1) and (-1,-1,-1,0), "
+                        "or with green flipped (2,-2,2,1) and (-1,1,-1,0)); it has "
+                        f"{nrm.color_space}, scale {nrm.scale}, bias {nrm.bias}", "inputs:normal")
         return Material(
             path=str(mat.GetPath()), shader=str(shader.GetPath()),
             diffuse_color=values["diffuseColor"], emissive_color=values["emissiveColor"],
@@ -557,3 +557,11 @@ def _channel(fallback, output):
     if output == "rgb":
         return tuple(fallback[:3])
     return float(fallback["rgba".index(output)])
+
+
+def unit_normal_map(texture) -> bool:
+    """Whether an 8-bit normal map's UsdUVTexture decodes to unit vectors as the spec asks:
+    raw colour space, and per x, y, z channel a scale of +-2 with bias -scale / 2 (a sign
+    flips that axis: usd-wg's assets flip green with (2, -2, 2, 2) and (-1, 1, -1, -1))."""
+    scale, bias = (np.asarray(v, float)[:3] for v in (texture.scale, texture.bias))
+    return texture.color_space == "raw" and bool(np.all(np.abs(scale) == 2.0) and np.all(bias == -scale / 2))

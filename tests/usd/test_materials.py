@@ -360,3 +360,20 @@ def test_wrongly_typed_constant_inputs_are_errors_naming_the_input(tmp_path):
     problems = info.value.problems
     assert any("/Looks/M/Surface: inputs:diffuseColor: red is not a finite 3-vector" in p for p in problems), problems
     assert any("/Looks/M/Surface: inputs:roughness: 'rough' is not a number" in p for p in problems), problems
+
+
+@pytest.mark.parametrize("scale, bias, warns", [
+    ("(2, 2, 2, 1)", "(-1, -1, -1, 0)", False),
+    ("(2, -2, 2, 2)", "(-1, 1, -1, -1)", False),  # usd-wg's McUsd: green flipped
+    ("(1, 1, 1, 1)", "(0, 0, 0, 0)", True),
+    ("(2, 2, 2, 1)", "(-1, 1, -1, 0)", True),  # a bias that does not match its scale
+])
+def test_a_normal_map_decodes_to_unit_vectors_with_any_sign(tmp_path, scale, bias, warns):
+    image(tmp_path / "n.png", np.full((2, 2, 3), 0.5), "uint8")
+    surf = "        normal3f inputs:normal.connect = </Looks/M/N.outputs:rgb>\n"
+    extra = (f'        token inputs:sourceColorSpace = "raw"\n        float4 inputs:scale = {scale}\n'
+             f"        float4 inputs:bias = {bias}\n")
+    mats = load_materials(write(tmp_path, mesh("A", "/Looks/M"), material("M", surf, uv_texture("N", "./n.png", "rgb",
+                                                                                                 extra) + READER)),
+                          ["/A"])
+    assert any("8-bit normal map" in w for w in mats.warnings) == warns, mats.warnings

@@ -662,9 +662,10 @@ LIGHT_PROBE_BINDINGS = BindingTable(
 #: The offline render of a bake: the baked irradiance atlas, its SH coefficient maps
 #: side by side in one image (coefficient k at grid cell (k % columns, k / columns)), the
 #: height map of displaced meshes, and the material textures looked up per pixel
-#: (texels, their MaterialTexture records, three record indices a triangle: albedo,
-#: emission and opacity, -1 for a constant), and per triangle its constant opacity and
-#: opacityThreshold (vec2).
+#: (texels, their MaterialTexture records, four record indices a triangle: albedo,
+#: emission, opacity and the normal map, -1 for a constant), per triangle its constant
+#: opacity and opacityThreshold (vec2), and per triangle its normal map's tangent frame
+#: (vec4: the unit tangent along +s, and w the handedness: bitangent = w cross(N, T)).
 RENDER_BINDINGS = BindingTable(
     "RENDER",
     (
@@ -675,6 +676,7 @@ RENDER_BINDINGS = BindingTable(
         Binding("s_material_textures", 9, "storage_buffer", "MaterialTextureBuffer", MATERIAL_TEXTURE),
         Binding("s_triangle_textures", 10, "storage_buffer", "TriangleTextureBuffer"),
         Binding("s_triangle_opacity", 11, "storage_buffer", "TriangleOpacityBuffer"),
+        Binding("s_triangle_tangents", 12, "storage_buffer", "TriangleTangentBuffer"),
     ),
 )
 

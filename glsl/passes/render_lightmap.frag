@@ -5,6 +5,10 @@
 // mesh has SH light maps (order v_normal_order.w), the cosine-lobe convolution of the
 // incident radiance's SH coefficients at the pixel's normal (Ramamoorthi & Hanrahan 2001),
 // clamped at zero (an L2 reconstruction rings slightly negative below the horizon).
+// A normal map (UsdPreviewSurface normal, its UsdUVTexture's scale and bias applied as
+// authored) turns that normal for the SH maps: tangent space from the mesh's st (the
+// triangle's tangent frame, s_triangle_tangents), n = T x + B y + N z. The irradiance map
+// (L0) has no direction to turn: the bake gives normal-mapped materials SH maps.
 // A textured albedo or emission is looked up per pixel at its own st, filtered over the
 // footprint of this sample's share of the pixel (material_texture.glsl; with several
 // samples a pixel, rbvk.render.offline, the shares tile the pixel, so their mean is the
@@ -28,11 +32,14 @@ layout(std430, set = 0, binding = RENDER_BINDING_MATERIAL_TEXTURES) readonly buf
     MaterialTexture m[];
 } s_material_textures;
 layout(std430, set = 0, binding = RENDER_BINDING_TRIANGLE_TEXTURES) readonly buffer TriangleTextureBuffer {
-    int t[];  // per triangle: albedo, emission and opacity records (-1: the constant)
+    int t[];  // per triangle: albedo, emission, opacity and normal-map records (-1: the constant)
 } s_triangle_textures;
 layout(std430, set = 0, binding = RENDER_BINDING_TRIANGLE_OPACITY) readonly buffer TriangleOpacityBuffer {
     vec2 t[];  // per triangle: constant opacity (a cutout's 0 or 1), opacityThreshold of its texture
 } s_triangle_opacity;
+layout(std430, set = 0, binding = RENDER_BINDING_TRIANGLE_TANGENTS) readonly buffer TriangleTangentBuffer {
+    vec4 t[];  // per triangle: unit tangent along +s (xyz), handedness (w): B = w cross(N, T)
+} s_triangle_tangents;
 
 vec4 material_texel(uint i) { return s_material_texels.t[i]; }
 MaterialTexture material_record(uint i) { return s_material_textures.m[i]; }
@@ -46,6 +53,7 @@ layout(location = 4) in vec2 v_albedo_st;
 layout(location = 5) in vec2 v_emission_st;
 layout(location = 6) flat in uint v_prim;
 layout(location = 7) in vec2 v_opacity_st;
+layout(location = 8) in vec2 v_normal_st;
 layout(location = 0) out vec4 out_color;
 
 // Irradiance from the coefficient maps laid side by side in u_sh (grid of columns x rows
@@ -69,7 +77,7 @@ vec3 sh_irradiance(vec2 uv, vec3 normal, uint order) {
 bool present() {
     vec2 constant_threshold = s_triangle_opacity.t[v_prim];
     float a = constant_threshold.x;
-    int opacity_tex = s_triangle_textures.t[3u * v_prim + 2u];
+    int opacity_tex = s_triangle_textures.t[4u * v_prim + 2u];
     if (opacity_tex >= 0) {
         float alpha = material_texture(uint(opacity_tex), v_opacity_st).x;
         if (constant_threshold.y > 0.0) {
@@ -80,17 +88,30 @@ bool present() {
     return a >= 1.0 || hash_uniform(uint(u_push.r.pixel_sample.z), uvec2(gl_FragCoord.xy), v_prim) < a;
 }
 
+// The normal the SH maps are read at: the face's, turned by the normal map where there is one.
+vec3 shading_normal(vec2 normal_dx, vec2 normal_dy) {
+    vec3 n = v_normal_order.xyz;
+    int normal_tex = s_triangle_textures.t[4u * v_prim + 3u];
+    if (normal_tex < 0) return n;
+    vec3 m = material_texture_filtered(uint(normal_tex), v_normal_st, normal_dx, normal_dy);
+    vec4 t = s_triangle_tangents.t[v_prim];
+    vec3 turned = t.xyz * m.x + t.w * cross(n, t.xyz) * m.y + n * m.z;
+    return dot(turned, turned) > 0.0 ? normalize(turned) : n;
+}
+
 void main() {
     uint order = min(uint(v_normal_order.w + 0.5), u_push.r.sh_grid.x);
-    vec3 e = order == 0u ? textureLod(u_irradiance, v_uv, 0.0).rgb : sh_irradiance(v_uv, v_normal_order.xyz, order);
     // derivatives in uniform control flow, before the per-triangle branches
     vec2 share = u_push.r.pixel_sample.xy;  // (1, 1) with one sample a pixel
     vec2 albedo_dx = dFdx(v_albedo_st) * share.x, albedo_dy = dFdy(v_albedo_st) * share.y;
     vec2 emission_dx = dFdx(v_emission_st) * share.x, emission_dy = dFdy(v_emission_st) * share.y;
+    vec2 normal_dx = dFdx(v_normal_st) * share.x, normal_dy = dFdy(v_normal_st) * share.y;
+    vec3 e = order == 0u ? textureLod(u_irradiance, v_uv, 0.0).rgb
+                         : sh_irradiance(v_uv, shading_normal(normal_dx, normal_dy), order);
     if (!present()) {
         discard;
     }
-    int albedo_tex = s_triangle_textures.t[3u * v_prim], emission_tex = s_triangle_textures.t[3u * v_prim + 1u];
+    int albedo_tex = s_triangle_textures.t[4u * v_prim], emission_tex = s_triangle_textures.t[4u * v_prim + 1u];
     vec3 albedo = albedo_tex < 0 ? v_albedo
                                  : material_texture_filtered(uint(albedo_tex), v_albedo_st, albedo_dx, albedo_dy);
     vec3 emission = emission_tex < 0 ? v_emission

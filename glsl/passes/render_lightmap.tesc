@@ -17,6 +17,7 @@ layout(location = 7) in vec2 v_albedo_st[];
 layout(location = 8) in vec2 v_emission_st[];
 layout(location = 9) flat in uint v_prim[];
 layout(location = 10) in vec2 v_opacity_st[];
+layout(location = 11) in vec2 v_normal_st[];
 layout(location = 0) out vec3 c_position[];
 layout(location = 1) out vec2 c_lightmap_uv[];
 layout(location = 2) out vec3 c_albedo[];
@@ -28,6 +29,7 @@ layout(location = 7) out vec2 c_albedo_st[];
 layout(location = 8) out vec2 c_emission_st[];
 layout(location = 9) out uint c_prim[];
 layout(location = 10) out vec2 c_opacity_st[];
+layout(location = 11) out vec2 c_normal_st[];
 
 void main() {
     c_position[gl_InvocationID] = v_position[gl_InvocationID];
@@ -41,6 +43,7 @@ void main() {
     c_emission_st[gl_InvocationID] = v_emission_st[gl_InvocationID];
     c_prim[gl_InvocationID] = v_prim[gl_InvocationID];
     c_opacity_st[gl_InvocationID] = v_opacity_st[gl_InvocationID];
+    c_normal_st[gl_InvocationID] = v_normal_st[gl_InvocationID];
     if (gl_InvocationID == 0) {
         float level = u_push.r.tessellation.x;
         gl_TessLevelOuter[0] = level;

@@ -18,6 +18,7 @@ layout(location = 7) in vec2 c_albedo_st[];
 layout(location = 8) in vec2 c_emission_st[];
 layout(location = 9) in uint c_prim[];
 layout(location = 10) in vec2 c_opacity_st[];
+layout(location = 11) in vec2 c_normal_st[];
 layout(location = 0) out vec2 v_uv;
 layout(location = 1) flat out vec3 v_albedo;
 layout(location = 2) flat out vec3 v_emission;
@@ -26,6 +27,7 @@ layout(location = 4) out vec2 v_albedo_st;
 layout(location = 5) out vec2 v_emission_st;
 layout(location = 6) flat out uint v_prim;
 layout(location = 7) out vec2 v_opacity_st;
+layout(location = 8) out vec2 v_normal_st;
 
 layout(set = 0, binding = RENDER_BINDING_DISPLACEMENT_HEIGHTS) uniform sampler2D u_displacement_heights;
 
@@ -44,4 +46,5 @@ void main() {
     v_emission_st = b.x * c_emission_st[0] + b.y * c_emission_st[1] + b.z * c_emission_st[2];
     v_prim = c_prim[0];
     v_opacity_st = b.x * c_opacity_st[0] + b.y * c_opacity_st[1] + b.z * c_opacity_st[2];
+    v_normal_st = b.x * c_normal_st[0] + b.y * c_normal_st[1] + b.z * c_normal_st[2];
 }

@@ -312,21 +312,24 @@ _WRAP_CODES = {"black": "TEXTURE_WRAP_BLACK", "clamp": "TEXTURE_WRAP_CLAMP", "re
 
 @dataclass
 class PackedTextures:
-    """Textured albedo, emission and opacity for per-pixel lookups on the GPU
+    """Textured albedo, emission, opacity and normal maps for per-pixel lookups on the GPU
     (glsl/include/material_texture.glsl): every texture's linear RGBA texels in one
-    array, a MaterialTexture record each, and per triangle the record indices (T, 3)
-    (albedo, emission, opacity; -1 for a constant) and each corner's st for them,
+    array, a MaterialTexture record each, and per triangle the record indices (T, 4)
+    (albedo, emission, opacity, normal; -1 for a constant) and each corner's st for them,
     (T, 3, 2) each, with the texture's UsdTransform2d applied (it is affine, so
     interpolation commutes); `opacity` (T, 2) the constant opacity (rbvk.bake.opacity
-    presence: a cutout's 0 or 1) and the opacity texture's opacityThreshold."""
+    presence: a cutout's 0 or 1) and the opacity texture's opacityThreshold; `tangents`
+    (T, 4) the normal map's tangent frame (`tangent_frames`; zeros without one)."""
 
     texels: np.ndarray  # (N, 4) float32
     records: np.ndarray  # MATERIAL_TEXTURE.dtype (K,)
-    triangle_textures: np.ndarray  # (T, 3) int32
+    triangle_textures: np.ndarray  # (T, 4) int32
     albedo_st: np.ndarray  # (T, 3, 2) float32
     emission_st: np.ndarray
     opacity_st: np.ndarray
     opacity: np.ndarray  # (T, 2) float32
+    normal_st: np.ndarray | None = None  # (T, 3, 2) float32; None: zeros
+    tangents: np.ndarray | None = None  # (T, 4) float32; None: zeros
 
     @property
     def any(self) -> bool:
@@ -384,8 +387,8 @@ def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> P
     from .opacity import surface_presence
 
     n = len(meshes.triangles)
-    refs = np.full((n, 3), -1, np.int32)
-    sts = [np.zeros((n, 3, 2), np.float32) for _ in range(3)]
+    refs = np.full((n, 4), -1, np.int32)
+    sts = [np.zeros((n, 3, 2), np.float32) for _ in range(4)]
     pack = TexturePack()
     presence, textured = surface_presence(meshes, materials, stage, warnings, time)
     opacity = np.zeros((n, 2), np.float32)
@@ -393,7 +396,52 @@ def pack_textures(meshes, materials, stage, warnings: list[str], time=None) -> P
     for t in textured:
         opacity[t.triangles, 1] = t.threshold
     found = list(textured_inputs(meshes, materials, stage, warnings, "rendered", time))
-    for k, _, tex, tris, st in found + [(2, "opacity", t.texture, t.triangles, t.st) for t in textured]:
+    normals = list(normal_maps(meshes, materials, stage, warnings, time))
+    for k, _, tex, tris, st in found + [(2, "opacity", t.texture, t.triangles, t.st) for t in textured] + normals:
         refs[tris, k] = pack.add(tex)
         sts[k][tris] = st if tex.uv_transform is None else tex.uv_transform.apply(st)
-    return PackedTextures(pack.texels(), pack.records(), refs, sts[0], sts[1], sts[2], opacity)
+    tangents = np.zeros((n, 4), np.float32)
+    for _, _, _, tris, _ in normals:
+        tangents[tris] = tangent_frames(meshes.triangles[tris], sts[3][tris])
+    return PackedTextures(pack.texels(), pack.records(), refs, sts[0], sts[1], sts[2], opacity, sts[3], tangents)
+
+
+def normal_maps(meshes, materials, stage, warnings: list[str], time=None):
+    """textured_inputs' tuples (index 3) of the UsdPreviewSurface normal maps the renderer
+    can turn normals by (a UDIM set, or a mesh without the texture's st, keeps the face
+    normal, with a warning)."""
+    for path, mat, tris in triangle_materials(meshes, materials):
+        tex = mat.normal.texture
+        if tex is None:
+            continue
+        prim = meshes.prim_paths[int(meshes.tri_prim[tris[0]])]
+        st = None if tex.udim_tiles else corner_primvar(stage, prim, tex.uv_primvar, meshes.tri_corners[tris],
+                                                        meshes.tri_face[tris], time)
+        if st is None:
+            warnings.append(f"{prim}: {path}: inputs:normal: a UDIM set or no primvars:{tex.uv_primvar}: rendered "
+                            "with the face normal")
+            continue
+        yield 3, "normal", tex, tris, st
+
+
+def tangent_frames(triangles: np.ndarray, st: np.ndarray) -> np.ndarray:
+    """(T, 4) per triangle the unit tangent along +s in the face's plane (xyz) and the
+    handedness w = sign((N x T) . dP/dt), so that the bitangent along +t is w N x T:
+    the tangent space of a normal map, x along s, y along t, z the face normal (the
+    UsdPreviewSurface convention, st's origin at the lower left). Zero where st is degenerate."""
+    tris, st = np.asarray(triangles, float), np.asarray(st, float)
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    d1, d2 = st[:, 1] - st[:, 0], st[:, 2] - st[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    ok = np.abs(det) > 1e-20
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None]
+    dp_ds = (e1 * d2[:, 1:] - e2 * d1[:, 1:]) * inv
+    dp_dt = (e2 * d1[:, :1] - e1 * d2[:, :1]) * inv
+    normal = np.cross(e1, e2)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+    tangent = dp_ds - normal * np.einsum("ij,ij->i", dp_ds, normal)[:, None]
+    length = np.linalg.norm(tangent, axis=1, keepdims=True)
+    ok &= length[:, 0] > 1e-20
+    tangent = np.where(ok[:, None], tangent / np.maximum(length, 1e-30), 0.0)
+    w = np.where(np.einsum("ij,ij->i", np.cross(normal, tangent), dp_dt) < 0, -1.0, 1.0)
+    return np.concatenate([tangent, np.where(ok, w, 0.0)[:, None]], axis=1).astype(np.float32)

@@ -97,7 +97,7 @@ def _lookup_scene(triangles, uvs, atlas_shape, emitting, presence, displacement,
     if presence is not None:
         opacity[:len(triangles), 0] = np.asarray(presence, float)
     packed = PackedTextures(np.zeros((0, 4), np.float32), np.zeros(0, MATERIAL_TEXTURE.dtype),
-                            np.full((n, 3), -1, np.int32), *(np.zeros((n, 3, 2), np.float32) for _ in range(3)),
+                            np.full((n, 4), -1, np.int32), *(np.zeros((n, 3, 2), np.float32) for _ in range(3)),
                             opacity)
     if displacement is not None:  # the occluders are drawn flat
         mask = np.concatenate([displacement.mask(len(triangles)), np.zeros(extra, bool)])

@@ -243,8 +243,12 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
         dset.write("u_irradiance", tex, sampler)
         # material textures (stand-ins of one element where the scene has none: every
         # binding must point at a live buffer)
+        n = len(tris)
+        normal_st = packed.normal_st if packed.normal_st is not None else np.zeros((n, 3, 2), np.float32)
+        tangents = packed.tangents if packed.tangents is not None else np.zeros((n, 4), np.float32)
         for name, data in (("s_material_texels", packed.texels), ("s_material_textures", packed.records),
-                           ("s_triangle_textures", packed.triangle_textures), ("s_triangle_opacity", packed.opacity)):
+                           ("s_triangle_textures", packed.triangle_textures), ("s_triangle_opacity", packed.opacity),
+                           ("s_triangle_tangents", tangents)):
             b = keep(Buffer(device, max(data.nbytes, 64), buf.STORAGE | buf.TRANSFER_DST, f"render/{name[2:]}"))
             if data.nbytes:
                 b.upload(commands, np.ascontiguousarray(data))
@@ -266,12 +270,12 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
         if not mask.all():
             pipelines[False] = keep(GraphicsPipeline(device, layout, render_pass,
                                                      ["passes/render_lightmap.vert", "passes/render_lightmap.frag"],
-                                                     [3, 2, 3, 3, 4, 2, 2, 2], "render/lightmap"))
+                                                     [3, 2, 3, 3, 4, 2, 2, 2, 2], "render/lightmap"))
         if mask.any():  # only a displaced scene builds the tessellation pipeline
             pipelines[True] = keep(GraphicsPipeline(
                 device, layout, render_pass, ["passes/render_lightmap_tess.vert", "passes/render_lightmap.tesc",
                                               "passes/render_lightmap.tese", "passes/render_lightmap.frag"],
-                [3, 2, 3, 3, 4, 2, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
+                [3, 2, 3, 3, 4, 2, 2, 2, 2, 3, 2], "render/lightmap_tess", patch_vertices=3))
         streams = []
         normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
@@ -280,7 +284,7 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
                       ("emission", np.repeat(emission[:, None], 3, 1)),
                       ("normal_order", np.repeat(normal_order[:, None], 3, 1)),
                       ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st),
-                      ("opacity_st", packed.opacity_st)]
+                      ("opacity_st", packed.opacity_st), ("normal_st", normal_st)]
         if mask.any():
             per_corner += [("normals", displacement.normals[mask]), ("height_uvs", displacement.uvs[mask])]
         for name, data in per_corner:
@@ -309,7 +313,7 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
                     pipelines[run.displaced].bind(cmd)
                     # each run's rows: per-triangle streams at its start, displaced ones at its compact row
                     starts = [36 * run.start, 24 * run.start, 36 * run.start, 36 * run.start, 48 * run.start,
-                              24 * run.start, 24 * run.start, 24 * run.start]
+                              24 * run.start, 24 * run.start, 24 * run.start, 24 * run.start]
                     if run.displaced:
                         starts += [36 * run.first_displaced, 24 * run.first_displaced]
                     vk.vkCmdBindVertexBuffers(cmd, 0, len(starts), [s.handle for s in streams[:len(starts)]],

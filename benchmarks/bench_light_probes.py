@@ -77,8 +77,15 @@ def run_scene(args, name: str) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     baked = folder / (scene.stage.stem + ".baked.usda")
     frame = ["--frame", scene.frame] if scene.frame is not None else []
-    out, wall = ba.rbvk_cli(["bake", scene.stage, "-o", baked, *frame, "--probes", args.probes, *args.bake_args],
-                            f"bake {name}")
+    bake_args = ["--probes", args.probes, *args.bake_args]
+    info_path = folder / "bake.json"
+    if args.reuse and baked.exists() and info_path.exists() and json.loads(info_path.read_text())["args"] == bake_args:
+        info = json.loads(info_path.read_text())
+        out, wall = info["stdout"], info["wall"]
+        print(f"[{name}] reusing {baked}", file=sys.stderr)
+    else:
+        out, wall = ba.rbvk_cli(["bake", scene.stage, "-o", baked, *frame, *bake_args], f"bake {name}")
+        info_path.write_text(json.dumps({"args": bake_args, "stdout": out, "wall": wall}))
     ours = layer_probes(baked)
     (folder / "mitsuba.json").write_text(json.dumps(ba.describe(name, scene)))
     np.savez(folder / "probes.npz", positions=ours["positions"], normals=AXES)
@@ -89,14 +96,23 @@ def run_scene(args, name: str) -> dict:
                     folder / "probes.npz", folder / "mitsuba.npz", "--variant", args.mitsuba_variant,
                     "--samples", str(args.mitsuba_samples), "--max-seconds", str(args.mitsuba_seconds)],
                    check=True, env=env)
+    from rbvk.bake.sh_maps import irradiance
+
     with np.load(folder / "mitsuba.npz") as z:
         reference, halves = z["irradiance"], z["halves"]
+        # Mitsuba's own SH L2 of the probes, read as the bake's are: what the bake should give
+        reference_sh = irradiance(z["sh"][:, None], AXES[None])
+        sh_halves = np.stack([irradiance(h[:, None], AXES[None]) for h in z["sh_halves"]])
         meta = {"mitsuba_seconds": float(z["seconds"]), "mitsuba_samples": int(z["samples"]),
                 "variant": str(z["variant"])}
     row = {"scene": name, "probes": len(ours["positions"]), "dropped": ours["dropped"], "spacing": ours["spacing"],
            "bake_args": args.bake_args, "bake_wall_seconds": wall, **ba.parse_bake(out),
-           **compare(ours["irradiance"], reference, halves), "estimate": ours["estimate"], **meta}
+           **compare(ours["irradiance"], reference, halves), "estimate": ours["estimate"], **meta,
+           "vs_sh": compare(ours["irradiance"], reference_sh, sh_halves),
+           "sh_itself": compare(reference_sh, reference, halves)}
     row["estimate_over_measured"] = row["estimate"] / row["minus_noise"] if row["minus_noise"] > 0 else float("nan")
+    bake = row["vs_sh"]["minus_noise"]
+    row["estimate_over_bake_error"] = row["estimate"] / bake if bake > 0 else float("nan")
     return row
 
 
@@ -110,6 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--mitsuba-seconds", type=float, default=120.0)
     ap.add_argument("--llvm-path", type=Path, default=LLVM if LLVM.exists() else None)
     ap.add_argument("--out", type=Path, default=OUT / "results.json")
+    ap.add_argument("--reuse", action="store_true", help="Keep a bake made with the same arguments.")
     ap.add_argument("--bake-args", nargs=argparse.REMAINDER, default=[])
     args = ap.parse_args(argv)
     rows = [run_scene(args, name) for name in args.scenes.split(",")]
@@ -124,6 +141,16 @@ def main(argv=None) -> int:
               f"{r['mean_ratio']:.4f} | {r['worst_1pct_share']:.2f} | {r['without_worst_1pct']:.4f} | "
               f"{r['estimate']:.4f} | "
               f"{r['estimate_over_measured']:.2f} | {r['mitsuba_samples']}, {r['mitsuba_seconds']:.0f} |")
+    print("\nThe same probes against Mitsuba's SH L2 of them (the bake's own error), and Mitsuba's SH L2 "
+          "against its exact irradiance (the representation's error):\n")
+    print("| scene | rbvk vs Mitsuba SH L2: rmse/mean | ref. noise | minus noise | mean ratio | est/that | "
+          "SH L2 vs exact: rmse/mean | mean ratio |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        v, t = r["vs_sh"], r["sh_itself"]
+        print(f"| {r['scene']} | **{v['rmse_over_mean']:.4f}** | {v['reference_noise']:.4f} | {v['minus_noise']:.4f} | "
+              f"{v['mean_ratio']:.4f} | {r['estimate_over_bake_error']:.2f} | {t['rmse_over_mean']:.4f} | "
+              f"{t['mean_ratio']:.4f} |")
     return 0
 
 

@@ -15,6 +15,20 @@
 
 layout(local_size_x = 64) in;
 
+// The radiance the probe receives from fragment `node` of its pixel: the fragment's
+// texel's outgoing radiance where the probe sees its front side (a fragment ahead that is
+// front-facing, one behind that is back-facing: `front_seen` is which facing shows its
+// front to the probe), else nothing, and that back side counts in `back_sides`.
+vec3 seen_radiance(uint node, ivec2 pixel, bool front_seen, inout uint back_sides) {
+    BundleNode n = s_nodes.nodes[node];
+    if (((n.prim_facing & FACING_BIT) != 0u) != front_seen) {
+        back_sides++;
+        return vec3(0.0);
+    }
+    uint cell;
+    return s_radiance.L[texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell)].rgb;
+}
+
 void main() {
     uint probe = gl_GlobalInvocationID.x;
     if (probe >= light_probe_count()) return;
@@ -29,23 +43,8 @@ void main() {
         ahead = s_nodes.nodes[ahead].next;
     }
     uint back_sides = 0u;
-    vec3 from_ahead = dome_radiance(d), from_behind = dome_radiance(-d);
-    if (ahead != NODE_NONE) {
-        BundleNode n = s_nodes.nodes[ahead];
-        uint cell;
-        uint texel = texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell);
-        bool front = (n.prim_facing & FACING_BIT) != 0u;
-        from_ahead = front ? s_radiance.L[texel].rgb : vec3(0.0);
-        back_sides += front ? 0u : 1u;
-    }
-    if (behind != NODE_NONE) {
-        BundleNode n = s_nodes.nodes[behind];
-        uint cell;
-        uint texel = texel_cell_of(n.prim_facing & PRIM_MASK, ray_point(pixel, n.depth), cell);
-        bool front = (n.prim_facing & FACING_BIT) != 0u;
-        from_behind = front ? vec3(0.0) : s_radiance.L[texel].rgb;
-        back_sides += front ? 1u : 0u;
-    }
+    vec3 from_ahead = ahead == NODE_NONE ? dome_radiance(d) : seen_radiance(ahead, pixel, true, back_sides);
+    vec3 from_behind = behind == NODE_NONE ? dome_radiance(-d) : seen_radiance(behind, pixel, false, back_sides);
     light_probe_receive(probe, from_ahead, d);
     light_probe_receive(probe, from_behind, -d);
     atomicAdd(s_light_probe_counts.c[2u * probe], 2u);

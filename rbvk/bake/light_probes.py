@@ -26,8 +26,6 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from types import SimpleNamespace
-
 import numpy as np
 
 from ..vk.errors import RbvkError
@@ -152,7 +150,7 @@ def bake_light_probes(passes, plan, transport, radiance: np.ndarray) -> LightPro
 def _area_lights(passes, plan, centred: np.ndarray) -> tuple[np.ndarray, float]:
     """(M, 9, 3) the area lights' SH at the probes, from both hemispheres' receivers, and
     the relative error of their irradiance from the replicates."""
-    from .solver import _area_light
+    from .solver import _area_light, points_atlas
 
     m = len(centred)
     points = np.zeros((2 * m, 2, 4), np.float32)
@@ -160,10 +158,8 @@ def _area_lights(passes, plan, centred: np.ndarray) -> tuple[np.ndarray, float]:
     points[:, 0, 3] = 2.0  # SH order
     points[:m, 1, 2], points[m:, 1, 2], points[:, 1, 3] = 1.0, -1.0, 1.0
     texel = float(np.sqrt(np.median(plan.atlas.texel_area[plan.atlas.covered]))) if plan.atlas.covered.any() else 0.01
-    stand_in = SimpleNamespace(covered=np.ones((1, 2 * m), bool), texel_area=np.full((1, 2 * m), texel ** 2),
-                               height=1, width=2 * m)
     rng = np.random.default_rng(plan.schedule.seed + 5151)
-    _, sh, replicates = _area_light(passes.device, passes.commands, passes.geometry, stand_in, points,
+    _, sh, replicates = _area_light(passes.device, passes.commands, passes.geometry, points_atlas(2 * m, texel), points,
                                     plan.lights.area, plan.schedule.target_error, rng, sh_order=2, gpu=passes.gpu)
     sh = np.asarray(sh).reshape(2, m, 9, 3).sum(axis=0)
     e = replicates.reshape(len(replicates), 2, m, 3).sum(axis=1)  # irradiance of both faces: a scale

@@ -424,9 +424,8 @@ def _bake_parts(device, commands, scene: Scene, texel: float, res: int, budget: 
         log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
         reached("atlas")
         refine = _refinement(scene, atlas, options, budget, sh_order, texel, res)
-        probes = None if options.probes is None else probe_grid(scene.triangles, options.probes)
         result = _transport(device, commands, scene, atlas, res, options, sh_order, progress,  # 3. bake
-                            displacement=scene.displacement, refine=refine, probes=probes)
+                            displacement=scene.displacement, refine=refine, probes=_probe_grid(scene, options))
         if result.refine is not None:                            # 2'-3'. finer texels where the light varies
             baked_probes = result.probes  # of the default texels' solution
             atlas, result = _refined(device, commands, scene, atlas, result, texel, res, options, progress, refine)
@@ -565,6 +564,11 @@ def _log_refinement(scene: Scene, result, atlas, refine) -> None:
              atlas.height)
 
 
+def _probe_grid(scene: Scene, options: BakeOptions):
+    """The light probes' grid (rbvk.bake.light_probes.probe_grid) of --probes, or None."""
+    return None if options.probes is None else probe_grid(scene.triangles, options.probes)
+
+
 def _instancing(meshes) -> dict:
     """build_atlas's arguments laying point instances out as copies of their prototype."""
     if meshes.tri_instance is None or not meshes.prim_instancer:
@@ -681,9 +685,8 @@ def _bake_sectors(device, commands, scene: Scene, texel: float, budget: int, opt
              coarse_atlas.height, coarse_texel)
     # the light probes from the coarse solution, whose bundles cover the whole scene: their
     # SH L2 is smoother than its texels
-    probes = None if options.probes is None else probe_grid(tris, options.probes)
     coarse = _transport(device, commands, scene, coarse_atlas, _bundle_resolution(radius, coarse_texel), options, 0,
-                        progress, probes=probes)
+                        progress, probes=_probe_grid(scene, options))
     parts = []
     for k, sector in enumerate(sectors):
         if len(sector.groups) == 1 and len(sectors) > 1:

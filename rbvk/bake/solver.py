@@ -302,17 +302,21 @@ def _shadow_pass(device, commands, geometry, points: np.ndarray, face: int, sh_o
             face = smaller
 
 
+def points_atlas(m: int, texel: float):
+    """What _area_light reads of an atlas, for `m` receiver points that are not texels (one
+    row of covered "texels" of side `texel`, which sets the shadow maps' size and bias)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(covered=np.ones((1, m), bool), texel_area=np.full((1, m), texel ** 2), height=1, width=m)
+
+
 def _probe_light(device, commands, geometry, points: np.ndarray, lights, samples: LightSamples,
                  gpu: dict | None = None) -> np.ndarray:
     """(K, M, 3) the replicates' irradiance at the centre-relative `points` (M, 2, 4) from
     exactly the area-light samples of an earlier pass (`samples`)."""
-    from types import SimpleNamespace
-
     m = len(points)
-    stand_in = SimpleNamespace(covered=np.ones((1, m), bool), texel_area=np.full((1, m), samples.texel ** 2),
-                               height=1, width=m)
-    replicates = _area_light(device, commands, geometry, stand_in, points, lights, None, None, gpu=gpu,
-                             replay=samples)[2]
+    replicates = _area_light(device, commands, geometry, points_atlas(m, samples.texel), points, lights, None, None,
+                             gpu=gpu, replay=samples)[2]
     return replicates.reshape(len(replicates), m, 3)
 
 

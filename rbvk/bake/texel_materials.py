@@ -328,8 +328,8 @@ class PackedTextures:
     emission_st: np.ndarray
     opacity_st: np.ndarray
     opacity: np.ndarray  # (T, 2) float32
-    normal_st: np.ndarray | None = None  # (T, 3, 2) float32; None: zeros
-    tangents: np.ndarray | None = None  # (T, 4) float32; None: zeros
+    normal_st: np.ndarray  # (T, 3, 2) float32
+    tangents: np.ndarray  # (T, 4) float32
 
     @property
     def any(self) -> bool:

@@ -98,7 +98,7 @@ def _lookup_scene(triangles, uvs, atlas_shape, emitting, presence, displacement,
         opacity[:len(triangles), 0] = np.asarray(presence, float)
     packed = PackedTextures(np.zeros((0, 4), np.float32), np.zeros(0, MATERIAL_TEXTURE.dtype),
                             np.full((n, 4), -1, np.int32), *(np.zeros((n, 3, 2), np.float32) for _ in range(3)),
-                            opacity)
+                            opacity, np.zeros((n, 3, 2), np.float32), np.zeros((n, 4), np.float32))
     if displacement is not None:  # the occluders are drawn flat
         mask = np.concatenate([displacement.mask(len(triangles)), np.zeros(extra, bool)])
         pad = [np.zeros((extra,) + np.shape(a)[1:]) for a in (displacement.normals, displacement.uvs)]

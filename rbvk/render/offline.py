@@ -243,12 +243,9 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
         dset.write("u_irradiance", tex, sampler)
         # material textures (stand-ins of one element where the scene has none: every
         # binding must point at a live buffer)
-        n = len(tris)
-        normal_st = packed.normal_st if packed.normal_st is not None else np.zeros((n, 3, 2), np.float32)
-        tangents = packed.tangents if packed.tangents is not None else np.zeros((n, 4), np.float32)
         for name, data in (("s_material_texels", packed.texels), ("s_material_textures", packed.records),
                            ("s_triangle_textures", packed.triangle_textures), ("s_triangle_opacity", packed.opacity),
-                           ("s_triangle_tangents", tangents)):
+                           ("s_triangle_tangents", packed.tangents)):
             b = keep(Buffer(device, max(data.nbytes, 64), buf.STORAGE | buf.TRANSFER_DST, f"render/{name[2:]}"))
             if data.nbytes:
                 b.upload(commands, np.ascontiguousarray(data))
@@ -284,7 +281,7 @@ def draw_lightmap(device, commands, scene: tuple, view, width: int, height: int,
                       ("emission", np.repeat(emission[:, None], 3, 1)),
                       ("normal_order", np.repeat(normal_order[:, None], 3, 1)),
                       ("albedo_st", packed.albedo_st), ("emission_st", packed.emission_st),
-                      ("opacity_st", packed.opacity_st), ("normal_st", normal_st)]
+                      ("opacity_st", packed.opacity_st), ("normal_st", packed.normal_st)]
         if mask.any():
             per_corner += [("normals", displacement.normals[mask]), ("height_uvs", displacement.uvs[mask])]
         for name, data in per_corner:

@@ -549,6 +549,10 @@ def _positive_float(ctx, param, value):
               help="Also bake light probes for what moves through the scene: SH L2 of the incident radiance on a "
                    "grid over the scene's bounds, SPACING metres apart (auto: its longest edge / 8), those inside "
                    "geometry dropped; written to the layer as the Points prim /rbvk_light_probes.")
+@click.option("--stitch-seams/--no-stitch-seams", default=True, show_default=True,
+              help="Make the light maps agree where two charts meet on one surface (two meshes side by side, or "
+                   "a mesh the unwrap cut): both sides' texels along the shared edge are solved together so the "
+                   "lookups match, as Unity's and Bakery's seam stitching do. Creases and T-junctions are left alone.")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted bake from the checkpoint it left beside the output (OUT.checkpoint/); "
                    "refused if the stage, the options or rbvk changed since.")
@@ -556,7 +560,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
          package: bool, texture_format: str, as_json: bool, error_camera: str, denoise: bool,
-         probes: str, resume: bool) -> None:
+         probes: str, stitch_seams: bool, resume: bool) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -598,7 +602,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
                           wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
                           package=package, error_camera=error_camera, resume=resume, denoise=denoise,
-                          probes=probe_option)
+                          probes=probe_option, stitch_seams=stitch_seams)
     from rbvk.bake.progress import BakeProgressLine
 
     with BakeProgressLine(sys.stderr) as progress:

@@ -54,6 +54,7 @@ class BakeOptions:
     resume: bool = False  # continue from the checkpoint beside the output (rbvk.bake.checkpoint)
     denoise: bool = False  # OIDN's RTLightmap filter on the finished maps (rbvk.bake.denoise; optional pyoidn)
     probes: str | float | None = None  # light probes: "auto" or a grid spacing in metres (rbvk.bake.light_probes)
+    stitch_seams: bool = True  # the maps agree where charts meet on one surface (rbvk.bake.seams)
 
 
 @dataclass
@@ -757,7 +758,7 @@ def _write_staged(scene: Scene, parts: list[BakedPart], output: Path, options: B
     meshes, names, first = [], [], None
     for part in parts:
         textures = _write_textures(scene, part, tex_dir, stem + (f".{part.name}" if part.name else ""),
-                                   options.texture_format)
+                                   options.texture_format, options.stitch_seams)
         first = first or textures
         names += textures.files()
         meshes += _baked_meshes(scene, part, textures, options)
@@ -834,9 +835,12 @@ class _Textures:
         return [self.irradiance, self.lit] + list(self.sh.values()) + [self.preview] * bool(self.preview)
 
 
-def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, fmt: str = "exr") -> _Textures:
+def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, fmt: str = "exr",
+                    stitch_seams: bool = True) -> _Textures:
     """The part's light maps in `fmt` (rbvk.bake.textures.TEXTURE_FORMATS), and the lit
-    map's PNG preview (`PREFIX.lit.preview.png`, which the layer does not name)."""
+    map's PNG preview (`PREFIX.lit.preview.png`, which the layer does not name). With
+    `stitch_seams`, the maps agree across the seams where charts meet on one surface
+    (rbvk.bake.seams); the lit map only where both sides have the same material."""
     from .textures import with_gutter, write_preview_png, write_texture
 
     write = partial(write_texture, fmt=fmt)
@@ -844,24 +848,44 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, f
     covered = atlas.covered
     albedo, emission = texel_materials(scene, atlas)
     lit = albedo * result.irradiance / np.pi + emission
+    lighting, lit_map = _seam_stitching(scene, part, albedo, emission, stitch_seams)
     meta = {"rbvk:quantity": "irradiance W m^-2 (UsdLux units), front side", "rbvk:uvSet": "st1",
             "rbvk:directions": result.directions, "rbvk:bounces": result.bounces,
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}", "rbvk:denoised": result.denoised or "no"}
     irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
-    write(irr_path, np.concatenate([with_gutter(result.irradiance, covered), alpha], axis=2), meta)
-    write(lit_path, with_gutter(lit, covered), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
+    write(irr_path, np.concatenate([lighting(with_gutter(result.irradiance, covered)), alpha], axis=2), meta)
+    write(lit_path, lit_map(with_gutter(lit, covered)), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     preview_path = tex_dir / f"{prefix}.lit.preview.png"
     write_preview_png(preview_path, lit, covered)
     sh_files = {}
     if result.sh is not None:
         for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
             sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
-            write(sh_path, with_gutter(result.sh[..., k, :], covered, lowest=None),
+            write(sh_path, lighting(with_gutter(result.sh[..., k, :], covered, lowest=None)),
                   {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})", "rbvk:shBasis": SH_BASIS})
             sh_files[name] = f"textures/{sh_path.name}"
     return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files,
                      f"textures/{preview_path.name}")
+
+
+def _seam_stitching(scene: Scene, part: BakedPart, albedo: np.ndarray, emission: np.ndarray, stitch_seams: bool):
+    """(lighting, lit): what stitches the part's lighting maps (irradiance, SH) and its
+    lit map across their seams (rbvk.bake.seams), or leaves them as they are."""
+    from .seams import find_seams, stitch
+
+    if not stitch_seams:
+        return (lambda image: image), (lambda image: image)
+    atlas = part.atlas
+    held = None if part.groups is None else np.flatnonzero(np.isin(scene.groups, part.groups))
+    seams = find_seams(scene.triangles, atlas.uvs, atlas.width, atlas.height, held)
+    same_material = seams.where(seams.agreeing(np.concatenate([albedo, emission], axis=2), atlas.covered))
+    if seams.edges:
+        log.info("seams: %d shared edges where charts meet on one surface, stitched at %d samples "
+                 "(the lit map at the %d where both sides have the same material)",
+                 seams.edges, seams.samples, same_material.samples)
+    return (partial(stitch, seams=seams, covered=atlas.covered),
+            partial(stitch, seams=same_material, covered=atlas.covered))
 
 
 def _baked_meshes(scene: Scene, part: BakedPart, textures: _Textures, options: BakeOptions) -> list:

@@ -288,7 +288,10 @@ def live_materials(baked: Path) -> Path:
     set (rbvk.usd_io.lightmap_binding): the stage's own materials with the bake's st1 UVs,
     what a Blender user bakes. Blender's importer takes the default selection, `baked`,
     whose emit-only light-map material has a black diffuse colour: Cycles then drops the
-    diffuse closure and bakes 0 everywhere."""
+    diffuse closure and bakes 0 everywhere. The layer repeats the stage metadata, which USD
+    reads from the root layer only: without ``metersPerUnit`` the importer takes USD's
+    fallback of 0.01 and shrinks the scene 100x, but not a point light's radius (Blender
+    scales no point light), which then swallows the room (spherewall 500x bright)."""
     from pxr import Sdf, Usd
 
     from rbvk.usd_io.lightmap_binding import LIVE, VARIANT_SET
@@ -297,6 +300,11 @@ def live_materials(baked: Path) -> Path:
     out = baked.with_name(baked.name.split(".")[0] + ".cycles_input.usda")
     layer = Sdf.Layer.CreateAnonymous("cycles_input.usda")
     layer.subLayerPaths.append(baked.name)
+    source = Sdf.Layer.FindOrOpen(str(baked))  # kept: its pseudo-root lives as long as it does
+    for key in ("metersPerUnit", "upAxis", "defaultPrim", "startTimeCode", "endTimeCode", "timeCodesPerSecond",
+                "framesPerSecond"):
+        if key in source.pseudoRoot.ListInfoKeys():
+            layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
     stage = Usd.Stage.Open(str(baked))
     for prim in stage.Traverse():
         if prim.GetVariantSets().HasVariantSet(VARIANT_SET):

@@ -8,8 +8,10 @@ over the pixels the box covers entirely, RGB) against a converged Mitsuba 3 path
 of the same stage (converter: ``references/usd_to_mitsuba.py``). Also measured on the
 same machine: Mitsuba's own time-vs-error curve (one render per spp) and the Cycles
 light-map bake a Blender user would run (PyPI ``bpy``; Blender's USD importer; baked into
-rbvk's ``st1`` atlas, turned into irradiance as pi x the DIFFUSE direct+indirect lighting,
-checked on an analytic RectLight first, and rendered through the same ``render_baked``).
+rbvk's ``st1`` atlas, its lights set from rbvk's UsdLux loader in Cycles' measured units
+(``blender_lights``), turned into irradiance as pi x the DIFFUSE direct+indirect lighting,
+checked on one light of each kind over a floor against closed forms first, and rendered
+through the same ``render_baked``).
 
 Mitsuba and bpy run in their own virtual environments (``--mitsuba-python``,
 ``--bpy-python``; default ``.venv-mitsuba`` / ``.venv-bpy`` in the checkout):
@@ -156,96 +158,235 @@ def mitsuba_curve(args, desc_path: Path, desc: dict) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- Cycles
-def rect_irradiance(radiance: float, height: float, x0: float, x1: float, y0: float, y1: float) -> float:
+def rect_irradiance(radiance, height: float, x0, x1, y0, y1):
     """Irradiance at a point below a Lambertian rectangle [x0, x1] x [y0, y1] (relative to
-    the point, in a plane parallel to the receiver at ``height``): pi L times the sum of
-    the signed corner form factors (the closed form for a rectangle with one corner above
-    the point)."""
+    the point, in a plane parallel to the receiver at ``height``; arrays broadcast): pi L
+    times the sum of the signed corner form factors (the closed form for a rectangle with
+    one corner above the point)."""
     def corner(a, b):
-        x, y = abs(a) / height, abs(b) / height
-        f = (x / math.sqrt(1 + x * x) * math.atan(y / math.sqrt(1 + x * x))
-             + y / math.sqrt(1 + y * y) * math.atan(x / math.sqrt(1 + y * y))) / (2 * math.pi)
-        return math.copysign(1, a) * math.copysign(1, b) * f
+        x, y = np.abs(a) / height, np.abs(b) / height
+        f = (x / np.sqrt(1 + x * x) * np.arctan(y / np.sqrt(1 + x * x))
+             + y / np.sqrt(1 + y * y) * np.arctan(x / np.sqrt(1 + y * y))) / (2 * math.pi)
+        return np.sign(a) * np.sign(b) * f
     f = corner(x1, y1) - corner(x0, y1) - corner(x1, y0) + corner(x0, y0)
     return math.pi * radiance * f
 
 
-ANALYTIC_STAGE = """#usda 1.0
+def disk_irradiance(radiance, radius: float, height: float, rho):
+    """Irradiance from a Lambertian disk parallel to the receiver, ``height`` above it, at
+    the horizontal distance ``rho`` from below its centre (the closed form of the parallel
+    disk's form factor)."""
+    h2, r2, p2 = height * height, radius * radius, np.asarray(rho) ** 2
+    return math.pi * radiance / 2 * (1 - (h2 + p2 - r2) / np.sqrt((h2 + p2 + r2) ** 2 - 4 * r2 * p2))
+
+
+def ellipse_irradiance(radiance, a: float, b: float, height: float, dx, dz, n: int = 48):
+    """The same for an ellipse of semi-axes ``a`` (along x) and ``b`` (along z) centred
+    (dx, dz) from the point: midpoint quadrature in the ellipse's polar coordinates
+    (x = a rho cos phi, z = b rho sin phi, dA = a b rho drho dphi), n x 2n nodes."""
+    rho = (np.arange(n) + 0.5) / n
+    phi = (np.arange(2 * n) + 0.5) / (2 * n) * 2 * math.pi
+    rho, phi = (v.reshape(-1) for v in np.meshgrid(rho, phi))
+    x = dx[..., None] + a * rho * np.cos(phi)
+    z = dz[..., None] + b * rho * np.sin(phi)
+    d2 = x * x + z * z + height * height
+    weight = a * b * rho * (1.0 / n) * (2 * math.pi / (2 * n))
+    return radiance * (height * height / (d2 * d2) * weight).sum(-1)
+
+
+def _blackbody(kelvin: float) -> np.ndarray:
+    """UsdLux's colour of ``kelvin``, 6500 K white (the spec's normalisation)."""
+    from pxr import UsdLux
+
+    return np.array(UsdLux.BlackbodyTemperatureAsRgb(kelvin)) / np.array(UsdLux.BlackbodyTemperatureAsRgb(6500.0))
+
+
+def _floor_stage(half: float, light: str) -> str:
+    """A grey floor 2 half wide at y = 0 (Y up, metres, UV ``st`` over it) and ``light``."""
+    return f"""#usda 1.0
 (
     metersPerUnit = 1
     upAxis = "Y"
 )
 def Xform "World"
-{
+{{
     def Material "Grey"
-    {
+    {{
         token outputs:surface.connect = </World/Grey/Surface.outputs:surface>
         def Shader "Surface"
-        {
+        {{
             uniform token info:id = "UsdPreviewSurface"
             color3f inputs:diffuseColor = (0.5, 0.5, 0.5)
             float inputs:roughness = 1
             token outputs:surface
-        }
-    }
+        }}
+    }}
     def Mesh "Floor" (prepend apiSchemas = ["MaterialBindingAPI"])
-    {
+    {{
         int[] faceVertexCounts = [4]
         int[] faceVertexIndices = [0, 1, 2, 3]
-        point3f[] points = [(-2, 0, 2), (2, 0, 2), (2, 0, -2), (-2, 0, -2)]
+        point3f[] points = [(-{half}, 0, {half}), ({half}, 0, {half}), ({half}, 0, -{half}), (-{half}, 0, -{half})]
         texCoord2f[] primvars:st = [(0, 0), (1, 0), (1, 1), (0, 1)] (interpolation = "vertex")
         uniform token subdivisionScheme = "none"
         rel material:binding = </World/Grey>
-    }
-    def RectLight "Light"
-    {
-        float inputs:width = 0.5
-        float inputs:height = 0.3
-        float inputs:intensity = 10
-        color3f inputs:color = (1, 0.5, 0.25)
-        double3 xformOp:translate = (0.3, 1, -0.2)
-        float xformOp:rotateX = -90
-        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
-    }
-}
+    }}
+{light}
+}}
 """
 
 
-def cycles_analytic_check(args) -> dict:
-    """Cycles' baked lighting x pi against the closed-form irradiance of one RectLight
-    (radiance 10 x (1, 0.5, 0.25), 0.5 m x 0.3 m, 1 m above a 4 m floor, no other
-    geometry, so there is no indirect light): the ratio checks both Blender's USD light
-    conversion and the lighting-pass-to-irradiance factor, per channel."""
+def _light(kind: str, *lines: str, ops=()) -> str:
+    """A light prim "Light" of ``kind`` with the attributes ``lines`` and the xformOps ``ops``
+    ((name, type, value), in order; a name may end in ".timeSamples")."""
+    order = ", ".join(f'"xformOp:{name.split(".")[0]}"' for name, _, _ in ops)
+    body = [*lines, *(f"{type_} xformOp:{name} = {value}" for name, type_, value in ops),
+            f"uniform token[] xformOpOrder = [{order}]"]
+    return f'    def {kind} "Light"\n    {{\n' + "".join(f"        {line}\n" for line in body) + "    }"
+
+
+def _down(x: float, y: float, z: float, scale: str | None = None) -> list:
+    """xformOps putting a light at (x, y, z), its -Z pointing down, scaled in its own frame."""
+    ops = [("translate", "double3", f"({x}, {y}, {z})"), ("rotateX", "float", -90)]
+    return ops + ([("scale", "float3", f"({scale})")] if scale else [])
+
+
+def _sphere_at(cx, h, cz, radius, radiance):
+    """Closed form of a uniform sphere fully above the floor: pi L (R/d)^2 cos alpha."""
+    def e(x, z):
+        d2 = (x - cx) ** 2 + h * h + (z - cz) ** 2
+        return (math.pi * radius * radius * h / d2 ** 1.5)[..., None] * radiance
+    return e
+
+
+def _uniform(irradiance):
+    return lambda x, z: np.ones(x.shape + (1,)) * np.asarray(irradiance)
+
+
+# (name, light kind, floor half width, light prim, frame, irradiance(x, z) -> (..., 3))
+ANALYTIC_CASES = [
+    ("rect", "rect", 2.0, _light("RectLight", "float inputs:width = 0.5", "float inputs:height = 0.3",
+                                 "float inputs:intensity = 10", "color3f inputs:color = (1, 0.5, 0.25)",
+                                 ops=_down(0.3, 1.0, -0.2)), None,
+     lambda x, z: rect_irradiance(10.0, 1.0, 0.05 - x, 0.55 - x, -0.35 - z, -0.05 - z)[..., None]
+     * np.array([1.0, 0.5, 0.25])),
+    # scale (2, 1.5, 1) in the light's frame; normalized, so L = 4 x 2^1 / (1.0 x 0.45)
+    ("rect, scaled, normalized, exposure", "rect", 2.0,
+     _light("RectLight", "float inputs:width = 0.5", "float inputs:height = 0.3", "float inputs:intensity = 4",
+            "float inputs:exposure = 1", "bool inputs:normalize = 1", "color3f inputs:color = (0.5, 1, 0.75)",
+            ops=_down(-0.4, 0.8, 0.3, "2, 1.5, 1")), None,
+     lambda x, z: rect_irradiance(8.0 / 0.45, 0.8, -0.9 - x, 0.1 - x, 0.075 - z, 0.525 - z)[..., None]
+     * np.array([0.5, 1.0, 0.75])),
+    ("disk, 4000 K", "disk", 2.0,
+     _light("DiskLight", "float inputs:radius = 0.3", "float inputs:intensity = 6",
+            "bool inputs:enableColorTemperature = 1", "float inputs:colorTemperature = 4000", ops=_down(0.2, 0.9, 0.1)),
+     None, lambda x, z: disk_irradiance(6.0, 0.3, 0.9, np.hypot(x - 0.2, z - 0.1))[..., None] * _blackbody(4000.0)),
+    # scale (1.6, 0.8, 1): an ellipse of semi-axes 0.4 (x) and 0.2 (z)
+    ("disk, scaled to an ellipse", "disk", 2.0,
+     _light("DiskLight", "float inputs:radius = 0.25", "float inputs:intensity = 5",
+            ops=_down(0, 0.7, 0, "1.6, 0.8, 1")), None,
+     lambda x, z: ellipse_irradiance(5.0, 0.4, 0.2, 0.7, -x, -z)[..., None] * np.ones(3)),
+    ("sphere, normalized", "sphere", 2.0,
+     _light("SphereLight", "float inputs:radius = 0.2", "float inputs:intensity = 20", "bool inputs:normalize = 1",
+            ops=_down(-0.3, 0.9, 0.2)), None,
+     _sphere_at(-0.3, 0.9, 0.2, 0.2, 20.0 / (4 * math.pi * 0.04) * np.ones(3))),
+    # spherewall's bulb: 3 cm, 12 cm above a floor 1 m wide (texels of 1.6 cm)
+    ("sphere, near", "sphere", 0.5,
+     _light("SphereLight", "float inputs:radius = 0.03", "float inputs:intensity = 3000",
+            "color3f inputs:color = (1, 0.9, 0.75)", ops=_down(0.1, 0.12, -0.05)), None,
+     _sphere_at(0.1, 0.12, -0.05, 0.03, 3000.0 * np.array([1.0, 0.9, 0.75]))),
+    # treatAsPoint: a point of intensity pi r^2 L
+    ("sphere, treatAsPoint", "sphere", 2.0,
+     _light("SphereLight", "float inputs:radius = 0.1", "float inputs:intensity = 50", "bool treatAsPoint = 1",
+            ops=_down(0, 0.7, 0)), None, _sphere_at(0.0, 0.7, 0.0, 0.1, 50.0 * np.ones(3))),
+    # luxtest's way: every parameter and the transform time-sampled; baked at frame 1, whose
+    # values are those of "sphere, normalized"
+    ("sphere, time-sampled (frame 1)", "sphere", 2.0,
+     _light("SphereLight", "float inputs:radius.timeSamples = {0: 0.5, 1: 0.2}",
+            "float inputs:intensity.timeSamples = {0: 100, 1: 20}", "bool inputs:normalize.timeSamples = {0: 0, 1: 1}",
+            ops=[("translate.timeSamples", "double3", "{0: (0, 3, 0), 1: (-0.3, 0.9, 0.2)}")]),
+     1.0, _sphere_at(-0.3, 0.9, 0.2, 0.2, 20.0 / (4 * math.pi * 0.04) * np.ones(3))),
+    # normalized: intensity 3 is the illuminance facing it; tilted 30 degrees from straight down
+    ("distant, normalized, 30 degrees", "distant", 2.0,
+     _light("DistantLight", "float inputs:intensity = 3", "bool inputs:normalize = 1",
+            "color3f inputs:color = (1, 0.95, 0.85)", ops=[("rotateX", "float", -60)]), None,
+     _uniform(3.0 * math.cos(math.radians(30)) * np.array([1.0, 0.95, 0.85]))),
+    ("dome, constant", "dome", 2.0,
+     _light("DomeLight", "float inputs:intensity = 0.25", "float inputs:exposure = 1",
+            "color3f inputs:color = (0.6, 0.75, 1)"), None, _uniform(math.pi * 0.5 * np.array([0.6, 0.75, 1.0]))),
+]
+ANALYTIC_TOLERANCE = 0.02  # of the mean and of the worst block of 8 x 8 texels
+
+
+def cycles_analytic_check(args, samples: int = 512, n: int = 64, sub: int = 4) -> dict:
+    """Cycles' baked lighting x pi against the irradiance of each light conversion
+    ``blender_lights`` makes (ANALYTIC_CASES: closed forms from the stage's own numbers,
+    by the spec's formulas, not rbvk's loader; one light over a floor, nothing else, so
+    there is no indirect light): the mean ratio over the floor and the worst of its blocks
+    of 8 x 8 texels, per channel, over the texels that get at least 5 % of the peak (the
+    analytic value averaged over ``sub`` x ``sub`` points of each texel, as the bake
+    averages it). This checks Blender's units as measured, the conversion (sizes, scales,
+    colours, the frame of a time-sampled light) and the lighting-pass-to-irradiance factor.
+    Returns the cases and "kinds": {light kind: passed} (within ANALYTIC_TOLERANCE)."""
     folder = Path(args.out_dir) / "cycles_analytic"
     folder.mkdir(parents=True, exist_ok=True)
-    stage = folder / "rect_over_floor.usda"
-    stage.write_text(ANALYTIC_STAGE)
-    n = 64
-    raw = folder / "bake.npz"
-    _run([args.bpy_python, HERE / "references" / "cycles_bake.py", "--", stage, raw, "--uv", "st", "--width", n,
-          "--height", n, "--samples", 1024, "--bounces", 4], "cycles analytic check")
-    lighting = np.load(raw)["images"][0][..., :3]
-    # texel (row, col) centre: s = (col + .5) / n, t = 1 - (row + .5) / n (rows top-down);
-    # floor point x = -2 + 4 s, z = 2 - 4 t; the light is centred at (0.3, -0.2)
-    worst, checks = 0.0, []
-    for row, col in ((n // 2, n // 2), (n // 2 - 10, n // 2 + 12), (10, 50)):
-        s, t = (col + 0.5) / n, 1 - (row + 0.5) / n
-        x, z = -2 + 4 * s, 2 - 4 * t
-        e = rect_irradiance(10.0, 1.0, 0.3 - 0.25 - x, 0.3 + 0.25 - x, -0.2 - 0.15 - z, -0.2 + 0.15 - z)
-        ratio = (math.pi * lighting[row, col]) / (e * np.array([1.0, 0.5, 0.25]))
-        checks.append({"texel": [row, col], "analytic_E": e, "ratio_rgb": ratio.tolist()})
-        worst = max(worst, float(np.abs(ratio - 1).max()))
-    return {"checks": checks, "worst_relative_deviation": worst, "samples": 1024}
+    checks = []
+    for i, (name, kind, half, prim, frame, exact) in enumerate(ANALYTIC_CASES):
+        stage = folder / f"case{i}.usda"
+        stage.write_text(_floor_stage(half, prim))
+        raw, spec = folder / f"case{i}.npz", folder / f"case{i}.lights.json"
+        conversion = blender_lights(stage, frame)
+        spec.write_text(json.dumps(conversion))
+        _run([args.bpy_python, HERE / "references" / "cycles_bake.py", "--", stage, raw, "--uv", "st", "--width", n,
+              "--height", n, "--samples", samples, "--bounces", 4, "--lights", spec], f"cycles analytic check: {name}")
+        baked = math.pi * np.load(raw)["images"][0][..., :3]
+        # texel (row, col), rows top-down: s = (col + .5) / n, t = 1 - (row + .5) / n; floor
+        # point x = half (2 s - 1), z = half (1 - 2 t) (st (0, 0) at (-half, +half))
+        u = (np.arange(n * sub) + 0.5) / (n * sub)
+        x = half * (2 * u - 1)[None, :]
+        z = half * (1 - 2 * (1 - u))[:, None]
+        e = exact(*np.broadcast_arrays(x, z)).reshape(n, sub, n, sub, 3).mean((1, 3))
+        lit = (e >= 0.05 * e.max(axis=(0, 1))).all(-1)
+        mean = baked[lit].sum(0) / e[lit].sum(0)
+        tiles = [(slice(r, r + 8), slice(c, c + 8)) for r in range(0, n, 8) for c in range(0, n, 8)]
+        blocks = [baked[t].reshape(-1, 3).sum(0) / e[t].reshape(-1, 3).sum(0) for t in tiles if lit[t].all()]
+        worst = float(np.abs(np.array(blocks) - 1).max())
+        checks.append({"case": name, "kind": kind, "frame": frame, "mean_ratio_rgb": mean.tolist(),
+                       "worst_block_deviation": worst, "texels": int(lit.sum()), "blocks": len(blocks),
+                       "unsupported": conversion["unsupported"],
+                       "passed": bool(worst < ANALYTIC_TOLERANCE and np.abs(mean - 1).max() < ANALYTIC_TOLERANCE
+                                      and not conversion["unsupported"])})
+        print(f"[cycles analytic check] {name}: mean ratio {np.round(mean, 4).tolist()}, worst 8x8 block "
+              f"{worst:.4f} over {len(blocks)} blocks", file=sys.stderr)
+    kinds = {}
+    for c in checks:
+        kinds[c["kind"]] = kinds.get(c["kind"], True) and c["passed"]
+    return {"checks": checks, "kinds": kinds, "samples": samples, "tolerance": ANALYTIC_TOLERANCE,
+            "worst_relative_deviation": max(max(abs(m - 1) for m in c["mean_ratio_rgb"]) for c in checks),
+            "worst_block_deviation": max(c["worst_block_deviation"] for c in checks)}
 
 
-def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]:
+def cycles_rows(args, baked: Path, atlas: tuple[int, int], render, check: dict | None = None) -> list[dict]:
+    """The Cycles bake of ``baked`` (its live materials, rbvk's st1 atlas) at each
+    ``args.cycles_samples``, its lights set by ``blender_lights`` at ``args.frame`` (the frame
+    rbvk baked; None for the Default time), each image rendered by ``render`` as a row. A
+    row carries "invalid" (why, or None): a light Cycles cannot represent, or a light kind
+    whose conversion failed ``check`` (cycles_analytic_check)."""
     from rbvk.bake.textures import read_exr, write_exr
 
     width, height = atlas
     raw = Path(args.out_dir) / "cycles_bake.npz"
-    _cached_run(raw, [args.bpy_python, HERE / "references" / "cycles_bake.py", "--", live_materials(baked), raw, "--uv", "st1",
-                      "--width", width, "--height", height, "--bounces", args.cycles_bounces, "--samples",
-                      *args.cycles_samples, "--sky", json.dumps(usdlux_sky(baked))], "cycles bake", args.reuse)
+    conversion = blender_lights(baked, getattr(args, "frame", None))
+    spec = raw.with_suffix(".lights.json")
+    spec.write_text(json.dumps(conversion, indent=1))
+    _cached_run(raw, [args.bpy_python, HERE / "references" / "cycles_bake.py", "--", live_materials(baked), raw,
+                      "--uv", "st1", "--width", width, "--height", height, "--bounces", args.cycles_bounces,
+                      "--samples", *args.cycles_samples, "--lights", spec], "cycles bake", args.reuse)
+    why = [f"not in Cycles: {u}" for u in conversion["unsupported"]]
+    if check is not None:
+        why += [f"the {k} conversion failed its analytic check" for k in conversion["kinds"]
+                if not check["kinds"].get(k, False)]
+    for w in why:
+        print(f"[cycles bake] INVALID: {w}", file=sys.stderr)
     run = np.load(raw)
     baked = baked.resolve()
     texture = Path(read_baked_texture(baked)).resolve()
@@ -261,26 +402,125 @@ def cycles_rows(args, baked: Path, atlas: tuple[int, int], render) -> list[dict]
                   {"rbvk:quantity": f"irradiance baked by Cycles {run['blender']} ({samples} samples)"})
         img, render_s = render(folder / baked.name)
         rows.append(_pending(f"Cycles bake (Blender {run['blender']})",
-                             f"{samples} samples, {int(run['bounces'])} bounces", float(seconds), render_s, img))
+                             f"{samples} samples, {int(run['bounces'])} bounces", float(seconds), render_s, img,
+                             invalid="; ".join(why) or None, cycles_lights=json.loads(str(run["lights"]))))
     return rows
 
 
-def usdlux_sky(stage: Path) -> dict:
-    """What UsdLux says the stage's DistantLights (irradiance, by prim name, as Blender's
-    importer names the suns) and constant DomeLight (radiance) give, for cycles_bake.py to
-    set instead of the importer's conversion; a textured dome is refused."""
-    from rbvk.usd_io.lights import distant_irradiance, load_lights
+# Blender 5.0.1 Cycles' light units, measured (references/cycles_light_units.py; BENCHMARKS
+# section 32): with ``normalize`` on, a light of strength S = energy x 2^exposure x color emits
+# the radiance S / (pi A), A its emitting area (a sphere's 4 pi r^2 with r = shadow_soft_size,
+# the object's scale ignored; an area light's size x size_y, or pi/4 x size x size_y for a disk
+# or ellipse, times the object's scale); a point of radius 0 the intensity S / (4 pi); a sun
+# the irradiance S on a surface facing it, whatever its angle. (With ``normalize`` off, which
+# the USD importer sets from UsdLux's, S / pi is the radiance of every area light and sphere,
+# whatever its size, and a sun's S its radiance.)
+Y_UP_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # +90 degrees about X
 
-    sky = {"suns": {}, "dome": None}
-    for light in load_lights(stage):
-        if light.kind == "distant":
-            irradiance = distant_irradiance(light)
-            sky["suns"][light.path.rsplit("/", 1)[-1]] = [float(c) for c in irradiance]
-        elif light.kind == "dome":
-            if light.texture_file:
-                raise NotImplementedError(f"{stage}: {light.path}: a textured DomeLight is not set up for Cycles")
-            sky["dome"] = [float(c) for c in light.radiance * light.diffuse]
-    return sky
+
+class Unrepresentable(ValueError):
+    """A UsdLux light (or a feature of it) that Cycles' lights cannot reproduce."""
+
+
+def _blender_frame(light, to_blender: np.ndarray, width: float, height: float):
+    """(rotation 3x3 with columns Blender's local X, Y, Z, the world edge lengths along them)
+    of a planar light whose local X and Y are scaled to ``width`` and ``height``: the frame's
+    -Z is the side the light emits to (UsdLux's local -Z side)."""
+    x, y = (to_blender @ light.transform[i, :3] * s for i, s in ((0, width), (1, height)))
+    sx, sy = float(np.linalg.norm(x)), float(np.linalg.norm(y))
+    if abs(x @ y) > 1e-6 * sx * sy:
+        raise Unrepresentable("its transform shears the light's plane (a parallelogram, not a rectangle or ellipse)")
+    x, y = x / sx, y / sy
+    n = np.cross(x, y)
+    emits = to_blender @ -light.transform[2, :3]  # towards local -Z
+    if n @ emits > 0:  # Blender emits towards its local -Z = -(x cross y): flip y
+        y, n = -y, -n
+    return np.stack([x, y, n], axis=1), sx, sy
+
+
+def blender_light(light, to_blender: np.ndarray = Y_UP_TO_BLENDER) -> dict:
+    """Blender 5.0.1 light settings that emit what the UsdLux ``light`` (rbvk's loader, at
+    the time it was loaded) emits, by the measured units above, with ``normalize`` on; the
+    diffuse multiplier is folded into the energy (a light map is all diffuse).
+    ``to_blender``: the 3x3 rotation from the stage's axes to Blender's (the importer turns
+    a Y-up stage about X). Returns {"name", "path", "type", "energy", "color", "matrix"
+    (4x4, column vectors, unit scale), and "shape", "size", "size_y" (AREA), "radius"
+    (POINT), "angle" (SUN, radians)}; raises :class:`Unrepresentable` for what Cycles
+    lacks: ShapingAPI, light textures, cylinders, ellipsoids, a DistantLight wider than
+    180 degrees; a DomeLight is the world's (:func:`blender_lights`)."""
+    if light.kind == "cylinder":
+        raise Unrepresentable("Cycles has no cylinder light")
+    if light.kind == "dome":
+        raise ValueError(f"{light.path}: a DomeLight is the world's background, not a Blender light")
+    if light.shaping is not None:
+        raise Unrepresentable("ShapingAPI (cone, focus, IES) does not map exactly onto a Cycles spot light")
+    if light.texture_file:
+        raise Unrepresentable("a light texture is not set up for Cycles")
+    radiance = np.asarray(light.radiance, np.float64) * light.diffuse
+    rotation = np.eye(3)  # a sphere's orientation does not matter
+    out = {"name": light.path.rsplit("/", 1)[-1], "path": light.path}
+    if light.kind in ("rect", "disk"):
+        across = (light.width, light.height) if light.kind == "rect" else (2 * light.radius, 2 * light.radius)
+        rotation, sx, sy = _blender_frame(light, to_blender, *across)
+        area = sx * sy if light.kind == "rect" else math.pi / 4 * sx * sy
+        shape = "RECTANGLE" if light.kind == "rect" else "DISK" if math.isclose(sx, sy, rel_tol=1e-9) else "ELLIPSE"
+        out.update(type="AREA", shape=shape, size=sx, size_y=sy)
+        strength = math.pi * area * radiance
+    elif light.kind == "sphere":
+        lin = light.linear
+        scale = float(np.linalg.norm(lin[0]))
+        if not np.allclose(lin @ lin.T, scale * scale * np.eye(3), rtol=1e-9, atol=1e-12 * scale * scale):
+            raise Unrepresentable("a non-uniform scale makes the sphere an ellipsoid (Cycles' spheres are round)")
+        r = light.radius * scale
+        out.update(type="POINT", radius=0.0 if light.treat_as_point else r)
+        strength = 4 * math.pi ** 2 * r * r * radiance  # a point: intensity pi r^2 L = S / (4 pi)
+    else:  # distant
+        if light.angle > 180.0:
+            raise Unrepresentable(f"an angle of {light.angle:g} degrees is more than Blender's sun allows (180)")
+        from rbvk.usd_io.lights import distant_irradiance
+
+        travel = to_blender @ light.axis
+        x = np.cross(travel, [0.0, 0.0, 1.0] if abs(travel[2]) < 0.9 else [1.0, 0.0, 0.0])
+        x /= np.linalg.norm(x)
+        rotation = np.stack([x, np.cross(-travel, x), -travel], axis=1)
+        out.update(type="SUN", angle=math.radians(light.angle))
+        strength = distant_irradiance(light)  # facing it; the diffuse multiplier included
+    matrix = np.eye(4)
+    matrix[:3, :3] = rotation
+    matrix[:3, 3] = to_blender @ light.position
+    peak = float(strength.max())
+    out.update(energy=peak, color=(strength / peak if peak > 0 else np.ones(3)).tolist(), matrix=matrix.tolist())
+    return out
+
+
+def blender_lights(stage, frame=None) -> dict:
+    """Every UsdLux light rbvk's loader finds on ``stage`` at ``frame`` (a number, or None for
+    the Default time), for cycles_bake.py to set in place of the importer's conversion:
+    {"lights": [blender_light(...)], "dome": constant radiance RGB or None, "unsupported":
+    ["path: why"], "kinds": the light kinds converted}. Blender 5.0.1's importer takes
+    neither time-sampled values at the frame rbvk bakes (luxtest) nor, in its sun, UsdLux's
+    units; Cycles has no cylinder light, spot cone of UsdLux's shape or light texture, so
+    those are listed in "unsupported" (the Cycles rows are then marked invalid) rather
+    than converted approximately."""
+    from pxr import Usd, UsdGeom
+
+    from rbvk.usd_io.lights import load_lights
+
+    opened = Usd.Stage.Open(str(stage))
+    to_blender = Y_UP_TO_BLENDER if UsdGeom.GetStageUpAxis(opened) == UsdGeom.Tokens.y else np.eye(3)
+    out = {"lights": [], "dome": None, "unsupported": [], "kinds": []}
+    for light in load_lights(opened, frame):
+        try:
+            if light.kind == "dome":
+                if light.texture_file:
+                    raise Unrepresentable("a textured DomeLight is not set up for Cycles")
+                out["dome"] = [float(c) for c in light.radiance * light.diffuse]
+            else:
+                out["lights"].append(blender_light(light, to_blender))
+            out["kinds"] = sorted({*out["kinds"], light.kind})
+        except Unrepresentable as exc:
+            out["unsupported"].append(f"{light.path} ({light.type_name}): {exc}")
+    return out
 
 
 def live_materials(baked: Path) -> Path:
@@ -425,7 +665,7 @@ def main(argv=None) -> int:
             pending += mitsuba_curve(args, desc_path, desc)
         if not args.skip_cycles:
             extra["cycles_analytic_check"] = cycles_analytic_check(args)
-            pending += cycles_rows(args, baked, atlas, render)
+            pending += cycles_rows(args, baked, atlas, render, extra["cycles_analytic_check"])
     finally:
         render.close()
 
@@ -453,12 +693,14 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         rs = f"{r['render_seconds']:.2f}" if r["render_seconds"] is not None else "-"
-        print(f"| {r['method']} | {r['budget']} | {r['seconds']:.1f} | {rs} | {r['relative_rmse']:.4f} | "
+        budget = r["budget"] + (f" (invalid: {r['invalid']})" if r.get("invalid") else "")
+        print(f"| {r['method']} | {budget} | {r['seconds']:.1f} | {rs} | {r['relative_rmse']:.4f} | "
               f"{r['rmse_minus_ref_noise']:.4f} | {r['mean_ratio']:.4f} |")
     if "cycles_analytic_check" in extra:
         c = extra["cycles_analytic_check"]
-        print(f"\nCycles analytic check (pi x DIFFUSE lighting vs closed-form RectLight irradiance): worst relative "
-              f"deviation {c['worst_relative_deviation']:.4f} over {len(c['checks'])} texels x RGB")
+        print(f"\nCycles analytic check (pi x DIFFUSE lighting vs closed forms, {len(c['checks'])} lights): worst mean "
+              f"deviation {c['worst_relative_deviation']:.4f}, worst 8x8 block {c['worst_block_deviation']:.4f}; "
+              f"passed: {c['kinds']}")
     result = {"header": header, "device": device, "date": time.strftime("%Y-%m-%d %H:%M:%S"), "argv": sys.argv,
               "reference": str(args.reference), "reference_noise": noise, "pixels": int(mask.sum()),
               "rows": rows, **extra}

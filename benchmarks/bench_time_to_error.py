@@ -20,7 +20,13 @@ rows, all timed on this machine in this one call:
   ``st1`` atlas of the rbvk bake at the smallest ``--targets`` value, at each
   ``--cycles-samples`` (16 64 256; 64 bounces), written as irradiance into a copy of that
   baked layer's texture (``bench_references.cycles_rows``); seconds = the
-  ``bpy.ops.object.bake`` call (USD import excluded; the UV atlas is rbvk's).
+  ``bpy.ops.object.bake`` call (USD import excluded; the UV atlas is rbvk's). Its lights are
+  not the importer's but rbvk's loader's at the scene's frame in Cycles' measured units
+  (``bench_references.blender_lights``), each conversion checked first on one light over a
+  floor against closed forms (``cycles_analytic_check``, printed at the end); a scene with a
+  light Cycles cannot represent, or of a kind whose check failed, has its Cycles rows marked
+  invalid and left out of the times, and the summary gives Cycles' mean ratio (a mean more
+  than 5 % off says its lights are not the scene's).
 
 Every rbvk and Cycles light map is rendered with ``rbvk render --camera CAM --width 512
 --height 512 --samples N`` (bench_accuracy's ``render_layer``, the CLI's default samples;
@@ -70,11 +76,12 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import bench_accuracy as ba  # noqa: E402  (rbvk CLI, scenes, references and the metric)
-from bench_references import _cached_run, cycles_rows  # noqa: E402  (the Cycles light-map bake)
+from bench_references import _cached_run, cycles_analytic_check, cycles_rows  # noqa: E402  (the Cycles light-map bake)
 
 OUT = ba.ROOT / "benchmarks" / "out" / "time_to_error"
 LLVM = Path("/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1")
 ITERATION, JACOBI = "rbvk iteration", "rbvk jacobi"
+CYCLES_MEAN_TOLERANCE = 0.05  # a Cycles row whose mean is further from the reference's says its lights are wrong
 
 
 # --------------------------------------------------------------------------- rows
@@ -128,14 +135,16 @@ def mitsuba_rows(args, name: str) -> tuple[list[dict], dict]:
     return rows, meta
 
 
-def cycles(args, name: str, layer: Path, atlas: list, samples: int | None) -> list[dict]:
-    """bench_references' Cycles rows on the rbvk layer's atlas, rendered as the rbvk rows are."""
+def cycles(args, name: str, layer: Path, atlas: list, samples: int | None, check: dict | None) -> list[dict]:
+    """bench_references' Cycles rows on the rbvk layer's atlas (lights at the scene's frame, as
+    rbvk bakes them), rendered as the rbvk rows are; invalid where ``check`` failed a light
+    kind the scene uses, or the scene has a light Cycles cannot represent."""
     scene = ba.SCENES[name]
     options = SimpleNamespace(out_dir=str(layer.parent.parent), bpy_python=args.bpy_python,
                               cycles_bounces=args.cycles_bounces, cycles_samples=args.cycles_samples,
-                              reuse=args.reuse)
+                              reuse=args.reuse, frame=scene.frame)
     rows = cycles_rows(options, layer, tuple(atlas),
-                       lambda baked: ba.render_layer(scene, baked, baked.parent / "render.exr", samples))
+                       lambda baked: ba.render_layer(scene, baked, baked.parent / "render.exr", samples), check)
     return [{**r, "render_wall_seconds": r.pop("render_seconds")} for r in rows]
 
 
@@ -162,7 +171,7 @@ def _when(t: dict) -> str:
 
 
 # --------------------------------------------------------------------------- benchmark
-def run_scene(args, name: str, samples: int | None) -> dict:
+def run_scene(args, name: str, samples: int | None, check: dict | None = None) -> dict:
     ref = ba.load_reference(name)
     mask = ba.compared_mask(ref["prim_id"].astype(np.int64), ref["emitter"], ref["back"])
     rows, layer, atlas = rbvk_rows(args, name, samples)
@@ -176,12 +185,18 @@ def run_scene(args, name: str, samples: int | None) -> dict:
     if not args.skip_cycles:
         if layer is None or atlas is None:
             raise SystemExit(f"{name}: no rbvk iteration bake (or its atlas size) for the Cycles rows")
-        rows += cycles(args, name, layer, atlas, samples)
+        rows += cycles(args, name, layer, atlas, samples, check)
     for row in rows:
         row.update(ba.scores(row.pop("image"), ref["d64_image"], mask))
     result["rows"] = rows
     result["time_to_goal"] = {m: time_to([r for r in rows if r["method"] == m], args.goal)
-                              for m in dict.fromkeys(r["method"] for r in rows)}
+                              for m in dict.fromkeys(r["method"] for r in rows if not r.get("invalid"))}
+    cyc = [r for r in rows if r["method"].startswith("Cycles")]
+    if cyc:
+        last = max(cyc, key=lambda r: r["seconds"])
+        off = abs(last["mean_ratio"] - 1) > CYCLES_MEAN_TOLERANCE
+        result["cycles_validity"] = {"mean_ratio": last["mean_ratio"], "budget": last["budget"],
+                                     "invalid": last.get("invalid"), "mean_off": off}
     mitsuba = next((t for m, t in result["time_to_goal"].items() if m.startswith("Mitsuba")), None)
     rbvk = result["time_to_goal"].get(ITERATION)
     if mitsuba and rbvk and mitsuba["seconds"] and rbvk["seconds"]:
@@ -196,7 +211,8 @@ def table(results: list[dict]) -> str:
              "|---|---|---|---|---|---|---|"]
     for res in results:
         for r in res["rows"]:
-            lines.append(f"| {res['scene']} | {r['method']} | {r['budget']} | {f(r['seconds'], '{:.1f}')} "
+            budget = r["budget"] + (" (**invalid**)" if r.get("invalid") else "")
+            lines.append(f"| {res['scene']} | {r['method']} | {budget} | {f(r['seconds'], '{:.1f}')} "
                          f"| **{f(r['rmse_over_mean'])}** | {f(r['lowfreq_rmse_over_mean'])} | {f(r['mean_ratio'])} |")
     return "\n".join(lines)
 
@@ -211,6 +227,12 @@ def summary(results: list[dict], goal: float) -> str:
             lines.append(f"- {method}: {_when(t)}")
         if "mitsuba" in res:
             lines.append(f"- (Mitsuba's kernel compile, not in its seconds: {res['mitsuba']['compile_seconds']:.1f} s)")
+        v = res.get("cycles_validity")
+        if v:
+            lines.append(f"- Cycles' mean / reference at {v['budget']}: {v['mean_ratio']:.4f}"
+                         + (f" (more than {CYCLES_MEAN_TOLERANCE:.0%} off: its lights are not the scene's)"
+                            if v["mean_off"] else "")
+                         + (f"; invalid, left out of the times: {v['invalid']}" if v["invalid"] else ""))
         r = res.get("mitsuba_over_rbvk")
         if r:
             exact = r["bounds"] == ["=", "="]
@@ -270,9 +292,13 @@ def main(argv=None) -> int:
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
             "load_average_start": os.getloadavg(), "RBVK_DEVICE": os.environ.get("RBVK_DEVICE"),
             "render_samples": samples, "goal": args.goal}
+    check = None
+    if not args.skip_cycles:  # every light conversion the Cycles rows use, against closed forms
+        check = cycles_analytic_check(SimpleNamespace(out_dir=str(OUT), bpy_python=args.bpy_python))
+        head["cycles_analytic_check"] = check
     results = []
     for n in names:
-        results.append(run_scene(args, n, samples))
+        results.append(run_scene(args, n, samples, check))
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({**head, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                                         "load_average_end": os.getloadavg(), "results": results}, indent=1))
@@ -280,6 +306,12 @@ def main(argv=None) -> int:
           f"{head['load_average_start'][0]:.1f} at the start, `{' '.join(sys.argv)}`\n")
     print(table(results))
     print(summary(results, args.goal))
+    if check:
+        print(f"\nCycles' light conversions against closed forms ({check['samples']} samples, tolerance "
+              f"{check['tolerance']:.0%}):")
+        for c in check["checks"]:
+            print(f"- {c['case']}: mean {', '.join(f'{m:.4f}' for m in c['mean_ratio_rgb'])}, worst 8x8 block "
+                  f"{c['worst_block_deviation']:.4f}{'' if c['passed'] else ' FAILED'}")
     return 0
 
 

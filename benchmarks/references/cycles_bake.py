@@ -2,14 +2,17 @@
 
     python cycles_bake.py STAGE OUT.npz --uv st1 --width W --height H --samples 16 64 256 --bounces 64
 
-The bake a Blender user would run: Blender's USD importer reads STAGE (lights with their
-default unit conversion, UsdPreviewSurface -> Principled BSDF); every mesh is joined
+The bake a Blender user would run: Blender's USD importer reads STAGE (UsdPreviewSurface
+-> Principled BSDF); with ``--lights FILE`` (bench_references.blender_lights: every UsdLux
+light as rbvk's loader reads it at the frame rbvk bakes, in Cycles' measured units) each
+light is set from the file instead of the importer's conversion, which takes no time sample
+at that frame and gives a DistantLight's sun 4x its intensity (``set_lights``); every mesh is joined
 into one object (one bake, so margins of one chart never cover another's texels) and
 baked with Cycles on the CPU into one float image on the UV map ``--uv``: bake type
 DIFFUSE with DIRECT and INDIRECT and without COLOR, i.e. the lighting that multiplies
 the diffuse colour, which is the outgoing radiance of a white Lambertian surface, E / pi.
-The caller turns it into irradiance (times pi; checked against an analytic RectLight
-in bench_references.py).
+The caller turns it into irradiance (times pi; checked against closed forms for each
+light type in bench_references.cycles_analytic_check).
 
 Flat faces (see ``prepare``) and diffuse only, as the rbvk bake and the Mitsuba
 reference: each Principled BSDF becomes a
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -30,25 +34,69 @@ import time
 import numpy as np
 
 
-def prepare(stage: str, uv: str, width: int, height: int, bounces: int, sky: dict | None = None):
-    """``sky``: {"suns": {name: irradiance RGB}, "dome": radiance RGB or None}, UsdLux's values
-    for the DistantLights and a constant DomeLight (the caller computes them with rbvk's
-    light loader): Blender 5.0.1's importer gives a DistantLight of intensity 3 with
-    ``normalize`` on a sun strength of 12 (UsdLux: illuminance 3), and the world this script
-    sets is black, so without them an open scene's bake is 3x bright and has no sky."""
+def set_lights(bpy, spec: dict) -> list[dict]:
+    """Make the scene's lights those of ``spec`` (bench_references.blender_lights): each one
+    set on the imported light of its prim's name (its parent, Transform Cache constraint and
+    animation dropped, its type changed where the importer chose another, e.g. a spot for a
+    SphereLight with ShapingAPI), or a new light where the importer made none; imported
+    lights that ``spec`` does not name are removed. Normalized units (Cycles: radiance
+    strength / (pi x area)), no soft falloff (a true sphere), full spread. Returns what was
+    done, light by light, with the distance between the importer's position and the one set."""
+    from mathutils import Matrix
+
+    imported = {o.name: o for o in bpy.data.objects if o.type == "LIGHT"}
+    done = []
+    for light in spec["lights"]:
+        obj = imported.pop(light["name"], None)
+        before = None
+        if obj is None:
+            obj = bpy.data.objects.new(light["name"], bpy.data.lights.new(light["name"], light["type"]))
+            bpy.context.scene.collection.objects.link(obj)
+        else:
+            before = (obj.data.type, obj.data.energy, list(obj.matrix_world.translation))
+            for c in list(obj.constraints):
+                obj.constraints.remove(c)
+            obj.animation_data_clear()
+            obj.parent = None
+            if obj.data.users > 1:
+                obj.data = obj.data.copy()
+            obj.data.animation_data_clear()
+            obj.data.type = light["type"]
+        obj.matrix_world = Matrix(light["matrix"])
+        d = obj.data
+        d.energy, d.exposure, d.color, d.normalize = light["energy"], 0.0, light["color"], True
+        d.use_temperature, d.diffuse_factor = False, 1.0
+        if light["type"] == "POINT":
+            d.shadow_soft_size, d.use_soft_falloff = light["radius"], False
+        elif light["type"] == "AREA":
+            d.shape, d.size, d.size_y, d.spread = light["shape"], light["size"], light["size_y"], math.pi
+        elif light["type"] == "SUN":
+            d.angle = light["angle"]
+        moved = None if before is None else math.dist(before[2], obj.matrix_world.translation)
+        done.append({"name": light["name"], "path": light["path"], "set": light["type"], "importer": before,
+                     "moved_m": moved})
+    for name, obj in imported.items():
+        done.append({"name": name, "removed": obj.data.type, "why": "no UsdLux light of that name rbvk reads"})
+        bpy.data.objects.remove(obj)
+    for d in done:
+        print(f"cycles_bake light: {d}", file=sys.stderr)
+    return done
+
+
+def prepare(stage: str, uv: str, width: int, height: int, bounces: int, lights: dict | None = None):
+    """``lights``: bench_references.blender_lights(stage, frame), set in place of the
+    importer's (``set_lights``); its "dome", a constant DomeLight's radiance, is the world's
+    colour. Without it the importer's lights stay and the world is black."""
     import bpy
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.usd_import(filepath=stage)
     meshes = [o for o in bpy.data.objects if o.type == "MESH"]
-    for name, irradiance in (sky or {}).get("suns", {}).items():
-        sun = bpy.data.objects.get(name)
-        if sun is None or sun.type != "LIGHT" or sun.data.type != "SUN":
-            raise SystemExit(f"{stage}: no imported sun named {name!r}")
-        sun.data.energy = max(irradiance)  # Blender's sun strength: irradiance in W/m^2
-        sun.data.color = [c / max(irradiance) for c in irradiance] if max(irradiance) > 0 else (1.0, 1.0, 1.0)
-    lights = [(o.name, o.data.type, o.data.energy, tuple(o.data.color), getattr(o.data, "normalize", None))
-              for o in bpy.data.objects if o.type == "LIGHT"]
+    imported = [(o.name, o.data.type, o.data.energy, tuple(o.data.color), o.data.normalize)
+                for o in bpy.data.objects if o.type == "LIGHT"]
+    done = set_lights(bpy, lights) if lights is not None else None
+    for why in (lights or {}).get("unsupported", []):
+        print(f"cycles_bake: not represented in Cycles, left out: {why}", file=sys.stderr)
     for m in bpy.data.materials:
         nodes, links = m.node_tree.nodes, m.node_tree.links
         for p in [n for n in nodes if n.bl_idname == "ShaderNodeBsdfPrincipled"]:
@@ -112,9 +160,9 @@ def prepare(stage: str, uv: str, width: int, height: int, bounces: int, sky: dic
     c.glossy_bounces = c.transmission_bounces = c.volume_bounces = c.transparent_max_bounces = 0
     c.sample_clamp_direct = c.sample_clamp_indirect = 0.0
     c.use_denoising = False
-    # the world: the DomeLight's constant radiance where ``sky`` has one, else black (a new
+    # the world: the DomeLight's constant radiance where ``lights`` has one, else black (a new
     # world's background is 0.05 grey)
-    dome = (sky or {}).get("dome")
+    dome = (lights or {}).get("dome")
     scene.world = bpy.data.worlds.new("sky" if dome else "black")
     scene.world.use_nodes = True
     for node in scene.world.node_tree.nodes:
@@ -122,7 +170,7 @@ def prepare(stage: str, uv: str, width: int, height: int, bounces: int, sky: dic
             node.inputs["Color"].default_value = (*dome, 1.0) if dome else (0.0, 0.0, 0.0, 1.0)
             node.inputs["Strength"].default_value = 1.0 if dome else 0.0
     scene.world.color = tuple(dome) if dome else (0.0, 0.0, 0.0)
-    return bpy, scene, obj, image, lights
+    return bpy, scene, obj, image, {"imported": imported, "set": done}
 
 
 def main(argv=None) -> int:
@@ -136,10 +184,10 @@ def main(argv=None) -> int:
     ap.add_argument("--bounces", type=int, default=64)
     ap.add_argument("--margin", type=int, default=4)
     ap.add_argument("--threads", type=int, default=0)
-    ap.add_argument("--sky", default=None, help="JSON: UsdLux's sun irradiances and dome radiance (see prepare).")
+    ap.add_argument("--lights", default=None, help="JSON file: bench_references.blender_lights (see set_lights).")
     args = ap.parse_args(argv[1:] if argv else sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else None)
-    sky = json.loads(args.sky) if args.sky else None
-    bpy, scene, obj, image, lights = prepare(args.stage, args.uv, args.width, args.height, args.bounces, sky)
+    spec = json.loads(open(args.lights).read()) if args.lights else None
+    bpy, scene, obj, image, lights = prepare(args.stage, args.uv, args.width, args.height, args.bounces, spec)
     if args.threads:
         scene.render.threads_mode, scene.render.threads = "FIXED", args.threads
     images, seconds = [], []
@@ -156,7 +204,7 @@ def main(argv=None) -> int:
         # after every bake, so an interrupted run keeps what it has (written, then renamed)
         tmp = f"{args.out}.tmp.npz"
         np.savez(tmp, images=np.stack(images), seconds=np.array(seconds), samples=np.array(args.samples[:len(images)]),
-                 bounces=args.bounces, blender=bpy.app.version_string, lights=np.array(repr(lights)))
+                 bounces=args.bounces, blender=bpy.app.version_string, lights=np.array(json.dumps(lights)))
         os.replace(tmp, args.out)
     return 0
 

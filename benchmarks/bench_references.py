@@ -235,13 +235,13 @@ def Xform "World"
 """
 
 
-def _light(kind: str, *lines: str, ops=()) -> str:
-    """A light prim "Light" of ``kind`` with the attributes ``lines`` and the xformOps ``ops``
+def _light(kind: str, *lines: str, ops=(), name: str = "Light") -> str:
+    """A light prim ``name`` of ``kind`` with the attributes ``lines`` and the xformOps ``ops``
     ((name, type, value), in order; a name may end in ".timeSamples")."""
-    order = ", ".join(f'"xformOp:{name.split(".")[0]}"' for name, _, _ in ops)
-    body = [*lines, *(f"{type_} xformOp:{name} = {value}" for name, type_, value in ops),
+    order = ", ".join(f'"xformOp:{op.split(".")[0]}"' for op, _, _ in ops)
+    body = [*lines, *(f"{type_} xformOp:{op} = {value}" for op, type_, value in ops),
             f"uniform token[] xformOpOrder = [{order}]"]
-    return f'    def {kind} "Light"\n    {{\n' + "".join(f"        {line}\n" for line in body) + "    }"
+    return f'    def {kind} "{name}"\n    {{\n' + "".join(f"        {line}\n" for line in body) + "    }"
 
 
 def _down(x: float, y: float, z: float, scale: str | None = None) -> list:
@@ -262,7 +262,9 @@ def _uniform(irradiance):
     return lambda x, z: np.ones(x.shape + (1,)) * np.asarray(irradiance)
 
 
-# (name, light kind, floor half width, light prim, frame, irradiance(x, z) -> (..., 3))
+_DOME = _light("DomeLight", "float inputs:intensity = 0.25", "float inputs:exposure = 1",
+               "color3f inputs:color = (0.6, 0.75, 1)", name="Sky")
+# (name, light kind, floor half width, light prims, frame, irradiance(x, z) -> (..., 3))
 ANALYTIC_CASES = [
     ("rect", "rect", 2.0, _light("RectLight", "float inputs:width = 0.5", "float inputs:height = 0.3",
                                  "float inputs:intensity = 10", "color3f inputs:color = (1, 0.5, 0.25)",
@@ -310,9 +312,14 @@ ANALYTIC_CASES = [
      _light("DistantLight", "float inputs:intensity = 3", "bool inputs:normalize = 1",
             "color3f inputs:color = (1, 0.95, 0.85)", ops=[("rotateX", "float", -60)]), None,
      _uniform(3.0 * math.cos(math.radians(30)) * np.array([1.0, 0.95, 0.85]))),
-    ("dome, constant", "dome", 2.0,
-     _light("DomeLight", "float inputs:intensity = 0.25", "float inputs:exposure = 1",
-            "color3f inputs:color = (0.6, 0.75, 1)"), None, _uniform(math.pi * 0.5 * np.array([0.6, 0.75, 1.0]))),
+    ("dome, constant", "dome", 2.0, _DOME, None, _uniform(math.pi * 0.5 * np.array([0.6, 0.75, 1.0]))),
+    # a light is no surface: the dome reaches the floor through a RectLight between them (a
+    # Cycles light with MIS ends the rays that hit its front: 17-19 % dark here)
+    ("rect under the dome", "rect", 2.0,
+     _DOME + "\n" + _light("RectLight", "float inputs:width = 2", "float inputs:height = 2",
+                           "float inputs:intensity = 0.5", ops=_down(0, 0.5, 0), name="Panel"), None,
+     lambda x, z: math.pi * 0.5 * np.array([0.6, 0.75, 1.0])
+     + rect_irradiance(0.5, 0.5, -1 - x, 1 - x, -1 - z, 1 - z)[..., None]),
 ]
 ANALYTIC_TOLERANCE = 0.02  # of the mean and of the worst block of 8 x 8 texels
 

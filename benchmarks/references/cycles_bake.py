@@ -40,7 +40,8 @@ def set_lights(bpy, spec: dict) -> list[dict]:
     animation dropped, its type changed where the importer chose another, e.g. a spot for a
     SphereLight with ShapingAPI), or a new light where the importer made none; imported
     lights that ``spec`` does not name are removed. Normalized units (Cycles: radiance
-    strength / (pi x area)), no soft falloff (a true sphere), full spread. Returns what was
+    strength / (pi x area)), no soft falloff (a true sphere), full spread, no MIS (so that
+    the light is no surface, as UsdLux's are not). Returns what was
     done, light by light, with the distance between the importer's position and the one set."""
     from mathutils import Matrix
 
@@ -66,6 +67,11 @@ def set_lights(bpy, spec: dict) -> list[dict]:
         d = obj.data
         d.energy, d.exposure, d.color, d.normalize = light["energy"], 0.0, light["color"], True
         d.use_temperature, d.diffuse_factor = False, 1.0
+        # UsdLux lights are not surfaces (Mitsuba's reference gives them a null BSDF). With MIS
+        # a Cycles light is one that BSDF-sampled rays end on at its front: a black occluder of
+        # what lies behind it (the corridor's RectLight made it 5.7 % dark; the analytic check's
+        # "rect under the dome" 17-19 %); without, rays pass it.
+        d.cycles.use_multiple_importance_sampling = False
         if light["type"] == "POINT":
             d.shadow_soft_size, d.use_soft_falloff = light["radius"], False
         elif light["type"] == "AREA":

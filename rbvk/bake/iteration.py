@@ -46,7 +46,7 @@ import numpy as np
 from ..bundle.directions import bundle_directions
 from ..bundle.tracer import SLOTS
 from .resolution import chains_variance
-from .solver import DirectLight, Exchanged, Transport, lookup_error
+from .solver import DirectLight, Exchanged, Transport, direct_share, lookup_error
 
 log = logging.getLogger("rbvk.bake")
 
@@ -185,14 +185,19 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
     kept, kept_var = list(kept or []), list(kept_var or [])
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
-    direct_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.error_weight, t.solved) \
+    # The direct light's noise and resolution terms are over its own mean outgoing
+    # radiance; the estimate's scale is the whole light's (direct + gathered), so they are
+    # taken down by the direct light's share of it (from the chains' last iterates here).
+    own_noise = lookup_error(direct.replicates, t.texel_albedo, t.texel_emission, t.error_weight, t.solved) \
         if np.any(direct.replicates) else 0.0
-    floor = math.hypot(direct_noise, t.resolution)  # what no direction lowers
+    share = _direct_share(t, direct.total, direct.total + np.mean([ch.last for ch in chains], axis=0))
+    direct_noise, resolution = own_noise * share, t.resolution * share
+    floor = math.hypot(direct_noise, resolution)  # what no direction lowers
     goal = exchange_goal(t.target_error, floor)
     if t.target_error is not None and floor > t.target_error * FLOOR_SHARE:
         log.warning("the direct light's own noise (%.3g) and the light map's resolution (%.3g) leave no room for the "
                     "target error (%.3g): more directions cannot reach it; the exchange stops when its own error is "
-                    "%.3g (a smaller --texel-size, or a larger target)", direct_noise, t.resolution, t.target_error,
+                    "%.3g (a smaller --texel-size, or a larger target)", direct_noise, resolution, t.target_error,
                     goal)
     while True:
         t.round_start(chains, dict(rate=rate, burn_in=burn_in, from_energies=from_energies, measured=measured,
@@ -215,12 +220,14 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
             burn_in, rounds, kept, kept_var, restarts = burn_in + rounds, 0, [], [], restarts + 1
             continue
         estimates = np.stack([direct.total + ch.gathered() for ch in chains])            # estimate
+        share = _direct_share(t, direct.total, estimates.mean(axis=0))
+        direct_noise, resolution = own_noise * share, t.resolution * share
         noise = math.hypot(direct_noise, lookup_error(estimates, t.texel_albedo, t.texel_emission, t.error_weight,
                                                       t.solved))
         bias = remaining_bias(rate, burn_in, rounds) * _indirect_share(estimates, direct.total, t)
         error = math.hypot(noise, bias)
         done = discarded + sum(ch.directions for ch in chains)
-        t.report(burn_in + rounds, done, math.hypot(error, t.resolution))
+        t.report(burn_in + rounds, done, math.hypot(error, resolution))
         exchange_error = math.hypot(math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0)), bias)
         if (goal is not None and exchange_error <= goal and rounds >= 2) or done >= directions \
                 or t.out_of_time():                                                         # stop test
@@ -236,7 +243,7 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
     variance = gathered_variance + chains_variance(direct.replicates)  # of the irradiance, per texel
     return Exchanged(irradiance, error, sh, burn_in + rounds, done, burn_in,
                      {"rate": rate, "energy_rate": from_energies, "measured_rate": measured, "noise": noise,
-                      "direct_noise": direct_noise, "bias": bias, "rounds": rounds, "restarts": restarts,
+                      "direct_noise": direct_noise, "direct_share": share, "bias": bias, "rounds": rounds, "restarts": restarts,
                       "variance": variance, "gathered_variance": gathered_variance})
 
 
@@ -272,6 +279,10 @@ def exchange_goal(target: float | None, floor: float) -> float | None:
 
 
 FLOOR_SHARE = 2 / math.sqrt(5)  # floor / target beyond which the exchange's goal is half the floor
+
+
+def _direct_share(t: Transport, direct: np.ndarray, whole: np.ndarray) -> float:
+    return direct_share(direct, whole, t.texel_albedo, t.texel_emission, t.error_weight, t.solved)
 
 
 def _indirect_share(estimates: np.ndarray, direct: np.ndarray, t: Transport) -> float:

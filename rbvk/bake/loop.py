@@ -38,7 +38,7 @@ from .plan import BakePlan
 from .resolution import chains_variance, resolution_error
 from .solver import (CHAIN_STEPS, ITERATION_DIRECTIONS, JACOBI_DIRECTIONS, REPLICATES, SOLVERS, BakeResult,
                      DirectLight, Exchanged, LightSamples, Transport, _area_light, _distant_light, _jacobi,
-                     _lookup_probes, _probe_light, _relative, _sub_texel, lookup_error, per_texel)
+                     _lookup_probes, _probe_light, _relative, _sub_texel, direct_share, lookup_error, per_texel)
 
 log = logging.getLogger("rbvk.bake")
 
@@ -352,10 +352,12 @@ def estimate(plan: BakePlan, transport: Transport, direct: DirectLight, out: Exc
             coarse.scales = np.maximum(coarse.scales, np.where(again, gathered_scale, 1.0))
         else:
             again = None
-    if coarse.scales is not None:  # baked again on finer texels: the direct light's predicted figure, and
-        # the gathered light's: the default texels where it is carried over, the finer ones where the
-        # exchange runs again (rbvk.bake.refinement.compose, rbvk.bake.pipeline)
-        resolution = math.hypot(transport.resolution, gathered)
+    if coarse.scales is not None:  # baked again on finer texels: the direct light's predicted figure (over
+        # its own mean: taken to the whole light's), and the gathered light's: the default texels where it
+        # is carried over, the finer ones where the exchange runs again (rbvk.bake.refinement.compose,
+        # rbvk.bake.pipeline)
+        share = direct_share(direct.total, out.irradiance, albedo, emission, weight, known)
+        resolution = math.hypot(transport.resolution * share, gathered)
         details.update(coarse_resolution=coarse.resolution, predicted=transport.resolution,
                        gathered_resolution=gathered)
     elif resolution > 0:

@@ -483,7 +483,7 @@ def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: i
     from .atlas import build_atlas
     from .refinement import compose
     from .progress import announce
-    from .solver import per_texel
+    from .solver import direct_share, per_texel
 
     from .patches import atlas_groups
 
@@ -494,8 +494,10 @@ def _refined(device, commands, scene: Scene, atlas, result, texel: float, res: i
     _log_refinement(scene, result, fine, refine)
     direct = _transport(device, commands, scene, fine, res, dataclasses.replace(options, bounces=0), 0, progress,
                         displacement=scene.displacement)
-    albedo, _ = texel_materials(scene, fine, options.frame)
-    composed = compose(result, atlas, direct, fine, per_texel(albedo, fine))
+    albedo, emission = (per_texel(m, fine) for m in texel_materials(scene, fine, options.frame))
+    composed = compose(result, atlas, direct, fine, albedo,
+                       lambda whole: direct_share(direct.irradiance, whole, albedo, emission,
+                                                  _error_weight(device, commands, scene, fine, options), fine.covered))
     if result.exchange_again is not None:
         composed = _exchange_again(device, commands, scene, fine, composed, result, refine.patches, texel, res,
                                    options, progress)
@@ -536,8 +538,7 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, patc
     # The two estimates are relative RMS errors over their own texels: rescaled to the whole
     # image by those texels' share of its weights and of its mean outgoing radiance.
     albedo, emission = (per_texel(m, fine) for m in texel_materials(scene, fine, options.frame))
-    weight = _view_weight(device, commands, scene, fine, options)
-    weight = np.where(fine.covered, fine.texel_area if weight is None else weight, 0.0)
+    weight = _error_weight(device, commands, scene, fine, options)
     mean_all = mean_outgoing(irradiance, albedo, emission, weight, fine.covered)
     mean_part = mean_outgoing(irradiance, albedo, emission, weight, texels)
     share = float(weight[texels].sum() / max(weight.sum(), 1e-300))
@@ -547,6 +548,13 @@ def _exchange_again(device, commands, scene: Scene, fine, composed, coarse, patc
     return dataclasses.replace(composed, irradiance=irradiance, radiance=radiance, error=error, details=details,
                                seconds=composed.seconds + part.seconds, gpu_ms=summed_gpu_ms(composed, part),
                                directions=composed.directions + part.directions)
+
+
+def _error_weight(device, commands, scene: Scene, atlas, options: BakeOptions) -> np.ndarray:
+    """(H, W) the weights the estimate of a bake on `atlas` gives its texels: what the error
+    cameras see of each, or their areas."""
+    weight = _view_weight(device, commands, scene, atlas, options)
+    return np.where(atlas.covered, atlas.texel_area if weight is None else weight, 0.0)
 
 
 def _log_refinement(scene: Scene, result, atlas, refine) -> None:

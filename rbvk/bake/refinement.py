@@ -241,12 +241,15 @@ def resample(image: np.ndarray, source, target) -> np.ndarray:
     return out
 
 
-def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
+def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray, direct_share=None):
     """The bake on `fine_atlas`: its direct light `direct` (a bounces=0 BakeResult there)
     plus the gathered light of `coarse` (on `coarse_atlas`) resampled onto it; `albedo`
     (H1, W1, 3) the fine texels'. The estimate: the coarse exchange's own part (noise
     and burn-in bias, and the gathered light's resolution on the coarse texels it keeps)
-    and the fine direct light's (its noise and resolution)."""
+    and the fine direct light's (its noise and resolution). `direct` estimates its terms
+    over its own mean; `direct_share(irradiance)` (the direct light's mean over that of the
+    composed `irradiance`, weighed as the estimate weighs them) takes them to the whole
+    light's. None: 1, the terms as `direct` has them."""
     indirect = resample(coarse.gathered, coarse_atlas, fine_atlas)
     irradiance = np.where(fine_atlas.covered[..., None], direct.irradiance + indirect, 0.0)
     radiance = direct.radiance + albedo / np.pi * indirect
@@ -254,9 +257,11 @@ def compose(coarse, coarse_atlas, direct, fine_atlas, albedo: np.ndarray):
     exchange = math.hypot(math.sqrt(max(d.get("noise", 0.0) ** 2 - d.get("direct_noise", 0.0) ** 2, 0.0)),
                           d.get("bias", 0.0))
     gpu = summed_gpu_ms(coarse, direct)
-    direct_noise = direct.details.get("direct_noise", 0.0)
-    resolution = math.hypot(direct.details.get("resolution", 0.0), d.get("gathered_resolution", 0.0))
-    details = {**d, "refined": coarse.refine, "direct_noise": direct_noise, "resolution": resolution}
+    share = 1.0 if direct_share is None else direct_share(irradiance)
+    direct_noise = direct.details.get("direct_noise", 0.0) * share
+    resolution = math.hypot(direct.details.get("resolution", 0.0) * share, d.get("gathered_resolution", 0.0))
+    details = {**d, "refined": coarse.refine, "direct_noise": direct_noise, "resolution": resolution,
+               "direct_share": share}
     error = math.hypot(exchange, direct_noise, resolution)
     return dataclasses.replace(coarse, irradiance=irradiance, radiance=radiance, error=error,
                                seconds=coarse.seconds + direct.seconds, gpu_ms=gpu, light_errors=direct.light_errors,

@@ -673,6 +673,17 @@ def reflecting(albedo: np.ndarray, irradiance: np.ndarray, solved: np.ndarray) -
     return albedo if np.any((albedo * irradiance)[solved] > 0) else np.ones_like(albedo)
 
 
+def direct_share(direct: np.ndarray, whole: np.ndarray, albedo: np.ndarray, emission: np.ndarray,
+                 weight: np.ndarray, solved: np.ndarray) -> float:
+    """The direct light's mean outgoing radiance over the whole light's (`whole`, direct +
+    gathered, (H, W, 3)), weighed as `mean_outgoing` weighs them: what turns an error over
+    the direct light's own mean (its noise, its resolution term) into one over the whole
+    light's, the estimate's scale."""
+    albedo = reflecting(albedo, whole, solved)
+    mean = mean_outgoing(whole, albedo, emission, weight, solved)
+    return float(mean_outgoing(direct, albedo, emission, weight, solved) / mean) if mean > 0 else 1.0
+
+
 def mean_outgoing(irradiance: np.ndarray, albedo: np.ndarray, emission: np.ndarray, weight: np.ndarray,
                   solved: np.ndarray) -> float:
     """Area-weighted mean outgoing radiance albedo / pi E + L_e over the solved texels

@@ -139,3 +139,22 @@ def test_a_start_up_bias_is_seen(monkeypatch):
     rows = _bakes(0.04, tuple(range(8)))
     ratio, spread = rows[:, 0].mean(), rows[:, 0].std(ddof=1) / math.sqrt(len(rows))
     assert ratio < 1 - 3 * spread - iteration.BIAS_GOAL, (ratio, spread)
+
+
+def test_the_direct_lights_noise_counts_on_the_whole_lights_scale():
+    """The direct light's own noise (its replicates' spread) enters the estimate as an
+    error over the mean of the whole light, direct and gathered, as the exchange's does:
+    here the lit patch is a small share of the room's light, so an error over the direct
+    light's own mean would be several times too large."""
+    room = RandomRoom(0, 0.02)
+    rng = np.random.default_rng(5)
+    replicates = room.direct * (1 + 0.05 * rng.standard_normal((4, H, W, 3)))
+    direct = DirectLight(replicates.mean(axis=0), replicates, 0.0)
+    out = iteration.stochastic_iteration(room, direct, 16384, 0)
+    truth = room.direct + room.exact
+    # the replicates' deviations on the whole light: its lookup error over the whole's mean
+    whole_scale = lookup_error(truth + (replicates - replicates.mean(axis=0)), room.texel_albedo,
+                               room.texel_emission, room.weight, room.solved)
+    own_scale = lookup_error(replicates, room.texel_albedo, room.texel_emission, room.weight, room.solved)
+    assert own_scale > 2 * whole_scale  # the test can tell the two apart
+    assert out.details["direct_noise"] == pytest.approx(whole_scale, rel=0.05)

@@ -160,15 +160,21 @@ def bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """(n, C) `image` (H, W, C) looked up bilinearly at atlas positions `uv` (n, 2),
     clamped at the image's edges (a sampler's clamp-to-edge)."""
     h, w = image.shape[:2]
-    at = uv * [w, h] - 0.5
+    taps, weights = bilinear_taps(uv, w, h)
+    return (image.reshape(h * w, -1)[taps] * weights[..., None]).sum(axis=1)
+
+
+def bilinear_taps(uv: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """((n, 4) flat texel indices, (n, 4) weights) of a linear sampler's lookups, clamped at
+    the image's edges, at atlas positions `uv` (n, 2) in [0, 1] (texel centres at (i + 0.5) / size)."""
+    at = uv * [width, height] - 0.5
     x0, y0 = np.floor(at[:, 0]).astype(np.int64), np.floor(at[:, 1]).astype(np.int64)
-    fx, fy = (at[:, 0] - x0)[:, None], (at[:, 1] - y0)[:, None]
-
-    def tap(dx, dy):
-        return image[np.clip(y0 + dy, 0, h - 1), np.clip(x0 + dx, 0, w - 1)]
-
-    return (tap(0, 0) * (1 - fx) * (1 - fy) + tap(1, 0) * fx * (1 - fy) + tap(0, 1) * (1 - fx) * fy
-            + tap(1, 1) * fx * fy)
+    fx, fy = at[:, 0] - x0, at[:, 1] - y0
+    taps, weights = [], []
+    for dx, dy, wt in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        taps.append(np.clip(y0 + dy, 0, height - 1) * width + np.clip(x0 + dx, 0, width - 1))
+        weights.append(wt)
+    return np.stack(taps, axis=1), np.stack(weights, axis=1)
 
 
 def probe_squares(maps: np.ndarray, probe_light: np.ndarray, probes: LookupProbes, albedo: np.ndarray) -> np.ndarray:

@@ -862,17 +862,21 @@ def _write_textures(scene: Scene, part: BakedPart, tex_dir: Path, prefix: str, f
             "rbvk:estimatedRelativeRmsError": f"{result.error:.4g}", "rbvk:denoised": result.denoised or "no"}
     irr_path, lit_path = tex_dir / f"{prefix}.irradiance.exr", tex_dir / f"{prefix}.lit.exr"
     alpha = covered[..., None].astype(np.float32)
-    write(irr_path, np.concatenate([lighting(with_gutter(result.irradiance, covered)), alpha], axis=2), meta)
+    # the lighting maps (irradiance, SH) share one seam solve: their channels side by side
+    sh_names = SH_NAMES[:result.sh.shape[2]] if result.sh is not None else []
+    maps = [with_gutter(result.irradiance, covered)] + [with_gutter(result.sh[..., k, :], covered, lowest=None)
+                                                        for k in range(len(sh_names))]
+    maps = np.split(lighting(np.concatenate(maps, axis=2)), len(maps), axis=2)
+    write(irr_path, np.concatenate([maps[0], alpha], axis=2), meta)
     write(lit_path, lit_map(with_gutter(lit, covered)), {**meta, "rbvk:quantity": "albedo * irradiance / pi + emission"})
     preview_path = tex_dir / f"{prefix}.lit.preview.png"
     write_preview_png(preview_path, lit, covered)
     sh_files = {}
-    if result.sh is not None:
-        for k, name in enumerate(SH_NAMES[:result.sh.shape[2]]):
-            sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
-            write(sh_path, lighting(with_gutter(result.sh[..., k, :], covered, lowest=None)),
-                  {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})", "rbvk:shBasis": SH_BASIS})
-            sh_files[name] = f"textures/{sh_path.name}"
+    for name, sh_map in zip(sh_names, maps[1:]):
+        sh_path = tex_dir / f"{prefix}.sh.{name}.exr"
+        write(sh_path, sh_map,
+              {**meta, "rbvk:quantity": f"SH {name} of incident radiance ({SH_UNITS})", "rbvk:shBasis": SH_BASIS})
+        sh_files[name] = f"textures/{sh_path.name}"
     return _Textures(f"textures/{irr_path.name}", f"textures/{lit_path.name}", sh_files,
                      f"textures/{preview_path.name}")
 

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lookup_probes import bilinear_taps
+
 MAX_ANGLE_DEG = 2.0  # planes further apart than this meet at a crease, which is left alone
 SAMPLES_PER_TEXEL = 3  # seam samples per texel of edge length (on its longer side)
 SEAM_WEIGHT = 64.0  # a seam sample's agreement against one texel's data weight
@@ -119,10 +121,9 @@ def find_seams(triangles: np.ndarray, uvs: np.ndarray, width: int, height: int,
     per_edge = np.maximum(2, np.ceil(SAMPLES_PER_TEXEL * length)).astype(np.int64)
     edge = np.repeat(np.arange(len(per_edge)), per_edge)
     t = (np.arange(per_edge.sum()) - np.repeat(np.cumsum(per_edge) - per_edge, per_edge) + 0.5) / per_edge[edge]
-    at_a = a0[edge] + t[:, None] * (a1 - a0)[edge]
-    at_b = b0[edge] + t[:, None] * (b1 - b0)[edge]
-    taps_a, weights_a = _bilinear_taps(at_a, width, height)
-    taps_b, weights_b = _bilinear_taps(at_b, width, height)
+    size = np.array([width, height])
+    taps_a, weights_a = bilinear_taps((a0[edge] + t[:, None] * (a1 - a0)[edge]) / size, width, height)
+    taps_b, weights_b = bilinear_taps((b0[edge] + t[:, None] * (b1 - b0)[edge]) / size, width, height)
     return Seams(width, height, taps_a, weights_a, taps_b, weights_b, idx[ta[keep]][edge], idx[tb[keep]][edge],
                  int(keep.sum()))
 
@@ -135,19 +136,6 @@ def _lexless(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         less |= ~decided & (a[..., k] < b[..., k])
         decided |= a[..., k] != b[..., k]
     return less
-
-
-def _bilinear_taps(at: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
-    """The four texels (flat indices) and weights of a linear sampler's lookup, clamped at
-    the image's edges, at positions `at` (n, 2) in texel units (texel centres at i + 0.5)."""
-    x, y = at[:, 0] - 0.5, at[:, 1] - 0.5
-    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
-    fx, fy = x - x0, y - y0
-    taps, weights = [], []
-    for dx, dy, w in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
-        taps.append(np.clip(y0 + dy, 0, height - 1) * width + np.clip(x0 + dx, 0, width - 1))
-        weights.append(w)
-    return np.stack(taps, axis=1), np.stack(weights, axis=1)
 
 
 def stitch(image: np.ndarray, seams: Seams, covered: np.ndarray) -> np.ndarray:

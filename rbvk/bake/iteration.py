@@ -236,8 +236,8 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
     sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done - discarded) if sh_order else 0.0
     log.info("stochastic iteration: %d rounds, %d directions, estimated error %.3g (direct light's noise %.3g, "
              "all noise %.3g, burn-in bias %.2g)", rounds, done, error, direct_noise, noise, bias)
-    log.info("the estimate leaves out: the gathered light's and DomeLight's or DistantLight's variation within one "
-             "texel (the resolution term sees curvature over a few; the area lights' is measured at probes), and "
+    log.info("the estimate leaves out: the gathered light's and DomeLight's variation within one texel (the "
+             "resolution term sees curvature over a few; the area and distant lights' is measured at probes), and "
              "whatever a renderer adds (edges, its own sampling)")
     gathered_variance = chains_variance(estimates)  # the chains share the direct light's total
     variance = gathered_variance + chains_variance(direct.replicates)  # of the irradiance, per texel

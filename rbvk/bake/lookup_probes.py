@@ -1,4 +1,4 @@
-"""The area lights' lookup error measured where a renderer reads the map, not inferred
+"""The explicit lights' lookup error measured where a renderer reads the map, not inferred
 from the texels: light that varies within one texel (the contact shadow where a panel
 stands in a floor, the edge of a small bright quad) leaves no curvature in the texel
 values for rbvk.bake.resolution to see, yet a bilinear lookup misses it.
@@ -7,7 +7,8 @@ Probes are surface points drawn with the estimate's own weights (the cameras' vi
 rbvk.bake.view_weights, or area): a texel with probability proportional to its weight,
 one of its open sub-cells (rbvk.bake.texel_validity's mask: never the part inside
 geometry) uniformly, a uniform point in that sub-cell. The area-light pass lights them
-with the texels' own light samples (rbvk.bake.solver._probe_light replays them), so each replicate's
+with the texels' own light samples (rbvk.bake.solver._probe_light replays them), the
+DistantLights finer bundles along each (rbvk.bake.sun_probes), so each area replicate's
 difference between the map's lookup there (the map as written: invalid texels filled,
 the gutter continued, bilinear) and the probe's own light carries the same sampling
 noise on both sides, which mostly cancels. Over the replicates, the squared mean

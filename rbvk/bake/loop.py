@@ -4,7 +4,7 @@
    leak test's texel validity and each texel's sample point (rbvk.bake.texel_validity);
 1. **direct light**: DistantLights by bundles along their directions, area lights by
    explicit sampling with shadow maps, each with independent replicates (its noise); the
-   area lights' lookup error measured at probes where the cameras read the map;
+   explicit lights' lookup error measured at probes where the cameras read the map;
 2. **resolution**: the direct light's lookup error from the texel grid itself, and where
    finer texels would pay (rbvk.bake.refinement), for the caller to bake again;
 3. **exchange**: radiance exchange between consecutive fragments of ray-bundles, by
@@ -198,7 +198,7 @@ def light_error(transport: Transport, estimates: np.ndarray) -> float:
 
 def direct_light(passes: Passes, plan: BakePlan, transport: Transport, progress) -> tuple[DirectLight, list]:
     """The explicitly sampled lights' irradiance with REPLICATES independent estimates
-    (restored as saved with --resume), and the area lights' lookup probes."""
+    (restored as saved with --resume), and the lookup probes of both."""
     from .interrupt import reached
     from .progress import announce
 
@@ -217,13 +217,13 @@ def direct_light(passes: Passes, plan: BakePlan, transport: Transport, progress)
             e, sh, h = _distant_light(passes.tracer, passes.target, passes.sun, lights.distant, transport.solved,
                                       schedule.target_error, passes.trace, schedule.seed, errors)
             direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
+        taken = LightSamples()
         if lights.area:
-            taken = LightSamples()
             e, sh, h = _area_light(passes.device, passes.commands, passes.geometry, plan.atlas, passes.points,
                                    lights.area, schedule.target_error, passes.rng, sh_order, passes.gpu,
                                    transport.solved, light_errors, errors, record=taken)
             direct = DirectLight(direct.total + e, direct.replicates + h, direct.sh + sh)
-            probe_area_lights(passes, plan, transport, taken, e, h)
+        probe_direct_light(passes, plan, transport, taken if lights.area else None, direct)
     if transport.checkpoint is not None and restored is None:
         transport.checkpoint.save_direct(direct, light_errors)
     reached("direct")
@@ -231,17 +231,27 @@ def direct_light(passes: Passes, plan: BakePlan, transport: Transport, progress)
     return direct, light_errors
 
 
-def probe_area_lights(passes: Passes, plan: BakePlan, transport: Transport, taken: LightSamples,
-                      irradiance: np.ndarray, replicates: np.ndarray) -> None:
-    """The area lights' lookup error where the cameras read the map (rbvk.bake.lookup_probes),
-    the probes lit with the texels' own samples: into `transport.sub_texel`."""
+def probe_direct_light(passes: Passes, plan: BakePlan, transport: Transport, taken: LightSamples | None,
+                       direct: DirectLight) -> None:
+    """The explicitly sampled lights' lookup error where the cameras read the map
+    (rbvk.bake.lookup_probes), into `transport.sub_texel`: the probes lit by the area
+    lights with the texels' own samples (`taken`), and by the DistantLights with finer
+    bundles along them (rbvk.bake.sun_probes)."""
+    from .sun_probes import sun_probe_light
+
     known = transport.known
     probes = _lookup_probes(plan.atlas, plan.surfaces.triangles, transport, known, plan.surfaces.displacement,
-                            plan.schedule.seed, plan.view, irradiance)
-    if probes is not None:
-        lit = _probe_light(passes.device, passes.commands, passes.geometry, probes.centred(passes.geometry.center),
-                           plan.lights.area, taken, passes.gpu)
-        transport.sub_texel = _sub_texel(transport, probes, replicates, lit, transport.texel_albedo, known)
+                            plan.schedule.seed, plan.view, direct.total)
+    if probes is None:
+        return
+    points = probes.centred(passes.geometry.center)
+    lit = np.zeros((len(direct.replicates), len(points), 3))
+    if taken is not None:
+        lit += _probe_light(passes.device, passes.commands, passes.geometry, points, plan.lights.area, taken,
+                            passes.gpu)
+    if plan.lights.distant:
+        lit += sun_probe_light(passes, plan.lights.distant, points, plan.schedule.seed, len(direct.replicates))
+    transport.sub_texel = _sub_texel(transport, probes, direct.replicates, lit, transport.texel_albedo, known)
 
 
 @dataclass
@@ -333,7 +343,7 @@ def estimate(plan: BakePlan, transport: Transport, direct: DirectLight, out: Exc
     sub_texel = _relative(transport.sub_texel, out.irradiance, albedo, emission, weight, known)
     if sub_texel > 0:  # what the probes found beyond the curvature term
         details["sub_texel"] = sub_texel
-        log.info("the area lights' light within a texel, measured at lookup probes: estimated lookup error %.3g "
+        log.info("the lights' light within a texel, measured at lookup probes: estimated lookup error %.3g "
                  "beyond the resolution term's", sub_texel)
         resolution = math.hypot(resolution, sub_texel)
     again = None

@@ -332,9 +332,9 @@ def _relative(sub_texel: SubTexel | None, irradiance: np.ndarray, albedo: np.nda
 
 def _lookup_probes(atlas: Atlas, triangles: np.ndarray, transport, known: np.ndarray, displacement, seed: int,
                    view, irradiance: np.ndarray):
-    """The area lights' lookup probes (rbvk.bake.lookup_probes): the error cameras'
+    """The explicit lights' lookup probes (rbvk.bake.lookup_probes): the error cameras'
     pixels where `view` (rbvk.bake.view_weights.View) has them, drawn more often where the
-    area lights' reflected light (from their `irradiance` (H, W, 3)) jumps between texels,
+    lights' reflected light (from their `irradiance` (H, W, 3)) jumps between texels,
     else points over the `known` texels by the estimate's weights; from their own
     generator (the bake's stays as it was)."""
     from .lookup_probes import draw_probes, jumps, pixel_probes

@@ -650,8 +650,8 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
     albedo = reflecting(albedo, mean_e, solved)
     dev = albedo / np.pi * (estimates - mean_e) / np.sqrt(k * (k - 1))
 
-    def dot(a, b):  # over chains and channels
-        return np.sum(a * b, axis=(0, -1))
+    def dot(a, b):  # over chains and channels, without the product's temporary
+        return np.einsum("k...c,k...c->...", a, b)
 
     var = dot(dev, dev)  # single texels: the fallback
     cell = solved[:-1, :-1] & solved[1:, :-1] & solved[:-1, 1:] & solved[1:, 1:]

@@ -38,58 +38,69 @@ def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.n
     the light's slope instead of holding the border value, a first-order error over half
     a texel that a lightmap's gutter otherwise adds (rbvk.bake.resolution.border_error).
     The second ring fills the corners from the first, so a linear field is continued
-    exactly there too."""
-    out = image.copy()
-    known = covered.copy()
-    for _ in range(min(EXTRAPOLATED_RINGS, texels) if extrapolate else 0):
-        out, known = _extrapolated_ring(out, known, lowest)
-        texels -= 1
-    for _ in range(texels):
-        acc = np.zeros_like(out)
-        cnt = np.zeros(known.shape, np.int64)
-        best_key = np.full(known.shape, np.inf)
-        for dy, dx in STEPS:
-            shifted_known = neighbour(known, dy, dx, False)
-            shifted = neighbour(out, dy, dx)
-            if darkest:
-                key = np.where(shifted_known, shifted[..., :3].sum(axis=-1), np.inf)
-                better = key < best_key
-                acc[better], best_key[better] = shifted[better], key[better]
-            else:
-                acc += np.where(shifted_known[..., None], shifted, 0.0)
-            cnt += shifted_known
-        grow = ~known & (cnt > 0)
-        if region is not None:
-            grow &= region
-        if not grow.any():
+    exactly there too.
+
+    Each ring reads only its frontier (the unknown texels beside known ones), every
+    texel of a ring from the values before it, so the cost goes with the texels filled,
+    not with the atlas (a bake fills a few thousand of a few hundred thousand, many times)."""
+    h, w = covered.shape
+    out = image.reshape(h * w, -1).copy()
+    known = covered.ravel().copy()
+    allowed = None if region is None else region.ravel()
+    around = _neighbours(h, w)
+    growable = ~known if allowed is None else ~known & allowed
+    frontier = np.flatnonzero(growable & _any_known(around, known))
+    for ring in range(texels):
+        if not len(frontier):
             break
-        out[grow] = acc[grow] if darkest else acc[grow] / cnt[grow][:, None]
-        known = known | grow
+        linear = extrapolate and ring < EXTRAPOLATED_RINGS
+        nb = around[frontier]  # (m, 4), -1 beyond the image
+        have = (nb >= 0) & known[np.maximum(nb, 0)]
+        values = out[np.maximum(nb, 0)]  # (m, 4, C)
+        if linear:  # the border texel and the one inside it, along the same step
+            inner = np.take_along_axis(around[np.maximum(nb, 0)], np.arange(4)[None, :, None], axis=2)[..., 0]
+            have &= (inner >= 0) & known[np.maximum(inner, 0)]
+            values = 2 * values - out[np.maximum(inner, 0)]
+        grow = have.any(axis=1)
+        if not grow.any():
+            if linear:
+                continue  # the mean rings may still fill what no line continues
+            break
+        have, values, filled = have[grow], values[grow], frontier[grow]
+        if darkest:
+            key = np.where(have, values[..., :3].sum(axis=-1), np.inf)
+            new = values[np.arange(len(filled)), np.argmin(key, axis=1)]
+        else:
+            new = np.where(have[..., None], values, 0.0).sum(axis=1) / have.sum(axis=1)[:, None]
+            if linear and lowest is not None:
+                new = np.maximum(new, lowest)
+        out[filled] = new
+        known[filled] = True
+        nxt = around[filled].ravel()
+        frontier = np.union1d(frontier[~grow], nxt[nxt >= 0])  # those left, and the new texels' neighbours
+        frontier = frontier[growable[frontier] & ~known[frontier]]
+    return out.reshape(image.shape)
+
+
+def _neighbours(h: int, w: int) -> np.ndarray:
+    """(h * w, 4) the flat index of each texel's neighbour along STEPS, -1 beyond the image."""
+    ys, xs = np.divmod(np.arange(h * w), w)
+    out = np.full((h * w, len(STEPS)), -1, np.int64)
+    for k, (dy, dx) in enumerate(STEPS):
+        y, x = ys + dy, xs + dx
+        inside = (y >= 0) & (y < h) & (x >= 0) & (x < w)
+        out[inside, k] = y[inside] * w + x[inside]
     return out
+
+
+def _any_known(around: np.ndarray, known: np.ndarray) -> np.ndarray:
+    return ((around >= 0) & known[np.maximum(around, 0)]).any(axis=1)
 
 
 def with_gutter(image: np.ndarray, covered: np.ndarray, lowest: float | None = 0.0) -> np.ndarray:
     """A light map as the bake writes it: its gutter continued linearly from the charts'
     borders (`dilate`, extrapolate=True); `lowest` None for signed maps (SH)."""
     return dilate(image, covered, extrapolate=True, lowest=lowest)
-
-
-def _extrapolated_ring(image: np.ndarray, known: np.ndarray, lowest: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """`dilate`'s linear first ring: (image, known) with the uncovered texels that have a
-    border texel and the one inside it in some direction filled."""
-    acc = np.zeros_like(image)
-    cnt = np.zeros(known.shape, np.int64)
-    for dy, dx in STEPS:
-        both = neighbour(known, dy, dx, False) & neighbour(known, 2 * dy, 2 * dx, False) & ~known
-        value = 2 * neighbour(image, dy, dx) - neighbour(image, 2 * dy, 2 * dx)
-        acc += np.where(both[..., None], value, 0.0)
-        cnt += both
-    grow = cnt > 0
-    out = image.copy()
-    out[grow] = acc[grow] / cnt[grow][:, None]
-    if lowest is not None:
-        out[grow] = np.maximum(out[grow], lowest)
-    return out, known | grow
 
 
 def write_exr(path: Path, pixels: np.ndarray, attributes: dict[str, str]) -> None:

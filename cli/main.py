@@ -488,6 +488,17 @@ if __name__ == "__main__":  # pragma: no cover
     main()
 
 
+def _bytes(ctx, param, value):
+    if value is None:
+        return None
+    from rbvk.vk.memory import parse_bytes
+
+    parsed = parse_bytes(value)
+    if parsed is None:
+        raise click.BadParameter(f"{value!r} is not a number of bytes > 0 (a K, M or G suffix may follow)")
+    return parsed
+
+
 def _positive_float(ctx, param, value):
     if value is not None and not (value > 0 and math.isfinite(value)):  # click takes "inf" and "nan"
         raise click.BadParameter("must be a finite number > 0")
@@ -553,6 +564,10 @@ def _positive_float(ctx, param, value):
               help="Make the light maps agree where two charts meet on one surface (two meshes side by side, or "
                    "a mesh the unwrap cut): both sides' texels along the shared edge are solved together so the "
                    "lookups match, as Unity's and Bakery's seam stitching do. Creases and T-junctions are left alone.")
+@click.option("--memory-budget", default=None, metavar="BYTES", callback=_bytes,
+              help="Device memory the bake may hold at once, in bytes or with a K, M or G suffix (default: 90 % of "
+                   "the device's memory): what does not fit falls back as on a smaller device (area-light shadow "
+                   "maps at half the edge, bundles traced in tiles, the atlas in sectors), so the peak stays under it.")
 @click.option("--resume", is_flag=True,
               help="Continue an interrupted bake from the checkpoint it left beside the output (OUT.checkpoint/); "
                    "refused if the stage, the options or rbvk changed since.")
@@ -560,7 +575,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
          bounces: int | None, sh: str, target_error: float, time_limit: float | None, seed: int,
          wanted: str | None, frame: float | None, max_texels: int | None, solver: str | None, bind: str,
          package: bool, texture_format: str, as_json: bool, error_camera: str, denoise: bool,
-         probes: str, stitch_seams: bool, resume: bool) -> None:
+         probes: str, stitch_seams: bool, memory_budget: int | None, resume: bool) -> None:
     """Bake global illumination of STAGE into light maps and a new USD layer.
 
     The input is never modified: the new layer sublayers it and holds only overs (the
@@ -602,7 +617,7 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
     options = BakeOptions(output, directions, bundle_res, texel_size, bounces, target_error, time_limit, seed,
                           wanted, frame, sh, max_texels, solver, bind=bind, texture_format=texture_format,
                           package=package, error_camera=error_camera, resume=resume, denoise=denoise,
-                          probes=probe_option, stitch_seams=stitch_seams)
+                          probes=probe_option, stitch_seams=stitch_seams, memory_budget=memory_budget)
     from rbvk.bake.progress import BakeProgressLine
 
     with BakeProgressLine(sys.stderr) as progress:
@@ -622,7 +637,8 @@ def bake(stage: Path, output: Path | None, directions: int, bundle_res: int | No
                f"{summary.atlas[0]}x{summary.atlas[1]} ({summary.texels} texels of {summary.texel_size:.3g} m), "
                f"bundles {summary.bundle_res}^2, "
                + (f"{summary.sectors} sectors, " if summary.sectors > 1 else "")
-               + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)}")
+               + f"peak GPU memory {_fmt_bytes(summary.peak_gpu_bytes)} of a {_fmt_bytes(summary.memory_budget)} "
+               "budget")
     if summary.probes is not None:
         p = summary.probes
         click.echo(f"light probes: {len(p.positions)} of a {'x'.join(str(n) for n in p.dims)} grid of {p.spacing:.3g} m "
@@ -643,6 +659,7 @@ def _bake_json(summary) -> dict:
             # the estimate is the bake's before denoising; "denoiser" names what denoised it
             "denoised": bool(summary.denoised), "denoiser": summary.denoised,
             "directions": summary.directions, "peak_gpu_bytes": summary.peak_gpu_bytes,
+            "memory_budget_bytes": summary.memory_budget,
             "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
             "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,
             "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings),

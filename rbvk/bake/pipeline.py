@@ -55,6 +55,7 @@ class BakeOptions:
     denoise: bool = False  # OIDN's RTLightmap filter on the finished maps (rbvk.bake.denoise; optional pyoidn)
     probes: str | float | None = None  # light probes: "auto" or a grid spacing in metres (rbvk.bake.light_probes)
     stitch_seams: bool = True  # the maps agree where charts meet on one surface (rbvk.bake.seams)
+    memory_budget: int | None = None  # bytes of device memory the bake may hold (None: rbvk.vk.memory.default_budget)
 
 
 @dataclass
@@ -79,6 +80,7 @@ class BakeSummary:
     package: Path | None = None  # the .usdz, with BakeOptions.package
     denoised: str = ""  # what denoised the maps (BakeOptions.denoise); `error` is of the bake before it
     probes: object = None  # rbvk.bake.light_probes.LightProbes, with BakeOptions.probes
+    memory_budget: int = 0  # the device memory the bake was allowed (bytes; peak_gpu_bytes stays under it)
 
 
 @dataclass
@@ -305,7 +307,7 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
 def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> BakeSummary:
     from ..vk.commands import CommandPool
     from ..vk.device import Device
-    from ..vk.memory import Allocation
+    from ..vk.memory import Allocation, memory_budget
     from .checkpoint import Checkpoint, bake_key
     from .interrupt import reached
     from .progress import announce
@@ -331,7 +333,8 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
     with Device(options.device, features=features) as device:
         texel, res = scene_defaults(scene, options, MAX_BUNDLE_RES)
         budget = options.max_texels or MAX_TEXELS
-        with CommandPool(device, "bake/commands") as commands:
+        allowed = device_budget(device, options)
+        with memory_budget(allowed), CommandPool(device, "bake/commands") as commands:
             parts = _bake_in_memory(device, commands, scene, texel, res, budget, options, sh_order, progress)
         peak = Allocation.peak_bytes
         device_name = device.record.name
@@ -348,7 +351,24 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
                        texel, device_name, scene.warnings,
                        len(parts) if parts[0].name else 1, worst.solver, worst.burn_in,
                        viewed_from(scene, parts), package_path(output) if options.package else None, worst.denoised,
-                       parts[0].result.probes)
+                       parts[0].result.probes, allowed)
+
+
+def device_budget(device, options: BakeOptions) -> int:
+    """The device memory this bake may hold: `options.memory_budget`, or by default
+    rbvk.vk.memory.DEFAULT_SHARE of the device's largest device-local heap. What does not
+    fit in it falls back as a smaller device would (rbvk.vk.memory), and the log says so."""
+    from ..vk.memory import DEFAULT_SHARE, default_budget, device_memory
+
+    heap = device_memory(device)
+    if options.memory_budget is not None:
+        log.info("device memory budget %.1f MiB (--memory-budget; the device's heap %.1f MiB)",
+                 options.memory_budget / 2 ** 20, heap / 2 ** 20)
+        return int(options.memory_budget)
+    allowed = default_budget(device)
+    log.info("device memory budget %.1f MiB (%.0f%% of the device's %.1f MiB heap; --memory-budget sets another)",
+             allowed / 2 ** 20, 100 * DEFAULT_SHARE, heap / 2 ** 20)
+    return allowed
 
 
 def viewed_from(scene: Scene, parts: list) -> list[str]:

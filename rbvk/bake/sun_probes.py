@@ -24,7 +24,7 @@ log = logging.getLogger("rbvk.bake")
 
 FINE = 8  # the probes' bundles: pixels this many times smaller than the bake's
 MAX_FINE_RESOLUTION = 4096
-BUNDLES = 8  # per replicate and light
+BUNDLES = 2  # per replicate and light (8 as good on sunsky: the same estimate to 1 %, 6 s more on lavapipe)
 LIFT_PIXELS = 0.5  # towards the light, beyond the surface's own slope across half a pixel
 MAX_SLOPE = 16.0  # a grazing sun's lift stops here (its light is cos-small there)
 Y00 = 0.5 / np.sqrt(np.pi)  # SH L2's constant coefficient: the sun pass adds E Y00 per unshadowed bundle

@@ -151,11 +151,39 @@ def view_weights(device, commands, stage, cameras: list[str], triangles, uvs, at
     return None if view is None else view.weight
 
 
+MIN_VIEW_PIXELS = 64  # the view's longer side, at the least, when device memory refuses a larger one
+_SHRUNK: set = set()  # (camera, width, height) views already said to be drawn smaller
+
+
+def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int, height: int, frame):
+    """(lookups, width, height): the camera's texel lookups at SUBPIXELS^2 a pixel of a
+    width x height image, or, where device memory (the bake's budget) refuses its render
+    targets, of one half as wide and high, down to MIN_VIEW_PIXELS, with a warning: the
+    view only weighs the texels, and a coarser image weighs them nearly alike."""
+    from ..render.offline import draw_lightmap
+    from ..usd_io.camera import load_camera
+    from ..vk.errors import OutOfDeviceMemory
+
+    s = SUBPIXELS
+    while True:
+        view = dataclasses.replace(load_camera(stage, camera, s * width, s * height, frame), exposure=1.0)
+        try:
+            with device.released_on_error():
+                return draw_lightmap(device, commands, scene, view, s * width, s * height, samples=1), width, height
+        except OutOfDeviceMemory as exc:
+            if max(width, height) // 2 < MIN_VIEW_PIXELS:
+                raise
+            said = (camera, width, height) in _SHRUNK  # once a bake: each atlas (sector) draws its view
+            _SHRUNK.add((camera, width, height))
+            (log.debug if said else log.warning)(
+                "%s: out of device memory for the error estimate's %dx%d view (%s): drawing it at %dx%d", camera,
+                width, height, exc, max(width // 2, 1), max(height // 2, 1))
+            width, height = max(width // 2, 1), max(height // 2, 1)
+
+
 def camera_view(device, commands, stage, cameras: list[str], triangles, uvs, atlas_shape, emitting, presence=None,
                 displacement=None, lights=(), frame=None) -> View | None:
     """The View from `cameras` (paths on `stage`); None when no camera sees a lit surface."""
-    from ..render.offline import draw_lightmap
-    from ..usd_io.camera import load_camera
     from ..usd_io.common import SceneError
 
     occluders = light_triangles(lights)
@@ -166,11 +194,11 @@ def camera_view(device, commands, stage, cameras: list[str], triangles, uvs, atl
     for camera in cameras:
         try:
             width, height = image_size(stage, camera, frame)
-            view = dataclasses.replace(load_camera(stage, camera, s * width, s * height, frame), exposure=1.0)
+            lookups, width, height = _drawn_within_memory(device, commands, scene, stage, camera, width, height,
+                                                          frame)
         except SceneError as exc:  # a broken camera does not stop the bake, it only has no view
             log.warning("%s; left out of the error estimate's view", exc)
             continue
-        lookups = draw_lightmap(device, commands, scene, view, s * width, s * height, samples=1)
         weights = splat(lookups, atlas_shape)
         if weights.sum() > 0:
             total += weights / weights.sum()

@@ -1,13 +1,17 @@
 """Device memory: type selection and allocations that know their size and mapping.
 
-`RBVK_MEMORY_LIMIT` (bytes, or with a K, M or G suffix: KiB, MiB, GiB) caps the bytes
-rbvk holds allocated at once: an allocation that would pass it fails as the driver's
-would, with OutOfDeviceMemory (VK_ERROR_OUT_OF_DEVICE_MEMORY), so that the fallbacks
-for a device too small (tiled bundles, a bake in sectors) can be tested on any device.
+A memory budget caps the bytes rbvk holds allocated at once: an allocation that would
+pass it fails as the driver's would, with OutOfDeviceMemory (VK_ERROR_OUT_OF_DEVICE_MEMORY),
+and the fallbacks for a device too small take over (area-light shadow maps at half the
+edge, bundles traced in tiles, a bake in sectors), so a bake's peak stays under it. The
+budget in force is the smaller of `memory_budget`'s (`rbvk bake --memory-budget`, by
+default DEFAULT_SHARE of the device's largest device-local heap) and
+`RBVK_MEMORY_LIMIT`'s (bytes, or with a K, M or G suffix: KiB, MiB, GiB; for tests).
 """
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 
 import vulkan as vk
 
@@ -34,19 +38,57 @@ def find_memory_type(device, type_bits: int, wanted: int, fallback: int | None =
     raise RbvkError(f"no memory type with flags {wanted:#x} among type bits {type_bits:#x}")
 
 
-def memory_limit() -> int | None:
-    """The bytes $RBVK_MEMORY_LIMIT allows, or None (no limit but the device's)."""
-    text = os.environ.get(LIMIT_ENV, "").strip()
-    if not text:
-        return None
-    number, suffix = (text[:-1], text[-1].upper()) if text[-1].upper() in "KMG" else (text, "")
+DEFAULT_SHARE = 0.9  # of the largest device-local heap: the rest for the driver and other programs
+_budget: int | None = None  # `memory_budget`'s bytes, while one is in force
+
+
+def parse_bytes(text: str) -> int | None:
+    """Bytes from `text` (a number, optionally with a K, M or G suffix: KiB, MiB, GiB), or
+    None where it is not a number of bytes > 0."""
+    text = text.strip()
+    number, suffix = (text[:-1], text[-1].upper()) if text and text[-1].upper() in "KMG" else (text, "")
     try:
         value = int(float(number) * _SUFFIXES[suffix])
     except (ValueError, OverflowError):
-        value = -1
-    if value <= 0:
-        raise RbvkError(f"{LIMIT_ENV}={text!r}: not a number of bytes > 0 (a K, M or G suffix may follow)")
-    return value
+        return None
+    return value if value > 0 else None
+
+
+def memory_limit() -> int | None:
+    """The bytes rbvk may hold allocated: the smaller of the budget in force and
+    $RBVK_MEMORY_LIMIT's, or None (no limit but the device's)."""
+    text = os.environ.get(LIMIT_ENV, "").strip()
+    env = None
+    if text:
+        env = parse_bytes(text)
+        if env is None:
+            raise RbvkError(f"{LIMIT_ENV}={text!r}: not a number of bytes > 0 (a K, M or G suffix may follow)")
+    limits = [v for v in (env, _budget) if v is not None]
+    return min(limits) if limits else None
+
+
+@contextmanager
+def memory_budget(limit: int | None):
+    """Allocations inside stay under `limit` bytes in all (None: no budget of this kind)."""
+    global _budget
+    previous, _budget = _budget, limit
+    try:
+        yield
+    finally:
+        _budget = previous
+
+
+def device_memory(device) -> int:
+    """The size of the device's largest device-local memory heap (bytes)."""
+    props = device.memory_properties
+    sizes = [props.memoryHeaps[i].size for i in range(props.memoryHeapCount)
+             if props.memoryHeaps[i].flags & vk.VK_MEMORY_HEAP_DEVICE_LOCAL_BIT]
+    return int(max(sizes, default=0) or max(props.memoryHeaps[i].size for i in range(props.memoryHeapCount)))
+
+
+def default_budget(device) -> int:
+    """What `rbvk bake` allows by default: DEFAULT_SHARE of the largest device-local heap."""
+    return int(DEFAULT_SHARE * device_memory(device))
 
 
 class Allocation(Resource):
@@ -66,7 +108,7 @@ class Allocation(Resource):
         try:
             limit = memory_limit()
             if limit is not None and Allocation.live_bytes + size > limit:
-                raise OutOfDeviceMemory(f"{context}: VkErrorOutOfDeviceMemory ({LIMIT_ENV}={limit} bytes, "
+                raise OutOfDeviceMemory(f"{context}: VkErrorOutOfDeviceMemory (memory budget {limit} bytes, "
                                         f"{Allocation.live_bytes} in use)", size)
             info = vk.VkMemoryAllocateInfo(allocationSize=size, memoryTypeIndex=type_index)
             try:

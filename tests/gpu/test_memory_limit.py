@@ -46,7 +46,7 @@ def test_an_allocation_past_the_limit_fails_and_leaves_nothing(device, monkeypat
     monkeypatch.setenv("RBVK_MEMORY_LIMIT", str(live + (1 << 20)))
     with Buffer(device, 1 << 19, buf.STORAGE, "test/fits"):
         with pytest.raises(OutOfDeviceMemory, match=r"vkAllocateMemory\(test/too_big/memory, \d+ bytes\): "
-                                                    r"VkErrorOutOfDeviceMemory \(RBVK_MEMORY_LIMIT="):
+                                                    r"VkErrorOutOfDeviceMemory \(memory budget "):
             Buffer(device, 1 << 20, buf.STORAGE, "test/too_big")
         with pytest.raises(OutOfDeviceMemory):
             Image(device, 1024, 1024, vk.VK_FORMAT_R32G32B32A32_SFLOAT, SAMPLED, "test/too_big_image")

@@ -294,7 +294,11 @@ def exchange(plan: BakePlan, transport: Transport, direct: DirectLight) -> Excha
     """The exchange loop of the plan's schedule (none with bounces=0: the estimate is then
     the direct light's lookup error, the full bake's metric)."""
     schedule = plan.schedule
-    if schedule.bounces == 0:
+    flat = schedule.bounces != 0 and nothing_to_exchange(plan, transport)
+    if flat:
+        log.info("nothing to exchange: every surface lies in one plane and no DomeLight lights it, so no surface "
+                 "sees another; the light map is the direct light")
+    if schedule.bounces == 0 or flat:
         noise = light_error(transport, direct.replicates) if plan.lights.explicit else 0.0
         return Exchanged(direct.total, noise, 0.0, 0, 0, details={"direct_noise": noise})
     if schedule.method == "iteration":
@@ -304,6 +308,25 @@ def exchange(plan: BakePlan, transport: Transport, direct: DirectLight) -> Excha
         return stochastic_iteration(transport, direct, directions, plan.sh_order)
     directions = JACOBI_DIRECTIONS if schedule.directions is None else schedule.directions
     return _jacobi(transport, direct, directions, schedule.bounces, schedule.bounce_threshold, plan.sh_order)
+
+
+def nothing_to_exchange(plan: BakePlan, transport: Transport) -> bool:
+    """Whether the exchange would gather exactly nothing (model only what the scene
+    needs): every triangle in one plane, nothing displaced, no far field held and no
+    DomeLight (whose light the exchange gathers): no surface can see another, so every
+    bundle line meets one fragment and exchanges with none."""
+    lights, triangles = plan.lights, np.asarray(plan.surfaces.triangles, float)
+    if any(lights.dome_radiance) or lights.dome_texture is not None or plan.surfaces.displacement is not None \
+            or transport.held.any() or not len(triangles):
+        return False
+    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    if not np.any(lengths > 0):
+        return False
+    n = normals[np.argmax(lengths)] / lengths.max()
+    offsets = triangles.reshape(-1, 3) @ n
+    size = float(np.ptp(triangles.reshape(-1, 3), axis=0).max())
+    return bool(np.ptp(offsets) <= 1e-6 * max(size, 1e-30))
 
 
 def light_probes(passes: Passes, plan: BakePlan, transport: Transport, out: Exchanged, progress):

@@ -152,7 +152,7 @@ def view_weights(device, commands, stage, cameras: list[str], triangles, uvs, at
 
 
 MIN_VIEW_PIXELS = 64  # the view's longer side, at the least, when device memory refuses a larger one
-_SHRUNK: set = set()  # (camera, width, height) views already said to be drawn smaller
+_SHRUNK: set = set()  # (stage, camera, width, height) views already said to be drawn smaller
 
 
 def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int, height: int, frame):
@@ -173,8 +173,9 @@ def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int
         except OutOfDeviceMemory as exc:
             if max(width, height) // 2 < MIN_VIEW_PIXELS:
                 raise
-            said = (camera, width, height) in _SHRUNK  # once a bake: each atlas (sector) draws its view
-            _SHRUNK.add((camera, width, height))
+            key = (id(stage), camera, width, height)  # once a bake (its stage): each atlas (sector) draws its view
+            said = key in _SHRUNK
+            _SHRUNK.add(key)
             (log.debug if said else log.warning)(
                 "%s: out of device memory for the error estimate's %dx%d view (%s): drawing it at %dx%d", camera,
                 width, height, exc, max(width // 2, 1), max(height // 2, 1))

@@ -491,12 +491,12 @@ if __name__ == "__main__":  # pragma: no cover
 def _bytes(ctx, param, value):
     if value is None:
         return None
-    from rbvk.vk.memory import parse_bytes
+    from rbvk.vk.memory import budget_bytes
 
-    parsed = parse_bytes(value)
-    if parsed is None:
-        raise click.BadParameter(f"{value!r} is not a number of bytes > 0 (a K, M or G suffix may follow)")
-    return parsed
+    try:
+        return budget_bytes(value)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
 
 
 def _positive_float(ctx, param, value):

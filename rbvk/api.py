@@ -25,8 +25,9 @@ def bake(stage, output=None, *, progress=None, **options):
     `options` are rbvk.bake.pipeline.BakeOptions' fields (the CLI's options: directions,
     bundle_res, texel_size, bounces, target_error, time_limit, seed, device, frame, sh,
     max_texels, solver, error_camera, bind, texture_format, package, resume, denoise,
-    probes ("auto" or a spacing in metres), stitch_seams, memory_budget (bytes, or "512M")). `progress(BakeProgress)` is called after every
-    exchange batch (stage, bounce or round, directions, error, elapsed seconds)."""
+    probes ("auto" or a spacing in metres), stitch_seams, memory_budget (bytes, or "512M")).
+    `progress(BakeProgress)` is called after every exchange batch (stage, bounce or round,
+    directions, error, elapsed seconds)."""
     from .bake.light_probes import parse_probes
     from .bake.pipeline import BakeOptions, bake_stage
     from .vk.errors import RbvkError
@@ -38,13 +39,12 @@ def bake(stage, output=None, *, progress=None, **options):
     if options.get("probes") is not None:  # "auto", "none" or a spacing (a number or its text)
         options["probes"] = parse_probes(str(options["probes"]))
     if options.get("memory_budget") is not None:  # bytes, or their text with a K, M or G suffix
-        from .vk.memory import parse_bytes
+        from .vk.memory import budget_bytes
 
-        budget = parse_bytes(str(options["memory_budget"]))
-        if budget is None:
-            raise RbvkError(f"rbvk.bake: memory_budget={options['memory_budget']!r}: not a number of bytes > 0 "
-                            "(a K, M or G suffix may follow)")
-        options["memory_budget"] = budget
+        try:
+            options["memory_budget"] = budget_bytes(options["memory_budget"])
+        except ValueError as exc:
+            raise RbvkError(f"rbvk.bake: memory_budget: {exc}") from None
     stage = Path(stage)
     if not stage.exists():
         raise RbvkError(f"{stage}: no such file")

@@ -55,7 +55,7 @@ class BakeOptions:
     denoise: bool = False  # OIDN's RTLightmap filter on the finished maps (rbvk.bake.denoise; optional pyoidn)
     probes: str | float | None = None  # light probes: "auto" or a grid spacing in metres (rbvk.bake.light_probes)
     stitch_seams: bool = True  # the maps agree where charts meet on one surface (rbvk.bake.seams)
-    memory_budget: int | None = None  # bytes of device memory the bake may hold (None: rbvk.vk.memory.default_budget)
+    memory_budget: int | None = None  # bytes of device memory the bake may hold (None: device_budget's default)
 
 
 @dataclass
@@ -106,6 +106,7 @@ class Scene:
     opacity_textures: list = field(default_factory=list)  # rbvk.bake.opacity.TexturedOpacity, per point
     cameras: list[str] = field(default_factory=list)  # whose view the error estimate takes (error_cameras)
     checkpoint: object = None  # rbvk.bake.checkpoint.Checkpoint of this bake (None: nothing saved)
+    shrunk_views: set = field(default_factory=set)  # camera views drawn smaller for memory, said once (view_weights)
 
 
 def load_scene(path: Path, frame: float | None) -> Scene:
@@ -358,14 +359,14 @@ def device_budget(device, options: BakeOptions) -> int:
     """The device memory this bake may hold: `options.memory_budget`, or by default
     rbvk.vk.memory.DEFAULT_SHARE of the device's largest device-local heap. What does not
     fit in it falls back as a smaller device would (rbvk.vk.memory), and the log says so."""
-    from ..vk.memory import DEFAULT_SHARE, default_budget, device_memory
+    from ..vk.memory import DEFAULT_SHARE, device_memory
 
     heap = device_memory(device)
     if options.memory_budget is not None:
         log.info("device memory budget %.1f MiB (--memory-budget; the device's heap %.1f MiB)",
                  options.memory_budget / 2 ** 20, heap / 2 ** 20)
         return int(options.memory_budget)
-    allowed = default_budget(device)
+    allowed = int(DEFAULT_SHARE * heap)
     log.info("device memory budget %.1f MiB (%.0f%% of the device's %.1f MiB heap; --memory-budget sets another)",
              allowed / 2 ** 20, 100 * DEFAULT_SHARE, heap / 2 ** 20)
     return allowed
@@ -676,7 +677,7 @@ def _camera_view(device, commands, scene: Scene, atlas, options: BakeOptions):
     def draw():
         view = camera_view(device, commands, scene.stage, cameras, scene.triangles, atlas.uvs,
                            (atlas.height, atlas.width), np.any(scene.emission > 0, axis=-1), scene.presence,
-                           scene.displacement, scene.area, options.frame)
+                           scene.displacement, scene.area, options.frame, scene.shrunk_views)
         if view is not None:
             log.info("error estimate: the image seen from %s", ", ".join(cameras))
         return view

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -82,14 +83,17 @@ def dilate(image: np.ndarray, covered: np.ndarray, texels: int = 4, region: np.n
     return out.reshape(image.shape)
 
 
+@lru_cache(maxsize=8)
 def _neighbours(h: int, w: int) -> np.ndarray:
-    """(h * w, 4) the flat index of each texel's neighbour along STEPS, -1 beyond the image."""
+    """(h * w, 4) the flat index of each texel's neighbour along STEPS, -1 beyond the image
+    (read-only: shared by every dilation of an atlas of that size)."""
     ys, xs = np.divmod(np.arange(h * w), w)
     out = np.full((h * w, len(STEPS)), -1, np.int64)
     for k, (dy, dx) in enumerate(STEPS):
         y, x = ys + dy, xs + dx
         inside = (y >= 0) & (y < h) & (x >= 0) & (x < w)
         out[inside, k] = y[inside] * w + x[inside]
+    out.setflags(write=False)
     return out
 
 

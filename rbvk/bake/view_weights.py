@@ -152,14 +152,15 @@ def view_weights(device, commands, stage, cameras: list[str], triangles, uvs, at
 
 
 MIN_VIEW_PIXELS = 64  # the view's longer side, at the least, when device memory refuses a larger one
-_SHRUNK: set = set()  # (stage, camera, width, height) views already said to be drawn smaller
 
 
-def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int, height: int, frame):
+def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int, height: int, frame,
+                         shrunk: set):
     """(lookups, width, height): the camera's texel lookups at SUBPIXELS^2 a pixel of a
     width x height image, or, where device memory (the bake's budget) refuses its render
-    targets, of one half as wide and high, down to MIN_VIEW_PIXELS, with a warning: the
-    view only weighs the texels, and a coarser image weighs them nearly alike."""
+    targets, of one half as wide and high, down to MIN_VIEW_PIXELS, with a warning (once
+    for each (camera, size) in `shrunk`, which a bake keeps for all its atlases): the view
+    only weighs the texels, and a coarser image weighs them nearly alike."""
     from ..render.offline import draw_lightmap
     from ..usd_io.camera import load_camera
     from ..vk.errors import OutOfDeviceMemory
@@ -173,9 +174,8 @@ def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int
         except OutOfDeviceMemory as exc:
             if max(width, height) // 2 < MIN_VIEW_PIXELS:
                 raise
-            key = (id(stage), camera, width, height)  # once a bake (its stage): each atlas (sector) draws its view
-            said = key in _SHRUNK
-            _SHRUNK.add(key)
+            said = (camera, width, height) in shrunk
+            shrunk.add((camera, width, height))
             (log.debug if said else log.warning)(
                 "%s: out of device memory for the error estimate's %dx%d view (%s): drawing it at %dx%d", camera,
                 width, height, exc, max(width // 2, 1), max(height // 2, 1))
@@ -183,8 +183,9 @@ def _drawn_within_memory(device, commands, scene, stage, camera: str, width: int
 
 
 def camera_view(device, commands, stage, cameras: list[str], triangles, uvs, atlas_shape, emitting, presence=None,
-                displacement=None, lights=(), frame=None) -> View | None:
-    """The View from `cameras` (paths on `stage`); None when no camera sees a lit surface."""
+                displacement=None, lights=(), frame=None, shrunk: set | None = None) -> View | None:
+    """The View from `cameras` (paths on `stage`); None when no camera sees a lit surface.
+    `shrunk`: the views already said to be drawn smaller (a bake's, across its atlases)."""
     from ..usd_io.common import SceneError
 
     occluders = light_triangles(lights)
@@ -196,7 +197,7 @@ def camera_view(device, commands, stage, cameras: list[str], triangles, uvs, atl
         try:
             width, height = image_size(stage, camera, frame)
             lookups, width, height = _drawn_within_memory(device, commands, scene, stage, camera, width, height,
-                                                          frame)
+                                                          frame, set() if shrunk is None else shrunk)
         except SceneError as exc:  # a broken camera does not stop the bake, it only has no view
             log.warning("%s; left out of the error estimate's view", exc)
             continue

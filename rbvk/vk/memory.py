@@ -54,6 +54,15 @@ def parse_bytes(text: str) -> int | None:
     return value if value > 0 else None
 
 
+def budget_bytes(value) -> int:
+    """`value` (bytes, or their text with a K, M or G suffix) as bytes; ValueError naming it
+    where it is not a number of bytes > 0 (`rbvk bake --memory-budget`, `rbvk.bake`)."""
+    parsed = parse_bytes(str(value))
+    if parsed is None:
+        raise ValueError(f"{value!r} is not a number of bytes > 0 (a K, M or G suffix may follow)")
+    return parsed
+
+
 def memory_limit() -> int | None:
     """The bytes rbvk may hold allocated: the smaller of the budget in force and
     $RBVK_MEMORY_LIMIT's, or None (no limit but the device's)."""
@@ -84,11 +93,6 @@ def device_memory(device) -> int:
     sizes = [props.memoryHeaps[i].size for i in range(props.memoryHeapCount)
              if props.memoryHeaps[i].flags & vk.VK_MEMORY_HEAP_DEVICE_LOCAL_BIT]
     return int(max(sizes, default=0) or max(props.memoryHeaps[i].size for i in range(props.memoryHeapCount)))
-
-
-def default_budget(device) -> int:
-    """What `rbvk bake` allows by default: DEFAULT_SHARE of the largest device-local heap."""
-    return int(DEFAULT_SHARE * device_memory(device))
 
 
 class Allocation(Resource):

@@ -659,7 +659,7 @@ def _bake_json(summary) -> dict:
             # the estimate is the bake's before denoising; "denoiser" names what denoised it
             "denoised": bool(summary.denoised), "denoiser": summary.denoised,
             "directions": summary.directions, "peak_gpu_bytes": summary.peak_gpu_bytes,
-            "memory_budget_bytes": summary.memory_budget,
+            "memory_budget_bytes": summary.memory_budget, "stage_seconds": dict(summary.stage_seconds),
             "texel_size_m": summary.texel_size, "atlas": list(summary.atlas), "texels": summary.texels,
             "bundle_resolution": summary.bundle_res, "sectors": summary.sectors, "device": summary.device,
             "outputs": [str(p) for p in _bake_outputs(summary)], "warnings": list(summary.warnings),

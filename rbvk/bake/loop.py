@@ -39,6 +39,7 @@ from .resolution import chains_variance, resolution_error
 from .solver import (CHAIN_STEPS, ITERATION_DIRECTIONS, JACOBI_DIRECTIONS, REPLICATES, SOLVERS, BakeResult,
                      DirectLight, Exchanged, LightSamples, Transport, _area_light, _distant_light, _jacobi,
                      _lookup_probes, _probe_light, _relative, _sub_texel, direct_share, lookup_error, per_texel)
+from .stage_times import stage
 
 log = logging.getLogger("rbvk.bake")
 
@@ -50,15 +51,24 @@ def bake(device, commands, plan: BakePlan, progress=None) -> BakeResult:
     its goal, for the caller to bake again on finer texels (rbvk.bake.refinement.compose)."""
     _check(plan)
     start = time.perf_counter()
-    texels = receiving_texels(plan)                                                  # 0. texels
-    with Passes(device, commands, plan) as passes:
-        transport = texel_validity(passes, plan, texels, start, progress)
-        direct, light_errors = direct_light(passes, plan, transport, progress)         # 1. direct light
-        coarse = direct_resolution(plan, transport, direct)                            # 2. resolution
-        exchanged = exchange(plan, transport, direct)                                  # 3. exchange
-        probes = light_probes(passes, plan, transport, exchanged, progress)            # 3'. light probes
-    exchanged, again = estimate(plan, transport, direct, exchanged, coarse)            # 4. estimate
-    result = light_maps(plan, transport, direct, exchanged, coarse, again, passes.gpu, light_errors, start)  # 5. maps
+    with stage("texels"):
+        texels = receiving_texels(plan)                                              # 0. texels
+    with stage("passes"), Passes(device, commands, plan) as passes:
+        with stage("texels"):
+            transport = texel_validity(passes, plan, texels, start, progress)
+        with stage("direct light"):
+            direct, light_errors = direct_light(passes, plan, transport, progress)     # 1. direct light
+        with stage("resolution"):
+            coarse = direct_resolution(plan, transport, direct)                        # 2. resolution
+        with stage("exchange"):
+            exchanged = exchange(plan, transport, direct)                              # 3. exchange
+        with stage("light probes"):
+            probes = light_probes(passes, plan, transport, exchanged, progress)        # 3'. light probes
+    with stage("estimate"):
+        exchanged, again = estimate(plan, transport, direct, exchanged, coarse)        # 4. estimate
+    with stage("maps"):
+        result = light_maps(plan, transport, direct, exchanged, coarse, again, passes.gpu, light_errors,
+                            start)                                                     # 5. maps
     result.probes = probes
     return result
 

@@ -25,6 +25,7 @@ import numpy as np
 from ..vk.errors import RbvkError
 from .light_probes import probe_grid
 from .sh_maps import SH_BASIS, SH_NAMES, SH_UNITS, layer_data, mesh_sh_orders, triangle_sh_orders
+from .stage_times import stage, timed_bake
 
 log = logging.getLogger("rbvk.bake")
 
@@ -81,6 +82,7 @@ class BakeSummary:
     denoised: str = ""  # what denoised the maps (BakeOptions.denoise); `error` is of the bake before it
     probes: object = None  # rbvk.bake.light_probes.LightProbes, with BakeOptions.probes
     memory_budget: int = 0  # the device memory the bake was allowed (bytes; peak_gpu_bytes stays under it)
+    stage_seconds: dict = field(default_factory=dict)  # wall seconds per stage (rbvk.bake.stage_times)
 
 
 @dataclass
@@ -300,9 +302,12 @@ def bake_stage(path: Path, options: BakeOptions, progress=None) -> BakeSummary:
         return (f"`rbvk bake --resume` continues from {folder.name}" if (folder / "key.json").is_file() else
                 "it stopped before its first checkpoint: bake again")
 
-    with handled_signals(hint), OutputLock(output):
+    with handled_signals(hint), OutputLock(output), timed_bake() as times:
         remove_stale_temps([output.parent, output.parent / "textures"])
-        return _bake_locked(path, output, options, progress)
+        summary = _bake_locked(path, output, options, progress)
+    summary.stage_seconds = dict(times.seconds)
+    log.info("where the time went: %s", times.summary(summary.seconds))
+    return summary
 
 
 def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> BakeSummary:
@@ -319,7 +324,8 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
 
         load_denoiser()
     announce(progress, "loading the scene")
-    scene = load_scene(path, options.frame)                                   # 1. scene
+    with stage("scene"):
+        scene = load_scene(path, options.frame)                               # 1. scene
     reached("loading")
     scene.checkpoint = Checkpoint(output, bake_key(path, options), options.resume)
     for w in scene.warnings:
@@ -331,7 +337,9 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
     log.info("light maps: %s", f"SH L{sh_order}" if sh_order else "L0 (irradiance)")
     # Tessellation only where a mesh is displaced (model only what the scene needs).
     features = ("shaderBufferFloat32AtomicAdd",) + (("tessellationShader",) if scene.displacement else ())
-    with Device(options.device, features=features) as device:
+    with stage("device"):
+        device = Device(options.device, features=features)
+    with device:
         texel, res = scene_defaults(scene, options, MAX_BUNDLE_RES)
         budget = options.max_texels or MAX_TEXELS
         allowed = device_budget(device, options)
@@ -343,7 +351,8 @@ def _bake_locked(path: Path, output: Path, options: BakeOptions, progress) -> Ba
         announce(progress, "denoising", part="")
         parts = _denoised(parts)
     announce(progress, "output", part="")
-    textures = write_outputs(scene, parts, output, options, texel, res)       # 4. output
+    with stage("output"):
+        textures = write_outputs(scene, parts, output, options, texel, res)   # 4. output
     scene.checkpoint.remove()
     worst = max(parts, key=lambda p: p.result.error).result
     return BakeSummary(output, textures, time.perf_counter() - start, worst.directions, worst.bounces,
@@ -441,8 +450,9 @@ def _bake_parts(device, commands, scene: Scene, texel: float, res: int, budget: 
 
     if texels <= budget:
         announce(progress, "layout")
-        atlas = build_atlas(scene.triangles, scene.groups, texel,                  # 2. layout
-                            displacement=scene.displacement, **_instancing(scene.meshes))
+        with stage("layout"):
+            atlas = build_atlas(scene.triangles, scene.groups, texel,              # 2. layout
+                                displacement=scene.displacement, **_instancing(scene.meshes))
         log.info("atlas %dx%d at %.3g m a texel, bundles %d^2", atlas.width, atlas.height, texel, res)
         reached("atlas")
         refine = _refinement(scene, atlas, options, budget, sh_order, texel, res)
@@ -629,10 +639,12 @@ def _plan(device, commands, scene: Scene, atlas, res: int, options: BakeOptions,
     from .progress import announce
 
     announce(progress, "texel materials")
-    albedo, emission = texel_materials(scene, atlas, options.frame)
+    with stage("texel materials"):
+        albedo, emission = texel_materials(scene, atlas, options.frame)
     textured = scene.opacity_textures
     announce(progress, "error view")
-    view = _camera_view(device, commands, scene, atlas, options)
+    with stage("camera view"):
+        view = _camera_view(device, commands, scene, atlas, options)
     return BakePlan(
         Surfaces(scene.triangles, albedo, emission, scene.presence, pack_opacity(textured, len(scene.triangles)),
                  texel_presence(atlas, scene.presence, textured), displacement),

@@ -39,6 +39,11 @@ def test_lists_over_the_budget_are_traced_in_tiles_and_bake_the_same_maps(tmp_pa
     assert whole.returncode == 0, whole.stderr
     free = json.loads(whole.stdout)
     assert free["memory_budget_bytes"] == int(DEFAULT_SHARE * device_memory(device)) > free["peak_gpu_bytes"]
+    # where the time went: the bake's stages, adding up to no more than its time
+    stages = free["stage_seconds"]
+    assert {"scene", "device", "layout", "texels", "exchange", "output"} <= set(stages)
+    assert all(s >= 0 for s in stages.values()) and sum(stages.values()) <= free["seconds"]
+    assert "where the time went: " in whole.stderr
     budget = 6 * free["peak_gpu_bytes"] // 10
     tight = bake(tmp_path, "tight/tiles.baked.usda", "--memory-budget", str(budget))
     assert tight.returncode == 0, tight.stderr

@@ -125,6 +125,17 @@ TRIANGLE_PLANE = Struct(
     doc="Plane of one input triangle: the append pass intersects its pixel's ray with it exactly.",
 )
 
+TEXEL_PLANE = Struct(
+    "TexelPlane",
+    (
+        Field("origin", "vec4", "the triangle's first corner, centre-relative (xyz); w: its atlas x in texels"),
+        Field("grad_x", "vec4", "gradient of the atlas x (texels) along the triangle's plane (xyz); w: its atlas y"),
+        Field("grad_y", "vec4", "gradient of the atlas y (texels) along the triangle's plane (xyz); w unused"),
+    ),
+    doc="The light-map lookup of one triangle: atlas (x, y) = (origin.w + grad_x . (p - origin), "
+        "grad_x.w + grad_y . (p - origin)) for a point p on (or projected onto) its plane.",
+)
+
 BUNDLE_PARAMS = Struct(
     "BundleParams",
     (
@@ -469,6 +480,7 @@ STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
     NODE_NEIGHBOURS,
     TRIANGLE_PLANE,
+    TEXEL_PLANE,
     BUNDLE_PARAMS,
     TILE_PUSH,
     BUNDLE_COUNTERS,
@@ -598,13 +610,12 @@ EXCHANGE_BINDINGS = BindingTable(
     "EXCHANGE",
     (
         Binding("u_exchange", 0, "uniform_buffer", "ExchangeParamsBlock", EXCHANGE_PARAMS),
-        Binding("s_positions", 1, "storage_buffer", "PositionBuffer"),
-        Binding("s_lightmap_uvs", 2, "storage_buffer", "LightmapUvBuffer"),
-        Binding("s_radiance", 3, "storage_buffer", "RadianceBuffer"),
-        Binding("s_irradiance", 4, "storage_buffer", "IrradianceBuffer"),
-        Binding("s_lightmap_points", 5, "storage_buffer", "LightmapPointBuffer"),
-        Binding("u_dome", 6, "combined_image_sampler"),
-        Binding("s_sh", 7, "storage_buffer", "ShBuffer"),
+        Binding("s_texel_planes", 1, "storage_buffer", "TexelPlaneBuffer", TEXEL_PLANE),
+        Binding("s_radiance", 2, "storage_buffer", "RadianceBuffer"),
+        Binding("s_irradiance", 3, "storage_buffer", "IrradianceBuffer"),
+        Binding("s_lightmap_points", 4, "storage_buffer", "LightmapPointBuffer"),
+        Binding("u_dome", 5, "combined_image_sampler"),
+        Binding("s_sh", 6, "storage_buffer", "ShBuffer"),
     ),
     set=1,
 )

@@ -9,12 +9,9 @@
 layout(std140, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_EXCHANGE) uniform ExchangeParamsBlock {
     ExchangeParams x;
 } u_exchange;
-layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_POSITIONS) readonly buffer PositionBuffer {
-    float p[];  // 9 floats a triangle, centre-relative, as the vertex buffer
-} s_positions;
-layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_LIGHTMAP_UVS) readonly buffer LightmapUvBuffer {
-    vec2 uv[];  // 3 a triangle, in [0, 1]^2 of the atlas
-} s_lightmap_uvs;
+layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_TEXEL_PLANES) readonly buffer TexelPlaneBuffer {
+    TexelPlane planes[];  // one a triangle (rbvk.passes.radiance_exchange.texel_planes)
+} s_texel_planes;
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_RADIANCE) readonly buffer RadianceBuffer {
     vec4 L[];  // outgoing radiance of each texel's front side
 } s_radiance;
@@ -22,25 +19,16 @@ layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_IRRADIANCE) buffer
     float e[];  // [half][texel][r, g, b, samples]
 } s_irradiance;
 
-vec3 vertex(uint tri, uint k) {
-    uint base = 9u * tri + 3u * k;
-    return vec3(s_positions.p[base], s_positions.p[base + 1u], s_positions.p[base + 2u]);
-}
-
 // Texel of the light map under the hit point of this pixel's ray with triangle `tri`, and
-// the sub-cell of the texel it falls in (row-major, LIGHTMAP_SUPERSAMPLE^2 a texel).
+// the sub-cell of the texel it falls in (row-major, LIGHTMAP_SUPERSAMPLE^2 a texel). The
+// atlas position is affine on the triangle's plane, so it is one plane per triangle
+// (three vector loads, two dot products), not the corners' barycentrics.
 uint texel_cell_of(uint tri, vec3 hit, out uint cell) {
-    vec3 a = vertex(tri, 0u), b = vertex(tri, 1u), c = vertex(tri, 2u);
-    vec3 e0 = b - a, e1 = c - a, ep = hit - a;
-    float d00 = dot(e0, e0), d01 = dot(e0, e1), d11 = dot(e1, e1);
-    float d20 = dot(ep, e0), d21 = dot(ep, e1);
-    float denom = d00 * d11 - d01 * d01;
-    float w1 = (d11 * d20 - d01 * d21) / denom;
-    float w2 = (d00 * d21 - d01 * d20) / denom;
-    vec2 uv = (1.0 - w1 - w2) * s_lightmap_uvs.uv[3u * tri] + w1 * s_lightmap_uvs.uv[3u * tri + 1u]
-              + w2 * s_lightmap_uvs.uv[3u * tri + 2u];
+    TexelPlane plane = s_texel_planes.planes[tri];
+    vec3 offset = hit - plane.origin.xyz;
+    vec2 texels = vec2(plane.origin.w + dot(plane.grad_x.xyz, offset), plane.grad_x.w + dot(plane.grad_y.xyz, offset));
     uvec2 size = uvec2(u_exchange.x.atlas_width, u_exchange.x.atlas_height);
-    vec2 at = clamp(uv * vec2(size), vec2(0.0), vec2(size) - 1e-3);
+    vec2 at = clamp(texels, vec2(0.0), vec2(size) - 1e-3);
     uvec2 t = uvec2(at);
     uvec2 sub = min(uvec2(fract(at) * float(LIGHTMAP_SUPERSAMPLE)), uvec2(LIGHTMAP_SUPERSAMPLE - 1));
     cell = sub.y * uint(LIGHTMAP_SUPERSAMPLE) + sub.x;
@@ -81,10 +69,18 @@ layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_SH) buffer ShBuffe
     float c[];  // [half][texel][coefficient 0 .. (sh_order + 1)^2 - 1][r, g, b]
 } s_sh;
 
+// Whether receive_sh projects at all. A pass compiled with LIGHTMAP_SH 0 carries no SH
+// code: on lavapipe its mere presence (a dynamically indexed local array) halves the
+// exchange's speed even when sh_order is 0 at run time (BENCHMARKS.md section 39).
+#ifndef LIGHTMAP_SH
+#define LIGHTMAP_SH 1
+#endif
+
 // Adds the SH projection (order u_exchange.x.sh_order) of radiance arriving from
 // direction `toward` (unit), with the per-sample weight `weight` (1 / cos for
 // cosine-distributed bundle hits).
 void receive_sh(uint texel, vec3 radiance, vec3 toward, float weight) {
+#if LIGHTMAP_SH
     if (u_exchange.x.sh_order == 0u) return;
     float y[SH_MAX_COEFFICIENTS];
     sh_l2(toward, y);
@@ -98,6 +94,7 @@ void receive_sh(uint texel, vec3 radiance, vec3 toward, float weight) {
         atomicAdd(s_sh.c[base + 3u * k + 1u], radiance.g * yk);
         atomicAdd(s_sh.c[base + 3u * k + 2u], radiance.b * yk);
     }
+#endif
 }
 
 // The texel's sample-point normal (w = 1 where covered).

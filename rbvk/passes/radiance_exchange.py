@@ -15,7 +15,7 @@ import contextlib
 import numpy as np
 import vulkan as vk
 
-from ..layouts import CONSTANTS, EXCHANGE_BINDINGS, EXCHANGE_PARAMS, TILE_PUSH
+from ..layouts import CONSTANTS, EXCHANGE_BINDINGS, EXCHANGE_PARAMS, TEXEL_PLANE, TILE_PUSH
 from ..vk import buffer as buf
 from ..vk.buffer import Buffer, zero_for_compute
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
@@ -23,6 +23,32 @@ from ..vk.pipeline import ComputePipeline, PipelineLayout
 from .bundle_raster import tile_push_values
 
 GROUP = CONSTANTS["WALK_GROUP_SIZE"]
+
+
+def texel_planes(triangles: np.ndarray, uvs: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(T, 3, 4) float32 TexelPlane rows of centre-relative `triangles` (T, 3, 3) with
+    light-map `uvs` (T, 3, 2) in [0, 1]^2 of a width x height atlas: the atlas position in
+    texels is affine on each triangle's plane, origin.w + grad_x . (p - a) across and
+    grad_x.w + grad_y . (p - a) down. For a point off the plane (a displaced surface's hit)
+    the gradients lie in the plane, so it is the orthogonal projection's position, the
+    least-squares barycentrics of the corners. A degenerate triangle maps to its first
+    corner's texel. Computed in float64: the GPU adds only the offset from `a`."""
+    tri = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+    texels = np.asarray(uvs, np.float64).reshape(-1, 3, 2) * [width, height]
+    a, e0, e1 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((e0, e0), (e0, e1), (e1, e1)))
+    denom = d00 * d11 - d01 * d01
+    ok = denom > 1e-30 * np.maximum(d00 * d11, 1e-300)
+    inv = np.where(ok, 1.0 / np.where(ok, denom, 1.0), 0.0)[:, None]
+    # rows of the pseudo-inverse of [e0 e1]: the barycentrics w1, w2 of p - a
+    r1, r2 = (d11[:, None] * e0 - d01[:, None] * e1) * inv, (d00[:, None] * e1 - d01[:, None] * e0) * inv
+    du, dv = texels[:, 1] - texels[:, 0], texels[:, 2] - texels[:, 0]  # (T, 2) each
+    grad = r1[:, :, None] * du[:, None, :] + r2[:, :, None] * dv[:, None, :]  # (T, 3 xyz, 2 atlas axes)
+    out = np.zeros((len(tri), 3, 4))
+    out[:, 0, :3], out[:, 0, 3] = a, texels[:, 0, 0]
+    out[:, 1, :3], out[:, 1, 3] = grad[:, :, 0], texels[:, 0, 1]
+    out[:, 2, :3] = grad[:, :, 1]
+    return np.ascontiguousarray(out, np.float32)
 
 
 class LightmapTarget:
@@ -73,10 +99,12 @@ class LightmapTarget:
                           SAMPLED | TRANSFER_DST, "exchange/dome")
         self.dome.upload(commands, rgba)
         self.dome_sampler = Sampler(device, "exchange/dome_sampler", linear=True, clamp=False)
-        uv32 = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 2)
-        self.uvs = Buffer(device, max(uv32.nbytes, 16), buf.STORAGE | buf.TRANSFER_DST, "exchange/lightmap_uvs")
-        if uv32.size:
-            self.uvs.upload(commands, uv32)
+        geometry = tracer.geometry
+        planes = texel_planes(geometry.world_triangles - geometry.center, uvs, self.width, self.height)
+        self.planes = Buffer(device, max(planes.nbytes, TEXEL_PLANE.size), buf.STORAGE | buf.TRANSFER_DST,
+                             "exchange/texel_planes")
+        if planes.size:
+            self.planes.upload(commands, planes)
         self.radiance = Buffer(device, 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST, "exchange/radiance")
         self.irradiance = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                                  "exchange/irradiance")
@@ -89,11 +117,7 @@ class LightmapTarget:
         points = np.zeros((self.texels, 2, 4), np.float32) if texel_points is None else texel_points
         self.points = Buffer(device, max(points.nbytes, 32), buf.STORAGE | buf.TRANSFER_DST, "exchange/texel_points")
         self.points.upload(commands, np.ascontiguousarray(points, np.float32))
-        positions = tracer.geometry.positions
-        self._no_positions = None
-        if positions is None:  # empty scene: bind a stand-in
-            positions = self._no_positions = Buffer(device, 16, buf.STORAGE, "exchange/no_positions")
-        for name, resource in (("u_exchange", self.params), ("s_positions", positions), ("s_lightmap_uvs", self.uvs),
+        for name, resource in (("u_exchange", self.params), ("s_texel_planes", self.planes),
                                ("s_radiance", self.radiance), ("s_irradiance", self.irradiance),
                                ("s_lightmap_points", self.points), ("s_sh", self.irradiance if self.sh is None else self.sh)):
             self.descriptors.write(name, resource)
@@ -136,8 +160,8 @@ class LightmapTarget:
         return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
 
     def destroy(self) -> None:
-        for r in (self.sh, self.dome_sampler, self.dome, self._no_positions, self.points, self.irradiance, self.radiance, self.uvs, self.params, self.descriptors,
-                  self.layout, self.set_layout):
+        for r in (self.sh, self.dome_sampler, self.dome, self.points, self.irradiance, self.radiance, self.planes,
+                  self.params, self.descriptors, self.layout, self.set_layout):
             if r is not None:
                 r.destroy()
 
@@ -166,8 +190,10 @@ class LightmapPass:
 
 
 def radiance_exchange(target: LightmapTarget) -> LightmapPass:
-    """Exchange between consecutive fragments (glsl/passes/radiance_exchange.comp)."""
-    return LightmapPass(target, "passes/radiance_exchange.comp", "exchange")
+    """Exchange between consecutive fragments (glsl/include/radiance_exchange.glsl), with
+    the SH accumulators only where the target has them (radiance_exchange_sh.comp)."""
+    source = "passes/radiance_exchange_sh.comp" if target.sh_order else "passes/radiance_exchange.comp"
+    return LightmapPass(target, source, "exchange")
 
 
 def distant_light(target: LightmapTarget) -> LightmapPass:

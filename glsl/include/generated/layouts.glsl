@@ -41,13 +41,12 @@
 #define BUNDLE_BINDING_OPACITY_TEXTURES 11
 #define BUNDLE_SET 0
 #define EXCHANGE_BINDING_EXCHANGE 0
-#define EXCHANGE_BINDING_POSITIONS 1
-#define EXCHANGE_BINDING_LIGHTMAP_UVS 2
-#define EXCHANGE_BINDING_RADIANCE 3
-#define EXCHANGE_BINDING_IRRADIANCE 4
-#define EXCHANGE_BINDING_LIGHTMAP_POINTS 5
-#define EXCHANGE_BINDING_DOME 6
-#define EXCHANGE_BINDING_SH 7
+#define EXCHANGE_BINDING_TEXEL_PLANES 1
+#define EXCHANGE_BINDING_RADIANCE 2
+#define EXCHANGE_BINDING_IRRADIANCE 3
+#define EXCHANGE_BINDING_LIGHTMAP_POINTS 4
+#define EXCHANGE_BINDING_DOME 5
+#define EXCHANGE_BINDING_SH 6
 #define EXCHANGE_SET 1
 #define SHADOW_BINDING_SHADOW_MAP 0
 #define SHADOW_BINDING_TEXEL_POINTS 1
@@ -184,6 +183,13 @@ struct NodeNeighbours {
 // Plane of one input triangle: the append pass intersects its pixel's ray with it exactly.
 struct TrianglePlane {
     vec4 plane;  // offset 0: unit normal (xyz) and offset w = dot(n, p) of the centre-relative triangle
+};
+
+// The light-map lookup of one triangle: atlas (x, y) = (origin.w + grad_x . (p - origin), grad_x.w + grad_y . (p - origin)) for a point p on (or projected onto) its plane.
+struct TexelPlane {
+    vec4 origin;  // offset 0: the triangle's first corner, centre-relative (xyz); w: its atlas x in texels
+    vec4 grad_x;  // offset 16: gradient of the atlas x (texels) along the triangle's plane (xyz); w: its atlas y
+    vec4 grad_y;  // offset 32: gradient of the atlas y (texels) along the triangle's plane (xyz); w unused
 };
 
 // Per-direction parameters of a ray-bundle; a host-mapped uniform buffer rewritten per direction.

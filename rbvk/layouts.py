@@ -110,15 +110,6 @@ BUNDLE_NODE = Struct(
     doc="One fragment of a per-pixel linked list (12 bytes, as in the measured probe).",
 )
 
-NODE_NEIGHBOURS = Struct(
-    "NodeNeighbours",
-    (
-        Field("front", "uint", "nearest node towards the ray origin (smaller depth), or NODE_NONE"),
-        Field("behind", "uint", "nearest node further along d, or NODE_NONE"),
-    ),
-    doc="The two neighbours of a node along its ray, found by the list walk.",
-)
-
 TRIANGLE_PLANE = Struct(
     "TrianglePlane",
     (Field("plane", "vec4", "unit normal (xyz) and offset w = dot(n, p) of the centre-relative triangle"),),
@@ -478,7 +469,6 @@ SPLAT_POINT = Struct(
 
 STRUCTS: tuple[Struct, ...] = (
     BUNDLE_NODE,
-    NODE_NEIGHBOURS,
     TRIANGLE_PLANE,
     TEXEL_PLANE,
     BUNDLE_PARAMS,
@@ -589,13 +579,12 @@ BUNDLE_BINDINGS = BindingTable(
         Binding("s_nodes", 2, "storage_buffer", "BundleNodeBuffer", BUNDLE_NODE),
         Binding("s_counters", 3, "storage_buffer", "BundleCounterBuffer", BUNDLE_COUNTERS),
         Binding("s_block_counts", 4, "storage_buffer", "BlockCountBuffer"),
-        Binding("s_neighbours", 5, "storage_buffer", "NeighbourBuffer", NODE_NEIGHBOURS),
-        Binding("u_height_map", 6, "combined_image_sampler"),
-        Binding("s_planes", 7, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
-        Binding("s_opacity", 8, "storage_buffer", "OpacityBuffer"),
-        Binding("s_opacity_triangles", 9, "storage_buffer", "OpacityTriangleBuffer", OPACITY_TRIANGLE),
-        Binding("s_opacity_texels", 10, "storage_buffer", "OpacityTexelBuffer"),
-        Binding("s_opacity_textures", 11, "storage_buffer", "OpacityTextureBuffer", MATERIAL_TEXTURE),
+        Binding("u_height_map", 5, "combined_image_sampler"),
+        Binding("s_planes", 6, "storage_buffer", "TrianglePlaneBuffer", TRIANGLE_PLANE),
+        Binding("s_opacity", 7, "storage_buffer", "OpacityBuffer"),
+        Binding("s_opacity_triangles", 8, "storage_buffer", "OpacityTriangleBuffer", OPACITY_TRIANGLE),
+        Binding("s_opacity_texels", 9, "storage_buffer", "OpacityTexelBuffer"),
+        Binding("s_opacity_textures", 10, "storage_buffer", "OpacityTextureBuffer", MATERIAL_TEXTURE),
     ),
 )
 
@@ -604,8 +593,8 @@ PROBE_BINDINGS = BindingTable(
     (Binding("s_probe", 0, "storage_buffer", "LayoutProbeBuffer", LAYOUT_PROBE),),
 )
 
-#: What the radiance-exchange pass adds to the bundle's set 0: the scene's triangles and
-#: light-map UVs, the outgoing radiance it reads and the irradiance it accumulates.
+#: What the radiance-exchange pass adds to the bundle's set 0: the triangles' light-map
+#: lookups, the outgoing radiance it reads and the irradiance it accumulates.
 EXCHANGE_BINDINGS = BindingTable(
     "EXCHANGE",
     (

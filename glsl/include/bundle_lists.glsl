@@ -14,8 +14,4 @@ layout(std430, set = 0, binding = BUNDLE_BINDING_COUNTERS) buffer BundleCounterB
     BundleCounters c[BATCH_SLOTS];  // one per direction slot of a batch
 } s_counters;
 
-layout(std430, set = 0, binding = BUNDLE_BINDING_NEIGHBOURS) buffer NeighbourBuffer {
-    NodeNeighbours n[];
-} s_neighbours;
-
 #endif

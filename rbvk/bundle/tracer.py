@@ -6,8 +6,8 @@ For each direction the tracer runs, in order:
    fragment stage that only counts fragments per 16x16 block; plan tiles so the
    fullest tile fits one storage-buffer binding, and size the node buffer exactly;
 2. per tile, **build**: clear the head image, rasterize every triangle appending
-   fragments to per-pixel lists, then **walk** the lists (sort, relink front to back,
-   find each node's neighbours along the ray).
+   fragments to per-pixel lists, then **walk** the lists (sort each front to back in
+   place: consecutive nodes of a list are then neighbours along the ray).
 
 Command buffers are recorded once per tile plan and reused across directions: the
 direction reaches the shaders through a host-mapped uniform buffer.
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import vulkan as vk
 
-from ..layouts import (BUNDLE_BINDINGS, BUNDLE_COUNTERS, BUNDLE_NODE, BUNDLE_PARAMS, CONSTANTS, NODE_NEIGHBOURS,
+from ..layouts import (BUNDLE_BINDINGS, BUNDLE_COUNTERS, BUNDLE_NODE, BUNDLE_PARAMS, CONSTANTS,
                        TILE_PUSH)
 from ..passes.bundle_raster import BundleRasterPass
 from ..passes.list_walk import ListWalkPass
@@ -76,13 +76,12 @@ class BundleTile:
     max_list: int
     gpu_ms: dict[str, float] = field(default_factory=dict)
 
-    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(heads (h, w) uint32, nodes, neighbours) copied to the host."""
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """(heads (h, w) uint32, nodes) copied to the host."""
         t = self.tracer
         heads = t.heads.read(t.commands)[: self.tile.height, : self.tile.width]
         nodes = t.nodes.read(t.commands, BUNDLE_NODE.dtype, self.fragments)
-        neighbours = t.neighbours.read(t.commands, NODE_NEIGHBOURS.dtype, self.fragments)
-        return heads, nodes, neighbours
+        return heads, nodes
 
 
 class RayBundleTracer:
@@ -174,7 +173,6 @@ class RayBundleTracer:
         self.plan: TilePlan | None = None
         self.heads: Image | None = None
         self.nodes: Buffer | None = None
-        self.neighbours: Buffer | None = None
         self.build_framebuffer: Framebuffer | None = None
         self.capacity = 0
         self._tile_cmds: list = []
@@ -514,21 +512,17 @@ class RayBundleTracer:
             self.descriptors.write("s_heads", self.heads)
         if grow:
             # Sized from the count, never guessed: exactly the fullest tile's fragments.
-            for r in (self.nodes, self.neighbours):
-                if r is not None:
-                    r.destroy()
-            self.nodes = self.neighbours = None
+            if self.nodes is not None:
+                self.nodes.destroy()
+            self.nodes = None
             self.capacity = 0
             usage = buf.STORAGE | buf.TRANSFER_SRC
             try:
                 self.nodes = Buffer(self.device, plan.node_capacity * BUNDLE_NODE.size, usage, "bundle/nodes")
-                self.neighbours = Buffer(self.device, plan.node_capacity * NODE_NEIGHBOURS.size, usage,
-                                         "bundle/neighbours")
             except OutOfDeviceMemory as exc:
                 self._lists_do_not_fit(plan, exc, "nodes")
             self.capacity = plan.node_capacity
             self.descriptors.write("s_nodes", self.nodes)
-            self.descriptors.write("s_neighbours", self.neighbours)
             self.params.view(BUNDLE_PARAMS.dtype, SLOTS)["node_capacity"] = self.capacity
         # Re-pointed descriptors invalidate every command buffer that bound the set.
         self._record_count()
@@ -545,10 +539,10 @@ class RayBundleTracer:
         binding must point at a live buffer before the next submission, the count) and
         raise _ListsDoNotFit for the planner to plan again. No fragment is dropped: the
         lists are only ever built into a buffer their count fits."""
-        for r in (self.nodes, self.neighbours, self.heads, self.build_framebuffer):
+        for r in (self.nodes, self.heads, self.build_framebuffer):
             if r is not None:
                 r.destroy()
-        self.nodes = self.neighbours = self.heads = self.build_framebuffer = None
+        self.nodes = self.heads = self.build_framebuffer = None
         self.capacity = 0
         self.memory_limited = True
         if what == "nodes":
@@ -557,7 +551,7 @@ class RayBundleTracer:
             self.max_nodes = min(self.max_nodes, max(plan.node_capacity // 2, 1))
             log.warning("device memory: the bundle lists of %d nodes (%.1f MiB) do not fit (%s): traced in tiles "
                         "of at most %d nodes", plan.node_capacity,
-                        plan.node_capacity * (BUNDLE_NODE.size + NODE_NEIGHBOURS.size) / 2 ** 20, exc, self.max_nodes)
+                        plan.node_capacity * BUNDLE_NODE.size / 2 ** 20, exc, self.max_nodes)
         else:
             if plan.tile_edge <= BLOCK:
                 raise RbvkError(f"out of device memory: not even a {BLOCK}x{BLOCK} bundle tile fits ({exc})") from None
@@ -669,7 +663,7 @@ class RayBundleTracer:
             timer.destroy()
         for t in self._tile_timers:
             t.destroy()
-        owned = [self.build_framebuffer, self.neighbours, self.nodes, self.heads, self.count_timer,
+        owned = [self.build_framebuffer, self.nodes, self.heads, self.count_timer,
                  self.count_framebuffer, self.block_counts_host, self.block_counts, self.counters_host,
                  self.counters, self.params, self.descriptors]
         for r in owned:

@@ -18,7 +18,7 @@ def first_hit_view(tile, triangles: np.ndarray) -> np.ndarray:
     surface each pixel's ray meets (row y along the bundle's v axis, column x along u),
     tinted by a hash of its triangle id so neighbouring triangles' splats are told apart;
     alpha 1 where the ray meets anything."""
-    heads, nodes, _ = tile.read()
+    heads, nodes = tile.read()
     tris = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)

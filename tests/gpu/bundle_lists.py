@@ -24,7 +24,7 @@ class GpuBundle:
     front_facing: np.ndarray
     tiles: int
     max_list: int
-    neighbours_consistent: bool
+    lists_sorted: bool
 
     @property
     def counts(self) -> np.ndarray:
@@ -33,28 +33,28 @@ class GpuBundle:
 
 
 def read_tile(tile):
-    """Flat (x, y, depth, tri, facing) in list order, plus a neighbour-buffer check."""
-    heads, nodes, neighbours = tile.read()
+    """Flat (x, y, depth, tri, facing) in list order, and whether every list runs front to
+    back in (depth, triangle id) order, as the walk sorts them."""
+    heads, nodes = tile.read()
     h, w = heads.shape
     ys, xs = np.divmod(np.arange(h * w), w)
     cur = heads.ravel().astype(np.int64)
-    prev = np.full(cur.shape, NONE, dtype=np.int64)
+    prev_depth = np.full(cur.shape, -np.inf)
+    prev_tri = np.full(cur.shape, -1, dtype=np.int64)
     out = []
-    consistent = True
+    ordered = True
     while True:
         live = cur != NONE
         if not live.any():
             break
-        idx = cur[live]
-        node = nodes[idx]
-        consistent &= bool(np.all(neighbours["front"][idx] == prev[live]))
-        nxt = node["next"].astype(np.int64)
-        consistent &= bool(np.all(neighbours["behind"][idx] == nxt))
-        out.append((xs[live] + tile.tile.x0, ys[live] + tile.tile.y0, node["depth"].astype(np.float64),
-                    (node["prim_facing"] & PRIM).astype(np.int64), (node["prim_facing"] & FACING) != 0))
-        prev[live] = idx
-        cur[live] = nxt
-    return out, consistent
+        node = nodes[cur[live]]
+        depth, tri = node["depth"].astype(np.float64), (node["prim_facing"] & PRIM).astype(np.int64)
+        pd, pt = prev_depth[live], prev_tri[live]
+        ordered &= bool(np.all((pd < depth) | ((pd == depth) & (pt < tri))))
+        out.append((xs[live] + tile.tile.x0, ys[live] + tile.tile.y0, depth, tri, (node["prim_facing"] & FACING) != 0))
+        prev_depth[live], prev_tri[live] = depth, tri
+        cur[live] = node["next"].astype(np.int64)
+    return out, ordered
 
 
 def trace_gpu(device, commands, triangles, direction, resolution, bounds=None, displacement=None, **tracer_kw) -> GpuBundle:
@@ -64,11 +64,11 @@ def trace_gpu(device, commands, triangles, direction, resolution, bounds=None, d
 
 
 def collect(tracer, direction) -> GpuBundle:
-    parts, consistent, max_list, n_tiles = [], True, 0, 0
+    parts, ordered, max_list, n_tiles = [], True, 0, 0
     for tile in tracer.trace(direction):
         chunk, ok = read_tile(tile)
         parts += chunk
-        consistent &= ok
+        ordered &= ok
         max_list = max(max_list, tile.max_list)
         n_tiles += 1
     if parts:
@@ -79,7 +79,7 @@ def collect(tracer, direction) -> GpuBundle:
         face = np.zeros(0, bool)
     order = np.lexsort((tri, depth, x, y))
     return GpuBundle(tracer.frame, x[order], y[order], depth[order], tri[order], face[order], n_tiles, max_list,
-                     consistent)
+                     ordered)
 
 
 EPS32 = float(np.finfo(np.float32).eps)

@@ -23,7 +23,7 @@ def check_against_reference(device, commands, tris, direction, resolution, **kw)
     ref = reference_bundle(gpu.frame, tris)
     compared, problems = compare(gpu, ref, tris)
     assert not problems, problems
-    assert gpu.neighbours_consistent, "neighbour buffer disagrees with the relinked list order"
+    assert gpu.lists_sorted, "a list does not run front to back in (depth, triangle) order"
     return gpu, ref, compared
 
 
@@ -38,12 +38,21 @@ def test_random_scenes_match_numpy_ray_casting(device, commands, seed):
         assert gpu.max_list >= 4
 
 
-def test_neighbours_are_front_and_behind_along_each_ray(device, commands):
-    """Stacked parallel triangles: lists of 40 nodes, neighbours in depth order."""
+@pytest.mark.parametrize("order", ["random", "front first", "back first", "ties"])
+def test_lists_run_front_to_back_along_each_ray(device, commands, order):
+    """Stacked parallel triangles: lists of 40 nodes sorted in depth order by the walk,
+    whatever order the raster appended them in (the walk's insertion sort takes a node
+    at the list's tail, at its head, or after a scan: each path), ties by triangle id."""
     layers = 40
     base = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], float)
     rng = np.random.default_rng(3)
-    z = rng.permutation(layers) * 0.01  # triangle id order unrelated to depth order
+    z = {"random": rng.permutation(layers), "front first": np.arange(layers), "back first": np.arange(layers)[::-1],
+         "ties": rng.permutation(layers) // 2 * 2}[order] * 0.01  # triangle id order against depth order
+    if order == "ties":  # pairs of coincident triangles: equal depths, sorted by triangle id
+        tris = np.stack([base + [0, 0, zi] for zi in z])
+        gpu = trace_gpu(device, commands, tris, unit([0.0, 0.0, 1.0]), 32)
+        assert gpu.lists_sorted and gpu.max_list == layers
+        return
     tris = np.stack([base + [0, 0, zi] for zi in z])
     gpu, ref, _ = check_against_reference(device, commands, tris, unit([0.05, 0.02, 1.0]), 32)
     assert gpu.max_list == layers
@@ -226,8 +235,8 @@ def test_batched_directions_match_one_at_a_time(device, commands):
         from rbvk.bundle.tracer import BundleTile
 
         last = BundleTile(tracer, tracer.frame, Tile(0, 0, 64, 64), stats[-1].fragments, 0)
-        chunks, consistent = read_tile(last)
-        assert consistent
+        chunks, ordered = read_tile(last)
+        assert ordered
         alone = trace_gpu(device, commands, tris, dirs[-1], 64)
         x, y, depth, tri, face = (np.concatenate(a) for a in zip(*chunks))
         order = np.lexsort((tri, depth, x, y))

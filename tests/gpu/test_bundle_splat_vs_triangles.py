@@ -42,7 +42,7 @@ def first_surfaces(tracer, directions):
     out = []
     for d in directions:
         (tile,) = tracer.trace(d)
-        heads, nodes, _ = tile.read()
+        heads, nodes = tile.read()
         h = heads.ravel()
         depth, surface = np.full(h.shape, np.nan), np.full(h.shape, -1)
         hit = h != NONE

@@ -61,7 +61,7 @@ def test_gpu_writes_every_field_where_numpy_reads_it(device, commands):
     from rbvk.vk.pipeline import ComputePipeline, PipelineLayout
 
     dtype = np.dtype([("probes", L.LAYOUT_PROBE.dtype, 4), ("nodes", L.BUNDLE_NODE.dtype, 4),
-                      ("neighbours", L.NODE_NEIGHBOURS.dtype, 4)])
+                      ("planes", L.TEXEL_PLANE.dtype, 4)])
     with DescriptorSetLayout(device, L.PROBE_BINDINGS) as set_layout, \
             PipelineLayout(device, [set_layout], 0, "probe/layout") as layout, \
             ComputePipeline(device, layout, "tests/layout_probe.comp") as pipeline, \
@@ -86,5 +86,6 @@ def test_gpu_writes_every_field_where_numpy_reads_it(device, commands):
     np.testing.assert_array_equal(got["nodes"]["depth"], i * 0.25)
     np.testing.assert_array_equal(got["nodes"]["prim_facing"], L.CONSTANTS["FACING_BIT"] | i)
     np.testing.assert_array_equal(got["nodes"]["next"], 100 + i)
-    np.testing.assert_array_equal(got["neighbours"]["front"], 200 + i)
-    np.testing.assert_array_equal(got["neighbours"]["behind"], L.CONSTANTS["NODE_NONE"] - i)
+    np.testing.assert_array_equal(got["planes"]["origin"], np.stack([i, i + 1, i + 2, 200 + i], 1))
+    np.testing.assert_array_equal(got["planes"]["grad_x"], np.stack([-i, -i, -i, 300 + i], 1))
+    np.testing.assert_array_equal(got["planes"]["grad_y"], np.stack([i * 0.5, i * 0.5, i * 0.5, 0 * i], 1))

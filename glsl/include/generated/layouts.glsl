@@ -32,13 +32,12 @@
 #define BUNDLE_BINDING_NODES 2
 #define BUNDLE_BINDING_COUNTERS 3
 #define BUNDLE_BINDING_BLOCK_COUNTS 4
-#define BUNDLE_BINDING_NEIGHBOURS 5
-#define BUNDLE_BINDING_HEIGHT_MAP 6
-#define BUNDLE_BINDING_PLANES 7
-#define BUNDLE_BINDING_OPACITY 8
-#define BUNDLE_BINDING_OPACITY_TRIANGLES 9
-#define BUNDLE_BINDING_OPACITY_TEXELS 10
-#define BUNDLE_BINDING_OPACITY_TEXTURES 11
+#define BUNDLE_BINDING_HEIGHT_MAP 5
+#define BUNDLE_BINDING_PLANES 6
+#define BUNDLE_BINDING_OPACITY 7
+#define BUNDLE_BINDING_OPACITY_TRIANGLES 8
+#define BUNDLE_BINDING_OPACITY_TEXELS 9
+#define BUNDLE_BINDING_OPACITY_TEXTURES 10
 #define BUNDLE_SET 0
 #define EXCHANGE_BINDING_EXCHANGE 0
 #define EXCHANGE_BINDING_TEXEL_PLANES 1
@@ -172,12 +171,6 @@ struct BundleNode {
     float depth;  // offset 0: dot(p - centre, d): distance along the bundle direction
     uint prim_facing;  // offset 4: triangle id in bits 0..30, bit 31 set when the ray hits the front side
     uint next;  // offset 8: index of the next node of this pixel, NODE_NONE ends the list
-};
-
-// The two neighbours of a node along its ray, found by the list walk.
-struct NodeNeighbours {
-    uint front;  // offset 0: nearest node towards the ray origin (smaller depth), or NODE_NONE
-    uint behind;  // offset 4: nearest node further along d, or NODE_NONE
 };
 
 // Plane of one input triangle: the append pass intersects its pixel's ray with it exactly.

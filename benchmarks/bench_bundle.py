@@ -6,7 +6,9 @@ about `--batch-ms` of GPU work (never single short passes: idle clocks lie):
 * `append`:       the real bundle raster (linked-list append), fragments/s;
 * `empty`:        the same raster with an empty fragment stage (the raster's own cost);
 * `counter_only`: one global atomic per fragment (the counter's cost);
-* `walk`:         the list walk (sort, relink, neighbours), nodes/s;
+* `walk`:         the list walk (sort, relink) over lists it sorted before (its best
+  case), nodes/s; and `build` (clear, append, walk: one direction's lists) less
+  `append`, the walk of freshly appended lists ("fresh walk");
 * `direction`:    a whole direction through `RayBundleTracer.trace()` (count pass when
   needed, every tile, walk), with the host time per direction beside the GPU time;
 * `batch`:        `trace_batch()` of `--batch` directions (every build and walk in one
@@ -125,11 +127,11 @@ def measure(device, commands, n_tris: int, resolution: int, directions: int, bat
         if tracer.plan.count == 1:
             # variant rates over the (single) tile of the last direction
             seconds = {}
-            for variant in ("append", "empty", "counter_only"):
+            for variant in ("append", "empty", "counter_only", "build"):
                 cmd, _ = tracer.variant_command(variant)
                 seconds[variant], reps = batch_seconds(cmd, batch_ms)
                 appended = int(tracer.counters_host.view(np.uint32, 1)[0])
-                if variant in ("append", "counter_only"):
+                if variant in ("append", "counter_only", "build"):
                     assert appended == tracer.stats[-1].fragments, (variant, appended)
             tracer.trace_all(dirs[-1])  # rebuild the lists the walk needs
             cmd, _ = tracer.variant_command("walk")
@@ -141,6 +143,9 @@ def measure(device, commands, n_tris: int, resolution: int, directions: int, bat
             row["empty_frag_per_s"] = last / seconds["empty"]
             row["counter_only_frag_per_s"] = last / seconds["counter_only"]
             row["walk_nodes_per_s"] = last / seconds["walk"]
+            # the walk of freshly appended lists (a direction's): build (clear, append, walk) less append
+            row["fresh_walk_ms"] = max(seconds["build"] - seconds["append"], 0.0) * 1e3
+            row["fresh_walk_nodes_per_s"] = last / max(seconds["build"] - seconds["append"], 1e-9)
         if tracer.plan.count == 1 and batch:
             tracer.trace_batch(bundle_directions(batch, seed=2))  # record once
             # The same batch with an exact count first (recount="always": the path before
@@ -207,11 +212,12 @@ def print_table(info, rows, file=None) -> None:
     print = functools.partial(builtins.print, file=file)  # noqa: A001
     print(f"\n{info['device']} ({info['driver']}, Vulkan {info['api']}), {info['date']}, `{info['command']}`\n")
     print("| triangles | R | frags/pass | tiles | append frag/s | empty frag/s | counter-only frag/s | walk nodes/s "
+          "| fresh walk nodes/s "
           "| trace(): GPU ms/dir | trace(): host ms/dir | trace_batch(): wall ms/dir | trace_batch(): GPU ms/dir "
           "| trace_batch(), counting first: wall ms/dir "
           "| raster limit ms/pass (at frags/pass) | raster limit / trace() GPU | raster limit / trace_batch() wall "
           "| error: pixels checked, count mismatches, max depth error (m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         g = lambda k: f"{r[k] / 1e6:.1f}M" if k in r else "-"  # noqa: E731
         gpu = sum(r["direction_gpu_ms"].values())
@@ -224,7 +230,7 @@ def print_table(info, rows, file=None) -> None:
             return f"{100 * per_frag * fragments / ms:.0f} %" if ms == ms and per_frag == per_frag else "-"
         print(f"| {r['triangles']:,} | {r['resolution']} | {r['fragments_per_pass'] / 1e6:.2f}M | {r['tiles']} | "
               f"{g('append_frag_per_s')} | {g('empty_frag_per_s')} | {g('counter_only_frag_per_s')} | "
-              f"{g('walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} | "
+              f"{g('walk_nodes_per_s')} | {g('fresh_walk_nodes_per_s')} | {gpu:.2f} | {r['direction_host_ms']:.2f} | "
               f"{r.get('batch_wall_ms_per_dir', float('nan')):.2f} | {r.get('batch_gpu_ms_per_dir', float('nan')):.2f} | "
               f"{r.get('batch_counting_wall_ms_per_dir', float('nan')):.2f} | "
               f"{limit:.2f} | {pct(gpu, r['fragments_per_pass'])} | "

@@ -102,6 +102,9 @@ class RayBundleTracer:
         binding_bytes = min(limits["maxStorageBufferRange"], limits["maxMemoryAllocationSize"])
         self.max_nodes = min(max_nodes or binding_bytes // BUNDLE_NODE.size, binding_bytes // BUNDLE_NODE.size)
         self.max_edge = min(limits["maxFramebufferWidth"], limits["maxFramebufferHeight"], limits["maxImageDimension2D"])
+        if not limits.get("computeSubgroupArithmetic", True):
+            raise RbvkError(f"{device.record.name}: ray-bundle tracing needs subgroup arithmetic in compute shaders "
+                            "(VK_SUBGROUP_FEATURE_ARITHMETIC_BIT), which this device lacks")
         if self.resolution > limits["maxViewportDimension"] or self.resolution < 1:
             raise RbvkError(f"bundle resolution {self.resolution} outside 1..{limits['maxViewportDimension']} "
                             f"(the viewport limit of {device.record.name})")
@@ -603,7 +606,8 @@ class RayBundleTracer:
             self._tile_cmds.append(cmd)
             self._tile_timers.append(timer)
 
-    def _record_build(self, cmd, tile: Tile, timer: TimestampPool, variant: str, walk: bool = True) -> None:
+    def _record_build(self, cmd, tile: Tile, timer: TimestampPool, variant: str, walk: bool = True,
+                      consumers: bool = True) -> None:
         self._begin(cmd, timer)
         timer.mark(cmd, "clear")
         vk.vkCmdFillBuffer(cmd, self.counters.handle, 0, BUNDLE_COUNTERS.size, 0)
@@ -616,7 +620,8 @@ class RayBundleTracer:
             sync.memory_barrier(cmd, sync.FRAGMENT, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
             timer.mark(cmd, "walk")
             self.walk.record(cmd, tile, self.descriptors)
-            self._record_consumers(cmd, timer, tile, 0, "")
+            if consumers:
+                self._record_consumers(cmd, timer, tile, 0, "")
             self._to_host(cmd, self.counters, self.counters_host, sync.COMPUTE)
         else:
             self._to_host(cmd, self.counters, self.counters_host, sync.FRAGMENT)
@@ -637,7 +642,10 @@ class RayBundleTracer:
     def variant_command(self, variant: str):
         """A command buffer for benchmarks over the first tile of the current plan:
         "append", "empty" or "counter_only" run only that raster (after clearing the
-        lists); "walk" runs only the list walk over the lists already built."""
+        lists); "walk" runs only the list walk over the lists already built (sorted by
+        the walk before: the walk's best case); "build" clears, appends and walks, as a
+        direction does without its consumers (less "append", the walk of freshly appended
+        lists)."""
         if variant not in self._variant_cmds:
             cmd = self.commands.allocate(f"bundle/bench_{variant}")
             timer = TimestampPool(self.device, 4, f"bundle/bench_{variant}_timer")
@@ -648,6 +656,8 @@ class RayBundleTracer:
                     self.walk.record(c, self.plan.tiles[0], self.descriptors)
                     self._to_host(c, self.counters, self.counters_host, sync.COMPUTE)
                     timer.mark(c, "end")
+                elif variant == "build":
+                    self._record_build(c, self.plan.tiles[0], timer, "append", consumers=False)
                 else:
                     self._record_build(c, self.plan.tiles[0], timer, variant, walk=False)
             self._variant_cmds[variant] = (cmd, timer)

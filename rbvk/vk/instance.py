@@ -122,10 +122,15 @@ class Instance:
         limits = {name: getattr(props.limits, name) for name in LIMITS}
         dims = limits.pop("maxViewportDimensions")
         limits["maxViewportDimension"] = int(min(dims[0], dims[1]))
-        maint3 = vk.VkPhysicalDeviceMaintenance3Properties()
+        subgroup = vk.VkPhysicalDeviceSubgroupProperties()
+        maint3 = vk.VkPhysicalDeviceMaintenance3Properties(pNext=subgroup)
         props2 = vk.VkPhysicalDeviceProperties2(pNext=maint3)
         vk.vkGetPhysicalDeviceProperties2(pd, props2)
         limits["maxMemoryAllocationSize"] = int(maint3.maxMemoryAllocationSize)
+        # whether compute shaders have subgroup arithmetic (the list walk's longest-list reduction)
+        limits["computeSubgroupArithmetic"] = bool(
+            subgroup.supportedStages & vk.VK_SHADER_STAGE_COMPUTE_BIT
+            and subgroup.supportedOperations & vk.VK_SUBGROUP_FEATURE_ARITHMETIC_BIT)
         mem = vk.vkGetPhysicalDeviceMemoryProperties(pd)
         limits["deviceLocalHeapBytes"] = max(
             (int(mem.memoryHeaps[i].size) for i in range(mem.memoryHeapCount)

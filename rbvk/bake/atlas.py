@@ -170,7 +170,8 @@ def texel_step(uv: np.ndarray, width: int) -> np.ndarray:
     return 0.5 / (width * np.maximum(edge, 1e-12))
 
 
-CHUNK = 1 << 22  # sub-sample candidates per vectorised step (~200 MB of temporaries)
+CHUNK = 1 << 16  # sub-sample candidates per vectorised step: ~3 MB of temporaries stay in cache and
+# in the allocator's heap (4M-candidate chunks cost 2x, and page faults on a first call)
 
 
 def _inside(p, gx, gy):

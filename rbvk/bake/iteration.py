@@ -178,10 +178,11 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
 def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, directions: int, sh_order: int,
             rate: float, burn_in: int, from_energies: float, measured: float, rounds: int,
             kept: list | None = None, kept_var: list | None = None, discarded: int = 0,
-            restarts: int = 0) -> Exchanged:
+            restarts: int = 0, batch: int | None = None) -> Exchanged:
     """The rounds after the burn-in, from round `rounds` on (0, or a checkpoint's); `kept`
     the kept rounds' energies so far, `discarded` the directions of kept rounds dropped by
-    `still_climbing` (`restarts` times)."""
+    `still_climbing` (`restarts` times); `batch` a chain's directions in the next round
+    (`next_batch`)."""
     kept, kept_var = list(kept or []), list(kept_var or [])
 
     # Rounds of one batch a chain, every gather kept, until the estimate meets the target.
@@ -199,11 +200,15 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
                     "target error (%.3g): more directions cannot reach it; the exchange stops when its own error is "
                     "%.3g (a smaller --texel-size, or a larger target)", direct_noise, resolution, t.target_error,
                     goal)
+    if batch is None:  # a fresh start: the burn-in's last iterates say how large a round to begin with
+        last = np.stack([direct.total + ch.last for ch in chains])
+        noise = lookup_error(last, t.texel_albedo, t.texel_emission, t.error_weight, t.solved)
+        batch = next_batch(math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0)), goal, CHAINS * BURN_IN_BATCH)
     while True:
         t.round_start(chains, dict(rate=rate, burn_in=burn_in, from_energies=from_energies, measured=measured,
                                    rounds=rounds, kept=kept, kept_var=kept_var, discarded=discarded,
-                                   restarts=restarts))
-        n = min(BATCH, max(2, (directions - discarded - sum(ch.directions for ch in chains)) // CHAINS))
+                                   restarts=restarts, batch=batch))
+        n = min(batch, max(2, (directions - discarded - sum(ch.directions for ch in chains)) // CHAINS))
         n += n % 2
         for c, chain in enumerate(chains):
             chain.step(dirs(n, burn_in + 1 + rounds, c), keep=True, clear_sh=rounds == 0 and c == 0)
@@ -232,6 +237,7 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
         if (goal is not None and exchange_error <= goal and rounds >= 2) or done >= directions \
                 or t.out_of_time():                                                         # stop test
             break
+        batch = max(batch, next_batch(exchange_error, goal, sum(ch.directions for ch in chains)))
     irradiance = estimates.mean(axis=0)
     sh = t.target.read_sh().sum(axis=0) * t.sh_scale(done - discarded) if sh_order else 0.0
     log.info("stochastic iteration: %d rounds, %d directions, estimated error %.3g (direct light's noise %.3g, "
@@ -245,6 +251,23 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
                      {"rate": rate, "energy_rate": from_energies, "measured_rate": measured, "noise": noise,
                       "direct_noise": direct_noise, "direct_share": share, "bias": bias, "rounds": rounds, "restarts": restarts,
                       "variance": variance, "gathered_variance": gathered_variance})
+
+
+def next_batch(error: float, goal: float | None, kept: int) -> int:
+    """A chain's directions in the next round: what the estimate `error` of the `kept`
+    directions says the goal still needs (the noise falls as 1 / sqrt(directions): kept
+    (error / goal)^2 in all), between BURN_IN_BATCH and BATCH; without a goal, BATCH.
+    The first kept round is sized from the burn-in's last iterates (a round of
+    BURN_IN_BATCH each, stationary to the burn-in's r^m), so a loose target stops after
+    two small rounds instead of two full ones (model only what the target needs); the
+    rounds never get smaller again (`_rounds` keeps the largest): a round's host work
+    costs as much as many directions on a GPU, and a noisy estimate near the goal would
+    ask for many small ones."""
+    if goal is None or goal <= 0:
+        return BATCH
+    wanted = kept * max((error / goal) ** 2 - 1.0, 0.0) / CHAINS
+    n = int(np.clip(math.ceil(wanted), BURN_IN_BATCH, BATCH))
+    return n + n % 2
 
 
 def still_climbing(energies: list[float], variances: list[float], least: float = TREND_LEAST) -> bool:

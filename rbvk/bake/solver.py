@@ -442,6 +442,7 @@ class Transport:
     time_limit: float | None = None
     _fill_from: tuple | None = None  # fill_source's (invalid texels, the valid texel each takes)
     _weight: np.ndarray | None = None  # `weight`, computed once
+    _scale: np.ndarray | None = None  # `_gather_scale`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
     resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
     sub_texel: SubTexel | None = None  # what the lookup probes found (rbvk.bake.lookup_probes)
@@ -486,7 +487,13 @@ class Transport:
                 zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
             self.trace(dirs)
             received = self.step.received()
-        return received[..., :3] * (2 * np.pi * self.pixel_area / self.area)[None, ..., None]
+        return received[..., :3] * self._gather_scale()
+
+    def _gather_scale(self) -> np.ndarray:
+        """(1, H, W, 1) 2 pi a_pixel / A_texel (the class docstring), computed once."""
+        if self._scale is None:
+            self._scale = (2 * np.pi * self.pixel_area / self.area)[None, ..., None]
+        return self._scale
 
     def sh_scale(self, directions: int) -> np.ndarray:
         """Factor (H, W, 1, 1) turning the SH accumulators' sum over both halves into the
@@ -648,14 +655,17 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
     k = len(estimates)
     mean_e = estimates.mean(axis=0)
     albedo = reflecting(albedo, mean_e, solved)
-    dev = albedo / np.pi * (estimates - mean_e) / np.sqrt(k * (k - 1))
+    # (H, W, K * 3): each texel's deviations contiguous, so the dot products below run
+    # over one short inner axis (strided chains-first views cost einsum 3x)
+    dev = np.ascontiguousarray(np.moveaxis(albedo / np.pi * (estimates - mean_e), 0, -2)).reshape(
+        mean_e.shape[:2] + (-1,)) / np.sqrt(k * (k - 1))
 
     def dot(a, b):  # over chains and channels, without the product's temporary
-        return np.einsum("k...c,k...c->...", a, b)
+        return np.einsum("...j,...j->...", a, b)
 
     var = dot(dev, dev)  # single texels: the fallback
     cell = solved[:-1, :-1] & solved[1:, :-1] & solved[:-1, 1:] & solved[1:, 1:]
-    c00, c01, c10, c11 = dev[:, :-1, :-1], dev[:, :-1, 1:], dev[:, 1:, :-1], dev[:, 1:, 1:]
+    c00, c01, c10, c11 = dev[:-1, :-1], dev[:-1, 1:], dev[1:, :-1], dev[1:, 1:]
     bilinear = ((dot(c00, c00) + dot(c01, c01) + dot(c10, c10) + dot(c11, c11)) / 9
                 + (dot(c00, c01) + dot(c10, c11) + dot(c00, c10) + dot(c01, c11)) / 9
                 + (dot(c00, c11) + dot(c01, c10)) / 18)

@@ -151,3 +151,14 @@ def test_still_climbing_sees_a_transient_and_not_noise():
     assert np.mean([still_climbing(*rounds(43.7 - 2.7 * 0.55 ** k)) for _ in range(200)]) > 0.95
     assert np.mean([still_climbing(*rounds(np.full(n, 43.7))) for n in (6, 12, 24) for _ in range(1000)]) < 0.01
     assert not still_climbing(list(43.7 + 0.01 * k), [1e-8] * 6)  # significant, but 0.1 % of the mean: not acted on
+
+
+def test_a_round_holds_what_the_goal_still_needs_between_the_burn_in_batch_and_a_full_one():
+    from rbvk.bake.iteration import BATCH, BURN_IN_BATCH, CHAINS, next_batch
+
+    assert next_batch(0.05, None, 256) == BATCH  # no goal: full rounds
+    assert next_batch(0.005, 0.15, 64) == BURN_IN_BATCH  # a loose target: the goal is met already
+    # error 2x the goal after 64 directions: 4x as many in all, 192 more over the chains
+    assert next_batch(0.02, 0.01, 64) == 192 // CHAINS
+    assert next_batch(0.2, 0.01, 64) == BATCH  # far from it: never more than a full round
+    assert all(next_batch(e, 0.01, 100) % 2 == 0 for e in (0.0101, 0.0123, 0.0150))  # even: two halves

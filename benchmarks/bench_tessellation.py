@@ -50,7 +50,7 @@ def geometry_bytes(geometry) -> int:
 def run_bake(device, commands, tris, atlas, disp, args, sun):
     from rbvk.bake import loop
     from rbvk.bundle.tracer import RayBundleTracer
-    from rbvk.layouts import BUNDLE_NODE, NODE_NEIGHBOURS
+    from rbvk.layouts import BUNDLE_NODE
     from rbvk.vk.memory import Allocation
 
     seen = {}
@@ -62,7 +62,7 @@ def run_bake(device, commands, tris, atlas, disp, args, sun):
 
     def spy_destroy(self):  # the node buffer as the bake left it (sized from counts)
         if self.commands is not None:
-            seen["nodes"] = int(self.capacity * (BUNDLE_NODE.size + NODE_NEIGHBOURS.size))
+            seen["nodes"] = int(self.capacity * BUNDLE_NODE.size)
         original_destroy(self)
 
     RayBundleTracer.__init__, RayBundleTracer.destroy = spy_init, spy_destroy

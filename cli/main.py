@@ -297,7 +297,7 @@ def _summary_lines(s: dict) -> list[str]:
         f"tiles: {s['tiles_per_direction_max']} per direction at most, {s['tiles_total']} in all, "
         f"{s['count_passes']} counting passes",
         f"node buffer: {s['node_capacity']} nodes, {s['node_buffer_bytes']} bytes "
-        f"({_fmt_bytes(s['node_buffer_bytes'])}); neighbours {s['neighbour_buffer_bytes']} bytes",
+        f"({_fmt_bytes(s['node_buffer_bytes'])})",
         f"peak GPU memory: {s['peak_gpu_memory_bytes']} bytes ({_fmt_bytes(s['peak_gpu_memory_bytes'])})",
     ]
     return lines
@@ -363,7 +363,7 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
 
     from rbvk.bundle.geometry import BundleGeometry
     from rbvk.bundle.tracer import NODE_NONE, RayBundleTracer
-    from rbvk.layouts import BUNDLE_NODE, NODE_NEIGHBOURS
+    from rbvk.layouts import BUNDLE_NODE
     from rbvk.vk.commands import CommandPool
     from rbvk.vk.device import Device
     from rbvk.vk.memory import Allocation
@@ -464,7 +464,6 @@ def bundle(stage: Path, directions: int, resolution: int, seed: int, frame: floa
         "count_passes": sum(d["counted"] for d in per_direction),
         "node_capacity": capacity,
         "node_buffer_bytes": capacity * BUNDLE_NODE.size,
-        "neighbour_buffer_bytes": capacity * NODE_NEIGHBOURS.size,
         "peak_gpu_memory_bytes": peak,
         "scene_warnings": scene.warnings,
         "per_direction": per_direction,

@@ -21,8 +21,9 @@ bool before(float da, uint pa, float db, uint pb) {
     return da < db || (da == db && pa < pb);
 }
 
-// Insertion sort of the linked list at `node`, in place; returns the sorted head.
-uint insertion_sorted(uint node) {
+// Insertion sort of the linked list at `node`, in place; returns the sorted head and adds
+// the nodes after the first to `count`.
+uint insertion_sorted(uint node, inout uint count) {
     uint head = node, tail = node;
     BundleNode first = s_nodes.nodes[node];
     float head_depth = first.depth, tail_depth = first.depth;
@@ -56,6 +57,7 @@ uint insertion_sorted(uint node) {
             s_nodes.nodes[at].next = node;
         }
         node = rest;
+        count++;
     }
     return head;
 }
@@ -92,8 +94,8 @@ uint walk_pixel(ivec2 pixel) {
         if (count == uint(SORT_REGISTERS)) s_nodes.nodes[g_node[SORT_REGISTERS - 1]].next = NODE_NONE;
         head = g_node[0];
     } else {
-        for (; node != NODE_NONE; node = s_nodes.nodes[node].next) count++;
-        head = insertion_sorted(head);
+        count = 1u;  // the head; insertion_sorted counts the rest as it sorts them
+        head = insertion_sorted(head, count);
     }
     imageStore(s_heads, pixel, uvec4(head));
     return count;

@@ -203,7 +203,7 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
     if batch is None:  # a fresh start: the burn-in's last iterates say how large a round to begin with
         last = np.stack([direct.total + ch.last for ch in chains])
         noise = lookup_error(last, t.texel_albedo, t.texel_emission, t.error_weight, t.solved)
-        batch = next_batch(math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0)), goal, CHAINS * BURN_IN_BATCH)
+        batch = next_batch(_beyond(noise, direct_noise), goal, CHAINS * BURN_IN_BATCH)
     while True:
         t.round_start(chains, dict(rate=rate, burn_in=burn_in, from_energies=from_energies, measured=measured,
                                    rounds=rounds, kept=kept, kept_var=kept_var, discarded=discarded,
@@ -233,7 +233,7 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
         error = math.hypot(noise, bias)
         done = discarded + sum(ch.directions for ch in chains)
         t.report(burn_in + rounds, done, math.hypot(error, resolution))
-        exchange_error = math.hypot(math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0)), bias)
+        exchange_error = math.hypot(_beyond(noise, direct_noise), bias)
         if (goal is not None and exchange_error <= goal and rounds >= 2) or done >= directions \
                 or t.out_of_time():                                                         # stop test
             break
@@ -251,6 +251,12 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
                      {"rate": rate, "energy_rate": from_energies, "measured_rate": measured, "noise": noise,
                       "direct_noise": direct_noise, "direct_share": share, "bias": bias, "rounds": rounds, "restarts": restarts,
                       "variance": variance, "gathered_variance": gathered_variance})
+
+
+def _beyond(noise: float, direct_noise: float) -> float:
+    """The exchange's own part of the estimate's noise: what is left of `noise` without
+    the direct light's (independent of it)."""
+    return math.sqrt(max(noise ** 2 - direct_noise ** 2, 0.0))
 
 
 def next_batch(error: float, goal: float | None, kept: int) -> int:

@@ -113,8 +113,8 @@ class BundleGeometry:
             return
         usage = buffer.VERTEX | buffer.TRANSFER_DST
         local64 = tris - center
-        # Positions are also a storage buffer: passes that need whole triangles (radiance
-        # exchange) read the same centre-relative copy the rasterizer draws.
+        # Positions are also a storage buffer: passes that need whole triangles (the area
+        # lights' exact shadow test) read the same centre-relative copy the rasterizer draws.
         self.buffers.append(self._upload(device, commands, local64.astype(np.float32), usage | buffer.STORAGE,
                                          name + "/positions"))
         self.planes = self._upload(device, commands, triangle_planes(local64), buffer.STORAGE | buffer.TRANSFER_DST,

@@ -184,21 +184,22 @@ EXCHANGE_PARAMS = Struct(
         Field("dome_textured", "uint", "1: dome_radiance scales the lat-long texture u_dome; 0: constant"),
         Field("sh_order", "uint", "0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh"),
         Field("count_samples", "uint", "1: each deposit also adds 1 to its accumulator's w; 0: w stays 0 (unread)"),
-        Field("pad1", "uint", ""),
+        Field("chain_slots", "uint", "directions a chain takes in a batch (slot / chain_slots is the chain: its source "
+              "radiance and half accumulators); 0: one chain"),
         Field("pad2", "uint", ""),
     ),
     rule="std140",
-    doc="Radiance-exchange parameters, constant over a bake.",
+    doc="Radiance-exchange parameters, constant over a bake but for chain_slots (set around each batch).",
 )
 
-SHADOW_PUSH = Struct(
-    "ShadowPush",
+SHADOW_SAMPLE = Struct(
+    "ShadowSample",
     (
         Field("origin_near", "vec4", "light sample point (centre-relative, xyz) and the near plane (w)"),
         Field("normal_far", "vec4", "emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)"),
         Field("radiance", "vec4", "radiance times the sample's area weight A / N (rgb); w: the shadow bias's floor (m), added to two "
               "shadow-map texels at the receiver (only the depth tests use it)"),
-        Field("face_size_count_half", "uvec4", "cube face being drawn, face edge in texels, texel count, accumulator half"),
+        Field("face_size_count_half", "uvec4", "x unused (the face being drawn is SHADOW_PUSH's), face edge in texels, texel count, accumulator half"),
         Field("sh_order", "uvec4", "x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; "
               "y: the sample's serial number (seeds stochastic transparency); z: 1 if the scene has non-opaque "
               "surfaces (the lookup then also tests SHADOW_ID_NOT_OPAQUE triangles by depth)"),
@@ -207,8 +208,16 @@ SHADOW_PUSH = Struct(
         Field("shaping_cone", "vec4", "ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; "
               "w 1 if the light's IES profile (s_ies_profile) applies"),
     ),
-    doc="Push constants of the cube shadow map and the explicit area-light sampling pass (128 bytes: "
-        "the Vulkan minimum of maxPushConstantsSize).",
+    doc="One light sample of the cube shadow map and the explicit area-light sampling pass "
+        "(s_shadow_samples: a batch's records, written by the host before each run).",
+)
+
+SHADOW_PUSH = Struct(
+    "ShadowPush",
+    (Field("sample_face", "uvec4", "x: the light sample's record in s_shadow_samples; y: the cube face being drawn "
+           "(the raster's; the lookup's is 0); zw unused"),),
+    doc="Push constants of the cube shadow map and the area-light lookup: which sample, which face (recorded once "
+        "per batch size, so a run's host work is writing its samples' records).",
 )
 
 IES_PROFILE_HEADER = Struct(
@@ -475,6 +484,7 @@ STRUCTS: tuple[Struct, ...] = (
     TILE_PUSH,
     BUNDLE_COUNTERS,
     EXCHANGE_PARAMS,
+    SHADOW_SAMPLE,
     SHADOW_PUSH,
     IES_PROFILE_HEADER,
     RENDER_PUSH,
@@ -630,6 +640,7 @@ SHADOW_BINDINGS = BindingTable(
         Binding("u_shadow_ids", 9, "combined_image_sampler"),
         Binding("s_shadow_triangles", 10, "storage_buffer", "ShadowTriangleBuffer"),
         Binding("s_shadow_adjacency", 11, "storage_buffer", "ShadowAdjacencyBuffer"),
+        Binding("s_shadow_samples", 12, "storage_buffer", "ShadowSampleBuffer", SHADOW_SAMPLE),
     ),
 )
 

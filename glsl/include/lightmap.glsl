@@ -13,10 +13,10 @@ layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_TEXEL_PLANES) read
     TexelPlane planes[];  // one a triangle (rbvk.passes.radiance_exchange.texel_planes)
 } s_texel_planes;
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_RADIANCE) readonly buffer RadianceBuffer {
-    vec4 L[];  // outgoing radiance of each texel's front side
+    vec4 L[];  // [chain][texel] outgoing radiance of each texel's front side
 } s_radiance;
 layout(std430, set = EXCHANGE_SET, binding = EXCHANGE_BINDING_IRRADIANCE) buffer IrradianceBuffer {
-    float e[];  // [half][texel][r, g, b, samples]
+    float e[];  // [chain][half][texel][r, g, b, samples]
 } s_irradiance;
 
 // Texel of the light map under the hit point of this pixel's ray with triangle `tri`, and
@@ -40,8 +40,20 @@ uint texel_of(uint tri, vec3 hit) {
     return texel_cell_of(tri, hit, cell);
 }
 
+// The chain this slot's direction serves: a batch may hold several independent chains of
+// the stochastic iteration (rbvk.bake.iteration), chain_slots directions each, every chain
+// with its own source radiance and half accumulators (one submission for all of them).
+uint slot_chain() {
+    return u_exchange.x.chain_slots == 0u ? 0u : u_push.tile.slot / u_exchange.x.chain_slots;
+}
+
+// Outgoing radiance of `texel`'s front side in this slot's chain.
+vec3 source_radiance(uint texel) {
+    return s_radiance.L[slot_chain() * u_exchange.x.texel_count + texel].rgb;
+}
+
 void receive(uint texel, vec3 radiance) {
-    uint base = 4u * ((u_push.tile.slot & 1u) * u_exchange.x.texel_count + texel);
+    uint base = 4u * (((2u * slot_chain()) + (u_push.tile.slot & 1u)) * u_exchange.x.texel_count + texel);
     atomicAdd(s_irradiance.e[base], radiance.r);
     atomicAdd(s_irradiance.e[base + 1u], radiance.g);
     atomicAdd(s_irradiance.e[base + 2u], radiance.b);

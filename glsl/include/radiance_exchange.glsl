@@ -78,7 +78,7 @@ void main() {
         if (front) {
             // receives from the previous fragment's side that faces +d, or the dome;
             // the light comes from -d
-            if (!grouped) front_incoming = first ? dome_behind : (prev_front ? vec3(0.0) : s_radiance.L[prev_texel].rgb);
+            if (!grouped) front_incoming = first ? dome_behind : (prev_front ? vec3(0.0) : source_radiance(prev_texel));
             if (deposits) {
                 receive(texel, front_incoming);
                 receive_sh(texel, front_incoming, -d, sh_sample_weight(-dot(texel_normal(texel), d)));
@@ -89,7 +89,7 @@ void main() {
         // nothing, and nothing is deposited.
         if ((front || end) && wait_count > 0u) {
             flush_waiting(wait_texel, wait_deposits, wait_node, wait_count,
-                          end ? dome_ahead : s_radiance.L[texel].rgb, pixel, d);
+                          end ? dome_ahead : source_radiance(texel), pixel, d);
         }
         if (end) break;
         if (front || !grouped) wait_count = 0u;

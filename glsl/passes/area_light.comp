@@ -10,7 +10,7 @@
 #include "shaping.glsl"
 
 layout(local_size_x = 64) in;
-layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
+#include "shadow_sample.glsl"
 layout(set = 0, binding = SHADOW_BINDING_SHADOW_MAP) uniform sampler2D u_shadow_map;
 layout(std430, set = 0, binding = SHADOW_BINDING_TEXEL_POINTS) readonly buffer TexelPointBuffer {
     vec4 p[];  // [texel]: position (xyz, centre-relative; w = its SH order), then normal (xyz; w = 1 if covered)
@@ -88,10 +88,10 @@ ivec2 cube_texel(vec3 dir, float size, out uint face) {
 // (stochastic transparency), so it is tested only at the texel of x lifted off its
 // surface by that bias, by depth, as before.
 bool visible(vec3 rel, vec3 n, float dist, float size) {
-    vec3 y = u_push.s.origin_near.xyz;
-    float near = u_push.s.origin_near.w, far = u_push.s.normal_far.w;
-    float bias = 2.0 * (2.0 * dist / size) + u_push.s.radiance.w;
-    if (u_push.s.sh_order.z != 0u) {  // the scene has non-opaque surfaces
+    vec3 y = SAMPLE.origin_near.xyz;
+    float near = SAMPLE.origin_near.w, far = SAMPLE.normal_far.w;
+    float bias = 2.0 * (2.0 * dist / size) + SAMPLE.radiance.w;
+    if (SAMPLE.sh_order.z != 0u) {  // the scene has non-opaque surfaces
         uint face;
         vec3 lifted = rel + n * bias;
         ivec2 at = cube_texel(lifted, size, face);
@@ -142,7 +142,7 @@ bool visible(vec3 rel, vec3 n, float dist, float size) {
             // its edge into a triangle across it that covers no texel centre here (a
             // block's side seen nearly edge-on from above its top). In opaque scenes
             // (the neighbours' opacity is not at hand otherwise).
-            if (fronts[k] && opaque && u_push.s.sh_order.z == 0u) {
+            if (fronts[k] && opaque && SAMPLE.sh_order.z == 0u) {
                 uvec4 across = s_shadow_adjacency.across[t];
                 for (int e = 0; e < 3; e++) {
                     bool ignored;
@@ -157,17 +157,17 @@ bool visible(vec3 rel, vec3 n, float dist, float size) {
 
 void main() {
     uint texel = gl_GlobalInvocationID.x;
-    uvec4 info = u_push.s.face_size_count_half;
+    uvec4 info = SAMPLE.face_size_count_half;
     if (texel >= info.z) return;
     vec4 normal = s_texel_points.p[2u * texel + 1u];
     if (normal.w == 0.0) return;
     vec3 x = s_texel_points.p[2u * texel].xyz;
-    vec3 rel = x - u_push.s.origin_near.xyz;
+    vec3 rel = x - SAMPLE.origin_near.xyz;
     float d2 = dot(rel, rel);
     if (!(d2 > 0.0)) return;  // a receiver on the sample point itself has no direction
     vec3 w = rel * inversesqrt(d2);  // from the light sample to the receiver
     float cos_x = dot(normal.xyz, -w);
-    vec3 ln = u_push.s.normal_far.xyz;
+    vec3 ln = SAMPLE.normal_far.xyz;
     float cos_y = dot(ln, ln) > 0.0 ? dot(ln, w) : 1.0;
     if (cos_x <= 0.0 || cos_y <= 0.0) return;
 
@@ -175,16 +175,16 @@ void main() {
     uint slot = info.w * info.z + texel;
     // radiance times the sample's solid angle, times the ShapingAPI factor (cone, focus,
     // IES profile) of direction w
-    vec4 axis_focus = u_push.s.shaping_axis_focus;
-    vec3 shaped = shaping_factor(dot(w, axis_focus.xyz), axis_focus.w, u_push.s.shaping_tint.rgb, u_push.s.shaping_cone);
-    if (u_push.s.shaping_cone.w != 0.0) shaped *= ies_factor(w, axis_focus.xyz);
-    vec3 solid = u_push.s.radiance.rgb * shaped * (cos_y / d2);
+    vec4 axis_focus = SAMPLE.shaping_axis_focus;
+    vec3 shaped = shaping_factor(dot(w, axis_focus.xyz), axis_focus.w, SAMPLE.shaping_tint.rgb, SAMPLE.shaping_cone);
+    if (SAMPLE.shaping_cone.w != 0.0) shaped *= ies_factor(w, axis_focus.xyz);
+    vec3 solid = SAMPLE.radiance.rgb * shaped * (cos_y / d2);
     s_direct.e[slot].rgb += solid * cos_x;
-    if (u_push.s.sh_order.x != 0u) {
+    if (SAMPLE.sh_order.x != 0u) {
         float y[SH_MAX_COEFFICIENTS];
         sh_l2(-w, y);  // towards the light
-        uint n = sh_coefficients(u_push.s.sh_order.x);
-        uint own = sh_texel_coefficients(s_texel_points.p[2u * texel].w, u_push.s.sh_order.x);
+        uint n = sh_coefficients(SAMPLE.sh_order.x);
+        uint own = sh_texel_coefficients(s_texel_points.p[2u * texel].w, SAMPLE.sh_order.x);
         for (uint k = 0u; k < own; k++) s_direct_sh.c[n * slot + k].rgb += solid * y[k];
     }
 }

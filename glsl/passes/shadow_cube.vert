@@ -6,12 +6,12 @@
 #include "generated/layouts.glsl"
 #include "cube_shadow.glsl"
 
-layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
+#include "shadow_sample.glsl"
 layout(location = 0) in vec3 in_position;
 layout(location = 0) flat out uint v_prim;
 
 void main() {
-    vec3 rel = in_position - u_push.s.origin_near.xyz;
-    gl_Position = cube_face_clip(rel, u_push.s.face_size_count_half.x, u_push.s.origin_near.w, u_push.s.normal_far.w);
+    vec3 rel = in_position - SAMPLE.origin_near.xyz;
+    gl_Position = cube_face_clip(rel, SAMPLE_FACE, SAMPLE.origin_near.w, SAMPLE.normal_far.w);
     v_prim = uint(gl_VertexIndex) / 3u;
 }

@@ -8,7 +8,7 @@
 #include "generated/layouts.glsl"
 #include "hash.glsl"
 
-layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
+#include "shadow_sample.glsl"
 layout(std430, set = 0, binding = SHADOW_BINDING_SHADOW_OPACITY) readonly buffer ShadowOpacityBuffer {
     float a[];  // probability that a ray meets each triangle
 } s_shadow_opacity;
@@ -16,7 +16,7 @@ layout(location = 0) flat in uint v_prim;
 layout(location = 0) out uint out_id;  // as shadow_cube_id.frag, SHADOW_ID_NOT_OPAQUE where a < 1
 
 void main() {
-    if (hash_uniform(u_push.s.sh_order.y, uvec2(gl_FragCoord.xy), v_prim) >= s_shadow_opacity.a[v_prim]) {
+    if (hash_uniform(SAMPLE.sh_order.y, uvec2(gl_FragCoord.xy), v_prim) >= s_shadow_opacity.a[v_prim]) {
         discard;
     }
     out_id = (v_prim + 1u) | (s_shadow_opacity.a[v_prim] < 1.0 ? SHADOW_ID_NOT_OPAQUE : 0u);

@@ -8,7 +8,7 @@
 #include "hash.glsl"
 #include "shadow_opacity.glsl"
 
-layout(push_constant) uniform ShadowPushBlock { ShadowPush s; } u_push;
+#include "shadow_sample.glsl"
 layout(std430, set = 0, binding = SHADOW_BINDING_SHADOW_OPACITY) readonly buffer ShadowOpacityBuffer {
     float a[];  // the triangle's constant opacity (where it has no texture)
 } s_shadow_opacity;
@@ -17,7 +17,7 @@ layout(location = 0) out uint out_id;  // as shadow_cube_id.frag, SHADOW_ID_NOT_
 layout(location = 1) in vec2 v_st;
 
 void main() {
-    float u = hash_uniform(u_push.s.sh_order.y, uvec2(gl_FragCoord.xy), v_prim);
+    float u = hash_uniform(SAMPLE.sh_order.y, uvec2(gl_FragCoord.xy), v_prim);
     if (!opacity_present(v_prim, v_st, s_shadow_opacity.a[v_prim], u)) {
         discard;
     }

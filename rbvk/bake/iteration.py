@@ -123,16 +123,30 @@ class _Chain:
         self.last = np.zeros_like(direct)
         self.sum, self.directions = np.zeros_like(direct), 0
 
-    def step(self, dirs: np.ndarray, keep: bool, clear_sh: bool = True) -> None:
-        source = self.t.outgoing(self.t.fill_source(self.direct + self.last))                        # source
-        halves = self.t.gather(source, dirs, clear_sh)                                        # exchange
-        self.last = (halves[0] + halves[1]) / len(dirs)
+    def source(self) -> np.ndarray:
+        """The outgoing radiance this chain's next batch exchanges."""
+        return self.t.outgoing(self.t.fill_source(self.direct + self.last))
+
+    def absorb(self, halves: np.ndarray, directions: int, keep: bool) -> None:
+        """The gathered halves of a batch of `directions`: the chain's new iterate."""
+        self.last = (halves[0] + halves[1]) / directions
         if keep:
             self.sum += halves[0] + halves[1]
-            self.directions += len(dirs)
+            self.directions += directions
 
     def gathered(self) -> np.ndarray:
         return self.sum / max(self.directions, 1)
+
+
+def step_chains(t: Transport, chains: list[_Chain], dirs: list[np.ndarray], keep: bool,
+                clear_sh: bool = True) -> None:
+    """One round: each chain's source, the exchange of each over its own directions (one
+    submission for all where they fit one, Transport.gather_chains), each chain's new
+    iterate."""
+    sources = [chain.source() for chain in chains]                                            # source
+    gathered = t.gather_chains(sources, dirs, clear_sh)                                       # exchange
+    for chain, halves, d in zip(chains, gathered, dirs):
+        chain.absorb(halves, len(d), keep)
 
 
 def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_order: int) -> Exchanged:
@@ -148,8 +162,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     # Burn-in: small batches until the chains' start-up bias r^m is below BIAS_GOAL.
     energies, rate, burn_in = [], 0.0, MAX_BURN_IN
     for round_ in range(1, MAX_BURN_IN + 1):
-        for c, chain in enumerate(chains):
-            chain.step(dirs(BURN_IN_BATCH, round_, c), keep=False)
+        step_chains(t, chains, [dirs(BURN_IN_BATCH, round_, c) for c in range(CHAINS)], keep=False)
         energies.append(float(np.mean([t.energy(t.texel_albedo / np.pi * ch.last) for ch in chains])))
         rate = convergence_rate(energies)
         burn_in = burn_in_rounds(rate) if round_ >= 3 else MAX_BURN_IN
@@ -165,8 +178,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
         rate = measured
         while round_ < burn_in_rounds(rate) and not t.out_of_time():
             round_ += 1
-            for c, chain in enumerate(chains):
-                chain.step(dirs(BURN_IN_BATCH, round_, c), keep=False)
+            step_chains(t, chains, [dirs(BURN_IN_BATCH, round_, c) for c in range(CHAINS)], keep=False)
             t.report(round_, 0, float("nan"), "burn-in")
     burn_in = round_
     log.info("stochastic iteration: burn-in %d rounds of %d directions a chain, %d chains (bounce ratio r = %.3f, "
@@ -210,8 +222,8 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
                                    restarts=restarts, batch=batch))
         n = min(batch, max(2, (directions - discarded - sum(ch.directions for ch in chains)) // CHAINS))
         n += n % 2
-        for c, chain in enumerate(chains):
-            chain.step(dirs(n, burn_in + 1 + rounds, c), keep=True, clear_sh=rounds == 0 and c == 0)
+        step_chains(t, chains, [dirs(n, burn_in + 1 + rounds, c) for c in range(CHAINS)], keep=True,
+                    clear_sh=rounds == 0)
         rounds += 1
         energy = [t.energy(t.texel_albedo / np.pi * ch.last) for ch in chains]
         kept.append(float(np.mean(energy)))

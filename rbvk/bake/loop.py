@@ -80,6 +80,22 @@ def _check(plan: BakePlan) -> None:
         raise ValueError(f"chain_step must be one of {CHAIN_STEPS}, got {plan.schedule.chain_step!r}")
 
 
+# Device memory the stochastic iteration's chains may take to share one batch: each chain
+# beyond the first costs a source and two accumulators, 48 bytes a texel (a 233 x 213
+# Cornell atlas: 7 MiB for all four); larger atlases take one submission a chain.
+SHARED_CHAIN_BYTES = 64 << 20
+
+
+def _target_chains(plan: BakePlan) -> int:
+    """Chains the light-map target holds: the iteration's CHAINS where a round's small
+    batches are one submission (fused chain steps) and they fit SHARED_CHAIN_BYTES."""
+    from .iteration import CHAINS
+
+    texels = plan.atlas.width * plan.atlas.height
+    fits = (CHAINS - 1) * 48 * texels <= SHARED_CHAIN_BYTES
+    return CHAINS if plan.schedule.method == "iteration" and plan.schedule.chain_step == "fused" and fits else 1
+
+
 class Passes:
     """The GPU objects of one bake, owned here and destroyed in reverse order: the bundles'
     geometry and tracer, then (`open_target`, once the sample points are known) the
@@ -113,7 +129,8 @@ class Passes:
         atlas = plan.atlas
         self.target = LightmapTarget(self.device, self.commands, self.tracer, atlas.uvs, atlas.width, atlas.height,
                                      lights.dome_radiance, points, lights.dome_texture, lights.dome_world_to_texture,
-                                     plan.sh_order, count_samples=plan.schedule.chain_step == "separate")
+                                     plan.sh_order, count_samples=plan.schedule.chain_step == "separate",
+                                     chains=_target_chains(plan))
         self._owned.callback(self.target.destroy)
         self.exchange = radiance_exchange(self.target)
         self._owned.callback(self.exchange.destroy)

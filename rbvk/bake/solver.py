@@ -486,8 +486,29 @@ class Transport:
             if clear_sh and self.target.sh is not None:
                 zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
             self.trace(dirs)
-            received = self.step.received()
+            received = self.step.received()[0]
         return received[..., :3] * self._gather_scale()
+
+    def gather_chains(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool = True) -> list:
+        """`gather` of each chain's source radiance over its own directions (equal
+        counts), in one batch where the target holds that many chains and the batch
+        fits one submission (the burn-in's small batches: one submission a round instead
+        of one a chain, the host's wait and the GPU's idle start paid once); else chain
+        by chain. A list of (2, H, W, 3)."""
+        n, total = len(dirs[0]), sum(len(d) for d in dirs)
+        if self.step is None or len(sources) == 1 or len(sources) > self.target.chains or total > SLOTS \
+                or any(len(d) != n for d in dirs):
+            return [self.gather(s, d, clear_sh and c == 0) for c, (s, d) in enumerate(zip(sources, dirs))]
+        for c, source in enumerate(sources):
+            self.step.set_source(source, c)
+        if clear_sh and self.target.sh is not None:
+            zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
+        self.target.set_chain_slots(n)
+        try:
+            self.trace(np.concatenate(dirs))
+        finally:
+            self.target.set_chain_slots(0)
+        return list(self.step.received(len(sources))[..., :3] * self._gather_scale())
 
     def _gather_scale(self) -> np.ndarray:
         """(1, H, W, 1) 2 pi a_pixel / A_texel (the class docstring), computed once."""

@@ -12,8 +12,11 @@ bias and the face size need only resolve the receivers' own texels (footprint_fa
 A proposed triangle in front of x that misses the segment also proposes the triangles
 across its edges (edge_adjacency; a block's side seen edge-on beyond its top covers no
 texel centre); the depth with a bias of two texels is the last resort, where all four
-texels hold surfaces well in front of x. All samples
-are recorded into one command buffer. Batches of samples alternate between two half
+texels hold surfaces well in front of x. A run's samples
+go into one submission of a command buffer recorded once per batch size (each sample's
+record is read from s_shadow_samples, the push constants say which: the host writes the
+records, submits and reads the accumulators back, about 10 Vulkan calls a run instead of
+some 35 a sample). Batches of samples alternate between two half
 accumulators, so the bake can estimate this estimator's error as it does the exchange's.
 
 Where the scene has non-opaque surfaces (the geometry carries opacity), the shadow map
@@ -30,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 import vulkan as vk
 
-from ..layouts import IES_PROFILE_HEADER, SHADOW_BINDINGS, SHADOW_PUSH
+from ..layouts import IES_PROFILE_HEADER, SHADOW_BINDINGS, SHADOW_PUSH, SHADOW_SAMPLE
 from ..vk import buffer as buf
 from ..vk import sync
 from ..vk.buffer import Buffer, zero_for_compute
@@ -43,6 +46,7 @@ from .cube_faces import draw_cube_faces
 
 FACE = 512  # default shadow-map face edge in texels (the bake sizes it: footprint_face)
 MIN_FACE, MAX_FACE = 64, 1024  # the footprint rule's range: 6 x 1024^2 x 8 B = 48 MiB of maps
+SAMPLE_CHUNK = 64  # light samples a submission at most (a run of more takes several)
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
 IDS = vk.VK_FORMAT_R32_UINT
 
@@ -64,17 +68,23 @@ def footprint_face(texel: float, reach: float, device=None, least: int = MIN_FAC
     return int(min(max(face, least), top))
 
 
-def shaping_push(push, shaping, axis) -> None:
-    """Fill the ShapingAPI fields of a SHADOW_PUSH record from a usd_io Shaping (None:
+def shaping_fields(record, shaping, axis) -> None:
+    """Fill the ShapingAPI fields of SHADOW_SAMPLE records (one, or an array) from a usd_io Shaping (None:
     no shaping, every factor 1): the parameters of Shaping.factor, which
     glsl/include/shaping.glsl evaluates per receiver (and glsl/include/ies.glsl the
     profile of s_ies_profile, when the shaping has one)."""
     if shaping is None:
         return
     cone = shaping.cone_radians()
-    push["shaping_axis_focus"] = [*np.asarray(axis, float), shaping.focus]
-    push["shaping_tint"] = [*shaping.focus_tint, 0.0]
-    push["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0 if shaping.ies is None else 1.0]
+    record["shaping_axis_focus"] = [*np.asarray(axis, float), shaping.focus]
+    record["shaping_tint"] = [*shaping.focus_tint, 0.0]
+    record["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0 if shaping.ies is None else 1.0]
+
+
+def _push(sample: int, face: int):
+    push = SHADOW_PUSH.zeros()
+    push["sample_face"] = [sample, face, 0, 0]
+    return push
 
 
 def ies_table(ies, frame: np.ndarray) -> np.ndarray:
@@ -155,6 +165,10 @@ class AreaLightPass:
                                                           "area_light/direct_sh")
         self.descriptors = DescriptorSet(self.set_layout, "area_light/descriptors")
         self.timer = TimestampPool(device, 2, "area_light/timer")
+        self.samples = Buffer(device, SAMPLE_CHUNK * SHADOW_SAMPLE.size, buf.STORAGE, "area_light/samples", host=True)
+        self.direct_host = Buffer(device, self.direct.size, buf.TRANSFER_DST, "area_light/direct_host", host=True,
+                                  readback=True)
+        self._runs: dict[int, object] = {}  # samples in a run -> its recorded command buffer
         self.gpu_ms = 0.0  # GPU time of all run() calls
         self.descriptors.write("u_shadow_map", self.depth, self.sampler,
                                image_layout=vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL)
@@ -166,6 +180,7 @@ class AreaLightPass:
         if len(adjacency):
             self.adjacency.upload(commands, adjacency)
         self.descriptors.write("s_shadow_adjacency", self.adjacency)
+        self.descriptors.write("s_shadow_samples", self.samples)
         self.descriptors.write("s_texel_points", self.points)
         self.descriptors.write("s_direct", self.direct)
         self.descriptors.write("s_direct_sh", self.direct if self.direct_sh is None else self.direct_sh)
@@ -197,33 +212,55 @@ class AreaLightPass:
         weights = np.broadcast_to(np.asarray(radiance, float), (len(samples), 3))
         if shaping[0] is not None and shaping[0].ies is not None:
             self._use_ies(ies_table(shaping[0].ies, frame))
-        with self.commands.one_shot("area_light/samples") as cmd:
-            sync.memory_barrier(cmd, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
-                                sync.SHADER_RW)
-            self.timer.reset(cmd)
-            self.timer.mark(cmd, "area_light")
-            for y, n, weight in zip(samples, normals, weights):
-                push = SHADOW_PUSH.zeros()
-                push["origin_near"] = [*y, near]
-                push["normal_far"] = [*n, far]
-                push["radiance"] = [*weight, bias]
-                shaping_push(push, *shaping)
-                push["face_size_count_half"] = [0, self.face, self.texels, half]
-                push["sh_order"] = [self.sh_order, self.samples_drawn, int(self.geometry.opacity is not None), 0]
-                self.samples_drawn += 1
-                self._record_shadow_map(cmd, push)
-                self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
-                self.lookup.bind(cmd)
-                self.layout.push(cmd, push)
-                vk.vkCmdDispatch(cmd, -(-self.texels // 64), 1, 1)
-                # the next sample's raster rewrites the map this lookup read (render-pass
-                # dependency) and adds to the same accumulators (this barrier)
-                sync.memory_barrier(cmd, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
-            self.timer.mark(cmd, "end")
-            barrier_to_transfer = (sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
-            sync.memory_barrier(cmd, *barrier_to_transfer)
-        self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
-        return self.direct.read(self.commands, np.float32).reshape(2, self.texels, 4)[..., :3]
+        records = SHADOW_SAMPLE.zeros(len(samples))
+        records["origin_near"][:, :3], records["origin_near"][:, 3] = samples, near
+        records["normal_far"][:, :3], records["normal_far"][:, 3] = normals, far
+        records["radiance"][:, :3], records["radiance"][:, 3] = weights, bias
+        shaping_fields(records, *shaping)
+        records["face_size_count_half"] = [0, self.face, self.texels, half]
+        records["sh_order"][:, 0], records["sh_order"][:, 2] = self.sh_order, int(self.geometry.opacity is not None)
+        records["sh_order"][:, 1] = self.samples_drawn + np.arange(len(samples))
+        self.samples_drawn += len(samples)
+        for start in range(0, len(records), SAMPLE_CHUNK):
+            chunk = records[start:start + SAMPLE_CHUNK]
+            self.samples.write(chunk)
+            self._run_command(len(chunk)).submit()
+            self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
+        return self.direct_host.view(np.float32, 8 * self.texels).reshape(2, self.texels, 4)[..., :3].copy()
+
+    def _run_command(self, count: int):
+        """The command buffer drawing and looking up the first `count` records of
+        s_shadow_samples, then copying the accumulators to the host (recorded once)."""
+        if count not in self._runs:
+            cmd = self.commands.allocate(f"area_light/run{count}")
+            with cmd.record() as c:
+                # the previous run (or clear, or upload) wrote what this one adds to
+                sync.memory_barrier(c, sync.TRANSFER | sync.COMPUTE, sync.COMPUTE, sync.TRANSFER_W | sync.SHADER_RW,
+                                    sync.SHADER_RW)
+                self.timer.reset(c)
+                self.timer.mark(c, "area_light")
+                for i in range(count):
+                    self._record_shadow_map(c, i)
+                    self.descriptors_bind(c, vk.VK_PIPELINE_BIND_POINT_COMPUTE)
+                    self.lookup.bind(c)
+                    self.layout.push(c, _push(i, 0))
+                    vk.vkCmdDispatch(c, -(-self.texels // 64), 1, 1)
+                    # the next sample's raster rewrites the map this lookup read (render-pass
+                    # dependency) and adds to the same accumulators (this barrier)
+                    sync.memory_barrier(c, sync.COMPUTE, sync.COMPUTE, sync.SHADER_RW, sync.SHADER_RW)
+                self.timer.mark(c, "end")
+                sync.memory_barrier(c, sync.COMPUTE, sync.TRANSFER, sync.SHADER_RW, sync.TRANSFER_RW)
+                vk.vkCmdCopyBuffer(c, self.direct.handle, self.direct_host.handle, 1,
+                                   [vk.VkBufferCopy(srcOffset=0, dstOffset=0, size=self.direct.size)])
+                sync.memory_barrier(c, sync.TRANSFER, sync.HOST, sync.TRANSFER_W, sync.HOST_R)
+            self._runs[count] = cmd
+        return self._runs[count]
+
+    def _forget_runs(self) -> None:
+        """Free the recorded runs (a descriptor update invalidates them)."""
+        for cmd in self._runs.values():
+            cmd.free()
+        self._runs = {}
 
     def _use_ies(self, contents: np.ndarray) -> None:
         """Point s_ies_profile at a buffer holding `contents` (uploaded once per light)."""
@@ -235,20 +272,20 @@ class AreaLightPass:
             self.ies_profile = Buffer(self.device, contents.nbytes, buf.STORAGE | buf.TRANSFER_DST,
                                       "area_light/ies_profile")
         self.ies_profile.upload(self.commands, contents)
+        self._forget_runs()  # they bound the set this write changes
         self.descriptors.write("s_ies_profile", self.ies_profile)
         self._ies_contents = contents
 
     def descriptors_bind(self, cmd, point) -> None:
         self.layout.bind(cmd, point, self.descriptors)
 
-    def _record_shadow_map(self, cmd, push) -> None:
+    def _record_shadow_map(self, cmd, sample: int) -> None:
         self.framebuffer.begin(cmd)
         self.raster.bind(cmd)
-        if self.geometry.opacity is not None:  # the stochastic variant reads the opacities
-            self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS)
+        self.descriptors_bind(cmd, vk.VK_PIPELINE_BIND_POINT_GRAPHICS)  # the samples (and opacities)
         if self.geometry.triangle_count:
             vk.vkCmdBindVertexBuffers(cmd, 0, 1, [self.geometry.positions.handle], [0])
-        draw_cube_faces(cmd, self.layout, push, ("face_size_count_half", 0), range(6), self.face,
+        draw_cube_faces(cmd, self.layout, _push(sample, 0), ("sample_face", 1), range(6), self.face,
                         self.geometry.triangle_count)
         self.framebuffer.end(cmd)
 
@@ -259,7 +296,8 @@ class AreaLightPass:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.timer, self.descriptors, self.adjacency, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
+        self._forget_runs()
+        for r in (self.direct_host, self.samples, self.timer, self.descriptors, self.adjacency, self.ies_profile, self.direct_sh, self.direct, self.points, self.sampler, self.lookup, self.raster,
                   self.framebuffer, self.ids, self.depth, self.render_pass, self.layout, self.set_layout):
             if r is not None:
                 r.destroy()

@@ -11,6 +11,10 @@ the host writes the source radiance, submits once, and reads the received light.
 Because the step's own first commands reset what it accumulates, the tracer may run it
 again after a node-buffer overflow (`rerunnable`) instead of counting fragments first.
 The SH accumulators sum over several batches, so with them it may not.
+
+A target with several chains (LightmapTarget(chains=...)) has that many sources and
+accumulator pairs; the step uploads and reads back all of them, so one batch can serve
+the chains of a stochastic-iteration round (rbvk.bake.solver.Transport.gather_chains).
 """
 from __future__ import annotations
 
@@ -30,18 +34,22 @@ class ExchangeStep:
         self.source = Buffer(target.device, target.radiance.size, buf.TRANSFER_SRC, "exchange_step/source", host=True)
         self.received_host = Buffer(target.device, target.irradiance.size, buf.TRANSFER_DST,
                                     "exchange_step/received", host=True, readback=True)
-        self._source = self.source.view(np.float32, 4 * target.texels).reshape(target.texels, 4)
+        self._source = self.source.view(np.float32, 4 * target.chains * target.texels).reshape(
+            target.chains, target.texels, 4)
         self._source[:] = 0.0
 
-    def set_source(self, radiance: np.ndarray) -> None:
-        """The texels' outgoing front-side radiance (height, width, 3) for the next batch
-        (a host write: the GPU must not be reading the source buffer, i.e. be idle)."""
-        self._source[:, :3] = np.asarray(radiance, np.float32).reshape(self.target.texels, 3)
+    def set_source(self, radiance: np.ndarray, chain: int = 0) -> None:
+        """The texels' outgoing front-side radiance (height, width, 3) of `chain` for the
+        next batch (a host write: the GPU must not be reading the source buffer, i.e. be
+        idle)."""
+        self._source[chain, :, :3] = np.asarray(radiance, np.float32).reshape(self.target.texels, 3)
 
-    def received(self) -> np.ndarray:
-        """(2, height, width, 4) as LightmapTarget.read(), from the last batch's readback."""
+    def received(self, chains: int = 1) -> np.ndarray:
+        """(chains, 2, height, width, 4), each chain's as LightmapTarget.read(), from the
+        last batch's readback."""
         t = self.target
-        return self.received_host.view(np.float32, 8 * t.texels).reshape(2, t.height, t.width, 4).copy()
+        return self.received_host.view(np.float32, chains * 8 * t.texels).reshape(
+            chains, 2, t.height, t.width, 4).copy()
 
     # -- tracer consumer ------------------------------------------------------------
     def record_before(self, cmd) -> None:

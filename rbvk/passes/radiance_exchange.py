@@ -62,11 +62,13 @@ class LightmapTarget:
     def __init__(self, device, commands, tracer, uvs: np.ndarray, width: int, height: int,
                  dome_radiance=(0.0, 0.0, 0.0), texel_points: np.ndarray | None = None,
                  dome_texture: np.ndarray | None = None, dome_world_to_texture: np.ndarray | None = None,
-                 sh_order: int = 0, count_samples: bool = False):
+                 sh_order: int = 0, count_samples: bool = False, chains: int = 1):
         """`dome_texture` (H, W, 3): a lat-long DomeLight texture that `dome_radiance`
         scales; `dome_world_to_texture` (3, 3) row-vector map from world directions to
         the texture's frame. `count_samples`: the accumulators' w counts the deposits
-        (else it stays 0: the bake reads only rgb, and each count is one more atomic)."""
+        (else it stays 0: the bake reads only rgb, and each count is one more atomic).
+        `chains`: independent sources and accumulator pairs, so that one batch can serve
+        that many chains of the stochastic iteration (`set_chain_slots`)."""
         if "shaderBufferFloat32AtomicAdd" not in device.enabled_features:
             from ..vk.errors import RbvkError
 
@@ -75,6 +77,7 @@ class LightmapTarget:
         self.device, self.commands = device, commands
         self.width, self.height = int(width), int(height)
         self.texels = self.width * self.height
+        self.chains = int(chains)
         self.set_layout = DescriptorSetLayout(device, EXCHANGE_BINDINGS)
         self.layout = PipelineLayout(device, [tracer.set_layout, self.set_layout], TILE_PUSH.size, "exchange/layout")
         self.descriptors = DescriptorSet(self.set_layout, "exchange/descriptors")
@@ -105,8 +108,9 @@ class LightmapTarget:
                              "exchange/texel_planes")
         if planes.size:
             self.planes.upload(commands, planes)
-        self.radiance = Buffer(device, 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST, "exchange/radiance")
-        self.irradiance = Buffer(device, 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
+        self.radiance = Buffer(device, self.chains * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST,
+                               "exchange/radiance")
+        self.irradiance = Buffer(device, self.chains * 2 * 16 * self.texels, buf.STORAGE | buf.TRANSFER_DST | buf.TRANSFER_SRC,
                                  "exchange/irradiance")
         # SH accumulators ((order + 1)^2 RGB coefficients a texel and half) only when the
         # bake writes SH light maps; at L0 the irradiance accumulator stands in for the
@@ -139,6 +143,13 @@ class LightmapTarget:
         finally:
             self._params["dome_radiance"] = saved
 
+    def set_chain_slots(self, slots: int) -> None:
+        """The directions each chain takes in the next batches (slot // slots is a
+        direction's chain; 0: every slot chain 0's). GPU idle: a host write."""
+        if slots and not slots % 2 == 0:
+            raise ValueError(f"a chain's directions must be even (two halves), got {slots}")
+        self._params["chain_slots"] = slots
+
     def set_radiance(self, radiance: np.ndarray) -> None:
         """Outgoing front-side radiance per texel, (height, width, 3)."""
         data = np.zeros((self.texels, 4), np.float32)
@@ -157,7 +168,7 @@ class LightmapTarget:
     def read(self) -> np.ndarray:
         """(2, height, width, 4): per half, summed received radiance (rgb) and sample
         count (0 unless count_samples)."""
-        return self.irradiance.read(self.commands, np.float32).reshape(2, self.height, self.width, 4)
+        return self.irradiance.read(self.commands, np.float32, 8 * self.texels).reshape(2, self.height, self.width, 4)
 
     def destroy(self) -> None:
         for r in (self.sh, self.dome_sampler, self.dome, self.points, self.irradiance, self.radiance, self.planes,

@@ -1,5 +1,5 @@
 """shaping.glsl (the ShapingAPI factor the area-light pass applies per receiver) against
-usd_io's Shaping.factor, through the same push fields the pass fills (shaping_push)."""
+usd_io's Shaping.factor, through the same record fields the pass fills (shaping_fields)."""
 from __future__ import annotations
 
 import math
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rbvk.layouts import SHADOW_PUSH
-from rbvk.passes.area_light import shaping_push
+from rbvk.layouts import SHADOW_SAMPLE
+from rbvk.passes.area_light import shaping_fields
 from rbvk.usd_io.lights import Shaping
 from tests.gpu.kernels import run_kernel
 
@@ -34,8 +34,8 @@ def test_shaping_module_matches_shaping_factor(device, commands):
     data, want = [], []
     axis = np.array([0.0, 0.0, -1.0])
     for shaping in SHAPINGS:
-        push = SHADOW_PUSH.zeros()
-        shaping_push(push, shaping, axis)
+        push = SHADOW_SAMPLE.zeros()
+        shaping_fields(push, shaping, axis)
         cone = shaping.cone_radians()
         c = cosines
         if cone is not None and cone[0] == cone[1]:  # keep float32 acos off the hard edge
@@ -61,7 +61,7 @@ def test_shaping_module_matches_shaping_factor(device, commands):
 
 
 def test_no_shaping_leaves_the_push_neutral():
-    push = SHADOW_PUSH.zeros()
-    shaping_push(push, None, None)
+    push = SHADOW_SAMPLE.zeros()
+    shaping_fields(push, None, None)
     assert not push["shaping_axis_focus"].any() and not push["shaping_cone"].any()
     assert math.isclose(Shaping().factor(0.3)[0], 1.0)

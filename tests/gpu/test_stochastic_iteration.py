@@ -91,3 +91,28 @@ def test_a_fused_chain_step_gathers_what_separate_submissions_do(bake_device, so
     fused, lf = _furnace(bake_device, **kw)
     assert (fused.directions, fused.bounces) == (separate.directions, separate.bounces)
     np.testing.assert_allclose(lf, ls, rtol=1e-5, atol=1e-6)
+
+
+def test_the_chains_of_a_round_share_one_batch(bake_device, monkeypatch):
+    """A burn-in round's four small batches go to the GPU as one (each direction slot
+    reads its own chain's source radiance and adds into its chain's accumulators): the
+    bake gets the light it gets with one submission a chain, to float32 rounding, from
+    the same directions in the same order."""
+    import rbvk.bake.loop as loop
+
+    sizes = []
+    real = loop.Passes.trace
+
+    def counting(self, batch):
+        sizes.append(len(batch))
+        return real(self, batch)
+
+    monkeypatch.setattr(loop.Passes, "trace", counting)
+    shared, ls = _furnace(bake_device, directions=512, bounces=None, target_error=None)
+    shared_sizes, sizes[:] = list(sizes), []
+    monkeypatch.setattr(loop, "SHARED_CHAIN_BYTES", 0)  # no room: one submission a chain
+    alone, la = _furnace(bake_device, directions=512, bounces=None, target_error=None)
+    assert 16 in sizes and 16 not in shared_sizes and len(shared_sizes) < len(sizes) - 3 * shared.burn_in + 1
+    assert (shared.directions, shared.burn_in) == (alone.directions, alone.burn_in)
+    np.testing.assert_allclose(ls, la, rtol=1e-4)
+    assert shared.error == pytest.approx(alone.error, rel=1e-3)

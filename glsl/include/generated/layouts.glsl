@@ -59,6 +59,7 @@
 #define SHADOW_BINDING_SHADOW_IDS 9
 #define SHADOW_BINDING_SHADOW_TRIANGLES 10
 #define SHADOW_BINDING_SHADOW_ADJACENCY 11
+#define SHADOW_BINDING_SHADOW_SAMPLES 12
 #define SHADOW_SET 0
 #define RENDER_BINDING_IRRADIANCE 0
 #define RENDER_BINDING_SH 1
@@ -218,7 +219,7 @@ struct BundleCounters {
     uint max_list;  // offset 4: longest list seen by the walk
 };
 
-// Radiance-exchange parameters, constant over a bake.
+// Radiance-exchange parameters, constant over a bake but for chain_slots (set around each batch).
 struct ExchangeParams {
     vec4 dome_radiance;  // offset 0: constant DomeLight radiance (rgb) seen by rays that leave the scene
     vec4 light_irradiance;  // offset 16: direct-light pass: irradiance (rgb) on a surface facing the light
@@ -231,20 +232,25 @@ struct ExchangeParams {
     uint dome_textured;  // offset 92: 1: dome_radiance scales the lat-long texture u_dome; 0: constant
     uint sh_order;  // offset 96: 0: irradiance only; 1 or 2: also SH L1 / L2 of incident radiance into s_sh
     uint count_samples;  // offset 100: 1: each deposit also adds 1 to its accumulator's w; 0: w stays 0 (unread)
-    uint pad1;  // offset 104
+    uint chain_slots;  // offset 104: directions a chain takes in a batch (slot / chain_slots is the chain: its source radiance and half accumulators); 0: one chain
     uint pad2;  // offset 108
 };
 
-// Push constants of the cube shadow map and the explicit area-light sampling pass (128 bytes: the Vulkan minimum of maxPushConstantsSize).
-struct ShadowPush {
+// One light sample of the cube shadow map and the explicit area-light sampling pass (s_shadow_samples: a batch's records, written by the host before each run).
+struct ShadowSample {
     vec4 origin_near;  // offset 0: light sample point (centre-relative, xyz) and the near plane (w)
     vec4 normal_far;  // offset 16: emitting normal at the sample (xyz; zero: emits all ways) and the far plane (w)
     vec4 radiance;  // offset 32: radiance times the sample's area weight A / N (rgb); w: the shadow bias's floor (m), added to two shadow-map texels at the receiver (only the depth tests use it)
-    uvec4 face_size_count_half;  // offset 48: cube face being drawn, face edge in texels, texel count, accumulator half
+    uvec4 face_size_count_half;  // offset 48: x unused (the face being drawn is SHADOW_PUSH's), face edge in texels, texel count, accumulator half
     uvec4 sh_order;  // offset 64: x: 0 irradiance only, 1 or 2 also SH L1 / L2 of incident radiance into s_direct_sh; y: the sample's serial number (seeds stochastic transparency); z: 1 if the scene has non-opaque surfaces (the lookup then also tests SHADOW_ID_NOT_OPAQUE triangles by depth)
     vec4 shaping_axis_focus;  // offset 80: ShapingAPI: the light's unit axis (xyz, world) and focus (w; 0: none)
     vec4 shaping_tint;  // offset 96: ShapingAPI: focusTint (rgb)
     vec4 shaping_cone;  // offset 112: ShapingAPI cone: x cutoff, y smooth start (radians), z 1 if the cone is on; w 1 if the light's IES profile (s_ies_profile) applies
+};
+
+// Push constants of the cube shadow map and the area-light lookup: which sample, which face (recorded once per batch size, so a run's host work is writing its samples' records).
+struct ShadowPush {
+    uvec4 sample_face;  // offset 0: x: the light sample's record in s_shadow_samples; y: the cube face being drawn (the raster's; the lookup's is 0); zw unused
 };
 
 // Head of an IES profile table (glsl/include/ies.glsl), followed by V vertical angles (radians, ascending), H horizontal angles (radians, 0 .. 2 pi) and the H x V candela values, row h at h V.

@@ -83,6 +83,8 @@ def edge_error(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, exa
 @functools.lru_cache(maxsize=16)
 def _multi_jittered(cols: int, rows: int) -> np.ndarray:
     n = cols * rows
+    if n == 1:  # the pixel centre, the only candidate (and no edges to score it on: 0.25 s)
+        return np.array([[0.5, 0.5]])
     cy, cx = np.divmod(np.arange(n), cols)
     rng = np.random.default_rng(0x5EED + n)  # fixed: every render uses the same pattern
     normals, offsets = random_edges(TEST_EDGES)

@@ -1,9 +1,8 @@
-"""Walk each pixel's list: sort by depth, relink front to back, record neighbours.
+"""Walk each pixel's list: sort it by depth (then triangle), relinking it front to back.
 
-After this pass, for every node: `neighbours[i].front` is the nearest fragment towards
-the ray origin and `.behind` the nearest further along d (NODE_NONE where the ray
-leaves the scene), and the pixel's list runs front to back. Cost per pixel is O(k^2)
-node reads in its list length k (every node scans its list once).
+After this pass every pixel's list runs front to back, so consecutive nodes are the
+fragments that see each other along the ray (glsl/passes/list_walk.comp: lists of up to 8
+nodes by a sorting network in registers, longer ones by an insertion sort in place).
 """
 from __future__ import annotations
 

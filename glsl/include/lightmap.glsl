@@ -47,13 +47,18 @@ uint slot_chain() {
     return u_exchange.x.chain_slots == 0u ? 0u : u_push.tile.slot / u_exchange.x.chain_slots;
 }
 
-// Outgoing radiance of `texel`'s front side in this slot's chain.
+// The invocation's chain, set once by a pass that serves several (the radiance exchange:
+// the division per deposit cost lavapipe, which has no vector integer division); 0 for
+// passes of one chain.
+uint g_chain = 0u;
+
+// Outgoing radiance of `texel`'s front side in this invocation's chain.
 vec3 source_radiance(uint texel) {
-    return s_radiance.L[slot_chain() * u_exchange.x.texel_count + texel].rgb;
+    return s_radiance.L[g_chain * u_exchange.x.texel_count + texel].rgb;
 }
 
 void receive(uint texel, vec3 radiance) {
-    uint base = 4u * (((2u * slot_chain()) + (u_push.tile.slot & 1u)) * u_exchange.x.texel_count + texel);
+    uint base = 4u * ((2u * g_chain + (u_push.tile.slot & 1u)) * u_exchange.x.texel_count + texel);
     atomicAdd(s_irradiance.e[base], radiance.r);
     atomicAdd(s_irradiance.e[base + 1u], radiance.g);
     atomicAdd(s_irradiance.e[base + 2u], radiance.b);

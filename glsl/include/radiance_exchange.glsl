@@ -46,6 +46,7 @@ void main() {
     if (pixel.x >= int(u_push.tile.width) || pixel.y >= int(u_push.tile.height)) return;
     uint node = imageLoad(s_heads, pixel).x;
     if (node == NODE_NONE) return;
+    g_chain = slot_chain();
 
     vec3 d = BUNDLE.axis_d.xyz;
     // Light travelling along +d arrives from the dome in direction -d, and vice versa.

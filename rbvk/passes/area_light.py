@@ -226,6 +226,8 @@ class AreaLightPass:
             self.samples.write(chunk)
             self._run_command(len(chunk)).submit()
             self.gpu_ms += self.timer.intervals().get("area_light", 0.0)
+        if not len(records):  # nothing ran: the accumulators as they are (direct_host may be a cleared light's)
+            return self.direct.read(self.commands, np.float32).reshape(2, self.texels, 4)[..., :3]
         return self.direct_host.view(np.float32, 8 * self.texels).reshape(2, self.texels, 4)[..., :3].copy()
 
     def _run_command(self, count: int):

@@ -129,10 +129,12 @@ class _Chain:
 
     def absorb(self, halves: np.ndarray, directions: int, keep: bool) -> None:
         """The gathered halves of a batch of `directions`: the chain's new iterate."""
-        self.last = (halves[0] + halves[1]) / directions
+        both = halves[0] + halves[1]
         if keep:
-            self.sum += halves[0] + halves[1]
+            self.sum += both
             self.directions += directions
+        both /= directions
+        self.last = both
 
     def gathered(self) -> np.ndarray:
         return self.sum / max(self.directions, 1)
@@ -163,7 +165,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     energies, rate, burn_in = [], 0.0, MAX_BURN_IN
     for round_ in range(1, MAX_BURN_IN + 1):
         step_chains(t, chains, [dirs(BURN_IN_BATCH, round_, c) for c in range(CHAINS)], keep=False)
-        energies.append(float(np.mean([t.energy(t.texel_albedo / np.pi * ch.last) for ch in chains])))
+        energies.append(float(np.mean([t.reflected_energy(ch.last) for ch in chains])))
         rate = convergence_rate(energies)
         burn_in = burn_in_rounds(rate) if round_ >= 3 else MAX_BURN_IN
         log.debug("burn-in round %d: energy %.6g, bounce ratio %.3f", round_, energies[-1], rate)
@@ -225,7 +227,7 @@ def _rounds(t: Transport, direct: DirectLight, chains: list[_Chain], dirs, direc
         step_chains(t, chains, [dirs(n, burn_in + 1 + rounds, c) for c in range(CHAINS)], keep=True,
                     clear_sh=rounds == 0)
         rounds += 1
-        energy = [t.energy(t.texel_albedo / np.pi * ch.last) for ch in chains]
+        energy = [t.reflected_energy(ch.last) for ch in chains]
         kept.append(float(np.mean(energy)))
         kept_var.append(float(np.var(energy, ddof=1) / len(energy)))
         if restarts < MAX_RESTARTS and rounds in TREND_CHECKS and still_climbing(kept, kept_var):  # not stationary

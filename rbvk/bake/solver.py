@@ -443,16 +443,32 @@ class Transport:
     _fill_from: tuple | None = None  # fill_source's (invalid texels, the valid texel each takes)
     _weight: np.ndarray | None = None  # `weight`, computed once
     _scale: np.ndarray | None = None  # `_gather_scale`, computed once
+    _reflectance: np.ndarray | None = None  # `reflectance`, computed once
+    _any_held: bool | None = None  # `any_held`, computed once
     step: object = None  # the tracer's ExchangeStep (rbvk.passes.exchange_step); None: separate submissions
     resolution: float = 0.0  # the direct light's resolution error (rbvk.bake.resolution): no direction lowers it
     sub_texel: SubTexel | None = None  # what the lookup probes found (rbvk.bake.lookup_probes)
     view_weight: np.ndarray | None = None  # (H, W) the texels' share of the cameras' images (rbvk.bake.view_weights)
     checkpoint: object = None  # rbvk.bake.checkpoint.Part: what --resume restores; None: nothing saved
 
+    @property
+    def reflectance(self) -> np.ndarray:
+        """(H, W, 3) albedo / pi: reflected radiance per irradiance (computed once)."""
+        if self._reflectance is None:
+            self._reflectance = self.texel_albedo / np.pi
+        return self._reflectance
+
     def outgoing(self, irradiance: np.ndarray) -> np.ndarray:
         """Outgoing radiance L = L_e + albedo / pi E (diffuse), far-field texels held."""
-        radiance = self.texel_emission + self.texel_albedo / np.pi * irradiance
-        return np.where(self.held[..., None], self.held_radiance, radiance) if self.held.any() else radiance
+        radiance = self.reflectance * irradiance
+        radiance += self.texel_emission
+        return np.where(self.held[..., None], self.held_radiance, radiance) if self.any_held else radiance
+
+    @property
+    def any_held(self) -> bool:
+        if self._any_held is None:
+            self._any_held = bool(self.held.any())
+        return self._any_held
 
     def fill(self, image: np.ndarray) -> np.ndarray:
         from .texel_validity import fill_invalid
@@ -487,7 +503,7 @@ class Transport:
                 zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
             self.trace(dirs)
             received = self.step.received()[0]
-        return received[..., :3] * self._gather_scale()
+        return received[..., :3] * self._gather_scale()  # a new array: the readback is the next batch's
 
     def gather_chains(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool = True) -> list:
         """`gather` of each chain's source radiance over its own directions (equal
@@ -564,7 +580,11 @@ class Transport:
 
     def energy(self, radiance: np.ndarray) -> float:
         """Area-weighted radiance sum over the solved texels (a bounce's energy)."""
-        return abs(float((self.weight[..., None] * radiance).sum()))
+        return abs(float(np.einsum("hw,hwc->", self.weight, radiance)))
+
+    def reflected_energy(self, irradiance: np.ndarray) -> float:
+        """`energy` of the radiance albedo / pi E reflects, without building it."""
+        return abs(float(np.einsum("hw,hwc,hwc->", self.weight, self.reflectance, irradiance)))
 
 
 @dataclass

@@ -46,10 +46,10 @@ class ExchangeStep:
 
     def received(self, chains: int = 1) -> np.ndarray:
         """(chains, 2, height, width, 4), each chain's as LightmapTarget.read(), from the
-        last batch's readback."""
+        last batch's readback: a view of it, valid until the next batch (callers make
+        their own arrays from it, with no copy in between)."""
         t = self.target
-        return self.received_host.view(np.float32, chains * 8 * t.texels).reshape(
-            chains, 2, t.height, t.width, 4).copy()
+        return self.received_host.view(np.float32, chains * 8 * t.texels).reshape(chains, 2, t.height, t.width, 4)
 
     # -- tracer consumer ------------------------------------------------------------
     def record_before(self, cmd) -> None:

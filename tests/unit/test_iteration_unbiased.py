@@ -75,6 +75,9 @@ class RandomRoom:
         got = source[hit] * np.pi
         return np.stack([got[:, 0::2].sum(axis=1), got[:, 1::2].sum(axis=1)]).reshape(2, H, W, 3)
 
+    def reflected_energy(self, irradiance):
+        return self.energy(self.texel_albedo / np.pi * irradiance)
+
     def gather_chains(self, sources, dirs, clear_sh=True):
         return [self.gather(s, d) for s, d in zip(sources, dirs)]
 

@@ -305,7 +305,9 @@ TESSELLATION_LEVEL = Struct(
 DIRECT_PUSH = Struct(
     "DirectPush",
     (
-        *_matrix_rows("distant: rows of the light's orthographic centre-relative world-to-clip matrix"),
+        *_matrix_rows("distant: rows of the light's orthographic centre-relative world-to-clip matrix; point "
+                      "sample: row0 ShapingAPI axis (xyz) and focus (w), row1 focusTint (rgb), row2 cone "
+                      "(glsl/include/shaping.glsl; zeros: unshaped), row3 unused"),
         Field("origin_near", "vec4", "point sample: position (centre-relative, xyz), near plane (w); distant: "
               "direction towards the light (xyz)"),
         Field("normal_far", "vec4", "point sample: emitting normal (xyz; zero: emits all ways), far plane (w)"),

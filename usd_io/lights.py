@@ -271,9 +271,11 @@ class Light:
             return self.shaping.factor(w @ f[2])
         return self.shaping.factor(w @ f[2], np.arctan2(-(w @ f[1]), -(w @ f[0])))
 
-    def point_intensity(self, direction) -> np.ndarray:
+    def point_intensity(self, direction, shaped: bool = True) -> np.ndarray:
         """RGB radiant intensity (W·sr⁻¹) of a ``treat_as_point`` SphereLight towards the
-        unit world ``direction`` (...,3): ``radiance × projected area × shaping``. The
+        unit world ``direction`` (...,3): ``radiance × projected area × shaping`` (without
+        the shaping factor where ``shaped`` is False: a caller that applies it per
+        receiver). The
         projected area of the (possibly scaled) sphere is exact: ``π |det A| ‖A⁻¹ω‖``,
         which is ``π r²`` for a round one, so a point facing the light receives exactly
         what the finite sphere gives it while the sphere is above its horizon."""
@@ -281,7 +283,7 @@ class Light:
         a = self.linear.T * self.radius  # column-vector form: x = A u
         proj = math.pi * abs(np.linalg.det(a)) * np.linalg.norm(np.linalg.solve(a, w.reshape(-1, 3).T).T, axis=1)
         out = proj.reshape(w.shape[:-1])[..., None] * self.radiance
-        return out * self.shaping_factor(w)
+        return out * self.shaping_factor(w) if shaped else out
 
 
 class LightList(list):

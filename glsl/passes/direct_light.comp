@@ -6,9 +6,12 @@
 // (L pi r^2 for a sphere's centre) and cos_y = 1 for samples that emit all ways; a
 // DistantLight gives E = E_facing max(0, n . s). Visibility comes from the sample's cube
 // (or the light's orthographic) shadow map, the point lifted off its surface by a bias of
-// two map texels at its distance plus a floor (power_bias.w).
+// two map texels at its distance plus a floor (power_bias.w). A point sample of a light
+// with ShapingAPI cone or focus is weighed by their factor towards each receiver
+// (glsl/include/shaping.glsl, the bake's formula).
 #include "generated/layouts.glsl"
 #include "cube_shadow.glsl"
+#include "shaping.glsl"
 
 layout(local_size_x = FRAME_GROUP_SIZE, local_size_y = FRAME_GROUP_SIZE) in;
 layout(push_constant) uniform DirectPushBlock { DirectPush d; } u_push;
@@ -68,6 +71,10 @@ void main() {
         if (cos_x <= 0.0 || cos_y <= 0.0) return;
         float v = shadows ? cube_visibility(rel, n, sqrt(d2), info.z) : 1.0;
         e = u_push.d.power_bias.rgb * (cos_x * cos_y * v / d2);
+        vec4 axis_focus = u_push.d.row0;
+        if (axis_focus.w > 0.0 || u_push.d.row2.z != 0.0) {
+            e *= shaping_factor(dot(w, axis_focus.xyz), axis_focus.w, u_push.d.row1.rgb, u_push.d.row2);
+        }
     }
     imageStore(s_frame_irradiance, px, imageLoad(s_frame_irradiance, px) + vec4(e, 0.0));
 }

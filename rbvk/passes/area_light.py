@@ -73,12 +73,20 @@ def shaping_fields(record, shaping, axis) -> None:
     no shaping, every factor 1): the parameters of Shaping.factor, which
     glsl/include/shaping.glsl evaluates per receiver (and glsl/include/ies.glsl the
     profile of s_ies_profile, when the shaping has one)."""
+    values = shaping_values(shaping, axis)
+    if values is not None:
+        record["shaping_axis_focus"], record["shaping_tint"], record["shaping_cone"] = values
+
+
+def shaping_values(shaping, axis):
+    """glsl/include/shaping.glsl's parameters of a usd_io Shaping on a light of unit
+    `axis`: (axis xyz and focus, focusTint rgb and 0, cone: cutoff and smooth start in
+    radians, 1 if the cone cuts, 1 if an IES profile applies), or None without shaping."""
     if shaping is None:
-        return
+        return None
     cone = shaping.cone_radians()
-    record["shaping_axis_focus"] = [*np.asarray(axis, float), shaping.focus]
-    record["shaping_tint"] = [*shaping.focus_tint, 0.0]
-    record["shaping_cone"] = [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0 if shaping.ies is None else 1.0]
+    return ([*np.asarray(axis, float), shaping.focus], [*shaping.focus_tint, 0.0],
+            [*(cone or (0.0, 0.0)), 1.0 if cone else 0.0, 0.0 if shaping.ies is None else 1.0])
 
 
 def _push(sample: int, face: int):

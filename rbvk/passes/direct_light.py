@@ -121,6 +121,8 @@ class DirectLightPass:
             else:
                 push["origin_near"] = [*s.origin, near]
                 push["normal_far"] = [*s.normal, far]
+                if s.shaping is not None:  # ShapingAPI cone and focus, per receiver
+                    push["row0"], push["row1"], push["row2"] = s.shaping
                 push["kind_face_size"] = [s.kind, 0, self.cube_face, int(shadows)]
                 if shadows:
                     self._record_cube(cmd, scene_buffers, push, cube_faces_in_front(s.normal), frame_set)

@@ -20,6 +20,9 @@ as in the G-buffer. What each light becomes:
   is the average of N hard ones. The points are the strata's centres, or with a `seed`
   (a frame re-randomising its estimator: temporal filtering, the reference) one uniform
   point in each stratum, which makes the frame an unbiased estimate.
+- **ShapingAPI** of sphere and area lights: cone, focus and focusTint weigh each point
+  sample towards each receiver (`glsl/include/shaping.glsl`, the bake's formula); an IES
+  profile is not applied (a warning).
 - **DomeLight**: NOT shadowed: its radiance (a texture's mean times it) is added as
   unoccluded ambient (`albedo x L`), with a warning, until the GI passes light the scene
   from it; the camera sees it where no surface is, texture and all
@@ -44,6 +47,9 @@ class LightSample:
     power: np.ndarray  # point: intensity weight (W sr^-1); distant: irradiance facing the light (W m^-2)
     light: str  # prim path, for messages and `move_light`
     ortho_rows: np.ndarray | None = None  # distant: (4, 4) centre-relative world-to-clip
+    # point: ShapingAPI cone and focus (rbvk.passes.area_light.shaping_values, its IES flag
+    # off), applied per receiver; None: unshaped
+    shaping: tuple | None = None
 
 
 @dataclass
@@ -73,8 +79,7 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
     moved = False
     signature = []
     for light in lights:
-        if light.shaping is not None:
-            out.warnings.append(f"{light.path}: ShapingAPI not applied by the dynamic renderer (unshaped light)")
+        shaping = _shaping(light, out.warnings)
         diffuse = float(light.diffuse)
         offset = None
         if light.kind != "dome" and light_offset is not None and not moved:
@@ -103,9 +108,10 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
         elif light.kind == "sphere":
             towards = -centre + light.position
             w = -towards / max(np.linalg.norm(towards), 1e-12) if np.any(towards) else np.array([0.0, 0.0, 1.0])
-            intensity = light.point_intensity(w).reshape(3) * diffuse
+            # the shaping factor is the pass's, per receiver, not this one direction's
+            intensity = light.point_intensity(w, shaped=shaping is None).reshape(3) * diffuse
             origin = light.position - centre + (offset if offset is not None else 0.0)
-            out.samples.append(LightSample(KIND_POINT, origin, np.zeros(3), intensity, light.path))
+            out.samples.append(LightSample(KIND_POINT, origin, np.zeros(3), intensity, light.path, shaping=shaping))
         else:
             source = area_light_source(light)
             if source is None:  # a textured rect whose texture is black emits nothing
@@ -114,9 +120,27 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
             weights = weights / len(points)  # the source's power L A already holds `diffuse`
             for p, n, w in zip(points, normals, weights):
                 origin = p - centre + (offset if offset is not None else 0.0)
-                out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), w, light.path))
+                out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), w, light.path,
+                                               shaping=shaping))
     out.signature = np.concatenate([np.asarray(x, float).ravel() for x in signature]) if signature else np.zeros(0)
     return out
+
+
+def _shaping(light, warnings: list) -> tuple | None:
+    """The direct pass's ShapingAPI parameters of a sphere or area light (cone, focus and
+    focusTint: `rbvk.passes.area_light.shaping_values`), None for the others and for
+    unshaped lights; an IES profile is not applied (a warning: the light's cone and focus
+    are)."""
+    from ..passes.area_light import shaping_values
+
+    if light.shaping is None or light.kind in ("dome", "distant"):
+        return None
+    values = shaping_values(light.shaping, light.axis)
+    if light.shaping.ies is not None:
+        warnings.append(f"{light.path}: inputs:shaping:ies:file not applied by the dynamic renderer (its cone and "
+                        "focus are)")
+        values[2][3] = 0.0
+    return values
 
 
 def stratified_unit_square(n: int, rng: np.random.Generator | None = None) -> np.ndarray:

@@ -111,3 +111,69 @@ def CylinderLight "Tube"
     world, _ = _ground_irradiance(frame)
     exact = _quadrature(world, points, normals, power)
     _compare(frame, exact, 0.03)
+
+
+SHAPED = """def {kind} "Spot" (
+    prepend apiSchemas = ["ShapingAPI"]
+)
+{{
+    float inputs:intensity = 30
+    float inputs:radius = {radius}
+    {point}
+    float inputs:shaping:cone:angle = 30
+    float inputs:shaping:cone:softness = 0.3
+    float inputs:shaping:focus = 2
+    color3f inputs:shaping:focusTint = (1, 0.2, 0)
+    float3 xformOp:rotateXYZ = (-90, 0, 0)
+    double3 xformOp:translate = (0, 1.2, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}}
+"""
+
+
+@pytest.mark.parametrize("kind", ["SphereLight", "DiskLight"])
+def test_shaping_cone_and_focus_weigh_each_receiver(device, commands, tmp_path, kind):
+    """A downward spot (ShapingAPI 30 degree cone, softness 0.3, focus 2 tinted red): the
+    ground across the cone's soft edge against numpy with usd_io's Shaping.factor of
+    each emission direction (a treatAsPoint sphere's I = L pi r^2; a disk's patches).
+    Unshaped, as before, the whole ground was lit and a point light took the factor of
+    the one direction to the scene's centre."""
+    from rbvk.usd_io.lights import load_lights
+
+    sphere = kind == "SphereLight"
+    light_text = SHAPED.format(kind=kind, radius=0.02 if sphere else 0.05,
+                               point="bool treatAsPoint = 1" if sphere else "")
+    path = scenes.write_stage(tmp_path / "t.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              light_text, scenes.camera_down())
+    [light] = load_lights(str(path))
+    assert light.shaping is not None
+    [frame] = render(device, commands, path, 32, 32, light_samples=64)
+    world, got = _ground_irradiance(frame)
+    if sphere:
+        v = world - light.position
+        d2 = np.einsum("ni,ni->n", v, v)
+        w = v / np.sqrt(d2)[:, None]
+        exact = light.point_intensity(w) * np.maximum(-w[:, 1], 0.0)[:, None] / d2[:, None]
+    else:
+        n = 48
+        rho, phi = np.meshgrid((np.arange(n) + 0.5) / n, (np.arange(4 * n) + 0.5) / (4 * n), indexing="ij")
+        r, a = light.radius * np.sqrt(rho.ravel()), 2 * np.pi * phi.ravel()
+        local = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+        points = local @ light.linear[:2] + light.position
+        d_area = np.pi * light.radius ** 2 * abs(np.linalg.det(light.linear[:2, [0, 2]])) / len(points)
+        exact = np.zeros((len(world), 3))
+        for i, x in enumerate(world):
+            v = x - points
+            d2 = np.einsum("ni,ni->n", v, v)
+            w = v / np.sqrt(d2)[:, None]
+            g = np.maximum(w @ light.axis, 0.0) * np.maximum(-w[:, 1], 0.0) / d2 * d_area
+            exact[i] = (g[:, None] * light.shaping_factor(w)).sum(axis=0) * light.radiance * light.diffuse
+    rho = np.hypot(world[:, 0], world[:, 2])
+    edge = np.radians(30.0)
+    inside, across = rho < 1.2 * np.tan(0.5 * edge), (rho > 1.2 * np.tan(0.65 * edge)) & (rho < 1.2 * np.tan(edge))
+    outside = rho > 1.2 * np.tan(edge) + 0.1
+    assert inside.sum() > 20 and across.sum() > 20 and outside.sum() > 20
+    peak = exact[:, 0].max()
+    np.testing.assert_allclose(got[inside | across], exact[inside | across], rtol=0.03, atol=0.01 * peak)
+    assert got[outside].max() < 0.01 * peak  # the cone cuts
+    assert (exact[across, 0] < 0.5 * peak).sum() > 5  # the soft edge itself is compared

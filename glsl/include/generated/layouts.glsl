@@ -312,7 +312,7 @@ struct TessellationLevel {
 
 // Push constants of one light sample of the dynamic renderer's direct-light pass (128 bytes).
 struct DirectPush {
-    vec4 row0;  // offset 0: distant: rows of the light's orthographic centre-relative world-to-clip matrix
+    vec4 row0;  // offset 0: distant: rows of the light's orthographic centre-relative world-to-clip matrix; point sample: row0 ShapingAPI axis (xyz) and focus (w), row1 focusTint (rgb), row2 cone (glsl/include/shaping.glsl; zeros: unshaped), row3 unused
     vec4 row1;  // offset 16
     vec4 row2;  // offset 32
     vec4 row3;  // offset 48

@@ -71,10 +71,8 @@ void main() {
         if (cos_x <= 0.0 || cos_y <= 0.0) return;
         float v = shadows ? cube_visibility(rel, n, sqrt(d2), info.z) : 1.0;
         e = u_push.d.power_bias.rgb * (cos_x * cos_y * v / d2);
-        vec4 axis_focus = u_push.d.row0;
-        if (axis_focus.w > 0.0 || u_push.d.row2.z != 0.0) {
-            e *= shaping_factor(dot(w, axis_focus.xyz), axis_focus.w, u_push.d.row1.rgb, u_push.d.row2);
-        }
+        // zero rows (unshaped): focus and cone off, the factor 1
+        e *= shaping_factor(dot(w, u_push.d.row0.xyz), u_push.d.row0.w, u_push.d.row1.rgb, u_push.d.row2);
     }
     imageStore(s_frame_irradiance, px, imageLoad(s_frame_irradiance, px) + vec4(e, 0.0));
 }

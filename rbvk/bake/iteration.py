@@ -161,10 +161,13 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
     if resumed is not None:  # --resume: the burn-in and the saved rounds are done (rbvk.bake.checkpoint)
         return _rounds(t, direct, chains, dirs, directions, sh_order, **resumed)
 
+    def burn_in_round(round_: int) -> None:
+        step_chains(t, chains, [dirs(BURN_IN_BATCH, round_, c) for c in range(CHAINS)], keep=False)
+
     # Burn-in: small batches until the chains' start-up bias r^m is below BIAS_GOAL.
     energies, rate, burn_in = [], 0.0, MAX_BURN_IN
     for round_ in range(1, MAX_BURN_IN + 1):
-        step_chains(t, chains, [dirs(BURN_IN_BATCH, round_, c) for c in range(CHAINS)], keep=False)
+        burn_in_round(round_)
         energies.append(float(np.mean([t.reflected_energy(ch.last) for ch in chains])))
         rate = convergence_rate(energies)
         burn_in = burn_in_rounds(rate) if round_ >= 3 else MAX_BURN_IN
@@ -180,7 +183,7 @@ def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_
         rate = measured
         while round_ < burn_in_rounds(rate) and not t.out_of_time():
             round_ += 1
-            step_chains(t, chains, [dirs(BURN_IN_BATCH, round_, c) for c in range(CHAINS)], keep=False)
+            burn_in_round(round_)
             t.report(round_, 0, float("nan"), "burn-in")
     burn_in = round_
     log.info("stochastic iteration: burn-in %d rounds of %d directions a chain, %d chains (bounce ratio r = %.3f, "

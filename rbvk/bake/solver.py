@@ -496,14 +496,8 @@ class Transport:
             self.target.set_radiance(radiance)
             self.target.clear(sh=clear_sh)
             self.trace(dirs)
-            received = self.target.read()
-        else:  # one submission: the step's commands upload, clear and read back around the batch
-            self.step.set_source(radiance)
-            if clear_sh and self.target.sh is not None:
-                zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
-            self.trace(dirs)
-            received = self.step.received()[0]
-        return received[..., :3] * self._gather_scale()  # a new array: the readback is the next batch's
+            return self.target.read()[..., :3] * self._gather_scale()
+        return self._gather_batch([radiance], [dirs], clear_sh)[0]
 
     def gather_chains(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool = True) -> list:
         """`gather` of each chain's source radiance over its own directions (equal
@@ -511,19 +505,25 @@ class Transport:
         fits one submission (the burn-in's small batches: one submission a round instead
         of one a chain, the host's wait and the GPU's idle start paid once); else chain
         by chain. A list of (2, H, W, 3)."""
-        n, total = len(dirs[0]), sum(len(d) for d in dirs)
-        if self.step is None or len(sources) == 1 or len(sources) > self.target.chains or total > SLOTS \
+        n = len(dirs[0])
+        if self.step is None or len(sources) > self.target.chains or n * len(dirs) > SLOTS \
                 or any(len(d) != n for d in dirs):
             return [self.gather(s, d, clear_sh and c == 0) for c, (s, d) in enumerate(zip(sources, dirs))]
+        return self._gather_batch(sources, dirs, clear_sh)
+
+    def _gather_batch(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool) -> list:
+        """One submission of the step (it uploads, clears and reads back around the
+        batch): chain c's source and directions in slots c n .. c n + n - 1."""
         for c, source in enumerate(sources):
             self.step.set_source(source, c)
         if clear_sh and self.target.sh is not None:
             zero_for_compute(self.target.commands, "exchange/clear_sh", self.target.sh)
-        self.target.set_chain_slots(n)
+        self.target.set_chain_slots(len(dirs[0]) if len(sources) > 1 else 0)
         try:
             self.trace(np.concatenate(dirs))
         finally:
             self.target.set_chain_slots(0)
+        # new arrays: the readback is the next batch's
         return list(self.step.received(len(sources))[..., :3] * self._gather_scale())
 
     def _gather_scale(self) -> np.ndarray:

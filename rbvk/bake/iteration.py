@@ -127,9 +127,9 @@ class _Chain:
         """The outgoing radiance this chain's next batch exchanges."""
         return self.t.outgoing(self.t.fill_source(self.direct + self.last))
 
-    def absorb(self, halves: np.ndarray, directions: int, keep: bool) -> None:
-        """The gathered halves of a batch of `directions`: the chain's new iterate."""
-        both = halves[0] + halves[1]
+    def absorb(self, both: np.ndarray, directions: int, keep: bool) -> None:
+        """The gathered sum of both halves of a batch of `directions` (a new array): the
+        chain's new iterate."""
         if keep:
             self.sum += both
             self.directions += directions
@@ -146,9 +146,9 @@ def step_chains(t: Transport, chains: list[_Chain], dirs: list[np.ndarray], keep
     submission for all where they fit one, Transport.gather_chains), each chain's new
     iterate."""
     sources = [chain.source() for chain in chains]                                            # source
-    gathered = t.gather_chains(sources, dirs, clear_sh)                                       # exchange
-    for chain, halves, d in zip(chains, gathered, dirs):
-        chain.absorb(halves, len(d), keep)
+    gathered = t.gather_chains(sources, dirs, clear_sh, summed=True)                          # exchange
+    for chain, both, d in zip(chains, gathered, dirs):
+        chain.absorb(both, len(d), keep)
 
 
 def stochastic_iteration(t: Transport, direct: DirectLight, directions: int, sh_order: int) -> Exchanged:

@@ -499,19 +499,27 @@ class Transport:
             return self.target.read()[..., :3] * self._gather_scale()
         return self._gather_batch([radiance], [dirs], clear_sh)[0]
 
-    def gather_chains(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool = True) -> list:
+    def gather_chains(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool = True,
+                      summed: bool = False) -> list:
         """`gather` of each chain's source radiance over its own directions (equal
         counts), in one batch where the target holds that many chains and the batch
         fits one submission (the burn-in's small batches: one submission a round instead
         of one a chain, the host's wait and the GPU's idle start paid once); else chain
-        by chain. A list of (2, H, W, 3)."""
+        by chain. A list of (2, H, W, 3); `summed`: of (H, W, 3), the two halves' sum
+        (what stochastic iteration keeps), added in the readback's float32 before the
+        scale (half the host's work on it)."""
         n = len(dirs[0])
         if self.step is None or len(sources) > self.target.chains or n * len(dirs) > SLOTS \
                 or any(len(d) != n for d in dirs):
-            return [self.gather(s, d, clear_sh and c == 0) for c, (s, d) in enumerate(zip(sources, dirs))]
-        return self._gather_batch(sources, dirs, clear_sh)
+            if summed and self.step is not None:
+                return [self._gather_batch([s], [d], clear_sh and c == 0, summed)[0]
+                        for c, (s, d) in enumerate(zip(sources, dirs))]
+            gathered = [self.gather(s, d, clear_sh and c == 0) for c, (s, d) in enumerate(zip(sources, dirs))]
+            return [g[0] + g[1] for g in gathered] if summed else gathered
+        return self._gather_batch(sources, dirs, clear_sh, summed)
 
-    def _gather_batch(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool) -> list:
+    def _gather_batch(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool,
+                      summed: bool = False) -> list:
         """One submission of the step (it uploads, clears and reads back around the
         batch): chain c's source and directions in slots c n .. c n + n - 1."""
         for c, source in enumerate(sources):
@@ -524,7 +532,10 @@ class Transport:
         finally:
             self.target.set_chain_slots(0)
         # new arrays: the readback is the next batch's
-        return list(self.step.received(len(sources))[..., :3] * self._gather_scale())
+        received = self.step.received(len(sources))[..., :3]
+        if summed:
+            return list((received[:, 0] + received[:, 1]) * self._gather_scale()[0])
+        return list(received * self._gather_scale())
 
     def _gather_scale(self) -> np.ndarray:
         """(1, H, W, 1) 2 pi a_pixel / A_texel (the class docstring), computed once."""
@@ -697,9 +708,14 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
     mean_e = estimates.mean(axis=0)
     albedo = reflecting(albedo, mean_e, solved)
     # (H, W, K * 3): each texel's deviations contiguous, so the dot products below run
-    # over one short inner axis (strided chains-first views cost einsum 3x)
-    dev = np.ascontiguousarray(np.moveaxis(albedo / np.pi * (estimates - mean_e), 0, -2)).reshape(
-        mean_e.shape[:2] + (-1,)) / np.sqrt(k * (k - 1))
+    # over one short inner axis (strided chains-first views cost einsum 3x); float32, as
+    # the estimates come from the GPU: an error estimate needs no more digits, and the
+    # dots over half the bytes take 0.6 of the time
+    scale = (albedo / (np.pi * np.sqrt(k * (k - 1)))).astype(np.float32)
+    dev = np.empty(mean_e.shape[:2] + (k, mean_e.shape[-1]), np.float32)
+    for c in range(k):
+        np.multiply(estimates[c] - mean_e, scale, out=dev[:, :, c], casting="same_kind")
+    dev = dev.reshape(mean_e.shape[:2] + (-1,))
 
     def dot(a, b):  # over chains and channels, without the product's temporary
         return np.einsum("...j,...j->...", a, b)
@@ -715,7 +731,7 @@ def lookup_error(estimates: np.ndarray, albedo: np.ndarray, emission: np.ndarray
     mean = mean_outgoing(mean_e, albedo, emission, weight, solved)
     if mean <= 0 or w.sum() <= 0:
         return 0.0
-    return float(np.sqrt(max((w * var).sum() / (3 * w.sum()), 0.0)) / mean)
+    return float(np.sqrt(max((w * var).sum(dtype=np.float64) / (3 * w.sum()), 0.0)) / mean)
 
 
 def reflecting(albedo: np.ndarray, irradiance: np.ndarray, solved: np.ndarray) -> np.ndarray:

@@ -78,8 +78,9 @@ class RandomRoom:
     def reflected_energy(self, irradiance):
         return self.energy(self.texel_albedo / np.pi * irradiance)
 
-    def gather_chains(self, sources, dirs, clear_sh=True):
-        return [self.gather(s, d) for s, d in zip(sources, dirs)]
+    def gather_chains(self, sources, dirs, clear_sh=True, summed=False):
+        gathered = [self.gather(s, d) for s, d in zip(sources, dirs)]
+        return [g[0] + g[1] for g in gathered] if summed else gathered
 
     def sh_scale(self, directions):
         return 0.0

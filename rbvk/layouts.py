@@ -375,13 +375,18 @@ VPL = Struct(
 RSM_PUSH = Struct(
     "RsmPush",
     (
-        Field("axis_x", "vec4", "light frame x axis (world xyz); distant: the image-plane u axis"),
-        Field("axis_y", "vec4", "light frame y axis; distant: the image-plane v axis"),
-        Field("axis_z", "vec4", "light frame z axis; distant: the direction light travels; rect/disk: emits to -z"),
+        Field("axis_x", "vec4", "light frame x axis (world xyz); distant: the image-plane u axis; "
+                                "w: ShapingAPI focus (<= 0: none)"),
+        Field("axis_y", "vec4", "light frame y axis; distant: the image-plane v axis; w: focusTint red"),
+        Field("axis_z", "vec4", "light frame z axis; distant: the direction light travels; rect/disk: emits to -z; "
+                                "w: focusTint green"),
         Field("origin_radius", "vec4", "light origin (centre-relative xyz; distant: 0) and the scene radius (w)"),
-        Field("power", "vec4", "distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)"),
-        Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres"),
-        Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S"),
+        Field("power", "vec4", "distant: irradiance facing the light; local: radiant intensity on the axis, unshaped "
+                               "(rgb, W/sr); w: focusTint blue"),
+        Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres; z, w: ShapingAPI cone cutoff "
+                                  "and smooth start (radians)"),
+        Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S; "
+                                         "w: 1 where the ShapingAPI cone cuts"),
     ),
     doc="Push constants of the reflective shadow map raster and resolve.",
 )

@@ -7,6 +7,7 @@
 #define RBVK_RSM_GLSL
 
 #include "cube_shadow.glsl"
+#include "shaping.glsl"
 
 vec3 rsm_to_light(RsmPush s, vec3 p) {
     vec3 r = p - s.origin_radius.xyz;
@@ -30,6 +31,15 @@ vec4 rsm_clip(RsmPush s, vec3 p) {
 float rsm_face_solid_angle(vec2 lo, vec2 hi) {
     return atan(lo.x * lo.y, sqrt(dot(lo, lo) + 1.0)) - atan(lo.x * hi.y, sqrt(lo.x * lo.x + hi.y * hi.y + 1.0))
          - atan(hi.x * lo.y, sqrt(hi.x * hi.x + lo.y * lo.y + 1.0)) + atan(hi.x * hi.y, sqrt(dot(hi, hi) + 1.0));
+}
+
+// ShapingAPI's factor (cone, focus, focusTint; shaping.glsl) on a local light's emission
+// towards the light-frame direction `q`: its axis is local -z. The parameters ride in the
+// push's spare components (RSM_PUSH's field docs); zeros there give 1.
+vec3 rsm_shaping(RsmPush s, vec3 q) {
+    vec3 tint = vec3(s.axis_y.w, s.axis_z.w, s.power.w);
+    vec4 cone = vec4(s.near_far.z, s.near_far.w, float(s.mode_face_size.w), 0.0);
+    return shaping_factor(-q.z, s.axis_x.w, tint, cone);
 }
 
 // The ray through texel `t` (centre) of the map: origin and unit direction (world,
@@ -59,7 +69,7 @@ void rsm_texel_ray(RsmPush s, uvec2 t, out vec3 origin, out vec3 dir, out vec3 p
     dir = rsm_to_world(s, q);
     float lobe = s.mode_face_size.x == RSM_COSINE ? max(-q.z, 0.0) : 1.0;
     extent = rsm_face_solid_angle(lo, hi);
-    power = s.power.rgb * lobe * extent;
+    power = s.power.rgb * lobe * extent * rsm_shaping(s, q);
 }
 
 #endif

@@ -1,8 +1,10 @@
 """Reflective shadow maps against numpy: the exact texel rays, positions and fluxes of a
-plane under a distant light, and the total power local lights send onto a square against
-closed-form solid angles and form factors."""
+plane under a distant light, the total power local lights send onto a square against
+closed-form solid angles and form factors, and ShapingAPI's weight on each texel against
+usd_io's Shaping.factor."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,7 +14,7 @@ from rbvk.bundle.geometry import BundleGeometry
 from rbvk.layouts import CONSTANTS
 from rbvk.passes.rsm import ReflectiveShadowMap
 from rbvk.render.gi.rsm_light import RsmLight, orthonormal_frame, rsm_light
-from rbvk.usd_io.lights import Light
+from rbvk.usd_io.lights import Light, Shaping
 from tests.gi.scenes import floor
 
 pytestmark = pytest.mark.gpu
@@ -111,3 +113,56 @@ def test_usd_lights_give_rsm_power_as_ulux_radiance():
     dome = Light("dome", "/Dome", "DomeLight", np.eye(4), np.ones(3))
     with pytest.raises(ValueError, match="/Dome"):
         rsm_light(dome, np.zeros(3))
+
+
+SPOT = Shaping(cone_angle=30.0, cone_softness=0.3, focus=2.0, focus_tint=(1.0, 0.25, 0.1))
+
+
+@pytest.mark.parametrize("mode", ["RSM_ISOTROPIC", "RSM_COSINE"])
+def test_shaping_weighs_each_texel_of_a_local_light_as_usd_io(device, commands, mode):
+    """A spot (cone 30 degrees, softness 0.3, focus 2 tinted red) 0.6 m above the square:
+    each texel's flux is the unshaped map's times Shaping.factor towards its ray (the
+    ray from the light to the texel's exact hit), zero beyond the cone."""
+    h = 0.6
+    plain = RsmLight(CONSTANTS[mode], orthonormal_frame([0.0, 1.0, 0.0]), np.array([0.0, h, 0.0]),
+                     np.array([3.0, 2.0, 1.0]))
+    flat, _ = _render(device, commands, floor(), plain, 128, local=True)
+    shaped, _ = _render(device, commands, floor(), dataclasses.replace(plain, shaping=SPOT), 128, local=True)
+    covered = flat["position"][..., 3] == 1.0
+    np.testing.assert_array_equal(shaped["position"], flat["position"])  # shaping moves no texel
+    to_texel = flat["position"][covered][:, :3] - plain.origin
+    cos_off_axis = to_texel @ -plain.frame[2] / np.linalg.norm(to_texel, axis=1)
+    factor = SPOT.factor(cos_off_axis)
+    ratio = shaped["flux"][covered][:, :3] / flat["flux"][covered][:, :3]
+    # within 2e-3 of the factor's scale: the GPU's acos (lavapipe's is a polynomial, about
+    # 1e-4 rad off) moves the soft edge's smoothstep by up to 1.2e-3 (measured)
+    np.testing.assert_allclose(ratio, factor, atol=2e-3)
+    np.testing.assert_array_equal(shaped["flux"][covered][:, 3], flat["flux"][covered][:, 3])  # areas unshaped
+    theta = np.degrees(np.arccos(cos_off_axis))
+    beyond, soft = theta > 30.01, (theta > 21.5) & (theta < 29.5)
+    assert beyond.sum() > 1000 and soft.sum() > 100  # the test spans the cut and the soft edge
+    assert not shaped["flux"][covered][beyond][:, :3].any()
+    # the tint: off the axis green and blue fall faster than red (focusTint 1, 0.25, 0.1)
+    off_axis = (theta > 10) & (theta < 29.5)
+    assert (ratio[off_axis, 1] < ratio[off_axis, 0]).all() and (ratio[off_axis, 2] < ratio[off_axis, 1]).all()
+
+
+def test_a_shaped_usd_light_carries_its_shaping_into_the_rsm_push():
+    from rbvk.render.gi.rsm_light import rsm_push
+
+    m = np.eye(4)
+    m[3, :3] = [0.0, 2.0, 0.0]
+    disk = Light("disk", "/Disk", "DiskLight", m, np.array([4.0, 4.0, 4.0]), radius=0.1, world_area=math.pi * 0.01,
+                 shaping=SPOT)
+    view = rsm_light(disk, np.zeros(3))
+    assert view.shaping is SPOT
+    push = rsm_push(view, 3.0, 64)
+    cutoff, start = SPOT.cone_radians()
+    np.testing.assert_allclose([push["axis_x"][3], push["axis_y"][3], push["axis_z"][3], push["power"][3]],
+                               [2.0, 1.0, 0.25, 0.1])
+    np.testing.assert_allclose(push["near_far"][2:], [cutoff, start], rtol=1e-6)
+    assert push["mode_face_size"][3] == 1
+    unshaped = rsm_push(dataclasses.replace(view, shaping=None), 3.0, 64)
+    assert unshaped["mode_face_size"][3] == 0 and unshaped["axis_x"][3] == 0 and not unshaped["near_far"][2:].any()
+    sun = Light("distant", "/Sun", "DistantLight", np.eye(4), np.array([5.0, 5.0, 5.0]), shaping=SPOT)
+    assert rsm_light(sun, np.zeros(3)).shaping is None  # UsdLux shapes local lights only

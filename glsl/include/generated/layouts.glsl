@@ -362,13 +362,13 @@ struct Vpl {
 
 // Push constants of the reflective shadow map raster and resolve.
 struct RsmPush {
-    vec4 axis_x;  // offset 0: light frame x axis (world xyz); distant: the image-plane u axis
-    vec4 axis_y;  // offset 16: light frame y axis; distant: the image-plane v axis
-    vec4 axis_z;  // offset 32: light frame z axis; distant: the direction light travels; rect/disk: emits to -z
+    vec4 axis_x;  // offset 0: light frame x axis (world xyz); distant: the image-plane u axis; w: ShapingAPI focus (<= 0: none)
+    vec4 axis_y;  // offset 16: light frame y axis; distant: the image-plane v axis; w: focusTint red
+    vec4 axis_z;  // offset 32: light frame z axis; distant: the direction light travels; rect/disk: emits to -z; w: focusTint green
     vec4 origin_radius;  // offset 48: light origin (centre-relative xyz; distant: 0) and the scene radius (w)
-    vec4 power;  // offset 64: distant: irradiance facing the light; local: radiant intensity on the axis (rgb, W/sr)
-    vec4 near_far;  // offset 80: cube faces: near (x) and far (y) planes in metres
-    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S
+    vec4 power;  // offset 64: distant: irradiance facing the light; local: radiant intensity on the axis, unshaped (rgb, W/sr); w: focusTint blue
+    vec4 near_far;  // offset 80: cube faces: near (x) and far (y) planes in metres; z, w: ShapingAPI cone cutoff and smooth start (radians)
+    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S; w: 1 where the ShapingAPI cone cuts
 };
 
 // Push constants of the imperfect shadow map splat, pull-push and queries.

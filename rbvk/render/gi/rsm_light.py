@@ -11,7 +11,12 @@ Radiometry (usd_io/lights.py gives each light's radiance as the UsdLux spec does
 - SphereLight (and treat-as-point): a full cube; I = L pi r^2 in every direction.
 
 Local lights are seen from their origin (the RSM's point-light approximation of an area
-light). Cylinder and dome lights have no RSM; ShapingAPI is not modelled (a warning).
+light). ShapingAPI's cone, focus and focusTint weigh each texel's intensity by the
+direction of its ray from the light's axis (`glsl/include/rsm.glsl`, the formula of
+usd_io's `Shaping.factor`), so the VPLs are drawn from the shaped flux and their MIS
+density (albedo x the direct pass's shaped irradiance over the map's total) follows it;
+an IES profile is not applied to the map (a warning), nor shaping to a DistantLight
+(UsdLux shapes local lights). Cylinder and dome lights have no RSM.
 """
 from __future__ import annotations
 
@@ -21,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...layouts import CONSTANTS, RSM_PUSH
+from ...passes.area_light import shaping_values
 
 log = logging.getLogger(__name__)
 
@@ -34,8 +40,9 @@ class RsmLight:
     mode: int  # RSM_DISTANT, RSM_COSINE or RSM_ISOTROPIC
     frame: np.ndarray  # (3, 3)
     origin: np.ndarray  # (3,) centre-relative metres (distant: zeros)
-    power: np.ndarray  # (3,) distant: irradiance W/m^2; local: intensity on the axis W/sr
+    power: np.ndarray  # (3,) distant: irradiance W/m^2; local: intensity on the axis W/sr, unshaped
     path: str = ""
+    shaping: object = None  # usd_io Shaping of a local light (cone, focus, focusTint), or None
 
     @property
     def faces(self) -> tuple[int, ...]:
@@ -64,19 +71,23 @@ def rsm_light(light, center: np.ndarray) -> RsmLight:
     if light.kind not in KINDS_WITH_RSM:
         raise ValueError(f"{light.file}: {light.path}: a {light.type_name} has no reflective shadow map "
                          f"(supported: DistantLight, RectLight, DiskLight, SphereLight)")
-    if light.shaping is not None:
-        log.warning("%s: %s: inputs:shaping:* is not modelled by the reflective shadow map", light.file, light.path)
+    shaping = light.shaping if light.kind != "distant" else None
+    if shaping is not None and shaping.ies is not None:
+        log.warning("%s: %s: inputs:shaping:ies:file is not applied by the reflective shadow map (its cone and focus "
+                    "are)", light.file, light.path)
     if light.kind == "distant":
+        if light.shaping is not None:
+            log.warning("%s: %s: inputs:shaping:* on a DistantLight shapes nothing", light.file, light.path)
         power = distant_irradiance_exact(light, -light.axis) * light.diffuse
         return RsmLight(CONSTANTS["RSM_DISTANT"], orthonormal_frame(light.axis), np.zeros(3), power, light.path)
     frame = orthonormal_frame(light.transform[2, :3], light.transform[0, :3])
     origin = light.position - np.asarray(center, np.float64)
     if light.kind == "sphere":
         # the projected area of a round sphere is the same every way (scaled ones: taken on the axis)
-        return RsmLight(CONSTANTS["RSM_ISOTROPIC"], frame, origin, light.point_intensity(light.axis) * light.diffuse,
-                        light.path)
+        power = light.point_intensity(light.axis, shaped=False) * light.diffuse
+        return RsmLight(CONSTANTS["RSM_ISOTROPIC"], frame, origin, power, light.path, shaping)
     return RsmLight(CONSTANTS["RSM_COSINE"], frame, origin, light.radiance * light.world_area * light.diffuse,
-                    light.path)
+                    light.path, shaping)
 
 
 def rsm_push(light: RsmLight, radius: float, size: int) -> np.ndarray:
@@ -90,4 +101,10 @@ def rsm_push(light: RsmLight, radius: float, size: int) -> np.ndarray:
     far = float(np.linalg.norm(light.origin)) + radius
     push["near_far"][:2] = [1e-4 * radius, 1.01 * far]
     push["mode_face_size"][:3] = [light.mode, 0, size]
+    values = shaping_values(light.shaping, light.frame[2])
+    if values is not None:  # the spare components (RSM_PUSH's docs): focus, focusTint, cone
+        (*_, focus), (*tint, _), (cutoff, start, cuts, _) = values
+        push["axis_x"][3], push["axis_y"][3], push["axis_z"][3], push["power"][3] = focus, *tint
+        push["near_far"][2:] = [cutoff, start]
+        push["mode_face_size"][3] = int(cuts)
     return push

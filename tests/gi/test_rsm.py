@@ -1,6 +1,7 @@
 """Reflective shadow maps against numpy: the exact texel rays, positions and fluxes of a
 plane under a distant light, the total power local lights send onto a square against
-closed-form solid angles and form factors, and ShapingAPI's weight on each texel against
+closed-form solid angles and form factors, area lights seen from points of their area
+against the exact power they send onto it, and ShapingAPI's weight on each texel against
 usd_io's Shaping.factor."""
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ import pytest
 from rbvk.bundle.geometry import BundleGeometry
 from rbvk.layouts import CONSTANTS
 from rbvk.passes.rsm import ReflectiveShadowMap
-from rbvk.render.gi.rsm_light import RsmLight, orthonormal_frame, rsm_light
+from rbvk.render.gi.rsm_light import RsmLight, casts_vpls, orthonormal_frame, rsm_light
+from rbvk.usd_io.light_field import rect_irradiance_exact
 from rbvk.usd_io.lights import Light, Shaping
 from tests.gi.scenes import floor
 
@@ -166,3 +168,80 @@ def test_a_shaped_usd_light_carries_its_shaping_into_the_rsm_push():
     assert unshaped["mode_face_size"][3] == 0 and unshaped["axis_x"][3] == 0 and not unshaped["near_far"][2:].any()
     sun = Light("distant", "/Sun", "DistantLight", np.eye(4), np.array([5.0, 5.0, 5.0]), shaping=SPOT)
     assert rsm_light(sun, np.zeros(3)).shaping is None  # UsdLux shapes local lights only
+
+
+class _Strata:
+    """A stand-in for a numpy Generator whose `uniform(size=(1, 2))` returns the centres
+    of a k x k grid of the unit square in turn: the mean over k^2 draws is a midpoint
+    quadrature, so a test of the mean needs no Monte Carlo tolerance."""
+
+    def __init__(self, k: int):
+        self.k, self.i = k, 0
+
+    def uniform(self, size):
+        a, b = divmod(self.i, self.k)
+        self.i += 1
+        return np.array([[(a + 0.5) / self.k, (b + 0.5) / self.k]])
+
+
+def _power_onto_square(device, commands, light, draws: int | None) -> float:
+    """The RSM's flux onto the square over its albedo: one view from the light's centre
+    point (draws None), or the mean over draws^2 strata of its area."""
+    if draws is None:
+        got, _ = _render(device, commands, floor(), rsm_light(light, np.zeros(3)), 128, local=True)
+        return float(got["flux"][..., 0].sum() / ALBEDO[0])
+    strata = _Strata(draws)
+    total = 0.0
+    for _ in range(draws * draws):
+        got, _ = _render(device, commands, floor(), rsm_light(light, np.zeros(3), strata), 128, local=True)
+        total += float(got["flux"][..., 0].sum() / ALBEDO[0])
+    return total / draws ** 2
+
+
+def _floor_grid(n: int) -> np.ndarray:
+    g = (np.arange(n) + 0.5) / n * 2.0 - 1.0
+    x, z = np.meshgrid(g, g)
+    return np.stack([x.ravel(), np.zeros(x.size), z.ravel()], axis=-1)
+
+
+def test_a_rect_light_seen_from_points_of_its_area_sends_its_exact_power(device, commands):
+    """A 1.2 x 0.8 m RectLight 0.35 m above the square, facing it: the mean of its RSMs
+    from 64 strata of its area is the exact polygon irradiance integrated over the
+    square (0.3 % measured); from its centre alone the map was 5.8 % high."""
+    m = np.eye(4)
+    m[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]  # local -z (emitting) points down
+    m[3, :3] = [0.3, 0.35, 0.0]
+    rect = Light("rect", "/Rect", "RectLight", m, np.array([2.0, 2.0, 2.0]), width=1.2, height=0.8, world_area=0.96)
+    exact = 4.0 * np.mean([rect_irradiance_exact(rect, p, [0.0, 1.0, 0.0])[0] for p in _floor_grid(100)])
+    # texels straddling the square's edge count whole or not at all (about 1 %, as above)
+    assert _power_onto_square(device, commands, rect, 8) == pytest.approx(exact, rel=0.012)
+    assert _power_onto_square(device, commands, rect, None) > 1.04 * exact  # what the centre alone gave
+
+
+def test_a_cylinder_light_casts_vpls_from_its_side(device, commands):
+    """A CylinderLight (r = 0.1 m, l = 1 m along X) 0.3 m above the square: the mean of
+    its RSMs from 64 strata of its side (each a cosine lobe about the point's normal) is
+    numpy's quadrature of L cos cos / d^2 between its side and the square (0.1 %
+    measured). A cylinder treated as a line has no area to cast from."""
+    m = np.eye(4)
+    m[3, :3] = [0.2, 0.3, 0.1]
+    radiance, r, length = 2.0, 0.1, 1.0
+    tube = Light("cylinder", "/Tube", "CylinderLight", m, np.full(3, radiance), radius=r, length=length,
+                 world_area=2.0 * math.pi * r * length)
+    a, x = np.meshgrid((np.arange(96) + 0.5) / 96 * 2.0 * math.pi, ((np.arange(64) + 0.5) / 64 - 0.5) * length)
+    normals = np.stack([np.zeros_like(a), np.cos(a), np.sin(a)], axis=-1).reshape(-1, 3)
+    points = np.stack([x, r * np.cos(a), r * np.sin(a)], axis=-1).reshape(-1, 3) + m[3, :3]
+    receivers = _floor_grid(120)
+    total = 0.0
+    for c in range(0, len(points), 256):
+        d = receivers[None] - points[c:c + 256, None]
+        dist2 = (d * d).sum(axis=-1)
+        dist = np.sqrt(dist2)
+        cos_light = np.maximum((d * normals[c:c + 256, None]).sum(axis=-1) / dist, 0.0)
+        total += float((cos_light * np.maximum(-d[..., 1] / dist, 0.0) / dist2).sum())
+    exact = radiance * total * (tube.world_area / len(points)) * (4.0 / len(receivers))
+    assert _power_onto_square(device, commands, tube, 8) == pytest.approx(exact, rel=0.012)
+    line = dataclasses.replace(tube, treat_as_line=True)
+    assert casts_vpls(tube) and not casts_vpls(line)
+    with pytest.raises(ValueError, match="/Tube"):
+        rsm_light(line, np.zeros(3))

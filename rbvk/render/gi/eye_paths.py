@@ -14,7 +14,7 @@
 2. the direct light at the bounce points y: the same DirectLightPass as the frame's
    direct light (its own shadow maps, rendered again from the same light samples, since
    the frame's are gone by then) run over the eye atlas as a G-buffer, with the lights
-   that cast VPLs (KINDS_WITH_RSM), so the eye and VPL strategies estimate the same
+   that cast VPLs (rsm_light.casts_vpls), so the eye and VPL strategies estimate the same
    one-bounce integral;
 3. with `bounces` K > 1 (the seed's multi-bounce rendering), every bundle of the frame
    kept (rbvk/passes/eye_bounce.py's BundleArchive, a second tracer consumer) and, per
@@ -51,7 +51,7 @@ from ...vk.errors import RbvkError
 from ...vk.query import TimestampPool
 from ..light_samples import light_samples
 from ..scene_buffers import SceneBuffers
-from .rsm_light import KINDS_WITH_RSM
+from .rsm_light import casts_vpls
 
 
 class EyePaths:
@@ -168,7 +168,7 @@ class EyePaths:
         else:
             with self.commands.one_shot("eye/no_geometry") as cmd:
                 self.atlas.position.clear_float(cmd, 0.0)
-        casting = [light for light in lights if light.kind in KINDS_WITH_RSM]
+        casting = [light for light in lights if casts_vpls(light)]
         # area-light points jittered anew each frame, like the renderer's when it resamples
         samples = light_samples(casting, self.centre, self.radius, self.light_sample_count,
                                 seed=int(self.rng.integers(2 ** 31))).samples

@@ -28,7 +28,7 @@ from ...passes.vpl_gather import READ_ONLY, VplGather
 from ...passes.vpl_sample import VplSampler
 from ...vk.query import TimestampPool
 from .points import sample_surface_points
-from .rsm_light import KINDS_WITH_RSM, rsm_light
+from .rsm_light import casts_vpls, rsm_light
 from .vpl import sample_vpls
 
 log = logging.getLogger(__name__)
@@ -73,7 +73,7 @@ class IndirectLight:
         before its filter, once the frame's VPLs exist (VplGather.record)."""
         casting = []
         for light in lights:
-            if light.kind in KINDS_WITH_RSM:
+            if casts_vpls(light):
                 casting.append(light)
             else:
                 log.warning("%s: %s: a %s casts no VPLs (no reflective shadow map)", light.file, light.path,
@@ -86,9 +86,12 @@ class IndirectLight:
 
     def _gpu_frame(self, light, before_filter=None) -> None:
         """RSM, GPU VPL sampling, ISMs and gather in one submission."""
+        view = rsm_light(light, self.geometry.center, self.rng)
+        if view is None:  # emits nothing: no VPLs
+            return self._host_frame([], before_filter)
         with self.commands.one_shot("indirect/frame") as cmd:
             self.timer.reset(cmd)
-            self.rsm.record(cmd, rsm_light(light, self.geometry.center), self.timer)
+            self.rsm.record(cmd, view, self.timer)
             self.sampler.record(cmd, self.vpl_count, int(self.rng.integers(2 ** 32)), timer=self.timer)
             self.ism.vpl_count = self.vpl_count  # drawn straight into the ISMs' VPL buffer
             self.ism.record(cmd, self.timer)
@@ -100,9 +103,12 @@ class IndirectLight:
     def _host_frame(self, lights, before_filter=None) -> None:
         maps, ms = [], {}
         for light in lights:
+            view = rsm_light(light, self.geometry.center, self.rng)
+            if view is None:
+                continue
             with self.commands.one_shot("indirect/rsm") as cmd:
                 self.timer.reset(cmd)
-                self.rsm.record(cmd, rsm_light(light, self.geometry.center), self.timer)
+                self.rsm.record(cmd, view, self.timer)
                 self.timer.mark(cmd, "end")
             _add(ms, self.timer.intervals())
             maps.append(self.rsm.read())

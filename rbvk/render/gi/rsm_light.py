@@ -10,13 +10,20 @@ Radiometry (usd_io/lights.py gives each light's radiance as the UsdLux spec does
   times its solid angle;
 - SphereLight (and treat-as-point): a full cube; I = L pi r^2 in every direction.
 
-Local lights are seen from their origin (the RSM's point-light approximation of an area
-light). ShapingAPI's cone, focus and focusTint weigh each texel's intensity by the
+A SphereLight is seen from its centre (its intensity is exact in every direction while
+the receiver sees the whole sphere). An area light (Rect, Disk, Cylinder) is seen from
+one point of its surface, drawn anew each frame by the bake's sampler
+(`bake.light_samples.area_light_source`: uniform over the area, a textured rect by its
+texels): a cosine lobe about that point's normal of intensity L A times the sampler's
+factor, whose mean over the draws is the light's own emission, so the accumulated frames'
+VPLs are the area light's and not a point at its centre (without a generator, the
+deterministic point at the unit square's centre). ShapingAPI's cone, focus and focusTint weigh each texel's intensity by the
 direction of its ray from the light's axis (`glsl/include/rsm.glsl`, the formula of
 usd_io's `Shaping.factor`), so the VPLs are drawn from the shaped flux and their MIS
 density (albedo x the direct pass's shaped irradiance over the map's total) follows it;
 an IES profile is not applied to the map (a warning), nor shaping to a DistantLight
-(UsdLux shapes local lights). Cylinder and dome lights have no RSM.
+(UsdLux shapes local lights), nor to a CylinderLight (whose lobes face every way from its
+axis; a warning). Dome lights, and cylinders treated as lines, have no RSM.
 """
 from __future__ import annotations
 
@@ -30,7 +37,12 @@ from ...passes.area_light import shaping_values
 
 log = logging.getLogger(__name__)
 
-KINDS_WITH_RSM = ("distant", "rect", "disk", "sphere")
+KINDS_WITH_RSM = ("distant", "rect", "disk", "sphere", "cylinder")
+
+
+def casts_vpls(light) -> bool:
+    """Whether `light` (usd_io Light) has a reflective shadow map (a line has no area)."""
+    return light.kind in KINDS_WITH_RSM and not (light.kind == "cylinder" and light.treat_as_line)
 
 
 @dataclass(frozen=True)
@@ -64,14 +76,21 @@ def orthonormal_frame(z: np.ndarray, x_hint: np.ndarray | None = None) -> np.nda
     return np.stack([x, np.cross(z, x), z])
 
 
-def rsm_light(light, center: np.ndarray) -> RsmLight:
-    """The RSM view of a `usd_io.lights.Light`; `center` is the scene centre (metres)."""
+def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None) -> RsmLight | None:
+    """The RSM view of a `usd_io.lights.Light`; `center` is the scene centre (metres);
+    `rng` draws an area light's point (the module docstring). None for a textured rect
+    whose texture is black (it emits nothing)."""
+    from ...bake.light_samples import area_light_source
     from ...usd_io.light_field import distant_irradiance_exact
 
-    if light.kind not in KINDS_WITH_RSM:
+    if not casts_vpls(light):
         raise ValueError(f"{light.file}: {light.path}: a {light.type_name} has no reflective shadow map "
-                         f"(supported: DistantLight, RectLight, DiskLight, SphereLight)")
-    shaping = light.shaping if light.kind != "distant" else None
+                         f"(supported: DistantLight, RectLight, DiskLight, SphereLight, CylinderLight not treated as "
+                         "a line)")
+    shaping = light.shaping if light.kind not in ("distant", "cylinder") else None
+    if light.kind == "cylinder" and light.shaping is not None:
+        log.warning("%s: %s: inputs:shaping:* on a CylinderLight is not modelled by the reflective shadow map",
+                    light.file, light.path)
     if shaping is not None and shaping.ies is not None:
         log.warning("%s: %s: inputs:shaping:ies:file is not applied by the reflective shadow map (its cone and focus "
                     "are)", light.file, light.path)
@@ -86,8 +105,16 @@ def rsm_light(light, center: np.ndarray) -> RsmLight:
         # the projected area of a round sphere is the same every way (scaled ones: taken on the axis)
         power = light.point_intensity(light.axis, shaped=False) * light.diffuse
         return RsmLight(CONSTANTS["RSM_ISOTROPIC"], frame, origin, power, light.path, shaping)
-    return RsmLight(CONSTANTS["RSM_COSINE"], frame, origin, light.radiance * light.world_area * light.diffuse,
-                    light.path, shaping)
+    source = area_light_source(light)
+    if source is None:
+        return None
+    uv = rng.uniform(size=(1, 2)) if rng is not None else np.full((1, 2), 0.5)
+    [point], [normal], [power] = source.sample(uv)
+    if light.kind != "cylinder":  # the light's own frame, so its shaping axis is the frame's -z
+        return RsmLight(CONSTANTS["RSM_COSINE"], frame, point - np.asarray(center, np.float64), power, light.path,
+                        shaping)
+    return RsmLight(CONSTANTS["RSM_COSINE"], orthonormal_frame(-normal), point - np.asarray(center, np.float64),
+                    power, light.path)
 
 
 def rsm_push(light: RsmLight, radius: float, size: int) -> np.ndarray:

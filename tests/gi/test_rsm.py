@@ -245,3 +245,16 @@ def test_a_cylinder_light_casts_vpls_from_its_side(device, commands):
     assert casts_vpls(tube) and not casts_vpls(line)
     with pytest.raises(ValueError, match="/Tube"):
         rsm_light(line, np.zeros(3))
+
+
+def test_what_the_map_leaves_out_is_said_once_per_light(caplog):
+    """rsm_light runs for every light every frame: a shaping it does not apply (here on a
+    cylinder) is warned about once, not once a frame."""
+    m = np.eye(4)
+    tube = Light("cylinder", "/ShapedTube", "CylinderLight", m, np.ones(3), radius=0.1, length=1.0,
+                 world_area=2.0 * math.pi * 0.1, shaping=SPOT, file="once.usda")
+    with caplog.at_level("WARNING", logger="rbvk.render.gi.rsm_light"):
+        for _ in range(3):
+            rsm_light(tube, np.zeros(3), np.random.default_rng(0))
+    said = [r for r in caplog.records if "/ShapedTube" in r.getMessage()]
+    assert len(said) == 1 and "CylinderLight" in said[0].getMessage()

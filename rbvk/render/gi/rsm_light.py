@@ -17,13 +17,15 @@ one point of its surface, drawn anew each frame by the bake's sampler
 texels): a cosine lobe about that point's normal of intensity L A times the sampler's
 factor, whose mean over the draws is the light's own emission, so the accumulated frames'
 VPLs are the area light's and not a point at its centre (without a generator, the
-deterministic point at the unit square's centre). ShapingAPI's cone, focus and focusTint weigh each texel's intensity by the
-direction of its ray from the light's axis (`glsl/include/rsm.glsl`, the formula of
-usd_io's `Shaping.factor`), so the VPLs are drawn from the shaped flux and their MIS
-density (albedo x the direct pass's shaped irradiance over the map's total) follows it;
-an IES profile is not applied to the map (a warning), nor shaping to a DistantLight
-(UsdLux shapes local lights), nor to a CylinderLight (whose lobes face every way from its
-axis; a warning). Dome lights, and cylinders treated as lines, have no RSM.
+deterministic point at the unit square's centre).
+
+ShapingAPI's cone, focus and focusTint weigh each texel's intensity by the direction of
+its ray from the light's axis (`glsl/include/rsm.glsl`, the formula of usd_io's
+`Shaping.factor`), so the VPLs are drawn from the shaped flux and their MIS density
+(albedo x the direct pass's shaped irradiance over the map's total) follows it. Not
+applied, each with a warning once per light: an IES profile, shaping on a DistantLight
+(UsdLux shapes local lights) and on a CylinderLight (whose lobes face every way from its
+axis). Dome lights, and cylinders treated as lines, have no RSM.
 """
 from __future__ import annotations
 
@@ -88,15 +90,12 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
                          f"(supported: DistantLight, RectLight, DiskLight, SphereLight, CylinderLight not treated as "
                          "a line)")
     shaping = light.shaping if light.kind not in ("distant", "cylinder") else None
-    if light.kind == "cylinder" and light.shaping is not None:
-        log.warning("%s: %s: inputs:shaping:* on a CylinderLight is not modelled by the reflective shadow map",
-                    light.file, light.path)
+    if light.shaping is not None and shaping is None:
+        _warn_once(light, f"inputs:shaping:* on a {light.type_name} is not modelled by the reflective shadow map")
     if shaping is not None and shaping.ies is not None:
-        log.warning("%s: %s: inputs:shaping:ies:file is not applied by the reflective shadow map (its cone and focus "
-                    "are)", light.file, light.path)
+        _warn_once(light, "inputs:shaping:ies:file is not applied by the reflective shadow map (its cone and focus "
+                          "are)")
     if light.kind == "distant":
-        if light.shaping is not None:
-            log.warning("%s: %s: inputs:shaping:* on a DistantLight shapes nothing", light.file, light.path)
         power = distant_irradiance_exact(light, -light.axis) * light.diffuse
         return RsmLight(CONSTANTS["RSM_DISTANT"], orthonormal_frame(light.axis), np.zeros(3), power, light.path)
     frame = orthonormal_frame(light.transform[2, :3], light.transform[0, :3])
@@ -115,6 +114,16 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
                         shaping)
     return RsmLight(CONSTANTS["RSM_COSINE"], orthonormal_frame(-normal), point - np.asarray(center, np.float64),
                     power, light.path)
+
+
+_WARNED: set = set()  # (file, prim, message) said: a frame calls rsm_light for every light
+
+
+def _warn_once(light, message: str) -> None:
+    key = (light.file, light.path, message)
+    if key not in _WARNED:
+        _WARNED.add(key)
+        log.warning("%s: %s: %s", light.file, light.path, message)
 
 
 def rsm_push(light: RsmLight, radius: float, size: int) -> np.ndarray:

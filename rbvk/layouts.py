@@ -386,7 +386,8 @@ RSM_PUSH = Struct(
         Field("near_far", "vec4", "cube faces: near (x) and far (y) planes in metres; z, w: ShapingAPI cone cutoff "
                                   "and smooth start (radians)"),
         Field("mode_face_size", "uvec4", "x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S; "
-                                         "w: 1 where the ShapingAPI cone cuts"),
+                                         "w: bit 0 where the ShapingAPI cone cuts, bit 1 where s_rsm_ies holds "
+                                         "the light's IES profile"),
     ),
     doc="Push constants of the reflective shadow map raster and resolve.",
 )
@@ -540,6 +541,9 @@ CONSTANTS: dict[str, int] = {
     "DIRECT_KIND_DISTANT": 1,
     # Workgroup edge of the dynamic renderer's per-pixel compute passes.
     "FRAME_GROUP_SIZE": 8,
+    # floats of an IesProfileHeader: where a profile's angles start in a table of several
+    # (glsl/include/ies_tables.glsl, rbvk.passes.ies_tables)
+    "IES_HEAD_FLOATS": 12,
     # Reflective shadow map projections (RsmPush.mode_face_size.x).
     "RSM_DISTANT": 0,
     "RSM_COSINE": 1,
@@ -718,6 +722,7 @@ FRAME_BINDINGS = BindingTable(
         Binding("u_indirect", 9, "combined_image_sampler"),
         Binding("u_gb_motion", 10, "combined_image_sampler"),
         Binding("u_sky", 11, "combined_image_sampler"),
+        Binding("s_ies_profiles", 12, "storage_buffer", "IesProfilesBuffer"),
     ),
 )
 
@@ -781,6 +786,7 @@ RSM_BINDINGS = BindingTable(
         Binding("s_rsm_position", 3, "storage_image"),
         Binding("s_rsm_normal", 4, "storage_image"),
         Binding("s_rsm_flux", 5, "storage_image"),
+        Binding("s_rsm_ies", 6, "storage_buffer", "RsmIesBuffer"),
     ),
 )
 

@@ -35,11 +35,20 @@ float rsm_face_solid_angle(vec2 lo, vec2 hi) {
 
 // ShapingAPI's factor (cone, focus, focusTint; shaping.glsl) on a local light's emission
 // towards the light-frame direction `q`: its axis is local -z. The parameters ride in the
-// push's spare components (RSM_PUSH's field docs); zeros there give 1.
+// push's spare components (RSM_PUSH's field docs); zeros there give 1. An includer that
+// defines RSM_IES (the resolve, with s_rsm_ies and ies_tables.glsl) applies the light's
+// IES profile too.
 vec3 rsm_shaping(RsmPush s, vec3 q) {
     vec3 tint = vec3(s.axis_y.w, s.axis_z.w, s.power.w);
-    vec4 cone = vec4(s.near_far.z, s.near_far.w, float(s.mode_face_size.w), 0.0);
-    return shaping_factor(-q.z, s.axis_x.w, tint, cone);
+    vec4 cone = vec4(s.near_far.z, s.near_far.w, float(s.mode_face_size.w & 1u), 0.0);
+    vec3 f = shaping_factor(-q.z, s.axis_x.w, tint, cone);
+#ifdef RSM_IES
+    if ((s.mode_face_size.w & 2u) != 0u) {
+        g_ies_base = 0u;
+        f *= ies_factor(rsm_to_world(s, q), -s.axis_z.xyz);
+    }
+#endif
+    return f;
 }
 
 // The ray through texel `t` (centre) of the map: origin and unit direction (world,

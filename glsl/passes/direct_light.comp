@@ -8,7 +8,8 @@
 // (or the light's orthographic) shadow map, the point lifted off its surface by a bias of
 // two map texels at its distance plus a floor (power_bias.w). A point sample of a light
 // with ShapingAPI cone or focus is weighed by their factor towards each receiver
-// (glsl/include/shaping.glsl, the bake's formula).
+// (glsl/include/shaping.glsl, the bake's formula), and one with an IES profile by the
+// profile's (glsl/include/ies.glsl) from s_ies_profiles at the base its row names.
 #include "generated/layouts.glsl"
 #include "cube_shadow.glsl"
 #include "shaping.glsl"
@@ -20,6 +21,11 @@ layout(set = 0, binding = FRAME_BINDING_GB_NORMAL) uniform sampler2D u_gb_normal
 layout(set = 0, binding = FRAME_BINDING_CUBE_MAP) uniform sampler2D u_cube_map;
 layout(set = 0, binding = FRAME_BINDING_ORTHO_MAP) uniform sampler2D u_ortho_map;
 layout(set = 0, binding = FRAME_BINDING_FRAME_IRRADIANCE, rgba32f) uniform image2D s_frame_irradiance;
+layout(std430, set = 0, binding = FRAME_BINDING_IES_PROFILES) readonly buffer IesProfilesBuffer {
+    float values[];  // rbvk.passes.ies_tables: read only by a sample whose row2.w is its base + 1
+} s_ies_profiles;
+#define IES_VALUES s_ies_profiles.values
+#include "ies_tables.glsl"
 
 float cube_visibility(vec3 rel, vec3 n, float dist, uint size) {
     float near = u_push.d.origin_near.w, far = u_push.d.normal_far.w;
@@ -73,6 +79,10 @@ void main() {
         e = u_push.d.power_bias.rgb * (cos_x * cos_y * v / d2);
         // zero rows (unshaped): focus and cone off, the factor 1
         e *= shaping_factor(dot(w, u_push.d.row0.xyz), u_push.d.row0.w, u_push.d.row1.rgb, u_push.d.row2);
+        if (u_push.d.row2.w > 0.0) {  // the IES profile at base row2.w - 1 (glsl/include/ies_tables.glsl)
+            g_ies_base = uint(u_push.d.row2.w) - 1u;
+            e *= ies_factor(w, u_push.d.row0.xyz);
+        }
     }
     imageStore(s_frame_irradiance, px, imageLoad(s_frame_irradiance, px) + vec4(e, 0.0));
 }

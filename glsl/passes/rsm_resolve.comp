@@ -6,6 +6,13 @@
 // and the surface area the texel covers (w): the beam's cross-section over |cos| at the
 // surface (a VPL's area density is the texel's flux over W and over this area).
 #include "generated/layouts.glsl"
+
+layout(std430, set = 0, binding = RSM_BINDING_RSM_IES) readonly buffer RsmIesBuffer {
+    float values[];  // the light's IES profile (rbvk.passes.ies_tables), read where mode_face_size.w has bit 1
+} s_rsm_ies;
+#define IES_VALUES s_rsm_ies.values
+#include "ies_tables.glsl"
+#define RSM_IES
 #include "rsm.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

@@ -11,8 +11,9 @@ Shadow maps: one depth render pass, two maps kept readable between samples:
 
 Shaders `passes/direct_shadow_cube.vert`, `passes/direct_shadow_ortho.vert`,
 `passes/direct_light.comp`; push constants `DIRECT_PUSH`; descriptor set
-`FRAME_BINDINGS` (reads u_gb_position, u_gb_normal, u_cube_map, u_ortho_map; read-writes
-s_frame_irradiance in GENERAL layout).
+`FRAME_BINDINGS` (reads u_gb_position, u_gb_normal, u_cube_map, u_ortho_map and the IES
+profiles of `set_profiles` in s_ies_profiles; read-writes s_frame_irradiance in GENERAL
+layout).
 
 Phong-tessellated and displaced meshes (`set_tessellation`) cast their shadows through
 tessellation pipelines of both maps (`passes/direct_shadow_tess.vert`,
@@ -30,6 +31,7 @@ from ..vk import sync
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
 from ..vk.image import DEPTH_ATTACHMENT, SAMPLED, Image, Sampler
 from ..vk.pipeline import ComputePipeline, Framebuffer, GraphicsPipeline, PipelineLayout, RenderPass
+from .ies_tables import IesTables
 
 DEPTH = vk.VK_FORMAT_D32_SFLOAT
 SHADOW_READ = vk.VK_IMAGE_LAYOUT_DEPTH_STENCIL_READ_ONLY_OPTIMAL
@@ -60,6 +62,8 @@ class DirectLightPass:
                                              "direct/ortho_raster")
         self.lookup = ComputePipeline(device, self.layout, self.shaders[2])
         self.device, self.frame_set_layout = device, frame_set_layout
+        self.profiles = IesTables(device, "direct/ies_profiles")  # the frame's IES profiles (set_profiles)
+        self._bound_sets: list = []  # the frame sets bind_maps wrote: a grown profile buffer is written again
         self.tessellation = None  # rbvk.render.tessellation_buffers.TessellationBuffers, when the scene has some
         self._tess: list = []  # the tessellation pipelines and their set, built by set_tessellation
         # Both maps are bound every dispatch, so both start in the layout they are read in.
@@ -102,6 +106,15 @@ class DirectLightPass:
     def bind_maps(self, frame_set, sampler) -> None:
         frame_set.write("u_cube_map", self.cube, sampler, image_layout=SHADOW_READ)
         frame_set.write("u_ortho_map", self.ortho, sampler, image_layout=SHADOW_READ)
+        frame_set.write("s_ies_profiles", self.profiles.buffer)
+        self._bound_sets.append(frame_set)
+
+    def set_profiles(self, values) -> None:
+        """The frame's IES profiles (FrameLights.ies), before any command that binds a set
+        of `bind_maps` is recorded: a grown buffer rewrites their descriptors."""
+        if self.profiles.update(values):
+            for frame_set in self._bound_sets:
+                frame_set.write("s_ies_profiles", self.profiles.buffer)
 
     def record(self, cmd, scene_buffers, samples, frame_set, width: int, height: int, scene_radius: float,
                shadows: bool = True) -> None:
@@ -185,6 +198,7 @@ class DirectLightPass:
 
     def destroy(self) -> None:
         self.set_tessellation(None)
-        for r in (self.lookup, self.ortho_raster, self.cube_raster, self.ortho_fb, self.cube_fb, self.ortho, self.cube,
-                  self.render_pass, self.layout):
+        for r in (self.profiles, self.lookup, self.ortho_raster, self.cube_raster, self.ortho_fb, self.cube_fb,
+                  self.ortho, self.cube, self.render_pass, self.layout):
             r.destroy()
+        self._bound_sets = []

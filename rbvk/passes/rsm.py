@@ -19,6 +19,7 @@ from ..layouts import RSM_BINDINGS, RSM_PUSH
 from ..render.gi.rsm_light import RsmLight, rsm_push
 from ..vk import buffer as buf
 from .cube_faces import draw_cube_faces
+from .ies_tables import IesTables
 from ..vk import sync
 from ..vk.buffer import Buffer
 from ..vk.descriptors import DescriptorSet, DescriptorSetLayout
@@ -66,6 +67,8 @@ class ReflectiveShadowMap:
         self.descriptors.write("s_rsm_albedo", self.albedo)
         for name, image in (("s_rsm_position", self.position), ("s_rsm_normal", self.normal), ("s_rsm_flux", self.flux)):
             self.descriptors.write(name, image)
+        self.profile = IesTables(device, "rsm/ies")  # the drawn light's IES profile (record)
+        self.descriptors.write("s_rsm_ies", self.profile.buffer)
         with commands.one_shot("rsm/layouts") as cmd:
             for image in (self.position, self.normal, self.flux):
                 image.transition(cmd, vk.VK_IMAGE_LAYOUT_GENERAL)
@@ -73,7 +76,11 @@ class ReflectiveShadowMap:
     def record(self, cmd, light: RsmLight, timer=None) -> None:
         """Record the raster and resolve of `light`'s map; the images are then readable by
         compute shaders (GENERAL layout) and by transfers. `timer` (a TimestampPool)
-        gets the marks rsm_raster and rsm_resolve."""
+        gets the marks rsm_raster and rsm_resolve. A light's IES profile is written to the
+        host-visible s_rsm_ies now, before this command binds the set: one light with a
+        profile per submission."""
+        if light.ies is not None and self.profile.update(light.ies):
+            self.descriptors.write("s_rsm_ies", self.profile.buffer)
         push = rsm_push(light, self.geometry.radius, self.size)
         if light.faces != (0,) and self.width == self.size:
             raise ValueError(f"{light.path}: a local light's cube RSM needs ReflectiveShadowMap(local=True)")
@@ -119,7 +126,7 @@ class ReflectiveShadowMap:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.descriptors, self.flux, self.normal, self.position, self.no_planes, self.albedo, self.sampler,
+        for r in (self.descriptors, self.profile, self.flux, self.normal, self.position, self.no_planes, self.albedo, self.sampler,
                   self.resolve, self.raster, self.framebuffer, self.depth, self.ids, self.render_pass, self.layout,
                   self.set_layout):
             if r is not None:

@@ -334,6 +334,7 @@ class DynamicRenderer:
                 self.temporal.bind_current_indirect(self.irradiance, self.sampler)
         else:
             self.accumulated = 0
+        self.direct_pass.set_profiles(lights.ies)  # before the frame set is bound in the recording
         with self.frame_cmd.record() as cmd:
             self.timer.reset(cmd)
             self.timer.mark(cmd, "gbuffer")                                                   # 4. G-buffer

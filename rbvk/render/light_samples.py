@@ -21,8 +21,9 @@ as in the G-buffer. What each light becomes:
   (a frame re-randomising its estimator: temporal filtering, the reference) one uniform
   point in each stratum, which makes the frame an unbiased estimate.
 - **ShapingAPI** of sphere and area lights: cone, focus and focusTint weigh each point
-  sample towards each receiver (`glsl/include/shaping.glsl`, the bake's formula); an IES
-  profile is not applied (a warning).
+  sample towards each receiver (`glsl/include/shaping.glsl`, the bake's formula), and so
+  does an IES profile (`glsl/include/ies.glsl`; the frame's profiles in `FrameLights.ies`,
+  rbvk.passes.ies_tables).
 - **DomeLight**: NOT shadowed: its radiance (a texture's mean times it) is added as
   unoccluded ambient (`albedo x L`), with a warning, until the GI passes light the scene
   from it; the camera sees it where no surface is, texture and all
@@ -33,6 +34,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..passes.ies_tables import pack_tables
 
 KIND_POINT, KIND_DISTANT = 0, 1  # layouts.CONSTANTS DIRECT_KIND_*
 
@@ -61,6 +64,9 @@ class FrameLights:
     #: every light's parameters (not its per-frame sample points): equal from frame to
     #: frame exactly when no light changed
     signature: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the frame's IES profiles (rbvk.passes.ies_tables.pack_tables: float32), each point
+    #: sample with one naming its base + 1 in its shaping's cone row (w)
+    ies: np.ndarray = field(default_factory=lambda: pack_tables([])[0])
 
 
 def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
@@ -77,9 +83,9 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
     radius = max(float(radius), 1e-6)
     rng = None if seed is None else np.random.default_rng(seed)
     moved = False
-    signature = []
+    signature, profiles = [], []
     for light in lights:
-        shaping = _shaping(light, out.warnings)
+        shaping = _shaping(light, profiles)
         diffuse = float(light.diffuse)
         offset = None
         if light.kind != "dome" and light_offset is not None and not moved:
@@ -123,23 +129,24 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
                 out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), w, light.path,
                                                shaping=shaping))
     out.signature = np.concatenate([np.asarray(x, float).ravel() for x in signature]) if signature else np.zeros(0)
+    out.ies = pack_tables(profiles)[0]
     return out
 
 
-def _shaping(light, warnings: list) -> tuple | None:
+def _shaping(light, profiles: list) -> tuple | None:
     """The direct pass's ShapingAPI parameters of a sphere or area light (cone, focus and
     focusTint: `rbvk.passes.area_light.shaping_values`), None for the others and for
-    unshaped lights; an IES profile is not applied (a warning: the light's cone and focus
-    are)."""
-    from ..passes.area_light import shaping_values
+    unshaped lights. A light's IES profile table joins `profiles` (the frame's, in
+    order), and the cone row's w names its base + 1 in them (0: none)."""
+    from ..passes.area_light import ies_table, shaping_values
 
     if light.shaping is None or light.kind in ("dome", "distant"):
         return None
     values = shaping_values(light.shaping, light.axis)
+    values[2][3] = 0.0
     if light.shaping.ies is not None:
-        warnings.append(f"{light.path}: inputs:shaping:ies:file not applied by the dynamic renderer (its cone and "
-                        "focus are)")
-        values[2][3] = 0.0
+        values[2][3] = float(sum(len(t) for t in profiles) + 1)
+        profiles.append(ies_table(light.shaping.ies, light.frame))
     return values
 
 

@@ -258,3 +258,27 @@ def test_what_the_map_leaves_out_is_said_once_per_light(caplog):
             rsm_light(tube, np.zeros(3), np.random.default_rng(0))
     said = [r for r in caplog.records if "/ShapedTube" in r.getMessage()]
     assert len(said) == 1 and "CylinderLight" in said[0].getMessage()
+
+
+def test_an_ies_profile_weighs_each_texel_as_usd_io(device, commands, tmp_path):
+    """A treatAsPoint downlight 0.6 m over the square with an IES profile whose width
+    varies with the azimuth (turned 30 degrees about its axis): each texel's flux is the
+    unprofiled map's times usd_io's Light.shaping_factor towards its ray."""
+    from rbvk.usd_io.lights import load_lights
+    from tests.usd.ies_files import downlight, downlight_prim, write_ies
+
+    write_ies(tmp_path / "down.ies", *downlight())
+    (tmp_path / "light.usda").write_text('#usda 1.0\n(\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n'
+                                         + downlight_prim("down.ies", 0.6, 3.0))
+    [light] = load_lights(str(tmp_path / "light.usda"))
+    view = rsm_light(light, np.zeros(3))
+    assert view.ies is not None
+    shaped, _ = _render(device, commands, floor(), view, 128, local=True)
+    flat, _ = _render(device, commands, floor(), dataclasses.replace(view, shaping=None, ies=None), 128, local=True)
+    covered = flat["position"][..., 3] == 1.0
+    to_texel = flat["position"][covered][:, :3] - view.origin
+    w = to_texel / np.linalg.norm(to_texel, axis=1, keepdims=True)
+    factor = light.shaping_factor(w)
+    ratio = shaped["flux"][covered][:, :3] / flat["flux"][covered][:, :3]
+    np.testing.assert_allclose(ratio, factor, rtol=2e-3, atol=2e-3 * factor.max())
+    assert factor.max() > 3 * factor.min()  # the profile varies over the square

@@ -177,3 +177,31 @@ def test_shaping_cone_and_focus_weigh_each_receiver(device, commands, tmp_path, 
     np.testing.assert_allclose(got[inside | across], exact[inside | across], rtol=0.03, atol=0.01 * peak)
     assert got[outside].max() < 0.01 * peak  # the cone cuts
     assert (exact[across, 0] < 0.5 * peak).sum() > 5  # the soft edge itself is compared
+
+
+def test_an_ies_profile_weighs_each_receiver(device, commands, tmp_path):
+    """A treatAsPoint downlight with an IES profile (tests/usd/ies_files.downlight: its
+    width varies with the azimuth, turned 30 degrees about its axis): the ground against
+    numpy with usd_io's point intensity (radiance x pi r^2 x the profile's factor) towards
+    each receiver. Before, the profile was a warning and the ground lit as by a bare
+    point."""
+    from rbvk.usd_io.lights import load_lights
+    from tests.usd.ies_files import downlight, downlight_prim, write_ies
+
+    write_ies(tmp_path / "down.ies", *downlight())
+    path = scenes.write_stage(tmp_path / "t.usda", scenes.material("Grey", (ALBEDO,) * 3), scenes.ground(),
+                              downlight_prim("down.ies", 1.2, 0.05), scenes.camera_down())
+    [light] = load_lights(str(path))
+    assert light.shaping is not None and light.shaping.ies is not None
+    [frame] = render(device, commands, path, 32, 32, light_samples=1)
+    world, got = _ground_irradiance(frame)
+    v = world - light.position
+    d2 = np.einsum("ni,ni->n", v, v)
+    w = v / np.sqrt(d2)[:, None]
+    exact = light.point_intensity(w) * np.maximum(-w[:, 1], 0.0)[:, None] / d2[:, None]
+    bare = light.point_intensity(w, shaped=False) * np.maximum(-w[:, 1], 0.0)[:, None] / d2[:, None]
+    lit = exact[:, 0] > 0.05 * exact[:, 0].max()
+    assert lit.sum() > 100
+    np.testing.assert_allclose(got[lit], exact[lit], rtol=0.03, atol=0.01 * exact[:, 0].max())
+    # the profile matters here: without it the ground would be far from this
+    assert np.abs(bare[lit] / exact[lit] - 1).max() > 0.5

@@ -43,3 +43,22 @@ def downlight(n_h: int = 5, top: float = 90.0):
     # one value at the nadir, whatever the horizontal angle (the pole is one direction)
     candela = 400 * np.cos(np.radians(v)) ** 2 * (1 + 0.9 * np.sin(np.radians(v)) * np.cos(np.radians(2 * h))) + 20
     return vertical, horizontal, candela
+
+
+def downlight_prim(file: str, height: float, intensity: float) -> str:
+    """A treatAsPoint SphereLight prim `height` m over the origin, aimed down, with the IES
+    profile `file` turned 30 degrees about its axis (a downlight() profile's width then
+    varies across the floor)."""
+    return f"""def SphereLight "Downlight" (
+    prepend apiSchemas = ["ShapingAPI"]
+)
+{{
+    float inputs:intensity = {intensity}
+    float inputs:radius = 0.02
+    bool treatAsPoint = 1
+    asset inputs:shaping:ies:file = @{file}@
+    float3 xformOp:rotateXYZ = (-90, 0, 30)
+    double3 xformOp:translate = (0, {height}, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}}
+"""

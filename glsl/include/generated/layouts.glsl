@@ -17,6 +17,7 @@
 #define DIRECT_KIND_POINT 0
 #define DIRECT_KIND_DISTANT 1
 #define FRAME_GROUP_SIZE 8
+#define IES_HEAD_FLOATS 12
 #define RSM_DISTANT 0
 #define RSM_COSINE 1
 #define RSM_ISOTROPIC 2
@@ -87,6 +88,7 @@
 #define FRAME_BINDING_INDIRECT 9
 #define FRAME_BINDING_GB_MOTION 10
 #define FRAME_BINDING_SKY 11
+#define FRAME_BINDING_IES_PROFILES 12
 #define FRAME_SET 0
 #define RSM_BINDING_RSM_IDS 0
 #define RSM_BINDING_RSM_PLANES 1
@@ -94,6 +96,7 @@
 #define RSM_BINDING_RSM_POSITION 3
 #define RSM_BINDING_RSM_NORMAL 4
 #define RSM_BINDING_RSM_FLUX 5
+#define RSM_BINDING_RSM_IES 6
 #define RSM_SET 0
 #define ISM_BINDING_ISM_POINTS 0
 #define ISM_BINDING_ISM_VPLS 1
@@ -368,7 +371,7 @@ struct RsmPush {
     vec4 origin_radius;  // offset 48: light origin (centre-relative xyz; distant: 0) and the scene radius (w)
     vec4 power;  // offset 64: distant: irradiance facing the light; local: radiant intensity on the axis, unshaped (rgb, W/sr); w: focusTint blue
     vec4 near_far;  // offset 80: cube faces: near (x) and far (y) planes in metres; z, w: ShapingAPI cone cutoff and smooth start (radians)
-    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S; w: 1 where the ShapingAPI cone cuts
+    uvec4 mode_face_size;  // offset 96: x: RSM_DISTANT / RSM_COSINE / RSM_ISOTROPIC, y: face drawn, z: face edge S; w: bit 0 where the ShapingAPI cone cuts, bit 1 where s_rsm_ies holds the light's IES profile
 };
 
 // Push constants of the imperfect shadow map splat, pull-push and queries.

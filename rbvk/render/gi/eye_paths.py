@@ -170,8 +170,10 @@ class EyePaths:
                 self.atlas.position.clear_float(cmd, 0.0)
         casting = [light for light in lights if casts_vpls(light)]
         # area-light points jittered anew each frame, like the renderer's when it resamples
-        samples = light_samples(casting, self.centre, self.radius, self.light_sample_count,
-                                seed=int(self.rng.integers(2 ** 31))).samples
+        frame = light_samples(casting, self.centre, self.radius, self.light_sample_count,
+                              seed=int(self.rng.integers(2 ** 31)))
+        samples = frame.samples
+        self.direct.set_profiles(frame.ies)
         aw, ah = self.atlas.atlas_size
         with self.commands.one_shot("eye/direct") as cmd:
             self.timer.reset(cmd)

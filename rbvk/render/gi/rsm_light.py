@@ -22,10 +22,11 @@ deterministic point at the unit square's centre).
 ShapingAPI's cone, focus and focusTint weigh each texel's intensity by the direction of
 its ray from the light's axis (`glsl/include/rsm.glsl`, the formula of usd_io's
 `Shaping.factor`), so the VPLs are drawn from the shaped flux and their MIS density
-(albedo x the direct pass's shaped irradiance over the map's total) follows it. Not
-applied, each with a warning once per light: an IES profile, shaping on a DistantLight
-(UsdLux shapes local lights) and on a CylinderLight (whose lobes face every way from its
-axis). Dome lights, and cylinders treated as lines, have no RSM.
+(albedo x the direct pass's shaped irradiance over the map's total) follows it; an IES
+profile likewise (`glsl/include/ies.glsl`, the table in the pass's s_rsm_ies). Not
+applied, each with a warning once per light: shaping on a DistantLight (UsdLux shapes
+local lights) and on a CylinderLight (whose lobes face every way from its axis). Dome
+lights, and cylinders treated as lines, have no RSM.
 """
 from __future__ import annotations
 
@@ -35,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...layouts import CONSTANTS, RSM_PUSH
-from ...passes.area_light import shaping_values
+from ...passes.area_light import ies_table, shaping_values
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +58,7 @@ class RsmLight:
     power: np.ndarray  # (3,) distant: irradiance W/m^2; local: intensity on the axis W/sr, unshaped
     path: str = ""
     shaping: object = None  # usd_io Shaping of a local light (cone, focus, focusTint), or None
+    ies: np.ndarray | None = None  # its IES profile's table (rbvk.passes.area_light.ies_table), or None
 
     @property
     def faces(self) -> tuple[int, ...]:
@@ -92,9 +94,7 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
     shaping = light.shaping if light.kind not in ("distant", "cylinder") else None
     if light.shaping is not None and shaping is None:
         _warn_once(light, f"inputs:shaping:* on a {light.type_name} is not modelled by the reflective shadow map")
-    if shaping is not None and shaping.ies is not None:
-        _warn_once(light, "inputs:shaping:ies:file is not applied by the reflective shadow map (its cone and focus "
-                          "are)")
+    ies = ies_table(shaping.ies, light.frame) if shaping is not None and shaping.ies is not None else None
     if light.kind == "distant":
         power = distant_irradiance_exact(light, -light.axis) * light.diffuse
         return RsmLight(CONSTANTS["RSM_DISTANT"], orthonormal_frame(light.axis), np.zeros(3), power, light.path)
@@ -103,7 +103,7 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
     if light.kind == "sphere":
         # the projected area of a round sphere is the same every way (scaled ones: taken on the axis)
         power = light.point_intensity(light.axis, shaped=False) * light.diffuse
-        return RsmLight(CONSTANTS["RSM_ISOTROPIC"], frame, origin, power, light.path, shaping)
+        return RsmLight(CONSTANTS["RSM_ISOTROPIC"], frame, origin, power, light.path, shaping, ies)
     source = area_light_source(light)
     if source is None:
         return None
@@ -111,7 +111,7 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
     [point], [normal], [power] = source.sample(uv)
     if light.kind != "cylinder":  # the light's own frame, so its shaping axis is the frame's -z
         return RsmLight(CONSTANTS["RSM_COSINE"], frame, point - np.asarray(center, np.float64), power, light.path,
-                        shaping)
+                        shaping, ies)
     return RsmLight(CONSTANTS["RSM_COSINE"], orthonormal_frame(-normal), point - np.asarray(center, np.float64),
                     power, light.path)
 
@@ -142,5 +142,5 @@ def rsm_push(light: RsmLight, radius: float, size: int) -> np.ndarray:
         (*_, focus), (*tint, _), (cutoff, start, cuts, _) = values
         push["axis_x"][3], push["axis_y"][3], push["axis_z"][3], push["power"][3] = focus, *tint
         push["near_far"][2:] = [cutoff, start]
-        push["mode_face_size"][3] = int(cuts)
+        push["mode_face_size"][3] = int(cuts) | (2 if light.ies is not None else 0)
     return push

@@ -92,10 +92,11 @@ def test_mis_combination_is_unbiased_and_removes_the_spike_next_to_vpls(device, 
     assert np.median(spike["bidir"]) < 3.0
 
 
-def test_no_lights_and_lights_without_vpls_give_no_eye_light(device, commands):
+def test_no_lights_and_lights_without_vpls_give_no_eye_light(device, commands, caplog):
     """A stage with no lights, and one whose only light casts no VPLs (a DomeLight: the
     eye strategy lights its bounce points with the VPL lights only, so both estimate the
-    same integral): the eye half is zero, not stale or NaN."""
+    same integral): the eye half is zero, not stale or NaN; that it casts no VPLs is said
+    once, not every frame."""
     from rbvk.usd_io.lights import Light
 
     tris, albedo = _scene()
@@ -107,8 +108,9 @@ def test_no_lights_and_lights_without_vpls_give_no_eye_light(device, commands):
                 IndirectLight(device, commands, geometry, tris, albedo, SIZE, SIZE, rsm_size=32, interleave=1,
                               mis_eye_density=eye.eye_density) as gi:
             eye.add_into(gi.gather.gathered)
-            dome = Light("dome", "/World/Dome", "DomeLight", np.eye(4), np.ones(3), file="scene.usda")
-            for lights in ([], [dome]):
+            dome = Light("dome", "/World/Dome", "DomeLight", np.eye(4), np.ones(3), file="no_vpls.usda")
+            caplog.set_level("WARNING", logger="rbvk.render.gi.rsm_light")
+            for lights in ([], [dome], [dome]):
                 eye.trace(lights, gb.images["position"], gb.images["normal"])
                 gi.frame(lights, gb.images["position"], gb.images["normal"], gb.images["albedo"],
                          before_filter=lambda cmd, ism, timer: eye.record_shade(cmd, ism, 1, timer=timer))
@@ -116,3 +118,5 @@ def test_no_lights_and_lights_without_vpls_give_no_eye_light(device, commands):
                 assert (atlas["position"][..., 3] > 0).any()  # bounce points found, just unlit
                 assert not atlas["direct"].any() and not atlas["irradiance"][..., :3].any()
                 assert not gi.gather.gathered.read(commands)[..., :3].any()
+    said = [r for r in caplog.records if "no_vpls.usda: /World/Dome" in r.getMessage()]
+    assert len(said) == 1 and "casts no VPLs" in said[0].getMessage()

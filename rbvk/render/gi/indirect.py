@@ -28,7 +28,7 @@ from ...passes.vpl_gather import READ_ONLY, VplGather
 from ...passes.vpl_sample import VplSampler
 from ...vk.query import TimestampPool
 from .points import sample_surface_points
-from .rsm_light import casts_vpls, rsm_light
+from .rsm_light import casts_vpls, rsm_light, warn_once
 from .vpl import sample_vpls
 
 log = logging.getLogger(__name__)
@@ -76,8 +76,7 @@ class IndirectLight:
             if casts_vpls(light):
                 casting.append(light)
             else:
-                log.warning("%s: %s: a %s casts no VPLs (no reflective shadow map)", light.file, light.path,
-                            light.type_name)
+                warn_once(light, f"a {light.type_name} casts no VPLs (no reflective shadow map)")
         self.gather.set_gbuffer(position, normal, albedo, image_layout)
         if len(casting) == 1 and self.sampler is not None:
             self._gpu_frame(casting[0], before_filter)

@@ -93,7 +93,7 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
                          "a line)")
     shaping = light.shaping if light.kind not in ("distant", "cylinder") else None
     if light.shaping is not None and shaping is None:
-        _warn_once(light, f"inputs:shaping:* on a {light.type_name} is not modelled by the reflective shadow map")
+        warn_once(light, f"inputs:shaping:* on a {light.type_name} is not modelled by the reflective shadow map")
     ies = ies_table(shaping.ies, light.frame) if shaping is not None and shaping.ies is not None else None
     if light.kind == "distant":
         power = distant_irradiance_exact(light, -light.axis) * light.diffuse
@@ -119,7 +119,9 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
 _WARNED: set = set()  # (file, prim, message) said: a frame calls rsm_light for every light
 
 
-def _warn_once(light, message: str) -> None:
+def warn_once(light, message: str) -> None:
+    """Log `message` about `light` (usd_io Light) once per process: the GI passes run per
+    frame."""
     key = (light.file, light.path, message)
     if key not in _WARNED:
         _WARNED.add(key)

@@ -491,13 +491,16 @@ class Transport:
         out[self._fill_from[0]] = out[self._fill_from[1]]
         return out.reshape(image.shape)
 
-    def gather(self, radiance: np.ndarray, dirs: np.ndarray, clear_sh: bool = True) -> np.ndarray:
+    def gather(self, radiance: np.ndarray, dirs: np.ndarray, clear_sh: bool = True,
+               summed: bool = False) -> np.ndarray:
+        """`summed`: the two halves' sum (H, W, 3) instead of the halves (gather_chains)."""
         if self.step is None:  # chain_step="separate": upload, clear, trace, read back
             self.target.set_radiance(radiance)
             self.target.clear(sh=clear_sh)
             self.trace(dirs)
-            return self.target.read()[..., :3] * self._gather_scale()
-        return self._gather_batch([radiance], [dirs], clear_sh)[0]
+            halves = self.target.read()[..., :3] * self._gather_scale()
+            return halves[0] + halves[1] if summed else halves
+        return self._gather_batch([radiance], [dirs], clear_sh, summed)[0]
 
     def gather_chains(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool = True,
                       summed: bool = False) -> list:
@@ -511,11 +514,7 @@ class Transport:
         n = len(dirs[0])
         if self.step is None or len(sources) > self.target.chains or n * len(dirs) > SLOTS \
                 or any(len(d) != n for d in dirs):
-            if summed and self.step is not None:
-                return [self._gather_batch([s], [d], clear_sh and c == 0, summed)[0]
-                        for c, (s, d) in enumerate(zip(sources, dirs))]
-            gathered = [self.gather(s, d, clear_sh and c == 0) for c, (s, d) in enumerate(zip(sources, dirs))]
-            return [g[0] + g[1] for g in gathered] if summed else gathered
+            return [self.gather(s, d, clear_sh and c == 0, summed) for c, (s, d) in enumerate(zip(sources, dirs))]
         return self._gather_batch(sources, dirs, clear_sh, summed)
 
     def _gather_batch(self, sources: list[np.ndarray], dirs: list[np.ndarray], clear_sh: bool,

@@ -17,15 +17,12 @@ from ..vk.buffer import Buffer
 assert IES_PROFILE_HEADER.size == 4 * CONSTANTS["IES_HEAD_FLOATS"]
 
 
-def pack_tables(tables: list[np.ndarray]) -> tuple[np.ndarray, list[int]]:
-    """The float32 contents of one buffer holding `tables` in turn, and each one's base
-    (its first float)."""
-    bases, at = [], 0
-    for t in tables:
-        bases.append(at)
-        at += len(t)
-    values = np.concatenate(tables).astype(np.float32) if tables else np.zeros(CONSTANTS["IES_HEAD_FLOATS"], np.float32)
-    return values, bases
+def pack_tables(tables: list[np.ndarray]) -> np.ndarray:
+    """The float32 contents of one buffer holding `tables` in turn (table i's base, its
+    first float, is the sum of the lengths before it); one header of zeros for none."""
+    if not tables:
+        return np.zeros(CONSTANTS["IES_HEAD_FLOATS"], np.float32)
+    return np.concatenate(tables).astype(np.float32)
 
 
 class IesTables:
@@ -36,7 +33,7 @@ class IesTables:
 
     def __init__(self, device, name: str):
         self.device, self.name = device, name
-        self.values = np.zeros(CONSTANTS["IES_HEAD_FLOATS"], np.float32)
+        self.values = pack_tables([])
         self.buffer = Buffer(device, self.values.nbytes, buf.STORAGE, name, host=True)
         self.buffer.write(self.values)
 

@@ -126,8 +126,8 @@ class ReflectiveShadowMap:
         self.destroy()
 
     def destroy(self) -> None:
-        for r in (self.descriptors, self.profile, self.flux, self.normal, self.position, self.no_planes, self.albedo, self.sampler,
-                  self.resolve, self.raster, self.framebuffer, self.depth, self.ids, self.render_pass, self.layout,
-                  self.set_layout):
+        for r in (self.descriptors, self.profile, self.flux, self.normal, self.position, self.no_planes, self.albedo,
+                  self.sampler, self.resolve, self.raster, self.framebuffer, self.depth, self.ids, self.render_pass,
+                  self.layout, self.set_layout):
             if r is not None:
                 r.destroy()

@@ -66,7 +66,7 @@ class FrameLights:
     signature: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: the frame's IES profiles (rbvk.passes.ies_tables.pack_tables: float32), each point
     #: sample with one naming its base + 1 in its shaping's cone row (w)
-    ies: np.ndarray = field(default_factory=lambda: pack_tables([])[0])
+    ies: np.ndarray = field(default_factory=lambda: pack_tables([]))
 
 
 def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
@@ -129,7 +129,7 @@ def light_samples(lights, centre: np.ndarray, radius: float, samples: int = 4,
                 out.samples.append(LightSample(KIND_POINT, origin, np.asarray(n, float), w, light.path,
                                                shaping=shaping))
     out.signature = np.concatenate([np.asarray(x, float).ravel() for x in signature]) if signature else np.zeros(0)
-    out.ies = pack_tables(profiles)[0]
+    out.ies = pack_tables(profiles)
     return out
 
 

@@ -109,11 +109,11 @@ def rsm_light(light, center: np.ndarray, rng: np.random.Generator | None = None)
         return None
     uv = rng.uniform(size=(1, 2)) if rng is not None else np.full((1, 2), 0.5)
     [point], [normal], [power] = source.sample(uv)
-    if light.kind != "cylinder":  # the light's own frame, so its shaping axis is the frame's -z
-        return RsmLight(CONSTANTS["RSM_COSINE"], frame, point - np.asarray(center, np.float64), power, light.path,
-                        shaping, ies)
-    return RsmLight(CONSTANTS["RSM_COSINE"], orthonormal_frame(-normal), point - np.asarray(center, np.float64),
-                    power, light.path)
+    # a rect or disk keeps the light's own frame (its shaping axis is the frame's -z); a
+    # cylinder's lobe faces away from its axis (unshaped, above)
+    lobe_frame = orthonormal_frame(-normal) if light.kind == "cylinder" else frame
+    return RsmLight(CONSTANTS["RSM_COSINE"], lobe_frame, point - np.asarray(center, np.float64), power, light.path,
+                    shaping, ies)
 
 
 _WARNED: set = set()  # (file, prim, message) said: a frame calls rsm_light for every light
